@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.25)
+# C is enabled because Debian's VTK config (pulled in by PCL) needs MPI::MPI_C.
+project(safeland VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(SAFELAND_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SAFELAND_BUILD_TESTS "Build the tests" ON)
+option(SAFELAND_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+include(GNUInstallDirs)
+# Build tree mirrors the install tree, so the loader finds plugins the same way in both:
+# <prefix>/lib/libsafeland_framework.so and <prefix>/lib/safeland/plugins/libsafeland_plugin_*.so
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(SAFELAND_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/safeland/plugins)
+set(SAFELAND_PLUGIN_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/safeland/plugins)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video features2d calib3d)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS filesystem)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+if(SAFELAND_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  include(GoogleTest)
+endif()
+if(SAFELAND_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+
+# Flags every safeland target (and every out-of-tree plugin, through safeland::sdk) shares.
+add_library(safeland_build_flags INTERFACE)
+target_compile_options(safeland_build_flags INTERFACE -Wall -Wextra)
+if(SAFELAND_SANITIZE)
+  target_compile_options(safeland_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(safeland_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Test data recorded by others lives outside the repository (see README, "Real data").
+set(SAFELAND_DATA_DIR_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_subdirectory(framework)
+include(sdk/cmake/SafelandPlugin.cmake)
+add_subdirectory(sdk)
+
+# Every folder under plugins/ with a CMakeLists.txt is one plugin (or a small family of them).
+file(GLOB SAFELAND_PLUGIN_DIRS LIST_DIRECTORIES true ${PROJECT_SOURCE_DIR}/plugins/*)
+list(SORT SAFELAND_PLUGIN_DIRS)
+foreach(plugin_dir ${SAFELAND_PLUGIN_DIRS})
+  if(EXISTS ${plugin_dir}/CMakeLists.txt)
+    add_subdirectory(${plugin_dir})
+  endif()
+endforeach()
+
+if(SAFELAND_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(SAFELAND_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

@@ -1,0 +1,38 @@
+# The framework library: value types, stage interfaces, plugin loader, pipeline graph and runner.
+# It knows no particular plugin.
+add_library(safeland_framework SHARED
+  src/core_types.cpp
+  src/params.cpp
+  src/config_error.cpp
+  src/plugin_loader.cpp
+  src/pipeline_config.cpp
+  src/pipeline.cpp
+  src/runner.cpp
+  src/json.cpp)
+add_library(safeland::framework ALIAS safeland_framework)
+target_include_directories(safeland_framework PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS)
+target_link_libraries(safeland_framework
+  PUBLIC opencv_core nlohmann_json::nlohmann_json safeland_build_flags
+  PRIVATE yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS})
+set_target_properties(safeland_framework PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+  EXPORT_NAME framework)
+
+# Test support for plugin authors: the single-stage harness and the data folder helper.
+add_library(safeland_testing STATIC src/stage_harness.cpp)
+add_library(safeland::testing ALIAS safeland_testing)
+target_link_libraries(safeland_testing PUBLIC safeland_framework PRIVATE fmt::fmt)
+target_compile_definitions(safeland_testing PRIVATE SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
+set_target_properties(safeland_testing PROPERTIES EXPORT_NAME testing)
+
+# What tools (the CLI, evaluation commands) link.
+add_library(safeland_tools INTERFACE)
+add_library(safeland::tools ALIAS safeland_tools)
+target_link_libraries(safeland_tools INTERFACE safeland_framework safeland_testing CLI11::CLI11 spdlog::spdlog fmt::fmt)
+
+add_executable(safeland cli/main.cpp)
+target_link_libraries(safeland PRIVATE safeland_tools opencv_imgcodecs)
+install(TARGETS safeland RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,288 @@
+// The `safeland` command: run, validate, detect, plugins, version. Unknown subcommands run
+// `safeland-<name>` from the same folder (git style), so plugin families add evaluation commands.
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <spdlog/spdlog.h>
+
+#include "safeland/camera_model.hpp"
+#include "safeland/framework/pipeline.hpp"
+#include "safeland/framework/plugin_loader.hpp"
+#include "safeland/json.hpp"
+#include "safeland/version.hpp"
+
+namespace fs = std::filesystem;
+using namespace safeland;
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitRuntime = 1;
+constexpr int kExitConfig = 2;
+
+std::atomic<bool> g_stop{false};
+void onSignal(int) { g_stop = true; }
+
+int reportErrors(const std::vector<ConfigError>& errors) {
+  for (const auto& e : errors) std::cerr << e.format() << "\n";
+  std::cerr << fmt::format("{} error{}\n", errors.size(), errors.size() == 1 ? "" : "s");
+  return kExitConfig;
+}
+
+nlohmann::json describeJson(const StageDescriptor& d, const std::string& library) {
+  using nlohmann::json;
+  json ports_in = json::array(), ports_out = json::array(), params = json::array();
+  for (const auto& p : d.inputs)
+    ports_in.push_back({{"name", p.name}, {"type", toString(p.type)}, {"optional", p.optional}, {"delayed", p.delayed}, {"doc", p.doc}});
+  for (const auto& p : d.outputs) ports_out.push_back({{"name", p.name}, {"type", toString(p.type)}, {"doc", p.doc}});
+  for (const auto& p : d.params) {
+    json entry = {{"name", p.name}, {"type", toString(p.type)}, {"default", formatParamValue(p.default_value)},
+                  {"unit", p.unit}, {"doc", p.doc}};
+    entry["min"] = p.min ? json(*p.min) : json(nullptr);
+    entry["max"] = p.max ? json(*p.max) : json(nullptr);
+    entry["choices"] = p.choices;
+    params.push_back(entry);
+  }
+  return {{"type_id", d.type_id}, {"kind", toString(d.kind)}, {"summary", d.summary}, {"library", library},
+          {"inputs", ports_in}, {"outputs", ports_out}, {"params", params}};
+}
+
+int cmdPlugins(const std::vector<std::string>& plugin_paths, bool as_json) {
+  PluginLoader loader;
+  loader.loadDirectories(pluginSearchPath(plugin_paths, {}));
+  for (const auto& w : loader.warnings()) std::cerr << "warning: " << w << "\n";
+  if (as_json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& id : loader.typeIds()) out.push_back(describeJson(loader.find(id)->descriptor, loader.find(id)->library_path));
+    std::cout << out.dump(2) << "\n";
+    return kExitOk;
+  }
+  std::cout << "search path: " << fmt::format("{}", fmt::join(loader.searchedDirectories(), ":")) << "\n";
+  for (const auto& id : loader.typeIds()) {
+    const auto& d = loader.find(id)->descriptor;
+    std::cout << fmt::format("\n{}  [{}]\n  {}\n  library: {}\n", d.type_id, toString(d.kind), d.summary, loader.find(id)->library_path);
+    for (const auto& p : d.inputs)
+      std::cout << fmt::format("  in   {:<12} {}{}{}\n", p.name, toString(p.type), p.optional ? " (optional)" : "", p.delayed ? " (previous frame)" : "");
+    for (const auto& p : d.outputs) std::cout << fmt::format("  out  {:<12} {}\n", p.name, toString(p.type));
+    for (const auto& p : d.params) {
+      std::string range;
+      if (p.min || p.max) range = fmt::format(" [{} .. {}]", p.min ? fmt::format("{}", *p.min) : "", p.max ? fmt::format("{}", *p.max) : "");
+      if (!p.choices.empty()) range = fmt::format(" {{{}}}", fmt::join(p.choices, "|"));
+      std::cout << fmt::format("  par  {:<22} {:<6} = {}{}{}  {}\n", p.name, toString(p.type), formatParamValue(p.default_value),
+                               p.unit.empty() ? "" : " " + p.unit, range, p.doc);
+    }
+  }
+  return kExitOk;
+}
+
+void printProgress(const FrameRecord& record, long long frames, long long max_frames, double elapsed_s, bool tty) {
+  const double rate = elapsed_s > 0 ? frames / elapsed_s : 0.0;
+  std::string line = fmt::format("frame {}{} | t = {:.1f} s | {:.1f} frames/s", frames,
+                                 max_frames > 0 ? fmt::format("/{}", max_frames) : "", record.time_s, rate);
+  if (max_frames > 0 && rate > 0) line += fmt::format(" | {:.0f} s left", (max_frames - frames) / rate);
+  for (const auto& s : record.streams)
+    if (s.type == StreamType::kDecision && s.valid) line += fmt::format(" | {}: {}", s.name, toString(s.as<Decision>().state));
+  if (tty) std::cerr << "\r\033[K" << line << std::flush;
+  else std::cerr << line << "\n";
+}
+
+int cmdRun(const std::string& file, const LoadOptions& options, const std::string& out_dir, long long max_frames, bool quiet) {
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::load(file, options, errors);
+  if (!pipeline) return reportErrors(errors);
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGTERM, onSignal);
+  RunOptions run;
+  run.output_dir = out_dir;
+  run.max_frames = max_frames;
+  run.stop_requested = &g_stop;
+  const bool tty = isatty(fileno(stderr));
+  const auto start = std::chrono::steady_clock::now();
+  auto last_print = start - std::chrono::seconds(10);
+  long long frames = 0;
+  if (!quiet)
+    run.on_frame = [&](const FrameRecord& record) {
+      ++frames;
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_print < std::chrono::milliseconds(tty ? 200 : 5000)) return;
+      last_print = now;
+      printProgress(record, frames, max_frames, std::chrono::duration<double>(now - start).count(), tty);
+    };
+  const RunSummary summary = runPipeline(*pipeline, run);
+  if (!quiet && tty) std::cerr << "\n";
+  if (!quiet) {
+    std::cerr << fmt::format("{} frames in {:.1f} s ({}); outputs in {}\n", summary.frames, summary.wall_time_s,
+                             summary.stop_reason, out_dir);
+    for (std::size_t i = 0; i < summary.stage_names.size(); ++i)
+      std::cerr << fmt::format("  {:<16} mean {:7.3f} ms  max {:7.3f} ms  failures {}\n", summary.stage_names[i],
+                               summary.stage_mean_ms[i], summary.stage_max_ms[i], summary.stage_failures[i]);
+  }
+  if (!summary.result_line.empty()) std::cout << summary.result_line << "\n";
+  if (summary.stop_reason.rfind("error", 0) == 0) {
+    std::cerr << summary.stop_reason << "\n";
+    return kExitRuntime;
+  }
+  return summary.interrupted ? 130 : kExitOk;
+}
+
+int cmdDetect(const std::string& file, LoadOptions options, const std::string& image_path, double altitude_m,
+              double fx_px, const std::string& depth_path, bool as_json) {
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::load(file, options, errors);
+  if (!pipeline) return reportErrors(errors);
+  Frame frame;
+  frame.image_bgr = cv::imread(image_path, cv::IMREAD_COLOR);
+  if (frame.image_bgr.empty()) {
+    std::cerr << fmt::format("{}: cannot read image\n", image_path);
+    return kExitConfig;
+  }
+  if (!depth_path.empty()) {
+    cv::Mat depth = cv::imread(depth_path, cv::IMREAD_ANYDEPTH);
+    if (depth.empty() || depth.size() != frame.image_bgr.size()) {
+      std::cerr << fmt::format("{}: cannot read depth, or its size differs from the image\n", depth_path);
+      return kExitConfig;
+    }
+    if (depth.type() == CV_16UC1) depth.convertTo(frame.depth_m, CV_32F, 0.001);  // millimetres
+    else depth.convertTo(frame.depth_m, CV_32F);
+  }
+  frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, fx_px);
+  frame.rangefinder_altitude_m = altitude_m;
+  frame.vehicle.valid = true;
+  frame.vehicle.position_m = {0.0, 0.0, altitude_m};
+  nlohmann::json out = nlohmann::json::array();
+  int failures = 0;
+  for (const auto& name : pipeline->stageNames()) {
+    if (pipeline->stageKind(name) != StageKind::kDetector) continue;
+    ZoneList zones;
+    Status status;
+    try {
+      status = static_cast<DetectorStage*>(pipeline->stage(name))->detect(frame, zones);
+    } catch (const std::exception& e) {
+      status = Status::error(e.what());
+    }
+    if (!status.isOk()) {
+      std::cerr << fmt::format("stage '{}' ({}): {}\n", name, pipeline->stageType(name), status.message());
+      ++failures;
+      continue;
+    }
+    for (const auto& z : zones) {
+      nlohmann::json j = toJson(z);
+      j["detector"] = name;
+      out.push_back(j);
+      if (!as_json)
+        std::cout << fmt::format("{:<12} zone {:>3}: centre ({:7.1f}, {:7.1f}) px  radius {:6.1f} px  diameter {:7.2f} m  area {:9.2f} m^2  score {:.3f}\n",
+                                 name, z.id, z.center_px.x, z.center_px.y, z.radius_px, z.diameter_m, z.area_m2, z.score);
+    }
+  }
+  if (as_json) std::cout << out.dump(2) << "\n";
+  return failures ? kExitRuntime : kExitOk;
+}
+
+int runExternal(const std::string& name, int argc, char** argv, int first_arg) {
+  const fs::path self = fs::canonical("/proc/self/exe");
+  const fs::path tool = self.parent_path() / ("safeland-" + name);
+  if (!fs::exists(tool)) return -1;
+  std::vector<char*> args;
+  std::string tool_str = tool.string();
+  args.push_back(tool_str.data());
+  for (int i = first_arg; i < argc; ++i) args.push_back(argv[i]);
+  args.push_back(nullptr);
+  execv(tool_str.c_str(), args.data());
+  std::cerr << fmt::format("cannot run {}: {}\n", tool_str, std::strerror(errno));
+  return kExitRuntime;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_pattern("%^%l%$: %v");
+  // External subcommands (safeland-<name> next to this binary).
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string sub = argv[1];
+    static const std::set<std::string> builtin = {"run", "validate", "detect", "plugins", "version", "help"};
+    if (!builtin.count(sub)) {
+      const int rc = runExternal(sub, argc, argv, 2);
+      if (rc >= 0) return rc;
+    }
+  }
+
+  CLI::App app{"safeland: safe landing of multirotor drones in dynamic scenes"};
+  app.require_subcommand(1);
+  std::vector<std::string> plugin_paths;
+  app.add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+
+  std::string file, out_dir = "out";
+  long long max_frames = -1;
+  std::vector<std::string> sets;
+  bool quiet = false;
+  auto* run = app.add_subcommand("run", "run a pipeline");
+  run->add_option("pipeline", file, "pipeline YAML file")->required();
+  run->add_option("--out", out_dir, "output directory")->capture_default_str();
+  run->add_option("--max-frames", max_frames, "stop after this many frames");
+  run->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
+  run->add_flag("--quiet,-q", quiet, "no progress output");
+  run->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+
+  auto* validate = app.add_subcommand("validate", "check a pipeline as `run` would, run nothing");
+  validate->add_option("pipeline", file, "pipeline YAML file")->required();
+  validate->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
+  validate->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+
+  std::string image, depth;
+  double altitude_m = 0.0, fx_px = 0.0;
+  bool as_json = false;
+  auto* detect = app.add_subcommand("detect", "run the pipeline's detector stages on one image");
+  detect->add_option("pipeline", file, "pipeline YAML file")->required();
+  detect->add_option("--image", image, "BGR image file")->required()->check(CLI::ExistingFile);
+  detect->add_option("--altitude-m", altitude_m, "height above ground in metres")->required()->check(CLI::PositiveNumber);
+  detect->add_option("--fx-px", fx_px, "focal length in pixels")->required()->check(CLI::PositiveNumber);
+  detect->add_option("--depth", depth, "depth image (16-bit PNG in mm, or 32-bit float in m)")->check(CLI::ExistingFile);
+  detect->add_flag("--json", as_json, "print a JSON array");
+  detect->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
+  detect->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+
+  auto* plugins = app.add_subcommand("plugins", "list every plugin found, with ports and parameters");
+  plugins->add_flag("--json", as_json, "print JSON");
+  plugins->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+
+  auto* version = app.add_subcommand("version", "print the version");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitConfig;
+  }
+
+  LoadOptions options;
+  options.plugin_paths = plugin_paths;
+  options.overrides = sets;
+  try {
+    if (*version) {
+      std::cout << fmt::format("safeland {} (plugin ABI {})\n", kVersion, kAbiVersion);
+      return kExitOk;
+    }
+    if (*plugins) return cmdPlugins(plugin_paths, as_json);
+    if (*validate) {
+      std::vector<ConfigError> errors;
+      if (!Pipeline::load(file, options, errors)) return reportErrors(errors);
+      std::cout << fmt::format("{}: ok\n", file);
+      return kExitOk;
+    }
+    if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json);
+    if (*run) return cmdRun(file, options, out_dir, max_frames, quiet);
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return kExitRuntime;
+  }
+  return kExitConfig;
+}

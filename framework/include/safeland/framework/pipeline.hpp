@@ -1,0 +1,93 @@
+#pragma once
+/// Loading, validating and running a pipeline graph. Used by the `safeland` command and by tools
+/// (evaluation commands, benchmarks) that run pipelines and read every stream of every frame.
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "safeland/framework/config_error.hpp"
+#include "safeland/stage.hpp"
+
+namespace safeland {
+
+class PluginLoader;
+
+struct LoadOptions {
+  std::vector<std::string> plugin_paths;  ///< --plugin-path, searched first
+  std::vector<std::string> overrides;     ///< "stage.param=value", applied before validation
+  bool construct_stages = true;           ///< false: validate the graph and parameters only
+};
+
+/// A validated pipeline with its stages constructed and configured, ready to run.
+class Pipeline {
+ public:
+  ~Pipeline();
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Parse, validate and (with construct_stages) build the pipeline in `yaml_path`. Returns null
+  /// and fills `errors` (all of them, each with file:line:col) when anything is wrong.
+  static std::unique_ptr<Pipeline> load(const std::string& yaml_path, const LoadOptions& options,
+                                        std::vector<ConfigError>& errors);
+  /// Same for YAML text; `display_name` is used as the file name in errors and for relative paths.
+  static std::unique_ptr<Pipeline> loadFromString(const std::string& yaml_text, const std::string& display_name,
+                                                  const LoadOptions& options, std::vector<ConfigError>& errors);
+
+  /// Run one frame through every stage in dependency order (sinks included). Returns
+  /// endOfStream when the source is exhausted; a stage failure does not stop the frame.
+  Status processFrame();
+  /// What the last processFrame produced. Valid until the next call.
+  const FrameRecord& lastRecord() const;
+  /// Find a stream of the last record by name ("stage.port"); null when absent or invalid.
+  template <typename T>
+  const T* stream(const std::string& name) const {
+    const StreamView* view = findStream(name);
+    return view && view->valid ? &view->as<T>() : nullptr;
+  }
+  const StreamView* findStream(const std::string& name) const;
+
+  /// Stage instance names in execution order, and their kinds and type ids.
+  std::vector<std::string> stageNames() const;
+  StageKind stageKind(const std::string& stage) const;
+  const std::string& stageType(const std::string& stage) const;
+  /// The constructed stage (null before construction); for tools that call one stage directly.
+  Stage* stage(const std::string& name) const;
+  /// Name of the stream wired to `port` of `stage` (empty when not wired).
+  std::string inputStream(const std::string& stage, const std::string& port) const;
+
+  const std::string& file() const;
+  const PluginLoader& loader() const;
+
+  /// Open sinks (creating `output_dir`), then nothing else; called by run().
+  Status openSinks(const std::string& output_dir);
+  Status closeSinks(const RunSummary& summary);
+  void reset();
+
+  struct Impl;
+
+ private:
+  explicit Pipeline(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+struct RunOptions {
+  std::string output_dir = "out";
+  long long max_frames = -1;                      ///< -1: until the source ends
+  const std::atomic<bool>* stop_requested = nullptr;  ///< set by a signal handler to stop cleanly
+  std::function<void(const FrameRecord&)> on_frame;   ///< called after each frame
+};
+
+/// Open sinks, process frames until the source ends, max_frames, or a stop request, then close
+/// sinks (always, so outputs are flushed). Fills per-stage timing statistics.
+RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options);
+
+/// The plugin search path, in order: --plugin-path entries, the YAML file's plugin_paths (already
+/// absolute), $SAFELAND_PLUGIN_PATH (colon separated), then the install location next to the
+/// framework library (<libdir>/safeland/plugins).
+std::vector<std::string> pluginSearchPath(const std::vector<std::string>& command_line_paths,
+                                          const std::vector<std::string>& yaml_paths);
+std::string defaultPluginDirectory();
+
+}  // namespace safeland

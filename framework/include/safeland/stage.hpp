@@ -1,0 +1,170 @@
+#pragma once
+/// Stage interfaces: one per stage kind. A plugin implements one of them and describes itself with
+/// a StageDescriptor (type id, ports, parameter schema).
+///
+/// Lifecycle, driven by the runner on one thread:
+///   construct -> configure(params) -> per frame: read / detect / track / evaluate / decide / write
+///   -> (reset() between runs) -> destroy.
+/// A stage reports failures by returning a Status; the runner also catches exceptions.
+#include <string>
+#include <vector>
+
+#include "safeland/params.hpp"
+#include "safeland/status.hpp"
+#include "safeland/types.hpp"
+
+/// Interfaces are exported from the framework library so that their type info is unique across
+/// plugins built with hidden visibility.
+#define SAFELAND_API __attribute__((visibility("default")))
+
+namespace safeland {
+
+enum class StageKind { kSource, kDetector, kTracker, kOccupancy, kDecision, kSink };
+const char* toString(StageKind kind);  ///< "source", "detector", ...
+
+/// Types of the streams that connect stages.
+enum class StreamType { kFrame, kGroundTruth, kZones, kTracks, kOccupancy, kDecision };
+const char* toString(StreamType type);  ///< "frame", "ground_truth", "zones", ...
+
+struct PortSpec {
+  std::string name;
+  StreamType type = StreamType::kFrame;
+  bool optional = false;
+  /// A delayed input receives the stream's value from the previous frame (a feedback edge, e.g.
+  /// the decision fed back to a closed-loop simulator); it does not count for cycle detection.
+  bool delayed = false;
+  std::string doc;
+};
+
+/// The static description of a plugin type.
+struct StageDescriptor {
+  std::string type_id;  ///< "safeland.<kind>.<name>"
+  StageKind kind = StageKind::kDetector;
+  std::string summary;  ///< one line
+  std::vector<PortSpec> inputs;
+  std::vector<PortSpec> outputs;
+  std::vector<ParamSpec> params;
+
+  /// A descriptor with the standard ports of `kind` (see docs/architecture.md).
+  static StageDescriptor forKind(StageKind kind, std::string type_id, std::string summary,
+                                 std::vector<ParamSpec> params);
+};
+
+/// Base of every stage. Out-of-line virtual destructor lives in the framework library.
+class SAFELAND_API Stage {
+ public:
+  virtual ~Stage();
+  /// Called once before the first frame with validated parameters (defaults filled in). Return an
+  /// error for a value combination the schema cannot express.
+  virtual Status configure(const Params& params) = 0;
+  /// Forget all per-run state (tracks, background model, mission state).
+  virtual void reset() {}
+};
+
+class SAFELAND_API SourceStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kSource;
+  ~SourceStage() override;
+  /// Produce the next frame (and ground truth when the source has it; leave truth.valid false
+  /// otherwise). Return Status::endOfStream() when there are no more frames.
+  virtual Status read(Frame& frame, GroundTruth& truth) = 0;
+  /// Closed loop: the decision made on the previous frame (only called when `feedback` is wired).
+  virtual void applyFeedback(const Decision& /*decision*/) {}
+};
+
+class SAFELAND_API DetectorStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kDetector;
+  ~DetectorStage() override;
+  /// Landing zones found in `frame`, best first. `zones` arrives cleared (capacity kept).
+  virtual Status detect(const Frame& frame, ZoneList& zones) = 0;
+};
+
+class SAFELAND_API TrackerStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kTracker;
+  ~TrackerStage() override;
+  /// Moving objects in `frame`. `tracks` arrives cleared (capacity kept).
+  virtual Status track(const Frame& frame, TrackList& tracks) = 0;
+};
+
+class SAFELAND_API OccupancyStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kOccupancy;
+  ~OccupancyStage() override;
+  /// What lies below and around the drone. `zones` is null when not wired.
+  virtual Status evaluate(const Frame& frame, const ZoneList* zones, OccupancyResult& result) = 0;
+};
+
+/// Inputs of a decision stage for one frame. A pointer is null when its port is not wired or when
+/// its producer failed this frame; `input_fault` then says which input is missing and why.
+struct DecisionInputs {
+  const Frame* frame = nullptr;
+  const ZoneList* zones = nullptr;
+  const TrackList* tracks = nullptr;
+  const OccupancyResult* occupancy = nullptr;
+  std::string input_fault;  ///< empty when every wired input is valid
+};
+
+class SAFELAND_API DecisionStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kDecision;
+  ~DecisionStage() override;
+  /// Never a landing state when `inputs.input_fault` is set: the runner enforces this too.
+  virtual Status decide(const DecisionInputs& inputs, Decision& decision) = 0;
+};
+
+/// Everything one frame produced, as seen by sinks.
+struct StreamView {
+  std::string name;  ///< "<stage>.<port>"
+  StreamType type = StreamType::kFrame;
+  bool valid = false;
+  std::string error;          ///< why it is not valid
+  const void* value = nullptr;  ///< points to the type given by `type` (Frame, ZoneList, ...)
+
+  template <typename T>
+  const T& as() const { return *static_cast<const T*>(value); }
+};
+
+struct StageTiming {
+  std::string stage;
+  double duration_ms = 0.0;
+  Status status;
+};
+
+struct FrameRecord {
+  std::int64_t sequence = 0;
+  double time_s = 0.0;
+  std::vector<StreamView> streams;
+  std::vector<StageTiming> timings;
+};
+
+/// Per-run facts given to sinks at open and close.
+struct RunInfo {
+  std::string pipeline_file;
+  std::string output_dir;  ///< existing directory sinks write into
+};
+
+struct RunSummary {
+  std::int64_t frames = 0;
+  double wall_time_s = 0.0;
+  bool interrupted = false;
+  std::string stop_reason;
+  std::vector<std::string> stage_names;
+  std::vector<double> stage_mean_ms;
+  std::vector<double> stage_max_ms;
+  std::vector<long long> stage_failures;
+  std::string result_line;  ///< the mission's one-line result when a decision stage produced one
+};
+
+class SAFELAND_API SinkStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kSink;
+  ~SinkStage() override;
+  virtual Status open(const RunInfo& info) = 0;
+  virtual Status write(const FrameRecord& record) = 0;
+  /// Flush and close. Called also after an interruption or a runtime failure.
+  virtual Status close(const RunSummary& summary) = 0;
+};
+
+}  // namespace safeland

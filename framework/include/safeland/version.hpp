@@ -1,0 +1,14 @@
+#pragma once
+/// Version and ABI stamp of the safeland framework.
+///
+/// kAbiVersion changes whenever a type that crosses the plugin boundary (value types in types.hpp,
+/// stage interfaces in stage.hpp, the registry in plugin.hpp) changes layout or virtual table. The
+/// loader refuses a plugin whose stamp differs (see docs/writing-a-plugin.md, "ABI policy").
+#include <cstdint>
+
+namespace safeland {
+
+inline constexpr const char* kVersion = "0.1.0";
+inline constexpr std::uint32_t kAbiVersion = 1;
+
+}  // namespace safeland

@@ -1,0 +1,173 @@
+// Out-of-line parts of the value types and stage interfaces: names, destructors, descriptors.
+#include <cmath>
+
+#include "safeland/camera_model.hpp"
+#include "safeland/stage.hpp"
+
+namespace safeland {
+
+const char* Status::codeName() const {
+  switch (code_) {
+    case Code::kOk: return "ok";
+    case Code::kEndOfStream: return "end_of_stream";
+    case Code::kInvalidInput: return "invalid_input";
+    case Code::kError: return "error";
+  }
+  return "error";
+}
+
+const char* toString(MissionState state) {
+  switch (state) {
+    case MissionState::kSearch: return "search";
+    case MissionState::kSelect: return "select";
+    case MissionState::kApproach: return "approach";
+    case MissionState::kWait: return "wait";
+    case MissionState::kDescend: return "descend";
+    case MissionState::kRelocate: return "relocate";
+    case MissionState::kLanded: return "landed";
+    case MissionState::kHold: return "hold";
+    case MissionState::kClimb: return "climb";
+    case MissionState::kAbort: return "abort";
+  }
+  return "hold";
+}
+
+const char* toString(CellState state) {
+  switch (state) {
+    case CellState::kFree: return "free";
+    case CellState::kOccupied: return "occupied";
+    case CellState::kUnknown: return "unknown";
+  }
+  return "unknown";
+}
+
+const char* toString(SetpointMode mode) {
+  switch (mode) {
+    case SetpointMode::kNone: return "none";
+    case SetpointMode::kPosition: return "position";
+    case SetpointMode::kVelocity: return "velocity";
+  }
+  return "none";
+}
+
+const char* toString(StageKind kind) {
+  switch (kind) {
+    case StageKind::kSource: return "source";
+    case StageKind::kDetector: return "detector";
+    case StageKind::kTracker: return "tracker";
+    case StageKind::kOccupancy: return "occupancy";
+    case StageKind::kDecision: return "decision";
+    case StageKind::kSink: return "sink";
+  }
+  return "unknown";
+}
+
+const char* toString(StreamType type) {
+  switch (type) {
+    case StreamType::kFrame: return "frame";
+    case StreamType::kGroundTruth: return "ground_truth";
+    case StreamType::kZones: return "zones";
+    case StreamType::kTracks: return "tracks";
+    case StreamType::kOccupancy: return "occupancy";
+    case StreamType::kDecision: return "decision";
+  }
+  return "unknown";
+}
+
+Stage::~Stage() = default;
+SourceStage::~SourceStage() = default;
+DetectorStage::~DetectorStage() = default;
+TrackerStage::~TrackerStage() = default;
+OccupancyStage::~OccupancyStage() = default;
+DecisionStage::~DecisionStage() = default;
+SinkStage::~SinkStage() = default;
+
+StageDescriptor StageDescriptor::forKind(StageKind kind, std::string type_id, std::string summary,
+                                         std::vector<ParamSpec> params) {
+  StageDescriptor d;
+  d.type_id = std::move(type_id);
+  d.kind = kind;
+  d.summary = std::move(summary);
+  d.params = std::move(params);
+  const PortSpec frame_in{"frame", StreamType::kFrame, false, false, "camera frame"};
+  switch (kind) {
+    case StageKind::kSource:
+      d.inputs = {{"feedback", StreamType::kDecision, true, true,
+                   "previous frame's decision, for closed-loop sources"}};
+      d.outputs = {{"frame", StreamType::kFrame, false, false, "camera frame with sensor data"},
+                   {"truth", StreamType::kGroundTruth, false, false, "ground truth (invalid when unknown)"}};
+      break;
+    case StageKind::kDetector:
+      d.inputs = {frame_in};
+      d.outputs = {{"zones", StreamType::kZones, false, false, "landing zones, best first"}};
+      break;
+    case StageKind::kTracker:
+      d.inputs = {frame_in};
+      d.outputs = {{"tracks", StreamType::kTracks, false, false, "moving objects"}};
+      break;
+    case StageKind::kOccupancy:
+      d.inputs = {frame_in, {"zones", StreamType::kZones, true, false, "zones to check (optional)"}};
+      d.outputs = {{"occupancy", StreamType::kOccupancy, false, false, "occupancy and guidance"}};
+      break;
+    case StageKind::kDecision:
+      d.inputs = {frame_in,
+                  {"zones", StreamType::kZones, false, false, "candidate landing zones"},
+                  {"tracks", StreamType::kTracks, true, false, "moving objects"},
+                  {"occupancy", StreamType::kOccupancy, true, false, "occupancy below the drone"}};
+      d.outputs = {{"decision", StreamType::kDecision, false, false, "mission state and setpoint"}};
+      break;
+    case StageKind::kSink:
+      break;  // sinks see every stream of the frame
+  }
+  return d;
+}
+
+// ---- camera model ----
+
+Vec2 CameraModel::pixelToCameraGround(Vec2 pixel, double height_m) const {
+  return {(pixel.x - k_.cx_px) * height_m / k_.fx_px, (pixel.y - k_.cy_px) * height_m / k_.fy_px};
+}
+
+Vec2 CameraModel::cameraGroundToPixel(Vec2 offset_m, double height_m) const {
+  return {offset_m.x * k_.fx_px / height_m + k_.cx_px, offset_m.y * k_.fy_px / height_m + k_.cy_px};
+}
+
+Vec2 CameraModel::cameraToGroundAxes(Vec2 v, double yaw_rad) {
+  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  return {c * v.x - s * v.y, s * v.x + c * v.y};
+}
+
+Vec2 CameraModel::groundToCameraAxes(Vec2 v, double yaw_rad) {
+  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  return {c * v.x + s * v.y, -s * v.x + c * v.y};
+}
+
+Vec2 CameraModel::pixelToGround(Vec2 pixel, double height_m, const VehicleState& vehicle) const {
+  const Vec2 offset = cameraToGroundAxes(pixelToCameraGround(pixel, height_m), vehicle.yaw_rad);
+  return {vehicle.position_m.x + offset.x, vehicle.position_m.y + offset.y};
+}
+
+Vec2 CameraModel::groundToPixel(Vec2 ground_m, double height_m, const VehicleState& vehicle) const {
+  const Vec2 offset = groundToCameraAxes({ground_m.x - vehicle.position_m.x, ground_m.y - vehicle.position_m.y},
+                                         vehicle.yaw_rad);
+  return cameraGroundToPixel(offset, height_m);
+}
+
+double CameraModel::flatGroundRayLengthM(Vec2 pixel, double height_m) const {
+  const double x = (pixel.x - k_.cx_px) / k_.fx_px;
+  const double y = (pixel.y - k_.cy_px) / k_.fy_px;
+  return height_m * std::sqrt(1.0 + x * x + y * y);  // H / cos(theta)
+}
+
+CameraIntrinsics makeIntrinsics(int width_px, int height_px, double fx_px) {
+  CameraIntrinsics k;
+  k.fx_px = fx_px;
+  k.fy_px = fx_px;
+  k.cx_px = (width_px - 1) / 2.0;
+  k.cy_px = (height_px - 1) / 2.0;
+  k.width_px = width_px;
+  k.height_px = height_px;
+  return k;
+}
+
+}  // namespace safeland

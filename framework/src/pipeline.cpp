@@ -1,0 +1,392 @@
+// Execution of a validated pipeline: one call per stage per frame in dependency order, each timed,
+// plugin exceptions turned into statuses, and fail-safe decisions when inputs are missing.
+#include "safeland/framework/pipeline.hpp"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <variant>
+
+
+#include <boost/dll/runtime_symbol_info.hpp>
+#include <fmt/format.h>
+
+#include "pipeline_graph.hpp"
+
+namespace safeland {
+
+namespace fs = std::filesystem;
+
+std::string defaultPluginDirectory() {
+  // <prefix>/lib/libsafeland_framework.so -> <prefix>/lib/safeland/plugins (build tree alike).
+  const fs::path library = boost::dll::this_line_location();
+  return (library.parent_path() / "safeland" / "plugins").string();
+}
+
+using StreamValue = std::variant<Frame, GroundTruth, ZoneList, TrackList, OccupancyResult, Decision>;
+
+namespace {
+
+StreamValue makeValue(StreamType type) {
+  switch (type) {
+    case StreamType::kFrame: return Frame{};
+    case StreamType::kGroundTruth: return GroundTruth{};
+    case StreamType::kZones: return ZoneList{};
+    case StreamType::kTracks: return TrackList{};
+    case StreamType::kOccupancy: return OccupancyResult{};
+    case StreamType::kDecision: return Decision{};
+  }
+  return Frame{};
+}
+
+const void* valuePointer(const StreamValue& value) {
+  return std::visit([](const auto& v) -> const void* { return &v; }, value);
+}
+
+// Clear an output before its producer runs, keeping buffers (vector capacity, image memory).
+void clearForReuse(StreamValue& value) {
+  std::visit(
+      [](auto& v) {
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, ZoneList> || std::is_same_v<T, TrackList>) {
+          v.clear();
+        } else if constexpr (std::is_same_v<T, OccupancyResult>) {
+          auto cells = std::move(v.cells);
+          cells.clear();
+          v = OccupancyResult{};
+          v.cells = std::move(cells);
+        } else if constexpr (std::is_same_v<T, GroundTruth>) {
+          cv::Mat mask = v.free_mask;
+          auto objects = std::move(v.objects);
+          auto obstacles = std::move(v.obstacles);
+          objects.clear();
+          obstacles.clear();
+          v = GroundTruth{};
+          v.free_mask = mask;
+          v.objects = std::move(objects);
+          v.obstacles = std::move(obstacles);
+        } else if constexpr (std::is_same_v<T, Decision>) {
+          v = Decision{};
+        } else {  // Frame: sources own their buffers; reset the optional parts
+          v.rangefinder_altitude_m.reset();
+          v.vehicle = VehicleState{};
+        }
+      },
+      value);
+}
+
+struct Slot {
+  std::string name;
+  StreamType type;
+  StreamValue value;
+  bool valid = false;
+  std::string error;
+};
+
+struct Node {
+  std::string name;
+  std::string type_id;
+  StageKind kind;
+  std::shared_ptr<Stage> stage;
+  std::vector<int> inputs;   // slot per descriptor input port, -1 = not wired
+  std::vector<bool> delayed;
+  std::vector<std::string> input_names;
+  std::vector<int> outputs;
+};
+
+}  // namespace
+
+struct Pipeline::Impl {
+  std::unique_ptr<PluginLoader> loader = std::make_unique<PluginLoader>();  // declared first: destroyed last
+  detail::Graph graph;
+  std::vector<Node> nodes;
+  std::vector<Slot> slots;
+  FrameRecord record;
+  bool sinks_open = false;
+  int consecutive_source_failures = 0;
+
+  Status runNode(Node& node, StageTiming& timing);
+  Status callStage(Node& node, std::string& input_fault);
+  void failSafeDecision(Node& node, const std::string& why);
+};
+
+Pipeline::Pipeline(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Pipeline::~Pipeline() {
+  if (impl_ && impl_->sinks_open) closeSinks(RunSummary{});
+}
+
+std::unique_ptr<Pipeline> Pipeline::load(const std::string& yaml_path, const LoadOptions& options,
+                                         std::vector<ConfigError>& errors) {
+  std::ifstream in(yaml_path);
+  if (!in) {
+    errors.push_back({{yaml_path, 0, 0}, "cannot open pipeline file"});
+    return nullptr;
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  return loadFromString(text.str(), yaml_path, options, errors);
+}
+
+std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text, const std::string& display_name,
+                                                   const LoadOptions& options, std::vector<ConfigError>& errors) {
+  auto impl = std::make_unique<Impl>();
+  if (!detail::buildGraph(yaml_text, display_name, options, *impl->loader, impl->graph, errors)) return nullptr;
+
+  for (const auto& st : impl->graph.streams) impl->slots.push_back({st.name, st.type, makeValue(st.type), false, {}});
+  const std::size_t errors_before = errors.size();
+  for (const auto& g : impl->graph.stages) {
+    Node node;
+    node.name = g.name;
+    node.type_id = g.type_id;
+    node.kind = g.type->descriptor.kind;
+    node.inputs = g.input_streams;
+    for (const auto& port : g.type->descriptor.inputs) {
+      node.delayed.push_back(port.delayed);
+      node.input_names.push_back(port.name);
+    }
+    node.outputs = g.output_streams;
+    if (options.construct_stages) {
+      try {
+        node.stage = impl->loader->create(g.type_id);
+        const Status status = node.stage->configure(g.params);
+        if (!status.isOk())
+          errors.push_back({g.where, fmt::format("stage '{}' ({}): configuration rejected: {}", g.name, g.type_id, status.message())});
+      } catch (const std::exception& e) {
+        errors.push_back({g.where, fmt::format("stage '{}' ({}): configuration threw: {}", g.name, g.type_id, e.what())});
+      }
+    }
+    impl->nodes.push_back(std::move(node));
+  }
+  if (errors.size() != errors_before) return nullptr;
+  return std::unique_ptr<Pipeline>(new Pipeline(std::move(impl)));
+}
+
+void Pipeline::Impl::failSafeDecision(Node& node, const std::string& why) {
+  Slot& out = slots[node.outputs[0]];
+  Decision decision;
+  decision.state = MissionState::kHold;
+  decision.reason = why;
+  out.value = decision;
+  out.valid = true;
+}
+
+Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
+  auto in = [&](std::size_t port) -> const StreamValue* {
+    const int slot = node.inputs[port];
+    return slot >= 0 && slots[slot].valid ? &slots[slot].value : nullptr;
+  };
+  auto out = [&](std::size_t port) -> StreamValue& { return slots[node.outputs[port]].value; };
+  switch (node.kind) {
+    case StageKind::kSource:
+      return static_cast<SourceStage&>(*node.stage).read(std::get<Frame>(out(0)), std::get<GroundTruth>(out(1)));
+    case StageKind::kDetector:
+      return static_cast<DetectorStage&>(*node.stage).detect(std::get<Frame>(*in(0)), std::get<ZoneList>(out(0)));
+    case StageKind::kTracker:
+      return static_cast<TrackerStage&>(*node.stage).track(std::get<Frame>(*in(0)), std::get<TrackList>(out(0)));
+    case StageKind::kOccupancy: {
+      const StreamValue* zones = in(1);
+      return static_cast<OccupancyStage&>(*node.stage)
+          .evaluate(std::get<Frame>(*in(0)), zones ? &std::get<ZoneList>(*zones) : nullptr,
+                    std::get<OccupancyResult>(out(0)));
+    }
+    case StageKind::kDecision: {
+      DecisionInputs inputs;
+      if (const auto* v = in(0)) inputs.frame = &std::get<Frame>(*v);
+      if (const auto* v = in(1)) inputs.zones = &std::get<ZoneList>(*v);
+      if (const auto* v = in(2)) inputs.tracks = &std::get<TrackList>(*v);
+      if (const auto* v = in(3)) inputs.occupancy = &std::get<OccupancyResult>(*v);
+      inputs.input_fault = input_fault;
+      Decision& decision = std::get<Decision>(out(0));
+      const Status status = static_cast<DecisionStage&>(*node.stage).decide(inputs, decision);
+      // Never land on missing or invalid input, whatever the plugin said.
+      if (status.isOk() && !input_fault.empty() && isLandingState(decision.state) && decision.state != MissionState::kLanded) {
+        decision.state = MissionState::kHold;
+        decision.setpoint = Setpoint{};
+        decision.reason = "hold (runner override): " + input_fault;
+      }
+      if (status.isOk() && decision.reason.empty()) decision.reason = "no reason given by the decision stage";
+      return status;
+    }
+    case StageKind::kSink:
+      break;
+  }
+  return Status::error("not a processing stage");
+}
+
+Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
+  timing.stage = node.name;
+  for (int slot : node.outputs) {
+    clearForReuse(slots[slot].value);
+    slots[slot].valid = false;
+    slots[slot].error.clear();
+  }
+  // Inputs that are wired but invalid this frame (their producer failed or was skipped).
+  std::string input_fault;
+  for (std::size_t i = 0; i < node.inputs.size(); ++i) {
+    const int slot = node.inputs[i];
+    if (slot < 0 || node.delayed[i] || slots[slot].valid) continue;
+    if (!input_fault.empty()) input_fault += "; ";
+    input_fault += fmt::format("input '{}' ({}) invalid: {}", node.input_names[i], slots[slot].name, slots[slot].error);
+  }
+  if (!input_fault.empty() && node.kind != StageKind::kDecision) {
+    timing.status = Status::invalidInput("skipped: " + input_fault);
+    for (int slot : node.outputs) slots[slot].error = timing.status.message();
+    return timing.status;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  Status status;
+  try {
+    status = callStage(node, input_fault);
+  } catch (const std::exception& e) {
+    status = Status::error(fmt::format("stage '{}' ({}) threw: {}", node.name, node.type_id, e.what()));
+  } catch (...) {
+    status = Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", node.name, node.type_id));
+  }
+  timing.duration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  timing.status = status;
+  if (status.isOk()) {
+    for (int slot : node.outputs) slots[slot].valid = true;
+    // A source without ground truth leaves truth.valid false: the stream is then invalid.
+    if (node.kind == StageKind::kSource && !std::get<GroundTruth>(slots[node.outputs[1]].value).valid) {
+      slots[node.outputs[1]].valid = false;
+      slots[node.outputs[1]].error = "source provides no ground truth";
+    }
+  } else if (!status.isEndOfStream()) {
+    const std::string message = status.message().rfind("stage '", 0) == 0
+                                    ? status.message()
+                                    : fmt::format("stage '{}' ({}): {}", node.name, node.type_id, status.message());
+    for (int slot : node.outputs) slots[slot].error = message;
+    if (node.kind == StageKind::kDecision) failSafeDecision(node, "hold: decision stage failed: " + message);
+  }
+  return status;
+}
+
+Status Pipeline::processFrame() {
+  Impl& p = *impl_;
+  p.record.streams.clear();
+  p.record.timings.resize(p.nodes.size() - std::count_if(p.nodes.begin(), p.nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
+  std::size_t timing_index = 0;
+  for (Node& node : p.nodes) {
+    if (node.kind == StageKind::kSink) continue;
+    if (node.kind == StageKind::kSource) {
+      const int feedback = node.inputs.empty() ? -1 : node.inputs[0];
+      if (feedback >= 0 && p.slots[feedback].valid) {
+        try {
+          static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(p.slots[feedback].value));
+        } catch (const std::exception& e) {
+          return Status::error(fmt::format("stage '{}' ({}) threw on feedback: {}", node.name, node.type_id, e.what()));
+        }
+      }
+      for (Slot& slot : p.slots) slot.valid = false;  // a new frame: nothing downstream is valid yet
+    }
+    StageTiming& timing = p.record.timings[timing_index++];
+    const Status status = p.runNode(node, timing);
+    if (node.kind == StageKind::kSource) {
+      if (status.isEndOfStream()) return status;
+      if (!status.isOk()) {
+        if (++p.consecutive_source_failures >= 10)
+          return Status::error(fmt::format("source '{}' failed 10 frames in a row: {}", node.name, status.message()));
+      } else {
+        p.consecutive_source_failures = 0;
+        const Frame& frame = std::get<Frame>(p.slots[node.outputs[0]].value);
+        p.record.sequence = frame.sequence;
+        p.record.time_s = frame.time_s;
+      }
+    }
+  }
+  for (const Slot& slot : p.slots)
+    p.record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
+  for (Node& node : p.nodes) {
+    if (node.kind != StageKind::kSink) continue;
+    Status status;
+    try {
+      status = static_cast<SinkStage&>(*node.stage).write(p.record);
+    } catch (const std::exception& e) {
+      status = Status::error(e.what());
+    }
+    if (!status.isOk()) return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+  }
+  return Status::ok();
+}
+
+const FrameRecord& Pipeline::lastRecord() const { return impl_->record; }
+
+const StreamView* Pipeline::findStream(const std::string& name) const {
+  for (const auto& view : impl_->record.streams)
+    if (view.name == name) return &view;
+  return nullptr;
+}
+
+std::vector<std::string> Pipeline::stageNames() const {
+  std::vector<std::string> names;
+  for (const auto& node : impl_->nodes) names.push_back(node.name);
+  return names;
+}
+
+namespace {
+template <typename Nodes>
+auto& findNode(Nodes& nodes, const std::string& name) {
+  for (auto& node : nodes)
+    if (node.name == name) return node;
+  throw std::out_of_range("no stage named " + name);
+}
+}  // namespace
+
+StageKind Pipeline::stageKind(const std::string& stage) const { return findNode(impl_->nodes, stage).kind; }
+const std::string& Pipeline::stageType(const std::string& stage) const { return findNode(impl_->nodes, stage).type_id; }
+Stage* Pipeline::stage(const std::string& name) const { return findNode(impl_->nodes, name).stage.get(); }
+
+std::string Pipeline::inputStream(const std::string& stage, const std::string& port) const {
+  const Node& node = findNode(impl_->nodes, stage);
+  for (std::size_t i = 0; i < node.input_names.size(); ++i)
+    if (node.input_names[i] == port && node.inputs[i] >= 0) return impl_->slots[node.inputs[i]].name;
+  return {};
+}
+
+const std::string& Pipeline::file() const { return impl_->graph.file; }
+const PluginLoader& Pipeline::loader() const { return *impl_->loader; }
+
+Status Pipeline::openSinks(const std::string& output_dir) {
+  std::error_code ec;
+  fs::create_directories(output_dir, ec);
+  if (ec) return Status::error(fmt::format("cannot create output directory {}: {}", output_dir, ec.message()));
+  const RunInfo info{impl_->graph.file, output_dir};
+  for (Node& node : impl_->nodes) {
+    if (node.kind != StageKind::kSink) continue;
+    Status status;
+    try {
+      status = static_cast<SinkStage&>(*node.stage).open(info);
+    } catch (const std::exception& e) {
+      status = Status::error(e.what());
+    }
+    if (!status.isOk()) return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+  }
+  impl_->sinks_open = true;
+  return Status::ok();
+}
+
+Status Pipeline::closeSinks(const RunSummary& summary) {
+  if (!impl_->sinks_open) return Status::ok();
+  impl_->sinks_open = false;
+  Status result;
+  for (Node& node : impl_->nodes) {
+    if (node.kind != StageKind::kSink) continue;
+    try {
+      const Status status = static_cast<SinkStage&>(*node.stage).close(summary);
+      if (!status.isOk() && result.isOk()) result = Status::error(fmt::format("sink '{}': {}", node.name, status.message()));
+    } catch (const std::exception& e) {
+      if (result.isOk()) result = Status::error(fmt::format("sink '{}' threw on close: {}", node.name, e.what()));
+    }
+  }
+  return result;
+}
+
+void Pipeline::reset() {
+  for (Node& node : impl_->nodes)
+    if (node.stage) node.stage->reset();
+  for (Slot& slot : impl_->slots) slot.valid = false;
+  impl_->consecutive_source_failures = 0;
+}
+
+}  // namespace safeland

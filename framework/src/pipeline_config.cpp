@@ -1,0 +1,449 @@
+// Parsing and validation of pipeline YAML files. Every problem is collected (never the first one
+// only) with file:line:col, and unknown keys are errors with a "did you mean" hint.
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include "pipeline_graph.hpp"
+
+namespace safeland::detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kSchemaVersion = 1;
+
+struct Wire {
+  std::string port;
+  std::string stream;
+  SourceLocation where;
+};
+
+struct RawParam {
+  std::string name;
+  YAML::Node value;
+  SourceLocation where;
+  std::string base_dir;  ///< for relative paths
+};
+
+struct RawStage {
+  std::string name;
+  SourceLocation where;
+  std::string plugin;
+  SourceLocation plugin_where;
+  std::vector<Wire> inputs;
+  std::vector<Wire> outputs;
+  std::vector<RawParam> params;
+  bool has_inputs_key = false;
+};
+
+class Parser {
+ public:
+  Parser(std::string file, std::vector<ConfigError>& errors) : file_(std::move(file)), errors_(errors) {
+    base_dir_ = fs::absolute(fs::path(file_)).parent_path().string();
+  }
+
+  SourceLocation at(const YAML::Node& node) const {
+    const YAML::Mark mark = node.Mark();
+    return {file_, mark.line + 1, mark.column + 1};
+  }
+  void error(const SourceLocation& where, std::string message) { errors_.push_back({where, std::move(message)}); }
+
+  void unknownKey(const YAML::Node& key, const std::string& context, const std::vector<std::string>& known) {
+    const std::string name = key.Scalar();
+    std::string message = fmt::format("unknown key '{}' in {}", name, context);
+    if (const std::string hint = didYouMean(name, known); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+    else message += fmt::format(" (allowed: {})", fmt::join(known, ", "));
+    error(at(key), message);
+  }
+
+  bool parse(const std::string& text, std::vector<RawStage>& stages, std::vector<std::string>& plugin_paths) {
+    YAML::Node root;
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::Exception& e) {
+      error({file_, e.mark.line + 1, e.mark.column + 1}, "YAML syntax error: " + e.msg);
+      return false;
+    }
+    if (!root.IsMap()) {
+      error({file_, 0, 0}, "a pipeline file must be a YAML mapping with schema_version and stages");
+      return false;
+    }
+    const std::vector<std::string> top_keys = {"schema_version", "description", "plugin_paths", "stages"};
+    bool have_version = false, have_stages = false;
+    for (auto it = root.begin(); it != root.end(); ++it) {
+      const std::string key = it->first.Scalar();
+      const YAML::Node& value = it->second;
+      if (key == "schema_version") {
+        have_version = true;
+        int version = 0;
+        try {
+          version = value.as<int>();
+        } catch (const YAML::Exception&) {
+          error(at(value), "schema_version must be an integer");
+          continue;
+        }
+        if (version != kSchemaVersion)
+          error(at(value), fmt::format("unsupported schema_version {} (this safeland reads {})", version, kSchemaVersion));
+      } else if (key == "description") {
+        if (!value.IsScalar()) error(at(value), "description must be a string");
+      } else if (key == "plugin_paths") {
+        if (!value.IsSequence()) {
+          error(at(value), "plugin_paths must be a list of directories");
+          continue;
+        }
+        for (const auto& entry : value) {
+          if (!entry.IsScalar()) {
+            error(at(entry), "plugin_paths entries must be strings");
+            continue;
+          }
+          fs::path p = entry.Scalar();
+          plugin_paths.push_back((p.is_absolute() ? p : fs::path(base_dir_) / p).lexically_normal().string());
+        }
+      } else if (key == "stages") {
+        have_stages = true;
+        parseStages(value, stages);
+      } else {
+        unknownKey(it->first, "the pipeline file", top_keys);
+      }
+    }
+    if (!have_version) error({file_, 1, 1}, "missing 'schema_version' (add 'schema_version: 1')");
+    if (!have_stages) error({file_, 1, 1}, "missing 'stages'");
+    return true;
+  }
+
+ private:
+  void parseWires(const YAML::Node& node, const std::string& what, const std::string& stage, std::vector<Wire>& wires) {
+    if (!node.IsMap()) {
+      error(at(node), fmt::format("{} of stage '{}' must map port names to stream names, e.g. {{frame: camera.frame}}", what, stage));
+      return;
+    }
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      if (!it->second.IsScalar()) {
+        error(at(it->second), fmt::format("{} '{}' of stage '{}' must name one stream", what, it->first.Scalar(), stage));
+        continue;
+      }
+      wires.push_back({it->first.Scalar(), it->second.Scalar(), at(it->second)});
+    }
+  }
+
+  void parseStages(const YAML::Node& node, std::vector<RawStage>& stages) {
+    if (!node.IsMap()) {
+      error(at(node), "stages must be a mapping from stage instance names to stage blocks");
+      return;
+    }
+    const std::vector<std::string> stage_keys = {"plugin", "inputs", "outputs", "params"};
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      RawStage stage;
+      stage.name = it->first.Scalar();
+      stage.where = at(it->first);
+      if (stage.name.empty() || stage.name.find_first_of(". =") != std::string::npos)
+        error(stage.where, fmt::format("stage name '{}' must be non-empty and contain no '.', ' ' or '='", stage.name));
+      const YAML::Node& block = it->second;
+      if (!block.IsMap()) {
+        error(at(block), fmt::format("stage '{}' must be a mapping with at least 'plugin:'", stage.name));
+        continue;
+      }
+      for (auto kv = block.begin(); kv != block.end(); ++kv) {
+        const std::string key = kv->first.Scalar();
+        const YAML::Node& value = kv->second;
+        if (key == "plugin") {
+          if (!value.IsScalar()) error(at(value), "plugin must be a type id such as safeland.detector.canny_plz");
+          else {
+            stage.plugin = value.Scalar();
+            stage.plugin_where = at(value);
+          }
+        } else if (key == "inputs") {
+          stage.has_inputs_key = true;
+          parseWires(value, "input", stage.name, stage.inputs);
+        } else if (key == "outputs") {
+          parseWires(value, "output", stage.name, stage.outputs);
+        } else if (key == "params") {
+          if (value.IsNull()) continue;
+          if (!value.IsMap()) {
+            error(at(value), fmt::format("params of stage '{}' must be a mapping", stage.name));
+            continue;
+          }
+          for (auto p = value.begin(); p != value.end(); ++p)
+            stage.params.push_back({p->first.Scalar(), p->second, at(p->first), base_dir_});
+        } else {
+          unknownKey(kv->first, fmt::format("stage '{}'", stage.name), stage_keys);
+        }
+      }
+      if (stage.plugin.empty() && block.IsMap() && !block["plugin"]) error(stage.where, fmt::format("stage '{}' has no 'plugin:'", stage.name));
+      stages.push_back(std::move(stage));
+    }
+  }
+
+  std::string file_;
+  std::string base_dir_;
+  std::vector<ConfigError>& errors_;
+};
+
+void applyOverrides(const std::vector<std::string>& overrides, std::vector<RawStage>& stages,
+                    std::vector<ConfigError>& errors) {
+  std::vector<std::string> stage_names;
+  for (const auto& s : stages) stage_names.push_back(s.name);
+  const std::string cwd = fs::current_path().string();
+  for (const auto& text : overrides) {
+    const SourceLocation where{"--set " + text, 0, 0};
+    const auto eq = text.find('=');
+    const auto dot = text.find('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
+      errors.push_back({where, "expected --set stage.param=value"});
+      continue;
+    }
+    const std::string stage_name = text.substr(0, dot);
+    const std::string param = text.substr(dot + 1, eq - dot - 1);
+    const std::string value = text.substr(eq + 1);
+    auto it = std::find_if(stages.begin(), stages.end(), [&](const RawStage& s) { return s.name == stage_name; });
+    if (it == stages.end()) {
+      std::string message = fmt::format("no stage named '{}'", stage_name);
+      if (const auto hint = didYouMean(stage_name, stage_names); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+      errors.push_back({where, message});
+      continue;
+    }
+    YAML::Node node;
+    try {
+      node = YAML::Load(value);
+    } catch (const YAML::Exception& e) {
+      errors.push_back({where, "value is not valid YAML: " + e.msg});
+      continue;
+    }
+    if (value.empty()) node = YAML::Node(std::string());
+    auto p = std::find_if(it->params.begin(), it->params.end(), [&](const RawParam& r) { return r.name == param; });
+    if (p != it->params.end()) *p = {param, node, where, cwd};
+    else it->params.push_back({param, node, where, cwd});
+  }
+}
+
+std::string convertParam(const ParamSpec& spec, const RawParam& raw, ParamValue& out) {
+  const YAML::Node& node = raw.value;
+  if (!node.IsScalar()) return fmt::format("expected a {} value, got a {}", toString(spec.type), node.IsSequence() ? "list" : node.IsMap() ? "mapping" : "null");
+  try {
+    switch (spec.type) {
+      case ParamType::kBool: out = node.as<bool>(); break;
+      case ParamType::kInt: out = node.as<long long>(); break;
+      case ParamType::kDouble: out = node.as<double>(); break;
+      case ParamType::kString: out = node.Scalar(); break;
+      case ParamType::kPath: {
+        fs::path p = node.Scalar();
+        out = p.empty() || p.is_absolute() ? p.string() : (fs::path(raw.base_dir) / p).lexically_normal().string();
+        break;
+      }
+    }
+  } catch (const YAML::Exception&) {
+    return fmt::format("'{}' is not a valid {}", node.Scalar(), toString(spec.type));
+  }
+  return checkParamValue(spec, out);
+}
+
+}  // namespace
+
+bool buildGraph(const std::string& yaml_text, const std::string& file, const LoadOptions& options,
+                PluginLoader& loader, Graph& graph, std::vector<ConfigError>& errors) {
+  const std::size_t errors_before = errors.size();
+  graph.file = file;
+  std::vector<RawStage> raw;
+  Parser parser(file, errors);
+  if (!parser.parse(yaml_text, raw, graph.plugin_paths)) return false;
+  applyOverrides(options.overrides, raw, errors);
+
+  loader.loadDirectories(pluginSearchPath(options.plugin_paths, graph.plugin_paths));
+
+  // Stages: plugin types and parameters.
+  std::set<std::string> seen_names;
+  const std::vector<std::string> known_ids = loader.typeIds();
+  std::vector<GraphStage> stages;
+  for (const auto& r : raw) {
+    GraphStage g;
+    g.name = r.name;
+    g.type_id = r.plugin;
+    g.where = r.where;
+    if (!seen_names.insert(r.name).second) errors.push_back({r.where, fmt::format("stage '{}' is defined twice", r.name)});
+    if (!r.plugin.empty()) {
+      g.type = loader.find(r.plugin);
+      if (!g.type) {
+        std::string message = fmt::format("stage '{}': unknown plugin '{}'", r.name, r.plugin);
+        if (const auto hint = didYouMean(r.plugin, known_ids); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+        message += fmt::format("; searched: {}", fmt::join(loader.searchedDirectories(), ":"));
+        errors.push_back({r.plugin_where, message});
+      }
+    }
+    if (g.type) {
+      const auto& schema = g.type->descriptor.params;
+      Params params = Params::defaults(schema, r.name);
+      std::vector<std::string> names;
+      for (const auto& spec : schema) names.push_back(spec.name);
+      for (const auto& p : r.params) {
+        auto spec = std::find_if(schema.begin(), schema.end(), [&](const ParamSpec& s) { return s.name == p.name; });
+        if (spec == schema.end()) {
+          std::string message = fmt::format("stage '{}': unknown parameter '{}' for {}", r.name, p.name, r.plugin);
+          if (const auto hint = didYouMean(p.name, names); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+          errors.push_back({p.where, message});
+          continue;
+        }
+        ParamValue value;
+        if (const std::string problem = convertParam(*spec, p, value); !problem.empty()) {
+          const std::string unit = spec->unit.empty() ? "" : fmt::format(" [{}]", spec->unit);
+          errors.push_back({p.where, fmt::format("stage '{}': parameter '{}'{}: {}", r.name, p.name, unit, problem)});
+          continue;
+        }
+        params.set(p.name, value);
+      }
+      g.params = std::move(params);
+    }
+    stages.push_back(std::move(g));
+  }
+
+  // Streams: one producer each.
+  std::map<std::string, int> stream_index;
+  for (std::size_t s = 0; s < stages.size(); ++s) {
+    if (!stages[s].type) continue;
+    const auto& outputs = stages[s].type->descriptor.outputs;
+    std::vector<std::string> port_names;
+    for (const auto& port : outputs) port_names.push_back(port.name);
+    for (const auto& wire : raw[s].outputs)
+      if (std::none_of(outputs.begin(), outputs.end(), [&](const PortSpec& p) { return p.name == wire.port; })) {
+        std::string message = fmt::format("stage '{}' ({}) has no output port '{}'", stages[s].name, stages[s].type_id, wire.port);
+        if (const auto hint = didYouMean(wire.port, port_names); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+        errors.push_back({wire.where, message});
+      }
+    for (const auto& port : outputs) {
+      std::string name = stages[s].name + "." + port.name;
+      SourceLocation where = stages[s].where;
+      for (const auto& wire : raw[s].outputs)
+        if (wire.port == port.name) {
+          name = wire.stream;
+          where = wire.where;
+        }
+      if (auto it = stream_index.find(name); it != stream_index.end()) {
+        errors.push_back({where, fmt::format("stream '{}' has two producers: stage '{}' and stage '{}'", name,
+                                             graph.streams[it->second].producer >= 0 ? stages[graph.streams[it->second].producer].name : "?",
+                                             stages[s].name)});
+        stages[s].output_streams.push_back(it->second);
+        continue;
+      }
+      stream_index[name] = static_cast<int>(graph.streams.size());
+      stages[s].output_streams.push_back(static_cast<int>(graph.streams.size()));
+      graph.streams.push_back({name, port.type, static_cast<int>(s)});
+    }
+  }
+
+  // Inputs: ports exist, streams exist, types match, required ports connected.
+  std::vector<std::string> stream_names;
+  for (const auto& st : graph.streams) stream_names.push_back(st.name);
+  int sources = 0;
+  for (std::size_t s = 0; s < stages.size(); ++s) {
+    GraphStage& g = stages[s];
+    if (!g.type) continue;
+    const auto& d = g.type->descriptor;
+    if (d.kind == StageKind::kSource) ++sources;
+    if (d.kind == StageKind::kSink && !raw[s].inputs.empty()) {
+      errors.push_back({raw[s].inputs.front().where, fmt::format("stage '{}' is a sink: sinks see every stream and take no inputs", g.name)});
+      continue;
+    }
+    g.input_streams.assign(d.inputs.size(), -1);
+    std::vector<std::string> port_names;
+    for (const auto& port : d.inputs) port_names.push_back(port.name);
+    for (const auto& wire : raw[s].inputs) {
+      auto port = std::find_if(d.inputs.begin(), d.inputs.end(), [&](const PortSpec& p) { return p.name == wire.port; });
+      if (port == d.inputs.end()) {
+        std::string message = fmt::format("stage '{}' ({}) has no input port '{}'", g.name, g.type_id, wire.port);
+        if (const auto hint = didYouMean(wire.port, port_names); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+        else message += fmt::format(" (inputs: {})", fmt::join(port_names, ", "));
+        errors.push_back({wire.where, message});
+        continue;
+      }
+      auto stream = stream_index.find(wire.stream);
+      if (stream == stream_index.end()) {
+        std::string message = fmt::format("stage '{}': input '{}' names stream '{}', which no stage produces", g.name, wire.port, wire.stream);
+        if (const auto hint = didYouMean(wire.stream, stream_names); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
+        errors.push_back({wire.where, message});
+        continue;
+      }
+      const GraphStream& st = graph.streams[stream->second];
+      if (st.type != port->type) {
+        errors.push_back({wire.where, fmt::format("stage '{}': input '{}' expects {}, but stream '{}' carries {}", g.name,
+                                                  wire.port, toString(port->type), wire.stream, toString(st.type))});
+        continue;
+      }
+      g.input_streams[port - d.inputs.begin()] = stream->second;
+    }
+    for (std::size_t i = 0; i < d.inputs.size(); ++i)
+      if (!d.inputs[i].optional && g.input_streams[i] < 0 &&
+          std::none_of(raw[s].inputs.begin(), raw[s].inputs.end(), [&](const Wire& w) { return w.port == d.inputs[i].name; }))
+        errors.push_back({g.where, fmt::format("stage '{}' ({}): input '{}' ({}) is not connected", g.name, g.type_id,
+                                               d.inputs[i].name, toString(d.inputs[i].type))});
+  }
+  if (sources != 1 && errors.size() == errors_before)
+    errors.push_back({{file, 0, 0}, fmt::format("a pipeline needs exactly one source stage, found {}", sources)});
+
+  if (errors.size() != errors_before) return false;
+
+  // Execution order: topological over non-delayed edges (Kahn), sinks last; a leftover is a cycle.
+  const std::size_t n = stages.size();
+  std::vector<std::vector<int>> consumers(n);
+  std::vector<int> pending(n, 0);
+  for (std::size_t s = 0; s < n; ++s)
+    for (std::size_t i = 0; i < stages[s].input_streams.size(); ++i) {
+      const int stream = stages[s].input_streams[i];
+      if (stream < 0 || stages[s].type->descriptor.inputs[i].delayed) continue;
+      consumers[graph.streams[stream].producer].push_back(static_cast<int>(s));
+      ++pending[s];
+    }
+  std::vector<int> order;
+  for (std::size_t s = 0; s < n; ++s)
+    if (pending[s] == 0 && stages[s].type->descriptor.kind != StageKind::kSink) order.push_back(static_cast<int>(s));
+  for (std::size_t k = 0; k < order.size(); ++k)
+    for (int c : consumers[order[k]])
+      if (--pending[c] == 0) order.push_back(c);
+  if (order.size() + std::count_if(stages.begin(), stages.end(), [](const GraphStage& g) { return g.type->descriptor.kind == StageKind::kSink; }) != n) {
+    std::vector<std::string> cycle;
+    for (std::size_t s = 0; s < n; ++s)
+      if (pending[s] > 0) cycle.push_back(stages[s].name);
+    errors.push_back({stages[0].where, fmt::format("the stages {} form a cycle (only a source's 'feedback' input may close a loop)",
+                                                   fmt::join(cycle, ", "))});
+    return false;
+  }
+  for (std::size_t s = 0; s < n; ++s)
+    if (stages[s].type->descriptor.kind == StageKind::kSink) order.push_back(static_cast<int>(s));
+
+  // Renumber into execution order.
+  std::vector<int> new_index(n);
+  for (std::size_t k = 0; k < n; ++k) new_index[order[k]] = static_cast<int>(k);
+  for (auto& st : graph.streams) st.producer = new_index[st.producer];
+  graph.stages.clear();
+  for (int s : order) graph.stages.push_back(std::move(stages[s]));
+  return true;
+}
+
+}  // namespace safeland::detail
+
+namespace safeland {
+
+std::string defaultPluginDirectory();
+
+std::vector<std::string> pluginSearchPath(const std::vector<std::string>& command_line_paths,
+                                          const std::vector<std::string>& yaml_paths) {
+  std::vector<std::string> path = command_line_paths;
+  path.insert(path.end(), yaml_paths.begin(), yaml_paths.end());
+  if (const char* env = std::getenv("SAFELAND_PLUGIN_PATH")) {
+    std::string list = env;
+    std::size_t start = 0;
+    while (start <= list.size()) {
+      const std::size_t end = std::min(list.find(':', start), list.size());
+      if (end > start) path.push_back(list.substr(start, end - start));
+      start = end + 1;
+    }
+  }
+  path.push_back(defaultPluginDirectory());
+  return path;
+}
+
+}  // namespace safeland

@@ -1,0 +1,41 @@
+#pragma once
+// Internal: the pipeline graph after parsing and validation, before stages are constructed.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "safeland/framework/config_error.hpp"
+#include "safeland/framework/pipeline.hpp"
+#include "safeland/framework/plugin_loader.hpp"
+
+namespace safeland::detail {
+
+struct GraphStream {
+  std::string name;  ///< "<stage>.<port>" unless renamed under outputs:
+  StreamType type = StreamType::kFrame;
+  int producer = -1;  ///< index into GraphStage
+};
+
+struct GraphStage {
+  std::string name;
+  std::string type_id;
+  SourceLocation where;
+  const PluginLoader::LoadedType* type = nullptr;
+  Params params;
+  std::vector<int> input_streams;   ///< per descriptor input port, -1 = not wired
+  std::vector<int> output_streams;  ///< per descriptor output port
+};
+
+struct Graph {
+  std::string file;
+  std::vector<std::string> plugin_paths;  ///< from the YAML, absolute
+  std::vector<GraphStage> stages;         ///< in execution order (sources first, sinks last)
+  std::vector<GraphStream> streams;
+};
+
+/// Parse YAML text, apply overrides, load plugins from the search path into `loader`, validate
+/// everything. Returns false with every problem in `errors`.
+bool buildGraph(const std::string& yaml_text, const std::string& file, const LoadOptions& options,
+                PluginLoader& loader, Graph& graph, std::vector<ConfigError>& errors);
+
+}  // namespace safeland::detail

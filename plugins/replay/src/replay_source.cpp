@@ -1,0 +1,255 @@
+// safeland.source.replay: recorded frames from an image folder or a video file, with optional
+// telemetry (CSV) and optional depth frames. Errors name the file and the row.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+
+namespace {
+
+using namespace safeland;
+namespace fs = std::filesystem;
+
+bool isImageFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" ||
+         ext == ".exr";
+}
+
+std::vector<std::string> splitCsvLine(const std::string& line) {
+  std::vector<std::string> cells;
+  std::string cell;
+  std::istringstream in(line);
+  while (std::getline(in, cell, ',')) {
+    cell.erase(0, cell.find_first_not_of(" \t\r"));
+    cell.erase(cell.find_last_not_of(" \t\r") + 1);
+    cells.push_back(cell);
+  }
+  if (!line.empty() && line.back() == ',') cells.emplace_back();
+  return cells;
+}
+
+/// One telemetry row: what the CSV says about one frame.
+struct TelemetryRow {
+  double time_s = NAN, altitude_m = NAN, fx_px = NAN, x_m = NAN, y_m = NAN, yaw_rad = NAN;
+};
+
+class ReplaySource final : public SourceStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kSource, "safeland.source.replay",
+        "recorded frames: image folder or video file, optional telemetry CSV and depth frames",
+        {ParamSpec::path("input", "", "image folder (sorted by name) or video file (required)"),
+         ParamSpec::real("fps", 10.0, "Hz", "frame rate for image folders without a telemetry time column").range(0.01, 1000),
+         ParamSpec::real("fx_px", -1.0, "px", "focal length; -1 = from the telemetry column fx_column"),
+         ParamSpec::real("altitude_m", -1.0, "m", "fixed height above ground; -1 = from telemetry, or none"),
+         ParamSpec::path("telemetry_csv", "", "CSV with a header row; one row per frame, matched by file name or order"),
+         ParamSpec::text("file_column", "file", "CSV column with the image file name (matched by name when present)"),
+         ParamSpec::text("time_column", "time_s", "CSV column: time in seconds (optional)"),
+         ParamSpec::text("altitude_column", "altitude_m", "CSV column: height above ground in metres"),
+         ParamSpec::text("fx_column", "fx_px", "CSV column: focal length in pixels (optional)"),
+         ParamSpec::text("x_column", "x_m", "CSV column: ground x position in metres (optional)"),
+         ParamSpec::text("y_column", "y_m", "CSV column: ground y position in metres (optional)"),
+         ParamSpec::text("yaw_column", "yaw_rad", "CSV column: yaw in radians (optional)"),
+         ParamSpec::path("depth", "", "folder of depth frames, matched by file stem or order (optional)"),
+         ParamSpec::real("depth_scale_m", 0.001, "m", "metres per unit of 16-bit depth PNGs (float images are metres)").range(1e-9, 1e3),
+         ParamSpec::integer("start_frame", 0, "frames", "skip this many frames first").atLeast(0),
+         ParamSpec::integer("frame_step", 1, "frames", "use every n-th frame").atLeast(1),
+         ParamSpec::integer("max_frames", -1, "frames", "stop after this many frames; -1 = all").atLeast(-1)});
+  }
+
+  Status configure(const Params& params) override {
+    params_ = params;
+    const std::string input = params.getString("input");
+    if (input.empty()) return Status::invalidInput("parameter 'input' is required (an image folder or a video file)");
+    std::error_code ec;
+    if (fs::is_directory(input, ec)) {
+      for (const auto& entry : fs::directory_iterator(input, ec))
+        if (entry.is_regular_file() && isImageFile(entry.path())) images_.push_back(entry.path().string());
+      std::sort(images_.begin(), images_.end());
+      if (images_.empty()) return Status::invalidInput(fmt::format("input {}: no image files in this folder", input));
+    } else if (fs::is_regular_file(input, ec)) {
+      if (!video_.open(input)) return Status::invalidInput(fmt::format("input {}: cannot open as a video", input));
+      video_fps_ = video_.get(cv::CAP_PROP_FPS);
+    } else {
+      return Status::invalidInput(fmt::format("input {}: no such file or folder", input));
+    }
+    input_ = input;
+    if (const std::string csv = params.getString("telemetry_csv"); !csv.empty())
+      if (Status s = loadTelemetry(csv); !s.isOk()) return s;
+    if (const std::string depth = params.getString("depth"); !depth.empty()) {
+      if (!fs::is_directory(depth, ec)) return Status::invalidInput(fmt::format("depth {}: not a folder", depth));
+      for (const auto& entry : fs::directory_iterator(depth, ec))
+        if (entry.is_regular_file() && isImageFile(entry.path())) depth_files_.push_back(entry.path().string());
+      std::sort(depth_files_.begin(), depth_files_.end());
+      if (depth_files_.empty()) return Status::invalidInput(fmt::format("depth {}: no depth images", depth));
+    }
+    if (params.getDouble("fx_px") <= 0 && telemetry_.empty() && by_file_.empty())
+      return Status::invalidInput("no focal length: set fx_px or give a telemetry_csv with an fx column");
+    reset();
+    return Status::ok();
+  }
+
+  void reset() override {
+    index_ = 0;
+    emitted_ = 0;
+    if (video_.isOpened()) video_.set(cv::CAP_PROP_POS_FRAMES, 0);
+  }
+
+  Status read(Frame& frame, GroundTruth& truth) override {
+    truth.valid = false;
+    const long long max_frames = params_.getInt("max_frames");
+    if (max_frames >= 0 && emitted_ >= max_frames) return Status::endOfStream();
+    const long long step = params_.getInt("frame_step");
+    const long long target = params_.getInt("start_frame") + emitted_ * step;
+
+    std::string name;
+    cv::Mat image;
+    if (!images_.empty()) {
+      if (target >= static_cast<long long>(images_.size())) return Status::endOfStream();
+      name = images_[target];
+      image = cv::imread(name, cv::IMREAD_COLOR);
+      if (image.empty()) return Status::invalidInput(fmt::format("{}: cannot read image", name));
+    } else {
+      while (index_ <= target) {
+        if (!video_.read(image)) return Status::endOfStream();
+        ++index_;
+      }
+      name = fmt::format("{}#{}", input_, target);
+    }
+    const TelemetryRow* row = telemetryFor(target, name);
+    if ((!telemetry_.empty() || !by_file_.empty()) && !row)
+      return Status::invalidInput(fmt::format("{}: no row for frame {} ({}) in {}", params_.getString("telemetry_csv"),
+                                              target, fs::path(name).filename().string(), params_.getString("telemetry_csv")));
+    const double fps = video_.isOpened() && video_fps_ > 0 ? video_fps_ : params_.getDouble("fps");
+    frame.sequence = emitted_;
+    frame.time_s = row && std::isfinite(row->time_s) ? row->time_s : target / fps;
+    frame.image_bgr = image;
+    double fx = params_.getDouble("fx_px");
+    if (fx <= 0 && row) fx = row->fx_px;
+    if (!(fx > 0)) return Status::invalidInput(fmt::format("{}: no focal length for frame {}", name, target));
+    frame.intrinsics = makeIntrinsics(image.cols, image.rows, fx);
+    double altitude = params_.getDouble("altitude_m");
+    if (altitude <= 0 && row) altitude = row->altitude_m;
+    frame.rangefinder_altitude_m.reset();
+    frame.vehicle = VehicleState{};
+    if (altitude > 0) {
+      frame.rangefinder_altitude_m = altitude;
+      frame.vehicle.valid = true;
+      frame.vehicle.position_m = {row && std::isfinite(row->x_m) ? row->x_m : 0.0,
+                                  row && std::isfinite(row->y_m) ? row->y_m : 0.0, altitude};
+      frame.vehicle.yaw_rad = row && std::isfinite(row->yaw_rad) ? row->yaw_rad : 0.0;
+    }
+    frame.depth_m.release();
+    if (!depth_files_.empty()) {
+      if (Status s = readDepth(target, name, image.size(), frame.depth_m); !s.isOk()) return s;
+    }
+    ++emitted_;
+    return Status::ok();
+  }
+
+ private:
+  Status loadTelemetry(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) return Status::invalidInput(fmt::format("telemetry_csv {}: cannot open", path));
+    std::string line;
+    if (!std::getline(in, line)) return Status::invalidInput(fmt::format("telemetry_csv {}: empty file", path));
+    const std::vector<std::string> header = splitCsvLine(line);
+    auto column = [&](const std::string& param) -> int {
+      const auto it = std::find(header.begin(), header.end(), params_.getString(param));
+      return it == header.end() ? -1 : static_cast<int>(it - header.begin());
+    };
+    const int file_col = column("file_column"), time_col = column("time_column"), alt_col = column("altitude_column"),
+              fx_col = column("fx_column"), x_col = column("x_column"), y_col = column("y_column"),
+              yaw_col = column("yaw_column");
+    if (alt_col < 0 && params_.getDouble("altitude_m") <= 0)
+      return Status::invalidInput(fmt::format("telemetry_csv {}: no column '{}' (columns: {})", path,
+                                              params_.getString("altitude_column"), fmt::join(header, ", ")));
+    int row_number = 1;
+    while (std::getline(in, line)) {
+      ++row_number;
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      const std::vector<std::string> cells = splitCsvLine(line);
+      if (cells.size() != header.size())
+        return Status::invalidInput(fmt::format("telemetry_csv {}: row {} has {} cells, the header has {}", path,
+                                                row_number, cells.size(), header.size()));
+      TelemetryRow row;
+      auto number = [&](int col, double& out) -> bool {
+        if (col < 0 || cells[col].empty()) return true;
+        try {
+          std::size_t used = 0;
+          out = std::stod(cells[col], &used);
+          return used == cells[col].size();
+        } catch (const std::exception&) {
+          return false;
+        }
+      };
+      for (auto [col, out] : {std::pair{time_col, &row.time_s}, {alt_col, &row.altitude_m}, {fx_col, &row.fx_px},
+                              {x_col, &row.x_m}, {y_col, &row.y_m}, {yaw_col, &row.yaw_rad}})
+        if (!number(col, *out))
+          return Status::invalidInput(fmt::format("telemetry_csv {}: row {}, column '{}': '{}' is not a number", path,
+                                                  row_number, header[col], cells[col]));
+      if (file_col >= 0) by_file_[cells[file_col]] = row;
+      else telemetry_.push_back(row);
+    }
+    if (telemetry_.empty() && by_file_.empty()) return Status::invalidInput(fmt::format("telemetry_csv {}: no rows", path));
+    return Status::ok();
+  }
+
+  const TelemetryRow* telemetryFor(long long index, const std::string& name) const {
+    if (!by_file_.empty()) {
+      auto it = by_file_.find(fs::path(name).filename().string());
+      return it == by_file_.end() ? nullptr : &it->second;
+    }
+    return index < static_cast<long long>(telemetry_.size()) ? &telemetry_[index] : nullptr;
+  }
+
+  Status readDepth(long long index, const std::string& image_name, cv::Size size, cv::Mat& depth_m) const {
+    std::string path;
+    const std::string stem = fs::path(image_name).stem().string();
+    for (const auto& candidate : depth_files_)
+      if (fs::path(candidate).stem().string() == stem) path = candidate;
+    if (path.empty() && index < static_cast<long long>(depth_files_.size())) path = depth_files_[index];
+    if (path.empty()) return Status::invalidInput(fmt::format("no depth frame for {} (frame {})", image_name, index));
+    cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH);
+    if (raw.empty()) return Status::invalidInput(fmt::format("{}: cannot read depth image", path));
+    if (raw.size() != size)
+      return Status::invalidInput(fmt::format("{}: depth is {}x{} but the image is {}x{}", path, raw.cols, raw.rows,
+                                              size.width, size.height));
+    if (raw.type() == CV_16UC1) {
+      raw.convertTo(depth_m, CV_32F, params_.getDouble("depth_scale_m"));
+      depth_m.setTo(std::numeric_limits<float>::quiet_NaN(), raw == 0);  // 0 = no reading
+    } else if (raw.type() == CV_32FC1) {
+      depth_m = raw;
+    } else {
+      return Status::invalidInput(fmt::format("{}: depth must be 16-bit (scaled) or 32-bit float, single channel", path));
+    }
+    return Status::ok();
+  }
+
+  Params params_;
+  std::string input_;
+  std::vector<std::string> images_;
+  cv::VideoCapture video_;
+  double video_fps_ = 0.0;
+  std::vector<TelemetryRow> telemetry_;
+  std::map<std::string, TelemetryRow> by_file_;
+  std::vector<std::string> depth_files_;
+  long long index_ = 0;    // next video frame index
+  long long emitted_ = 0;  // frames produced
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(ReplaySource)

@@ -1,0 +1,152 @@
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <safeland/testing/stage_harness.hpp>
+
+using safeland::Frame;
+using safeland::GroundTruth;
+using safeland::SourceStage;
+using safeland::testing::StageHarness;
+namespace fs = std::filesystem;
+
+namespace {
+
+class ReplayFolder : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("safeland_replay_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_ / "images");
+    fs::create_directories(dir_ / "depth");
+    for (int i = 0; i < 3; ++i) {
+      cv::Mat image(48, 64, CV_8UC3, cv::Scalar(10 * i, 20, 30));
+      cv::imwrite((dir_ / "images" / cv::format("f%03d.png", i)).string(), image);
+      cv::Mat depth(48, 64, CV_16UC1, cv::Scalar(10000 + 1000 * i));  // 10 m, 11 m, 12 m
+      depth.at<uint16_t>(0, 0) = 0;                                     // no reading
+      cv::imwrite((dir_ / "depth" / cv::format("f%03d.png", i)).string(), depth);
+    }
+    std::ofstream csv(dir_ / "telemetry.csv");
+    csv << "file,time_s,altitude_m,fx_px\n";
+    for (int i = 0; i < 3; ++i) csv << cv::format("f%03d.png,%.1f,%.1f,500\n", i, 0.5 * i, 20.0 + i);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(ReplayFolder, ReadsImagesTelemetryAndDepth) {
+  auto source = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", (dir_ / "images").string()},
+                                 {"telemetry_csv", (dir_ / "telemetry.csv").string()},
+                                 {"depth", (dir_ / "depth").string()}});
+  Frame frame;
+  GroundTruth truth;
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(source->read(frame, truth).isOk());
+    EXPECT_EQ(frame.sequence, i);
+    EXPECT_DOUBLE_EQ(frame.time_s, 0.5 * i);
+    ASSERT_TRUE(frame.rangefinder_altitude_m);
+    EXPECT_DOUBLE_EQ(*frame.rangefinder_altitude_m, 20.0 + i);
+    EXPECT_DOUBLE_EQ(frame.intrinsics.fx_px, 500.0);
+    EXPECT_EQ(frame.image_bgr.at<cv::Vec3b>(5, 5)[0], 10 * i);
+    ASSERT_EQ(frame.depth_m.type(), CV_32FC1);
+    EXPECT_NEAR(frame.depth_m.at<float>(10, 10), 10.0f + i, 1e-4);
+    EXPECT_TRUE(std::isnan(frame.depth_m.at<float>(0, 0))) << "a 0 depth reading must become NaN (invalid)";
+    EXPECT_FALSE(truth.valid);
+  }
+  EXPECT_TRUE(source->read(frame, truth).isEndOfStream());
+}
+
+TEST_F(ReplayFolder, MissingInputIsRejectedWithItsPath) {
+  try {
+    StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "nope").string()}, {"fx_px", 500.0}});
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("nope"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(ReplayFolder, BadTelemetryCellNamesRowAndColumn) {
+  std::ofstream csv(dir_ / "bad.csv");
+  csv << "file,time_s,altitude_m,fx_px\nf000.png,0,20,500\nf001.png,0.5,twenty,500\n";
+  csv.close();
+  try {
+    StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()},
+                                                                 {"telemetry_csv", (dir_ / "bad.csv").string()}});
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("row 3"), std::string::npos) << what;
+    EXPECT_NE(what.find("altitude_m"), std::string::npos) << what;
+  }
+}
+
+TEST_F(ReplayFolder, DepthOfWrongSizeIsAnErrorNamingTheFile) {
+  cv::imwrite((dir_ / "depth" / "f001.png").string(), cv::Mat(10, 10, CV_16UC1, cv::Scalar(5000)));
+  auto source = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0}, {"depth", (dir_ / "depth").string()}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  const auto status = source->read(frame, truth);
+  EXPECT_EQ(status.code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_NE(status.message().find("f001.png"), std::string::npos) << status.message();
+}
+
+TEST_F(ReplayFolder, ImageWithoutTelemetryRowIsAnError) {
+  std::ofstream csv(dir_ / "short.csv");
+  csv << "file,altitude_m,fx_px\nf000.png,20,500\n";
+  csv.close();
+  auto source = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", (dir_ / "images").string()}, {"telemetry_csv", (dir_ / "short.csv").string()}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  const auto status = source->read(frame, truth);
+  EXPECT_FALSE(status.isOk());
+  EXPECT_NE(status.message().find("f001.png"), std::string::npos) << status.message();
+}
+
+TEST(ReplaySharedData, OdmPhotosGetHeightAndFocalLengthFromExifCsv) {
+  SAFELAND_REQUIRE_DATA("odm_toledo_nadir/exif_metadata_all57.csv");
+  const std::string dir = safeland::testing::dataDir() + "/odm_toledo_nadir";
+  auto source = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", dir},
+                                 {"telemetry_csv", dir + "/exif_metadata_all57.csv"},
+                                 {"altitude_column", std::string("exif_gps_altitude_m")},
+                                 {"fx_column", std::string("fx_px_from_sensor")},
+                                 {"max_frames", 2LL}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());  // 1JI_0064.JPG sorts first
+  EXPECT_EQ(frame.image_bgr.cols, 2400);
+  EXPECT_EQ(frame.image_bgr.rows, 1800);
+  EXPECT_DOUBLE_EQ(*frame.rangefinder_altitude_m, 122.3);
+  EXPECT_DOUBLE_EQ(frame.intrinsics.fx_px, 1404.2);
+  ASSERT_TRUE(source->read(frame, truth).isOk());  // DJI_0061.JPG
+  EXPECT_DOUBLE_EQ(*frame.rangefinder_altitude_m, 119.7);
+  EXPECT_TRUE(source->read(frame, truth).isEndOfStream());
+}
+
+TEST(ReplaySharedData, PetsVideoFrames) {
+  SAFELAND_REQUIRE_DATA("pets2009_s2l1_vtest/vtest.avi");
+  auto source = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", safeland::testing::dataDir() + "/pets2009_s2l1_vtest/vtest.avi"},
+                                 {"fx_px", 800.0}, {"frame_step", 100LL}});
+  Frame frame;
+  GroundTruth truth;
+  int frames = 0;
+  while (source->read(frame, truth).isOk()) {
+    EXPECT_EQ(frame.image_bgr.cols, 768);
+    EXPECT_EQ(frame.image_bgr.rows, 576);
+    EXPECT_NEAR(frame.time_s, frames * 100 / 10.0, 1e-6);  // 10 fps
+    ++frames;
+  }
+  EXPECT_EQ(frames, 8);  // 795 frames, every 100th: 0, 100, ..., 700
+  EXPECT_FALSE(frame.rangefinder_altitude_m) << "no altitude was given";
+}
+
+}  // namespace

@@ -1,1 +1,25 @@
+# Framework tests. Test-only plugins go to their own folders so users never see them.
+set(SAFELAND_TEST_PLUGIN_DIR ${PROJECT_BINARY_DIR}/tests/plugins)
+set(SAFELAND_BAD_PLUGIN_DIR ${PROJECT_BINARY_DIR}/tests/bad_plugins)
+block()
+  set(SAFELAND_PLUGIN_OUTPUT_DIR ${SAFELAND_TEST_PLUGIN_DIR})
+  safeland_add_plugin(NAME test_stages SOURCES plugins/test_stages.cpp NO_INSTALL)
+  set(SAFELAND_PLUGIN_OUTPUT_DIR ${SAFELAND_BAD_PLUGIN_DIR})
+  safeland_add_plugin(NAME test_wrong_abi SOURCES plugins/wrong_abi_plugin.cpp NO_INSTALL)
+endblock()
 
+add_executable(framework_test
+  camera_model_test.cpp
+  config_validation_test.cpp
+  plugin_loader_test.cpp
+  runner_test.cpp
+  cli_test.cpp)
+target_link_libraries(framework_test PRIVATE safeland_tools GTest::gmock GTest::gtest_main)
+add_dependencies(framework_test safeland safeland_plugin_test_stages safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)
+target_compile_definitions(framework_test PRIVATE
+  SAFELAND_TEST_PLUGIN_DIR="${SAFELAND_TEST_PLUGIN_DIR}"
+  SAFELAND_BAD_PLUGIN_DIR="${SAFELAND_BAD_PLUGIN_DIR}"
+  SAFELAND_BUILTIN_PLUGIN_DIR="${SAFELAND_PLUGIN_OUTPUT_DIR}"
+  SAFELAND_CLI="$<TARGET_FILE:safeland>"
+  SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)

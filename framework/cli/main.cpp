@@ -217,6 +217,7 @@ int main(int argc, char** argv) {
 
   CLI::App app{"safeland: safe landing of multirotor drones in dynamic scenes"};
   app.require_subcommand(1);
+  app.fallthrough();  // --plugin-path is accepted before or after the subcommand
   std::vector<std::string> plugin_paths;
   app.add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
 
@@ -230,12 +231,10 @@ int main(int argc, char** argv) {
   run->add_option("--max-frames", max_frames, "stop after this many frames");
   run->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
   run->add_flag("--quiet,-q", quiet, "no progress output");
-  run->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
 
   auto* validate = app.add_subcommand("validate", "check a pipeline as `run` would, run nothing");
   validate->add_option("pipeline", file, "pipeline YAML file")->required();
   validate->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
-  validate->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
 
   std::string image, depth;
   double altitude_m = 0.0, fx_px = 0.0;
@@ -248,11 +247,9 @@ int main(int argc, char** argv) {
   detect->add_option("--depth", depth, "depth image (16-bit PNG in mm, or 32-bit float in m)")->check(CLI::ExistingFile);
   detect->add_flag("--json", as_json, "print a JSON array");
   detect->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
-  detect->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
 
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with ports and parameters");
   plugins->add_flag("--json", as_json, "print JSON");
-  plugins->add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
 
   auto* version = app.add_subcommand("version", "print the version");
 

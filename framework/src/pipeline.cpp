@@ -298,7 +298,7 @@ Status Pipeline::processFrame() {
   for (const Slot& slot : p.slots)
     p.record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
   for (Node& node : p.nodes) {
-    if (node.kind != StageKind::kSink) continue;
+    if (node.kind != StageKind::kSink || !p.sinks_open) continue;
     Status status;
     try {
       status = static_cast<SinkStage&>(*node.stage).write(p.record);

@@ -1,11 +1,11 @@
-# safeland_add_plugin(NAME <name> SOURCES <files...> [LIBRARIES <targets...>])
+# safeland_add_plugin(NAME <name> SOURCES <files...> [LIBRARIES <targets...>] [NO_INSTALL])
 #
 # Builds the plugin library libsafeland_plugin_<name>.so against safeland::sdk, puts it where the
 # loader looks (the build tree's lib/safeland/plugins, or SAFELAND_PLUGIN_OUTPUT_DIR if set) and
 # installs it next to the framework's plugins. Works in safeland's own tree and out of tree after
 # find_package(safeland).
 function(safeland_add_plugin)
-  cmake_parse_arguments(ARG "" "NAME" "SOURCES;LIBRARIES" ${ARGN})
+  cmake_parse_arguments(ARG "NO_INSTALL" "NAME" "SOURCES;LIBRARIES" ${ARGN})
   if(NOT ARG_NAME OR NOT ARG_SOURCES)
     message(FATAL_ERROR "safeland_add_plugin: NAME and SOURCES are required")
   endif()
@@ -24,7 +24,9 @@ function(safeland_add_plugin)
   if(NOT SAFELAND_PLUGIN_INSTALL_DIR)
     set(SAFELAND_PLUGIN_INSTALL_DIR lib/safeland/plugins)
   endif()
-  install(TARGETS ${target} LIBRARY DESTINATION ${SAFELAND_PLUGIN_INSTALL_DIR})
+  if(NOT ARG_NO_INSTALL)
+    install(TARGETS ${target} LIBRARY DESTINATION ${SAFELAND_PLUGIN_INSTALL_DIR})
+  endif()
 endfunction()
 
 # safeland_add_plugin_test(NAME <test> SOURCES <files...> [LIBRARIES <targets...>])

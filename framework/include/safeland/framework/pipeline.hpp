@@ -35,7 +35,7 @@ class Pipeline {
   static std::unique_ptr<Pipeline> loadFromString(const std::string& yaml_text, const std::string& display_name,
                                                   const LoadOptions& options, std::vector<ConfigError>& errors);
 
-  /// Run one frame through every stage in dependency order (sinks included). Returns
+  /// Run one frame through every stage in dependency order (sinks too, once openSinks was called). Returns
   /// endOfStream when the source is exhausted; a stage failure does not stop the frame.
   Status processFrame();
   /// What the last processFrame produced. Valid until the next call.

@@ -1,0 +1,125 @@
+// The `safeland` command end to end: exit codes, messages on stderr, outputs on disk.
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr
+};
+
+Result runCli(const std::string& args) {
+  const std::string command = std::string(SAFELAND_CLI) + " " + args + " --plugin-path " + SAFELAND_TEST_PLUGIN_DIR + " 2>&1";
+  Result result;
+  FILE* pipe = popen(command.c_str(), "r");
+  std::array<char, 4096> buffer;
+  while (std::fgets(buffer.data(), buffer.size(), pipe)) result.output += buffer.data();
+  const int status = pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+std::string writeFile(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+const char* kGood = R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 4}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+  log:
+    plugin: safeland.sink.jsonl
+)";
+
+}  // namespace
+
+TEST(Cli, VersionPrintsVersionAndAbi) {
+  const Result r = runCli("version");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_THAT(r.output, HasSubstr("safeland 0.1.0 (plugin ABI 1)"));
+}
+
+TEST(Cli, ValidateBrokenFilePrintsEveryProblemAndExits2) {
+  const std::string path = writeFile("broken.yaml", R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: -1, framez: 3}
+  zones:
+    plugin: safeland.detector.test_constnt
+    inputs: {frame: camera.frame}
+)");
+  const Result r = runCli("validate " + path);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr(path + ":5:14: stage 'camera': parameter 'frames'"));
+  EXPECT_THAT(r.output, HasSubstr(path + ":5:26: stage 'camera': unknown parameter 'framez'"));
+  EXPECT_THAT(r.output, HasSubstr(path + ":7:13: stage 'zones': unknown plugin 'safeland.detector.test_constnt' (did you mean 'safeland.detector.test_constant'?)"));
+  EXPECT_THAT(r.output, HasSubstr("3 errors"));
+}
+
+TEST(Cli, ValidateGoodFileExits0) {
+  const Result r = runCli("validate " + writeFile("good.yaml", kGood));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+TEST(Cli, MissingPipelineFileExits2) {
+  const Result r = runCli("validate /nonexistent/pipeline.yaml");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("/nonexistent/pipeline.yaml: cannot open pipeline file"));
+}
+
+TEST(Cli, RunWritesFramesAndSummary) {
+  const std::string out = ::testing::TempDir() + "/cli_run_out";
+  fs::remove_all(out);
+  const Result r = runCli("run " + writeFile("run.yaml", kGood) + " --out " + out + " --max-frames 3 --set camera.frames=10");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream frames(out + "/frames.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(frames, line); ++lines)
+    EXPECT_EQ(nlohmann::json::parse(line)["streams"]["zones.zones"]["value"].size(), 1u);
+  EXPECT_EQ(lines, 3);
+  std::ifstream summary(out + "/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(summary)["frames"], 3);
+}
+
+TEST(Cli, BadOverrideExits2) {
+  const Result r = runCli("run " + writeFile("override.yaml", kGood) + " --set camera.frames=lots");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--set camera.frames=lots"));
+}
+
+TEST(Cli, PluginsJsonListsKindsPortsAndParameters) {
+  const Result r = runCli("plugins --json");
+  ASSERT_EQ(r.exit_code, 0);
+  const auto start = r.output.find('[');
+  ASSERT_NE(start, std::string::npos);
+  const auto plugins = nlohmann::json::parse(r.output.substr(start));
+  bool found = false;
+  for (const auto& p : plugins)
+    if (p["type_id"] == "safeland.detector.test_constant") {
+      found = true;
+      EXPECT_EQ(p["kind"], "detector");
+      EXPECT_EQ(p["inputs"][0]["name"], "frame");
+      EXPECT_EQ(p["outputs"][0]["type"], "zones");
+      EXPECT_EQ(p["params"][3]["choices"], nlohmann::json::array({"fast", "exact"}));
+    }
+  EXPECT_TRUE(found);
+}

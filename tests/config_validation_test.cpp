@@ -1,0 +1,189 @@
+// Every validation error, with its line and column.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "test_util.hpp"
+
+using namespace safeland;
+using ::testing::HasSubstr;
+
+namespace {
+
+std::vector<std::string> validate(const std::string& yaml, std::vector<std::string> overrides = {}) {
+  std::vector<ConfigError> errors;
+  LoadOptions options = test::testLoadOptions(std::move(overrides));
+  options.construct_stages = false;
+  auto pipeline = Pipeline::loadFromString(yaml, "test.yaml", options, errors);
+  EXPECT_EQ(pipeline == nullptr, !errors.empty());
+  return test::formatted(errors);
+}
+
+const char* kGood = R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 3}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+)";
+
+}  // namespace
+
+TEST(ConfigValidation, GoodPipelineHasNoErrors) { EXPECT_THAT(validate(kGood), ::testing::IsEmpty()); }
+
+TEST(ConfigValidation, UnknownTopLevelKeyWithSuggestion) {
+  const auto errors = validate(std::string(kGood) + "stagse: {}\n");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:9:1: unknown key 'stagse' in the pipeline file (did you mean 'stages'?)");
+}
+
+TEST(ConfigValidation, UnknownStageKey) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    parms: {frames: 3}
+)");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:5:5: unknown key 'parms' in stage 'camera' (did you mean 'params'?)");
+}
+
+TEST(ConfigValidation, WrongTypeOutOfRangeUnknownParameterAndBadChoiceAllReportedAtOnce) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: many, altitude_m: -4}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+    params:
+      radius_pxx: 3
+      mode: slow
+)");
+  ASSERT_EQ(errors.size(), 4u);
+  EXPECT_EQ(errors[0], "test.yaml:5:14: stage 'camera': parameter 'frames' [frames]: 'many' is not a valid int");
+  EXPECT_EQ(errors[1], "test.yaml:5:28: stage 'camera': parameter 'altitude_m' [m]: -4 m is below the minimum 0.1 m");
+  EXPECT_EQ(errors[2],
+            "test.yaml:10:7: stage 'zones': unknown parameter 'radius_pxx' for safeland.detector.test_constant (did you mean 'radius_px'?)");
+  EXPECT_EQ(errors[3], "test.yaml:11:7: stage 'zones': parameter 'mode': 'slow' is not one of: fast, exact");
+}
+
+TEST(ConfigValidation, UnknownPluginWithSuggestion) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_countr
+)");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_THAT(errors[0], HasSubstr("test.yaml:4:13: stage 'camera': unknown plugin 'safeland.source.test_countr' "
+                                   "(did you mean 'safeland.source.test_counter'?)"));
+}
+
+TEST(ConfigValidation, UnconnectedInput) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+  zones:
+    plugin: safeland.detector.test_constant
+)");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:5:3: stage 'zones' (safeland.detector.test_constant): input 'frame' (frame) is not connected");
+}
+
+TEST(ConfigValidation, UnknownStreamAndPortTypeMismatch) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frme}
+  decide:
+    plugin: safeland.decision.test_eager
+    inputs: {frame: camera.frame, zones: camera.frame}
+)");
+  ASSERT_EQ(errors.size(), 2u);
+  EXPECT_EQ(errors[0], "test.yaml:7:21: stage 'zones': input 'frame' names stream 'camera.frme', which no stage produces (did you mean 'camera.frame'?)");
+  EXPECT_EQ(errors[1], "test.yaml:10:42: stage 'decide': input 'zones' expects zones, but stream 'camera.frame' carries frame");
+}
+
+TEST(ConfigValidation, TwoProducersForOneStream) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+  a:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+    outputs: {zones: zones}
+  b:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+    outputs: {zones: zones}
+)");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:12:22: stream 'zones' has two producers: stage 'a' and stage 'b'");
+}
+
+TEST(ConfigValidation, CycleIsRejectedButSourceFeedbackIsAllowed) {
+  // A decision fed back to the source is a delayed edge: allowed.
+  EXPECT_THAT(validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    inputs: {feedback: decide.decision}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+  decide:
+    plugin: safeland.decision.test_eager
+    inputs: {frame: camera.frame, zones: zones.zones}
+)"),
+              ::testing::IsEmpty());
+  // Two trackers whose extra "hint" inputs read each other's tracks form a real cycle.
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+  a:
+    plugin: safeland.tracker.test_hinted
+    inputs: {frame: camera.frame, hint: b.tracks}
+  b:
+    plugin: safeland.tracker.test_hinted
+    inputs: {frame: camera.frame, hint: a.tracks}
+)");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:3:3: the stages a, b form a cycle (only a source's 'feedback' input may close a loop)");
+}
+
+TEST(ConfigValidation, MissingSchemaVersionAndYamlSyntaxError) {
+  auto errors = validate("stages:\n  camera:\n    plugin: safeland.source.test_counter\n");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:1:1: missing 'schema_version' (add 'schema_version: 1')");
+  errors = validate("schema_version: 1\nstages:\n  camera: {plugin: [unclosed\n");
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_THAT(errors[0], HasSubstr("test.yaml:"));
+  EXPECT_THAT(errors[0], HasSubstr("YAML syntax error"));
+}
+
+TEST(ConfigValidation, CommandLineOverridesAreCheckedToo) {
+  EXPECT_THAT(validate(kGood, {"camera.frames=7"}), ::testing::IsEmpty());
+  const auto errors = validate(kGood, {"camra.frames=7", "camera.frames=-3", "camera.nope=1"});
+  ASSERT_EQ(errors.size(), 3u);
+  EXPECT_EQ(errors[0], "--set camra.frames=7: no stage named 'camra' (did you mean 'camera'?)");
+  EXPECT_EQ(errors[1], "--set camera.frames=-3: stage 'camera': parameter 'frames' [frames]: -3 frames is below the minimum 0 frames");
+  EXPECT_THAT(errors[2], HasSubstr("unknown parameter 'nope'"));
+}
+
+TEST(ConfigValidation, ExactlyOneSource) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  zones:
+    plugin: safeland.tracker.test_empty
+    inputs: {frame: zones.tracks}
+)");
+  ASSERT_FALSE(errors.empty());
+}

@@ -1,0 +1,117 @@
+// Stages used only by the framework's own tests (built into tests/plugins, not installed).
+#include <stdexcept>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+
+namespace {
+
+using namespace safeland;
+
+/// Emits `frames` small frames at 10 Hz; can fail or throw on chosen frames.
+class CounterSource final : public SourceStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kSource, "safeland.source.test_counter", "test frames",
+                                    {ParamSpec::integer("frames", 5, "frames", "how many frames").range(0, 1000000),
+                                     ParamSpec::integer("fail_at", -1, "frames", "frame index that fails"),
+                                     ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500)});
+  }
+  Status configure(const Params& p) override {
+    frames_ = p.getInt("frames");
+    fail_at_ = p.getInt("fail_at");
+    altitude_m_ = p.getDouble("altitude_m");
+    image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(0));
+    return Status::ok();
+  }
+  void reset() override { next_ = 0; }
+  Status read(Frame& frame, GroundTruth&) override {
+    if (next_ >= frames_) return Status::endOfStream();
+    const long long index = next_++;
+    if (index == fail_at_) return Status::error("simulated camera failure");
+    frame.sequence = index;
+    frame.time_s = 0.1 * index;
+    frame.image_bgr = image_;
+    frame.intrinsics = makeIntrinsics(8, 8, 10.0);
+    frame.rangefinder_altitude_m = altitude_m_;
+    return Status::ok();
+  }
+  void applyFeedback(const Decision& decision) override { last_feedback_ = decision.reason; }
+
+ private:
+  long long frames_ = 0, fail_at_ = -1, next_ = 0;
+  double altitude_m_ = 10.0;
+  cv::Mat image_;
+  std::string last_feedback_;
+};
+
+/// One zone per frame; throws or fails on chosen frames.
+class ConstantDetector final : public DetectorStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kDetector, "safeland.detector.test_constant", "one fixed zone",
+        {ParamSpec::integer("throw_at", -1, "frames", "frame sequence on which detect() throws"),
+         ParamSpec::integer("fail_at", -1, "frames", "frame sequence on which detect() returns an error"),
+         ParamSpec::real("radius_px", 2.0, "px", "zone radius").range(0, 1000),
+         ParamSpec::text("mode", "fast", "a choice parameter").oneOf({"fast", "exact"})});
+  }
+  Status configure(const Params& p) override {
+    throw_at_ = p.getInt("throw_at");
+    fail_at_ = p.getInt("fail_at");
+    radius_px_ = p.getDouble("radius_px");
+    return Status::ok();
+  }
+  Status detect(const Frame& frame, ZoneList& zones) override {
+    if (frame.sequence == throw_at_) throw std::runtime_error("detector exploded");
+    if (frame.sequence == fail_at_) return Status::error("detector failed on purpose");
+    LandingZone zone;
+    zone.radius_px = radius_px_;
+    zone.diameter_m = 2 * radius_px_ * frame.altitudeM() / frame.intrinsics.fx_px;
+    zones.push_back(zone);
+    return Status::ok();
+  }
+
+ private:
+  long long throw_at_ = -1, fail_at_ = -1;
+  double radius_px_ = 2.0;
+};
+
+class EmptyTracker final : public TrackerStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kTracker, "safeland.tracker.test_empty", "no tracks", {});
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status track(const Frame&, TrackList&) override { return Status::ok(); }
+};
+
+/// A tracker with an extra input, to build graphs with cycles.
+class HintedTracker final : public TrackerStage {
+ public:
+  static StageDescriptor describe() {
+    StageDescriptor d = StageDescriptor::forKind(StageKind::kTracker, "safeland.tracker.test_hinted", "extra input", {});
+    d.inputs.push_back({"hint", StreamType::kTracks, true, false, "tracks from another tracker"});
+    return d;
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status track(const Frame&, TrackList&) override { return Status::ok(); }
+};
+
+/// A careless decision stage that always wants to descend: the runner must stop it on bad input.
+class EagerDecision final : public DecisionStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kDecision, "safeland.decision.test_eager", "always descends", {});
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status decide(const DecisionInputs& in, Decision& d) override {
+    d.state = MissionState::kDescend;
+    d.reason = in.zones ? "descending onto zone" : "descending without zones";
+    return Status::ok();
+  }
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(CounterSource, ConstantDetector, EmptyTracker, HintedTracker, EagerDecision)

@@ -1,0 +1,146 @@
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "test_util.hpp"
+
+using namespace safeland;
+using ::testing::HasSubstr;
+
+namespace {
+
+// Stages listed out of order on purpose: the runner must sort them by dependency.
+const char* kPipeline = R"(schema_version: 1
+stages:
+  decide:
+    plugin: safeland.decision.test_eager
+    inputs: {frame: camera.frame, zones: zones.zones, tracks: movers.tracks}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+  movers:
+    plugin: safeland.tracker.test_empty
+    inputs: {frame: camera.frame}
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 6}
+    inputs: {feedback: decide.decision}
+  log:
+    plugin: safeland.sink.jsonl
+)";
+
+std::unique_ptr<Pipeline> load(std::vector<std::string> overrides = {}) {
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::loadFromString(kPipeline, "runner.yaml", test::testLoadOptions(std::move(overrides)), errors);
+  EXPECT_TRUE(errors.empty()) << (errors.empty() ? "" : errors[0].format());
+  return pipeline;
+}
+
+const Decision& decisionOf(const Pipeline& p) { return *p.stream<Decision>("decide.decision"); }
+
+}  // namespace
+
+TEST(Runner, ExecutesInDependencyOrderAndTimesEachStage) {
+  auto pipeline = load();
+  ASSERT_TRUE(pipeline);
+  const auto names = pipeline->stageNames();
+  ASSERT_EQ(names.size(), 5u);
+  EXPECT_EQ(names.front(), "camera");
+  EXPECT_EQ(names.back(), "log");
+  auto position = [&](const std::string& n) { return std::find(names.begin(), names.end(), n) - names.begin(); };
+  EXPECT_LT(position("zones"), position("decide"));
+  EXPECT_LT(position("movers"), position("decide"));
+  ASSERT_TRUE(pipeline->openSinks(testing::TempDir() + "/runner_order").isOk());
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  const FrameRecord& record = pipeline->lastRecord();
+  ASSERT_EQ(record.timings.size(), 4u);  // sinks are not timed stages
+  for (const auto& t : record.timings) {
+    EXPECT_TRUE(t.status.isOk()) << t.stage;
+    EXPECT_GE(t.duration_ms, 0.0);
+  }
+  EXPECT_EQ(decisionOf(*pipeline).state, MissionState::kDescend);
+}
+
+TEST(Runner, ThrowingStageBecomesAnErrorNamingTheInstanceAndTheDecisionHolds) {
+  auto pipeline = load({"zones.throw_at=2"});
+  ASSERT_TRUE(pipeline);
+  for (int frame = 0; frame < 4; ++frame) {
+    const Status status = pipeline->processFrame();
+    ASSERT_TRUE(status.isOk()) << "a failing stage must not stop the frame: " << status.message();
+    const StreamView* zones = pipeline->findStream("zones.zones");
+    const Decision& decision = decisionOf(*pipeline);
+    if (frame == 2) {
+      EXPECT_FALSE(zones->valid);
+      EXPECT_THAT(zones->error, HasSubstr("stage 'zones' (safeland.detector.test_constant) threw: detector exploded"));
+      EXPECT_EQ(decision.state, MissionState::kHold) << "a decision without valid zones is never a landing";
+      EXPECT_THAT(decision.reason, HasSubstr("input 'zones' (zones.zones) invalid"));
+    } else {
+      EXPECT_TRUE(zones->valid);
+      EXPECT_EQ(decision.state, MissionState::kDescend);
+    }
+  }
+}
+
+TEST(Runner, SourceFailureSkipsDownstreamAndHolds) {
+  auto pipeline = load({"camera.fail_at=1"});
+  ASSERT_TRUE(pipeline);
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  EXPECT_EQ(pipeline->stream<Frame>("camera.frame"), nullptr);
+  const StreamView* zones = pipeline->findStream("zones.zones");
+  EXPECT_FALSE(zones->valid);
+  EXPECT_THAT(zones->error, HasSubstr("skipped"));
+  EXPECT_THAT(zones->error, HasSubstr("simulated camera failure"));
+  EXPECT_EQ(decisionOf(*pipeline).state, MissionState::kHold);
+}
+
+TEST(Runner, RunWritesLogAndSummaryAndStopsAtEndOfStream) {
+  auto pipeline = load({"zones.fail_at=3"});
+  ASSERT_TRUE(pipeline);
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_run";
+  const RunSummary summary = runPipeline(*pipeline, options);
+  EXPECT_EQ(summary.frames, 6);
+  EXPECT_EQ(summary.stop_reason, "end of stream");
+  ASSERT_EQ(summary.stage_names.size(), 4u);
+  const auto zones_index = std::find(summary.stage_names.begin(), summary.stage_names.end(), "zones") - summary.stage_names.begin();
+  EXPECT_EQ(summary.stage_failures[zones_index], 1);
+
+  std::ifstream frames(options.output_dir + "/frames.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(frames, line)) {
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_EQ(j["sequence"], lines);
+    EXPECT_TRUE(j["stages"].contains("zones"));
+    EXPECT_EQ(j["streams"]["zones.zones"]["valid"], lines != 3);
+    EXPECT_EQ(j["streams"]["decide.decision"]["value"]["state"], lines == 3 ? "hold" : "descend");
+    ++lines;
+  }
+  EXPECT_EQ(lines, 6);
+  std::ifstream summary_file(options.output_dir + "/summary.json");
+  const auto s = nlohmann::json::parse(summary_file);
+  EXPECT_EQ(s["frames"], 6);
+  EXPECT_EQ(s["stages"]["zones"]["failures"], 1);
+}
+
+TEST(Runner, StopRequestEndsTheRunCleanlyWithOutputsFlushed) {
+  auto pipeline = load({"camera.frames=1000000"});
+  ASSERT_TRUE(pipeline);
+  std::atomic<bool> stop{false};
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_stop";
+  options.stop_requested = &stop;
+  long long seen = 0;
+  options.on_frame = [&](const FrameRecord&) {
+    if (++seen == 7) stop = true;
+  };
+  const RunSummary summary = runPipeline(*pipeline, options);
+  EXPECT_TRUE(summary.interrupted);
+  EXPECT_EQ(summary.frames, 7);
+  std::ifstream frames(options.output_dir + "/frames.jsonl");
+  EXPECT_EQ(std::count(std::istreambuf_iterator<char>(frames), std::istreambuf_iterator<char>(), '\n'), 7);
+  EXPECT_TRUE(std::ifstream(options.output_dir + "/summary.json").good());
+}

@@ -1,0 +1,27 @@
+# Decision plugins (eta_gap, occupancy_interval, reactive) sharing one mission state machine.
+set(SAFELAND_DECISION_CORE
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/clearance_rules.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/mission.cpp)
+
+safeland_add_plugin(NAME decision SOURCES src/decision_plugins.cpp ${SAFELAND_DECISION_CORE})
+
+if(SAFELAND_BUILD_TESTS)
+  # Rule and state-machine tests compile the core directly (constructed inputs, no other plugin).
+  safeland_add_plugin_test(NAME decision_test
+    SOURCES tests/clearance_rules_test.cpp tests/mission_test.cpp ${SAFELAND_DECISION_CORE})
+  target_include_directories(decision_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  # Through the real loader, and closed loop with the simulator (skips when a plugin is missing).
+  safeland_add_plugin_test(NAME decision_plugin_test SOURCES tests/decision_plugin_test.cpp)
+  target_compile_definitions(decision_plugin_test PRIVATE
+    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")
+endif()
+
+safeland_add_benchmark(NAME decision_pipeline_bench SOURCES bench/paper_pipeline_bench.cpp)
+if(TARGET decision_pipeline_bench)
+  target_compile_definitions(decision_pipeline_bench PRIVATE
+    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")
+endif()
+
+safeland_add_tool(NAME safeland-eval-mission SOURCES tools/eval_mission.cpp LIBRARIES yaml-cpp)
+target_compile_definitions(safeland-eval-mission PRIVATE
+  SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")

@@ -1,0 +1,655 @@
+#include "mission.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <utility>
+
+namespace safeland::decision {
+namespace {
+
+std::string fmt(const char* format, double a = 0.0, double b = 0.0, double c = 0.0, double d = 0.0) {
+  char buffer[256];
+  std::snprintf(buffer, sizeof(buffer), format, a, b, c, d);
+  return buffer;
+}
+
+bool finite2(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
+bool finite3(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+Vec2 clampLength(Vec2 v, double max_length) {
+  const double length = std::hypot(v.x, v.y);
+  if (length <= max_length || length <= 0.0) return v;
+  return {v.x * max_length / length, v.y * max_length / length};
+}
+
+MissionState toMissionState(int phase) {
+  static constexpr MissionState kMap[] = {MissionState::kSearch,  MissionState::kSelect, MissionState::kApproach,
+                                          MissionState::kWait,    MissionState::kDescend, MissionState::kClimb,
+                                          MissionState::kRelocate, MissionState::kLanded, MissionState::kAbort};
+  return kMap[phase];
+}
+
+}  // namespace
+
+double zoneScore(const LandingZone& zone, Vec2 drone_m, const TrackList* tracks, const MissionParams& params) {
+  const double size_term = std::min(1.0, zone.diameter_m / params.score_size_ref_m);
+  const double distance_term = distanceM(zone.center_ground_m, drone_m) / params.score_distance_ref_m;
+  double clearance_m = params.score_clearance_ref_m;
+  if (tracks) {
+    for (const Track& track : *tracks) {
+      const double gap_m = distanceM(track.center_ground_m, zone.center_ground_m) - 0.5 * zone.diameter_m - track.radius_m;
+      clearance_m = std::min(clearance_m, std::max(0.0, gap_m));
+    }
+  }
+  const double clearance_term = std::min(1.0, clearance_m / params.score_clearance_ref_m);
+  return params.score_size_weight * size_term - params.score_distance_weight * distance_term +
+         params.score_clearance_weight * clearance_term;
+}
+
+MissionController::MissionController(MissionParams params, std::unique_ptr<ClearanceRule> rule)
+    : params_(params), rule_(std::move(rule)) {
+  reset();
+}
+
+void MissionController::reset() {
+  const MissionParams params = params_;
+  std::unique_ptr<ClearanceRule> rule = std::move(rule_);
+  // Re-initialise every per-run member from the defaults in the class definition.
+  phase_ = Phase::kSearch;
+  started_ = false;
+  start_time_s_ = last_time_s_ = dt_s_ = now_s_ = 0.0;
+  have_last_time_ = false;
+  drone_m_ = {};
+  drone_velocity_mps_ = {};
+  altitude_m_ = cruise_altitude_m_ = relocate_altitude_m_ = 0.0;
+  tracks_.clear();
+  fault_frames_ = 0;
+  have_hold_point_ = false;
+  hold_point_m_ = {};
+  candidate_ = {};
+  confirm_count_ = select_misses_ = 0;
+  has_target_ = false;
+  target_ = {};
+  target_area_m2_ = 0.0;
+  steer_offset_m_ = {};
+  zone_misses_ = clear_count_ = below_count_ = 0;
+  wait_start_s_ = 0.0;
+  waiting_ = false;
+  last_verdict_.clear();
+  relocations_ = 0;
+  blacklist_.clear();
+  closest_track_m_ = kInf;
+  search_leg_ = 0;
+  search_origin_m_ = {};
+  search_origin_set_ = false;
+  final_reason_.clear();
+  final_position_m_ = {};
+  params_ = params;
+  rule_ = std::move(rule);
+  if (rule_) rule_->resetZone();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Inputs and fail-safes
+
+std::string MissionController::checkInputs(const DecisionInputs& inputs) const {
+  if (!inputs.input_fault.empty()) return "input fault: " + inputs.input_fault;
+  if (!inputs.frame) return "no frame input";
+  if (!inputs.zones) return "no zones input";
+  if (params_.require_tracks && !inputs.tracks) return "no tracks input (tracker not wired or failed)";
+  const Frame& frame = *inputs.frame;
+  if (!std::isfinite(frame.time_s)) return "frame time is not finite";
+  if (have_last_time_) {
+    if (frame.time_s < last_time_s_)
+      return fmt("time went backwards (%.3f s after %.3f s)", frame.time_s, last_time_s_);
+    if (frame.time_s == last_time_s_) return fmt("time did not advance (duplicate frame at %.3f s)", frame.time_s);
+    if (frame.time_s - last_time_s_ > params_.max_frame_gap_s)
+      return fmt("gap in time of %.2f s (max_frame_gap_s %.2f s)", frame.time_s - last_time_s_, params_.max_frame_gap_s);
+  }
+  if (!frame.vehicle.valid) return "vehicle state invalid";
+  if (!finite3(frame.vehicle.position_m) || !finite3(frame.vehicle.velocity_mps))
+    return "vehicle state not finite (NaN position or velocity)";
+  if (!std::isfinite(frame.altitudeM())) return "altitude unknown (NaN: no range finder reading and no vehicle height)";
+  if (frame.rangefinder_altitude_m && !std::isfinite(*frame.rangefinder_altitude_m))
+    return "range finder altitude is NaN";
+  return {};
+}
+
+void MissionController::handleFault(const DecisionInputs& inputs, const std::string& fault, Decision& decision) {
+  ++fault_frames_;
+  const Frame* frame = inputs.frame;
+  // Keep the clock monotonic: only a forward step (a gap) is accepted as the new reference.
+  if (frame && std::isfinite(frame->time_s) && (!have_last_time_ || frame->time_s > last_time_s_)) {
+    last_time_s_ = frame->time_s;
+    have_last_time_ = true;
+  }
+  const bool vehicle_ok = frame && frame->vehicle.valid && finite3(frame->vehicle.position_m);
+  const double altitude_m = frame ? frame->altitudeM() : std::numeric_limits<double>::quiet_NaN();
+  if (!have_hold_point_ && vehicle_ok) {
+    hold_point_m_ = frame->vehicle.position_m;
+    have_hold_point_ = true;
+  }
+  if (phase_ == Phase::kLanded) {
+    decision.state = MissionState::kHold;
+    decision.reason = "hold after touchdown: " + fault;
+    decision.setpoint = {};
+    fillTarget(decision);
+    return;
+  }
+  if (phase_ == Phase::kAbort) {
+    decision.state = MissionState::kAbort;
+    decision.reason = final_reason_;
+    setClimb(decision);
+    return;
+  }
+  if (fault_frames_ > params_.fault_abort_frames) {
+    finish(Phase::kAbort, "inputs faulty for " + std::to_string(fault_frames_) + " frames: " + fault, decision);
+    return;
+  }
+  const bool low_or_descending = phase_ == Phase::kDescend || phase_ == Phase::kClimbBack ||
+                                 (std::isfinite(altitude_m) && altitude_m < params_.safe_altitude_m);
+  const bool climb = low_or_descending && !(std::isfinite(altitude_m) && altitude_m >= params_.safe_altitude_m);
+  // Whatever happens next, the clearance must be confirmed again before any descent.
+  if (phase_ == Phase::kDescend || phase_ == Phase::kClimbBack) {
+    phase_ = Phase::kWait;
+    waiting_ = true;
+    wait_start_s_ = now_s_;
+  }
+  clear_count_ = 0;
+  if (climb) {
+    decision.state = MissionState::kClimb;
+    decision.reason = "fail-safe climb: " + fault;
+    decision.setpoint = {};
+    decision.setpoint.mode = SetpointMode::kVelocity;
+    decision.setpoint.velocity_mps = {0.0, 0.0, params_.climb_speed_mps};
+    if (have_hold_point_)
+      decision.setpoint.position_m = {hold_point_m_.x, hold_point_m_.y, params_.safe_altitude_m};
+  } else {
+    decision.state = MissionState::kHold;
+    decision.reason = "fail-safe hold: " + fault;
+    decision.setpoint = {};
+    if (have_hold_point_) {
+      decision.setpoint.mode = SetpointMode::kPosition;
+      decision.setpoint.position_m = hold_point_m_;
+    } else {
+      decision.setpoint.mode = SetpointMode::kVelocity;  // zero velocity: stop where we are
+    }
+  }
+  fillTarget(decision);
+}
+
+void MissionController::filterTracks(const TrackList* tracks) {
+  tracks_.clear();
+  if (!tracks) return;
+  for (const Track& track : *tracks) {
+    if (!track.confirmed && track.age_frames < params_.track_min_age_frames) continue;
+    if (!finite2(track.center_ground_m) || !finite2(track.velocity_mps)) continue;
+    tracks_.push_back(track);
+    if (!std::isfinite(tracks_.back().radius_m) || tracks_.back().radius_m < 0.0) tracks_.back().radius_m = 0.0;
+    if (!std::isfinite(tracks_.back().velocity_sigma_mps)) tracks_.back().velocity_sigma_mps = 0.0;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Zones
+
+bool MissionController::isCandidate(const LandingZone& zone) const {
+  if (!finite2(zone.center_ground_m) || !std::isfinite(zone.diameter_m) || !std::isfinite(zone.area_m2)) return false;
+  if (zone.area_m2 < params_.min_zone_area_m2) return false;
+  if (0.5 * zone.diameter_m < params_.vehicle_radius_m + params_.cover_tolerance_m) return false;
+  for (const Vec2& bad : blacklist_)
+    if (distanceM(bad, zone.center_ground_m) < params_.blacklist_radius_m) return false;
+  return true;
+}
+
+const LandingZone* MissionController::bestCandidate(const ZoneList& zones, Vec2 drone_m) const {
+  const LandingZone* best = nullptr;
+  double best_score = -kInf;
+  for (const LandingZone& zone : zones) {
+    if (!isCandidate(zone)) continue;
+    const double score = zoneScore(zone, drone_m, &tracks_, params_);
+    if (score > best_score) {
+      best_score = score;
+      best = &zone;
+    }
+  }
+  return best;
+}
+
+const LandingZone* MissionController::coveringZone(const ZoneList& zones) const {
+  // The spot is still valid while some detected zone covers the drone's footprint at the target.
+  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  const double need_m = params_.vehicle_radius_m;
+  for (const LandingZone& zone : zones) {
+    if (!finite2(zone.center_ground_m) || !std::isfinite(zone.diameter_m)) continue;
+    if (distanceM(zone.center_ground_m, spot) + need_m <= 0.5 * zone.diameter_m + params_.cover_tolerance_m)
+      return &zone;
+  }
+  return nullptr;
+}
+
+double MissionController::landingRadiusM() const {
+  return std::min(0.5 * target_.diameter_m, params_.landing_radius_max_m);
+}
+
+ClearanceQuery MissionController::makeQuery(bool descending) const {
+  ClearanceQuery query;
+  query.time_s = now_s_;
+  query.drone_m = drone_m_;
+  query.altitude_m = altitude_m_;
+  query.landing_point_m = {target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  query.zone_radius_m = landingRadiusM();
+  query.descending = descending;
+  query.tracks = &tracks_;
+  return query;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Setpoints
+
+void MissionController::setHover(Decision& decision, Vec2 xy, double z_m) const {
+  decision.setpoint = {};
+  decision.setpoint.mode = SetpointMode::kPosition;
+  decision.setpoint.position_m = {xy.x, xy.y, z_m};
+}
+
+void MissionController::setMove(Decision& decision, Vec2 target_xy, double z_m, double speed_mps) const {
+  decision.setpoint = {};
+  decision.setpoint.mode = SetpointMode::kVelocity;
+  decision.setpoint.position_m = {target_xy.x, target_xy.y, z_m};
+  const Vec2 error{target_xy.x - drone_m_.x, target_xy.y - drone_m_.y};
+  const Vec2 v = clampLength({error.x * params_.position_gain_per_s, error.y * params_.position_gain_per_s}, speed_mps);
+  const double vz = std::clamp((z_m - altitude_m_) * params_.position_gain_per_s, -params_.drone.descent_speed_mps,
+                               params_.climb_speed_mps);
+  decision.setpoint.velocity_mps = {v.x, v.y, vz};
+}
+
+void MissionController::setDescend(Decision& decision, Vec2 target_xy) const {
+  setMove(decision, target_xy, 0.0, params_.slow_speed_mps);
+  decision.setpoint.velocity_mps.z = -params_.drone.descent_speed_mps;
+}
+
+void MissionController::setClimb(Decision& decision) const {
+  decision.setpoint = {};
+  decision.setpoint.mode = SetpointMode::kVelocity;
+  const double goal_m = std::max(relocate_altitude_m_, params_.safe_altitude_m);
+  decision.setpoint.position_m = {drone_m_.x, drone_m_.y, goal_m};
+  decision.setpoint.velocity_mps = {0.0, 0.0, altitude_m_ < goal_m ? params_.climb_speed_mps : 0.0};
+}
+
+void MissionController::fillTarget(Decision& decision) const {
+  decision.has_target = has_target_;
+  if (has_target_) {
+    decision.target = target_;
+    decision.target.center_ground_m = {target_.center_ground_m.x + steer_offset_m_.x,
+                                       target_.center_ground_m.y + steer_offset_m_.y};
+  } else {
+    decision.target = {};
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The state machine
+
+void MissionController::decide(const DecisionInputs& inputs, Decision& decision) {
+  decision = {};
+  const std::string fault = checkInputs(inputs);
+  if (!fault.empty()) {
+    handleFault(inputs, fault, decision);
+    return;
+  }
+  const Frame& frame = *inputs.frame;
+  dt_s_ = have_last_time_ ? frame.time_s - last_time_s_ : 0.0;
+  last_time_s_ = frame.time_s;
+  have_last_time_ = true;
+  now_s_ = frame.time_s;
+  fault_frames_ = 0;
+  have_hold_point_ = false;
+  drone_m_ = {frame.vehicle.position_m.x, frame.vehicle.position_m.y};
+  drone_velocity_mps_ = {frame.vehicle.velocity_mps.x, frame.vehicle.velocity_mps.y};
+  altitude_m_ = frame.altitudeM();
+  if (!started_) {
+    started_ = true;
+    start_time_s_ = frame.time_s;
+    cruise_altitude_m_ = params_.approach_altitude_m > 0.0 ? params_.approach_altitude_m : altitude_m_;
+    relocate_altitude_m_ = params_.relocate_altitude_m > 0.0 ? params_.relocate_altitude_m : altitude_m_;
+  }
+  filterTracks(inputs.tracks);
+  const ZoneList& zones = *inputs.zones;
+
+  if (phase_ == Phase::kLanded || phase_ == Phase::kAbort) {
+    decision.state = toMissionState(static_cast<int>(phase_));
+    decision.reason = final_reason_;
+    if (phase_ == Phase::kLanded) {
+      setHover(decision, final_position_m_, 0.0);
+    } else {
+      setClimb(decision);
+    }
+    fillTarget(decision);
+    return;
+  }
+  if (now_s_ - start_time_s_ > params_.mission_timeout_s) {
+    finish(Phase::kAbort, fmt("mission timeout after %.0f s", params_.mission_timeout_s), decision);
+    return;
+  }
+
+  state_override_ = false;
+  switch (phase_) {
+    case Phase::kSearch: stepSearch(zones, decision); break;
+    case Phase::kSelect: stepSelect(zones, decision); break;
+    case Phase::kApproach:
+    case Phase::kWait: stepApproachOrWait(zones, decision); break;
+    case Phase::kDescend: stepDescend(inputs, zones, decision); break;
+    case Phase::kClimbBack: stepClimbBack(decision); break;
+    case Phase::kRelocate: stepRelocate(decision); break;
+    case Phase::kLanded:
+    case Phase::kAbort: break;
+  }
+  if (!state_override_) decision.state = toMissionState(static_cast<int>(phase_));
+  fillTarget(decision);
+}
+
+void MissionController::stepSearch(const ZoneList& zones, Decision& decision) {
+  if (const LandingZone* best = bestCandidate(zones, drone_m_)) {
+    candidate_ = *best;
+    confirm_count_ = 1;
+    select_misses_ = 0;
+    phase_ = Phase::kSelect;
+    setHover(decision, drone_m_, cruise_altitude_m_);
+    decision.reason = "select: zone " + std::to_string(best->id) +
+                      fmt(" at (%.1f, %.1f) m, %.1f m^2, score %.2f", best->center_ground_m.x,
+                          best->center_ground_m.y, best->area_m2, zoneScore(*best, drone_m_, &tracks_, params_)) +
+                      ", confirming";
+    search_origin_set_ = false;
+    return;
+  }
+  // Square spiral around where the search started: legs L, L, 2L, 2L, 3L, ...
+  if (!search_origin_set_) {
+    search_origin_m_ = drone_m_;
+    search_origin_set_ = true;
+    search_leg_ = 0;
+  }
+  static constexpr double kDirX[] = {1.0, 0.0, -1.0, 0.0};
+  static constexpr double kDirY[] = {0.0, 1.0, 0.0, -1.0};
+  Vec2 waypoint = search_origin_m_;
+  for (int leg = 0; leg <= search_leg_; ++leg) {
+    const double length_m = params_.search_leg_m * (leg / 2 + 1);
+    waypoint.x += kDirX[leg % 4] * length_m;
+    waypoint.y += kDirY[leg % 4] * length_m;
+  }
+  if (distanceM(waypoint, drone_m_) < params_.arrive_tolerance_m * 2.0) ++search_leg_;
+  setMove(decision, waypoint, cruise_altitude_m_, params_.search_speed_mps);
+  decision.reason = "search: no zone of at least " + fmt("%.1f m^2", params_.min_zone_area_m2) +
+                    " in view, spiral leg " + std::to_string(search_leg_);
+}
+
+void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
+  const LandingZone* match = nullptr;
+  double best_m = params_.match_radius_m;
+  for (const LandingZone& zone : zones) {
+    if (!isCandidate(zone)) continue;
+    const double d = distanceM(zone.center_ground_m, candidate_.center_ground_m);
+    if (d <= best_m) {
+      best_m = d;
+      match = &zone;
+    }
+  }
+  setHover(decision, drone_m_, cruise_altitude_m_);
+  if (match) {
+    // Smooth the ground position so one noisy detection does not move the spot.
+    constexpr double kAlpha = 0.3;
+    LandingZone merged = *match;
+    merged.center_ground_m = {candidate_.center_ground_m.x + kAlpha * (match->center_ground_m.x - candidate_.center_ground_m.x),
+                              candidate_.center_ground_m.y + kAlpha * (match->center_ground_m.y - candidate_.center_ground_m.y)};
+    candidate_ = merged;
+    ++confirm_count_;
+    select_misses_ = 0;
+  } else {
+    confirm_count_ = std::max(0, confirm_count_ - 1);
+    if (++select_misses_ > params_.select_max_misses) {
+      phase_ = Phase::kSearch;
+      decision.reason = "search: candidate zone lost while confirming";
+      return;
+    }
+  }
+  if (confirm_count_ >= params_.confirm_frames) {
+    target_ = candidate_;
+    target_area_m2_ = candidate_.area_m2;
+    has_target_ = true;
+    steer_offset_m_ = {};
+    zone_misses_ = clear_count_ = below_count_ = 0;
+    waiting_ = false;
+    if (rule_) rule_->resetZone();
+    phase_ = Phase::kApproach;
+    decision.reason = "approach: zone " + std::to_string(target_.id) +
+                      fmt(" confirmed at (%.1f, %.1f) m, %.1f m^2", target_.center_ground_m.x,
+                          target_.center_ground_m.y, target_.area_m2);
+    return;
+  }
+  decision.reason = "select: zone " + std::to_string(candidate_.id) + " seen " + std::to_string(confirm_count_) +
+                    " of " + std::to_string(params_.confirm_frames) + " frames";
+}
+
+void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& decision) {
+  if (altitude_m_ >= params_.zone_check_min_altitude_m) {
+    if (coveringZone(zones)) {
+      zone_misses_ = 0;
+    } else if (++zone_misses_ >= params_.zone_lost_frames) {
+      startRelocate("zone no longer valid (no detected zone covers the spot for " + std::to_string(zone_misses_) +
+                        " frames)",
+                    decision);
+      return;
+    }
+  }
+  const ClearanceVerdict verdict = rule_->check(makeQuery(false));
+  last_verdict_ = verdict.reason;
+  if (verdict.give_up) {
+    if (params_.give_up_aborts)
+      finish(Phase::kAbort, verdict.reason, decision);
+    else
+      startRelocate(verdict.reason, decision);
+    return;
+  }
+  if (verdict.clear) {
+    ++clear_count_;
+  } else {
+    clear_count_ = 0;
+    if (!waiting_) {
+      waiting_ = true;
+      wait_start_s_ = now_s_;
+    }
+    phase_ = Phase::kWait;
+  }
+  if (waiting_ && clear_count_ >= params_.clear_confirm_frames) {
+    waiting_ = false;
+    phase_ = Phase::kApproach;
+  }
+  if (waiting_ && now_s_ - wait_start_s_ > params_.max_wait_s) {
+    startRelocate(fmt("waited %.0f s for the zone to clear: ", now_s_ - wait_start_s_) + verdict.reason, decision);
+    return;
+  }
+  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  const double error_m = distanceM(spot, drone_m_);
+  const double speed_mps = std::hypot(drone_velocity_mps_.x, drone_velocity_mps_.y);
+  const bool above = error_m <= params_.arrive_tolerance_m && speed_mps <= params_.arrive_speed_mps;
+  if (!waiting_ && above && clear_count_ >= params_.clear_confirm_frames) {
+    phase_ = Phase::kDescend;
+    below_count_ = 0;
+    setDescend(decision, spot);
+    decision.reason = "descend: above zone " + std::to_string(target_.id) + ", " + verdict.reason;
+    return;
+  }
+  if (waiting_) {
+    if (above)
+      setHover(decision, spot, altitude_m_ < cruise_altitude_m_ ? altitude_m_ : cruise_altitude_m_);
+    else
+      setMove(decision, spot, altitude_m_, params_.slow_speed_mps);
+    decision.reason = fmt("wait %.1f s: ", now_s_ - wait_start_s_) + verdict.reason;
+  } else {
+    setMove(decision, spot, altitude_m_ < cruise_altitude_m_ ? altitude_m_ : cruise_altitude_m_,
+            params_.drone.cruise_speed_mps);
+    decision.reason = "approach: zone " + std::to_string(target_.id) + fmt(" %.1f m away, ", error_m) + verdict.reason;
+  }
+}
+
+void MissionController::trackClosestApproach() {
+  for (const Track& track : tracks_) {
+    const double rim_m = distanceM(track.center_ground_m, drone_m_) - track.radius_m;
+    closest_track_m_ = std::min(closest_track_m_, std::max(0.0, rim_m));
+  }
+}
+
+void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList& zones, Decision& decision) {
+  trackClosestApproach();
+  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  if (altitude_m_ <= params_.touchdown_altitude_m) {
+    final_position_m_ = drone_m_;
+    finish(Phase::kLanded, "", decision);
+    return;
+  }
+  if (altitude_m_ >= params_.zone_check_min_altitude_m) {
+    if (coveringZone(zones)) {
+      zone_misses_ = 0;
+    } else if (++zone_misses_ >= params_.zone_lost_frames) {
+      startRelocate("zone no longer valid during descent (no detected zone covers the spot for " +
+                        std::to_string(zone_misses_) + " frames)",
+                    decision);
+      return;
+    }
+  }
+  const OccupancyResult* occupancy = inputs.occupancy;
+  const bool occupancy_ok = occupancy && occupancy->valid;
+  if (occupancy_ok && occupancy->below == CellState::kOccupied) {
+    if (++below_count_ >= params_.relocate_confirm_frames) {
+      startRelocate(fmt("spot failed: something below the drone (range finder vs camera disagreement %.2f m) ",
+                        occupancy->rangefinder_disagreement_m) + occupancy->reason,
+                    decision);
+      return;
+    }
+  } else if (occupancy_ok) {
+    below_count_ = 0;
+  }
+  const ClearanceVerdict verdict = rule_->check(makeQuery(true));
+  last_verdict_ = verdict.reason;
+  if (verdict.give_up) {
+    if (params_.give_up_aborts)
+      finish(Phase::kAbort, verdict.reason, decision);
+    else
+      startRelocate(verdict.reason, decision);
+    return;
+  }
+  if (!verdict.clear) {
+    clear_count_ = 0;
+    waiting_ = true;
+    wait_start_s_ = now_s_;
+    if (verdict.climb) {
+      phase_ = Phase::kClimbBack;
+      setMove(decision, spot, std::max(params_.conflict_climb_altitude_m, altitude_m_), params_.slow_speed_mps);
+      decision.setpoint.velocity_mps.z = params_.climb_speed_mps;
+      decision.reason = "climb: conflict during descent, " + verdict.reason;
+    } else {
+      phase_ = Phase::kWait;
+      setHover(decision, spot, altitude_m_);
+      decision.reason = "wait: descent paused, " + verdict.reason;
+    }
+    return;
+  }
+  if (params_.require_occupancy && !occupancy_ok) {
+    // Without the look below there is no cross-check: stop descending (never land blind).
+    state_override_ = true;
+    decision.state = MissionState::kHold;
+    setHover(decision, spot, altitude_m_);
+    decision.reason = "hold: descent paused, occupancy " +
+                      std::string(occupancy ? "invalid: " + occupancy->reason : "missing");
+    return;
+  }
+  if (occupancy_ok && occupancy->steer_magnitude > 0.0 && finite2(occupancy->steer_direction_ground)) {
+    const double step_m = std::clamp(occupancy->steer_magnitude, 0.0, 1.0) * params_.steer_gain_mps * dt_s_;
+    Vec2 offset{steer_offset_m_.x + occupancy->steer_direction_ground.x * step_m,
+                steer_offset_m_.y + occupancy->steer_direction_ground.y * step_m};
+    const double room_m = std::max(0.0, 0.5 * target_.diameter_m - params_.vehicle_radius_m);
+    steer_offset_m_ = clampLength(offset, std::min(params_.steer_max_offset_m, room_m));
+  }
+  const Vec2 steered{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  setDescend(decision, steered);
+  decision.reason = fmt("descend: %.1f m above zone, ", altitude_m_) + verdict.reason +
+                    (occupancy_ok ? std::string(", below ") + toString(occupancy->below) : std::string());
+}
+
+void MissionController::stepClimbBack(Decision& decision) {
+  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  if (altitude_m_ >= params_.conflict_climb_altitude_m - 0.2) {
+    phase_ = Phase::kWait;
+    setHover(decision, spot, altitude_m_);
+    decision.reason = fmt("wait: climbed back to %.1f m, ", altitude_m_) + last_verdict_;
+    return;
+  }
+  setMove(decision, spot, params_.conflict_climb_altitude_m, params_.slow_speed_mps);
+  decision.setpoint.velocity_mps.z = params_.climb_speed_mps;
+  decision.reason = fmt("climb: to %.1f m after a conflict, ", params_.conflict_climb_altitude_m) + last_verdict_;
+}
+
+void MissionController::startRelocate(const std::string& why, Decision& decision) {
+  if (has_target_) blacklist_.push_back(target_.center_ground_m);
+  has_target_ = false;
+  waiting_ = false;
+  steer_offset_m_ = {};
+  if (++relocations_ > params_.max_relocations) {
+    finish(Phase::kAbort, "too many relocations, last: " + why, decision);
+    return;
+  }
+  phase_ = Phase::kRelocate;
+  setClimb(decision);
+  decision.reason = "relocate " + std::to_string(relocations_) + ": " + why;
+}
+
+void MissionController::stepRelocate(Decision& decision) {
+  const double goal_m = std::max(relocate_altitude_m_, params_.safe_altitude_m);
+  if (altitude_m_ >= goal_m - 0.5) {
+    phase_ = Phase::kSearch;
+    search_origin_set_ = false;
+    cruise_altitude_m_ = altitude_m_;
+    setHover(decision, drone_m_, altitude_m_);
+    decision.reason = fmt("search: relocating at %.1f m", altitude_m_);
+    return;
+  }
+  setClimb(decision);
+  decision.reason = fmt("relocate: climbing to %.1f m to look for another zone", goal_m);
+}
+
+void MissionController::finish(Phase phase, const std::string& why, Decision& decision) {
+  phase_ = phase;
+  state_override_ = true;
+  if (phase == Phase::kLanded) {
+    final_reason_ = resultLine(true, why);
+    decision.state = MissionState::kLanded;
+    setHover(decision, final_position_m_, 0.0);
+  } else {
+    final_position_m_ = drone_m_;
+    final_reason_ = resultLine(false, why);
+    decision.state = MissionState::kAbort;
+    setClimb(decision);
+  }
+  decision.reason = final_reason_;
+}
+
+std::string MissionController::resultLine(bool landed, const std::string& why) const {
+  const double elapsed_s = now_s_ - start_time_s_;
+  std::string line;
+  if (landed) {
+    line = fmt("LANDED at (%.2f, %.2f) m after %.1f s", final_position_m_.x, final_position_m_.y, elapsed_s);
+    line += fmt(", zone %.1f m^2", target_area_m2_);
+  } else {
+    line = fmt("NOT LANDED (abort) at (%.2f, %.2f, %.1f) m after %.1f s", drone_m_.x, drone_m_.y, altitude_m_, elapsed_s);
+    line += has_target_ ? fmt(", zone %.1f m^2", target_area_m2_) : std::string(", no zone");
+  }
+  line += std::isfinite(closest_track_m_)
+              ? fmt(", closest moving object during descent %.1f m (tracker)", closest_track_m_)
+              : std::string(", no moving object seen during descent (tracker)");
+  line += ", relocations " + std::to_string(relocations_);
+  if (!why.empty()) line += ": " + why;
+  return line;
+}
+
+}  // namespace safeland::decision

@@ -1,0 +1,431 @@
+// The mission state machine on constructed inputs: a point-mass drone that follows the setpoints,
+// zones and tracks given in ground metres, an occupancy result scripted per frame.
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "mission.hpp"
+
+namespace safeland::decision {
+namespace {
+
+constexpr double kDt = 0.1;  // 10 Hz
+
+LandingZone makeZone(int id, Vec2 centre_m, double diameter_m) {
+  LandingZone z;
+  z.id = id;
+  z.center_ground_m = centre_m;
+  z.diameter_m = diameter_m;
+  z.radius_px = 100;
+  z.area_m2 = M_PI * diameter_m * diameter_m / 4.0;
+  return z;
+}
+
+Track person(int id, Vec2 position_m, Vec2 velocity_mps) {
+  Track t;
+  t.id = id;
+  t.center_ground_m = position_m;
+  t.velocity_mps = velocity_mps;
+  t.speed_mps = std::hypot(velocity_mps.x, velocity_mps.y);
+  t.radius_m = 0.25;
+  t.velocity_sigma_mps = 0.1;
+  t.confirmed = true;
+  t.age_frames = 20;
+  return t;
+}
+
+/// Point mass that follows setpoints like the simulator (position: gain 1/s; velocity: as given).
+struct MiniSim {
+  Vec3 position_m{0.0, 0.0, 20.0};
+  Vec3 velocity_mps;
+  double time_s = 0.0;
+
+  void step(const Setpoint& sp) {
+    Vec3 v;
+    if (sp.mode == SetpointMode::kPosition) {
+      v = {sp.position_m.x - position_m.x, sp.position_m.y - position_m.y, sp.position_m.z - position_m.z};
+    } else if (sp.mode == SetpointMode::kVelocity) {
+      v = sp.velocity_mps;
+    }
+    const double h = std::hypot(v.x, v.y);
+    if (h > 5.0) v = {v.x * 5.0 / h, v.y * 5.0 / h, v.z};
+    v.z = std::clamp(v.z, -2.0, 2.0);
+    velocity_mps = v;
+    position_m.x += v.x * kDt;
+    position_m.y += v.y * kDt;
+    position_m.z = std::max(0.0, position_m.z + v.z * kDt);
+    time_s += kDt;
+  }
+
+  Frame frame() const {
+    Frame f;
+    f.time_s = time_s;
+    f.sequence = static_cast<std::int64_t>(std::lround(time_s / kDt));
+    f.vehicle.valid = true;
+    f.vehicle.position_m = position_m;
+    f.vehicle.velocity_mps = velocity_mps;
+    f.rangefinder_altitude_m = position_m.z;
+    f.intrinsics.fx_px = f.intrinsics.fy_px = 500;
+    f.intrinsics.width_px = 320;
+    f.intrinsics.height_px = 180;
+    return f;
+  }
+};
+
+/// What the test feeds the mission on one frame.
+struct World {
+  ZoneList zones;
+  TrackList tracks;
+  OccupancyResult occupancy;
+  std::string fault;
+  bool null_zones = false;
+  World() {
+    occupancy.valid = true;
+    occupancy.below = CellState::kFree;
+    occupancy.reason = "test";
+  }
+};
+
+struct Step {
+  MissionState state;
+  Vec3 position_m;
+  std::string reason;
+  Setpoint setpoint;
+};
+
+class MissionRun {
+ public:
+  MissionRun(std::unique_ptr<ClearanceRule> rule, MissionParams params = MissionParams{})
+      : mission_(params, std::move(rule)) {}
+
+  /// Run until landed/abort or `max_s`; `script` edits the world before each frame.
+  void run(double max_s, const std::function<void(World&, const MiniSim&, int)>& script) {
+    for (int i = 0; sim.time_s < max_s; ++i) {
+      script(world, sim, i);
+      stepOnce();
+      if (steps.back().state == MissionState::kLanded || steps.back().state == MissionState::kAbort) break;
+    }
+  }
+
+  void stepOnce() {
+    const Frame frame = sim.frame();
+    DecisionInputs in;
+    in.frame = &frame;
+    in.zones = world.null_zones ? nullptr : &world.zones;
+    in.tracks = &world.tracks;
+    in.occupancy = &world.occupancy;
+    in.input_fault = world.fault;
+    Decision d;
+    mission_.decide(in, d);
+    EXPECT_FALSE(d.reason.empty()) << "every decision has a reason";
+    steps.push_back({d.state, sim.position_m, d.reason, d.setpoint});
+    sim.step(d.setpoint);
+  }
+
+  bool visited(MissionState s) const {
+    return std::any_of(steps.begin(), steps.end(), [s](const Step& x) { return x.state == s; });
+  }
+  const Step& last() const { return steps.back(); }
+
+  MiniSim sim;
+  World world;
+  std::vector<Step> steps;
+  MissionController mission_;
+};
+
+std::unique_ptr<ClearanceRule> interval() {
+  return std::make_unique<OccupancyIntervalRule>(OccupancyIntervalParams{}, DroneModel{});
+}
+std::unique_ptr<ClearanceRule> reactive(double timeout_s = 30.0) {
+  return std::make_unique<ReactiveRule>(ReactiveParams{2.5, timeout_s});
+}
+std::unique_ptr<ClearanceRule> etaGap() { return std::make_unique<EtaGapRule>(EtaGapParams{}, DroneModel{}); }
+
+double horizontal(const Vec3& p, Vec2 q) { return std::hypot(p.x - q.x, p.y - q.y); }
+
+// ------------------------------------------------------------------------------------------ score
+
+TEST(ZoneScore, DocumentedFormula) {
+  MissionParams p;  // weights 1, size_ref 10 m, distance_ref 30 m, clearance_ref 10 m
+  const LandingZone big = makeZone(1, {10, 0}, 10.0);
+  const LandingZone small = makeZone(2, {5, 0}, 4.0);
+  EXPECT_NEAR(zoneScore(big, {0, 0}, nullptr, p), 1.0 - 10.0 / 30.0 + 1.0, 1e-12);
+  EXPECT_NEAR(zoneScore(small, {0, 0}, nullptr, p), 0.4 - 5.0 / 30.0 + 1.0, 1e-12);
+  // A person whose rim is 1 m from the big zone's edge: clearance term 0.1.
+  TrackList tracks{person(1, {10.0 + 5.0 + 1.25, 0.0}, {0, 0})};
+  EXPECT_NEAR(zoneScore(big, {0, 0}, &tracks, p), 1.0 - 10.0 / 30.0 + 0.1, 1e-12);
+}
+
+// ------------------------------------------------------------------------------------------ missions
+
+TEST(Mission, LandsOnTheZone) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(3, {10, 5}, 8.0)};
+  double first_descend_offset_m = -1.0;
+  run.run(200.0, [&](World&, const MiniSim&, int) {});
+  for (const Step& s : run.steps)
+    if (s.state == MissionState::kDescend && first_descend_offset_m < 0) first_descend_offset_m = horizontal(s.position_m, {10, 5});
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_TRUE(run.visited(MissionState::kSelect));
+  EXPECT_TRUE(run.visited(MissionState::kApproach));
+  // The descent starts above the zone (arrive tolerance 0.5 m) and ends on it.
+  EXPECT_GE(first_descend_offset_m, 0.0);
+  EXPECT_LE(first_descend_offset_m, 0.5);
+  EXPECT_LE(horizontal(run.sim.position_m, {10, 5}), 0.5);
+  EXPECT_EQ(run.last().reason.rfind("LANDED at", 0), 0u) << run.last().reason;
+  EXPECT_NE(run.last().reason.find("zone 50.3 m^2"), std::string::npos) << run.last().reason;
+  EXPECT_NE(run.last().reason.find("no moving object seen during descent"), std::string::npos);
+  // Approach 11.2 m at <= 3 m/s plus 20 m at 1 m/s plus confirmation: about 30 s, well under 60 s.
+  EXPECT_GT(run.sim.time_s, 20.0);
+  EXPECT_LT(run.sim.time_s, 60.0);
+}
+
+TEST(Mission, ChoosesTheBetterScoredZone) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(1, {4, 0}, 3.0), makeZone(2, {-12, 0}, 10.0)};
+  run.run(200.0, [&](World&, const MiniSim&, int) {});
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  // Scores: zone 1: 0.3 - 4/30 + 1 = 1.167; zone 2: 1 - 12/30 + 1 = 1.6.
+  EXPECT_LE(horizontal(run.sim.position_m, {-12, 0}), 0.5);
+}
+
+TEST(Mission, SkipsZonesBelowTheMinimumArea) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(1, {4, 0}, 1.9)};  // 2.84 m^2 < 3 m^2
+  run.run(20.0, [&](World&, const MiniSim&, int) {});
+  EXPECT_FALSE(run.visited(MissionState::kSelect));
+  EXPECT_EQ(run.last().state, MissionState::kSearch);
+}
+
+TEST(FailSafe, InputFaultNeverLands) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(3, {0, 0}, 8.0)};
+  run.world.fault = "tracker: stage failed";
+  run.run(30.0, [&](World&, const MiniSim&, int) {});
+  for (const Step& s : run.steps) {
+    ASSERT_FALSE(isLandingState(s.state)) << s.reason;
+    ASSERT_TRUE(s.state == MissionState::kHold || s.state == MissionState::kClimb || s.state == MissionState::kAbort)
+        << toString(s.state);
+    ASSERT_NE(s.reason.find("tracker: stage failed"), std::string::npos) << s.reason;
+  }
+  EXPECT_GE(run.sim.position_m.z, 20.0 - 1e-9);  // never went down
+}
+
+TEST(FailSafe, FaultDuringDescentClimbsAndReconfirms) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(3, {0, 0}, 8.0)};
+  int fault_from = -1;
+  run.run(200.0, [&](World& w, const MiniSim& sim, int i) {
+    if (fault_from < 0 && !run.steps.empty() && run.last().state == MissionState::kDescend && sim.position_m.z < 4.0)
+      fault_from = i;
+    w.fault = (fault_from >= 0 && i < fault_from + 5) ? "occupancy: depth image empty" : "";
+  });
+  ASSERT_GE(fault_from, 0);
+  for (int i = fault_from; i < fault_from + 5; ++i) {
+    EXPECT_EQ(run.steps[i].state, MissionState::kClimb) << run.steps[i].reason;
+    EXPECT_GT(run.steps[i].setpoint.velocity_mps.z, 0.0);
+    EXPECT_NE(run.steps[i].reason.find("depth image empty"), std::string::npos);
+  }
+  // After the fault clears, the clearance is confirmed again (3 frames) before descending.
+  for (int i = fault_from + 5; i < fault_from + 7; ++i) EXPECT_NE(run.steps[i].state, MissionState::kDescend);
+  EXPECT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+}
+
+TEST(FailSafe, NanAltitudeHolds) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(3, {0, 0}, 8.0)};
+  for (int i = 0; i < 20; ++i) run.stepOnce();
+  // Range finder NaN.
+  Frame f = run.sim.frame();
+  f.rangefinder_altitude_m = std::numeric_limits<double>::quiet_NaN();
+  DecisionInputs in{&f, &run.world.zones, &run.world.tracks, &run.world.occupancy, ""};
+  Decision d;
+  run.mission_.decide(in, d);
+  EXPECT_FALSE(isLandingState(d.state));
+  EXPECT_TRUE(d.state == MissionState::kHold || d.state == MissionState::kClimb);
+  EXPECT_NE(d.reason.find("NaN"), std::string::npos) << d.reason;
+  // No range finder and NaN vehicle height.
+  f.time_s += kDt;
+  f.rangefinder_altitude_m.reset();
+  f.vehicle.position_m.z = std::numeric_limits<double>::quiet_NaN();
+  run.mission_.decide(in, d);
+  EXPECT_FALSE(isLandingState(d.state));
+  EXPECT_NE(d.reason.find("not finite"), std::string::npos) << d.reason;
+  // Invalid vehicle state.
+  f.time_s += kDt;
+  f.vehicle.position_m.z = 10.0;
+  f.vehicle.valid = false;
+  run.mission_.decide(in, d);
+  EXPECT_FALSE(isLandingState(d.state));
+  EXPECT_NE(d.reason.find("vehicle state invalid"), std::string::npos) << d.reason;
+}
+
+TEST(FailSafe, MissingInputsHold) {
+  MissionRun run(interval());
+  const Frame f = run.sim.frame();
+  ZoneList zones{makeZone(1, {0, 0}, 8)};
+  TrackList tracks;
+  Decision d;
+  run.mission_.decide(DecisionInputs{nullptr, &zones, &tracks, nullptr, ""}, d);
+  EXPECT_EQ(d.state, MissionState::kHold);
+  EXPECT_NE(d.reason.find("no frame input"), std::string::npos) << d.reason;
+  run.mission_.decide(DecisionInputs{&f, nullptr, &tracks, nullptr, ""}, d);
+  EXPECT_NE(d.reason.find("no zones input"), std::string::npos) << d.reason;
+  run.mission_.decide(DecisionInputs{&f, &zones, nullptr, nullptr, ""}, d);
+  EXPECT_NE(d.reason.find("no tracks input"), std::string::npos) << d.reason;
+  EXPECT_FALSE(isLandingState(d.state));
+}
+
+TEST(FailSafe, TimeBackwardsAndGapsHold) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(3, {0, 0}, 8.0)};
+  for (int i = 0; i < 10; ++i) run.stepOnce();
+  Frame f = run.sim.frame();
+  DecisionInputs in{&f, &run.world.zones, &run.world.tracks, &run.world.occupancy, ""};
+  Decision d;
+  f.time_s = run.sim.time_s - 0.5;
+  run.mission_.decide(in, d);
+  EXPECT_EQ(d.state, MissionState::kHold);
+  EXPECT_NE(d.reason.find("time went backwards"), std::string::npos) << d.reason;
+  f.time_s = run.sim.time_s - kDt;  // a repeat of the previous frame's time
+  run.mission_.decide(in, d);
+  EXPECT_EQ(d.state, MissionState::kHold);
+  EXPECT_NE(d.reason.find("did not advance"), std::string::npos) << d.reason;
+  f.time_s = run.sim.time_s + 2.0;
+  run.mission_.decide(in, d);
+  EXPECT_EQ(d.state, MissionState::kHold);
+  EXPECT_NE(d.reason.find("gap in time of 2.10 s"), std::string::npos) << d.reason;
+  f.time_s += kDt;  // and the next frame is normal again
+  run.mission_.decide(in, d);
+  EXPECT_NE(d.state, MissionState::kHold) << d.reason;
+}
+
+TEST(Descent, RangeFinderDisagreementRelocates) {
+  MissionRun run(interval());
+  const Vec2 a{0, 0}, b{-15, 0};
+  run.world.zones = {makeZone(1, a, 10.0), makeZone(2, b, 6.0)};
+  int relocate_step = -1;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int i) {
+    // Something under the drone over zone 1 below 8 m: camera depth and range finder disagree.
+    const bool over_a = horizontal(sim.position_m, a) < 2.0 && sim.position_m.z < 8.0;
+    w.occupancy.below = over_a ? CellState::kOccupied : CellState::kFree;
+    w.occupancy.rangefinder_disagreement_m = over_a ? 1.2 : 0.0;
+    if (relocate_step < 0 && !run.steps.empty() && run.last().state == MissionState::kRelocate) relocate_step = i - 1;
+  });
+  ASSERT_GE(relocate_step, 0);
+  EXPECT_NE(run.steps[relocate_step].reason.find("something below"), std::string::npos) << run.steps[relocate_step].reason;
+  EXPECT_NE(run.steps[relocate_step].reason.find("1.20 m"), std::string::npos) << run.steps[relocate_step].reason;
+  // Two frames of "occupied" are tolerated, the third fails the spot.
+  EXPECT_EQ(run.steps[relocate_step - 1].state, MissionState::kDescend);
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_LE(horizontal(run.sim.position_m, b), 0.5);
+  EXPECT_NE(run.last().reason.find("relocations 1"), std::string::npos) << run.last().reason;
+}
+
+TEST(Hysteresis, FlickeringZoneDoesNotFailTheApproach) {
+  MissionRun run(interval());
+  const LandingZone zone = makeZone(1, {20, 0}, 8.0);
+  run.run(200.0, [&](World& w, const MiniSim&, int i) {
+    const bool approaching = !run.steps.empty() && run.last().state != MissionState::kSearch &&
+                             run.last().state != MissionState::kSelect;
+    // Once the zone is chosen, the detector reports it on every other frame only.
+    w.zones.clear();
+    if (!approaching || i % 2 == 0) w.zones.push_back(zone);
+  });
+  EXPECT_FALSE(run.visited(MissionState::kRelocate));
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_LE(horizontal(run.sim.position_m, {20, 0}), 0.5);
+}
+
+TEST(Hysteresis, FlickeringZoneIsNotConfirmed) {
+  MissionRun run(interval());
+  run.run(30.0, [&](World& w, const MiniSim&, int i) {
+    w.zones.clear();
+    if (i % 2 == 0) w.zones.push_back(makeZone(1, {5, 0}, 8.0));
+  });
+  EXPECT_FALSE(run.visited(MissionState::kApproach));
+}
+
+TEST(Hysteresis, FlickeringObjectDoesNotToggleTheDescent) {
+  MissionRun run(reactive(1000.0));
+  run.world.zones = {makeZone(1, {0, 0}, 8.0)};
+  int flicker_from = -1;
+  int flicker_to = -1;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int i) {
+    if (flicker_from < 0 && !run.steps.empty() && run.last().state == MissionState::kDescend && sim.position_m.z < 15.0) {
+      flicker_from = i;
+      flicker_to = i + 100;
+    }
+    w.tracks.clear();
+    // For 10 s a person is seen inside the zone on every other frame only.
+    if (flicker_from >= 0 && i < flicker_to && i % 2 == 0) w.tracks.push_back(person(5, {1.0, 0.0}, {0, 0}));
+  });
+  ASSERT_GE(flicker_from, 0);
+  int descend_during = 0;
+  for (int i = flicker_from + 1; i < flicker_to; ++i) descend_during += run.steps[i].state == MissionState::kDescend;
+  EXPECT_EQ(descend_during, 0);
+  EXPECT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+}
+
+TEST(Descent, IntervalRuleKeepsAWalkerOutOfTheSafetyRadius) {
+  // A person walks at 1.4 m/s straight across the landing point while the drone comes down.
+  MissionRun run(interval());
+  const Vec2 zone{10, 0};
+  run.world.zones = {makeZone(1, zone, 8.0)};
+  Vec2 walker{-25.0, 0.0};
+  const Vec2 v{1.4, 0.0};
+  double closest_low_m = kInf;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int) {
+    walker = {-25.0 + v.x * sim.time_s, 0.0};
+    w.tracks = {person(8, walker, v)};
+    if (sim.position_m.z < 3.0) closest_low_m = std::min(closest_low_m, horizontal(sim.position_m, walker) - 0.25);
+  });
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_TRUE(run.visited(MissionState::kWait));
+  EXPECT_GE(closest_low_m, 2.5);  // safety radius
+  EXPECT_NE(run.last().reason.find("closest moving object during descent"), std::string::npos);
+}
+
+TEST(Descent, ReactiveTimeoutRelocates) {
+  MissionRun run(reactive(10.0));
+  // Zone 1 scores 1 - 0 + 0 (person inside) = 1.0, zone 2 0.6 - 25/30 + 1 = 0.77: zone 1 first.
+  run.world.zones = {makeZone(1, {0, 0}, 10.0), makeZone(2, {-25, 0}, 6.0)};
+  run.world.tracks = {person(4, {0.5, 0.5}, {0, 0})};  // stands in the better zone
+  run.run(300.0, [&](World&, const MiniSim&, int) {});
+  EXPECT_TRUE(run.visited(MissionState::kWait));
+  EXPECT_TRUE(run.visited(MissionState::kRelocate));
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_LE(horizontal(run.sim.position_m, {-25, 0}), 0.5);
+}
+
+TEST(Descent, EtaGapWaitsForAnObjectArrivingWithTheDrone) {
+  // T_d from 20 m over the zone is 20 s; a car 60 m away at 3 m/s arrives at the edge in about 19 s.
+  MissionRun run(etaGap());
+  run.world.zones = {makeZone(1, {0, 0}, 8.0)};
+  run.sim.position_m = {0, 0, 20};
+  bool waited_while_coming = false;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int) {
+    const Vec2 car{-60.0 + 3.0 * sim.time_s, 0.0};
+    w.tracks = {person(2, car, {3.0, 0.0})};
+    if (!run.steps.empty() && run.last().state == MissionState::kWait && car.x < 0.0) waited_while_coming = true;
+  });
+  EXPECT_TRUE(waited_while_coming);
+  EXPECT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+}
+
+TEST(Mission, AbortsAfterTheTimeout) {
+  MissionParams p;
+  p.mission_timeout_s = 15.0;
+  MissionRun run(interval(), p);
+  run.run(30.0, [&](World&, const MiniSim&, int) {});  // no zone at all
+  ASSERT_EQ(run.last().state, MissionState::kAbort);
+  EXPECT_EQ(run.last().reason.rfind("NOT LANDED (abort)", 0), 0u) << run.last().reason;
+  EXPECT_NE(run.last().reason.find("mission timeout"), std::string::npos) << run.last().reason;
+}
+
+}  // namespace
+}  // namespace safeland::decision

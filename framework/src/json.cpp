@@ -100,7 +100,10 @@ json toJson(const GroundTruth& g) {
           {"metres_per_px", number(g.metres_per_px)},
           {"free_fraction", g.free_mask.empty() ? json(nullptr) : json(cv::countNonZero(g.free_mask) / double(g.free_mask.total()))},
           {"objects", objects},
-          {"obstacles", obstacles}};
+          {"obstacles", obstacles},
+          {"touched_down", g.touched_down},
+          {"touchdown_footprint_free", g.touchdown_footprint_free},
+          {"nearest_object_m", number(g.nearest_object_m)}};
 }
 
 json toJson(const Frame& f) {

@@ -202,6 +202,13 @@ struct GroundTruth {
   cv::Mat free_mask;  ///< CV_8UC1, 255 where the ground is free of obstacles and objects
   std::vector<GroundTruthObject> objects;
   std::vector<GroundTruthObstacle> obstacles;
+  /// Simulator touchdown report: the drone has touched down (and stays down), and whether the
+  /// disc of its footprint radius was clear of every obstacle and object footprint at that moment.
+  bool touched_down = false;
+  bool touchdown_footprint_free = false;
+  /// Horizontal distance (m) from the drone's centre to the nearest moving object's footprint
+  /// (0 = above it); NaN when no object is present.
+  double nearest_object_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 const char* toString(MissionState state);

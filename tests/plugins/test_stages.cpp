@@ -13,7 +13,7 @@ class CounterSource final : public SourceStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(StageKind::kSource, "safeland.source.test_counter", "test frames",
-                                    {ParamSpec::integer("frames", 5, "frames", "how many frames").range(0, 1000000),
+                                    {ParamSpec::integer("frames", 5, "frames", "how many frames").range(0, 2000000000),
                                      ParamSpec::integer("fail_at", -1, "frames", "frame index that fails"),
                                      ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500)});
   }

@@ -1,0 +1,80 @@
+// Framework overhead: a pipeline of trivial stages against calling the same stages directly.
+// Dispatch per stage = (pipeline time - direct time) / processing stages. Target: < 2 us.
+#include <stdexcept>
+
+#include <benchmark/benchmark.h>
+
+#include <safeland/framework/pipeline.hpp>
+
+using namespace safeland;
+
+namespace {
+
+const char* kYaml = R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 1000000000}
+    inputs: {feedback: decide.decision}
+  a: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+  b: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+  c: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+  movers: {plugin: safeland.tracker.test_empty, inputs: {frame: camera.frame}}
+  decide:
+    plugin: safeland.decision.test_eager
+    inputs: {frame: camera.frame, zones: a.zones, tracks: movers.tracks}
+)";
+constexpr int kStages = 6;
+
+std::unique_ptr<Pipeline> makePipeline() {
+  LoadOptions options;
+  options.plugin_paths = {SAFELAND_TEST_PLUGIN_DIR};
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::loadFromString(kYaml, "bench.yaml", options, errors);
+  if (!pipeline) throw std::runtime_error(errors.empty() ? "load failed" : errors[0].format());
+  return pipeline;
+}
+
+void BM_PipelineDispatch(benchmark::State& state) {
+  auto pipeline = makePipeline();
+  for (auto _ : state) benchmark::DoNotOptimize(pipeline->processFrame());
+  state.counters["stages"] = kStages;
+}
+BENCHMARK(BM_PipelineDispatch);
+
+void BM_DirectCalls(benchmark::State& state) {
+  auto pipeline = makePipeline();  // the same stage objects, called by hand
+  auto& source = static_cast<SourceStage&>(*pipeline->stage("camera"));
+  DetectorStage* detectors[] = {static_cast<DetectorStage*>(pipeline->stage("a")),
+                                static_cast<DetectorStage*>(pipeline->stage("b")),
+                                static_cast<DetectorStage*>(pipeline->stage("c"))};
+  auto& tracker = static_cast<TrackerStage&>(*pipeline->stage("movers"));
+  auto& decision_stage = static_cast<DecisionStage&>(*pipeline->stage("decide"));
+  Frame frame;
+  GroundTruth truth;
+  ZoneList zones[3];
+  TrackList tracks;
+  Decision decision;
+  for (auto _ : state) {
+    source.applyFeedback(decision);
+    benchmark::DoNotOptimize(source.read(frame, truth));
+    for (int i = 0; i < 3; ++i) {
+      zones[i].clear();
+      benchmark::DoNotOptimize(detectors[i]->detect(frame, zones[i]));
+    }
+    tracks.clear();
+    benchmark::DoNotOptimize(tracker.track(frame, tracks));
+    DecisionInputs inputs;
+    inputs.frame = &frame;
+    inputs.zones = &zones[0];
+    inputs.tracks = &tracks;
+    decision = Decision{};
+    benchmark::DoNotOptimize(decision_stage.decide(inputs, decision));
+  }
+  state.counters["stages"] = kStages;
+}
+BENCHMARK(BM_DirectCalls);
+
+}  // namespace
+
+BENCHMARK_MAIN();

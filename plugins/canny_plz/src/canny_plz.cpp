@@ -1,0 +1,553 @@
+// safeland.detector.canny_plz: the paper's Stage 1 (potential landing zones from one image).
+//
+// Pipeline per frame (see README.md for the reasoning and every parameter):
+//   grayscale -> optional resize to a working ground resolution -> optional Gaussian pre-blur ->
+//   Canny -> maximal edge-free circles that keep clear of the 30 px edge clusters and of the image
+//   borders -> greedy non-overlapping selection by size -> sub-pixel radius -> metric size.
+//
+// Clustering. Edges closer than `cluster_distance_px` are one obstacle: the obstacle mask is the
+// morphological closing of the edge mask by a disc of radius r_c = cluster_distance_px / 2 (a gap
+// narrower than the cluster distance is filled). Closing the obstacles is opening the free space:
+// the closed free space is the union of all edge-free discs of radius r_c. Hence every edge-free
+// disc of radius R >= r_c is free in the closed mask too, and the distance of its centre to the
+// closed obstacle equals its distance to the raw edges. So for circles of diameter >= the
+// cluster distance (the only ones the clustering leaves) the raw edge distance is exact, and the
+// closing never has to be computed: that is the first reason this stage is fast.
+//
+// Distance transform. Instead of a full-resolution Euclidean distance transform (about 12 ms at
+// 1280x720 on one core) the stage computes it on a 4x4-block obstacle mask (1/16 of the pixels),
+// where every pixel's true distance d satisfies |d - 4 D_block| <= 3 sqrt(2) px. Candidate centres
+// are the coarse local maxima; each is refined exactly (hill climbing on the exact distance to the
+// edge pixels of the few blocks that can hold the nearest edge) only when a lazy priority queue says
+// it can still be selected. Selection equals the greedy "largest admissible circle first" rule of
+// the straightforward implementation (bench/canny_plz_bench.cpp checks that).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <queue>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+
+namespace safeland::plugins {
+namespace {
+
+constexpr int kBlock = 4;                               // side of a coarse block, px
+constexpr double kPixelToBlockCentre = 1.5 * M_SQRT2;  // max offset of a pixel from its block centre
+constexpr double kBound = 2.0 * kPixelToBlockCentre;   // |d - 4 D| bound, px
+constexpr double kRegionHalfDiag = 5.5 * M_SQRT2;      // 3x3-block search region around a block centre
+constexpr double kPi = 3.14159265358979323846;
+
+/// A selected circle in working-image pixels. radius = distance from the centre to the boundary
+/// of the nearest obstacle (edge pixel side facing the centre) or the image border.
+struct WorkZone {
+  double u = 0.0;
+  double v = 0.0;
+  double radius = 0.0;
+  int px = 0;           // integer centre
+  int py = 0;
+  double d_int = 0.0;   // exact distance of (px, py) to the nearest edge-pixel centre / border pixel
+};
+
+struct EngineConfig {
+  double canny_low = 50.0;
+  double canny_high = 150.0;
+  int aperture = 3;
+  bool l2_gradient = false;
+  int blur_ksize = 0;
+  double min_radius_px = 15.0;  // working px, integer convention (d - 0.5)
+  int max_zones = 0;             // 0 = unlimited
+  bool subpixel = true;
+};
+
+/// Finds the zones in a working-resolution grayscale image. Keeps every buffer between frames.
+class PlzEngine {
+ public:
+  void run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones);
+
+ private:
+  struct Candidate {
+    double key;  // upper bound of the radius (unrefined) or exact integer-convention radius
+    int bx, by;  // interior block
+    bool exact;
+    int px, py;
+    double d;
+    bool operator<(const Candidate& other) const {
+      if (key != other.key) return key < other.key;
+      if (exact != other.exact) return !exact;  // exact first on ties
+      if (by != other.by) return by > other.by;  // then raster order (like minMaxLoc)
+      return bx > other.bx;
+    }
+  };
+
+  void buildBlocks();
+  void gatherRing(int bx, int by, double reach_px);
+  int exactDistance2(int x, int y) const;
+  void refine(Candidate& c);
+  void subpixel(WorkZone& z);
+  double magnitudeAt(int x, int y) const;
+
+  cv::Mat blurred_, edges_, coarse_, coarse_dt_;
+  int width_ = 0, height_ = 0, bw_ = 0, bh_ = 0;
+  std::vector<int> block_start_;    // CSR over interior blocks (bw_ * bh_ + 1)
+  std::vector<std::int32_t> edge_xy_;  // packed (x, y) pairs, grouped by block
+  std::vector<std::int32_t> points_;   // scratch: (x, y, block) triples
+  std::vector<std::int32_t> ring_x_, ring_y_;
+  std::vector<Candidate> heap_;
+  std::vector<double> sub_x_, sub_y_;
+};
+
+void PlzEngine::buildBlocks() {
+  bw_ = (width_ + kBlock - 1) / kBlock;
+  bh_ = (height_ + kBlock - 1) / kBlock;
+  const int nblocks = bw_ * bh_;
+  block_start_.assign(nblocks + 1, 0);
+  points_.clear();
+  for (int y = 0; y < height_; ++y) {
+    const std::uint8_t* row = edges_.ptr<std::uint8_t>(y);
+    const int brow = (y / kBlock) * bw_;
+    int x = 0;
+    // Skip zero runs eight pixels at a time: most of the image has no edge.
+    for (; x + 8 <= width_; x += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, row + x, 8);
+      if (word == 0) continue;
+      for (int i = 0; i < 8; ++i) {
+        if (row[x + i]) {
+          const int b = brow + (x + i) / kBlock;
+          points_.push_back(x + i);
+          points_.push_back(y);
+          points_.push_back(b);
+          ++block_start_[b + 1];
+        }
+      }
+    }
+    for (; x < width_; ++x) {
+      if (row[x]) {
+        const int b = brow + x / kBlock;
+        points_.push_back(x);
+        points_.push_back(y);
+        points_.push_back(b);
+        ++block_start_[b + 1];
+      }
+    }
+  }
+  for (int b = 0; b < nblocks; ++b) block_start_[b + 1] += block_start_[b];
+  edge_xy_.resize(2 * static_cast<size_t>(block_start_[nblocks]));
+  std::vector<int>& fill = ring_x_;  // reuse as scratch cursor
+  fill.assign(block_start_.begin(), block_start_.end() - 1);
+  for (size_t i = 0; i < points_.size(); i += 3) {
+    const int slot = fill[points_[i + 2]]++;
+    edge_xy_[2 * slot] = points_[i];
+    edge_xy_[2 * slot + 1] = points_[i + 1];
+  }
+  // Coarse mask with a one-block obstacle frame (the image border bounds free space). A partial
+  // block at the right or bottom holds the border pixel (u = W or v = H) and is an obstacle.
+  coarse_.create(bh_ + 2, bw_ + 2, CV_8UC1);
+  coarse_.setTo(0);
+  const bool partial_x = width_ % kBlock != 0;
+  const bool partial_y = height_ % kBlock != 0;
+  for (int by = 0; by < bh_; ++by) {
+    std::uint8_t* row = coarse_.ptr<std::uint8_t>(by + 1);
+    for (int bx = 0; bx < bw_; ++bx) {
+      const int b = by * bw_ + bx;
+      const bool obstacle = block_start_[b + 1] > block_start_[b] || (partial_x && bx == bw_ - 1) ||
+                            (partial_y && by == bh_ - 1);
+      row[bx + 1] = obstacle ? 0 : 255;
+    }
+  }
+}
+
+// Collect the edge pixels within reach_px of the centre of block (bx, by).
+void PlzEngine::gatherRing(int bx, int by, double reach_px) {
+  ring_x_.clear();
+  ring_y_.clear();
+  const double cx = bx * kBlock + 1.5, cy = by * kBlock + 1.5;
+  const double reach_blocks = (reach_px + kPixelToBlockCentre) / kBlock;
+  const double d_block = coarse_dt_.at<float>(by + 1, bx + 1);
+  // Blocks closer than the coarse distance are free by definition of the coarse distance.
+  const double inner2 = std::max(0.0, d_block - 1e-3) * std::max(0.0, d_block - 1e-3);
+  const double reach2 = reach_px * reach_px;
+  const int r = static_cast<int>(std::ceil(reach_blocks));
+  for (int j = std::max(0, by - r); j <= std::min(bh_ - 1, by + r); ++j) {
+    for (int i = std::max(0, bx - r); i <= std::min(bw_ - 1, bx + r); ++i) {
+      const int b = j * bw_ + i;
+      if (block_start_[b + 1] == block_start_[b]) continue;
+      const double db2 = double(i - bx) * (i - bx) + double(j - by) * (j - by);
+      if (db2 < inner2 || db2 > reach_blocks * reach_blocks) continue;
+      for (int k = block_start_[b]; k < block_start_[b + 1]; ++k) {
+        const int x = edge_xy_[2 * k], y = edge_xy_[2 * k + 1];
+        const double dx = x - cx, dy = y - cy;
+        if (dx * dx + dy * dy <= reach2) {
+          ring_x_.push_back(x);
+          ring_y_.push_back(y);
+        }
+      }
+    }
+  }
+}
+
+// Squared distance of pixel (x, y) to the nearest ring edge pixel or border pixel (u = -1, u = W,
+// v = -1, v = H): the same convention as cv::distanceTransform on a mask with an obstacle frame.
+int PlzEngine::exactDistance2(int x, int y) const {
+  const int border = std::min({x + 1, width_ - x, y + 1, height_ - y});
+  int best = border * border;
+  const std::int32_t* xs = ring_x_.data();
+  const std::int32_t* ys = ring_y_.data();
+  const size_t n = ring_x_.size();
+  for (size_t k = 0; k < n; ++k) {
+    const int dx = xs[k] - x, dy = ys[k] - y;
+    best = std::min(best, dx * dx + dy * dy);
+  }
+  return best;
+}
+
+void PlzEngine::refine(Candidate& c) {
+  const double d_block = coarse_dt_.at<float>(c.by + 1, c.bx + 1);
+  gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag);
+  const int x0 = (c.bx - 1) * kBlock, y0 = (c.by - 1) * kBlock;
+  const int x1 = x0 + 3 * kBlock - 1, y1 = y0 + 3 * kBlock - 1;
+  // Start from the best pixel of the block itself, then climb within the 3x3-block region.
+  int best = -1, bx = 0, by = 0;
+  for (int y = c.by * kBlock; y < std::min(height_, (c.by + 1) * kBlock); ++y) {
+    for (int x = c.bx * kBlock; x < std::min(width_, (c.bx + 1) * kBlock); ++x) {
+      const int d2 = exactDistance2(x, y);
+      if (d2 > best) best = d2, bx = x, by = y;
+    }
+  }
+  for (int step = 0; step < 16; ++step) {
+    int nb = best, nx = bx, ny = by;
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int x = bx + dx, y = by + dy;
+        if ((dx == 0 && dy == 0) || x < std::max(0, x0) || y < std::max(0, y0) || x > std::min(width_ - 1, x1) ||
+            y > std::min(height_ - 1, y1))
+          continue;
+        const int d2 = exactDistance2(x, y);
+        if (d2 > nb) nb = d2, nx = x, ny = y;
+      }
+    }
+    if (nb <= best) break;
+    best = nb, bx = nx, by = ny;
+  }
+  c.exact = true;
+  c.px = bx;
+  c.py = by;
+  c.d = std::sqrt(static_cast<double>(best));
+  c.key = c.d - 0.5;
+}
+
+double PlzEngine::magnitudeAt(int x, int y) const {
+  x = std::clamp(x, 1, width_ - 2);
+  y = std::clamp(y, 1, height_ - 2);
+  const std::uint8_t* r0 = blurred_.ptr<std::uint8_t>(y - 1);
+  const std::uint8_t* r1 = blurred_.ptr<std::uint8_t>(y);
+  const std::uint8_t* r2 = blurred_.ptr<std::uint8_t>(y + 1);
+  const double gx = (r0[x + 1] + 2.0 * r1[x + 1] + r2[x + 1]) - (r0[x - 1] + 2.0 * r1[x - 1] + r2[x - 1]);
+  const double gy = (r2[x - 1] + 2.0 * r2[x] + r2[x + 1]) - (r0[x - 1] + 2.0 * r0[x] + r0[x + 1]);
+  return std::sqrt(gx * gx + gy * gy);
+}
+
+// Sub-pixel radius: locate each nearby edge at the maximum of the gradient magnitude along its
+// normal (parabola through three samples), then move the centre (pattern search, at most 1.5 px)
+// to the point farthest from every located edge point and from the image border.
+void PlzEngine::subpixel(WorkZone& z) {
+  sub_x_.clear();
+  sub_y_.clear();
+  const double reach = z.d_int + 3.0;
+  for (size_t k = 0; k < ring_x_.size(); ++k) {
+    const int x = ring_x_[k], y = ring_y_[k];
+    const double dx0 = x - z.px, dy0 = y - z.py;
+    if (dx0 * dx0 + dy0 * dy0 > reach * reach) continue;
+    double ox = 0.0, oy = 0.0;
+    if (x >= 2 && y >= 2 && x < width_ - 2 && y < height_ - 2) {
+      const std::uint8_t* r0 = blurred_.ptr<std::uint8_t>(y - 1);
+      const std::uint8_t* r1 = blurred_.ptr<std::uint8_t>(y);
+      const std::uint8_t* r2 = blurred_.ptr<std::uint8_t>(y + 1);
+      const double gx = (r0[x + 1] + 2.0 * r1[x + 1] + r2[x + 1]) - (r0[x - 1] + 2.0 * r1[x - 1] + r2[x - 1]);
+      const double gy = (r2[x - 1] + 2.0 * r2[x] + r2[x + 1]) - (r0[x - 1] + 2.0 * r0[x] + r0[x + 1]);
+      const double g = std::hypot(gx, gy);
+      if (g > 0.0) {
+        const double nx = gx / g, ny = gy / g;
+        // Bilinear magnitude at (x, y) +- n from the 3x3 neighbourhood of magnitudes.
+        double m[3][3];
+        for (int j = -1; j <= 1; ++j)
+          for (int i = -1; i <= 1; ++i) m[j + 1][i + 1] = magnitudeAt(x + i, y + j);
+        auto sample = [&](double sx, double sy) {
+          const double fx = sx + 1.0, fy = sy + 1.0;  // in [0, 2]
+          const int ix = std::min(1, static_cast<int>(fx)), iy = std::min(1, static_cast<int>(fy));
+          const double ax = fx - ix, ay = fy - iy;
+          return (1 - ay) * ((1 - ax) * m[iy][ix] + ax * m[iy][ix + 1]) +
+                 ay * ((1 - ax) * m[iy + 1][ix] + ax * m[iy + 1][ix + 1]);
+        };
+        const double mm = sample(-nx, -ny), m0 = m[1][1], mp = sample(nx, ny);
+        const double denom = mm - 2.0 * m0 + mp;
+        if (denom < 0.0) {
+          const double delta = std::clamp(0.5 * (mm - mp) / denom, -0.5, 0.5);
+          ox = delta * nx;
+          oy = delta * ny;
+        }
+      }
+    }
+    sub_x_.push_back(x + ox);
+    sub_y_.push_back(y + oy);
+  }
+  auto clearance = [&](double u, double v) {
+    double best = std::min({u + 0.5, width_ - 0.5 - u, v + 0.5, height_ - 0.5 - v});
+    best *= best;
+    for (size_t k = 0; k < sub_x_.size(); ++k) {
+      const double dx = sub_x_[k] - u, dy = sub_y_[k] - v;
+      best = std::min(best, dx * dx + dy * dy);
+    }
+    return std::sqrt(best);
+  };
+  double u = z.px, v = z.py, f = clearance(u, v);
+  double step = 0.5;
+  static const int kDirs[8][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {1, -1}, {-1, 1}, {-1, -1}};
+  for (int it = 0; it < 80 && step > 1.0 / 64.0; ++it) {
+    double bf = f, bu = u, bv = v;
+    for (const auto& d : kDirs) {
+      const double nu = u + d[0] * step, nv = v + d[1] * step;
+      if (std::abs(nu - z.px) > 1.5 || std::abs(nv - z.py) > 1.5) continue;
+      const double nf = clearance(nu, nv);
+      if (nf > bf + 1e-9) bf = nf, bu = nu, bv = nv;
+    }
+    if (bf > f) {
+      f = bf, u = bu, v = bv;
+    } else {
+      step *= 0.5;
+    }
+  }
+  if (std::isfinite(f) && f > 0.0) {
+    z.u = u;
+    z.v = v;
+    z.radius = f;
+  }
+}
+
+void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones) {
+  zones.clear();
+  width_ = gray.cols;
+  height_ = gray.rows;
+  if (config.blur_ksize >= 3) {
+    cv::GaussianBlur(gray, blurred_, cv::Size(config.blur_ksize, config.blur_ksize), 0.0, 0.0,
+                     cv::BORDER_REPLICATE);
+  } else {
+    gray.copyTo(blurred_);
+  }
+  cv::Canny(blurred_, edges_, config.canny_low, config.canny_high, config.aperture, config.l2_gradient);
+  buildBlocks();
+  cv::distanceTransform(coarse_, coarse_dt_, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+
+  // Coarse local maxima that can still reach the minimum radius.
+  heap_.clear();
+  const double min_key_d = (config.min_radius_px - 1.5 + 0.5 - kBound) / kBlock;  // generous: sub-pixel may add
+  for (int by = 0; by < bh_; ++by) {
+    for (int bx = 0; bx < bw_; ++bx) {
+      const float d = coarse_dt_.at<float>(by + 1, bx + 1);
+      if (d <= 0.0f || d < min_key_d) continue;
+      bool is_max = true;
+      for (int j = -1; j <= 1 && is_max; ++j)
+        for (int i = -1; i <= 1; ++i)
+          if (coarse_dt_.at<float>(by + 1 + j, bx + 1 + i) > d) {
+            is_max = false;
+            break;
+          }
+      if (!is_max) continue;
+      heap_.push_back({kBlock * d + kBound - 0.5, bx, by, false, 0, 0, 0.0});
+    }
+  }
+  std::make_heap(heap_.begin(), heap_.end());
+
+  auto overlaps = [&](double u, double v, double r) {
+    for (const WorkZone& z : zones) {
+      const double dx = u - z.px, dy = v - z.py;
+      const double sum = r + (z.d_int - 0.5);
+      if (dx * dx + dy * dy < sum * sum) return true;
+    }
+    return false;
+  };
+  const double accept_radius = config.min_radius_px - (config.subpixel ? 1.5 : 0.0);
+  while (!heap_.empty()) {
+    std::pop_heap(heap_.begin(), heap_.end());
+    Candidate c = heap_.back();
+    heap_.pop_back();
+    if (c.key < accept_radius) break;  // keys are upper bounds: nothing larger remains
+    if (!c.exact) {
+      // Cheap rejection: every pixel of the search region overlaps a selected zone even with the
+      // smallest radius the region can have.
+      const double lower_r = kBlock * coarse_dt_.at<float>(c.by + 1, c.bx + 1) - kBound - 0.5;
+      const double cu = c.bx * kBlock + 1.5, cv_ = c.by * kBlock + 1.5;
+      bool dominated = false;
+      for (const WorkZone& z : zones) {
+        const double dist = std::hypot(cu - z.px, cv_ - z.py);
+        if (dist + kRegionHalfDiag < (z.d_int - 0.5) + lower_r) {
+          dominated = true;
+          break;
+        }
+      }
+      if (dominated) continue;
+      refine(c);
+      heap_.push_back(c);
+      std::push_heap(heap_.begin(), heap_.end());
+      continue;
+    }
+    if (overlaps(c.px, c.py, c.key)) continue;
+    WorkZone z;
+    z.px = c.px;
+    z.py = c.py;
+    z.u = c.px;
+    z.v = c.py;
+    z.d_int = c.d;
+    z.radius = c.d - 0.5;
+    if (config.subpixel) {
+      const double d_block = coarse_dt_.at<float>(c.by + 1, c.bx + 1);
+      gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag);
+      subpixel(z);
+    }
+    zones.push_back(z);
+    if (config.max_zones > 0 && static_cast<int>(zones.size()) >= config.max_zones) break;
+  }
+  // Sub-pixel radii can grow by a fraction of a pixel: keep the circles disjoint.
+  for (size_t i = 0; i < zones.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      zones[i].radius = std::min(zones[i].radius, std::hypot(zones[i].u - zones[j].u, zones[i].v - zones[j].v) - zones[j].radius);
+}
+
+class CannyPlz final : public DetectorStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kDetector, "safeland.detector.canny_plz",
+        "paper Stage 1: Canny edges, 30 px edge clusters, maximal edge-free circles sized by D = d_px*H/f",
+        {
+            ParamSpec::real("canny_low", 50.0, "", "Canny hysteresis low threshold").range(0, 1000),
+            ParamSpec::real("canny_high", 150.0, "", "Canny hysteresis high threshold").range(0, 1000),
+            ParamSpec::integer("canny_aperture", 3, "px", "Sobel aperture of Canny (3, 5 or 7)").range(3, 7),
+            ParamSpec::boolean("canny_l2_gradient", false, "Canny uses the L2 gradient norm (else L1)"),
+            ParamSpec::real("cluster_distance_px", 30.0, "px",
+                            "edges closer than this (input-image pixels) form one obstacle; zones are at least this wide")
+                .range(0, 1000),
+            ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area pi*(D/2)^2 reported").range(0, 1e6),
+            ParamSpec::real("ground_resolution_m", 0.0, "m/px",
+                            "working ground resolution: the image is downscaled until one pixel covers this much "
+                            "ground (never upscaled); 0 = work at input resolution")
+                .range(0, 100),
+            ParamSpec::integer("blur_ksize_px", 0, "px",
+                               "Gaussian pre-blur kernel at working scale (odd, 0 or 1 = none)")
+                .range(0, 31),
+            ParamSpec::boolean("subpixel", true, "refine zone radius and centre to sub-pixel precision"),
+            ParamSpec::real("margin_m", 0.0, "m",
+                            "safety margin: every zone radius is reduced by this much (covers the edge "
+                            "localisation error of coarse working resolutions)")
+                .range(0, 1000),
+            ParamSpec::integer("max_zones", 64, "", "most zones reported per frame, largest first (0 = all)")
+                .range(0, 100000),
+        });
+  }
+
+  Status configure(const Params& p) override {
+    config_.canny_low = p.getDouble("canny_low");
+    config_.canny_high = p.getDouble("canny_high");
+    config_.aperture = static_cast<int>(p.getInt("canny_aperture"));
+    config_.l2_gradient = p.getBool("canny_l2_gradient");
+    cluster_px_ = p.getDouble("cluster_distance_px");
+    min_area_m2_ = p.getDouble("min_area_m2");
+    margin_m_ = p.getDouble("margin_m");
+    ground_resolution_m_ = p.getDouble("ground_resolution_m");
+    config_.blur_ksize = static_cast<int>(p.getInt("blur_ksize_px"));
+    config_.subpixel = p.getBool("subpixel");
+    config_.max_zones = static_cast<int>(p.getInt("max_zones"));
+    if (config_.aperture % 2 == 0)
+      return Status::invalidInput("canny_plz: canny_aperture must be 3, 5 or 7, got " + std::to_string(config_.aperture));
+    if (config_.blur_ksize > 1 && config_.blur_ksize % 2 == 0)
+      return Status::invalidInput("canny_plz: blur_ksize_px must be odd (or 0), got " + std::to_string(config_.blur_ksize));
+    if (config_.canny_low > config_.canny_high)
+      return Status::invalidInput("canny_plz: canny_low must not exceed canny_high");
+    return Status::ok();
+  }
+
+  Status detect(const Frame& frame, ZoneList& zones) override {
+    zones.clear();
+    if (frame.image_bgr.empty()) return Status::invalidInput("canny_plz: frame has no image");
+    if (frame.image_bgr.type() != CV_8UC3 && frame.image_bgr.type() != CV_8UC1)
+      return Status::invalidInput("canny_plz: image must be CV_8UC3 (BGR) or CV_8UC1");
+    if (!frame.intrinsics.isValid()) return Status::invalidInput("canny_plz: invalid camera intrinsics");
+    if (frame.intrinsics.width_px != frame.image_bgr.cols || frame.intrinsics.height_px != frame.image_bgr.rows)
+      return Status::invalidInput("canny_plz: image size " + std::to_string(frame.image_bgr.cols) + "x" +
+                                  std::to_string(frame.image_bgr.rows) + " differs from the intrinsics' " +
+                                  std::to_string(frame.intrinsics.width_px) + "x" +
+                                  std::to_string(frame.intrinsics.height_px));
+    const double height_m = frame.altitudeM();
+    if (!std::isfinite(height_m) || height_m <= 0.0)
+      return Status::invalidInput("canny_plz: no valid altitude (range finder or vehicle state), got " +
+                                  std::to_string(height_m));
+    const int w = frame.image_bgr.cols, h = frame.image_bgr.rows;
+    if (w < 8 || h < 8) return Status::invalidInput("canny_plz: image smaller than 8x8");
+
+    if (frame.image_bgr.channels() == 3) {
+      cv::cvtColor(frame.image_bgr, gray_, cv::COLOR_BGR2GRAY);
+    } else {
+      frame.image_bgr.copyTo(gray_);
+    }
+    const double fx = frame.intrinsics.fx_px;
+    const double m_per_px = height_m / fx;
+    double scale = 1.0;
+    if (ground_resolution_m_ > 0.0 && m_per_px < ground_resolution_m_) scale = m_per_px / ground_resolution_m_;
+    scale = std::max(scale, 16.0 / std::min(w, h));  // keep at least 16 px on the short side
+    const cv::Mat* work = &gray_;
+    double sx = 1.0, sy = 1.0;
+    if (scale < 1.0) {
+      const int ww = std::max(1, static_cast<int>(std::lround(w * scale)));
+      const int wh = std::max(1, static_cast<int>(std::lround(h * scale)));
+      cv::resize(gray_, work_, cv::Size(ww, wh), 0, 0, cv::INTER_AREA);
+      work = &work_;
+      sx = static_cast<double>(ww) / w;
+      sy = static_cast<double>(wh) / h;
+    }
+    const double s = 0.5 * (sx + sy);
+    const double area_radius_in_px = std::sqrt(min_area_m2_ / kPi) / m_per_px;
+    EngineConfig config = config_;
+    const double margin_px = margin_m_ / m_per_px;
+    config.min_radius_px = (std::max(0.5 * cluster_px_, area_radius_in_px) + margin_px) * s;
+    engine_.run(*work, config, work_zones_);
+
+    const CameraModel camera(frame.intrinsics);
+    for (const WorkZone& z : work_zones_) {
+      LandingZone zone;
+      zone.center_px = {(z.u + 0.5) / sx - 0.5, (z.v + 0.5) / sy - 0.5};
+      zone.radius_px = z.radius / s - margin_px;
+      if (zone.radius_px < 0.5 * cluster_px_ - 1e-9) continue;  // narrower than a cluster gap
+      zone.diameter_m = 2.0 * zone.radius_px * m_per_px;
+      zone.area_m2 = kPi * 0.25 * zone.diameter_m * zone.diameter_m;
+      if (zone.area_m2 < min_area_m2_) continue;
+      zone.center_ground_m = camera.pixelToGround(zone.center_px, height_m, frame.vehicle);
+      zone.score = zone.area_m2;
+      zones.push_back(zone);
+    }
+    std::stable_sort(zones.begin(), zones.end(),
+                     [](const LandingZone& a, const LandingZone& b) { return a.score > b.score; });
+    for (size_t i = 0; i < zones.size(); ++i) zones[i].id = static_cast<int>(i) + 1;
+    return Status::ok();
+  }
+
+ private:
+  EngineConfig config_;
+  double cluster_px_ = 30.0;
+  double min_area_m2_ = 3.0;
+  double ground_resolution_m_ = 0.0;
+  double margin_m_ = 0.0;
+  cv::Mat gray_, work_;
+  PlzEngine engine_;
+  std::vector<WorkZone> work_zones_;
+};
+
+}  // namespace
+}  // namespace safeland::plugins
+
+SAFELAND_PLUGIN(safeland::plugins::CannyPlz)

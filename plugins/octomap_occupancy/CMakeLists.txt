@@ -1,0 +1,36 @@
+# safeland.occupancy.octomap: OctoMap occupancy stage (PCL voxel filter + ray-cast insertion).
+# OctoMap's config defines variables (OCTOMAP_INCLUDE_DIRS, OCTOMAP_LIBRARIES), not targets.
+# Debian's VTK config (pulled in by PCL) needs MPI::MPI_C first. Everything is QUIET and guarded so
+# that a machine without PCL or OctoMap still configures the rest of the project.
+find_package(octomap QUIET)
+find_package(MPI QUIET COMPONENTS C)
+find_package(PCL 1.10 QUIET COMPONENTS common filters)
+if(NOT octomap_FOUND OR NOT PCL_FOUND)
+  message(WARNING "octomap_occupancy: OctoMap or PCL not found, safeland.occupancy.octomap is not built")
+  return()
+endif()
+
+set(SAFELAND_OCCUPANCY_SHARED ${CMAKE_CURRENT_SOURCE_DIR}/../quadrant_grid/src)
+set(SAFELAND_OCCUPANCY_TEST_SHARED ${CMAKE_CURRENT_SOURCE_DIR}/../quadrant_grid/tests)
+
+safeland_add_plugin(NAME octomap_occupancy SOURCES src/octomap_occupancy.cpp
+  LIBRARIES ${OCTOMAP_LIBRARIES} ${PCL_LIBRARIES} ${OpenCV_LIBS})
+target_include_directories(safeland_plugin_octomap_occupancy SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
+target_include_directories(safeland_plugin_octomap_occupancy PRIVATE ${SAFELAND_OCCUPANCY_SHARED})
+target_compile_definitions(safeland_plugin_octomap_occupancy PRIVATE ${PCL_DEFINITIONS})
+
+if(SAFELAND_BUILD_TESTS)
+  safeland_add_plugin_test(NAME octomap_occupancy_test SOURCES tests/octomap_occupancy_test.cpp
+    LIBRARIES ${OCTOMAP_LIBRARIES} ${OpenCV_LIBS})
+  target_include_directories(octomap_occupancy_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+  target_include_directories(octomap_occupancy_test PRIVATE ${SAFELAND_OCCUPANCY_TEST_SHARED})
+  add_dependencies(octomap_occupancy_test safeland_plugin_octomap_occupancy)
+endif()
+if(SAFELAND_BUILD_BENCHMARKS)
+  safeland_add_benchmark(NAME octomap_occupancy_bench SOURCES bench/octomap_occupancy_bench.cpp
+    LIBRARIES ${OpenCV_LIBS})
+  if(TARGET octomap_occupancy_bench)
+    target_include_directories(octomap_occupancy_bench PRIVATE ${SAFELAND_OCCUPANCY_TEST_SHARED})
+    add_dependencies(octomap_occupancy_bench safeland_plugin_octomap_occupancy)
+  endif()
+endif()

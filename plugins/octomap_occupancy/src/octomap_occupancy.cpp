@@ -1,0 +1,570 @@
+/// safeland.occupancy.octomap: a 3-D occupancy map of what the downward camera has seen. Depth is
+/// down-sampled, projected to a point cloud in the ground frame, voxel-filtered with PCL and
+/// ray-cast into an octomap::OcTree at the vehicle pose. Every frame the map answers what the
+/// decision stage needs: the descent column below the drone (free / occupied / unknown), the highest
+/// obstacle in the landing zones' footprints, and a rows x cols grid of ground sectors with the same
+/// meaning and the same steer guidance as safeland.occupancy.quadrant_grid.
+///
+/// This is the only translation unit of the project that includes PCL (it compiles slowly).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include <octomap/OcTree.h>
+#include <pcl/filters/voxel_grid.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+
+#include "occupancy_guidance.hpp"
+
+namespace {
+
+using safeland::CellState;
+using safeland::Frame;
+using safeland::OccupancyCell;
+using safeland::OccupancyResult;
+using safeland::Params;
+using safeland::ParamSpec;
+using safeland::StageDescriptor;
+using safeland::StageKind;
+using safeland::Status;
+using safeland::Vec2;
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// The map seen from above over an axis-aligned ground rectangle, one entry per vertical column of
+/// voxels (octree keys kx0.., ky0..): the top of the highest obstacle voxel and whether the map has
+/// observed the ground (or an obstacle) there.
+struct ColumnRaster {
+  octomap::key_type kx0 = 0, ky0 = 0;
+  int nx = 0, ny = 0;
+  std::vector<float> top_m;          ///< -inf: no obstacle voxel in the column
+  std::vector<unsigned char> seen;   ///< 1: ground band or an obstacle observed
+
+  size_t index(int ix, int iy) const { return static_cast<size_t>(iy) * static_cast<size_t>(nx) + static_cast<size_t>(ix); }
+  bool known(size_t i) const { return seen[i] != 0; }
+  bool obstacle(size_t i) const { return top_m[i] > -kInf; }
+};
+
+class OctomapOccupancy final : public safeland::OccupancyStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kOccupancy, "safeland.occupancy.octomap",
+        "OctoMap of the depth seen so far (PCL voxel filter, ray-cast insertion): descent column, highest obstacle "
+        "in the zones, quadrant-compatible cells and steer guidance",
+        {
+            ParamSpec::real("resolution_m", 0.25, "m", "octree voxel size").range(0.02, 5.0),
+            ParamSpec::integer("insert_every_n_frames", 3, "frames",
+                               "insert the depth of every n-th frame (the first after a reset always); queries run "
+                               "every frame")
+                .range(1, 100000),
+            ParamSpec::integer("cloud_max_width_px", 160, "px",
+                               "depth is down-sampled by one integer stride so that it fits this width...")
+                .range(4, 8192),
+            ParamSpec::integer("cloud_max_height_px", 90, "px", "...and this height before projection").range(4, 8192),
+            ParamSpec::text("downsample", "min",
+                            "min: nearest valid depth of each stride x stride block (keeps thin obstacles); "
+                            "nearest: the block's centre pixel")
+                .oneOf({"min", "nearest"}),
+            ParamSpec::real("voxel_leaf_m", 0.0, "m", "PCL voxel-grid leaf size; 0 = resolution_m").range(0.0, 10.0),
+            ParamSpec::real("max_range_m", 0.0, "m",
+                            "rays longer than this are cut (free space only, no endpoint); 0 = unlimited")
+                .range(0.0, 10000.0),
+            ParamSpec::real("prob_hit", 0.7, "", "OctoMap hit probability of an endpoint").range(0.5, 1.0),
+            ParamSpec::real("prob_miss", 0.4, "", "OctoMap hit probability of a voxel a ray passes").range(0.0, 0.5),
+            ParamSpec::boolean("depth_is_ray_length", false,
+                               "the depth image stores ray length instead of distance along the optical axis"),
+            ParamSpec::integer("rows", 2, "", "rows of ground sectors over the camera footprint (as quadrant_grid)")
+                .range(1, 32),
+            ParamSpec::integer("cols", 2, "", "columns of ground sectors over the camera footprint").range(1, 32),
+            ParamSpec::real("obstacle_threshold_m", 0.5, "m",
+                            "an occupied voxel whose centre is at least this high above ground is an obstacle; lower "
+                            "ones are ground")
+                .range(0.01, 100.0),
+            ParamSpec::real("occupied_fraction", 0.05, "",
+                            "a sector is occupied when at least this share of its known map columns holds an obstacle")
+                .range(0.001, 1.0),
+            ParamSpec::real("min_valid_fraction", 0.5, "",
+                            "share of a sector's map columns that must be known (ground or obstacle seen), else unknown")
+                .range(0.0, 1.0),
+            ParamSpec::real("below_radius_m", 1.0, "m", "radius of the descent column below the drone").range(0.05, 50.0),
+            ParamSpec::real("column_min_known_fraction", 0.9, "",
+                            "share of the descent column's map columns that must be known for it to be free")
+                .range(0.0, 1.0),
+            ParamSpec::real("rangefinder_threshold_m", 0.5, "m",
+                            "range finder vs the map's depth right below: a larger difference means something is below")
+                .range(0.01, 100.0),
+            ParamSpec::boolean("require_rangefinder", true,
+                               "without a range-finder reading the area below is at best unknown, never free"),
+            ParamSpec::text("steer_mode", "away_from_obstacles",
+                            "away_from_obstacles or freest_cell (as quadrant_grid)")
+                .oneOf({"away_from_obstacles", "freest_cell"}),
+            ParamSpec::path("save_path", "", "write the map as an OctoMap .bt file here (empty = never)"),
+            ParamSpec::integer("save_every_n_frames", 0, "frames",
+                               "also save every n frames; 0 = only on reset and destruction")
+                .atLeast(0),
+        });
+  }
+
+  ~OctomapOccupancy() override { saveQuietly(); }
+
+  Status configure(const Params& p) override {
+    resolution_m_ = p.getDouble("resolution_m");
+    insert_every_ = p.getInt("insert_every_n_frames");
+    cloud_max_w_ = static_cast<int>(p.getInt("cloud_max_width_px"));
+    cloud_max_h_ = static_cast<int>(p.getInt("cloud_max_height_px"));
+    downsample_min_ = p.getString("downsample") == "min";
+    voxel_leaf_m_ = p.getDouble("voxel_leaf_m") > 0.0 ? p.getDouble("voxel_leaf_m") : resolution_m_;
+    max_range_m_ = p.getDouble("max_range_m") > 0.0 ? p.getDouble("max_range_m") : -1.0;
+    ray_length_ = p.getBool("depth_is_ray_length");
+    rows_ = static_cast<int>(p.getInt("rows"));
+    cols_ = static_cast<int>(p.getInt("cols"));
+    obstacle_threshold_m_ = p.getDouble("obstacle_threshold_m");
+    occupied_fraction_ = p.getDouble("occupied_fraction");
+    min_valid_fraction_ = p.getDouble("min_valid_fraction");
+    below_radius_m_ = p.getDouble("below_radius_m");
+    column_min_known_ = p.getDouble("column_min_known_fraction");
+    rangefinder_threshold_m_ = p.getDouble("rangefinder_threshold_m");
+    require_rangefinder_ = p.getBool("require_rangefinder");
+    if (!safeland::occupancy::parseSteerMode(p.getString("steer_mode"), steer_mode_))
+      return Status::error("steer_mode: unknown value '" + p.getString("steer_mode") + "'");
+    save_path_ = p.getString("save_path");
+    save_every_ = p.getInt("save_every_n_frames");
+    if (!save_path_.empty()) {
+      const std::filesystem::path parent = std::filesystem::path(save_path_).parent_path();
+      std::error_code ec;
+      if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
+        return Status::error("save_path: folder " + parent.string() + " does not exist");
+    }
+    tree_ = std::make_unique<octomap::OcTree>(resolution_m_);
+    tree_->setProbHit(p.getDouble("prob_hit"));
+    tree_->setProbMiss(p.getDouble("prob_miss"));
+    cloud_ = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+    frame_index_ = 0;
+    last_time_s_ = kNaN;
+    cached_k_ = safeland::CameraIntrinsics{};
+    return Status::ok();
+  }
+
+  void reset() override {
+    saveQuietly();
+    if (tree_) tree_->clear();
+    frame_index_ = 0;
+    last_time_s_ = kNaN;
+  }
+
+  Status evaluate(const Frame& frame, const safeland::ZoneList* zones, OccupancyResult& result) override {
+    safeland::occupancy::resetResult(result, rows_, cols_);
+    if (Status s = checkFrame(frame); !s.isOk()) {
+      result.reason = s.message();
+      return s;
+    }
+    last_time_s_ = frame.time_s;
+    const safeland::CameraIntrinsics& k = frame.intrinsics;
+    prepareGeometry(k);
+    const double height_m = frame.vehicle.position_m.z;
+    const double px = frame.vehicle.position_m.x, py = frame.vehicle.position_m.y;
+    const double yaw = frame.vehicle.yaw_rad;
+    std::optional<double> rangefinder;
+    if (frame.rangefinder_altitude_m && std::isfinite(*frame.rangefinder_altitude_m) &&
+        *frame.rangefinder_altitude_m > 0.0)
+      rangefinder = *frame.rangefinder_altitude_m;
+
+    char text[256];
+    why_.clear();
+    if (frame_index_ % insert_every_ == 0) {
+      insertDepth(frame);
+      std::snprintf(text, sizeof(text), "inserted %zu points (%zu after voxel filter); ", cloud_->size(),
+                    filtered_.size());
+      why_ += text;
+    }
+    ++frame_index_;
+
+    // Sectors: the camera footprint on the ground split like the image.
+    const double corner_u[2] = {-0.5, k.width_px - 0.5}, corner_v[2] = {-0.5, k.height_px - 0.5};
+    double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+    for (double u : corner_u)
+      for (double v : corner_v) {
+        const Vec2 g = safeland::CameraModel::cameraToGroundAxes(
+            {(u - k.cx_px) / k.fx_px * height_m, (v - k.cy_px) / k.fy_px * height_m}, yaw);
+        x0 = std::min(x0, px + g.x);
+        x1 = std::max(x1, px + g.x);
+        y0 = std::min(y0, py + g.y);
+        y1 = std::max(y1, py + g.y);
+      }
+    rasterize(x0, y0, x1, y1, height_m, footprint_);
+    const size_t n_cells = static_cast<size_t>(rows_ * cols_);
+    cell_total_.assign(n_cells, 0);
+    cell_known_.assign(n_cells, 0);
+    cell_obstacle_.assign(n_cells, 0);
+    cell_depth_sum_.assign(n_cells, 0.0);
+    cell_top_.assign(n_cells, 0.0);
+    for (int iy = 0; iy < footprint_.ny; ++iy) {
+      for (int ix = 0; ix < footprint_.nx; ++ix) {
+        const Vec2 off = safeland::CameraModel::groundToCameraAxes(
+            {keyCentre(footprint_.kx0, ix) - px, keyCentre(footprint_.ky0, iy) - py}, yaw);
+        const long iu = std::lround(std::floor(k.cx_px + off.x * k.fx_px / height_m + 0.5));
+        const long iv = std::lround(std::floor(k.cy_px + off.y * k.fy_px / height_m + 0.5));
+        if (iu < 0 || iv < 0 || iu >= k.width_px || iv >= k.height_px) continue;
+        const size_t c = static_cast<size_t>(row_of_v_[static_cast<size_t>(iv)] * cols_ + col_of_u_[static_cast<size_t>(iu)]);
+        const size_t i = footprint_.index(ix, iy);
+        ++cell_total_[c];
+        if (!footprint_.known(i)) continue;
+        ++cell_known_[c];
+        const double top = footprint_.obstacle(i) ? footprint_.top_m[i] : 0.0;
+        cell_depth_sum_[c] += height_m - top;
+        if (footprint_.obstacle(i)) {
+          ++cell_obstacle_[c];
+          cell_top_[c] = std::max(cell_top_[c], top);
+        }
+      }
+    }
+    int occupied = 0, unknown = 0;
+    result.cells.resize(n_cells);
+    for (int r = 0; r < rows_; ++r) {
+      for (int c = 0; c < cols_; ++c) {
+        const size_t i = static_cast<size_t>(r * cols_ + c);
+        OccupancyCell& cell = result.cells[i];
+        cell.row = r;
+        cell.col = c;
+        cell.valid_pixels = cell_known_[i];
+        cell.invalid_pixels = cell_total_[i] - cell_known_[i];
+        cell.mean_depth_m = cell_known_[i] > 0 ? cell_depth_sum_[i] / cell_known_[i] : kNaN;
+        cell.expected_depth_m = height_m;
+        cell.obstacle_fraction = cell_known_[i] > 0 ? static_cast<double>(cell_obstacle_[i]) / cell_known_[i] : 0.0;
+        if (cell_known_[i] == 0 || cell_known_[i] < min_valid_fraction_ * cell_total_[i]) {
+          cell.state = CellState::kUnknown;
+          ++unknown;
+        } else if (cell_obstacle_[i] >= occupied_fraction_ * cell_known_[i]) {
+          cell.state = CellState::kOccupied;
+          ++occupied;
+        } else {
+          cell.state = CellState::kFree;
+        }
+      }
+    }
+
+    // The descent column: map columns whose centre lies within below_radius_m (+ half a voxel).
+    const double reach = below_radius_m_ + 0.5 * resolution_m_;
+    rasterize(px - reach, py - reach, px + reach, py + reach, height_m, column_);
+    int col_total = 0, col_known = 0, col_obstacle = 0;
+    double column_top = 0.0;
+    for (int iy = 0; iy < column_.ny; ++iy)
+      for (int ix = 0; ix < column_.nx; ++ix) {
+        if (std::hypot(keyCentre(column_.kx0, ix) - px, keyCentre(column_.ky0, iy) - py) > reach) continue;
+        const size_t i = column_.index(ix, iy);
+        ++col_total;
+        col_known += column_.known(i);
+        if (column_.obstacle(i)) {
+          ++col_obstacle;
+          column_top = std::max(column_top, static_cast<double>(column_.top_m[i]));
+        }
+      }
+    // The map's depth right below (the range finder's beam), when the map knows that column.
+    const octomap::key_type kx = tree_->coordToKey(px), ky = tree_->coordToKey(py);
+    double map_below_m = kNaN;
+    if (kx >= column_.kx0 && ky >= column_.ky0 && kx - column_.kx0 < column_.nx && ky - column_.ky0 < column_.ny) {
+      const size_t i = column_.index(kx - column_.kx0, ky - column_.ky0);
+      if (column_.known(i)) map_below_m = height_m - (column_.obstacle(i) ? column_.top_m[i] : 0.0);
+    }
+
+    bool below_occupied = false;
+    std::string below_why;
+    if (col_obstacle > 0) {
+      below_occupied = true;
+      std::snprintf(text, sizeof(text), "%d of %d map columns hold an obstacle up to %.2f m", col_obstacle,
+                    col_total, column_top);
+      below_why = text;
+    }
+    if (rangefinder && std::isfinite(map_below_m)) {
+      result.rangefinder_disagreement_m = std::fabs(*rangefinder - map_below_m);
+      if (result.rangefinder_disagreement_m > rangefinder_threshold_m_) {
+        below_occupied = true;
+        std::snprintf(text, sizeof(text), "%srange finder %.2f m vs map %.2f m below (relocate)",
+                      below_why.empty() ? "" : ", ", *rangefinder, map_below_m);
+        below_why += text;
+      }
+    }
+    if (rangefinder && height_m - *rangefinder > obstacle_threshold_m_) {
+      below_occupied = true;
+      std::snprintf(text, sizeof(text), "%srange finder %.2f m is %.2f m short of the vehicle height",
+                    below_why.empty() ? "" : ", ", *rangefinder, height_m - *rangefinder);
+      below_why += text;
+      column_top = std::max(column_top, height_m - *rangefinder);
+    }
+    if (below_occupied) {
+      result.below = CellState::kOccupied;
+    } else if (!rangefinder && require_rangefinder_) {
+      result.below = CellState::kUnknown;
+      below_why = "no range-finder reading";
+    } else if (col_total == 0 || col_known < column_min_known_ * col_total) {
+      result.below = CellState::kUnknown;
+      std::snprintf(text, sizeof(text), "only %d of %d map columns below observed", col_known, col_total);
+      below_why = text;
+    } else {
+      result.below = CellState::kFree;
+      below_why = rangefinder ? "map and range finder agree" : "map only";
+    }
+
+    // Highest obstacle: over every zone's footprint when zones are wired and present, else the column.
+    double highest = column_top;
+    if (zones && !zones->empty()) {
+      highest = 0.0;
+      why_ += "zones";
+      for (const safeland::LandingZone& z : *zones) {
+        const double radius = 0.5 * z.diameter_m;
+        if (!(radius > 0.0) || !std::isfinite(z.center_ground_m.x) || !std::isfinite(z.center_ground_m.y)) continue;
+        const double zr = radius + 0.5 * resolution_m_;
+        rasterize(z.center_ground_m.x - zr, z.center_ground_m.y - zr, z.center_ground_m.x + zr,
+                  z.center_ground_m.y + zr, height_m, zone_);
+        double zone_top = 0.0;
+        for (int iy = 0; iy < zone_.ny; ++iy)
+          for (int ix = 0; ix < zone_.nx; ++ix) {
+            const size_t i = zone_.index(ix, iy);
+            if (!zone_.obstacle(i)) continue;
+            if (std::hypot(keyCentre(zone_.kx0, ix) - z.center_ground_m.x, keyCentre(zone_.ky0, iy) - z.center_ground_m.y) > zr)
+              continue;
+            zone_top = std::max(zone_top, static_cast<double>(zone_.top_m[i]));
+          }
+        highest = std::max(highest, zone_top);
+        std::snprintf(text, sizeof(text), " %d:%.2fm", z.id, zone_top);
+        why_ += text;
+      }
+      why_ += "; ";
+    }
+
+    std::snprintf(text, sizeof(text), "map %zu leaves; %d occupied, %d unknown of %d sectors; below %s: ",
+                  tree_->getNumLeafNodes(), occupied, unknown, rows_ * cols_, safeland::toString(result.below));
+    why_ += text;
+    why_ += below_why;
+    safeland::occupancy::computeGuidance(result, dirs_cam_, yaw, steer_mode_, why_);
+    result.highest_obstacle_m = std::max(0.0, highest);
+    result.valid = true;
+
+    if (save_every_ > 0 && frame_index_ % save_every_ == 0) {
+      if (!save()) {
+        result.reason = why_ + "; cannot write map to " + save_path_;
+        return Status::error("cannot write map to " + save_path_);
+      }
+    }
+    result.reason = why_;
+    return Status::ok();
+  }
+
+ private:
+  Status checkFrame(const Frame& frame) const {
+    if (!frame.hasDepth()) return Status::invalidInput("frame has no depth image");
+    if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth image is not CV_32FC1 metres");
+    if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid camera intrinsics");
+    if (frame.depth_m.cols != frame.intrinsics.width_px || frame.depth_m.rows != frame.intrinsics.height_px)
+      return Status::invalidInput("depth image size " + std::to_string(frame.depth_m.cols) + "x" +
+                                  std::to_string(frame.depth_m.rows) + " does not match the intrinsics " +
+                                  std::to_string(frame.intrinsics.width_px) + "x" +
+                                  std::to_string(frame.intrinsics.height_px));
+    if (frame.depth_m.cols < cols_ || frame.depth_m.rows < rows_)
+      return Status::invalidInput("depth image is smaller than the grid");
+    const auto& veh = frame.vehicle;
+    if (!veh.valid) return Status::invalidInput("vehicle state invalid: the map needs the vehicle pose");
+    if (!std::isfinite(veh.position_m.x) || !std::isfinite(veh.position_m.y) || !std::isfinite(veh.position_m.z) ||
+        !std::isfinite(veh.yaw_rad))
+      return Status::invalidInput("vehicle pose is not finite");
+    if (!(veh.position_m.z > 0.0)) return Status::invalidInput("vehicle height above ground is not positive");
+    if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
+    if (std::isfinite(last_time_s_) && frame.time_s < last_time_s_)
+      return Status::invalidInput("time went backwards (" + std::to_string(frame.time_s) + " s after " +
+                                  std::to_string(last_time_s_) + " s)");
+    return Status::ok();
+  }
+
+  void prepareGeometry(const safeland::CameraIntrinsics& k) {
+    if (k.width_px == cached_k_.width_px && k.height_px == cached_k_.height_px && k.fx_px == cached_k_.fx_px &&
+        k.fy_px == cached_k_.fy_px && k.cx_px == cached_k_.cx_px && k.cy_px == cached_k_.cy_px)
+      return;
+    cached_k_ = k;
+    col_of_u_.resize(static_cast<size_t>(k.width_px));
+    row_of_v_.resize(static_cast<size_t>(k.height_px));
+    // Same split as quadrant_grid: cell c spans pixels [c*W/cols, (c+1)*W/cols).
+    for (int c = 0; c < cols_; ++c)
+      for (int u = c * k.width_px / cols_; u < (c + 1) * k.width_px / cols_; ++u) col_of_u_[static_cast<size_t>(u)] = c;
+    for (int r = 0; r < rows_; ++r)
+      for (int v = r * k.height_px / rows_; v < (r + 1) * k.height_px / rows_; ++v) row_of_v_[static_cast<size_t>(v)] = r;
+    safeland::occupancy::cellDirectionsCamera(k, rows_, cols_, dirs_cam_);
+    stride_ = std::max({1, (k.width_px + cloud_max_w_ - 1) / cloud_max_w_, (k.height_px + cloud_max_h_ - 1) / cloud_max_h_});
+    block_min_.resize(static_cast<size_t>(k.width_px / stride_));
+  }
+
+  double keyCentre(octomap::key_type k0, int i) const { return tree_->keyToCoord(static_cast<octomap::key_type>(k0 + i)); }
+
+  /// Down-sample, project, voxel-filter and ray-cast one depth frame into the map.
+  void insertDepth(const Frame& frame) {
+    const safeland::CameraIntrinsics& k = frame.intrinsics;
+    const int s = stride_, bw = k.width_px / s, bh = k.height_px / s;
+    const double height_m = frame.vehicle.position_m.z;
+    const double px = frame.vehicle.position_m.x, py = frame.vehicle.position_m.y;
+    // Camera axes to ground axes, taken from the framework so the convention cannot drift.
+    const Vec2 ex = safeland::CameraModel::cameraToGroundAxes({1.0, 0.0}, frame.vehicle.yaw_rad);
+    const Vec2 ey = safeland::CameraModel::cameraToGroundAxes({0.0, 1.0}, frame.vehicle.yaw_rad);
+    cloud_->clear();
+    cloud_->reserve(static_cast<size_t>(bw) * static_cast<size_t>(bh));
+    auto zOf = [&](float d, int u, int v) -> float {
+      if (!(d > 0.0f && d < kInf)) return kInf;
+      if (!ray_length_) return d;
+      const double xn = (u - k.cx_px) / k.fx_px, yn = (v - k.cy_px) / k.fy_px;
+      return static_cast<float>(d / std::sqrt(1.0 + xn * xn + yn * yn));
+    };
+    for (int by = 0; by < bh; ++by) {
+      std::fill(block_min_.begin(), block_min_.end(), kInf);
+      if (downsample_min_) {
+        for (int v = by * s; v < (by + 1) * s; ++v) {
+          const float* row = frame.depth_m.ptr<float>(v);
+          for (int bx = 0; bx < bw; ++bx) {
+            float m = block_min_[static_cast<size_t>(bx)];
+            for (int u = bx * s; u < (bx + 1) * s; ++u) m = std::min(m, zOf(row[u], u, v));
+            block_min_[static_cast<size_t>(bx)] = m;
+          }
+        }
+      } else {
+        const int v = by * s + s / 2;
+        const float* row = frame.depth_m.ptr<float>(v);
+        for (int bx = 0; bx < bw; ++bx) block_min_[static_cast<size_t>(bx)] = zOf(row[bx * s + s / 2], bx * s + s / 2, v);
+      }
+      // The block's centre pixel carries its depth (at most half a stride of lateral error).
+      const double vc = downsample_min_ ? by * s + 0.5 * (s - 1) : by * s + s / 2;
+      const double yn = (vc - k.cy_px) / k.fy_px;
+      for (int bx = 0; bx < bw; ++bx) {
+        const float z = block_min_[static_cast<size_t>(bx)];
+        if (!(z < kInf)) continue;
+        const double uc = downsample_min_ ? bx * s + 0.5 * (s - 1) : bx * s + s / 2;
+        const double xc = (uc - k.cx_px) / k.fx_px * z, yc = yn * z;
+        cloud_->push_back(pcl::PointXYZ(static_cast<float>(px + ex.x * xc + ey.x * yc),
+                                        static_cast<float>(py + ex.y * xc + ey.y * yc),
+                                        static_cast<float>(height_m - z)));
+      }
+    }
+    cloud_->width = static_cast<std::uint32_t>(cloud_->size());
+    cloud_->height = 1;
+    cloud_->is_dense = true;
+    filtered_.clear();
+    if (!cloud_->empty()) {
+      voxel_.setInputCloud(cloud_);
+      voxel_.setLeafSize(static_cast<float>(voxel_leaf_m_), static_cast<float>(voxel_leaf_m_),
+                         static_cast<float>(voxel_leaf_m_));
+      voxel_.filter(filtered_);
+    }
+    scan_.clear();
+    scan_.reserve(filtered_.size());
+    for (const pcl::PointXYZ& p : filtered_.points) scan_.push_back(p.x, p.y, p.z);
+    if (scan_.size() > 0)
+      tree_->insertPointCloud(scan_, octomap::point3d(static_cast<float>(px), static_cast<float>(py),
+                                                      static_cast<float>(height_m)),
+                              max_range_m_, /*lazy_eval=*/false, /*discretize=*/false);
+  }
+
+  /// Rasterize the map over [x0, x1] x [y0, y1] (ground metres) for z from just below the ground up
+  /// to z_top: per column, the highest obstacle voxel top and whether the ground or an obstacle
+  /// was observed. Pruned leaves are spread over every column they cover.
+  void rasterize(double x0, double y0, double x1, double y1, double z_top, ColumnRaster& out) const {
+    const double res = resolution_m_;
+    out.kx0 = tree_->coordToKey(x0);
+    out.ky0 = tree_->coordToKey(y0);
+    const octomap::key_type kx1 = tree_->coordToKey(x1), ky1 = tree_->coordToKey(y1);
+    out.nx = kx1 - out.kx0 + 1;
+    out.ny = ky1 - out.ky0 + 1;
+    const size_t n = static_cast<size_t>(out.nx) * static_cast<size_t>(out.ny);
+    out.top_m.assign(n, -kInf);
+    out.seen.assign(n, 0);
+    const double ground_band_top = std::max(obstacle_threshold_m_, res);
+    const octomap::OcTreeKey kmin(out.kx0, out.ky0, tree_->coordToKey(-1.5 * res));
+    const octomap::OcTreeKey kmax(kx1, ky1, tree_->coordToKey(std::max(z_top, 0.0)));
+    for (auto it = tree_->begin_leafs_bbx(kmin, kmax), end = tree_->end_leafs_bbx(); it != end; ++it) {
+      const double size = it.getSize(), half = 0.5 * size;
+      const octomap::point3d c = it.getCoordinate();
+      const double zlo = c.z() - half, zhi = c.z() + half;
+      const bool occupied = tree_->isNodeOccupied(*it);
+      // The highest voxel of the leaf decides whether it reaches obstacle height.
+      const bool obstacle = occupied && zhi - 0.5 * res >= obstacle_threshold_m_;
+      const bool ground = zlo < ground_band_top && zhi > -res;
+      if (!obstacle && !ground) continue;
+      const int ix0 = std::max(0, static_cast<int>(tree_->coordToKey(c.x() - half + 0.5 * res)) - static_cast<int>(out.kx0));
+      const int ix1 = std::min(out.nx - 1, static_cast<int>(tree_->coordToKey(c.x() + half - 0.5 * res)) - static_cast<int>(out.kx0));
+      const int iy0 = std::max(0, static_cast<int>(tree_->coordToKey(c.y() - half + 0.5 * res)) - static_cast<int>(out.ky0));
+      const int iy1 = std::min(out.ny - 1, static_cast<int>(tree_->coordToKey(c.y() + half - 0.5 * res)) - static_cast<int>(out.ky0));
+      for (int iy = iy0; iy <= iy1; ++iy)
+        for (int ix = ix0; ix <= ix1; ++ix) {
+          const size_t i = out.index(ix, iy);
+          out.seen[i] = 1;
+          if (obstacle) out.top_m[i] = std::max(out.top_m[i], static_cast<float>(zhi));
+        }
+    }
+  }
+
+  bool save() const {
+    if (save_path_.empty() || !tree_) return true;
+    const std::string tmp = save_path_ + ".tmp";
+    if (!tree_->writeBinaryConst(tmp)) return false;
+    std::error_code ec;
+    std::filesystem::rename(tmp, save_path_, ec);
+    return !ec;
+  }
+
+  void saveQuietly() const {
+    try {
+      if (!save()) std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s\n", save_path_.c_str());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s: %s\n", save_path_.c_str(), e.what());
+    }
+  }
+
+  double resolution_m_ = 0.25;
+  long long insert_every_ = 3;
+  int cloud_max_w_ = 160, cloud_max_h_ = 90;
+  bool downsample_min_ = true;
+  double voxel_leaf_m_ = 0.25;
+  double max_range_m_ = -1.0;
+  bool ray_length_ = false;
+  int rows_ = 2, cols_ = 2;
+  double obstacle_threshold_m_ = 0.5;
+  double occupied_fraction_ = 0.05;
+  double min_valid_fraction_ = 0.5;
+  double below_radius_m_ = 1.0;
+  double column_min_known_ = 0.9;
+  double rangefinder_threshold_m_ = 0.5;
+  bool require_rangefinder_ = true;
+  safeland::occupancy::SteerMode steer_mode_ = safeland::occupancy::SteerMode::kAwayFromObstacles;
+  std::string save_path_;
+  long long save_every_ = 0;
+
+  std::unique_ptr<octomap::OcTree> tree_;
+  long long frame_index_ = 0;
+  double last_time_s_ = kNaN;
+
+  safeland::CameraIntrinsics cached_k_;
+  int stride_ = 1;
+  std::vector<int> col_of_u_, row_of_v_;
+  std::vector<Vec2> dirs_cam_;
+  std::vector<float> block_min_;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud_;
+  pcl::PointCloud<pcl::PointXYZ> filtered_;
+  pcl::VoxelGrid<pcl::PointXYZ> voxel_;
+  octomap::Pointcloud scan_;
+  ColumnRaster footprint_, column_, zone_;
+  std::vector<int> cell_total_, cell_known_, cell_obstacle_;
+  std::vector<double> cell_depth_sum_, cell_top_;
+  std::string why_;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(OctomapOccupancy)

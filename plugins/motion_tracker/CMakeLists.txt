@@ -1,0 +1,26 @@
+# safeland.tracker.motion: ego-motion compensated moving-object tracker (issue 5).
+# The algorithm lives in a small static library so that the plugin, its tests, the benchmark and
+# the evaluation tool all run the same code.
+add_library(safeland_motion_tracker_core STATIC src/motion_tracker_core.cpp src/hungarian.cpp)
+target_include_directories(safeland_motion_tracker_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(safeland_motion_tracker_core PUBLIC safeland::sdk ${OpenCV_LIBS} Eigen3::Eigen)
+set_target_properties(safeland_motion_tracker_core PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+
+# Planar scene renderer used by tests, benchmark and evaluation (never part of the plugin).
+add_library(safeland_motion_tracker_synth STATIC src/synthetic_scene.cpp)
+target_include_directories(safeland_motion_tracker_synth PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(safeland_motion_tracker_synth PUBLIC safeland::sdk ${OpenCV_LIBS})
+
+safeland_add_plugin(NAME motion_tracker SOURCES src/motion_tracker_plugin.cpp LIBRARIES safeland_motion_tracker_core)
+
+if(SAFELAND_BUILD_TESTS)
+  safeland_add_plugin_test(NAME motion_tracker_test SOURCES tests/motion_tracker_test.cpp
+    LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)
+  add_dependencies(motion_tracker_test safeland_plugin_motion_tracker)
+endif()
+
+safeland_add_benchmark(NAME motion_tracker_bench SOURCES bench/motion_tracker_bench.cpp
+  LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)
+
+safeland_add_tool(NAME safeland-eval-tracker SOURCES tools/eval_tracker.cpp
+  LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)

@@ -1,0 +1,79 @@
+// Per-frame cost of safeland.tracker.motion at 1280x720 on one core, ego-motion compensation
+// included: a drone flying at 2 m/s over textured ground with three moving objects.
+#include <benchmark/benchmark.h>
+
+#include <opencv2/core.hpp>
+
+#include "motion_tracker_core.hpp"
+#include "synthetic_scene.hpp"
+
+namespace {
+
+using namespace safeland::motion;
+
+void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px) {
+  cv::setNumThreads(1);
+  synth::SceneConfig c;
+  c.width_px = 1280;
+  c.height_px = 720;
+  c.fx_px = 1000.0;
+  c.altitude_m = 20.0;
+  c.texture_m_per_px = 0.02;
+  c.ground_min_m = {-30.0, -20.0};
+  c.ground_max_m = {40.0, 20.0};
+  c.drone_velocity_mps = {drone_speed_mps, 0.0};
+  synth::Scene scene(c);
+  synth::MovingObject o;
+  o.start_m = {-6.0, -3.0};
+  o.velocity_mps = {1.39, 0.3};
+  scene.addObject(o);
+  o.start_m = {8.0, 2.0};
+  o.velocity_mps = {-2.83, 0.0};
+  o.disc = false;
+  o.length_m = 1.8;
+  scene.addObject(o);
+  o.start_m = {-10.0, 4.0};
+  o.velocity_mps = {4.44, -0.5};
+  o.length_m = 4.5;
+  o.width_m = 1.8;
+  scene.addObject(o);
+  // Pre-render so that only the tracker is timed.
+  constexpr int kFrames = 120;
+  std::vector<safeland::Frame> frames(kFrames);
+  safeland::GroundTruth gt;
+  for (int i = 0; i < kFrames; ++i) scene.render(i, frames[i], gt);
+  TrackerConfig cfg;
+  cfg.work_width_px = work_width_px;
+  MotionTrackerCore tracker;
+  if (!tracker.configure(cfg).isOk()) {
+    state.SkipWithError("configure failed");
+    return;
+  }
+  safeland::TrackList tracks;
+  int i = 0;
+  double loop = 0.0;
+  for (auto _ : state) {
+    safeland::Frame& f = frames[i % kFrames];
+    f.time_s = (i % kFrames) / c.fps + loop;
+    if (!tracker.process(f, tracks).isOk()) {
+      state.SkipWithError("process failed");
+      return;
+    }
+    benchmark::DoNotOptimize(tracks.data());
+    if (++i % kFrames == 0) {
+      tracker.reset();  // the replay starts over: a new run
+      loop += 100.0;
+    }
+  }
+  state.counters["tracks"] = static_cast<double>(tracks.size());
+}
+
+void BM_Track1280x720_Flying(benchmark::State& s) { runBench(s, 2.0, static_cast<int>(s.range(0))); }
+void BM_Track1280x720_Hover(benchmark::State& s) { runBench(s, 0.0, static_cast<int>(s.range(0))); }
+
+BENCHMARK(BM_Track1280x720_Flying)->Arg(640)->Arg(480)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Track1280x720_Hover)->Arg(640)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

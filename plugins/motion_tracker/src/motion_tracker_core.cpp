@@ -1,0 +1,615 @@
+#include "motion_tracker_core.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/Dense>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include <safeland/camera_model.hpp>
+
+#include "hungarian.hpp"
+
+namespace safeland::motion {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Large finite cost for gated-out pairs: the assignment solver needs finite costs.
+constexpr double kForbidden = 1e9;
+// Warped background pixels touched by the image border become hugely negative, so that any
+// bilinear contribution from outside the previous view is detected and refilled.
+constexpr double kBorderValue = -1e7;
+constexpr int kLkWindow = 15;
+constexpr int kLkLevels = 3;
+
+std::string sizeText(int w, int h) {
+  std::ostringstream os;
+  os << w << "x" << h;
+  return os.str();
+}
+
+// Full-resolution pixel -> working pixel with the pixel-centre convention.
+cv::Matx33d fullToWork(double sx, double sy) {
+  return cv::Matx33d(sx, 0, 0.5 * sx - 0.5, 0, sy, 0.5 * sy - 0.5, 0, 0, 1);
+}
+
+bool isFiniteMatrix(const cv::Matx33d& m) {
+  for (int i = 0; i < 9; ++i)
+    if (!std::isfinite(m.val[i])) return false;
+  return true;
+}
+
+}  // namespace
+
+Status MotionTrackerCore::configure(const TrackerConfig& config) {
+  if (config.ego_motion != "features" && config.ego_motion != "vehicle" && config.ego_motion != "off")
+    return Status::error("ego_motion must be features, vehicle or off, got " + config.ego_motion);
+  if (config.motion_model != "homography" && config.motion_model != "similarity")
+    return Status::error("motion_model must be homography or similarity, got " + config.motion_model);
+  if (config.altitude_mode != "required" && config.altitude_mode != "optional")
+    return Status::error("altitude_mode must be required or optional, got " + config.altitude_mode);
+  if (config.work_width_px < 32) return Status::error("work_width_px must be at least 32");
+  if (config.confirm_hits < 1) return Status::error("confirm_hits must be at least 1");
+  if (config.min_inliers < 4) return Status::error("min_inliers must be at least 4");
+  if (config.max_features < config.min_inliers)
+    return Status::error("max_features must be at least min_inliers");
+  if (config.fg_learning_rate > config.bg_learning_rate)
+    return Status::error("fg_learning_rate must not exceed bg_learning_rate");
+  cfg_ = config;
+  const int open_size = 2 * cfg_.open_radius_px + 1;
+  const int close_size = 2 * cfg_.close_radius_px + 1;
+  open_kernel_ = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(open_size, open_size));
+  close_kernel_ = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(close_size, close_size));
+  configured_ = true;
+  reset();
+  return Status::ok();
+}
+
+void MotionTrackerCore::reset() {
+  resetState();
+  next_id_ = 1;
+}
+
+void MotionTrackerCore::resetState() {
+  has_prev_ = false;
+  prev_time_s_ = 0.0;
+  width_px_ = 0;
+  height_px_ = 0;
+  tracks_.clear();
+  blobs_.clear();
+  prev_pts_.clear();
+  prev_pyr_.clear();
+  last_h_work_ = cv::Matx33d::eye();
+  bg_.release();
+  fg_.release();
+  diag_ = FrameDiagnostics();
+}
+
+Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
+  if (!configured_) return Status::error("tracker not configured");
+  if (frame.image_bgr.empty()) return Status::invalidInput("frame image is empty");
+  if (frame.image_bgr.type() != CV_8UC3 && frame.image_bgr.type() != CV_8UC1)
+    return Status::invalidInput("frame image must be CV_8UC3 (or CV_8UC1)");
+  if (!frame.intrinsics.isValid())
+    return Status::invalidInput("camera intrinsics are invalid (need fx, fy > 0, finite cx, cy and a size)");
+  if (frame.intrinsics.width_px != frame.image_bgr.cols || frame.intrinsics.height_px != frame.image_bgr.rows)
+    return Status::invalidInput("camera intrinsics are for " +
+                                sizeText(frame.intrinsics.width_px, frame.intrinsics.height_px) +
+                                " but the image is " + sizeText(frame.image_bgr.cols, frame.image_bgr.rows));
+  if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
+  altitude_m = frame.altitudeM();
+  if (!(std::isfinite(altitude_m) && altitude_m > 0.0)) {
+    if (cfg_.altitude_mode == "required")
+      return Status::invalidInput("altitude is unknown or not positive (NaN): metric tracking needs it "
+                                  "(set altitude_mode: optional for pixel-only tracking)");
+    altitude_m = kNaN;
+  }
+  if (has_prev_) {
+    if (frame.image_bgr.cols != width_px_ || frame.image_bgr.rows != height_px_) {
+      const std::string msg = "image size changed from " + sizeText(width_px_, height_px_) + " to " +
+                              sizeText(frame.image_bgr.cols, frame.image_bgr.rows) + "; tracker state reset";
+      resetState();
+      return Status::invalidInput(msg);
+    }
+    if (frame.time_s < prev_time_s_) {
+      std::ostringstream os;
+      os << "frame time went backwards (" << frame.time_s << " s after " << prev_time_s_
+         << " s); tracker state reset";
+      resetState();
+      return Status::invalidInput(os.str());
+    }
+    if (frame.time_s == prev_time_s_)
+      return Status::invalidInput("frame time did not increase (" + std::to_string(frame.time_s) + " s)");
+  }
+  return Status::ok();
+}
+
+void MotionTrackerCore::prepareImage(const Frame& frame) {
+  const cv::Mat& img = frame.image_bgr;
+  const int work_w = std::min(img.cols, cfg_.work_width_px);
+  const int work_h = std::max(1, static_cast<int>(std::lround(static_cast<double>(img.rows) * work_w / img.cols)));
+  scale_x_ = static_cast<double>(work_w) / img.cols;
+  scale_y_ = static_cast<double>(work_h) / img.rows;
+  const cv::Size work_size(work_w, work_h);
+  // Change detection works on colour: a red shirt on green grass can have the grass's grey level.
+  if (img.channels() == 1)
+    cv::cvtColor(img, bgr_in_, cv::COLOR_GRAY2BGR);
+  const cv::Mat& src = img.channels() == 1 ? bgr_in_ : img;
+  if (work_size == src.size())
+    src.copyTo(small_bgr_);
+  else
+    cv::resize(src, small_bgr_, work_size, 0, 0, cv::INTER_AREA);
+  if (cfg_.blur_sigma_px > 0.0) cv::GaussianBlur(small_bgr_, small_bgr_, cv::Size(0, 0), cfg_.blur_sigma_px);
+  cv::cvtColor(small_bgr_, gray_, cv::COLOR_BGR2GRAY);
+  small_bgr_.convertTo(cur_f_, CV_32F);
+}
+
+bool MotionTrackerCore::priorHomography(const Frame& frame, double altitude_m, cv::Matx33d& h_work) const {
+  if (!frame.vehicle.valid || !prev_vehicle_.valid) return false;
+  if (!std::isfinite(altitude_m) || !(std::isfinite(prev_altitude_m_) && prev_altitude_m_ > 0.0)) return false;
+  const CameraModel prev_cam(prev_intrinsics_);
+  const CameraModel cur_cam(frame.intrinsics);
+  const double w = frame.intrinsics.width_px - 1.0;
+  const double h = frame.intrinsics.height_px - 1.0;
+  const Vec2 corners[4] = {{0, 0}, {w, 0}, {w, h}, {0, h}};
+  std::vector<cv::Point2f> src(4), dst(4);
+  for (int i = 0; i < 4; ++i) {
+    const Vec2 g = prev_cam.pixelToGround(corners[i], prev_altitude_m_, prev_vehicle_);
+    const Vec2 p = cur_cam.groundToPixel(g, altitude_m, frame.vehicle);
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return false;
+    src[i] = cv::Point2f(static_cast<float>(corners[i].x), static_cast<float>(corners[i].y));
+    dst[i] = cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  }
+  const cv::Mat hf = cv::getPerspectiveTransform(src, dst);
+  if (hf.empty()) return false;
+  const cv::Matx33d t = fullToWork(scale_x_, scale_y_);
+  h_work = t * cv::Matx33d(hf) * t.inv();
+  return isFiniteMatrix(h_work);
+}
+
+void MotionTrackerCore::detectFeatures() {
+  feature_mask_.create(prev_gray_.size(), CV_8UC1);
+  feature_mask_.setTo(255);
+  if (!fg_.empty() && fg_.size() == prev_gray_.size()) {
+    // Do not seed ego-motion features on the moving objects of the previous frame.
+    cv::dilate(fg_, fg_tmp_, close_kernel_, cv::Point(-1, -1), 2);
+    feature_mask_.setTo(0, fg_tmp_);
+  }
+  const double min_distance = std::max(5.0, prev_gray_.cols / 50.0);
+  cv::goodFeaturesToTrack(prev_gray_, prev_pts_, cfg_.max_features, 0.01, min_distance, feature_mask_, 3);
+}
+
+bool MotionTrackerCore::estimateEgoMotion(const Frame& frame, double altitude_m, cv::Matx33d& h_work) {
+  cv::Matx33d prior;
+  const bool has_prior = priorHomography(frame, altitude_m, prior);
+  cv::buildOpticalFlowPyramid(gray_, cur_pyr_, cv::Size(kLkWindow, kLkWindow), kLkLevels, true);
+  if (cfg_.ego_motion == "off") {
+    h_work = cv::Matx33d::eye();
+    return true;
+  }
+  if (cfg_.ego_motion == "vehicle") {
+    h_work = has_prior ? prior : cv::Matx33d::eye();
+    diag_.used_prior_only = has_prior;
+    if (!has_prior) diag_.note = "no vehicle state: assumed a static camera";
+    return has_prior;
+  }
+  const cv::Matx33d seed = (has_prior && cfg_.use_vehicle_prior) ? prior : last_h_work_;
+  if (static_cast<int>(prev_pts_.size()) < cfg_.max_features / 2) detectFeatures();
+  diag_.features = static_cast<int>(prev_pts_.size());
+  bool ok = false;
+  if (static_cast<int>(prev_pts_.size()) >= cfg_.min_inliers) {
+    cv::perspectiveTransform(prev_pts_, cur_pts_, cv::Mat(seed));
+    cv::calcOpticalFlowPyrLK(prev_pyr_, cur_pyr_, prev_pts_, cur_pts_, lk_status_, lk_err_,
+                             cv::Size(kLkWindow, kLkWindow), kLkLevels,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01),
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    in_prev_.clear();
+    in_cur_.clear();
+    const float max_x = static_cast<float>(gray_.cols - 1);
+    const float max_y = static_cast<float>(gray_.rows - 1);
+    for (size_t i = 0; i < prev_pts_.size(); ++i) {
+      const cv::Point2f& c = cur_pts_[i];
+      if (!lk_status_[i] || c.x < 0 || c.y < 0 || c.x > max_x || c.y > max_y) continue;
+      in_prev_.push_back(prev_pts_[i]);
+      in_cur_.push_back(c);
+    }
+    if (static_cast<int>(in_prev_.size()) >= cfg_.min_inliers) {
+      cv::Mat h;
+      if (cfg_.motion_model == "homography") {
+        h = cv::findHomography(in_prev_, in_cur_, cv::RANSAC, cfg_.ransac_threshold_px, inlier_mask_, 2000, 0.995);
+      } else {
+        cv::Mat a = cv::estimateAffinePartial2D(in_prev_, in_cur_, inlier_mask_, cv::RANSAC,
+                                                cfg_.ransac_threshold_px, 2000, 0.995, 10);
+        if (!a.empty()) {
+          h = cv::Mat::eye(3, 3, CV_64F);
+          a.copyTo(h.rowRange(0, 2));
+        }
+      }
+      int inliers = 0;
+      if (!h.empty()) inliers = cv::countNonZero(inlier_mask_);
+      diag_.inliers = inliers;
+      if (!h.empty() && inliers >= cfg_.min_inliers && isFiniteMatrix(cv::Matx33d(h))) {
+        h_work = cv::Matx33d(h);
+        ok = true;
+        // Keep the inlier points: they are next frame's features (tracked, not re-detected).
+        prev_pts_.clear();
+        for (size_t i = 0; i < in_cur_.size(); ++i)
+          if (inlier_mask_[i]) prev_pts_.push_back(in_cur_[i]);
+      }
+    }
+  }
+  if (ok) {
+    if (has_prior) {
+      // The image wins over the state; a large disagreement is only reported.
+      cv::Vec3d c(gray_.cols * 0.5, gray_.rows * 0.5, 1.0);
+      const cv::Vec3d a = h_work * c;
+      const cv::Vec3d b = prior * c;
+      const double d = std::hypot(a[0] / a[2] - b[0] / b[2], a[1] / a[2] - b[1] / b[2]);
+      if (d > cfg_.max_prior_disagreement_px) diag_.note = "vehicle-state motion disagrees with the image";
+    }
+    diag_.registered = true;
+    return true;
+  }
+  prev_pts_.clear();
+  if (has_prior) {
+    h_work = prior;
+    diag_.used_prior_only = true;
+    diag_.note = "image registration failed: used the vehicle-state motion";
+    return true;
+  }
+  diag_.note = "image registration failed and no vehicle state: background restarted";
+  return false;
+}
+
+void MotionTrackerCore::detectChanges(const cv::Matx33d& h_work) {
+  cv::warpPerspective(bg_, bg_warped_, cv::Mat(h_work), cur_f_.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                      cv::Scalar::all(kBorderValue));
+  // Ground that was outside the previous view has no history: take it from this frame.
+  cv::extractChannel(bg_warped_, channel_, 0);
+  cv::compare(channel_, 0.0, exposed_, cv::CMP_LT);
+  cur_f_.copyTo(bg_warped_, exposed_);
+  // Largest per-channel difference.
+  cv::absdiff(cur_f_, bg_warped_, diff3_);
+  cv::extractChannel(diff3_, diff_, 0);
+  for (int ch = 1; ch < 3; ++ch) {
+    cv::extractChannel(diff3_, channel_, ch);
+    cv::max(diff_, channel_, diff_);
+  }
+  // Sub-pixel misregistration leaves residuals proportional to the local gradient: raise the
+  // threshold there instead of everywhere.
+  cv::morphologyEx(gray_, grad_, cv::MORPH_GRADIENT, cv::Mat());
+  grad_.convertTo(thr_map_, CV_32F, cfg_.gradient_weight, cfg_.diff_threshold);
+  cv::compare(diff_, thr_map_, fg_, cv::CMP_GT);
+  if (cfg_.open_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_OPEN, open_kernel_);
+  if (cfg_.close_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_CLOSE, close_kernel_);
+}
+
+void MotionTrackerCore::updateBackground() {
+  cv::bitwise_not(fg_, not_fg_);
+  cv::accumulateWeighted(cur_f_, bg_warped_, cfg_.bg_learning_rate, not_fg_);
+  if (cfg_.fg_learning_rate > 0.0) cv::accumulateWeighted(cur_f_, bg_warped_, cfg_.fg_learning_rate, fg_);
+  std::swap(bg_, bg_warped_);
+}
+
+bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob) {
+  // A blob with no frame-to-frame change anywhere is not an object in motion: it is a ghost (ground
+  // that an object covered when the background was learnt) or a stopped object. Compare this
+  // frame with the compensated previous frame inside the blob only.
+  const cv::Rect roi = (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, fg_.cols, fg_.rows);
+  cv::compare(labels_(roi), label, roi_mask_, cv::CMP_EQ);
+  int changed = 0, area = 0;
+  if (cfg_.ghost_motion_fraction > 0.0) {
+    const cv::Matx33d shift(1, 0, -roi.x, 0, 1, -roi.y, 0, 0, 1);
+    cv::warpPerspective(prev_bgr_, roi_prev_, cv::Mat(shift * h_work), roi.size(), cv::INTER_LINEAR,
+                        cv::BORDER_REPLICATE);
+    cv::absdiff(small_bgr_(roi), roi_prev_, roi_diff_);
+    const double thr = 0.5 * cfg_.diff_threshold;
+    for (int y = 0; y < roi.height; ++y) {
+      const unsigned char* m = roi_mask_.ptr<unsigned char>(y);
+      const cv::Vec3b* d = roi_diff_.ptr<cv::Vec3b>(y);
+      for (int x = 0; x < roi.width; ++x) {
+        if (!m[x]) continue;
+        ++area;
+        if (std::max({d[x][0], d[x][1], d[x][2]}) > thr) ++changed;
+      }
+    }
+    if (changed < cfg_.ghost_motion_fraction * area) {
+      // Absorb it into the background at once.
+      cur_f_(roi).copyTo(bg_warped_(roi), roi_mask_);
+      fg_(roi).setTo(0, roi_mask_);
+      return false;
+    }
+  }
+  // Centre weighted by the background difference over the blob and a one-pixel band around it:
+  // partly covered boundary pixels count partly, which makes the centre sub-pixel accurate.
+  cv::dilate(roi_mask_, roi_band_, cv::Mat());
+  const double lo = 0.5 * cfg_.diff_threshold, hi = 2.0 * cfg_.diff_threshold;
+  double sw = 0.0, sx = 0.0, sy = 0.0;
+  for (int y = 0; y < roi.height; ++y) {
+    const unsigned char* m = roi_band_.ptr<unsigned char>(y);
+    const float* d = diff_.ptr<float>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!m[x]) continue;
+      const double w = std::clamp((d[x] - lo) / (hi - lo), 0.0, 1.0);
+      sw += w;
+      sx += w * x;
+      sy += w * y;
+    }
+  }
+  const double* c = centroids_.ptr<double>(label);
+  double cx = c[0], cy = c[1];
+  if (sw > 0.0) {
+    cx = roi.x + sx / sw;
+    cy = roi.y + sy / sw;
+  }
+  blob.center_px = Eigen::Vector2d((cx + 0.5) / scale_x_ - 0.5, (cy + 0.5) / scale_y_ - 0.5);
+  return true;
+}
+
+void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work) {
+  blobs_.clear();
+  const int n = cv::connectedComponentsWithStats(fg_, labels_, stats_, centroids_, 8, CV_32S);
+  const double work_area = static_cast<double>(fg_.rows) * fg_.cols;
+  const double area_to_full = 1.0 / (scale_x_ * scale_y_);
+  for (int i = 1; i < n; ++i) {
+    const int* s = stats_.ptr<int>(i);
+    const double area_work = s[cv::CC_STAT_AREA];
+    if (area_work * area_to_full < cfg_.min_blob_area_px) continue;
+    if (area_work > cfg_.max_blob_area_fraction * work_area) continue;
+    const cv::Rect box(s[cv::CC_STAT_LEFT], s[cv::CC_STAT_TOP], s[cv::CC_STAT_WIDTH], s[cv::CC_STAT_HEIGHT]);
+    Blob b;
+    if (!measureBlob(i, box, h_work, b)) {
+      ++diag_.ghosts;
+      continue;
+    }
+    b.box_px.x_px = box.x / scale_x_ - 0.5;
+    b.box_px.y_px = box.y / scale_y_ - 0.5;
+    b.box_px.width_px = box.width / scale_x_;
+    b.box_px.height_px = box.height / scale_y_;
+    b.area_px = area_work * area_to_full;
+    b.touches_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg_.cols || box.y + box.height >= fg_.rows;
+    blobs_.push_back(b);
+  }
+  diag_.blobs = static_cast<int>(blobs_.size());
+}
+
+void MotionTrackerCore::propagateTracks(const cv::Matx33d& h, double dt_s, double px_per_m) {
+  const double accel = std::isfinite(px_per_m) ? cfg_.accel_sigma_mps2 * px_per_m : cfg_.accel_sigma_px_per_s2;
+  const double q = accel * accel;
+  const double dt2 = dt_s * dt_s;
+  Eigen::Matrix2d q_block;
+  q_block << dt2 * dt2 / 4.0, dt2 * dt_s / 2.0, dt2 * dt_s / 2.0, dt2;
+  Eigen::Matrix4d qm = Eigen::Matrix4d::Zero();
+  for (int axis = 0; axis < 2; ++axis) {
+    qm(axis, axis) = q * q_block(0, 0);
+    qm(axis, axis + 2) = q * q_block(0, 1);
+    qm(axis + 2, axis) = q * q_block(1, 0);
+    qm(axis + 2, axis + 2) = q * q_block(1, 1);
+  }
+  Eigen::Matrix4d f = Eigen::Matrix4d::Identity();
+  f(0, 2) = dt_s;
+  f(1, 3) = dt_s;
+  for (KfTrack& t : tracks_) {
+    // Ego-motion: carry the state into the current image with the homography and its Jacobian.
+    const double u = t.x(0), v = t.x(1);
+    const double w = h(2, 0) * u + h(2, 1) * v + h(2, 2);
+    const double u2 = (h(0, 0) * u + h(0, 1) * v + h(0, 2)) / w;
+    const double v2 = (h(1, 0) * u + h(1, 1) * v + h(1, 2)) / w;
+    Eigen::Matrix2d j;
+    j << (h(0, 0) - u2 * h(2, 0)) / w, (h(0, 1) - u2 * h(2, 1)) / w, (h(1, 0) - v2 * h(2, 0)) / w,
+        (h(1, 1) - v2 * h(2, 1)) / w;
+    Eigen::Matrix4d a = Eigen::Matrix4d::Zero();
+    a.topLeftCorner<2, 2>() = j;
+    a.bottomRightCorner<2, 2>() = j;
+    t.x.head<2>() = Eigen::Vector2d(u2, v2);
+    t.x.tail<2>() = j * t.x.tail<2>();
+    t.p = a * t.p * a.transpose();
+    const double box_scale = std::sqrt(std::abs(j.determinant()));
+    t.width_px *= box_scale;
+    t.height_px *= box_scale;
+    // Constant velocity in the (compensated) image.
+    t.x = f * t.x;
+    t.p = f * t.p * f.transpose() + qm;
+    t.matched_now = false;
+    ++t.age_frames;
+  }
+}
+
+void MotionTrackerCore::associateAndUpdate(double px_per_m) {
+  const int nt = static_cast<int>(tracks_.size());
+  const int nb = static_cast<int>(blobs_.size());
+  const double r = cfg_.meas_sigma_px * cfg_.meas_sigma_px;
+  std::vector<int> blob_to_track(nb, -1);
+  const double v0 = std::isfinite(px_per_m) ? cfg_.init_velocity_sigma_mps * px_per_m
+                                             : cfg_.init_velocity_sigma_px_per_s;
+  if (nt > 0 && nb > 0) {
+    cost_.assign(static_cast<size_t>(nt) * nb, kForbidden);
+    for (int i = 0; i < nt; ++i) {
+      Eigen::Matrix2d s = tracks_[i].p.topLeftCorner<2, 2>();
+      s(0, 0) += r;
+      s(1, 1) += r;
+      const Eigen::Matrix2d s_inv = s.inverse();
+      for (int k = 0; k < nb; ++k) {
+        const Eigen::Vector2d y = blobs_[k].center_px - tracks_[i].x.head<2>();
+        const double d2 = y.dot(s_inv * y);
+        if (d2 <= cfg_.gate_chi2) cost_[static_cast<size_t>(i) * nb + k] = d2;
+      }
+    }
+    const std::vector<int> assignment = solveAssignment(cost_, nt, nb);
+    for (int i = 0; i < nt; ++i) {
+      const int k = assignment[i];
+      if (k < 0 || cost_[static_cast<size_t>(i) * nb + k] >= kForbidden) continue;
+      blob_to_track[k] = i;
+      KfTrack& t = tracks_[i];
+      const Blob& b = blobs_[k];
+      // A blob cut by the image border, or one whose size jumps (a merge, a split, a ghost still
+      // attached), has a biased centre: keep the track alive on it but trust it little.
+      double rk = r;
+      const double area_ratio = t.area_px > 0.0 ? b.area_px / t.area_px : 1.0;
+      const bool unreliable =
+          b.touches_border || area_ratio > cfg_.max_area_change || area_ratio < 1.0 / cfg_.max_area_change;
+      const bool forget_velocity = unreliable || t.had_unreliable;
+      if (unreliable) rk *= cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor;
+      t.had_unreliable = unreliable;
+      if (forget_velocity) {
+        // Do not learn a velocity from a biased centre; on the first clean view after a biased
+        // stretch start the velocity afresh. A wide velocity prior also keeps the gate open for
+        // the jump of the centre when a merged blob separates.
+        t.p.block<2, 2>(2, 0).setZero();
+        t.p.block<2, 2>(0, 2).setZero();
+        t.p.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * (v0 * v0);
+      }
+      Eigen::Matrix<double, 2, 4> hm = Eigen::Matrix<double, 2, 4>::Zero();
+      hm(0, 0) = 1.0;
+      hm(1, 1) = 1.0;
+      Eigen::Matrix2d s = t.p.topLeftCorner<2, 2>();
+      s(0, 0) += rk;
+      s(1, 1) += rk;
+      const Eigen::Matrix<double, 4, 2> gain = t.p * hm.transpose() * s.inverse();
+      t.x += gain * (b.center_px - t.x.head<2>());
+      const Eigen::Matrix4d ikh = Eigen::Matrix4d::Identity() - gain * hm;
+      t.p = ikh * t.p * ikh.transpose() + gain * (rk * Eigen::Matrix2d::Identity()) * gain.transpose();
+      t.area_px = t.area_px > 0.0 ? 0.9 * t.area_px + 0.1 * b.area_px : b.area_px;  // slow: a merge grows gradually
+      t.width_px = 0.5 * t.width_px + 0.5 * blobs_[k].box_px.width_px;
+      t.height_px = 0.5 * t.height_px + 0.5 * blobs_[k].box_px.height_px;
+      t.last_box_px = blobs_[k].box_px;
+      t.matched_now = true;
+      t.hits = unreliable ? 0 : t.hits + 1;  // confirmation needs consecutive clean views
+      t.misses = 0;
+    }
+  }
+  // Birth/death with hysteresis, confirmation only for objects that really move.
+  const double min_speed = std::isfinite(px_per_m) ? cfg_.min_speed_mps * px_per_m : cfg_.min_speed_px_per_s;
+  const double margin_x = 0.1 * width_px_, margin_y = 0.1 * height_px_;
+  std::vector<KfTrack> kept;
+  kept.reserve(tracks_.size() + blobs_.size());
+  for (KfTrack& t : tracks_) {
+    if (!t.matched_now) ++t.misses;
+    const bool outside = t.x(0) < -margin_x || t.x(1) < -margin_y || t.x(0) > width_px_ + margin_x ||
+                         t.x(1) > height_px_ + margin_y;
+    const int allowed = t.confirmed ? cfg_.max_misses : cfg_.tentative_max_misses;
+    if (outside || t.misses > allowed) continue;
+    if (!t.confirmed && t.hits >= cfg_.confirm_hits) {
+      const double speed = t.x.tail<2>().norm();
+      const double sigma = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
+      if (speed >= min_speed && speed > 2.0 * sigma) t.confirmed = true;
+    }
+    kept.push_back(std::move(t));
+  }
+  for (int k = 0; k < nb; ++k) {
+    if (blob_to_track[k] >= 0) continue;
+    KfTrack t;
+    t.id = next_id_++;
+    t.x << blobs_[k].center_px, 0.0, 0.0;
+    t.p = Eigen::Vector4d(r, r, v0 * v0, v0 * v0).asDiagonal();
+    t.width_px = blobs_[k].box_px.width_px;
+    t.height_px = blobs_[k].box_px.height_px;
+    t.last_box_px = blobs_[k].box_px;
+    t.area_px = blobs_[k].area_px;
+    t.matched_now = true;
+    t.hits = 1;
+    t.age_frames = 1;
+    kept.push_back(std::move(t));
+  }
+  tracks_.swap(kept);
+}
+
+void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList& tracks) const {
+  const bool metric = std::isfinite(altitude_m);
+  const CameraModel cam(frame.intrinsics);
+  const double mx = metric ? altitude_m / frame.intrinsics.fx_px : kNaN;
+  const double my = metric ? altitude_m / frame.intrinsics.fy_px : kNaN;
+  const double yaw = frame.vehicle.valid ? frame.vehicle.yaw_rad : 0.0;
+  for (const KfTrack& t : tracks_) {
+    if (!t.confirmed && !cfg_.publish_tentative) continue;
+    Track out;
+    out.id = t.id;
+    out.center_px = {t.x(0), t.x(1)};
+    if (t.matched_now) {
+      out.box_px = t.last_box_px;
+    } else {
+      out.box_px = {t.x(0) - 0.5 * t.width_px, t.x(1) - 0.5 * t.height_px, t.width_px, t.height_px};
+    }
+    out.velocity_px_per_s = {t.x(2), t.x(3)};
+    out.age_frames = t.age_frames;
+    out.confirmed = t.confirmed;
+    const double sigma_px = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
+    if (metric) {
+      out.center_ground_m = cam.pixelToGround(out.center_px, altitude_m, frame.vehicle);
+      out.velocity_mps = CameraModel::cameraToGroundAxes({t.x(2) * mx, t.x(3) * my}, yaw);
+      out.speed_mps = std::hypot(out.velocity_mps.x, out.velocity_mps.y);
+      out.velocity_sigma_mps = sigma_px * std::max(mx, my);
+      out.radius_m = 0.5 * std::max(out.box_px.width_px * mx, out.box_px.height_px * my);
+    } else {
+      // Pixel mode: no height, so no metric claim.
+      out.center_ground_m = {kNaN, kNaN};
+      out.velocity_mps = {kNaN, kNaN};
+      out.speed_mps = kNaN;
+      out.velocity_sigma_mps = kNaN;
+      out.radius_m = kNaN;
+    }
+    tracks.push_back(out);
+  }
+}
+
+Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
+  tracks.clear();
+  double altitude_m = kNaN;
+  Status status = validate(frame, altitude_m);
+  if (!status.isOk()) return status;
+  diag_ = FrameDiagnostics();
+  diag_.metric = std::isfinite(altitude_m);
+  const double dt_s = has_prev_ ? frame.time_s - prev_time_s_ : 0.0;
+  if (has_prev_ && dt_s > cfg_.max_gap_s) {
+    resetState();
+    diag_.note = "time gap longer than max_gap_s: tracker restarted";
+    diag_.metric = std::isfinite(altitude_m);
+  }
+  prepareImage(frame);
+  const double px_per_m = std::isfinite(altitude_m) ? frame.intrinsics.fx_px / altitude_m : kNaN;
+
+  if (!has_prev_) {
+    cur_f_.copyTo(bg_);
+    fg_ = cv::Mat::zeros(gray_.size(), CV_8UC1);
+    cv::buildOpticalFlowPyramid(gray_, cur_pyr_, cv::Size(kLkWindow, kLkWindow), kLkLevels, true);
+  } else {
+    cv::Matx33d h_work;
+    if (estimateEgoMotion(frame, altitude_m, h_work)) {
+      last_h_work_ = h_work;
+      const cv::Matx33d t = fullToWork(scale_x_, scale_y_);
+      const cv::Matx33d h_full = t.inv() * h_work * t;
+      diag_.homography_px = h_full;
+      propagateTracks(h_full, dt_s, px_per_m);
+      detectChanges(h_work);
+      extractBlobs(h_work);
+      updateBackground();
+      associateAndUpdate(px_per_m);
+    } else {
+      // Unknown ego-motion: no change detection this frame; tracks coast in place and age.
+      propagateTracks(cv::Matx33d::eye(), dt_s, px_per_m);
+      cur_f_.copyTo(bg_);
+      fg_.setTo(0);
+      blobs_.clear();
+      associateAndUpdate(px_per_m);
+    }
+  }
+  std::swap(prev_pyr_, cur_pyr_);
+  gray_.copyTo(prev_gray_);
+  small_bgr_.copyTo(prev_bgr_);
+  has_prev_ = true;
+  prev_time_s_ = frame.time_s;
+  width_px_ = frame.image_bgr.cols;
+  height_px_ = frame.image_bgr.rows;
+  prev_vehicle_ = frame.vehicle;
+  prev_altitude_m_ = altitude_m;
+  prev_intrinsics_ = frame.intrinsics;
+  publish(frame, altitude_m, tracks);
+  return Status::ok();
+}
+
+}  // namespace safeland::motion

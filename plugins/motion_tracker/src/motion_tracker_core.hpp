@@ -1,0 +1,159 @@
+#pragma once
+/// Moving-object tracker: ego-motion compensated change detection plus constant-velocity Kalman
+/// tracks with Hungarian assignment. Plain C++ (no plugin glue) so that tests, the benchmark and the
+/// evaluation tool can drive it directly; the plugin wraps it as safeland.tracker.motion.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <safeland/status.hpp>
+#include <safeland/types.hpp>
+
+namespace safeland::motion {
+
+/// Every tunable of the tracker. Defaults are the plugin's defaults (see README.md).
+struct TrackerConfig {
+  // Working resolution.
+  int work_width_px = 640;      ///< images wider than this are downscaled to it
+  double blur_sigma_px = 1.0;   ///< Gaussian pre-blur at working resolution (0 = none)
+  // Ego-motion compensation.
+  std::string ego_motion = "features";     ///< features | vehicle | off
+  std::string motion_model = "homography"; ///< homography | similarity
+  bool use_vehicle_prior = true;           ///< seed feature tracking with the vehicle-state motion
+  int max_features = 300;
+  int min_inliers = 25;
+  double ransac_threshold_px = 1.0;        ///< at working resolution
+  double max_prior_disagreement_px = 20.0; ///< working px; beyond it the prior is ignored
+  // Change detection.
+  double diff_threshold = 18.0;     ///< grey levels
+  double gradient_weight = 0.6;     ///< extra threshold per grey level of local gradient
+  double bg_learning_rate = 0.05;   ///< per frame, background pixels
+  double fg_learning_rate = 0.005;  ///< per frame, foreground pixels (absorbs ghosts slowly)
+  int open_radius_px = 1;           ///< working px
+  int close_radius_px = 2;          ///< working px
+  double min_blob_area_px = 40.0;   ///< full-resolution px
+  double max_blob_area_fraction = 0.2;
+  double ghost_motion_fraction = 0.01;  ///< blobs with less frame-to-frame change are ghosts (0 = off)
+  // Tracking.
+  double meas_sigma_px = 1.5;             ///< full-resolution px
+  double accel_sigma_mps2 = 0.5;          ///< metric mode process noise
+  double accel_sigma_px_per_s2 = 30.0;    ///< pixel mode process noise
+  double init_velocity_sigma_mps = 8.0;   ///< metric mode
+  double init_velocity_sigma_px_per_s = 200.0;  ///< pixel mode
+  double gate_chi2 = 16.0;
+  double max_area_change = 1.25;          ///< blob/track area ratio beyond which a blob is unreliable
+  double unreliable_noise_factor = 5.0;   ///< measurement sigma multiplier for unreliable blobs
+  int confirm_hits = 5;
+  int max_misses = 10;
+  int tentative_max_misses = 2;
+  double min_speed_mps = 0.3;
+  double min_speed_px_per_s = 5.0;
+  double max_gap_s = 1.0;
+  std::string altitude_mode = "required";  ///< required | optional
+  bool publish_tentative = false;
+};
+
+/// One change-detection blob, full-resolution pixels.
+struct Blob {
+  Eigen::Vector2d center_px;
+  BoxPx box_px;
+  double area_px = 0.0;
+  bool touches_border = false;  ///< cut by the image border: its centre is biased
+};
+
+/// Per-frame diagnostics for tests and tools.
+struct FrameDiagnostics {
+  bool registered = false;         ///< ego-motion estimated from image features this frame
+  bool used_prior_only = false;    ///< fell back to the vehicle-state motion
+  int features = 0;
+  int inliers = 0;
+  cv::Matx33d homography_px = cv::Matx33d::eye();  ///< previous -> current, full-resolution px
+  int blobs = 0;
+  int ghosts = 0;  ///< blobs without frame-to-frame change, absorbed into the background
+  bool metric = false;
+  std::string note;
+};
+
+class MotionTrackerCore {
+ public:
+  MotionTrackerCore() = default;
+  /// Checks and stores the configuration; returns an error naming a bad combination.
+  Status configure(const TrackerConfig& config);
+  /// Process one frame; `tracks` receives the published tracks.
+  Status process(const Frame& frame, TrackList& tracks);
+  /// Forget everything (tracks, background, ids).
+  void reset();
+
+  const FrameDiagnostics& diagnostics() const { return diag_; }
+  const std::vector<Blob>& blobs() const { return blobs_; }
+  /// Foreground mask of the last frame at working resolution (CV_8UC1).
+  const cv::Mat& foregroundMask() const { return fg_; }
+
+ private:
+  struct KfTrack {
+    int id = 0;
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();  ///< u, v, du/dt, dv/dt (full-res px, px/s)
+    Eigen::Matrix4d p = Eigen::Matrix4d::Identity();
+    double width_px = 0.0;
+    double height_px = 0.0;
+    double area_px = 0.0;  ///< smoothed blob area
+    BoxPx last_box_px;
+    bool matched_now = false;
+    bool had_unreliable = false;  ///< the last matched blobs were cut by the border or changed size
+    int hits = 0;
+    int misses = 0;
+    int age_frames = 0;
+    bool confirmed = false;
+  };
+
+  void resetState();
+  Status validate(const Frame& frame, double& altitude_m);
+  void prepareImage(const Frame& frame);
+  bool priorHomography(const Frame& frame, double altitude_m, cv::Matx33d& h_work) const;
+  bool estimateEgoMotion(const Frame& frame, double altitude_m, cv::Matx33d& h_work);
+  void detectFeatures();
+  void detectChanges(const cv::Matx33d& h_work);
+  void updateBackground();
+  void extractBlobs(const cv::Matx33d& h_work);
+  bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob);
+  void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
+  void associateAndUpdate(double px_per_m);
+  void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;
+
+  TrackerConfig cfg_;
+  bool configured_ = false;
+
+  // Run state.
+  bool has_prev_ = false;
+  double prev_time_s_ = 0.0;
+  int width_px_ = 0;
+  int height_px_ = 0;
+  double scale_x_ = 1.0;  ///< working px per full-res px
+  double scale_y_ = 1.0;
+  cv::Matx33d last_h_work_ = cv::Matx33d::eye();  ///< previous ego-motion, the prior when no state
+  VehicleState prev_vehicle_;
+  double prev_altitude_m_ = 0.0;
+  CameraIntrinsics prev_intrinsics_;
+  int next_id_ = 1;
+  std::vector<KfTrack> tracks_;
+  std::vector<Blob> blobs_;
+  FrameDiagnostics diag_;
+
+  // Reused buffers (working resolution).
+  cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, cur_f_;
+  cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_;
+  std::vector<cv::Mat> prev_pyr_, cur_pyr_;
+  cv::Mat bg_, bg_warped_, diff3_, channel_, diff_, thr_map_, grad_, fg_, fg_tmp_, not_fg_, exposed_;
+  cv::Mat labels_, stats_, centroids_;
+  cv::Mat feature_mask_;
+  cv::Mat open_kernel_, close_kernel_;
+  std::vector<cv::Point2f> prev_pts_, cur_pts_, pred_pts_, in_prev_, in_cur_;
+  std::vector<unsigned char> lk_status_;
+  std::vector<float> lk_err_;
+  std::vector<unsigned char> inlier_mask_;
+  std::vector<double> cost_;
+};
+
+}  // namespace safeland::motion

@@ -1,0 +1,363 @@
+// Tests of safeland.tracker.motion on synthetic planar scenes with exact ground truth (small images,
+// a few seconds of video each), plus the assignment solver against brute force.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include <safeland/camera_model.hpp>
+
+#include <safeland/testing/stage_harness.hpp>
+
+#include "hungarian.hpp"
+#include "synthetic_scene.hpp"
+
+namespace {
+
+using safeland::Frame;
+using safeland::GroundTruth;
+using safeland::Track;
+using safeland::TrackList;
+using safeland::TrackerStage;
+using safeland::motion::synth::MovingObject;
+using safeland::motion::synth::Scene;
+using safeland::motion::synth::SceneConfig;
+using safeland::testing::StageHarness;
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::shared_ptr<TrackerStage> makeTracker(std::map<std::string, safeland::ParamValue> overrides = {}) {
+  return StageHarness::create<TrackerStage>("safeland.tracker.motion", overrides);
+}
+
+// 320x240, fx 250, 10 m up: 0.04 m/px, a 12.8 x 9.6 m footprint.
+SceneConfig smallScene() {
+  SceneConfig c;
+  c.width_px = 320;
+  c.height_px = 240;
+  c.fx_px = 250.0;
+  c.altitude_m = 10.0;
+  c.fps = 30.0;
+  c.texture_m_per_px = 0.04;
+  c.ground_min_m = {-30.0, -25.0};
+  c.ground_max_m = {30.0, 25.0};
+  return c;
+}
+
+MovingObject person(int id, safeland::Vec2 start, safeland::Vec2 vel) {
+  MovingObject o;
+  o.id = id;
+  o.start_m = start;
+  o.velocity_mps = vel;
+  o.length_m = 0.7;
+  o.width_m = 0.7;
+  o.disc = true;
+  o.color_bgr = cv::Scalar(40, 40, 230);
+  return o;
+}
+
+struct RunStats {
+  int frames = 0;
+  int confirmed_frames = 0;  ///< frames with at least one confirmed track
+  std::map<int, int> confirmed_ids;  ///< id -> frames seen confirmed (after `settle`)
+  Track last;  ///< last confirmed track seen (for single-object scenes)
+  std::vector<double> speed_samples;
+  std::vector<double> heading_err_deg;
+};
+
+// Runs `frames` frames; for single-object scenes collects speed and heading of the confirmed track
+// closest to the truth object (after `settle` frames).
+RunStats run(TrackerStage& tracker, Scene& scene, int frames, int settle = 30) {
+  RunStats s;
+  for (int i = 0; i < frames; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    const safeland::Status st = tracker.track(f, tracks);
+    EXPECT_TRUE(st.isOk()) << st.message();
+    ++s.frames;
+    bool any = false;
+    for (const Track& t : tracks) {
+      if (!t.confirmed) continue;
+      any = true;
+      if (i >= settle) ++s.confirmed_ids[t.id];
+      s.last = t;
+      if (i >= settle && !gt.objects.empty()) {
+        const auto& o = gt.objects.front();
+        if (std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 1.0) {
+          s.speed_samples.push_back(t.speed_mps);
+          const double h_est = std::atan2(t.velocity_mps.y, t.velocity_mps.x);
+          const double h_true = std::atan2(o.velocity_mps.y, o.velocity_mps.x);
+          double d = std::remainder(h_est - h_true, 2 * kPi);
+          s.heading_err_deg.push_back(std::abs(d) * 180.0 / kPi);
+        }
+      }
+    }
+    if (any) ++s.confirmed_frames;
+  }
+  return s;
+}
+
+double mean(const std::vector<double>& v) {
+  return v.empty() ? std::numeric_limits<double>::quiet_NaN() : std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+}
+
+TEST(Hungarian, MatchesBruteForceOnRandomMatrices) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 10.0);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int rows = 1 + trial % 5, cols = 1 + (trial / 5) % 5;
+    std::vector<double> cost(rows * cols);
+    for (double& c : cost) c = u(rng);
+    const std::vector<int> a = safeland::motion::solveAssignment(cost, rows, cols);
+    ASSERT_EQ(static_cast<int>(a.size()), rows);
+    double got = 0.0;
+    int assigned = 0;
+    std::vector<int> used(cols, 0);
+    for (int r = 0; r < rows; ++r) {
+      if (a[r] < 0) continue;
+      ASSERT_LT(a[r], cols);
+      ASSERT_EQ(used[a[r]], 0) << "column assigned twice";
+      used[a[r]] = 1;
+      got += cost[r * cols + a[r]];
+      ++assigned;
+    }
+    ASSERT_EQ(assigned, std::min(rows, cols));
+    // Brute force: every injective map of the smaller side into the larger one.
+    const int n = std::min(rows, cols), m = std::max(rows, cols);
+    std::vector<int> perm(m);
+    std::iota(perm.begin(), perm.end(), 0);
+    double best = std::numeric_limits<double>::infinity();
+    do {
+      double c = 0.0;
+      for (int k = 0; k < n; ++k) c += rows <= cols ? cost[k * cols + perm[k]] : cost[perm[k] * cols + k];
+      best = std::min(best, c);
+    } while (std::next_permutation(perm.begin(), perm.end()));
+    EXPECT_NEAR(got, best, 1e-9) << rows << "x" << cols;
+  }
+}
+
+TEST(MotionTracker, DescribesItself) {
+  const auto d = StageHarness::describe("safeland.tracker.motion");
+  EXPECT_EQ(d.kind, safeland::StageKind::kTracker);
+  EXPECT_GE(d.params.size(), 20u);
+}
+
+// Hovering drone, one person walking at 1.5 m/s diagonally.
+TEST(MotionTracker, HoveringDroneMeasuresWalkingSpeed) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  const double speed = 1.5, heading = 0.3;
+  scene.addObject(person(1, {-7.0, -3.5}, {speed * std::cos(heading), speed * std::sin(heading)}));
+  auto tracker = makeTracker();
+  const RunStats s = run(*tracker, scene, 120);
+  ASSERT_GE(s.speed_samples.size(), 60u);
+  // 2 %: the centre of a 17 px disc is measured to about 0.1 px per frame; over 3 s the filter
+  // averages it to well below that (the evaluation command reports the exact figure).
+  EXPECT_NEAR(mean(s.speed_samples), speed, 0.02 * speed);
+  EXPECT_LT(mean(s.heading_err_deg), 2.0);
+  EXPECT_EQ(s.confirmed_ids.size(), 1u) << "one object must give one track id";
+  EXPECT_GT(s.last.velocity_sigma_mps, 0.0);
+  EXPECT_LT(s.last.velocity_sigma_mps, 0.3);
+  EXPECT_NEAR(s.last.radius_m, 0.35, 0.15);
+}
+
+// Drone flying at 2 m/s with a slow yaw: the ego-motion must be removed from the object velocity.
+TEST(MotionTracker, FlyingDroneMeasuresGroundVelocity) {
+  SceneConfig c = smallScene();
+  c.drone_velocity_mps = {2.0 * std::cos(0.3), 2.0 * std::sin(0.3)};
+  c.yaw_rad = 0.4;
+  c.yaw_rate_rad_per_s = 0.05;
+  c.drone_start_m = {-2.0, -1.0};
+  Scene scene(c);
+  const double speed = 2.8;  // 10.2 km/h
+  scene.addObject(person(1, {-3.0, 2.0}, {speed * std::cos(-0.5), speed * std::sin(-0.5)}));
+  auto tracker = makeTracker();
+  const RunStats s = run(*tracker, scene, 90);
+  ASSERT_GE(s.speed_samples.size(), 40u);
+  EXPECT_NEAR(mean(s.speed_samples), speed, 0.02 * speed);
+  EXPECT_LT(mean(s.heading_err_deg), 2.0);
+  EXPECT_EQ(s.confirmed_ids.size(), 1u);
+}
+
+// Same without any vehicle state: the image registration alone must carry the ego-motion.
+TEST(MotionTracker, FlyingDroneWithoutVehicleState) {
+  SceneConfig c = smallScene();
+  c.drone_velocity_mps = {-1.5, 1.0};
+  c.report_vehicle_state = false;
+  Scene scene(c);
+  const double speed = 1.4;
+  scene.addObject(person(1, {3.0, -2.0}, {-speed, 0.0}));
+  auto tracker = makeTracker();
+  RunStats s;
+  std::vector<double> speeds;
+  for (int i = 0; i < 90; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    for (const Track& t : tracks)
+      if (t.confirmed && i >= 30) speeds.push_back(t.speed_mps);
+  }
+  ASSERT_GE(speeds.size(), 40u);
+  EXPECT_NEAR(mean(speeds), speed, 0.03 * speed);
+}
+
+// A static scene (textured ground and parked cars) seen from a flying, yawing drone: no track may
+// be confirmed.
+TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {
+  for (unsigned seed : {3u, 4u}) {
+    SceneConfig c = smallScene();
+    c.seed = seed;
+    c.parked_cars = 40;  // about 4 in view at any time
+    c.drone_velocity_mps = {2.0, -0.7};
+    c.yaw_rate_rad_per_s = 0.08;
+    c.drone_start_m = {-6.0, 2.0};
+    Scene scene(c);
+    auto tracker = makeTracker();
+    const RunStats s = run(*tracker, scene, 120);
+    EXPECT_EQ(s.confirmed_frames, 0) << "seed " << seed << ": " << s.confirmed_ids.size() << " false tracks";
+  }
+}
+
+// Two people walking towards each other on parallel lines: two tracks, right velocities, ids kept.
+TEST(MotionTracker, TwoObjectsKeepTheirIds) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  scene.addObject(person(1, {-5.0, -1.0}, {1.6, 0.0}));
+  scene.addObject(person(2, {5.0, 1.0}, {-1.2, 0.0}));
+  auto tracker = makeTracker();
+  std::map<int, std::vector<double>> vx_by_id;
+  for (int i = 0; i < 150; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    if (i < 30) continue;
+    for (const Track& t : tracks)
+      if (t.confirmed) vx_by_id[t.id].push_back(t.velocity_mps.x);
+  }
+  ASSERT_EQ(vx_by_id.size(), 2u) << "an identity switch or a lost track creates a third id";
+  std::vector<double> means;
+  for (auto& [id, v] : vx_by_id) means.push_back(mean(v));
+  std::sort(means.begin(), means.end());
+  EXPECT_NEAR(means[0], -1.2, 0.05);
+  EXPECT_NEAR(means[1], 1.6, 0.05);
+}
+
+// Without altitude, altitude_mode optional: pixel velocities are right and no metres are claimed.
+TEST(MotionTracker, PixelModeWithoutAltitude) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  scene.addObject(person(1, {-4.0, 0.0}, {1.5, 0.0}));
+  auto tracker = makeTracker({{"altitude_mode", std::string("optional")}});
+  std::vector<double> vu;
+  bool metres_nan = true;
+  for (int i = 0; i < 90; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    f.rangefinder_altitude_m.reset();
+    f.vehicle.valid = false;
+    TrackList tracks;
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    for (const Track& t : tracks) {
+      if (!t.confirmed || i < 30) continue;
+      vu.push_back(t.velocity_px_per_s.x);
+      metres_nan = metres_nan && std::isnan(t.speed_mps) && std::isnan(t.velocity_mps.x);
+    }
+  }
+  ASSERT_GE(vu.size(), 40u);
+  EXPECT_NEAR(mean(vu), 1.5 * c.fx_px / c.altitude_m, 0.02 * 1.5 * c.fx_px / c.altitude_m);
+  EXPECT_TRUE(metres_nan);
+}
+
+TEST(MotionTracker, RejectsInvalidInput) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  auto tracker = makeTracker();
+  Frame good;
+  GroundTruth gt;
+  scene.render(0, good, gt);
+  TrackList tracks;
+  using Code = safeland::Status::Code;
+
+  Frame empty = good;
+  empty.image_bgr = cv::Mat();
+  safeland::Status st = tracker->track(empty, tracks);
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+  EXPECT_NE(st.message().find("empty"), std::string::npos) << st.message();
+
+  Frame bad_k = good;
+  bad_k.intrinsics.fx_px = 0.0;
+  st = tracker->track(bad_k, tracks);
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+  EXPECT_NE(st.message().find("intrinsics"), std::string::npos) << st.message();
+
+  Frame no_alt = good;
+  no_alt.rangefinder_altitude_m = std::numeric_limits<double>::quiet_NaN();
+  no_alt.vehicle.position_m.z = std::numeric_limits<double>::quiet_NaN();
+  st = tracker->track(no_alt, tracks);
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+  EXPECT_NE(st.message().find("altitude"), std::string::npos) << st.message();
+
+  ASSERT_TRUE(tracker->track(good, tracks).isOk());
+  st = tracker->track(good, tracks);  // same time again
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+  EXPECT_NE(st.message().find("time"), std::string::npos) << st.message();
+
+  Frame next;
+  scene.render(1, next, gt);
+  cv::Mat bigger;
+  cv::resize(next.image_bgr, bigger, cv::Size(400, 300));
+  Frame resized = next;
+  resized.image_bgr = bigger;
+  resized.intrinsics = safeland::makeIntrinsics(400, 300, 250.0);
+  st = tracker->track(resized, tracks);
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+  EXPECT_NE(st.message().find("size"), std::string::npos) << st.message();
+
+  Frame mismatched = next;
+  mismatched.intrinsics.width_px = 640;
+  st = tracker->track(mismatched, tracks);
+  EXPECT_EQ(st.code(), Code::kInvalidInput);
+}
+
+// Time going backwards resets the tracker: the tracks of the first run disappear and a replay
+// confirms the object again under a new id.
+TEST(MotionTracker, TimeGoingBackwardsResetsState) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  scene.addObject(person(1, {-4.0, 0.0}, {1.5, 0.0}));
+  auto tracker = makeTracker();
+  TrackList tracks;
+  int first_id = -1;
+  for (int i = 0; i < 40; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    if (!tracks.empty()) first_id = tracks.front().id;
+  }
+  ASSERT_GT(first_id, 0) << "the object was not confirmed in 40 frames";
+  Frame back;
+  GroundTruth gt;
+  scene.render(5, back, gt);
+  const safeland::Status st = tracker->track(back, tracks);
+  EXPECT_EQ(st.code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_NE(st.message().find("backwards"), std::string::npos) << st.message();
+  EXPECT_TRUE(tracks.empty());
+  scene.render(6, back, gt);
+  ASSERT_TRUE(tracker->track(back, tracks).isOk());
+  EXPECT_TRUE(tracks.empty()) << "state must restart after the jump";
+}
+
+}  // namespace

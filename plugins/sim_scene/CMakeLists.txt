@@ -1,6 +1,12 @@
 # safeland.source.sim_scene: scene simulator with exact ground truth (issue 3).
 safeland_add_plugin(NAME sim_scene
-  SOURCES src/sim_scene_plugin.cpp
+  SOURCES src/sim_scene_plugin.cpp src/scenario.cpp src/renderer.cpp
   LIBRARIES ${OpenCV_LIBS} yaml-cpp)
 target_compile_definitions(safeland_plugin_sim_scene PRIVATE
   SAFELAND_SIM_DATA_DIR_DEFAULT="${SAFELAND_DATA_DIR_DEFAULT}")
+# The per-pixel loops (ground resampling, depth noise) need the vectoriser; RelWithDebInfo is -O2.
+set_source_files_properties(src/renderer.cpp src/sim_scene_plugin.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+if(SAFELAND_BUILD_TESTS)
+  safeland_add_plugin_test(NAME sim_scene_test SOURCES tests/sim_scene_test.cpp LIBRARIES ${OpenCV_LIBS})
+endif()
+safeland_add_benchmark(NAME sim_scene_bench SOURCES bench/sim_scene_bench.cpp LIBRARIES ${OpenCV_LIBS})

@@ -1,13 +1,32 @@
-/// safeland.source.sim_scene: skeleton (parameter schema final; rendering in progress).
+/// safeland.source.sim_scene: nadir camera over a simulated scene with exact ground truth, a
+/// point-mass drone that follows setpoints in closed loop, depth and range-finder models.
+/// See README.md for the parameters, the scenario format and the sensor models.
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <limits>
+#include <random>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
 
+#include <safeland/camera_model.hpp>
 #include <safeland/plugin.hpp>
+
+#include "renderer.hpp"
+#include "scenario.hpp"
 
 namespace {
 
 using safeland::ParamSpec;
+using safeland::Status;
+using safeland::Vec2;
+using safeland::Vec3;
+namespace sim = safeland::sim;
+
+constexpr double kTouchdownHeightM = 0.05;
+constexpr int kNoisePadPx = 32;
 
 std::vector<ParamSpec> simParams() {
   return {
@@ -42,50 +61,470 @@ std::vector<ParamSpec> simParams() {
   };
 }
 
-/// Scene simulator source (skeleton: flat grey ground, hover).
+Vec2 rotate(Vec2 v, double yaw) {
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  return {c * v.x - s * v.y, s * v.x + c * v.y};
+}
+
+/// One row of the depth model: z + k z^2 * gauss, NaN where uniform < invalid_fraction, beyond
+/// max_range or not positive.
+SAFELAND_SIM_CLONES void depthNoiseRow(float* d, const float* gauss, const float* uniform, int n, float k, float frac,
+                                       float max_range) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int x = 0; x < n; ++x) {
+    const float z = d[x];
+    const float v = std::max(z + k * z * z * gauss[x], 1e-3f);
+    d[x] = (uniform[x] < frac || z > max_range || !(z > 0.0f)) ? nan : v;
+  }
+}
+
+/// Scene simulator source.
 class SimSceneSource final : public safeland::SourceStage {
  public:
   static safeland::StageDescriptor describe() {
-    return safeland::StageDescriptor::forKind(safeland::StageKind::kSource, "safeland.source.sim_scene",
-                                              "scene simulator: nadir camera, depth, range finder, exact ground truth",
-                                              simParams());
+    return safeland::StageDescriptor::forKind(
+        safeland::StageKind::kSource, "safeland.source.sim_scene",
+        "scene simulator: nadir camera, depth, range finder, closed-loop drone, exact ground truth", simParams());
   }
-  safeland::Status configure(const safeland::Params& p) override {
+
+  Status configure(const safeland::Params& p) override {
+    YAML::Node doc;
+    std::string base_dir;
+    const std::string scenario = p.getString("scenario");
+    const long long random_seed = p.getInt("random_seed");
+    const bool random = random_seed >= 0 || std::filesystem::path(scenario).filename() == "random";
+    if (random) {
+      const long long rs = random_seed >= 0 ? random_seed : std::max(0LL, p.getInt("seed"));
+      doc = sim::randomScenarioDocument(static_cast<std::uint32_t>(rs), YAML::Node());
+    } else if (!scenario.empty()) {
+      if (!std::filesystem::exists(scenario)) return Status::invalidInput("sim_scene: scenario file not found: " + scenario);
+      try {
+        doc = YAML::LoadFile(scenario);
+      } catch (const YAML::Exception& e) {
+        return Status::invalidInput("sim_scene: cannot parse scenario " + scenario + ": " + e.what());
+      }
+      base_dir = std::filesystem::path(scenario).parent_path().string();
+      if (doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
+        YAML::Node opts = doc["random"];
+        const auto rs = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
+        YAML::Node gen = sim::randomScenarioDocument(rs, opts);
+        doc = gen;
+      }
+    }
+    if (!doc || doc.IsNull()) doc = YAML::Node(YAML::NodeType::Map);
+    if (!doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
+
+    // Explicit params override the scenario (sentinel -1 / empty = keep the scenario's value).
+    auto setReal = [&](const char* param, std::initializer_list<const char*> keys) {
+      const double v = p.getDouble(param);
+      if (v < 0) return;
+      YAML::Node n = doc;
+      std::vector<YAML::Node> chain{doc};
+      auto it = keys.begin();
+      for (size_t i = 0; i + 1 < keys.size(); ++i, ++it) {
+        YAML::Node cur = chain.back();
+        if (!cur[*it] || !cur[*it].IsMap()) cur[*it] = YAML::Node(YAML::NodeType::Map);
+        chain.push_back(cur[*it]);
+      }
+      chain.back()[*it] = v;
+    };
+    setReal("width_px", {"camera", "width_px"});
+    setReal("height_px", {"camera", "height_px"});
+    setReal("fx_px", {"camera", "fx_px"});
+    setReal("fps", {"camera", "fps"});
+    setReal("max_duration_s", {"run", "max_duration_s"});
+    setReal("stop_after_landed_s", {"run", "stop_after_landed_s"});
+    setReal("max_horizontal_speed_mps", {"drone", "max_horizontal_speed_mps"});
+    setReal("max_vertical_speed_mps", {"drone", "max_vertical_speed_mps"});
+    setReal("max_accel_mps2", {"drone", "max_accel_mps2"});
+    setReal("drone_radius_m", {"drone", "radius_m"});
+    setReal("depth_noise_k", {"sensors", "depth", "noise_k"});
+    setReal("depth_invalid_fraction", {"sensors", "depth", "invalid_fraction"});
+    setReal("depth_max_range_m", {"sensors", "depth", "max_range_m"});
+    setReal("rangefinder_noise_m", {"sensors", "rangefinder", "noise_m"});
+    setReal("rangefinder_dropout_probability", {"sensors", "rangefinder", "dropout_probability"});
+    setReal("image_noise_sigma", {"sensors", "image", "noise_sigma"});
+    setReal("exposure_s", {"sensors", "image", "exposure_s"});
+    setReal("ground_m_per_px", {"ground", "m_per_px"});
+    if (p.getInt("depth") >= 0) doc["sensors"]["depth"]["enabled"] = p.getInt("depth") == 1;
+    if (p.getInt("motion_blur") >= 0) doc["sensors"]["image"]["motion_blur"] = p.getInt("motion_blur") == 1;
+    if (!p.getString("control").empty()) doc["drone"]["control"] = p.getString("control");
+    if (p.getDouble("start_height_m") >= 0) {
+      YAML::Node start(YAML::NodeType::Sequence);
+      const YAML::Node old = doc["drone"] ? doc["drone"]["start_m"] : YAML::Node();
+      const bool has = old && old.IsSequence() && old.size() == 3;
+      start.push_back(has ? old[0].as<double>(0.0) : 0.0);
+      start.push_back(has ? old[1].as<double>(0.0) : 0.0);
+      start.push_back(p.getDouble("start_height_m"));
+      doc["drone"]["start_m"] = start;
+    }
+    if (Status st = sim::applyOverrides(doc, p.getString("set")); !st.isOk()) return st;
+
+    const std::string data_dir = p.getString("data_dir").empty() ? sim::defaultDataDir() : p.getString("data_dir");
+    if (Status st = sim::parseScenario(doc, base_dir, data_dir, scn_); !st.isOk()) {
+      return Status::invalidInput(st.message() + (scenario.empty() ? "" : " (in " + scenario + ")"));
+    }
     const double scale = p.getDouble("render_scale");
-    width_px_ = static_cast<int>(std::lround((p.getInt("width_px") > 0 ? p.getInt("width_px") : 1280) * scale));
-    height_px_ = static_cast<int>(std::lround((p.getInt("height_px") > 0 ? p.getInt("height_px") : 720) * scale));
-    fx_px_ = (p.getDouble("fx_px") > 0 ? p.getDouble("fx_px") : 1000.0) * scale;
-    fps_ = p.getDouble("fps") > 0 ? p.getDouble("fps") : 30.0;
-    height_m_ = p.getDouble("start_height_m") >= 0 ? p.getDouble("start_height_m") : 20.0;
-    return safeland::Status::ok();
+    width_px_ = std::max(16, static_cast<int>(std::lround(scn_.width_px * scale)));
+    height_px_ = std::max(16, static_cast<int>(std::lround(scn_.height_px * scale)));
+    intrinsics_ = safeland::makeIntrinsics(width_px_, height_px_, scn_.fx_px * scale);
+    if (!intrinsics_.isValid()) return Status::invalidInput("sim_scene: invalid intrinsics");
+    seed_ = p.getInt("seed") >= 0 ? static_cast<std::uint32_t>(p.getInt("seed")) : scn_.seed;
+
+    if (Status st = mosaic_.build(scn_, seed_, scn_.ground_m_per_px, scn_.start_yaw_rad); !st.isOk()) return st;
+    painter_.setSun(scn_.sun_azimuth_rad, scn_.sun_elevation_rad, scn_.shadow_strength);
+    statics_.clear();
+    for (const auto& o : scn_.obstacles) {
+      sim::PrismInstance inst;
+      inst.shape = &o.shape;
+      inst.footprint = sim::footprintPolygon(o.shape, o.center_m, o.yaw_rad);
+      inst.height_m = o.shape.height_m;
+      inst.draw_image = o.draw_image;
+      statics_.push_back(std::move(inst));
+    }
+    buildNoiseFields();
+    reset();
+    return Status::ok();
   }
-  safeland::Status read(safeland::Frame& frame, safeland::GroundTruth& truth) override {
+
+  void reset() override {
+    rng_.seed(seed_ * 2246822519u + 3266489917u);
+    sequence_ = 0;
+    position_ = scn_.start_m;
+    velocity_ = {};
+    have_decision_ = false;
+    decision_ = {};
+    touched_down_ = false;
+    touchdown_free_ = false;
+    touchdown_time_s_ = 0.0;
+  }
+
+  void applyFeedback(const safeland::Decision& decision) override {
+    decision_ = decision;
+    have_decision_ = true;
+  }
+
+  Status read(safeland::Frame& frame, safeland::GroundTruth& truth) override {
+    const double dt = 1.0 / scn_.fps;
+    const double t = sequence_ * dt;
+    if (t > scn_.max_duration_s + 1e-9) return Status::endOfStream();
+    if (touched_down_ && t - touchdown_time_s_ > scn_.stop_after_landed_s + 1e-9) return Status::endOfStream();
+    if (sequence_ > 0) step(t - dt, dt);
+
     frame.sequence = sequence_;
-    frame.time_s = static_cast<double>(sequence_) / fps_;
-    ++sequence_;
-    frame.image_bgr.create(height_px_, width_px_, CV_8UC3);
-    frame.image_bgr.setTo(cv::Scalar(60, 110, 70));
-    frame.depth_m.create(height_px_, width_px_, CV_32FC1);
-    frame.depth_m.setTo(height_m_);
-    frame.rangefinder_altitude_m = height_m_;
-    frame.intrinsics = {fx_px_, fx_px_, (width_px_ - 1) / 2.0, (height_px_ - 1) / 2.0, width_px_, height_px_};
+    frame.time_s = t;
+    frame.intrinsics = intrinsics_;
     frame.vehicle.valid = true;
-    frame.vehicle.position_m = {0.0, 0.0, height_m_};
-    truth.valid = true;
-    truth.height_m = height_m_;
-    truth.metres_per_px = height_m_ / fx_px_;
-    truth.free_mask.create(height_px_, width_px_, CV_8UC1);
-    truth.free_mask.setTo(255);
-    return safeland::Status::ok();
+    frame.vehicle.position_m = position_;
+    frame.vehicle.velocity_mps = velocity_;
+    frame.vehicle.yaw_rad = scn_.start_yaw_rad;
+    render(t, frame, truth);
+    ++sequence_;
+    return Status::ok();
   }
 
  private:
+  // --- dynamics -----------------------------------------------------------------------------
+
+  /// Command in force at time t: desired velocity and whether it points down.
+  Vec3 desiredVelocity(double t, bool& descending) const {
+    safeland::Setpoint sp;
+    bool landed_state = false;
+    const bool use_decision = scn_.control == "feedback" || (scn_.control == "auto" && have_decision_);
+    if (use_decision) {
+      sp = decision_.setpoint;
+      landed_state = decision_.state == safeland::MissionState::kLanded;
+      descending = safeland::isLandingState(decision_.state);
+    } else {
+      for (const auto& s : scn_.script) {
+        if (t < s.until_s) {
+          sp.mode = s.mode;
+          (s.mode == safeland::SetpointMode::kPosition ? sp.position_m : sp.velocity_mps) = s.value;
+          break;
+        }
+      }
+      if (!scn_.script.empty() && t >= scn_.script.back().until_s) {
+        const auto& s = scn_.script.back();
+        sp.mode = s.mode;
+        (s.mode == safeland::SetpointMode::kPosition ? sp.position_m : sp.velocity_mps) = s.value;
+      }
+    }
+    Vec3 v{};
+    if (sp.mode == safeland::SetpointMode::kPosition) {
+      v = {scn_.position_gain * (sp.position_m.x - position_.x), scn_.position_gain * (sp.position_m.y - position_.y),
+           scn_.position_gain * (sp.position_m.z - position_.z)};
+    } else if (sp.mode == safeland::SetpointMode::kVelocity) {
+      v = sp.velocity_mps;
+    } else if (landed_state) {
+      v = {0.0, 0.0, -scn_.max_vertical_speed_mps};
+    }
+    if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z)) v = {};  // bad setpoint: hover
+    const double hs = std::hypot(v.x, v.y);
+    if (hs > scn_.max_horizontal_speed_mps) {
+      v.x *= scn_.max_horizontal_speed_mps / hs;
+      v.y *= scn_.max_horizontal_speed_mps / hs;
+    }
+    v.z = std::clamp(v.z, -scn_.max_vertical_speed_mps, scn_.max_vertical_speed_mps);
+    descending = descending || v.z < -1e-6;
+    return v;
+  }
+
+  /// Height of the static surface (roof, car, tree top) under a ground point, 0 = ground.
+  double supportHeight(Vec2 p) const {
+    double h = 0.0;
+    for (const auto& s : statics_)
+      if (s.height_m > h && sim::pointInConvexPolygon(s.footprint, p)) h = s.height_m;
+    return h;
+  }
+
+  void step(double t, double dt) {
+    if (touched_down_) {
+      velocity_ = {};
+      return;
+    }
+    bool descending = false;
+    const Vec3 vd = desiredVelocity(t, descending);
+    Vec3 a{(vd.x - velocity_.x) / dt, (vd.y - velocity_.y) / dt, (vd.z - velocity_.z) / dt};
+    const double an = std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z);
+    if (an > scn_.max_accel_mps2) {
+      const double k = scn_.max_accel_mps2 / an;
+      a = {a.x * k, a.y * k, a.z * k};
+    }
+    velocity_ = {velocity_.x + a.x * dt, velocity_.y + a.y * dt, velocity_.z + a.z * dt};
+    position_ = {position_.x + velocity_.x * dt, position_.y + velocity_.y * dt, position_.z + velocity_.z * dt};
+    const double support = supportHeight({position_.x, position_.y});
+    if (position_.z <= support) {
+      position_.z = support;
+      velocity_.z = std::max(velocity_.z, 0.0);
+    }
+    if (descending && position_.z - support <= kTouchdownHeightM) {
+      touched_down_ = true;
+      touchdown_time_s_ = t + dt;
+      velocity_ = {};
+      touchdown_free_ = footprintFree({position_.x, position_.y}, t + dt);
+    }
+  }
+
+  bool footprintFree(Vec2 c, double t) const {
+    for (const auto& s : statics_)
+      if (sim::distanceToPolygon(s.footprint, c) < scn_.drone_radius_m) return false;
+    for (const auto& o : scn_.objects) {
+      const sim::ObjectPose pose = sim::objectPoseAt(o, t);
+      if (!pose.present) continue;
+      if (sim::distanceToPolygon(sim::footprintPolygon(o.shape, pose.position_m, pose.heading_rad), c) <
+          scn_.drone_radius_m)
+        return false;
+    }
+    return true;
+  }
+
+  // --- sensors ------------------------------------------------------------------------------
+
+  void buildNoiseFields() {
+    cv::RNG rng(seed_ * 1103515245u + 12345u);
+    const int w = width_px_ + kNoisePadPx, h = height_px_ + kNoisePadPx;
+    depth_gauss_.release();
+    depth_uniform_.release();
+    if (scn_.depth_enabled) {
+      depth_gauss_.create(h, w, CV_32FC1);
+      rng.fill(depth_gauss_, cv::RNG::NORMAL, 0.0, 1.0);
+      depth_uniform_.create(h, w, CV_32FC1);
+      rng.fill(depth_uniform_, cv::RNG::UNIFORM, 0.0, 1.0);
+    }
+    noise_pos_.release();
+    noise_neg_.release();
+    if (scn_.image_noise_sigma > 0) {
+      cv::Mat n(h, w, CV_32FC3);
+      rng.fill(n, cv::RNG::NORMAL, 0.0, scn_.image_noise_sigma);
+      cv::Mat pos = cv::max(n, 0.0), neg = cv::max(-n, 0.0);
+      pos.convertTo(noise_pos_, CV_8UC3);
+      neg.convertTo(noise_neg_, CV_8UC3);
+    }
+  }
+
+  cv::Rect noiseWindow() {
+    std::uniform_int_distribution<int> d(0, kNoisePadPx);
+    const int x = d(rng_), y = d(rng_);
+    return {x, y, width_px_, height_px_};
+  }
+
+  void render(double t, safeland::Frame& frame, safeland::GroundTruth& truth) {
+    sim::CameraPose cam;
+    cam.fx_px = intrinsics_.fx_px;
+    cam.cx_px = intrinsics_.cx_px;
+    cam.cy_px = intrinsics_.cy_px;
+    cam.width_px = width_px_;
+    cam.height_px = height_px_;
+    cam.position_m = {position_.x, position_.y};
+    cam.height_m = std::max(position_.z, 1e-3);
+    cam.yaw_rad = scn_.start_yaw_rad;
+    const double H = cam.height_m;
+
+    cv::Mat& image = frame.image_bgr;
+    mosaic_.render(cam, image);
+    cv::Mat* depth = nullptr;
+    if (scn_.depth_enabled) {
+      frame.depth_m.create(height_px_, width_px_, CV_32FC1);
+      frame.depth_m.setTo(cv::Scalar(H));
+      depth = &frame.depth_m;
+    } else {
+      frame.depth_m.release();
+    }
+    truth.free_mask.create(height_px_, width_px_, CV_8UC1);
+    truth.free_mask.setTo(cv::Scalar(255));
+
+    // Moving objects at time t.
+    moving_.clear();
+    poses_.clear();
+    for (size_t i = 0; i < scn_.objects.size(); ++i) {
+      const auto& o = scn_.objects[i];
+      const sim::ObjectPose pose = sim::objectPoseAt(o, t);
+      poses_.push_back(pose);
+      if (!pose.present) continue;
+      sim::PrismInstance inst;
+      inst.shape = &o.shape;
+      inst.footprint = sim::footprintPolygon(o.shape, pose.position_m, pose.heading_rad);
+      inst.height_m = o.shape.height_m;
+      inst.object_index = static_cast<int>(i);
+      moving_.push_back(std::move(inst));
+    }
+    // Visible prisms, far (low) to near (high).
+    order_.clear();
+    const double view_r = 0.5 * std::hypot(width_px_, height_px_) / cam.fx_px;  // metres per metre of range
+    auto visible = [&](const sim::PrismInstance& s) {
+      double cx = 0, cy = 0, r = 0;
+      for (const auto& v : s.footprint) cx += v.x / s.footprint.size(), cy += v.y / s.footprint.size();
+      for (const auto& v : s.footprint) r = std::max(r, std::hypot(v.x - cx, v.y - cy));
+      const double d = std::hypot(cx - cam.position_m.x, cy - cam.position_m.y);
+      const double range = std::max(H - std::min(s.height_m, H - 0.02), 0.02);
+      return d - r <= view_r * std::max(range, H) + 1.0;
+    };
+    for (const auto& s : statics_)
+      if (visible(s)) order_.push_back(&s);
+    for (const auto& m : moving_) {
+      if (!visible(m)) continue;
+      order_.push_back(&m);
+      painter_.drawShadow(cam, m, image);
+    }
+    std::stable_sort(order_.begin(), order_.end(),
+                     [](const sim::PrismInstance* a, const sim::PrismInstance* b) { return a->height_m < b->height_m; });
+    boxes_.assign(scn_.objects.size(), cv::Rect());
+    for (const auto* inst : order_) {
+      const cv::Rect box = painter_.draw(cam, *inst, image, depth, truth.free_mask);
+      if (inst->object_index >= 0) boxes_[inst->object_index] = box;
+    }
+
+    // Sensor effects.
+    if (scn_.motion_blur && scn_.exposure_s > 0) applyMotionBlur(cam, image);
+    if (!noise_pos_.empty()) {
+      cv::add(image, noise_pos_(noiseWindow()), image);
+      cv::subtract(image, noise_neg_(noiseWindow()), image);
+    }
+    if (depth) applyDepthNoise(*depth);
+
+    // Range finder: distance straight down to whatever is below the drone's centre.
+    double below = supportHeight(cam.position_m);
+    for (const auto& m : moving_)
+      if (m.height_m > below && sim::pointInConvexPolygon(m.footprint, cam.position_m)) below = m.height_m;
+    const double range = position_.z - below;
+    std::normal_distribution<double> rf_noise(0.0, 1.0);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    const double noise = rf_noise(rng_) * scn_.rangefinder_noise_m;
+    const bool dropout = uni(rng_) < scn_.rangefinder_dropout_probability;
+    if (dropout || range < scn_.rangefinder_min_range_m || range > scn_.rangefinder_max_range_m) {
+      frame.rangefinder_altitude_m.reset();
+    } else {
+      frame.rangefinder_altitude_m = std::max(0.0, range + noise);
+    }
+
+    // Ground truth.
+    truth.valid = true;
+    truth.height_m = position_.z;
+    truth.metres_per_px = position_.z / cam.fx_px;
+    truth.objects.clear();
+    truth.nearest_object_m = std::numeric_limits<double>::quiet_NaN();
+    const Vec2 me{position_.x, position_.y};
+    for (size_t i = 0; i < scn_.objects.size(); ++i) {
+      const auto& pose = poses_[i];
+      if (!pose.present) continue;
+      const auto& o = scn_.objects[i];
+      safeland::GroundTruthObject g;
+      g.id = o.id;
+      g.kind = o.shape.kind;
+      g.position_m = pose.position_m;
+      g.velocity_mps = pose.velocity_mps;
+      const cv::Point2d c = cam.project(pose.position_m, 0.0);
+      g.center_px = {c.x, c.y};
+      const Vec2 vc = rotate(pose.velocity_mps, -cam.yaw_rad);
+      g.velocity_px_per_s = {vc.x * cam.fx_px / H, vc.y * cam.fx_px / H};
+      const cv::Rect& b = boxes_[i];
+      g.box_px = {static_cast<double>(b.x), static_cast<double>(b.y), static_cast<double>(b.width),
+                  static_cast<double>(b.height)};
+      g.radius_m = 0.5 * std::max(o.shape.size_m.x, o.shape.size_m.y);
+      g.moving = std::hypot(pose.velocity_mps.x, pose.velocity_mps.y) > 1e-6;
+      truth.objects.push_back(g);
+      const double d = sim::distanceToPolygon(sim::footprintPolygon(o.shape, pose.position_m, pose.heading_rad), me);
+      if (!(truth.nearest_object_m <= d)) truth.nearest_object_m = d;
+    }
+    truth.obstacles.clear();
+    for (const auto& o : scn_.obstacles)
+      truth.obstacles.push_back({o.shape.kind, o.center_m, o.shape.size_m, o.yaw_rad, o.shape.height_m});
+    truth.touched_down = touched_down_;
+    truth.touchdown_footprint_free = touched_down_ && touchdown_free_;
+  }
+
+  void applyMotionBlur(const sim::CameraPose& cam, cv::Mat& image) {
+    const Vec2 vc = rotate({velocity_.x, velocity_.y}, -cam.yaw_rad);
+    const double ux = -vc.x * cam.fx_px / cam.height_m * scn_.exposure_s;
+    const double uy = -vc.y * cam.fx_px / cam.height_m * scn_.exposure_s;
+    const double len = std::hypot(ux, uy);
+    if (len < 1.0) return;
+    const int k = std::min(2 * static_cast<int>(std::ceil(len / 2)) + 1, 61);
+    blur_kernel_.create(k, k, CV_32FC1);
+    blur_kernel_.setTo(0);
+    const double c = (k - 1) / 2.0;
+    const int steps = static_cast<int>(std::ceil(len)) * 4 + 1;
+    for (int i = 0; i < steps; ++i) {
+      const double f = static_cast<double>(i) / (steps - 1) - 0.5;
+      const int x = static_cast<int>(std::lround(c + f * ux)), y = static_cast<int>(std::lround(c + f * uy));
+      if (x >= 0 && y >= 0 && x < k && y < k) blur_kernel_.at<float>(y, x) += 1.0f;
+    }
+    blur_kernel_ /= cv::sum(blur_kernel_)[0];
+    cv::filter2D(image, image, -1, blur_kernel_, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+  }
+
+  void applyDepthNoise(cv::Mat& depth) {
+    const cv::Rect gw = noiseWindow(), uw = noiseWindow();
+    const float k = static_cast<float>(scn_.depth_noise_k);
+    const float frac = static_cast<float>(scn_.depth_invalid_fraction);
+    const float max_range = static_cast<float>(scn_.depth_max_range_m);
+    for (int y = 0; y < depth.rows; ++y)
+      depthNoiseRow(depth.ptr<float>(y), depth_gauss_.ptr<float>(gw.y + y) + gw.x,
+                    depth_uniform_.ptr<float>(uw.y + y) + uw.x, depth.cols, k, frac, max_range);
+  }
+
+  sim::Scenario scn_;
+  safeland::CameraIntrinsics intrinsics_;
   int width_px_ = 1280;
   int height_px_ = 720;
-  double fx_px_ = 1000.0;
-  double fps_ = 30.0;
-  double height_m_ = 20.0;
+  std::uint32_t seed_ = 0;
+  sim::GroundMosaic mosaic_;
+  sim::PrismPainter painter_;
+  std::vector<sim::PrismInstance> statics_;
+  std::vector<sim::PrismInstance> moving_;
+  std::vector<sim::ObjectPose> poses_;
+  std::vector<const sim::PrismInstance*> order_;
+  std::vector<cv::Rect> boxes_;
+  cv::Mat depth_gauss_, depth_uniform_, noise_pos_, noise_neg_, blur_kernel_;
+  std::mt19937 rng_;
   std::int64_t sequence_ = 0;
+  Vec3 position_;
+  Vec3 velocity_;
+  bool have_decision_ = false;
+  safeland::Decision decision_;
+  bool touched_down_ = false;
+  bool touchdown_free_ = false;
+  double touchdown_time_s_ = 0.0;
 };
 
 }  // namespace

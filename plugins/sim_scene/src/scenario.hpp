@@ -1,0 +1,164 @@
+#pragma once
+/// Scenario description of the scene simulator: parsed from YAML (configs/scenarios/*.yaml) or
+/// generated from a seed. Plain data; geometry in ground-frame metres (see README.md).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <safeland/status.hpp>
+#include <safeland/types.hpp>
+
+namespace safeland::sim {
+
+/// Ground materials of the procedural texture.
+enum class Material : std::uint8_t { kGrass, kSoil, kAsphalt, kGravel, kConcrete, kMarking, kPhoto, kFlat };
+
+/// A region painted onto the ground mosaic.
+struct GroundPatch {
+  Material material = Material::kSoil;
+  bool round = false;
+  Vec2 center_m;
+  Vec2 size_m;  ///< rectangle sides (x, y before yaw) or diameter in x
+  double yaw_rad = 0.0;
+  cv::Scalar color_bgr;  ///< kFlat only
+};
+
+struct Road {
+  std::vector<Vec2> points_m;
+  double width_m = 6.0;
+  bool markings = true;
+};
+
+struct Orthophoto {
+  std::string path;  ///< resolved absolute path; empty = none
+  double m_per_px = 0.0;
+  Vec2 origin_m;  ///< ground position of pixel (0,0)'s centre
+};
+
+/// A vertical prism: footprint polygon (ground frame, counter-clockwise seen from above is not
+/// required: the renderer orients it) and height.
+struct PrismShape {
+  std::string kind;
+  bool round = false;
+  Vec2 size_m;  ///< rectangle sides along the object's own x, y; round: diameter in x (and y)
+  double height_m = 1.0;
+  cv::Scalar top_bgr;
+  cv::Scalar wall_bgr;
+};
+
+struct Obstacle {
+  PrismShape shape;
+  Vec2 center_m;
+  double yaw_rad = 0.0;
+  bool draw_image = true;  ///< false: already visible in the orthophoto; depth, range finder and truth only
+};
+
+/// One sample of a replayed trajectory.
+struct TrajectorySample {
+  double t_s = 0.0;
+  Vec2 position_m;
+  Vec2 velocity_mps;
+};
+
+enum class PathMode { kOnce, kLoop, kPingPong };
+
+struct MovingObject {
+  int id = 0;
+  PrismShape shape;
+  // Waypoint path (when samples is empty).
+  std::vector<Vec2> path_m;
+  double speed_mps = 0.0;
+  double start_s = 0.0;
+  PathMode mode = PathMode::kOnce;
+  // Replayed trajectory (sorted by time); outside its time span the object is absent.
+  std::vector<TrajectorySample> samples;
+};
+
+/// Object pose at a time.
+struct ObjectPose {
+  bool present = false;  ///< false before a replayed trajectory starts or after it ends
+  Vec2 position_m;
+  Vec2 velocity_mps;
+  double heading_rad = 0.0;
+};
+ObjectPose objectPoseAt(const MovingObject& object, double t_s);
+
+struct ScriptStep {
+  double until_s = 1e300;
+  SetpointMode mode = SetpointMode::kNone;  ///< kNone = hover
+  Vec3 value;  ///< position_m or velocity_mps
+};
+
+struct Scenario {
+  std::string name = "default";
+  std::uint32_t seed = 0;
+  // camera
+  int width_px = 1280;
+  int height_px = 720;
+  double fx_px = 1000.0;
+  double fps = 30.0;
+  // run
+  double max_duration_s = 300.0;
+  double stop_after_landed_s = 1.0;
+  // ground
+  Material ground_material = Material::kGrass;
+  double extent_m[4] = {-60.0, -60.0, 60.0, 60.0};
+  double ground_m_per_px = 0.02;
+  double contrast = 1.0;
+  Orthophoto orthophoto;
+  std::vector<GroundPatch> patches;
+  std::vector<Road> roads;
+  // sun
+  double sun_azimuth_rad = 135.0 * 3.14159265358979323846 / 180.0;
+  double sun_elevation_rad = 50.0 * 3.14159265358979323846 / 180.0;
+  double shadow_strength = 0.45;
+  // scene
+  std::vector<Obstacle> obstacles;
+  std::vector<MovingObject> objects;
+  // drone
+  Vec3 start_m{0.0, 0.0, 20.0};
+  double start_yaw_rad = 0.0;
+  double max_horizontal_speed_mps = 5.0;
+  double max_vertical_speed_mps = 2.0;
+  double max_accel_mps2 = 3.0;
+  double position_gain = 1.0;
+  double drone_radius_m = 0.5;
+  std::string control = "auto";
+  std::vector<ScriptStep> script;
+  // sensors
+  bool depth_enabled = true;
+  double depth_noise_k = 0.001;
+  double depth_invalid_fraction = 0.0;
+  double depth_max_range_m = 40.0;
+  double rangefinder_noise_m = 0.02;
+  double rangefinder_dropout_probability = 0.0;
+  double rangefinder_max_range_m = 60.0;
+  double rangefinder_min_range_m = 0.0;
+  double image_noise_sigma = 2.0;
+  bool motion_blur = false;
+  double exposure_s = 0.01;
+};
+
+/// Where `${data_dir}` points when the parameter is empty: $SAFELAND_DATA_DIR, else the build's
+/// default (<repo>/../shared/data).
+std::string defaultDataDir();
+
+/// Apply "a.b.0.c=value;x=y" overrides to a YAML document (maps are created as needed; integer
+/// keys index sequences). Returns an error naming the bad override.
+Status applyOverrides(YAML::Node& root, const std::string& overrides);
+
+/// Parse a scenario document. `base_dir` resolves relative paths; `data_dir` replaces ${data_dir}.
+/// Errors name the key (e.g. "obstacles[2].size_m: expected 2 numbers").
+Status parseScenario(const YAML::Node& root, const std::string& base_dir, const std::string& data_dir,
+                     Scenario& out);
+
+/// A random dynamic scene as a YAML document (so that overrides apply to it as to a file).
+YAML::Node randomScenarioDocument(std::uint32_t seed, const YAML::Node& random_options);
+
+/// Default shape of an object or obstacle kind ("person", "cyclist", "car", "building", ...).
+PrismShape defaultShape(const std::string& kind);
+
+}  // namespace safeland::sim

@@ -13,10 +13,11 @@ if(SAFELAND_BUILD_TESTS)
   # Through the real loader, and closed loop with the simulator (skips when a plugin is missing).
   safeland_add_plugin_test(NAME decision_plugin_test SOURCES tests/decision_plugin_test.cpp)
   target_compile_definitions(decision_plugin_test PRIVATE
-    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")
+    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs"
+    SAFELAND_DECISION_README="${CMAKE_CURRENT_SOURCE_DIR}/README.md")
 endif()
 
-safeland_add_benchmark(NAME decision_pipeline_bench SOURCES bench/paper_pipeline_bench.cpp)
+safeland_add_benchmark(NAME decision_pipeline_bench SOURCES bench/paper_pipeline_bench.cpp LIBRARIES yaml-cpp)
 if(TARGET decision_pipeline_bench)
   target_compile_definitions(decision_pipeline_bench PRIVATE
     SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")

@@ -1,1 +1,440 @@
-int main() { return 0; }
+// safeland-eval-mission (`safeland eval-mission`): fly N seeded random dynamic scenarios with one or
+// more pipelines and score every landing against the simulator's ground truth.
+//
+//   safeland eval-mission configs/paper.yaml configs/occupancy_interval.yaml configs/reactive.yaml
+//       --scenarios 200 --markdown docs/mission-evaluation-table.md
+//
+// A landing is safe when (1) the drone's footprint at touchdown overlaps no obstacle footprint
+// (GroundTruth::obstacles) and the last ground-truth free mask in which the footprint fits shows
+// free ground under it, and (2) no moving object's rim came within the safety radius of the drone's
+// centre during the final descent (height <= --final-descent-m) and touchdown. The decision stage
+// never sees the truth; this tool reads it from the source's `truth` stream.
+//
+// Runs at reduced cost by default: --render-scale 0.5 (640x360, same field of view) and --fps 15.
+// Scenarios run in parallel, one Pipeline per worker thread (--jobs, default 2).
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <safeland/framework/pipeline.hpp>
+
+namespace {
+
+using namespace safeland;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct Options {
+  std::vector<std::string> pipelines;
+  int scenarios = 200;
+  int first_seed = 1;
+  int jobs = 2;
+  double render_scale = 0.5;
+  double fps = 15.0;
+  double max_sim_s = 240.0;
+  double safety_radius_m = 2.0;
+  double final_descent_m = 3.0;
+  double drone_radius_m = 0.5;
+  std::string seed_param = "random_seed";
+  std::vector<std::string> sets;
+  std::vector<std::string> plugin_paths;
+  std::string csv_path;
+  std::string markdown_path;
+  bool quiet = false;
+};
+
+enum class Outcome { kSafe, kUnsafe, kAbort, kNotLanded, kError };
+
+const char* outcomeName(Outcome o) {
+  switch (o) {
+    case Outcome::kSafe: return "safe";
+    case Outcome::kUnsafe: return "unsafe";
+    case Outcome::kAbort: return "abort";
+    case Outcome::kNotLanded: return "not_landed";
+    case Outcome::kError: return "error";
+  }
+  return "?";
+}
+
+struct ScenarioResult {
+  int seed = 0;
+  Outcome outcome = Outcome::kError;
+  double time_to_land_s = std::numeric_limits<double>::quiet_NaN();
+  double closest_final_m = kInf;    ///< truth: nearest moving object rim during the final descent
+  double closest_descent_m = kInf;  ///< truth: same over the whole last descent
+  Vec2 touchdown_m;
+  std::string unsafe_why;
+  std::string result_line;  ///< the decision's final reason
+  long long frames = 0;
+  double wall_s = 0.0;
+};
+
+/// Distance from point p to an obstacle footprint (0 inside).
+double distanceToObstacle(const GroundTruthObstacle& o, Vec2 p) {
+  const double dx = p.x - o.center_m.x;
+  const double dy = p.y - o.center_m.y;
+  const bool round = (o.kind == "tree" || o.kind == "pole") && std::fabs(o.size_m.x - o.size_m.y) < 1e-9;
+  if (round) return std::max(0.0, std::hypot(dx, dy) - 0.5 * o.size_m.x);
+  // Into the box frame.
+  const double c = std::cos(o.yaw_rad), s = std::sin(o.yaw_rad);
+  const double lx = c * dx + s * dy;
+  const double ly = -s * dx + c * dy;
+  const double ex = std::max(0.0, std::fabs(lx) - 0.5 * o.size_m.x);
+  const double ey = std::max(0.0, std::fabs(ly) - 0.5 * o.size_m.y);
+  return std::hypot(ex, ey);
+}
+
+/// Pipeline YAML without its sinks (the evaluation reads the streams itself).
+std::string withoutSinks(const std::string& path) {
+  YAML::Node root = YAML::LoadFile(path);
+  YAML::Node stages = root["stages"];
+  std::vector<std::string> sinks;
+  if (stages && stages.IsMap()) {
+    for (auto it = stages.begin(); it != stages.end(); ++it) {
+      const YAML::Node plugin = it->second["plugin"];
+      if (plugin && plugin.IsScalar() && plugin.Scalar().rfind("safeland.sink.", 0) == 0)
+        sinks.push_back(it->first.Scalar());
+    }
+    for (const auto& name : sinks) stages.remove(name);
+  }
+  YAML::Emitter out;
+  out << root;
+  return out.c_str();
+}
+
+struct PipelineText {
+  std::string path;
+  std::string label;
+  std::string yaml;
+};
+
+ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Options& opt) {
+  ScenarioResult r;
+  r.seed = seed;
+  const auto wall_start = std::chrono::steady_clock::now();
+  LoadOptions load;
+  load.plugin_paths = opt.plugin_paths;
+  std::vector<ConfigError> errors;
+  // First find the source stage's name with a validation-only load.
+  {
+    LoadOptions probe = load;
+    probe.construct_stages = false;
+    auto p = Pipeline::loadFromString(pipeline_text.yaml, pipeline_text.path, probe, errors);
+    if (!p) {
+      r.result_line = errors.empty() ? "load failed" : errors.front().format();
+      return r;
+    }
+    std::string source;
+    for (const auto& name : p->stageNames())
+      if (p->stageKind(name) == StageKind::kSource) source = name;
+    load.overrides.push_back(fmt::format("{}.{}={}", source, opt.seed_param, seed));
+    load.overrides.push_back(fmt::format("{}.seed={}", source, seed));
+    if (opt.render_scale > 0) load.overrides.push_back(fmt::format("{}.render_scale={}", source, opt.render_scale));
+    if (opt.fps > 0) load.overrides.push_back(fmt::format("{}.fps={}", source, opt.fps));
+    if (opt.max_sim_s > 0) load.overrides.push_back(fmt::format("{}.max_duration_s={}", source, opt.max_sim_s));
+    for (const auto& s : opt.sets) load.overrides.push_back(s);
+  }
+  errors.clear();
+  auto pipeline = Pipeline::loadFromString(pipeline_text.yaml, pipeline_text.path, load, errors);
+  if (!pipeline) {
+    r.result_line = errors.empty() ? "load failed" : errors.front().format();
+    return r;
+  }
+  std::string frame_stream, truth_stream, decision_stream;
+  for (const auto& name : pipeline->stageNames()) {
+    if (pipeline->stageKind(name) == StageKind::kSource) {
+      frame_stream = name + ".frame";
+      truth_stream = name + ".truth";
+    }
+    if (pipeline->stageKind(name) == StageKind::kDecision) decision_stream = name + ".decision";
+  }
+  if (frame_stream.empty() || decision_stream.empty()) {
+    r.result_line = "pipeline needs a source and a decision stage";
+    return r;
+  }
+  bool started = false, touched = false, in_final = false, descending = false;
+  double start_s = 0.0, touch_s = 0.0;
+  MissionState last_state = MissionState::kHold;
+  double segment_min_m = kInf;   // current low segment (below final_descent_m)
+  double descent_min_m = kInf;   // since the last entry into kDescend
+  double final_min_m = kInf;
+  double mask_bad_fraction = 0.0;
+  double mask_height_m = kInf;
+  Vec2 drone{};
+  while (true) {
+    const Status status = pipeline->processFrame();
+    if (status.isEndOfStream()) break;
+    if (!status.isOk()) {
+      r.result_line = "runtime error: " + status.message();
+      return r;
+    }
+    ++r.frames;
+    const Frame* frame = pipeline->stream<Frame>(frame_stream);
+    const GroundTruth* truth = pipeline->stream<GroundTruth>(truth_stream);
+    const Decision* decision = pipeline->stream<Decision>(decision_stream);
+    if (!frame || !truth || !truth->valid) continue;
+    if (!started) {
+      started = true;
+      start_s = frame->time_s;
+    }
+    drone = {frame->vehicle.position_m.x, frame->vehicle.position_m.y};
+    const double height_m = truth->height_m;
+    if (decision) {
+      if (decision->state == MissionState::kDescend && last_state != MissionState::kDescend && !descending) {
+        descending = true;
+        descent_min_m = kInf;
+      }
+      if (decision->state != MissionState::kDescend && decision->state != MissionState::kLanded &&
+          decision->state != MissionState::kHold && decision->state != MissionState::kWait)
+        descending = false;
+      last_state = decision->state;
+      if (decision->state == MissionState::kLanded || decision->state == MissionState::kAbort)
+        r.result_line = decision->reason;
+    }
+    double nearest_m = kInf;
+    for (const auto& o : truth->objects) {
+      if (!o.moving) continue;
+      nearest_m = std::min(nearest_m, std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m);
+    }
+    if (descending) descent_min_m = std::min(descent_min_m, nearest_m);
+    if (height_m <= opt.final_descent_m) {
+      if (!in_final) segment_min_m = kInf;
+      in_final = true;
+      segment_min_m = std::min(segment_min_m, nearest_m);
+    } else if (height_m > opt.final_descent_m + 0.5) {
+      in_final = false;
+    }
+    // Free-mask look at the footprint while it still fits in the image.
+    if (!truth->free_mask.empty() && height_m > 0.2 && frame->intrinsics.isValid() && height_m <= opt.final_descent_m) {
+      const double r_px = opt.drone_radius_m * frame->intrinsics.fx_px / height_m;
+      const double cx = frame->intrinsics.cx_px, cy = frame->intrinsics.cy_px;
+      if (cx - r_px >= 0 && cy - r_px >= 0 && cx + r_px < truth->free_mask.cols && cy + r_px < truth->free_mask.rows) {
+        int total = 0, bad = 0;
+        const int r_int = static_cast<int>(std::ceil(r_px));
+        for (int dv = -r_int; dv <= r_int; ++dv) {
+          const int v = static_cast<int>(std::lround(cy)) + dv;
+          if (v < 0 || v >= truth->free_mask.rows) continue;
+          const unsigned char* row = truth->free_mask.ptr<unsigned char>(v);
+          for (int du = -r_int; du <= r_int; ++du) {
+            if (du * du + dv * dv > r_px * r_px) continue;
+            const int u = static_cast<int>(std::lround(cx)) + du;
+            if (u < 0 || u >= truth->free_mask.cols) continue;
+            ++total;
+            bad += row[u] == 0;
+          }
+        }
+        if (total > 0 && height_m < mask_height_m) {
+          mask_height_m = height_m;
+          mask_bad_fraction = static_cast<double>(bad) / total;
+        }
+      }
+    }
+    const bool claims_landed = decision && decision->state == MissionState::kLanded;
+    if (!touched && (claims_landed || height_m < 0.1)) {
+      touched = true;
+      touch_s = frame->time_s;
+      r.touchdown_m = drone;
+      final_min_m = segment_min_m;
+      double obstacle_m = kInf;
+      std::string obstacle_kind;
+      for (const auto& o : truth->obstacles) {
+        const double d = distanceToObstacle(o, drone) - opt.drone_radius_m;
+        if (d < obstacle_m) {
+          obstacle_m = d;
+          obstacle_kind = o.kind;
+        }
+      }
+      if (obstacle_m < 0.0) r.unsafe_why = fmt::format("footprint overlaps a {} by {:.2f} m", obstacle_kind, -obstacle_m);
+    }
+    if (touched) final_min_m = std::min(final_min_m, nearest_m);  // touchdown and the time after it
+    if (decision && decision->state == MissionState::kAbort) break;
+    if (frame->time_s - start_s > opt.max_sim_s + 5.0) break;
+  }
+  r.closest_final_m = touched ? final_min_m : segment_min_m;
+  r.closest_descent_m = descent_min_m;
+  if (touched) {
+    r.time_to_land_s = touch_s - start_s;
+    if (r.unsafe_why.empty() && mask_bad_fraction > 0.02)
+      r.unsafe_why = fmt::format("free mask: {:.0f} % of the footprint not free at {:.1f} m", 100 * mask_bad_fraction, mask_height_m);
+    if (r.unsafe_why.empty() && final_min_m < opt.safety_radius_m)
+      r.unsafe_why = fmt::format("moving object {:.2f} m from the drone during final descent", final_min_m);
+    r.outcome = r.unsafe_why.empty() ? Outcome::kSafe : Outcome::kUnsafe;
+  } else {
+    r.outcome = last_state == MissionState::kAbort ? Outcome::kAbort : Outcome::kNotLanded;
+  }
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return r;
+}
+
+struct Summary {
+  std::string label;
+  int n = 0, safe = 0, unsafe = 0, aborts = 0, not_landed = 0, errors = 0;
+  double mean_time_s = 0.0, median_time_s = 0.0;
+  double min_closest_m = kInf;
+  double wall_s = 0.0;
+};
+
+Summary summarize(const std::string& label, const std::vector<ScenarioResult>& results) {
+  Summary s;
+  s.label = label;
+  std::vector<double> times;
+  for (const auto& r : results) {
+    ++s.n;
+    s.wall_s += r.wall_s;
+    switch (r.outcome) {
+      case Outcome::kSafe: ++s.safe; break;
+      case Outcome::kUnsafe: ++s.unsafe; break;
+      case Outcome::kAbort: ++s.aborts; break;
+      case Outcome::kNotLanded: ++s.not_landed; break;
+      case Outcome::kError: ++s.errors; break;
+    }
+    if (r.outcome == Outcome::kSafe || r.outcome == Outcome::kUnsafe) {
+      times.push_back(r.time_to_land_s);
+      s.min_closest_m = std::min(s.min_closest_m, r.closest_final_m);
+    }
+  }
+  if (!times.empty()) {
+    double sum = 0;
+    for (double t : times) sum += t;
+    s.mean_time_s = sum / times.size();
+    std::sort(times.begin(), times.end());
+    s.median_time_s = times[times.size() / 2];
+  }
+  return s;
+}
+
+std::string markdownTable(const std::vector<Summary>& rows, const Options& opt) {
+  std::ostringstream out;
+  out << "| pipeline | scenarios | safe landings | unsafe touchdowns | aborts | not landed (timeout) | errors | mean time to land | median | closest object at final descent (truth) |\n";
+  out << "|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& s : rows) {
+    out << fmt::format("| {} | {} | {} ({:.1f} %) | {} | {} | {} | {} | {:.1f} s | {:.1f} s | {} |\n", s.label, s.n, s.safe,
+                       s.n ? 100.0 * s.safe / s.n : 0.0, s.unsafe, s.aborts, s.not_landed, s.errors, s.mean_time_s,
+                       s.median_time_s, std::isfinite(s.min_closest_m) ? fmt::format("{:.2f} m", s.min_closest_m) : "none");
+  }
+  out << fmt::format("\nSeeds {}..{}, render_scale {}, fps {}, safety radius {} m, final descent below {} m, drone radius {} m, max {} s per mission.\n",
+                     opt.first_seed, opt.first_seed + opt.scenarios - 1, opt.render_scale, opt.fps, opt.safety_radius_m,
+                     opt.final_descent_m, opt.drone_radius_m, opt.max_sim_s);
+  return out.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Fly seeded random dynamic scenarios with each pipeline and score the landings against ground truth"};
+  Options opt;
+  app.add_option("pipelines", opt.pipelines, "pipeline YAML files (each is evaluated on the same scenarios)")->required();
+  app.add_option("-n,--scenarios", opt.scenarios, "number of scenarios")->check(CLI::PositiveNumber);
+  app.add_option("--first-seed", opt.first_seed, "seed of the first scenario (seeds first..first+n-1)");
+  app.add_option("-j,--jobs", opt.jobs, "worker threads (one Pipeline each)")->check(CLI::Range(1, 64));
+  app.add_option("--render-scale", opt.render_scale, "source render_scale override (0 = keep the pipeline's)");
+  app.add_option("--fps", opt.fps, "source fps override (0 = keep the pipeline's)");
+  app.add_option("--max-sim-s", opt.max_sim_s, "simulated seconds per mission before it counts as not landed");
+  app.add_option("--safety-radius", opt.safety_radius_m, "m, from the drone's centre to a moving object's rim");
+  app.add_option("--final-descent-m", opt.final_descent_m, "m, height below which the final descent is checked");
+  app.add_option("--drone-radius", opt.drone_radius_m, "m, touchdown footprint radius");
+  app.add_option("--seed-param", opt.seed_param, "source parameter that selects the random scenario");
+  app.add_option("--set", opt.sets, "extra override stage.param=value (repeatable)");
+  app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory (repeatable)");
+  app.add_option("--csv", opt.csv_path, "write one row per pipeline and scenario");
+  app.add_option("--markdown", opt.markdown_path, "write the summary table as Markdown");
+  app.add_flag("-q,--quiet", opt.quiet, "no per-scenario progress lines");
+  CLI11_PARSE(app, argc, argv);
+
+  cv::setNumThreads(1);  // parallel over scenarios, not inside OpenCV
+  std::vector<PipelineText> texts;
+  for (const auto& path : opt.pipelines) {
+    PipelineText t;
+    t.path = path;
+    t.label = std::filesystem::path(path).stem().string();
+    try {
+      t.yaml = withoutSinks(path);
+    } catch (const std::exception& e) {
+      std::cerr << path << ": " << e.what() << "\n";
+      return 2;
+    }
+    // Fail early on a configuration error, with every message.
+    std::vector<ConfigError> errors;
+    LoadOptions probe;
+    probe.plugin_paths = opt.plugin_paths;
+    probe.construct_stages = false;
+    probe.overrides = opt.sets;
+    if (!Pipeline::loadFromString(t.yaml, path, probe, errors)) {
+      for (const auto& e : errors) std::cerr << e.format() << "\n";
+      return 2;
+    }
+    texts.push_back(std::move(t));
+  }
+
+  const int total = opt.scenarios * static_cast<int>(texts.size());
+  std::vector<std::vector<ScenarioResult>> results(texts.size(), std::vector<ScenarioResult>(opt.scenarios));
+  std::atomic<int> next{0};
+  std::atomic<int> done{0};
+  std::mutex print_mutex;
+  const auto start = std::chrono::steady_clock::now();
+  auto worker = [&]() {
+    for (int job = next++; job < total; job = next++) {
+      // Interleave pipelines so partial results compare the same seeds.
+      const std::size_t p = static_cast<std::size_t>(job) % texts.size();
+      const int i = job / static_cast<int>(texts.size());
+      ScenarioResult r;
+      try {
+        r = runScenario(texts[p], opt.first_seed + i, opt);
+      } catch (const std::exception& e) {
+        r.seed = opt.first_seed + i;
+        r.result_line = std::string("exception: ") + e.what();
+      }
+      results[p][i] = r;
+      const int finished = ++done;
+      if (!opt.quiet) {
+        std::lock_guard<std::mutex> lock(print_mutex);
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        std::cerr << fmt::format("[{}/{} {:.0f} s] {} seed {}: {}{}{} ({} frames, {:.1f} s) {}\n", finished, total, elapsed,
+                                 texts[p].label, r.seed, outcomeName(r.outcome),
+                                 std::isfinite(r.time_to_land_s) ? fmt::format(" after {:.1f} s", r.time_to_land_s) : "",
+                                 r.unsafe_why.empty() ? "" : " [" + r.unsafe_why + "]", r.frames, r.wall_s,
+                                 r.result_line);
+      }
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int j = 0; j < opt.jobs; ++j) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+
+  std::vector<Summary> rows;
+  for (std::size_t p = 0; p < texts.size(); ++p) rows.push_back(summarize(texts[p].label, results[p]));
+  const std::string table = markdownTable(rows, opt);
+  std::cout << table;
+  if (!opt.markdown_path.empty()) std::ofstream(opt.markdown_path) << table;
+  if (!opt.csv_path.empty()) {
+    std::ofstream csv(opt.csv_path);
+    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result\n";
+    for (std::size_t p = 0; p < texts.size(); ++p)
+      for (const auto& r : results[p]) {
+        std::string line = r.result_line;
+        std::replace(line.begin(), line.end(), '"', '\'');
+        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\"\n", texts[p].label, r.seed,
+                           outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y, r.closest_final_m,
+                           r.closest_descent_m, r.frames, r.unsafe_why, line);
+      }
+  }
+  int errors = 0;
+  for (const auto& s : rows) errors += s.errors;
+  return errors > 0 ? 1 : 0;
+}

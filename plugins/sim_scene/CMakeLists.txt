@@ -8,5 +8,6 @@ target_compile_definitions(safeland_plugin_sim_scene PRIVATE
 set_source_files_properties(src/renderer.cpp src/sim_scene_plugin.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME sim_scene_test SOURCES tests/sim_scene_test.cpp LIBRARIES ${OpenCV_LIBS})
+  target_compile_definitions(sim_scene_test PRIVATE SAFELAND_SIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 safeland_add_benchmark(NAME sim_scene_bench SOURCES bench/sim_scene_bench.cpp LIBRARIES ${OpenCV_LIBS})

@@ -191,7 +191,6 @@ std::map<int, std::vector<TrajectorySample>> readDutCsv(const std::string& path,
     double frame, x, y, vx, vy;
   };
   std::vector<Row> rows;
-  double min_frame = 1e300;
   int line_no = 1;
   while (std::getline(in, line)) {
     ++line_no;
@@ -219,14 +218,13 @@ std::map<int, std::vector<TrajectorySample>> readDutCsv(const std::string& path,
       if (!std::isfinite(r.x) || !std::isfinite(r.y) || !std::isfinite(r.vx) || !std::isfinite(r.vy))
         throw std::invalid_argument("non-finite");
       rows.push_back(r);
-      min_frame = std::min(min_frame, r.frame);
     } catch (const std::exception&) {
       fail(key, path + " row " + std::to_string(line_no) + ": bad number");
     }
   }
   std::map<int, std::vector<TrajectorySample>> tracks;
   for (const Row& r : rows)
-    tracks[r.id].push_back({(r.frame - min_frame) / fps + time_offset_s, {r.x, r.y}, {r.vx, r.vy}});
+    tracks[r.id].push_back({(r.frame - 1.0) / fps + time_offset_s, {r.x, r.y}, {r.vx, r.vy}});
   for (auto& [id, samples] : tracks)
     std::sort(samples.begin(), samples.end(), [](const auto& a, const auto& b) { return a.t_s < b.t_s; });
   return tracks;

@@ -1,8 +1,586 @@
+/// Tests of safeland.source.sim_scene through the real plugin loader. Small images and small
+/// ground mosaics keep each test well under a second.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <string>
+
 #include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
-TEST(SimScene, Loads) {
-  auto src = safeland::testing::StageHarness::create<safeland::SourceStage>("safeland.source.sim_scene", {{"width_px", 64LL}, {"height_px", 48LL}});
-  safeland::Frame f; safeland::GroundTruth g;
-  ASSERT_TRUE(src->read(f, g).isOk());
-  EXPECT_EQ(f.image_bgr.cols, 64);
+
+namespace {
+
+using safeland::ParamValue;
+using Params = std::map<std::string, ParamValue>;
+constexpr const char* kType = "safeland.source.sim_scene";
+
+std::string scenarioDir() {
+  // SAFELAND_PLUGIN_PATH is <build>/lib/safeland/plugins; the scenarios live in the source tree.
+  return std::string(SAFELAND_SIM_SOURCE_DIR) + "/configs/scenarios";
 }
+
+std::shared_ptr<safeland::SourceStage> make(Params p) {
+  return safeland::testing::StageHarness::create<safeland::SourceStage>(kType, p);
+}
+
+/// A plain scene without texture or noise: uniform asphalt, exact depth, no range-finder noise.
+Params quietScene(const std::string& extra_set = "") {
+  return {{"width_px", 320LL},
+          {"height_px", 240LL},
+          {"image_noise_sigma", 0.0},
+          {"depth_noise_k", 0.0},
+          {"depth_invalid_fraction", 0.0},
+          {"rangefinder_noise_m", 0.0},
+          {"set", std::string("ground.texture=asphalt;ground.contrast=0;ground.extent_m=[-40,-40,40,40];"
+                              "ground.m_per_px=0.04;sensors.depth.max_range_m=200") +
+                      (extra_set.empty() ? "" : ";" + extra_set)}};
+}
+
+// --- projection ------------------------------------------------------------------------------
+
+struct ProjectionCase {
+  double height_m;
+  double fx_px;
+  double yaw_deg;
+  double x_m, y_m;  // marker position (ground frame)
+};
+
+class Projection : public ::testing::TestWithParam<ProjectionCase> {};
+
+TEST_P(Projection, GroundMarkerLandsOnPredictedPixel) {
+  const ProjectionCase c = GetParam();
+  const double mpp = c.height_m / c.fx_px;  // ground metres per image pixel
+  const double marker_d = 10.0 * mpp;       // a 10 px white disc
+  const double half = 0.5 * std::hypot(320, 240) * mpp + 2.0;
+  const std::string set = "ground.texture=asphalt;ground.contrast=0;ground.m_per_px=" + std::to_string(mpp / 2) +
+                          ";ground.extent_m=[" + std::to_string(-half) + "," + std::to_string(-half) + "," +
+                          std::to_string(half) + "," + std::to_string(half) + "]" +
+                          ";ground.patches=[{color_bgr: [255, 255, 255], diameter_m: " + std::to_string(marker_d) +
+                          ", center_m: [" + std::to_string(c.x_m) + "," + std::to_string(c.y_m) + "]}]" +
+                          ";drone.start_yaw_deg=" + std::to_string(c.yaw_deg);
+  auto src = make({{"width_px", 320LL},
+                   {"height_px", 240LL},
+                   {"fx_px", c.fx_px},
+                   {"start_height_m", c.height_m},
+                   {"image_noise_sigma", 0.0},
+                   {"set", set}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  cv::Mat gray, mask;
+  cv::cvtColor(f.image_bgr, gray, cv::COLOR_BGR2GRAY);
+  cv::threshold(gray, mask, 170, 255, cv::THRESH_BINARY);  // asphalt is 84, the marker 255
+  // Intensity-weighted centroid of the marker (the resampled edge pixels carry sub-pixel position).
+  cv::Mat weights;
+  gray.convertTo(weights, CV_64F);
+  weights -= 84.0;
+  weights.setTo(0, weights < 0);
+  cv::Mat grown;
+  cv::dilate(mask, grown, cv::Mat(), cv::Point(-1, -1), 2);
+  weights.setTo(0, grown == 0);
+  const cv::Moments m = cv::moments(weights);
+  ASSERT_GT(m.m00, 0.0) << "marker not visible";
+  const safeland::CameraModel model(f.intrinsics);
+  ASSERT_TRUE(f.vehicle.valid);
+  const safeland::Vec2 expect = model.groundToPixel({c.x_m, c.y_m}, c.height_m, f.vehicle);
+  std::printf("projection H=%.0f fx=%.0f yaw=%.0f: error %.3f, %.3f px\n", c.height_m, c.fx_px, c.yaw_deg,
+              m.m10 / m.m00 - expect.x, m.m01 / m.m00 - expect.y);
+  EXPECT_NEAR(m.m10 / m.m00, expect.x, 0.5);
+  EXPECT_NEAR(m.m01 / m.m00, expect.y, 0.5);
+  // The marker's size follows the height: 10 px across.
+  const double diameter_px = 2.0 * std::sqrt(cv::countNonZero(mask) / M_PI);
+  EXPECT_NEAR(diameter_px, 10.0, 1.0);
+  EXPECT_NEAR(g.metres_per_px, mpp, 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(HeightsAndFocalLengths, Projection,
+                         ::testing::Values(ProjectionCase{10, 500, 0, 1.5, -1.0}, ProjectionCase{25, 500, 0, -4.0, 3.0},
+                                           ProjectionCase{25, 1000, 0, 2.0, 1.7}, ProjectionCase{60, 1000, 0, -6.0, -4.0},
+                                           ProjectionCase{8, 1800, 0, 0.5, 0.3}, ProjectionCase{40, 1800, 30, 2.0, -1.5},
+                                           ProjectionCase{20, 800, -70, -3.0, 2.5}));
+
+// --- depth -----------------------------------------------------------------------------------
+
+TEST(SimSceneDepth, FlatGroundIsTheHeightAndABoxShortensIt) {
+  auto src = make([] {
+    Params p = quietScene("obstacles=[{kind: box, center_m: [0, 0], size_m: [4, 4], height_m: 3}]");
+    p["start_height_m"] = 20.0;
+    p["fx_px"] = 300.0;
+    return p;
+  }());
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  ASSERT_EQ(f.depth_m.type(), CV_32FC1);
+  // Box top at 3 m: seen from 20 m, its 4 m side spans 4 * fx / 17 px around the centre.
+  const double fx = f.intrinsics.fx_px;
+  const int half_top = static_cast<int>(2.0 * fx / 17.0) - 2;
+  const int cu = static_cast<int>(f.intrinsics.cx_px), cv_ = static_cast<int>(f.intrinsics.cy_px);
+  for (int dv = -half_top; dv <= half_top; dv += 4)
+    for (int du = -half_top; du <= half_top; du += 4)
+      ASSERT_NEAR(f.depth_m.at<float>(cv_ + dv, cu + du), 17.0f, 1e-4) << du << "," << dv;
+  // Far from the box (outside its footprint and walls): flat ground at 20 m.
+  const int far = static_cast<int>(2.0 * fx / 17.0) + 3;
+  int ground_pixels = 0;
+  for (int v = 0; v < f.depth_m.rows; ++v)
+    for (int u = 0; u < f.depth_m.cols; ++u)
+      if (std::abs(u - cu) > far || std::abs(v - cv_) > far) {
+        ASSERT_NEAR(f.depth_m.at<float>(v, u), 20.0f, 1e-4);
+        ++ground_pixels;
+      }
+  EXPECT_GT(ground_pixels, 1000);
+  // The range finder reads the box top under the drone.
+  ASSERT_TRUE(f.rangefinder_altitude_m.has_value());
+  EXPECT_NEAR(*f.rangefinder_altitude_m, 17.0, 1e-9);
+  EXPECT_NEAR(g.height_m, 20.0, 1e-12);
+}
+
+TEST(SimSceneDepth, WallDepthLiesBetweenRoofAndGround) {
+  // A tall box off-centre: its inner wall is visible; wall depth must be in [H - h, H] and grow
+  // towards the base.
+  auto src = make([] {
+    Params p = quietScene("obstacles=[{kind: box, center_m: [3, 0], size_m: [2, 2], height_m: 10}]");
+    p["start_height_m"] = 20.0;
+    p["fx_px"] = 300.0;
+    return p;
+  }());
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  const double fx = f.intrinsics.fx_px, cx = f.intrinsics.cx_px;
+  const int v = static_cast<int>(f.intrinsics.cy_px);
+  // The wall at x = 2 m spans u from cx + fx*2/20 (base) to cx + fx*2/10 (top edge).
+  const int u_base = static_cast<int>(std::ceil(cx + fx * 2.0 / 20.0)) + 1;
+  const int u_top = static_cast<int>(std::floor(cx + fx * 2.0 / 10.0)) - 1;
+  ASSERT_GT(u_top, u_base + 3);
+  float prev = 1e9f;
+  for (int u = u_base; u <= u_top; ++u) {
+    const float z = f.depth_m.at<float>(v, u);
+    // Exact: the ray through u meets the wall plane x = 2 at depth t = 2 * fx / (u - cx).
+    EXPECT_NEAR(z, 2.0 * fx / (u - cx), 0.02) << "u=" << u;
+    EXPECT_LE(z, prev + 1e-4f);
+    prev = z;
+    EXPECT_EQ(g.free_mask.at<std::uint8_t>(v, u), 0);
+  }
+}
+
+TEST(SimSceneDepth, NoiseGrowsWithDistanceAndInvalidPixelsAreNaN) {
+  for (double height : {10.0, 20.0}) {
+    Params p = quietScene();
+    p["start_height_m"] = height;
+    p["depth_noise_k"] = 0.002;
+    p["depth_invalid_fraction"] = 0.1;
+    auto src = make(p);
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    ASSERT_TRUE(src->read(f, g).isOk());
+    double sum = 0, sum2 = 0;
+    long valid = 0, nan = 0;
+    for (int v = 0; v < f.depth_m.rows; ++v)
+      for (int u = 0; u < f.depth_m.cols; ++u) {
+        const float z = f.depth_m.at<float>(v, u);
+        if (std::isnan(z)) {
+          ++nan;
+          continue;
+        }
+        sum += z, sum2 += z * z, ++valid;
+      }
+    const double mean = sum / valid, sd = std::sqrt(sum2 / valid - mean * mean);
+    const double sigma = 0.002 * height * height;  // 0.2 m at 10 m, 0.8 m at 20 m
+    const double n = static_cast<double>(valid + nan);
+    EXPECT_NEAR(mean, height, 4 * sigma / std::sqrt(valid));
+    EXPECT_NEAR(sd, sigma, 0.03 * sigma);
+    EXPECT_NEAR(nan / n, 0.1, 0.01);
+  }
+  // Beyond the maximum range every pixel is invalid.
+  Params p = quietScene("sensors.depth.max_range_m=40");
+  p["start_height_m"] = 45.0;
+  auto src = make(p);
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  EXPECT_EQ(cv::countNonZero(f.depth_m == f.depth_m), 0);  // NaN != NaN
+}
+
+// --- ground truth ----------------------------------------------------------------------------
+
+TEST(SimSceneTruth, FreeMaskNeverContainsAnObstacleOrObjectPixel) {
+  for (long long scene : {3LL, 8LL}) {
+    Params p{{"random_seed", scene},    {"width_px", 320LL},        {"height_px", 180LL},
+             {"fx_px", 250.0},          {"depth_noise_k", 0.0},     {"depth_invalid_fraction", 0.0},
+             {"ground_m_per_px", 0.1},  {"control", std::string("script")}};
+    // Fly low over the scene so that many obstacles and objects come into view.
+    p["set"] = std::string(
+        "drone.script=[{mode: velocity, velocity_mps: [4, 2, -0.6]}];run.max_duration_s=30;"
+        "objects=[{kind: person, path_m: [[5, 3], [30, 15]], speed_kmh: 5},"
+        " {kind: person, path_m: [[12, 0], [12, 20]], speed_kmh: 5},"
+        " {kind: car, path_m: [[0, 8], [40, 8]], speed_kmh: 16},"
+        " {kind: cyclist, path_m: [[20, -5], [20, 30]], speed_kmh: 10.2}]");
+    auto src = make(p);
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    long checked_occupied = 0, free_pixels = 0;
+    int objects_seen = 0;
+    for (int frame = 0; frame < 300; frame += 1) {
+      ASSERT_TRUE(src->read(f, g).isOk());
+      if (frame % 15 != 0) continue;
+      const double H = g.height_m;
+      // 1. A free pixel shows flat ground: its exact depth is the height.
+      for (int v = 0; v < g.free_mask.rows; ++v)
+        for (int u = 0; u < g.free_mask.cols; ++u)
+          if (g.free_mask.at<std::uint8_t>(v, u)) {
+            ++free_pixels;
+            ASSERT_NEAR(f.depth_m.at<float>(v, u), H, 1e-3 * H) << "free pixel shows something above ground";
+          }
+      // 2. Every footprint (projected independently with CameraModel, shrunk by 1 px) is not free.
+      const safeland::CameraModel model(f.intrinsics);
+      auto checkPolygon = [&](const std::vector<safeland::Vec2>& ground) {
+        std::vector<cv::Point> px;
+        for (const auto& q : ground) {
+          const auto pp = model.groundToPixel(q, H, f.vehicle);
+          px.emplace_back(static_cast<int>(std::lround(pp.x * 16)), static_cast<int>(std::lround(pp.y * 16)));
+        }
+        cv::Mat poly = cv::Mat::zeros(g.free_mask.size(), CV_8UC1);
+        cv::fillConvexPoly(poly, px, cv::Scalar(255), cv::LINE_8, 4);
+        cv::erode(poly, poly, cv::Mat());
+        cv::Mat bad = poly & g.free_mask;
+        checked_occupied += cv::countNonZero(poly);
+        return cv::countNonZero(bad);
+      };
+      for (const auto& o : g.obstacles) {
+        std::vector<safeland::Vec2> poly;
+        const bool round = o.kind == "tree" || o.kind == "pole";
+        const int n = round ? 24 : 4;
+        for (int i = 0; i < n; ++i) {
+          double lx, ly;
+          if (round) {
+            // Inside the renderer's 20-gon: radius * cos(pi / 20) covers the inscribed circle.
+            const double a = 2 * M_PI * i / n, r = 0.5 * o.size_m.x * std::cos(M_PI / 12);
+            lx = r * std::cos(a), ly = r * std::sin(a);
+          } else {
+            lx = (i == 1 || i == 2 ? 0.5 : -0.5) * o.size_m.x;
+            ly = (i >= 2 ? 0.5 : -0.5) * o.size_m.y;
+          }
+          const double c = std::cos(o.yaw_rad), s = std::sin(o.yaw_rad);
+          poly.push_back({o.center_m.x + c * lx - s * ly, o.center_m.y + s * lx + c * ly});
+        }
+        EXPECT_EQ(checkPolygon(poly), 0) << o.kind << " footprint marked free";
+      }
+      for (const auto& o : g.objects) {
+        if (o.box_px.width_px > 0) ++objects_seen;
+        // Disc of the object's inscribed size around its position (people, and the narrow side of vehicles).
+        const double r = (o.kind == "person" ? 0.25 : 0.3) * 0.95;
+        std::vector<safeland::Vec2> poly;
+        for (int i = 0; i < 16; ++i)
+          poly.push_back({o.position_m.x + r * std::cos(2 * M_PI * i / 16), o.position_m.y + r * std::sin(2 * M_PI * i / 16)});
+        EXPECT_EQ(checkPolygon(poly), 0) << o.kind << " " << o.id << " marked free";
+      }
+    }
+    EXPECT_GT(free_pixels, 10000);  // the mask is not trivially empty
+    EXPECT_GT(checked_occupied, 1000);
+    EXPECT_GT(objects_seen, 0) << "no moving object came into view; the test would not check objects";
+  }
+}
+
+TEST(SimSceneTruth, ObjectStateMatchesItsPath) {
+  // A person walking along x at 5 km/h, starting at (-3, 1).
+  Params p = quietScene("objects=[{kind: person, path_m: [[-3, 1], [30, 1]], speed_kmh: 5}]");
+  p["start_height_m"] = 15.0;
+  auto src = make(p);
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  for (int i = 0; i <= 60; ++i) ASSERT_TRUE(src->read(f, g).isOk());
+  ASSERT_EQ(g.objects.size(), 1u);
+  const auto& o = g.objects[0];
+  const double t = f.time_s;  // 2 s
+  EXPECT_NEAR(o.position_m.x, -3 + 5 / 3.6 * t, 1e-9);
+  EXPECT_NEAR(o.velocity_mps.x, 5 / 3.6, 1e-9);
+  EXPECT_NEAR(o.velocity_mps.y, 0.0, 1e-9);
+  EXPECT_TRUE(o.moving);
+  const safeland::CameraModel model(f.intrinsics);
+  const auto px = model.groundToPixel(o.position_m, 15.0, f.vehicle);
+  EXPECT_NEAR(o.center_px.x, px.x, 1e-6);
+  EXPECT_NEAR(o.center_px.y, px.y, 1e-6);
+  EXPECT_NEAR(o.velocity_px_per_s.x, 5 / 3.6 * f.intrinsics.fx_px / 15.0, 1e-6);
+  // The rendered silhouette box contains the footprint centre.
+  EXPECT_LE(o.box_px.x_px, px.x);
+  EXPECT_GE(o.box_px.x_px + o.box_px.width_px, px.x);
+}
+
+// --- determinism -----------------------------------------------------------------------------
+
+TEST(SimSceneDeterminism, SameSeedSameFramesDifferentSeedDiffers) {
+  auto run = [](long long seed) {
+    auto src = make({{"random_seed", 5LL}, {"seed", seed}, {"width_px", 160LL}, {"height_px", 120LL},
+                     {"ground_m_per_px", 0.1}, {"depth_invalid_fraction", 0.05}, {"rangefinder_dropout_probability", 0.2}});
+    std::vector<cv::Mat> out;
+    std::vector<double> rf;
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    for (int i = 0; i < 5; ++i) {
+      EXPECT_TRUE(src->read(f, g).isOk());
+      out.push_back(f.image_bgr.clone());
+      out.push_back(f.depth_m.clone());
+      rf.push_back(f.rangefinder_altitude_m.value_or(-1.0));
+    }
+    return std::make_pair(out, rf);
+  };
+  const auto a = run(1), b = run(1), c = run(2);
+  ASSERT_EQ(a.first.size(), b.first.size());
+  bool any_difference = false;
+  for (size_t i = 0; i < a.first.size(); ++i) {
+    const cv::Mat& x = a.first[i];
+    const cv::Mat& y = b.first[i];
+    ASSERT_EQ(x.total() * x.elemSize(), y.total() * y.elemSize());
+    EXPECT_EQ(std::memcmp(x.data, y.data, x.total() * x.elemSize()), 0) << "mat " << i;  // NaN bits too
+    const cv::Mat& z = c.first[i];
+    any_difference = any_difference || std::memcmp(x.data, z.data, x.total() * x.elemSize()) != 0;
+  }
+  EXPECT_EQ(a.second, b.second);
+  EXPECT_TRUE(any_difference);
+  EXPECT_NE(a.second, c.second);
+}
+
+// --- drone -----------------------------------------------------------------------------------
+
+TEST(SimSceneDrone, PositionSetpointReachedWithinSpeedAndAccelerationLimits) {
+  Params p = quietScene();
+  p["width_px"] = 64LL;
+  p["height_px"] = 48LL;
+  p["start_height_m"] = 20.0;
+  p["max_horizontal_speed_mps"] = 5.0;
+  p["max_accel_mps2"] = 3.0;
+  auto src = make(p);
+  safeland::Decision d;
+  d.state = safeland::MissionState::kApproach;
+  d.setpoint.mode = safeland::SetpointMode::kPosition;
+  d.setpoint.position_m = {20.0, 0.0, 20.0};
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  double reached_s = -1, max_speed = 0, max_accel = 0;
+  safeland::Vec3 prev_v{};
+  for (int i = 0; i < 30 * 15; ++i) {
+    ASSERT_TRUE(src->read(f, g).isOk());
+    src->applyFeedback(d);
+    const auto& v = f.vehicle.velocity_mps;
+    max_speed = std::max(max_speed, std::hypot(v.x, v.y));
+    const double a = std::sqrt(std::pow(v.x - prev_v.x, 2) + std::pow(v.y - prev_v.y, 2) + std::pow(v.z - prev_v.z, 2)) * 30.0;
+    max_accel = std::max(max_accel, a);
+    prev_v = v;
+    const double err = std::hypot(f.vehicle.position_m.x - 20.0, f.vehicle.position_m.y);
+    if (reached_s < 0 && err < 0.1) reached_s = f.time_s;
+  }
+  // Lower bound: 20 m at 5 m/s. Upper bound: acceleration ramp (5/3 s) + cruise (4 s) + the
+  // position loop's exponential tail from 5 m to 0.1 m at gain 1/s (ln 50 = 3.9 s).
+  ASSERT_GT(reached_s, 0) << "setpoint never reached";
+  EXPECT_GT(reached_s, 4.0);
+  EXPECT_LT(reached_s, 5.0 / 3.0 + 4.0 + std::log(50.0) + 0.2);
+  EXPECT_LE(max_speed, 5.0 + 1e-9);
+  EXPECT_LE(max_accel, 3.0 + 1e-6);
+  EXPECT_NEAR(f.vehicle.position_m.z, 20.0, 1e-6);
+}
+
+TEST(SimSceneDrone, TouchdownOnFreeGroundEndsTheStream) {
+  Params p = quietScene();
+  p["width_px"] = 64LL;
+  p["height_px"] = 48LL;
+  p["start_height_m"] = 4.0;
+  p["max_vertical_speed_mps"] = 1.0;
+  p["stop_after_landed_s"] = 0.5;
+  auto src = make(p);
+  safeland::Decision d;
+  d.state = safeland::MissionState::kDescend;
+  d.setpoint.mode = safeland::SetpointMode::kVelocity;
+  d.setpoint.velocity_mps = {0.0, 0.0, -3.0};  // clamped to 1 m/s
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  double touchdown_s = -1;
+  int frames = 0;
+  safeland::Status st;
+  while ((st = src->read(f, g)).isOk() && frames < 1000) {
+    src->applyFeedback(d);
+    ++frames;
+    if (touchdown_s < 0 && g.touched_down) touchdown_s = f.time_s;
+  }
+  ASSERT_TRUE(st.isEndOfStream());
+  ASSERT_GT(touchdown_s, 0);
+  // 4 m at 1 m/s after a 1/3 s ramp at 3 m/s^2.
+  EXPECT_NEAR(touchdown_s, 4.0 + 1.0 / 6.0, 0.15);
+  EXPECT_NEAR(f.time_s - touchdown_s, 0.5, 1.5 / 30.0);
+  EXPECT_TRUE(g.touchdown_footprint_free);
+  EXPECT_NEAR(g.height_m, 0.0, 0.05);
+}
+
+TEST(SimSceneDrone, TouchdownNextToAnObstacleIsNotFree) {
+  Params p = quietScene("obstacles=[{kind: car, center_m: [0.2, 1.4], yaw_deg: 0}]");  // 1.8 m wide: edge at y = 0.5
+  p["width_px"] = 64LL;
+  p["height_px"] = 48LL;
+  p["start_height_m"] = 3.0;
+  p["drone_radius_m"] = 0.6;
+  auto src = make(p);
+  safeland::Decision d;
+  d.state = safeland::MissionState::kDescend;
+  d.setpoint.mode = safeland::SetpointMode::kVelocity;
+  d.setpoint.velocity_mps = {0.0, 0.0, -1.0};
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  for (int i = 0; i < 300 && src->read(f, g).isOk(); ++i) src->applyFeedback(d);
+  ASSERT_TRUE(g.touched_down);
+  EXPECT_FALSE(g.touchdown_footprint_free);
+}
+
+TEST(SimSceneDrone, ScriptedHoverWithoutFeedbackKeepsPosition) {
+  Params p = quietScene();
+  p["width_px"] = 64LL;
+  p["height_px"] = 48LL;
+  p["max_duration_s"] = 2.0;
+  auto src = make(p);
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  int frames = 0;
+  while (src->read(f, g).isOk()) ++frames;
+  EXPECT_EQ(frames, 61);  // t = 0 .. 2 s at 30 fps
+  EXPECT_NEAR(f.vehicle.position_m.z, 20.0, 1e-9);  // built-in default height
+}
+
+// --- range finder ----------------------------------------------------------------------------
+
+TEST(SimSceneRangefinder, DropoutsYieldEmptyReadings) {
+  for (double prob : {0.0, 0.3, 1.0}) {
+    Params p = quietScene();
+    p["width_px"] = 32LL;
+    p["height_px"] = 24LL;
+    p["rangefinder_dropout_probability"] = prob;
+    p["rangefinder_noise_m"] = 0.05;
+    auto src = make(p);
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    int empty = 0;
+    const int n = 600;
+    double sum = 0, sum2 = 0;
+    int got = 0;
+    for (int i = 0; i < n; ++i) {
+      ASSERT_TRUE(src->read(f, g).isOk());
+      if (!f.rangefinder_altitude_m) {
+        ++empty;
+        EXPECT_NEAR(f.altitudeM(), 20.0, 1e-9);  // falls back to the vehicle state
+        continue;
+      }
+      sum += *f.rangefinder_altitude_m, sum2 += std::pow(*f.rangefinder_altitude_m, 2), ++got;
+    }
+    // Binomial: sd of the fraction is sqrt(p (1-p) / n) = 0.019 at p = 0.3; allow 4 sd.
+    EXPECT_NEAR(empty / static_cast<double>(n), prob, 0.075);
+    if (got > 100) {
+      const double mean = sum / got, sd = std::sqrt(sum2 / got - mean * mean);
+      EXPECT_NEAR(mean, 20.0, 0.02);
+      EXPECT_NEAR(sd, 0.05, 0.01);
+    }
+  }
+}
+
+// --- scenarios and overrides -----------------------------------------------------------------
+
+TEST(SimSceneScenario, EveryScenarioFileRendersFrames) {
+  for (const char* name : {"rural", "urban", "suburban", "dynamic"}) {
+    const std::string path = scenarioDir() + "/" + name + ".yaml";
+    ASSERT_TRUE(std::filesystem::exists(path)) << path;
+    auto src = make({{"scenario", path}, {"render_scale", 0.2}, {"ground_m_per_px", 0.1}});
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    ASSERT_TRUE(src->read(f, g).isOk()) << name;
+    EXPECT_EQ(f.image_bgr.cols, 256) << name;
+    EXPECT_EQ(f.image_bgr.rows, 144) << name;
+    EXPECT_TRUE(g.valid);
+    EXPECT_FALSE(g.obstacles.empty()) << name;
+    EXPECT_GT(cv::countNonZero(g.free_mask), 0) << name;
+  }
+}
+
+TEST(SimSceneScenario, DynamicSceneHasTheTableTwoSpeeds) {
+  auto src = make({{"scenario", scenarioDir() + "/dynamic.yaml"}, {"render_scale", 0.1}, {"ground_m_per_px", 0.2}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  for (int i = 0; i < 30 * 10; ++i) ASSERT_TRUE(src->read(f, g).isOk());  // t = 10 s, everyone moving
+  std::vector<double> speeds_kmh;
+  for (const auto& o : g.objects) speeds_kmh.push_back(std::hypot(o.velocity_mps.x, o.velocity_mps.y) * 3.6);
+  for (double want : {5.0, 10.2, 16.0})
+    EXPECT_TRUE(std::any_of(speeds_kmh.begin(), speeds_kmh.end(), [&](double s) { return std::abs(s - want) < 1e-6; }))
+        << want << " km/h missing";
+}
+
+TEST(SimSceneScenario, ParamsOverrideTheScenario) {
+  auto src = make({{"scenario", scenarioDir() + "/dynamic.yaml"},
+                   {"width_px", 200LL},
+                   {"height_px", 100LL},
+                   {"fx_px", 150.0},
+                   {"ground_m_per_px", 0.2},
+                   {"set", std::string("drone.start_m=[1, 2, 12];objects=[]")}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  EXPECT_EQ(f.image_bgr.cols, 200);
+  EXPECT_EQ(f.image_bgr.rows, 100);
+  EXPECT_DOUBLE_EQ(f.intrinsics.fx_px, 150.0);
+  EXPECT_DOUBLE_EQ(f.vehicle.position_m.x, 1.0);
+  EXPECT_DOUBLE_EQ(f.vehicle.position_m.y, 2.0);
+  EXPECT_DOUBLE_EQ(f.vehicle.position_m.z, 12.0);
+  EXPECT_TRUE(g.objects.empty());
+  // start_height_m keeps the scenario's x, y.
+  auto src2 = make({{"scenario", scenarioDir() + "/dynamic.yaml"}, {"render_scale", 0.1}, {"ground_m_per_px", 0.2},
+                    {"start_height_m", 7.5}});
+  ASSERT_TRUE(src2->read(f, g).isOk());
+  EXPECT_DOUBLE_EQ(f.vehicle.position_m.z, 7.5);
+  EXPECT_EQ(f.image_bgr.cols, 128);
+}
+
+TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
+  auto expectError = [](Params p, const std::string& needle) {
+    try {
+      make(p);
+      ADD_FAILURE() << "accepted: " << needle;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expectError({{"set", std::string("obstacles=[{kind: building, center_m: [1]}]")}}, "obstacles[0].center_m");
+  expectError({{"set", std::string("drone.start_m=[0, 0, -3]")}}, "drone.start_m");
+  expectError({{"set", std::string("ground.textur=grass")}}, "ground.textur");
+  expectError({{"set", std::string("objects=[{kind: person, path_m: [[0, 0], [1, 1]], speed_kmh: -2}]")}}, "speed");
+  expectError({{"scenario", std::string("/nonexistent/scene.yaml")}}, "not found");
+  expectError({{"set", std::string("novalue")}}, "key.path=value");
+}
+
+TEST(SimSceneScenario, DutCompositeReplaysTheRealTrajectories) {
+  SAFELAND_REQUIRE_DATA("dut_campus_topview/intersection_01/intersection_01_traj_ped_filtered.csv");
+  auto src = make({{"scenario", scenarioDir() + "/dut_composite.yaml"},
+                   {"data_dir", safeland::testing::dataDir()},
+                   {"render_scale", 0.25}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());  // t = 0 = DUT frame 1
+  // First row of the pedestrian file: id 0, frame 1, x 5.5523, y 7.7301, vx 1.66483, vy -0.00627.
+  const safeland::GroundTruthObject* first = nullptr;
+  for (const auto& o : g.objects)
+    if (o.id == 1) first = &o;
+  ASSERT_NE(first, nullptr);
+  EXPECT_EQ(first->kind, "person");
+  EXPECT_NEAR(first->position_m.x, 5.552294328451211, 1e-9);
+  EXPECT_NEAR(first->position_m.y, 7.730082890621741, 1e-9);
+  EXPECT_NEAR(first->velocity_mps.x, 1.6648272405977536, 1e-9);
+  EXPECT_NEAR(first->velocity_mps.y, -0.00626984696821978, 1e-9);
+  // The background is the real photo: mostly grey asphalt and paving, not the procedural grass.
+  const cv::Scalar mean = cv::mean(f.image_bgr);
+  EXPECT_LT(std::abs(mean[1] - mean[2]), 25.0);
+  // Parked cars are in the truth as obstacles although the photo draws them.
+  int cars = 0;
+  for (const auto& o : g.obstacles) cars += o.kind == "car";
+  EXPECT_EQ(cars, 2);
+}
+
+}  // namespace

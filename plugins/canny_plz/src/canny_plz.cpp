@@ -25,6 +25,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <queue>
 #include <string>
 #include <vector>
@@ -100,6 +101,7 @@ class PlzEngine {
   std::vector<std::int32_t> ring_x_, ring_y_;
   std::vector<Candidate> heap_;
   std::vector<double> sub_x_, sub_y_;
+  std::vector<std::pair<double, double>> support_;  // (angle, distance) of the points near the circle
 };
 
 void PlzEngine::buildBlocks() {
@@ -208,33 +210,45 @@ int PlzEngine::exactDistance2(int x, int y) const {
 }
 
 void PlzEngine::refine(Candidate& c) {
-  const double d_block = coarse_dt_.at<float>(c.by + 1, c.bx + 1);
-  gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag);
-  const int x0 = (c.bx - 1) * kBlock, y0 = (c.by - 1) * kBlock;
-  const int x1 = x0 + 3 * kBlock - 1, y1 = y0 + 3 * kBlock - 1;
-  // Start from the best pixel of the block itself, then climb within the 3x3-block region.
+  // Start from the best pixel of the block itself, then climb (steepest ascent on the exact
+  // distance). The ring of edges is valid inside the 3x3-block region around the current block;
+  // when the climb reaches the region's border, the region moves with it.
+  int cbx = c.bx, cby = c.by;
+  gatherRing(cbx, cby, kBlock * coarse_dt_.at<float>(cby + 1, cbx + 1) + kBound + kRegionHalfDiag);
   int best = -1, bx = 0, by = 0;
-  for (int y = c.by * kBlock; y < std::min(height_, (c.by + 1) * kBlock); ++y) {
-    for (int x = c.bx * kBlock; x < std::min(width_, (c.bx + 1) * kBlock); ++x) {
+  for (int y = cby * kBlock; y < std::min(height_, (cby + 1) * kBlock); ++y) {
+    for (int x = cbx * kBlock; x < std::min(width_, (cbx + 1) * kBlock); ++x) {
       const int d2 = exactDistance2(x, y);
       if (d2 > best) best = d2, bx = x, by = y;
     }
   }
-  for (int step = 0; step < 16; ++step) {
+  for (int step = 0; step < 64; ++step) {
+    const int x0 = std::max(0, (cbx - 1) * kBlock), y0 = std::max(0, (cby - 1) * kBlock);
+    const int x1 = std::min(width_ - 1, (cbx + 2) * kBlock - 1), y1 = std::min(height_ - 1, (cby + 2) * kBlock - 1);
     int nb = best, nx = bx, ny = by;
     for (int dy = -1; dy <= 1; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
         const int x = bx + dx, y = by + dy;
-        if ((dx == 0 && dy == 0) || x < std::max(0, x0) || y < std::max(0, y0) || x > std::min(width_ - 1, x1) ||
-            y > std::min(height_ - 1, y1))
-          continue;
+        if ((dx == 0 && dy == 0) || x < x0 || y < y0 || x > x1 || y > y1) continue;
         const int d2 = exactDistance2(x, y);
         if (d2 > nb) nb = d2, nx = x, ny = y;
       }
     }
-    if (nb <= best) break;
+    if (nb <= best) {
+      const bool on_border = (bx == x0 && x0 > 0) || (by == y0 && y0 > 0) || (bx == x1 && x1 < width_ - 1) ||
+                             (by == y1 && y1 < height_ - 1);
+      const int nbx = bx / kBlock, nby = by / kBlock;
+      if (!on_border || (nbx == cbx && nby == cby)) break;
+      cbx = nbx;
+      cby = nby;
+      gatherRing(cbx, cby, kBlock * coarse_dt_.at<float>(cby + 1, cbx + 1) + kBound + kRegionHalfDiag);
+      best = exactDistance2(bx, by);
+      continue;
+    }
     best = nb, bx = nx, by = ny;
   }
+  c.bx = cbx;
+  c.by = cby;
   c.exact = true;
   c.px = bx;
   c.py = by;
@@ -259,7 +273,7 @@ double PlzEngine::magnitudeAt(int x, int y) const {
 void PlzEngine::subpixel(WorkZone& z) {
   sub_x_.clear();
   sub_y_.clear();
-  const double reach = z.d_int + 3.0;
+  const double reach = z.d_int + 4.0;
   for (size_t k = 0; k < ring_x_.size(); ++k) {
     const int x = ring_x_[k], y = ring_y_[k];
     const double dx0 = x - z.px, dy0 = y - z.py;
@@ -323,11 +337,47 @@ void PlzEngine::subpixel(WorkZone& z) {
       step *= 0.5;
     }
   }
-  if (std::isfinite(f) && f > 0.0) {
-    z.u = u;
-    z.v = v;
-    z.radius = f;
+  if (!std::isfinite(f) || f <= 0.0) return;
+  // The minimum over hundreds of located edge points is biased low by their localisation scatter
+  // (pixel locking of the parabola, texture): average each point's distance with its neighbours
+  // along the boundary (arc window of +-2.5 px) and take the minimum of the averages. The gain is
+  // capped at 0.35 px so that a sharp corner cannot be averaged away.
+  support_.clear();
+  for (size_t k = 0; k < sub_x_.size(); ++k) {
+    const double dx = sub_x_[k] - u, dy = sub_y_[k] - v, d = std::hypot(dx, dy);
+    if (d <= f + 0.75) support_.push_back({std::atan2(dy, dx), d});
   }
+  double r = f;
+  if (support_.size() >= 3) {
+    std::sort(support_.begin(), support_.end());
+    const double window = 2.5 / f;
+    const size_t n = support_.size();
+    double smoothed_min = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < n; ++i) {
+      double sum = support_[i].second;
+      int count = 1;
+      for (size_t step = 1; step < n; ++step) {  // forward, wrapping around
+        const auto& q = support_[(i + step) % n];
+        double da = q.first - support_[i].first;
+        if (da < 0) da += 2.0 * kPi;
+        if (da > window) break;
+        sum += q.second, ++count;
+      }
+      for (size_t step = 1; step < n; ++step) {  // backward
+        const auto& q = support_[(i + n - step) % n];
+        double da = support_[i].first - q.first;
+        if (da < 0) da += 2.0 * kPi;
+        if (da > window) break;
+        sum += q.second, ++count;
+      }
+      smoothed_min = std::min(smoothed_min, sum / count);
+    }
+    r = std::clamp(smoothed_min, f, f + 0.35);
+  }
+  r = std::min(r, std::min({u + 0.5, width_ - 0.5 - u, v + 0.5, height_ - 0.5 - v}));
+  z.u = u;
+  z.v = v;
+  z.radius = r;
 }
 
 void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones) {
@@ -407,7 +457,7 @@ void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector
     z.radius = c.d - 0.5;
     if (config.subpixel) {
       const double d_block = coarse_dt_.at<float>(c.by + 1, c.bx + 1);
-      gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag);
+      gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag + 4.5);
       subpixel(z);
     }
     zones.push_back(z);

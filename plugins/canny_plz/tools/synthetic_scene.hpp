@@ -190,9 +190,9 @@ struct Scene {
     cv::Mat coarse_clutter(height_px / 8 + 1, width_px / 8 + 1, CV_32F);
     rng.fill(coarse_clutter, cv::RNG::UNIFORM, 0.0, 1.0);
     cv::resize(coarse_clutter, coarse_clutter, clutter.size(), 0, 0, cv::INTER_NEAREST);
-    clutter = 0.5 * clutter + 0.5 * coarse_clutter;
-    cv::GaussianBlur(clutter, clutter, cv::Size(0, 0), 0.8);
-    clutter = clutter * 110.0;
+    clutter = 0.7 * clutter + 0.3 * coarse_clutter;
+    cv::GaussianBlur(clutter, clutter, cv::Size(0, 0), 0.7);
+    clutter = clutter * 130.0;
     const cv::Mat cov = coverage();
     cv::Mat gray = ground.mul(1.0 - cov) + clutter.mul(cov);
     cv::Mat g8;

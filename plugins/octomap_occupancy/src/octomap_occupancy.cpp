@@ -74,10 +74,11 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
                                "depth is down-sampled by one integer stride so that it fits this width...")
                 .range(4, 8192),
             ParamSpec::integer("cloud_max_height_px", 90, "px", "...and this height before projection").range(4, 8192),
-            ParamSpec::text("downsample", "min",
-                            "min: nearest valid depth of each stride x stride block (keeps thin obstacles); "
-                            "nearest: the block's centre pixel")
-                .oneOf({"min", "nearest"}),
+            ParamSpec::text("downsample", "mean",
+                            "mean: mean valid depth of each stride x stride block (unbiased, noise / stride); "
+                            "nearest: the block's centre pixel; min: the block's nearest valid depth (keeps thin "
+                            "obstacles, biased towards the camera by noise: for noise-free depth)")
+                .oneOf({"mean", "nearest", "min"}),
             ParamSpec::real("voxel_leaf_m", 0.0, "m", "PCL voxel-grid leaf size; 0 = resolution_m").range(0.0, 10.0),
             ParamSpec::real("max_range_m", 0.0, "m",
                             "rays longer than this are cut (free space only, no endpoint); 0 = unlimited")
@@ -93,6 +94,14 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
                             "an occupied voxel whose centre is at least this high above ground is an obstacle; lower "
                             "ones are ground")
                 .range(0.01, 100.0),
+            ParamSpec::real("depth_noise_k", 0.001, "1/m",
+                            "depth noise model sigma = k * z^2; the obstacle threshold is raised to noise_sigmas * "
+                            "the noise of one map point at the current height when that is larger; 0 = noise-free")
+                .range(0.0, 1.0),
+            ParamSpec::real("noise_sigmas", 4.0, "",
+                            "how many noise sigmas a voxel must stand above the ground (4: about one false voxel per "
+                            "30000 points)")
+                .range(0.0, 10.0),
             ParamSpec::real("occupied_fraction", 0.05, "",
                             "a sector is occupied when at least this share of its known map columns holds an obstacle")
                 .range(0.001, 1.0),
@@ -125,7 +134,11 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     insert_every_ = p.getInt("insert_every_n_frames");
     cloud_max_w_ = static_cast<int>(p.getInt("cloud_max_width_px"));
     cloud_max_h_ = static_cast<int>(p.getInt("cloud_max_height_px"));
-    downsample_min_ = p.getString("downsample") == "min";
+    downsample_ = p.getString("downsample") == "min"       ? Downsample::kMin
+                  : p.getString("downsample") == "nearest" ? Downsample::kNearest
+                                                           : Downsample::kMean;
+    depth_noise_k_ = p.getDouble("depth_noise_k");
+    noise_sigmas_ = p.getDouble("noise_sigmas");
     voxel_leaf_m_ = p.getDouble("voxel_leaf_m") > 0.0 ? p.getDouble("voxel_leaf_m") : resolution_m_;
     max_range_m_ = p.getDouble("max_range_m") > 0.0 ? p.getDouble("max_range_m") : -1.0;
     ray_length_ = p.getBool("depth_is_ray_length");
@@ -182,6 +195,9 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         *frame.rangefinder_altitude_m > 0.0)
       rangefinder = *frame.rangefinder_altitude_m;
 
+    // One map point's noise at this height: sigma(H) = k H^2, divided by the stride for block means.
+    const double point_sigma_m = depth_noise_k_ * height_m * height_m / (downsample_ == Downsample::kMean ? stride_ : 1);
+    threshold_m_ = std::max(obstacle_threshold_m_, noise_sigmas_ * point_sigma_m);
     char text[256];
     why_.clear();
     if (frame_index_ % insert_every_ == 0) {
@@ -345,8 +361,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       why_ += "; ";
     }
 
-    std::snprintf(text, sizeof(text), "map %zu leaves; %d occupied, %d unknown of %d sectors; below %s: ",
-                  tree_->getNumLeafNodes(), occupied, unknown, rows_ * cols_, safeland::toString(result.below));
+    std::snprintf(text, sizeof(text), "map %zu leaves, obstacle above %.2f m; %d occupied, %d unknown of %d sectors; below %s: ",
+                  tree_->getNumLeafNodes(), threshold_m_, occupied, unknown, rows_ * cols_, safeland::toString(result.below));
     why_ += text;
     why_ += below_why;
     safeland::occupancy::computeGuidance(result, dirs_cam_, yaw, steer_mode_, why_);
@@ -403,6 +419,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     safeland::occupancy::cellDirectionsCamera(k, rows_, cols_, dirs_cam_);
     stride_ = std::max({1, (k.width_px + cloud_max_w_ - 1) / cloud_max_w_, (k.height_px + cloud_max_h_ - 1) / cloud_max_h_});
     block_min_.resize(static_cast<size_t>(k.width_px / stride_));
+    block_sum_.resize(block_min_.size());
+    block_count_.resize(block_min_.size());
   }
 
   double keyCentre(octomap::key_type k0, int i) const { return tree_->keyToCoord(static_cast<octomap::key_type>(k0 + i)); }
@@ -426,7 +444,29 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     };
     for (int by = 0; by < bh; ++by) {
       std::fill(block_min_.begin(), block_min_.end(), kInf);
-      if (downsample_min_) {
+      if (downsample_ == Downsample::kMean) {
+        std::fill(block_sum_.begin(), block_sum_.end(), 0.0f);
+        std::fill(block_count_.begin(), block_count_.end(), 0);
+        for (int v = by * s; v < (by + 1) * s; ++v) {
+          const float* row = frame.depth_m.ptr<float>(v);
+          for (int bx = 0; bx < bw; ++bx) {
+            float sum = 0.0f;
+            int count = 0;
+            for (int u = bx * s; u < (bx + 1) * s; ++u) {
+              const float z = zOf(row[u], u, v);
+              if (z < kInf) {
+                sum += z;
+                ++count;
+              }
+            }
+            block_sum_[static_cast<size_t>(bx)] += sum;
+            block_count_[static_cast<size_t>(bx)] += count;
+          }
+        }
+        for (int bx = 0; bx < bw; ++bx)
+          if (block_count_[static_cast<size_t>(bx)] > 0)
+            block_min_[static_cast<size_t>(bx)] = block_sum_[static_cast<size_t>(bx)] / block_count_[static_cast<size_t>(bx)];
+      } else if (downsample_ == Downsample::kMin) {
         for (int v = by * s; v < (by + 1) * s; ++v) {
           const float* row = frame.depth_m.ptr<float>(v);
           for (int bx = 0; bx < bw; ++bx) {
@@ -441,12 +481,13 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         for (int bx = 0; bx < bw; ++bx) block_min_[static_cast<size_t>(bx)] = zOf(row[bx * s + s / 2], bx * s + s / 2, v);
       }
       // The block's centre pixel carries its depth (at most half a stride of lateral error).
-      const double vc = downsample_min_ ? by * s + 0.5 * (s - 1) : by * s + s / 2;
+      const bool centred = downsample_ != Downsample::kNearest;
+      const double vc = centred ? by * s + 0.5 * (s - 1) : by * s + s / 2;
       const double yn = (vc - k.cy_px) / k.fy_px;
       for (int bx = 0; bx < bw; ++bx) {
         const float z = block_min_[static_cast<size_t>(bx)];
         if (!(z < kInf)) continue;
-        const double uc = downsample_min_ ? bx * s + 0.5 * (s - 1) : bx * s + s / 2;
+        const double uc = centred ? bx * s + 0.5 * (s - 1) : bx * s + s / 2;
         const double xc = (uc - k.cx_px) / k.fx_px * z, yc = yn * z;
         cloud_->push_back(pcl::PointXYZ(static_cast<float>(px + ex.x * xc + ey.x * yc),
                                         static_cast<float>(py + ex.y * xc + ey.y * yc),
@@ -485,7 +526,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     const size_t n = static_cast<size_t>(out.nx) * static_cast<size_t>(out.ny);
     out.top_m.assign(n, -kInf);
     out.seen.assign(n, 0);
-    const double ground_band_top = std::max(obstacle_threshold_m_, res);
+    const double ground_band_top = std::max(threshold_m_, res);
     const octomap::OcTreeKey kmin(out.kx0, out.ky0, tree_->coordToKey(-1.5 * res));
     const octomap::OcTreeKey kmax(kx1, ky1, tree_->coordToKey(std::max(z_top, 0.0)));
     for (auto it = tree_->begin_leafs_bbx(kmin, kmax), end = tree_->end_leafs_bbx(); it != end; ++it) {
@@ -494,7 +535,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       const double zlo = c.z() - half, zhi = c.z() + half;
       const bool occupied = tree_->isNodeOccupied(*it);
       // The highest voxel of the leaf decides whether it reaches obstacle height.
-      const bool obstacle = occupied && zhi - 0.5 * res >= obstacle_threshold_m_;
+      const bool obstacle = occupied && zhi - 0.5 * res >= threshold_m_;
       const bool ground = zlo < ground_band_top && zhi > -res;
       if (!obstacle && !ground) continue;
       const int ix0 = std::max(0, static_cast<int>(tree_->coordToKey(c.x() - half + 0.5 * res)) - static_cast<int>(out.kx0));
@@ -530,7 +571,11 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   double resolution_m_ = 0.25;
   long long insert_every_ = 3;
   int cloud_max_w_ = 160, cloud_max_h_ = 90;
-  bool downsample_min_ = true;
+  enum class Downsample { kMean, kNearest, kMin };
+  Downsample downsample_ = Downsample::kMean;
+  double depth_noise_k_ = 0.001;
+  double noise_sigmas_ = 4.0;
+  double threshold_m_ = 0.5;  ///< obstacle threshold of this frame (noise-adjusted)
   double voxel_leaf_m_ = 0.25;
   double max_range_m_ = -1.0;
   bool ray_length_ = false;
@@ -554,7 +599,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   int stride_ = 1;
   std::vector<int> col_of_u_, row_of_v_;
   std::vector<Vec2> dirs_cam_;
-  std::vector<float> block_min_;
+  std::vector<float> block_min_, block_sum_;
+  std::vector<int> block_count_;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud_;
   pcl::PointCloud<pcl::PointXYZ> filtered_;
   pcl::VoxelGrid<pcl::PointXYZ> voxel_;

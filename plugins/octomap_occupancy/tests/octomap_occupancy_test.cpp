@@ -91,6 +91,27 @@ TEST(OctomapOccupancy, FlatGroundColumnIsFree) {
   expectFinite(r);
 }
 
+// Stereo-like noise at 20 m (sigma 0.4 m): block means and the noise-scaled threshold keep flat
+// ground free; a 3 m box under the drone is still found.
+TEST(OctomapOccupancy, NoisyDepthAtTwentyMetres) {
+  const auto k = smallCamera();
+  const double h = 20.0;
+  cv::Mat noise(k.height_px, k.width_px, CV_32FC1);
+  cv::RNG rng(5);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.001 * h * h);
+  OccupancyResult r;
+  auto stage = makeStage();
+  ASSERT_TRUE(stage->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
+  EXPECT_EQ(r.below, CellState::kFree) << r.reason;
+  for (const auto& c : r.cells) EXPECT_EQ(c.state, CellState::kFree) << r.reason;
+  auto boxed = makeStage();
+  ASSERT_TRUE(
+      boxed->evaluate(makeFrame(k, renderDepth(k, h, {{-1.5, -1.5, 1.5, 1.5, 3.0}}) + noise, h, h - 3.0), nullptr, r)
+          .isOk());
+  EXPECT_EQ(r.below, CellState::kOccupied) << r.reason;
+  EXPECT_GE(r.highest_obstacle_m, 3.0 - 0.5);
+}
+
 TEST(OctomapOccupancy, ObstacleUnderTheDroneIsOccupied) {
   const auto k = smallCamera();
   auto stage = makeStage();
@@ -341,21 +362,25 @@ TEST(OctomapOccupancy, RealDepthTumExtent) {
     ASSERT_TRUE(stage->evaluate(makeFrame(k, depth, h, h, 0.0, px, py), nullptr, r).isOk()) << r.reason;
     expectFinite(r);
   }
-  // Expected cloud: stride max(ceil(640/160), ceil(480/90)) = 6; each 6x6 block gives its nearest
-  // valid depth at the block centre (README); extent of those points in the ground frame.
+  // Expected cloud: stride max(ceil(640/160), ceil(480/90)) = 6; each 6x6 block gives the mean of
+  // its valid depths at the block centre (README); extent of those points in the ground frame.
   const int s = 6;
   double lo[3] = {1e9, 1e9, 1e9}, hi[3] = {-1e9, -1e9, -1e9};
   int points = 0;
   for (int by = 0; by < raw.rows / s; ++by)
     for (int bx = 0; bx < raw.cols / s; ++bx) {
-      int best = 0;
+      double sum = 0.0;
+      int count = 0;
       for (int v = by * s; v < (by + 1) * s; ++v)
         for (int u = bx * s; u < (bx + 1) * s; ++u) {
           const int value = raw.at<uint16_t>(v, u);
-          if (value > 0 && (best == 0 || value < best)) best = value;
+          if (value > 0) {
+            sum += value / 5000.0;
+            ++count;
+          }
         }
-      if (best == 0) continue;
-      const double z = best / 5000.0;
+      if (count == 0) continue;
+      const double z = sum / count;
       const double p[3] = {px + (bx * s + 2.5 - k.cx_px) / k.fx_px * z, py + (by * s + 2.5 - k.cy_px) / k.fy_px * z,
                            h - z};
       for (int i = 0; i < 3; ++i) {

@@ -183,6 +183,12 @@ class QuadrantGrid final : public safeland::OccupancyStage {
             ParamSpec::real("obstacle_threshold_m", 0.5, "m",
                             "a pixel is obstacle evidence when it stands more than this above flat ground")
                 .range(0.01, 100.0),
+            ParamSpec::real("depth_noise_k", 0.001, "1/m",
+                            "depth noise model sigma = k * z^2 (stereo-like; 0.1 m at 10 m); the obstacle threshold "
+                            "is raised to noise_sigmas * sigma(H) when that is larger; 0 = noise-free depth")
+                .range(0.0, 1.0),
+            ParamSpec::real("noise_sigmas", 3.0, "", "how many noise sigmas a pixel must stand above flat ground")
+                .range(0.0, 10.0),
             ParamSpec::real("occupied_fraction", 0.05, "",
                             "a cell (or the window below) is occupied when at least this share of its valid pixels is "
                             "obstacle evidence")
@@ -215,6 +221,8 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     min_valid_fraction_ = p.getDouble("min_valid_fraction");
     obstacle_threshold_m_ = p.getDouble("obstacle_threshold_m");
     occupied_fraction_ = p.getDouble("occupied_fraction");
+    depth_noise_k_ = p.getDouble("depth_noise_k");
+    noise_sigmas_ = p.getDouble("noise_sigmas");
     ray_length_ = p.getBool("depth_is_ray_length");
     prefer_rangefinder_ = p.getString("flat_ground_altitude") == "rangefinder";
     below_radius_m_ = p.getDouble("below_radius_m");
@@ -258,7 +266,10 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
     // One pass over the image, cell by cell and row by row.
     const float h = static_cast<float>(height_m);
-    const float limit_z = static_cast<float>(height_m - obstacle_threshold_m_);
+    // Noisy depth far away must not look like obstacles: the threshold grows with the noise at H.
+    const double threshold_m =
+        std::max(obstacle_threshold_m_, noise_sigmas_ * depth_noise_k_ * height_m * height_m);
+    const float limit_z = static_cast<float>(height_m - threshold_m);
     for (RegionStats& s : acc_) s.clear();
     for (int r = 0; r < rows_; ++r) {
       for (int v = row_start_[static_cast<size_t>(r)]; v < row_start_[static_cast<size_t>(r) + 1]; ++v) {
@@ -370,8 +381,8 @@ class QuadrantGrid final : public safeland::OccupancyStage {
       below_why = rangefinder ? "camera and range finder agree" : "camera only";
     }
 
-    std::snprintf(text, sizeof(text), "H %.2f m (%s); %d occupied, %d unknown of %d cells; below %s: ", height_m,
-                  height_from_vehicle ? "vehicle" : "range finder", occupied, unknown, rows_ * cols_,
+    std::snprintf(text, sizeof(text), "H %.2f m (%s), obstacle above %.2f m; %d occupied, %d unknown of %d cells; below %s: ", height_m,
+                  height_from_vehicle ? "vehicle" : "range finder", threshold_m, occupied, unknown, rows_ * cols_,
                   safeland::toString(result.below));
     why_ = text;
     why_ += below_why;
@@ -464,6 +475,8 @@ class QuadrantGrid final : public safeland::OccupancyStage {
   double min_valid_fraction_ = 0.5;
   double obstacle_threshold_m_ = 0.5;
   double occupied_fraction_ = 0.05;
+  double depth_noise_k_ = 0.001;
+  double noise_sigmas_ = 3.0;
   bool ray_length_ = false;
   bool prefer_rangefinder_ = false;
   double below_radius_m_ = 1.0;

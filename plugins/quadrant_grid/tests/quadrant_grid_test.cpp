@@ -95,6 +95,31 @@ TEST(QuadrantGrid, FlatGroundRaisesNothing) {
   expectFinite(r);
 }
 
+// Stereo-like noise grows with z^2 (sigma 0.4 m at 20 m, the simulator's default model): with the
+// noise-scaled threshold (3 sigma = 1.2 m) flat ground stays free and a 2.5 m box is still found.
+TEST(QuadrantGrid, NoisyDepthAtTwentyMetres) {
+  const auto k = smallCamera();
+  const double h = 20.0;
+  cv::Mat noise(k.height_px, k.width_px, CV_32FC1);
+  cv::RNG rng(11);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.001 * h * h);
+  auto stage = makeStage();
+  OccupancyResult r;
+  ASSERT_TRUE(stage->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
+  for (const auto& c : r.cells) EXPECT_EQ(c.state, CellState::kFree) << r.reason;
+  EXPECT_EQ(r.below, CellState::kFree);
+  EXPECT_EQ(r.steer_magnitude, 0.0);
+  ASSERT_TRUE(
+      stage->evaluate(makeFrame(k, renderDepth(k, h, {{-10.0, -6.0, -3.0, -1.6, 2.5}}) + noise, h, h), nullptr, r)
+          .isOk());
+  EXPECT_EQ(r.cells[0].state, CellState::kOccupied) << r.reason;
+  EXPECT_EQ(r.cells[3].state, CellState::kFree);
+  // Without the noise model the same flat ground would be full of "obstacles".
+  auto naive = makeStage({{"depth_noise_k", 0.0}});
+  ASSERT_TRUE(naive->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
+  EXPECT_EQ(r.cells[0].state, CellState::kOccupied);
+}
+
 // A 2 m box under each quadrant in turn, with the vehicle yawed: the guidance points away from the
 // box in the ground frame, towards the opposite (diagonal) quadrant.
 TEST(QuadrantGrid, ObstacleUnderOneQuadrantSteersAway) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <limits>
 #include <sstream>
 
@@ -18,13 +19,19 @@ namespace safeland::motion {
 
 namespace {
 
+double threadCpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Large finite cost for gated-out pairs: the assignment solver needs finite costs.
 constexpr double kForbidden = 1e9;
 // Warped background pixels touched by the image border become hugely negative, so that any
 // bilinear contribution from outside the previous view is detected and refilled.
 constexpr double kBorderValue = -1e7;
-constexpr int kLkWindow = 15;
+constexpr int kLkWindow = 13;
 constexpr int kLkLevels = 3;
 
 std::string sizeText(int w, int h) {
@@ -144,9 +151,11 @@ void MotionTrackerCore::prepareImage(const Frame& frame) {
     src.copyTo(small_bgr_);
   else
     cv::resize(src, small_bgr_, work_size, 0, 0, cv::INTER_AREA);
-  if (cfg_.blur_sigma_px > 0.0) cv::GaussianBlur(small_bgr_, small_bgr_, cv::Size(0, 0), cfg_.blur_sigma_px);
+  if (cfg_.blur_sigma_px > 0.0) {
+    const int k = cfg_.blur_sigma_px <= 1.0 ? 3 : 2 * static_cast<int>(std::ceil(2.0 * cfg_.blur_sigma_px)) + 1;
+    cv::GaussianBlur(small_bgr_, small_bgr_, cv::Size(k, k), cfg_.blur_sigma_px);
+  }
   cv::cvtColor(small_bgr_, gray_, cv::COLOR_BGR2GRAY);
-  small_bgr_.convertTo(cur_f_, CV_32F);
 }
 
 bool MotionTrackerCore::priorHomography(const Frame& frame, double altitude_m, cv::Matx33d& h_work) const {
@@ -181,7 +190,15 @@ void MotionTrackerCore::detectFeatures() {
     feature_mask_.setTo(0, fg_tmp_);
   }
   const double min_distance = std::max(5.0, prev_gray_.cols / 50.0);
-  cv::goodFeaturesToTrack(prev_gray_, prev_pts_, cfg_.max_features, 0.01, min_distance, feature_mask_, 3);
+  if (prev_gray_.cols >= 480) {
+    // Corners from the half-resolution image: four times cheaper, and LK refines them anyway.
+    cv::pyrDown(prev_gray_, half_gray_);
+    cv::resize(feature_mask_, half_mask_, half_gray_.size(), 0, 0, cv::INTER_NEAREST);
+    cv::goodFeaturesToTrack(half_gray_, prev_pts_, cfg_.max_features, 0.01, 0.5 * min_distance, half_mask_, 3);
+    for (cv::Point2f& p : prev_pts_) p = p * 2.0f + cv::Point2f(0.5f, 0.5f);
+  } else {
+    cv::goodFeaturesToTrack(prev_gray_, prev_pts_, cfg_.max_features, 0.01, min_distance, feature_mask_, 3);
+  }
 }
 
 bool MotionTrackerCore::estimateEgoMotion(const Frame& frame, double altitude_m, cv::Matx33d& h_work) {
@@ -267,33 +284,69 @@ bool MotionTrackerCore::estimateEgoMotion(const Frame& frame, double altitude_m,
 }
 
 void MotionTrackerCore::detectChanges(const cv::Matx33d& h_work) {
-  cv::warpPerspective(bg_, bg_warped_, cv::Mat(h_work), cur_f_.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-                      cv::Scalar::all(kBorderValue));
-  // Ground that was outside the previous view has no history: take it from this frame.
-  cv::extractChannel(bg_warped_, channel_, 0);
-  cv::compare(channel_, 0.0, exposed_, cv::CMP_LT);
-  cur_f_.copyTo(bg_warped_, exposed_);
-  // Largest per-channel difference.
-  cv::absdiff(cur_f_, bg_warped_, diff3_);
-  cv::extractChannel(diff3_, diff_, 0);
-  for (int ch = 1; ch < 3; ++ch) {
-    cv::extractChannel(diff3_, channel_, ch);
-    cv::max(diff_, channel_, diff_);
+  const cv::Size size = small_bgr_.size();
+  const bool affine = std::abs(h_work(2, 0)) < 1e-9 && std::abs(h_work(2, 1)) < 1e-9 && std::abs(h_work(2, 2) - 1.0) < 1e-9;
+  if (affine) {
+    const cv::Matx23d a(h_work(0, 0), h_work(0, 1), h_work(0, 2), h_work(1, 0), h_work(1, 1), h_work(1, 2));
+    cv::warpAffine(bg_, bg_warped_, cv::Mat(a), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(kBorderValue));
+  } else {
+    cv::warpPerspective(bg_, bg_warped_, cv::Mat(h_work), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                        cv::Scalar::all(kBorderValue));
   }
   // Sub-pixel misregistration leaves residuals proportional to the local gradient: raise the
   // threshold there instead of everywhere.
   cv::morphologyEx(gray_, grad_, cv::MORPH_GRADIENT, cv::Mat());
-  grad_.convertTo(thr_map_, CV_32F, cfg_.gradient_weight, cfg_.diff_threshold);
-  cv::compare(diff_, thr_map_, fg_, cv::CMP_GT);
+  fg_.create(size, CV_8UC1);
+  const float thr = static_cast<float>(cfg_.diff_threshold);
+  const float gw = static_cast<float>(cfg_.gradient_weight);
+  for (int y = 0; y < size.height; ++y) {
+    const cv::Vec3b* cur = small_bgr_.ptr<cv::Vec3b>(y);
+    cv::Vec3f* bg = bg_warped_.ptr<cv::Vec3f>(y);
+    const unsigned char* g = grad_.ptr<unsigned char>(y);
+    float* d = diff_.ptr<float>(y);
+    unsigned char* f = fg_.ptr<unsigned char>(y);
+    for (int x = 0; x < size.width; ++x) {
+      if (bg[x][0] < -1.0f) {
+        // Ground outside the previous view (or touched by its border): no history, take it now.
+        bg[x] = cv::Vec3f(cur[x][0], cur[x][1], cur[x][2]);
+        d[x] = 0.0f;
+        f[x] = 0;
+        continue;
+      }
+      // Largest per-channel difference: colour matters (a red shirt can have the grass's grey).
+      const float d0 = std::abs(cur[x][0] - bg[x][0]);
+      const float d1 = std::abs(cur[x][1] - bg[x][1]);
+      const float d2 = std::abs(cur[x][2] - bg[x][2]);
+      const float dm = std::max(d0, std::max(d1, d2));
+      d[x] = dm;
+      f[x] = dm > thr + gw * g[x] ? 255 : 0;
+    }
+  }
   if (cfg_.open_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_OPEN, open_kernel_);
   if (cfg_.close_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_CLOSE, close_kernel_);
 }
 
 void MotionTrackerCore::updateBackground() {
-  cv::bitwise_not(fg_, not_fg_);
-  cv::accumulateWeighted(cur_f_, bg_warped_, cfg_.bg_learning_rate, not_fg_);
-  if (cfg_.fg_learning_rate > 0.0) cv::accumulateWeighted(cur_f_, bg_warped_, cfg_.fg_learning_rate, fg_);
+  const float a_bg = static_cast<float>(cfg_.bg_learning_rate);
+  const float a_fg = static_cast<float>(cfg_.fg_learning_rate);
+  for (int y = 0; y < bg_warped_.rows; ++y) {
+    const cv::Vec3b* cur = small_bgr_.ptr<cv::Vec3b>(y);
+    cv::Vec3f* bg = bg_warped_.ptr<cv::Vec3f>(y);
+    const unsigned char* f = fg_.ptr<unsigned char>(y);
+    for (int x = 0; x < bg_warped_.cols; ++x) {
+      const float a = f[x] ? a_fg : a_bg;
+      bg[x][0] += a * (cur[x][0] - bg[x][0]);
+      bg[x][1] += a * (cur[x][1] - bg[x][1]);
+      bg[x][2] += a * (cur[x][2] - bg[x][2]);
+    }
+  }
   std::swap(bg_, bg_warped_);
+}
+
+void MotionTrackerCore::resetBackground() {
+  small_bgr_.convertTo(bg_, CV_32F);
+  diff_.create(small_bgr_.size(), CV_32FC1);
+  fg_ = cv::Mat::zeros(small_bgr_.size(), CV_8UC1);
 }
 
 bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob) {
@@ -320,7 +373,8 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
     }
     if (changed < cfg_.ghost_motion_fraction * area) {
       // Absorb it into the background at once.
-      cur_f_(roi).copyTo(bg_warped_(roi), roi_mask_);
+      small_bgr_(roi).convertTo(roi_f_, CV_32F);
+      roi_f_.copyTo(bg_warped_(roi), roi_mask_);
       fg_(roi).setTo(0, roi_mask_);
       return false;
     }
@@ -570,30 +624,40 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
     diag_.note = "time gap longer than max_gap_s: tracker restarted";
     diag_.metric = std::isfinite(altitude_m);
   }
+  double t0 = threadCpuMs();
+  auto lap = [&t0](double& slot) {
+    const double t = threadCpuMs();
+    slot += t - t0;
+    t0 = t;
+  };
   prepareImage(frame);
+  lap(diag_.prepare_ms);
   const double px_per_m = std::isfinite(altitude_m) ? frame.intrinsics.fx_px / altitude_m : kNaN;
 
   if (!has_prev_) {
-    cur_f_.copyTo(bg_);
-    fg_ = cv::Mat::zeros(gray_.size(), CV_8UC1);
+    resetBackground();
     cv::buildOpticalFlowPyramid(gray_, cur_pyr_, cv::Size(kLkWindow, kLkWindow), kLkLevels, true);
   } else {
     cv::Matx33d h_work;
-    if (estimateEgoMotion(frame, altitude_m, h_work)) {
+    const bool registered = estimateEgoMotion(frame, altitude_m, h_work);
+    lap(diag_.ego_motion_ms);
+    if (registered) {
       last_h_work_ = h_work;
       const cv::Matx33d t = fullToWork(scale_x_, scale_y_);
       const cv::Matx33d h_full = t.inv() * h_work * t;
       diag_.homography_px = h_full;
       propagateTracks(h_full, dt_s, px_per_m);
       detectChanges(h_work);
+      lap(diag_.change_ms);
       extractBlobs(h_work);
+      lap(diag_.blobs_ms);
       updateBackground();
+      lap(diag_.background_ms);
       associateAndUpdate(px_per_m);
     } else {
       // Unknown ego-motion: no change detection this frame; tracks coast in place and age.
       propagateTracks(cv::Matx33d::eye(), dt_s, px_per_m);
-      cur_f_.copyTo(bg_);
-      fg_.setTo(0);
+      resetBackground();
       blobs_.clear();
       associateAndUpdate(px_per_m);
     }
@@ -609,6 +673,7 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
   prev_altitude_m_ = altitude_m;
   prev_intrinsics_ = frame.intrinsics;
   publish(frame, altitude_m, tracks);
+  lap(diag_.tracking_ms);
   return Status::ok();
 }
 

@@ -20,9 +20,9 @@ struct TrackerConfig {
   double blur_sigma_px = 1.0;   ///< Gaussian pre-blur at working resolution (0 = none)
   // Ego-motion compensation.
   std::string ego_motion = "features";     ///< features | vehicle | off
-  std::string motion_model = "homography"; ///< homography | similarity
+  std::string motion_model = "similarity"; ///< homography | similarity
   bool use_vehicle_prior = true;           ///< seed feature tracking with the vehicle-state motion
-  int max_features = 300;
+  int max_features = 200;
   int min_inliers = 25;
   double ransac_threshold_px = 1.0;        ///< at working resolution
   double max_prior_disagreement_px = 20.0; ///< working px; beyond it the prior is ignored
@@ -74,6 +74,8 @@ struct FrameDiagnostics {
   int ghosts = 0;  ///< blobs without frame-to-frame change, absorbed into the background
   bool metric = false;
   std::string note;
+  // Thread CPU time of the parts of this frame.
+  double prepare_ms = 0.0, ego_motion_ms = 0.0, change_ms = 0.0, blobs_ms = 0.0, background_ms = 0.0, tracking_ms = 0.0;
 };
 
 class MotionTrackerCore {
@@ -116,6 +118,7 @@ class MotionTrackerCore {
   void detectFeatures();
   void detectChanges(const cv::Matx33d& h_work);
   void updateBackground();
+  void resetBackground();
   void extractBlobs(const cv::Matx33d& h_work);
   bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
@@ -142,10 +145,10 @@ class MotionTrackerCore {
   FrameDiagnostics diag_;
 
   // Reused buffers (working resolution).
-  cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, cur_f_;
+  cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, half_gray_, half_mask_, roi_f_;
   cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_;
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;
-  cv::Mat bg_, bg_warped_, diff3_, channel_, diff_, thr_map_, grad_, fg_, fg_tmp_, not_fg_, exposed_;
+  cv::Mat bg_, bg_warped_, diff_, grad_, fg_, fg_tmp_;  // bg_: CV_32FC3 in current-image coordinates
   cv::Mat labels_, stats_, centroids_;
   cv::Mat feature_mask_;
   cv::Mat open_kernel_, close_kernel_;

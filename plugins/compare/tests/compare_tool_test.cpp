@@ -1,0 +1,165 @@
+// `safeland-compare` end to end: a few simulated frames through several detectors; the CSVs and the
+// report come out with one row per detector, and two identical detectors score identically (they
+// see exactly the same frames). Skips when the simulator or the Canny detector plugin is not built.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include <safeland/testing/stage_harness.hpp>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') fields.back() += '"', ++i;
+      else if (c == '"') quoted = false;
+      else fields.back() += c;
+    } else if (c == '"') quoted = true;
+    else if (c == ',') fields.emplace_back();
+    else fields.back() += c;
+  }
+  return fields;
+}
+
+/// Rows of a CSV file as column name -> value.
+std::vector<std::map<std::string, std::string>> readCsv(const fs::path& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::vector<std::map<std::string, std::string>> rows;
+  if (!std::getline(in, line)) return rows;
+  const auto header = splitCsv(line);
+  while (std::getline(in, line)) {
+    const auto fields = splitCsv(line);
+    std::map<std::string, std::string> row;
+    for (std::size_t i = 0; i < header.size() && i < fields.size(); ++i) row[header[i]] = fields[i];
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+int runTool(const std::string& args, const fs::path& log) {
+  const std::string cmd = std::string("'") + SAFELAND_COMPARE_TOOL + "' " + args + " > '" + log.string() + "' 2>&1";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string slurp(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+bool available(const std::string& type_id) {
+  const auto types = safeland::testing::StageHarness::availableTypes();
+  return std::find(types.begin(), types.end(), type_id) != types.end();
+}
+
+class CompareTool : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("safeland_compare_tool_" + std::to_string(getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F(CompareTool, MissingPipelineIsAConfigurationError) {
+  EXPECT_EQ(runTool("'" + (dir_ / "nope.yaml").string() + "' --out '" + (dir_ / "out").string() + "'", dir_ / "log.txt"), 2);
+  EXPECT_NE(slurp(dir_ / "log.txt").find("cannot open pipeline file"), std::string::npos) << slurp(dir_ / "log.txt");
+}
+
+TEST_F(CompareTool, ScoresEveryDetectorOnTheSameSimulatedFrames) {
+  if (!available("safeland.source.sim_scene") || !available("safeland.detector.canny_plz"))
+    GTEST_SKIP() << "sim_scene or canny_plz plugin not built";
+  // Three Canny instances: defaults twice, and a 0.5 m safety margin; plus the depth detectors when
+  // they are built.
+  std::string yaml = "schema_version: 1\nstages:\n"
+                     "  camera:\n    plugin: safeland.source.sim_scene\n"
+                     "    params: {scenario: '" + std::string(SAFELAND_SOURCE_DIR) + "/configs/scenarios/rural.yaml', seed: 3, fps: 10,"
+                     " render_scale: 0.25, ground_m_per_px: 0.1, control: script}\n"
+                     "  canny:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n"
+                     "  canny_twin:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n"
+                     "  canny_margin:\n    plugin: safeland.detector.canny_plz\n    params: {margin_m: 0.5}\n    inputs: {frame: camera.frame}\n";
+  std::vector<std::string> names = {"canny", "canny_twin", "canny_margin"};
+  for (const char* extra : {"depth_grid", "plane_fit"}) {
+    if (!available(std::string("safeland.detector.") + extra)) continue;
+    yaml += std::string("  ") + extra + ":\n    plugin: safeland.detector." + extra + "\n    inputs: {frame: camera.frame}\n";
+    names.push_back(extra);
+  }
+  const fs::path pipeline = dir_ / "compare.yaml";
+  std::ofstream(pipeline) << yaml;
+  const fs::path out = dir_ / "out";
+  const int frames = 4;
+  ASSERT_EQ(runTool("'" + pipeline.string() + "' --out '" + out.string() + "' --max-frames " + std::to_string(frames) + " --quiet", dir_ / "log.txt"), 0)
+      << slurp(dir_ / "log.txt");
+
+  const auto rows = readCsv(out / "compare.csv");
+  ASSERT_EQ(rows.size(), names.size());
+  std::map<std::string, std::map<std::string, std::string>> by_name;
+  for (const auto& r : rows) by_name[r.at("detector")] = r;
+  for (const auto& name : names) {
+    ASSERT_TRUE(by_name.count(name)) << name;
+    const auto& r = by_name[name];
+    EXPECT_EQ(r.at("frames"), std::to_string(frames)) << name;
+    EXPECT_EQ(r.at("failures"), "0") << name;
+    EXPECT_EQ(r.at("scored_frames"), std::to_string(frames)) << name;
+    EXPECT_GT(std::stod(r.at("latency_median_ms")), 0.0) << name;
+    EXPECT_GE(std::stod(r.at("latency_p99_ms")), std::stod(r.at("latency_median_ms"))) << name;
+    EXPECT_GT(std::stoll(r.at("gt_regions")), 0) << name;
+    // The same frames for every detector: the same ground-truth regions.
+    EXPECT_EQ(r.at("gt_regions"), by_name["canny"].at("gt_regions")) << name;
+  }
+  // The Canny detector finds zones on the open rural fields, mostly on free ground.
+  const auto& canny = by_name["canny"];
+  ASSERT_GT(std::stoll(canny.at("zones")), 0);
+  EXPECT_GT(std::stod(canny.at("precision")), 0.5);
+  EXPECT_LE(std::stod(canny.at("precision")), 1.0);
+  // Two instances with the same parameters see exactly the same frames: identical accuracy.
+  const auto& twin = by_name["canny_twin"];
+  for (const char* column : {"zones", "precision", "clean_zone_rate", "regions_recalled", "recall", "recall_area", "diameter_bias_m",
+                             "diameter_error_mean_pct", "area_error_mean_pct", "zones_on_obstacle"})
+    EXPECT_EQ(twin.at(column), canny.at(column)) << column;
+  // A 0.5 m margin makes different zones: the row says so and its numbers are its own.
+  const auto& margin = by_name["canny_margin"];
+  EXPECT_EQ(margin.at("params"), "margin_m: 0.5");
+  EXPECT_NE(margin.at("zones"), canny.at("zones"));
+
+  const auto per_frame = readCsv(out / "compare_frames.csv");
+  EXPECT_EQ(per_frame.size(), frames * names.size());
+  const std::string html = slurp(out / "compare.html");
+  for (const auto& name : names) EXPECT_NE(html.find("<tr data-detector=\"" + name + "\">"), std::string::npos) << name;
+  EXPECT_NE(html.find("data:image/jpeg;base64,"), std::string::npos);  // the sample frame
+}
+
+TEST_F(CompareTool, RejectsAPipelineWithoutDetectors) {
+  if (!available("safeland.source.sim_scene")) GTEST_SKIP() << "sim_scene plugin not built";
+  const fs::path pipeline = dir_ / "nodetector.yaml";
+  std::ofstream(pipeline) << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n"
+                             "    params: {render_scale: 0.1, ground_m_per_px: 0.2}\n";
+  EXPECT_EQ(runTool("'" + pipeline.string() + "' --out '" + (dir_ / "out").string() + "'", dir_ / "log.txt"), 2);
+  EXPECT_NE(slurp(dir_ / "log.txt").find("no detector stage"), std::string::npos) << slurp(dir_ / "log.txt");
+}

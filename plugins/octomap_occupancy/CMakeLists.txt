@@ -25,6 +25,11 @@ if(SAFELAND_BUILD_TESTS)
   target_include_directories(octomap_occupancy_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
   target_include_directories(octomap_occupancy_test PRIVATE ${SAFELAND_OCCUPANCY_TEST_SHARED})
   add_dependencies(octomap_occupancy_test safeland_plugin_octomap_occupancy)
+  # Both occupancy plugins over the simulator, swapped in the pipeline YAML. It needs the sim_scene
+  # plugin (plugins/sim_scene, built by a full build; configured after this folder, so no
+  # dependency is declared) and skips when it is not there.
+  safeland_add_plugin_test(NAME occupancy_pipeline_test SOURCES tests/occupancy_pipeline_test.cpp)
+  add_dependencies(occupancy_pipeline_test safeland_plugin_octomap_occupancy safeland_plugin_quadrant_grid)
 endif()
 if(SAFELAND_BUILD_BENCHMARKS)
   safeland_add_benchmark(NAME octomap_occupancy_bench SOURCES bench/octomap_occupancy_bench.cpp

@@ -334,8 +334,11 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       below_why = rangefinder ? "map and range finder agree" : "map only";
     }
 
-    // Highest obstacle: over every zone's footprint when zones are wired and present, else the column.
+    // Highest obstacle: over every zone's footprint when zones are wired and present, else (as
+    // quadrant_grid) over the occupied sectors and the descent column.
     double highest = column_top;
+    for (size_t i = 0; i < n_cells; ++i)
+      if (result.cells[i].state == CellState::kOccupied) highest = std::max(highest, cell_top_[i]);
     if (zones && !zones->empty()) {
       highest = 0.0;
       why_ += "zones";

@@ -262,10 +262,17 @@ TEST(OctomapOccupancy, HighestObstacleInZoneFootprint) {
   ASSERT_TRUE(stage->evaluate(f, &zones, r).isOk());
   EXPECT_EQ(r.highest_obstacle_m, 0.0);
   EXPECT_EQ(r.below, CellState::kFree);
-  // Without zones the column is the area looked at.
+  // Without zones the area looked at is the column and the occupied sectors (as quadrant_grid):
+  // the box (1 m^2 of the right sectors' 23 m^2) is below the 5 % that makes a sector occupied.
   f.time_s = 0.2;
   ASSERT_TRUE(stage->evaluate(f, nullptr, r).isOk());
+  for (const auto& c : r.cells) EXPECT_EQ(c.state, CellState::kFree);
   EXPECT_EQ(r.highest_obstacle_m, 0.0);
+  auto coarse = makeStage({{"occupied_fraction", 0.01}});
+  ASSERT_TRUE(coarse->evaluate(f, nullptr, r).isOk());
+  EXPECT_EQ(r.cells[1].state, CellState::kOccupied);
+  EXPECT_GE(r.highest_obstacle_m, 3.0 - 1e-3);
+  EXPECT_LE(r.highest_obstacle_m, 3.0 + kRes + 1e-3);
 }
 
 TEST(OctomapOccupancy, SavesABtFileOctomapCanRead) {

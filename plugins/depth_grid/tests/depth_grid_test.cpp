@@ -1,0 +1,143 @@
+// Tests of safeland.detector.depth_grid through the real plugin loader, on exact synthetic depth.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include <safeland/testing/stage_harness.hpp>
+
+#include "depth_scene.hpp"
+
+namespace {
+
+using safeland::DetectorStage;
+using safeland::ZoneList;
+using safeland::synth::DepthBox;
+using safeland::synth::DepthScene;
+using safeland::testing::StageHarness;
+
+std::shared_ptr<DetectorStage> makeDetector(const std::map<std::string, safeland::ParamValue>& p = {}) {
+  return StageHarness::create<DetectorStage>("safeland.detector.depth_grid", p);
+}
+
+void expectFinite(const safeland::LandingZone& z) {
+  for (double v : {z.center_px.x, z.center_px.y, z.radius_px, z.center_ground_m.x, z.center_ground_m.y, z.diameter_m,
+                   z.area_m2, z.score})
+    EXPECT_TRUE(std::isfinite(v));
+}
+
+// Distance from a point to an axis-aligned box footprint (0 inside).
+double boxDistance(double x, double y, const DepthBox& b) {
+  const double dx = std::max({b.x0_m - x, 0.0, x - b.x1_m}), dy = std::max({b.y0_m - y, 0.0, y - b.y1_m});
+  return std::hypot(dx, dy);
+}
+
+// 16 x 12 m of flat ground: the largest zone spans the short side of the footprint.
+TEST(DepthGrid, FlatGroundGivesFootprintSizedZone) {
+  DepthScene scene;  // 320x240, fx 200, 10 m: 16 x 12 m, 0.05 m/px
+  auto det = makeDetector();
+  ZoneList zones;
+  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
+  ASSERT_FALSE(zones.empty());
+  // The grid covers the footprint (12 m, 48 cells); a circle of cells keeps half a cell from the
+  // grid edge: 12 m - 0.25 m, within one cell.
+  EXPECT_NEAR(zones.front().diameter_m, 11.75, 0.25);
+  EXPECT_NEAR(zones.front().area_m2, M_PI * 0.25 * zones.front().diameter_m * zones.front().diameter_m, 1e-9);
+  EXPECT_NEAR(zones.front().center_ground_m.y, 0.0, 0.25);
+  // Image and ground geometry agree: radius_px = radius_m * f / H.
+  EXPECT_NEAR(zones.front().radius_px, 0.5 * zones.front().diameter_m * 200.0 / 10.0, 1e-6);
+  for (const auto& z : zones) expectFinite(z);
+}
+
+// A 1 m box and a 30 deg slope: zones keep off both.
+TEST(DepthGrid, ZonesAvoidBoxAndSteepSlope) {
+  DepthScene scene;
+  scene.boxes.push_back({2.0, -1.0, 4.0, 1.0, 1.0});
+  scene.slope_start_x_m = -4.0;
+  scene.slope_deg = 30.0;
+  auto det = makeDetector({{"max_zones", 0LL}});
+  ZoneList zones;
+  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
+  ASSERT_FALSE(zones.empty());
+  for (const auto& z : zones) {
+    expectFinite(z);
+    const double r = 0.5 * z.diameter_m;
+    // Cells straddling the box edge are steps; a zone keeps half a cell from their centres, i.e.
+    // it may touch the box footprint but not enter it.
+    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), r - 1e-6)
+        << "zone at " << z.center_ground_m.x << "," << z.center_ground_m.y << " r " << r;
+    // The slope starts at x = -4 m; the cell containing the kink may be flat enough.
+    EXPECT_GE(z.center_ground_m.x - r, -4.0 - 0.25) << "zone on the slope at x " << z.center_ground_m.x;
+  }
+}
+
+// A gentle 8 deg incline over the left half is landable (as flat ground); a 30 deg one is not,
+// so the largest zone must fit in the flat right half (8 m wide).
+TEST(DepthGrid, GentleSlopeLandableSteepSlopeNot) {
+  DepthScene scene;
+  scene.slope_start_x_m = 0.0;
+  scene.slope_deg = 8.0;
+  auto det = makeDetector();
+  ZoneList gentle, steep;
+  ASSERT_TRUE(det->detect(scene.frame(), gentle).isOk());
+  scene.slope_deg = 30.0;
+  ASSERT_TRUE(det->detect(scene.frame(), steep).isOk());
+  ASSERT_FALSE(gentle.empty());
+  ASSERT_FALSE(steep.empty());
+  EXPECT_NEAR(gentle.front().diameter_m, 11.75, 0.25);
+  EXPECT_LE(steep.front().diameter_m, 8.0);
+  EXPECT_GE(steep.front().center_ground_m.x - 0.5 * steep.front().diameter_m, -0.25);
+}
+
+// Sensor noise and 30 % missing depth: zones remain, nothing non-finite leaks out.
+TEST(DepthGrid, NoisyDepthWithHoles) {
+  DepthScene scene;
+  scene.boxes.push_back({-1.0, -1.0, 1.0, 1.0, 0.6});
+  scene.noise_m = 0.03;
+  scene.nan_fraction = 0.3;
+  auto det = makeDetector({{"max_zones", 0LL}});
+  ZoneList zones;
+  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
+  ASSERT_FALSE(zones.empty());
+  for (const auto& z : zones) {
+    expectFinite(z);
+    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), 0.5 * z.diameter_m - 1e-6);
+  }
+}
+
+TEST(DepthGrid, RejectsInvalidInput) {
+  auto det = makeDetector();
+  DepthScene scene;
+  scene.width_px = 64;
+  scene.height_px = 48;
+  scene.fx_px = 40.0;
+  safeland::Frame good = scene.frame();
+  ZoneList zones;
+  ASSERT_TRUE(det->detect(good, zones).isOk());
+
+  safeland::Frame no_depth = good;
+  no_depth.depth_m = cv::Mat();
+  auto st = det->detect(no_depth, zones);
+  EXPECT_EQ(st.code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_NE(st.message().find("depth"), std::string::npos);
+
+  safeland::Frame all_nan = good;
+  all_nan.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(std::nan("")));
+  EXPECT_EQ(det->detect(all_nan, zones).code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_TRUE(zones.empty());
+
+  safeland::Frame zeros = good;
+  zeros.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(0.0));
+  EXPECT_EQ(det->detect(zeros, zones).code(), safeland::Status::Code::kInvalidInput);
+
+  safeland::Frame wrong_type = good;
+  good.depth_m.convertTo(wrong_type.depth_m, CV_64F);
+  EXPECT_EQ(det->detect(wrong_type, zones).code(), safeland::Status::Code::kInvalidInput);
+
+  safeland::Frame bad_k = good;
+  bad_k.intrinsics.fx_px = -1.0;
+  EXPECT_EQ(det->detect(bad_k, zones).code(), safeland::Status::Code::kInvalidInput);
+
+  EXPECT_THROW(makeDetector({{"neighbourhood_cells", 10LL}}), std::runtime_error);
+}
+
+}  // namespace

@@ -63,6 +63,7 @@ Status TruthAnalysis::analyse(const GroundTruth& truth, double min_region_m2) {
 }
 
 double TruthAnalysis::freeRadiusPx(Vec2 p) const {
+  if (!std::isfinite(p.x) || !std::isfinite(p.y)) return 0.0;
   const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
   if (dist_.empty() || x < 0 || y < 0 || x >= free_.cols || y >= free_.rows) return 0.0;
   return std::max(0.0, static_cast<double>(dist_.at<float>(y + 1, x + 1)) - 0.5);
@@ -174,7 +175,7 @@ void DetectorAccumulator::add(double latency_ms, bool failed, const FrameScore* 
   recalled_area_m2_ += score->recalled_area_m2;
   for (const auto& o : score->outcomes) {
     if (o.free_fraction >= kCleanFreeFraction) ++clean_zones_;
-    if (!(o.gt_diameter_m > 0.0)) {
+    if (!(o.gt_diameter_m > 0.0) || !std::isfinite(o.diameter_m) || !std::isfinite(o.area_m2)) {
       ++on_obstacle_;
       continue;
     }

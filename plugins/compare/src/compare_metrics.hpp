@@ -109,7 +109,7 @@ struct DetectorSummary {
   double recall = kNaN;
   double recall_area = kNaN;       ///< recalled region area / region area
   long long sized_zones = 0;       ///< zones whose centre is free (size errors are over these)
-  long long zones_on_obstacle = 0; ///< zones whose centre is not free
+  long long zones_on_obstacle = 0; ///< zones whose centre is not free (or whose size is not a number)
   double diameter_error_mean_pct = kNaN;    ///< mean |D - D_gt| / D_gt
   double diameter_error_median_pct = kNaN;
   double diameter_bias_m = kNaN;            ///< mean D - D_gt (positive = larger than the free space)

@@ -251,3 +251,25 @@ TEST(CompareMetrics, RejectsUnusableTruth) {
   t = makeTruth(cv::Mat(10, 10, CV_32FC1, cv::Scalar(1)), 0.1);
   EXPECT_EQ(a.analyse(t, 3.0).code(), Status::Code::kInvalidInput);
 }
+
+TEST(CompareMetrics, BrokenZonesAreScoredAsUnusableNotCrashes) {
+  cv::Mat mask(100, 100, CV_8UC1, cv::Scalar(255));
+  TruthAnalysis a;
+  ASSERT_TRUE(a.analyse(makeTruth(mask, 0.05), 3.0).isOk());
+  ZoneScorer scorer;
+  FrameScore s;
+  LandingZone nan_centre = zone(std::nan(""), 50, 10, 0.05);
+  LandingZone nan_size = zone(50, 50, 10, 0.05);
+  nan_size.diameter_m = std::nan("");
+  LandingZone zero_radius = zone(50, 50, 0, 0.05);
+  scorer.score(a, {nan_centre, nan_size, zero_radius}, s);
+  EXPECT_EQ(s.zones, 3);
+  EXPECT_EQ(s.outcomes[0].free_fraction, 0.0);
+  EXPECT_EQ(s.outcomes[0].gt_diameter_m, 0.0);
+  DetectorAccumulator acc;
+  acc.add(1.0, false, &s);
+  const DetectorSummary sum = acc.summary();
+  EXPECT_EQ(sum.zones_on_obstacle, 2);  // the NaN centre and the NaN size
+  EXPECT_EQ(sum.sized_zones, 1);        // the zero-radius zone at a free centre
+  EXPECT_TRUE(std::isfinite(sum.diameter_error_mean_pct));
+}

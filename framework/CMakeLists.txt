@@ -32,6 +32,16 @@ set_target_properties(safeland_testing PROPERTIES EXPORT_NAME testing)
 add_library(safeland_tools INTERFACE)
 add_library(safeland::tools ALIAS safeland_tools)
 target_link_libraries(safeland_tools INTERFACE safeland_framework safeland_testing CLI11::CLI11 spdlog::spdlog fmt::fmt)
+set_target_properties(safeland_tools PROPERTIES EXPORT_NAME tools)
+
+# Installed for plugin authors: the public headers, the framework library, the harness and the
+# tools' link interface. The export set and the CMake package are made in sdk/CMakeLists.txt.
+install(DIRECTORY include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS safeland_framework safeland_testing safeland_tools EXPORT safelandTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_executable(safeland cli/main.cpp)
 target_link_libraries(safeland PRIVATE safeland_tools opencv_imgcodecs)

@@ -6,6 +6,6 @@ scripts/setup.sh "$@"
 build_dir=build
 if [ "${1:-}" = "--sanitize" ]; then
   build_dir=build-asan
-  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 fi
 ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" --timeout 600

@@ -18,6 +18,13 @@ namespace {
 
 constexpr int kSchemaVersion = 1;
 
+// Decode a scalar without exceptions. (Note for yaml-cpp users: `it->second` on a map iterator is a
+// member of a temporary; keep a copy of the Node, never a reference, or ASan reports use-after-scope.)
+template <typename T>
+bool decode(const YAML::Node& node, T& out) {
+  return node.IsScalar() && YAML::convert<T>::decode(node, out);
+}
+
 struct Wire {
   std::string port;
   std::string stream;
@@ -78,13 +85,11 @@ class Parser {
     bool have_version = false, have_stages = false;
     for (auto it = root.begin(); it != root.end(); ++it) {
       const std::string key = it->first.Scalar();
-      const YAML::Node& value = it->second;
+      const YAML::Node value = it->second;  // a copy: it-> yields a temporary
       if (key == "schema_version") {
         have_version = true;
         int version = 0;
-        try {
-          version = value.as<int>();
-        } catch (const YAML::Exception&) {
+        if (!decode(value, version)) {
           error(at(value), "schema_version must be an integer");
           continue;
         }
@@ -144,14 +149,14 @@ class Parser {
       stage.where = at(it->first);
       if (stage.name.empty() || stage.name.find_first_of(". =") != std::string::npos)
         error(stage.where, fmt::format("stage name '{}' must be non-empty and contain no '.', ' ' or '='", stage.name));
-      const YAML::Node& block = it->second;
+      const YAML::Node block = it->second;
       if (!block.IsMap()) {
         error(at(block), fmt::format("stage '{}' must be a mapping with at least 'plugin:'", stage.name));
         continue;
       }
       for (auto kv = block.begin(); kv != block.end(); ++kv) {
         const std::string key = kv->first.Scalar();
-        const YAML::Node& value = kv->second;
+        const YAML::Node value = kv->second;
         if (key == "plugin") {
           if (!value.IsScalar()) error(at(value), "plugin must be a type id such as safeland.detector.canny_plz");
           else {
@@ -225,21 +230,22 @@ void applyOverrides(const std::vector<std::string>& overrides, std::vector<RawSt
 std::string convertParam(const ParamSpec& spec, const RawParam& raw, ParamValue& out) {
   const YAML::Node& node = raw.value;
   if (!node.IsScalar()) return fmt::format("expected a {} value, got a {}", toString(spec.type), node.IsSequence() ? "list" : node.IsMap() ? "mapping" : "null");
-  try {
-    switch (spec.type) {
-      case ParamType::kBool: out = node.as<bool>(); break;
-      case ParamType::kInt: out = node.as<long long>(); break;
-      case ParamType::kDouble: out = node.as<double>(); break;
-      case ParamType::kString: out = node.Scalar(); break;
-      case ParamType::kPath: {
-        fs::path p = node.Scalar();
-        out = p.empty() || p.is_absolute() ? p.string() : (fs::path(raw.base_dir) / p).lexically_normal().string();
-        break;
-      }
+  bool b = false;
+  long long i = 0;
+  double d = 0.0;
+  bool decoded = true;
+  switch (spec.type) {
+    case ParamType::kBool: decoded = decode(node, b), out = b; break;
+    case ParamType::kInt: decoded = decode(node, i), out = i; break;
+    case ParamType::kDouble: decoded = decode(node, d), out = d; break;
+    case ParamType::kString: out = node.Scalar(); break;
+    case ParamType::kPath: {
+      fs::path p = node.Scalar();
+      out = p.empty() || p.is_absolute() ? p.string() : (fs::path(raw.base_dir) / p).lexically_normal().string();
+      break;
     }
-  } catch (const YAML::Exception&) {
-    return fmt::format("'{}' is not a valid {}", node.Scalar(), toString(spec.type));
   }
+  if (!decoded) return fmt::format("'{}' is not a valid {}", node.Scalar(), toString(spec.type));
   return checkParamValue(spec, out);
 }
 

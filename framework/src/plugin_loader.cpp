@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <filesystem>
 
+#include <dlfcn.h>
+
 #include <fmt/format.h>
 
 
@@ -63,7 +65,11 @@ Status PluginLoader::loadLibrary(const std::string& path) {
   if (!fs::exists(path, exists_error)) return Status::error(fmt::format("plugin library {}: no such file", path));
   auto library = std::make_shared<boost::dll::shared_library>();
   std::error_code ec;
-  library->load(path, boost::dll::load_mode::rtld_now | boost::dll::load_mode::rtld_local, ec);
+  // RTLD_NODELETE: a plugin's code stays mapped until the process ends, even after the last
+  // object and handle are gone, so late destructors (static data, exception objects) and leak
+  // reports can still reach it.
+  const auto mode = static_cast<boost::dll::load_mode::type>(RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+  library->load(path, mode, ec);
   if (ec) return Status::error(fmt::format("plugin library {}: cannot be loaded: {}", path, ec.message()));
   if (!library->has("safeland_plugin_abi") || !library->has("safeland_plugin_register"))
     return Status::error(fmt::format("plugin library {}: not a safeland plugin (no SAFELAND_PLUGIN export)", path));

@@ -343,7 +343,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       highest = 0.0;
       why_ += "zones";
       for (const safeland::LandingZone& z : *zones) {
-        const double radius = 0.5 * z.diameter_m;
+        // Zones larger than 200 m across are clipped (they would only make the raster huge).
+        const double radius = std::min(0.5 * z.diameter_m, 100.0);
         if (!(radius > 0.0) || !std::isfinite(z.center_ground_m.x) || !std::isfinite(z.center_ground_m.y)) continue;
         const double zr = radius + 0.5 * resolution_m_;
         rasterize(z.center_ground_m.x - zr, z.center_ground_m.y - zr, z.center_ground_m.x + zr,
@@ -364,8 +365,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       why_ += "; ";
     }
 
-    std::snprintf(text, sizeof(text), "map %zu leaves, obstacle above %.2f m; %d occupied, %d unknown of %d sectors; below %s: ",
-                  tree_->getNumLeafNodes(), threshold_m_, occupied, unknown, rows_ * cols_, safeland::toString(result.below));
+    std::snprintf(text, sizeof(text), "map %zu nodes, obstacle above %.2f m; %d occupied, %d unknown of %d sectors; below %s: ",
+                  tree_->size(), threshold_m_, occupied, unknown, rows_ * cols_, safeland::toString(result.below));
     why_ += text;
     why_ += below_why;
     safeland::occupancy::computeGuidance(result, dirs_cam_, yaw, steer_mode_, why_);
@@ -400,6 +401,11 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         !std::isfinite(veh.yaw_rad))
       return Status::invalidInput("vehicle pose is not finite");
     if (!(veh.position_m.z > 0.0)) return Status::invalidInput("vehicle height above ground is not positive");
+    // OctoMap keys cover +-32768 voxels around the origin; keep the footprint well inside.
+    const double reach_m = 0.5 * 32768.0 * resolution_m_;
+    if (std::fabs(veh.position_m.x) > reach_m || std::fabs(veh.position_m.y) > reach_m ||
+        veh.position_m.z > 0.25 * reach_m)
+      return Status::invalidInput("vehicle position is outside the map's range (+-" + std::to_string(reach_m) + " m)");
     if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
     if (std::isfinite(last_time_s_) && frame.time_s < last_time_s_)
       return Status::invalidInput("time went backwards (" + std::to_string(frame.time_s) + " s after " +

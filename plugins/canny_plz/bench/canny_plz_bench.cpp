@@ -126,6 +126,19 @@ void BM_Baseline(benchmark::State& state) {
   state.SetLabel(f.name + ", " + std::to_string(zones.size()) + " zones");
 }
 
+/// The part both share: grayscale conversion and Canny, for reference.
+void BM_GrayCannyOnly(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const auto& f = frames()[state.range(0)];
+  cv::Mat gray, edges;
+  for (auto _ : state) {
+    cv::cvtColor(f.frame.image_bgr, gray, cv::COLOR_BGR2GRAY);
+    cv::Canny(gray, edges, 50, 150);
+    benchmark::DoNotOptimize(edges.data);
+  }
+  state.SetLabel(f.name);
+}
+
 /// Captures the mean real time per benchmark for the ratio printed at the end.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
@@ -176,6 +189,7 @@ int compareZones() {
 }  // namespace
 
 BENCHMARK(BM_CannyPlz)->ArgsProduct({{0, 1}, {1, 0}})->ArgNames({"frame", "subpixel"})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GrayCannyOnly)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Baseline)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {

@@ -95,9 +95,6 @@ class PlzEngine {
 
   cv::Mat blurred_, edges_, coarse_, coarse_dt_;
   int width_ = 0, height_ = 0, bw_ = 0, bh_ = 0;
-  std::vector<int> block_start_;    // CSR over interior blocks (bw_ * bh_ + 1)
-  std::vector<std::int32_t> edge_xy_;  // packed (x, y) pairs, grouped by block
-  std::vector<std::int32_t> points_;   // scratch: (x, y, block) triples
   std::vector<std::int32_t> ring_x_, ring_y_;
   std::vector<Candidate> heap_;
   std::vector<double> sub_x_, sub_y_;
@@ -107,60 +104,26 @@ class PlzEngine {
 void PlzEngine::buildBlocks() {
   bw_ = (width_ + kBlock - 1) / kBlock;
   bh_ = (height_ + kBlock - 1) / kBlock;
-  const int nblocks = bw_ * bh_;
-  block_start_.assign(nblocks + 1, 0);
-  points_.clear();
-  for (int y = 0; y < height_; ++y) {
-    const std::uint8_t* row = edges_.ptr<std::uint8_t>(y);
-    const int brow = (y / kBlock) * bw_;
-    int x = 0;
-    // Skip zero runs eight pixels at a time: most of the image has no edge.
-    for (; x + 8 <= width_; x += 8) {
-      std::uint64_t word;
-      std::memcpy(&word, row + x, 8);
-      if (word == 0) continue;
-      for (int i = 0; i < 8; ++i) {
-        if (row[x + i]) {
-          const int b = brow + (x + i) / kBlock;
-          points_.push_back(x + i);
-          points_.push_back(y);
-          points_.push_back(b);
-          ++block_start_[b + 1];
-        }
-      }
-    }
-    for (; x < width_; ++x) {
-      if (row[x]) {
-        const int b = brow + x / kBlock;
-        points_.push_back(x);
-        points_.push_back(y);
-        points_.push_back(b);
-        ++block_start_[b + 1];
-      }
-    }
-  }
-  for (int b = 0; b < nblocks; ++b) block_start_[b + 1] += block_start_[b];
-  edge_xy_.resize(2 * static_cast<size_t>(block_start_[nblocks]));
-  std::vector<int>& fill = ring_x_;  // reuse as scratch cursor
-  fill.assign(block_start_.begin(), block_start_.end() - 1);
-  for (size_t i = 0; i < points_.size(); i += 3) {
-    const int slot = fill[points_[i + 2]]++;
-    edge_xy_[2 * slot] = points_[i];
-    edge_xy_[2 * slot + 1] = points_[i + 1];
-  }
-  // Coarse mask with a one-block obstacle frame (the image border bounds free space). A partial
-  // block at the right or bottom holds the border pixel (u = W or v = H) and is an obstacle.
+  // Coarse mask with a one-block obstacle frame (the image border bounds free space). A block is
+  // an obstacle when any of its pixels is an edge (OR of four rows, four bytes at a time); a
+  // partial block at the right or bottom holds the border pixel (u = W or v = H): obstacle too.
   coarse_.create(bh_ + 2, bw_ + 2, CV_8UC1);
   coarse_.setTo(0);
-  const bool partial_x = width_ % kBlock != 0;
-  const bool partial_y = height_ % kBlock != 0;
+  const int full_bw = width_ / kBlock;
   for (int by = 0; by < bh_; ++by) {
-    std::uint8_t* row = coarse_.ptr<std::uint8_t>(by + 1);
-    for (int bx = 0; bx < bw_; ++bx) {
-      const int b = by * bw_ + bx;
-      const bool obstacle = block_start_[b + 1] > block_start_[b] || (partial_x && bx == bw_ - 1) ||
-                            (partial_y && by == bh_ - 1);
-      row[bx + 1] = obstacle ? 0 : 255;
+    std::uint8_t* out = coarse_.ptr<std::uint8_t>(by + 1) + 1;
+    if ((by + 1) * kBlock > height_) break;  // partial last block row stays obstacle
+    const std::uint8_t* r0 = edges_.ptr<std::uint8_t>(by * kBlock);
+    const std::uint8_t* r1 = edges_.ptr<std::uint8_t>(by * kBlock + 1);
+    const std::uint8_t* r2 = edges_.ptr<std::uint8_t>(by * kBlock + 2);
+    const std::uint8_t* r3 = edges_.ptr<std::uint8_t>(by * kBlock + 3);
+    for (int bx = 0; bx < full_bw; ++bx) {
+      std::uint32_t a, b, c, d;
+      std::memcpy(&a, r0 + kBlock * bx, 4);
+      std::memcpy(&b, r1 + kBlock * bx, 4);
+      std::memcpy(&c, r2 + kBlock * bx, 4);
+      std::memcpy(&d, r3 + kBlock * bx, 4);
+      out[bx] = (a | b | c | d) ? 0 : 255;
     }
   }
 }
@@ -178,16 +141,18 @@ void PlzEngine::gatherRing(int bx, int by, double reach_px) {
   const int r = static_cast<int>(std::ceil(reach_blocks));
   for (int j = std::max(0, by - r); j <= std::min(bh_ - 1, by + r); ++j) {
     for (int i = std::max(0, bx - r); i <= std::min(bw_ - 1, bx + r); ++i) {
-      const int b = j * bw_ + i;
-      if (block_start_[b + 1] == block_start_[b]) continue;
+      if (coarse_.at<std::uint8_t>(j + 1, i + 1)) continue;  // free block: no edge inside
       const double db2 = double(i - bx) * (i - bx) + double(j - by) * (j - by);
       if (db2 < inner2 || db2 > reach_blocks * reach_blocks) continue;
-      for (int k = block_start_[b]; k < block_start_[b + 1]; ++k) {
-        const int x = edge_xy_[2 * k], y = edge_xy_[2 * k + 1];
-        const double dx = x - cx, dy = y - cy;
-        if (dx * dx + dy * dy <= reach2) {
-          ring_x_.push_back(x);
-          ring_y_.push_back(y);
+      for (int y = j * kBlock; y < std::min(height_, (j + 1) * kBlock); ++y) {
+        const std::uint8_t* row = edges_.ptr<std::uint8_t>(y);
+        for (int x = i * kBlock; x < std::min(width_, (i + 1) * kBlock); ++x) {
+          if (!row[x]) continue;
+          const double dx = x - cx, dy = y - cy;
+          if (dx * dx + dy * dy <= reach2) {
+            ring_x_.push_back(x);
+            ring_y_.push_back(y);
+          }
         }
       }
     }

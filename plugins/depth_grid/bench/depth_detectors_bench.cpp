@@ -1,0 +1,55 @@
+// Speed of the depth-based detectors (safeland.detector.depth_grid, safeland.detector.plane_fit)
+// on one 1280x720 depth frame (10 m up, fx 1000 px: 12.8 x 7.2 m footprint, a 1 m box, a 30 deg
+// slope, 2 cm depth noise, 5 % holes), one core.
+#include <benchmark/benchmark.h>
+#include <opencv2/core.hpp>
+
+#include <safeland/testing/stage_harness.hpp>
+
+#include "depth_scene.hpp"
+
+namespace {
+
+const safeland::Frame& benchFrame() {
+  static const safeland::Frame frame = [] {
+    safeland::synth::DepthScene s;
+    s.width_px = 1280;
+    s.height_px = 720;
+    s.fx_px = 1000.0;
+    s.height_m = 10.0;
+    s.boxes.push_back({1.0, -1.0, 3.0, 1.0, 1.0});
+    s.slope_start_x_m = -4.0;
+    s.slope_deg = 30.0;
+    s.noise_m = 0.02;
+    s.nan_fraction = 0.05;
+    return s.frame();
+  }();
+  return frame;
+}
+
+void run(benchmark::State& state, const char* type) {
+  cv::setNumThreads(1);
+  std::shared_ptr<safeland::DetectorStage> det;
+  try {
+    det = safeland::testing::StageHarness::create<safeland::DetectorStage>(type);
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+    return;
+  }
+  const safeland::Frame& f = benchFrame();
+  safeland::ZoneList zones;
+  for (auto _ : state) {
+    zones.clear();
+    benchmark::DoNotOptimize(det->detect(f, zones));
+  }
+  state.SetLabel(std::to_string(zones.size()) + " zones");
+}
+
+void BM_DepthGrid(benchmark::State& state) { run(state, "safeland.detector.depth_grid"); }
+void BM_PlaneFit(benchmark::State& state) { run(state, "safeland.detector.plane_fit"); }
+
+}  // namespace
+
+BENCHMARK(BM_DepthGrid)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PlaneFit)->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();

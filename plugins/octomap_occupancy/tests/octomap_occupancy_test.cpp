@@ -2,6 +2,7 @@
 // see synthetic_depth.hpp) and on real sensor depth; the saved .bt map is read back with OctoMap.
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 
@@ -304,6 +305,13 @@ TEST(OctomapOccupancy, SavesABtFileOctomapCanRead) {
   ASSERT_NE(air, nullptr);
   EXPECT_FALSE(tree.isNodeOccupied(air));
   EXPECT_EQ(tree.search(50.0, 50.0, 1.0), nullptr);
+  // OctoMap's own command-line tool reads it too (octomap-tools, when installed).
+  if (std::system("command -v convert_octree > /dev/null 2>&1") == 0) {
+    const std::string ot = path + ".ot";
+    EXPECT_EQ(std::system(("convert_octree '" + path + "' '" + ot + "' > /dev/null 2>&1").c_str()), 0);
+    EXPECT_GT(std::filesystem::file_size(ot), 100u);
+    std::filesystem::remove(ot);
+  }
   std::filesystem::remove(path);
 
   // Periodic saving.

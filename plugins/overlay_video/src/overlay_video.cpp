@@ -349,7 +349,8 @@ class OverlayVideo final : public SinkStage {
       cv::rectangle(canvas_, rect, freest ? kGuidance : kWhite, freest ? thick_ + 2 : 1);
       if (std::isfinite(cell.mean_depth_m)) std::snprintf(text, sizeof text, "%s %.1f m obst %.0f%%", toString(cell.state), cell.mean_depth_m, 100.0 * cell.obstacle_fraction);
       else std::snprintf(text, sizeof text, "%s", toString(cell.state));
-      drawLabel(text, {rect.x + text_margin_, rect.y + rect.height - text_margin_}, kWhite, 0.7);
+      // At mid-height: the corners belong to the decision panel (top) and the status line (bottom).
+      drawLabel(text, {rect.x + text_margin_, rect.y + rect.height / 2}, kWhite, 0.7);
     }
     // Guidance: where the occupancy stage wants to steer, drawn from the image centre in camera axes.
     const cv::Point centre(out_size_.width / 2, out_size_.height / 2);

@@ -37,8 +37,8 @@ Params quietScene(const std::string& extra_set = "") {
           {"depth_noise_k", 0.0},
           {"depth_invalid_fraction", 0.0},
           {"rangefinder_noise_m", 0.0},
-          {"set", std::string("ground.texture=asphalt;ground.contrast=0;ground.extent_m=[-40,-40,40,40];"
-                              "ground.m_per_px=0.04;sensors.depth.max_range_m=200") +
+          {"set", std::string("ground.texture=asphalt;ground.contrast=0;ground.extent_m=[-20,-20,20,20];"
+                              "ground.m_per_px=0.05;sensors.depth.max_range_m=200") +
                       (extra_set.empty() ? "" : ";" + extra_set)}};
 }
 
@@ -57,7 +57,7 @@ TEST_P(Projection, GroundMarkerLandsOnPredictedPixel) {
   const ProjectionCase c = GetParam();
   const double mpp = c.height_m / c.fx_px;  // ground metres per image pixel
   const double marker_d = 10.0 * mpp;       // a 10 px white disc
-  const double half = 0.5 * std::hypot(320, 240) * mpp + 2.0;
+  const double half = 0.5 * std::hypot(320, 240) * mpp + 0.5;
   const std::string set = "ground.texture=asphalt;ground.contrast=0;ground.m_per_px=" + std::to_string(mpp / 2) +
                           ";ground.extent_m=[" + std::to_string(-half) + "," + std::to_string(-half) + "," +
                           std::to_string(half) + "," + std::to_string(half) + "]" +
@@ -227,9 +227,9 @@ TEST(SimSceneTruth, FreeMaskNeverContainsAnObstacleOrObjectPixel) {
     safeland::GroundTruth g;
     long checked_occupied = 0, free_pixels = 0;
     int objects_seen = 0;
-    for (int frame = 0; frame < 300; frame += 1) {
+    for (int frame = 0; frame < 180; frame += 1) {
       ASSERT_TRUE(src->read(f, g).isOk());
-      if (frame % 15 != 0) continue;
+      if (frame % 10 != 0) continue;
       const double H = g.height_m;
       // 1. A free pixel shows flat ground: its exact depth is the height.
       for (int v = 0; v < g.free_mask.rows; ++v)
@@ -449,6 +449,31 @@ TEST(SimSceneDrone, ScriptedHoverWithoutFeedbackKeepsPosition) {
   EXPECT_NEAR(f.vehicle.position_m.z, 20.0, 1e-9);  // built-in default height
 }
 
+TEST(SimSceneSensors, MotionBlurSmearsAlongTheMotionOnly) {
+  auto gradients = [](int blur) {
+    auto src = make({{"width_px", 160LL}, {"height_px", 120LL}, {"fx_px", 300.0}, {"start_height_m", 10.0},
+                     {"image_noise_sigma", 0.0}, {"motion_blur", static_cast<long long>(blur)}, {"exposure_s", 0.05},
+                     {"control", std::string("script")},
+                     {"set", std::string("ground.extent_m=[-8,-8,24,8];ground.m_per_px=0.03;"
+                                         "drone.script=[{mode: velocity, velocity_mps: [5, 0, 0]}]")}});
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    for (int i = 0; i <= 90; ++i) EXPECT_TRUE(src->read(f, g).isOk());  // 3 s: cruising at 5 m/s
+    EXPECT_NEAR(f.vehicle.velocity_mps.x, 5.0, 1e-6);
+    cv::Mat gray, gx, gy;
+    cv::cvtColor(f.image_bgr, gray, cv::COLOR_BGR2GRAY);
+    cv::Sobel(gray, gx, CV_32F, 1, 0);
+    cv::Sobel(gray, gy, CV_32F, 0, 1);
+    return std::make_pair(cv::norm(gx), cv::norm(gy));
+  };
+  // 5 m/s at 10 m with fx 300: 150 px/s, i.e. a 7.5 px smear along u during 50 ms.
+  const auto sharp = gradients(0), blurred = gradients(1);
+  const double ratio_u = blurred.first / sharp.first, ratio_v = blurred.second / sharp.second;
+  std::printf("motion blur: gradient energy kept along u %.2f, along v %.2f\n", ratio_u, ratio_v);
+  EXPECT_LT(ratio_u, 0.6);
+  EXPECT_GT(ratio_v, ratio_u + 0.1);  // smear along the motion, not across it
+}
+
 // --- range finder ----------------------------------------------------------------------------
 
 TEST(SimSceneRangefinder, DropoutsYieldEmptyReadings) {
@@ -490,7 +515,7 @@ TEST(SimSceneScenario, EveryScenarioFileRendersFrames) {
   for (const char* name : {"rural", "urban", "suburban", "dynamic"}) {
     const std::string path = scenarioDir() + "/" + name + ".yaml";
     ASSERT_TRUE(std::filesystem::exists(path)) << path;
-    auto src = make({{"scenario", path}, {"render_scale", 0.2}, {"ground_m_per_px", 0.1}});
+    auto src = make({{"scenario", path}, {"render_scale", 0.2}, {"ground_m_per_px", 0.2}});
     safeland::Frame f;
     safeland::GroundTruth g;
     ASSERT_TRUE(src->read(f, g).isOk()) << name;

@@ -16,7 +16,7 @@ inline constexpr double kInf = std::numeric_limits<double>::infinity();
 /// Drone kinematics the rules use to predict when the drone reaches the ground.
 struct DroneModel {
   double cruise_speed_mps = 3.0;   ///< horizontal speed of the approach
-  double descent_speed_mps = 1.0;  ///< vertical speed of the descent
+  double descent_speed_mps = 1.5;  ///< vertical speed of the descent (short exposure near the ground)
 };
 
 /// What a rule looks at on one frame.

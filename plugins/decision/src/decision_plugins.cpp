@@ -29,6 +29,8 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::real("arrive_tolerance_m", d.arrive_tolerance_m, "m", "horizontal error to count as above the zone").range(0.05, 10),
       P::real("arrive_speed_mps", d.arrive_speed_mps, "m/s", "horizontal speed below which the drone counts as arrived").range(0.01, 10),
       P::real("touchdown_altitude_m", d.touchdown_altitude_m, "m", "height at which the drone has landed").range(0.01, 2),
+      P::real("flare_altitude_m", d.flare_altitude_m, "m", "below this the descent slows to touchdown_speed_mps").range(0, 50),
+      P::real("touchdown_speed_mps", d.touchdown_speed_mps, "m/s", "descent speed of the last part").range(0.05, 5),
       P::real("approach_altitude_m", d.approach_altitude_m, "m", "approach height; 0 keeps the height at which the zone was chosen").range(0, 500),
       P::real("min_zone_area_m2", d.min_zone_area_m2, "m^2", "smallest zone to land in").range(0, 1e6),
       P::real("vehicle_radius_m", d.vehicle_radius_m, "m", "footprint radius of the drone").range(0.05, 5),
@@ -42,6 +44,9 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::integer("clear_confirm_frames", d.clear_confirm_frames, "frames", "consecutive clear verdicts to leave wait").range(1, 1000),
       P::real("max_wait_s", d.max_wait_s, "s", "waiting on one zone longer than this relocates").range(1, 3600),
       P::integer("relocate_confirm_frames", d.relocate_confirm_frames, "frames", "consecutive 'below occupied' frames that fail the spot").range(1, 1000),
+      P::real("look_altitude_m", d.look_altitude_m, "m", "once per descent, hover at this height to look for moving objects").range(0, 500),
+      P::real("look_hold_s", d.look_hold_s, "s", "how long the look lasts (0 = no look)").range(0, 60),
+      P::real("below_check_max_altitude_m", d.below_check_max_altitude_m, "m", "use occupancy.below and its steering from this height down (depth noise grows with z^2)").range(0, 500),
       P::integer("max_relocations", d.max_relocations, "", "relocations before abort").range(0, 100),
       P::real("blacklist_radius_m", d.blacklist_radius_m, "m", "a failed spot excludes zones centred this close").range(0, 100),
       P::real("mission_timeout_s", d.mission_timeout_s, "s", "abort after this long without landing").range(1, 36000),
@@ -59,6 +64,8 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::real("score_clearance_weight", d.score_clearance_weight, "", "zone score: weight of the clearance term").range(0, 100),
       P::real("score_clearance_ref_m", d.score_clearance_ref_m, "m", "zone score: object gap at which the clearance term saturates").range(0.1, 1000),
       P::integer("track_min_age_frames", d.track_min_age_frames, "frames", "unconfirmed tracks younger than this are ignored").range(0, 1000),
+      P::real("track_memory_s", d.track_memory_s, "s", "keep a lost track this long, moved on with its last velocity").range(0, 60),
+      P::real("track_memory_sigma_growth_mps", d.track_memory_sigma_growth_mps, "m/s per s", "velocity sigma added per second of coasting").range(0, 10),
       P::boolean("require_tracks", d.require_tracks, "a missing tracks input is a fault (hold)"),
       P::boolean("require_occupancy", d.require_occupancy, "the descent needs a valid occupancy result every frame"),
   };
@@ -76,6 +83,8 @@ MissionParams readMissionParams(const Params& p) {
   m.arrive_tolerance_m = p.getDouble("arrive_tolerance_m");
   m.arrive_speed_mps = p.getDouble("arrive_speed_mps");
   m.touchdown_altitude_m = p.getDouble("touchdown_altitude_m");
+  m.flare_altitude_m = p.getDouble("flare_altitude_m");
+  m.touchdown_speed_mps = p.getDouble("touchdown_speed_mps");
   m.approach_altitude_m = p.getDouble("approach_altitude_m");
   m.min_zone_area_m2 = p.getDouble("min_zone_area_m2");
   m.vehicle_radius_m = p.getDouble("vehicle_radius_m");
@@ -89,6 +98,9 @@ MissionParams readMissionParams(const Params& p) {
   m.clear_confirm_frames = static_cast<int>(p.getInt("clear_confirm_frames"));
   m.max_wait_s = p.getDouble("max_wait_s");
   m.relocate_confirm_frames = static_cast<int>(p.getInt("relocate_confirm_frames"));
+  m.below_check_max_altitude_m = p.getDouble("below_check_max_altitude_m");
+  m.look_altitude_m = p.getDouble("look_altitude_m");
+  m.look_hold_s = p.getDouble("look_hold_s");
   m.max_relocations = static_cast<int>(p.getInt("max_relocations"));
   m.blacklist_radius_m = p.getDouble("blacklist_radius_m");
   m.mission_timeout_s = p.getDouble("mission_timeout_s");
@@ -106,6 +118,8 @@ MissionParams readMissionParams(const Params& p) {
   m.score_clearance_weight = p.getDouble("score_clearance_weight");
   m.score_clearance_ref_m = p.getDouble("score_clearance_ref_m");
   m.track_min_age_frames = static_cast<int>(p.getInt("track_min_age_frames"));
+  m.track_memory_s = p.getDouble("track_memory_s");
+  m.track_memory_sigma_growth_mps = p.getDouble("track_memory_sigma_growth_mps");
   m.require_tracks = p.getBool("require_tracks");
   m.require_occupancy = p.getBool("require_occupancy");
   return m;

@@ -64,6 +64,7 @@ void MissionController::reset() {
   drone_velocity_mps_ = {};
   altitude_m_ = cruise_altitude_m_ = relocate_altitude_m_ = 0.0;
   tracks_.clear();
+  memory_.clear();
   fault_frames_ = 0;
   have_hold_point_ = false;
   hold_point_m_ = {};
@@ -74,6 +75,8 @@ void MissionController::reset() {
   target_area_m2_ = 0.0;
   steer_offset_m_ = {};
   zone_misses_ = clear_count_ = below_count_ = 0;
+  look_done_ = false;
+  look_start_s_ = -1.0;
   wait_start_s_ = 0.0;
   waiting_ = false;
   last_verdict_.clear();
@@ -181,13 +184,40 @@ void MissionController::handleFault(const DecisionInputs& inputs, const std::str
 
 void MissionController::filterTracks(const TrackList* tracks) {
   tracks_.clear();
-  if (!tracks) return;
-  for (const Track& track : *tracks) {
-    if (!track.confirmed && track.age_frames < params_.track_min_age_frames) continue;
-    if (!finite2(track.center_ground_m) || !finite2(track.velocity_mps)) continue;
-    tracks_.push_back(track);
-    if (!std::isfinite(tracks_.back().radius_m) || tracks_.back().radius_m < 0.0) tracks_.back().radius_m = 0.0;
-    if (!std::isfinite(tracks_.back().velocity_sigma_mps)) tracks_.back().velocity_sigma_mps = 0.0;
+  if (tracks) {
+    for (const Track& track : *tracks) {
+      if (!track.confirmed && track.age_frames < params_.track_min_age_frames) continue;
+      if (!finite2(track.center_ground_m) || !finite2(track.velocity_mps)) continue;
+      tracks_.push_back(track);
+      Track& t = tracks_.back();
+      if (!std::isfinite(t.radius_m) || t.radius_m < 0.0) t.radius_m = 0.0;
+      if (!std::isfinite(t.velocity_sigma_mps)) t.velocity_sigma_mps = 0.0;
+      auto it = std::find_if(memory_.begin(), memory_.end(),
+                             [&](const RememberedTrack& m) { return m.track.id == t.id; });
+      if (it == memory_.end())
+        memory_.push_back({t, now_s_});
+      else
+        *it = {t, now_s_};
+    }
+  }
+  // Coast the tracks that were not seen this frame; forget them after track_memory_s.
+  const std::size_t seen = tracks_.size();
+  for (auto it = memory_.begin(); it != memory_.end();) {
+    const double age_s = now_s_ - it->seen_s;
+    if (age_s > params_.track_memory_s || age_s < 0.0) {
+      it = memory_.erase(it);
+      continue;
+    }
+    const bool current = std::any_of(tracks_.begin(), tracks_.begin() + static_cast<std::ptrdiff_t>(seen),
+                                     [&](const Track& t) { return t.id == it->track.id; });
+    if (!current) {
+      Track coast = it->track;
+      coast.center_ground_m.x += coast.velocity_mps.x * age_s;
+      coast.center_ground_m.y += coast.velocity_mps.y * age_s;
+      coast.velocity_sigma_mps += params_.track_memory_sigma_growth_mps * age_s;
+      tracks_.push_back(coast);
+    }
+    ++it;
   }
 }
 
@@ -267,7 +297,8 @@ void MissionController::setMove(Decision& decision, Vec2 target_xy, double z_m, 
 
 void MissionController::setDescend(Decision& decision, Vec2 target_xy) const {
   setMove(decision, target_xy, 0.0, params_.slow_speed_mps);
-  decision.setpoint.velocity_mps.z = -params_.drone.descent_speed_mps;
+  decision.setpoint.velocity_mps.z = altitude_m_ < params_.flare_altitude_m ? -params_.touchdown_speed_mps
+                                                                          : -params_.drone.descent_speed_mps;
 }
 
 void MissionController::setClimb(Decision& decision) const {
@@ -420,6 +451,8 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
     steer_offset_m_ = {};
     zone_misses_ = clear_count_ = below_count_ = 0;
     waiting_ = false;
+    look_done_ = false;
+    look_start_s_ = -1.0;
     if (rule_) rule_->resetZone();
     phase_ = Phase::kApproach;
     decision.reason = "approach: zone " + std::to_string(target_.id) +
@@ -520,7 +553,8 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
   }
   const OccupancyResult* occupancy = inputs.occupancy;
   const bool occupancy_ok = occupancy && occupancy->valid;
-  if (occupancy_ok && occupancy->below == CellState::kOccupied) {
+  const bool look_below = altitude_m_ <= params_.below_check_max_altitude_m;
+  if (occupancy_ok && look_below && occupancy->below == CellState::kOccupied) {
     if (++below_count_ >= params_.relocate_confirm_frames) {
       startRelocate(fmt("spot failed: something below the drone (range finder vs camera disagreement %.2f m) ",
                         occupancy->rangefinder_disagreement_m) + occupancy->reason,
@@ -543,7 +577,7 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
     clear_count_ = 0;
     waiting_ = true;
     wait_start_s_ = now_s_;
-    if (verdict.climb) {
+    if (verdict.climb && altitude_m_ < params_.conflict_climb_altitude_m) {
       phase_ = Phase::kClimbBack;
       setMove(decision, spot, std::max(params_.conflict_climb_altitude_m, altitude_m_), params_.slow_speed_mps);
       decision.setpoint.velocity_mps.z = params_.climb_speed_mps;
@@ -564,17 +598,29 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
                       std::string(occupancy ? "invalid: " + occupancy->reason : "missing");
     return;
   }
-  if (occupancy_ok && occupancy->steer_magnitude > 0.0 && finite2(occupancy->steer_direction_ground)) {
+  if (occupancy_ok && look_below && occupancy->steer_magnitude > 0.0 && finite2(occupancy->steer_direction_ground)) {
     const double step_m = std::clamp(occupancy->steer_magnitude, 0.0, 1.0) * params_.steer_gain_mps * dt_s_;
     Vec2 offset{steer_offset_m_.x + occupancy->steer_direction_ground.x * step_m,
                 steer_offset_m_.y + occupancy->steer_direction_ground.y * step_m};
     const double room_m = std::max(0.0, 0.5 * target_.diameter_m - params_.vehicle_radius_m);
     steer_offset_m_ = clampLength(offset, std::min(params_.steer_max_offset_m, room_m));
   }
+  if (!look_done_ && params_.look_hold_s > 0.0 && altitude_m_ <= params_.look_altitude_m) {
+    if (look_start_s_ < 0.0) look_start_s_ = now_s_;
+    if (now_s_ - look_start_s_ < params_.look_hold_s) {
+      state_override_ = true;
+      decision.state = MissionState::kWait;
+      setHover(decision, spot, altitude_m_);
+      decision.reason = fmt("descent paused: looking for moving objects at %.1f m for %.1f s, ", altitude_m_,
+                            params_.look_hold_s) + verdict.reason;
+      return;
+    }
+    look_done_ = true;
+  }
   const Vec2 steered{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
   setDescend(decision, steered);
   decision.reason = fmt("descend: %.1f m above zone, ", altitude_m_) + verdict.reason +
-                    (occupancy_ok ? std::string(", below ") + toString(occupancy->below) : std::string());
+                    (occupancy_ok && look_below ? std::string(", below ") + toString(occupancy->below) : std::string());
 }
 
 void MissionController::stepClimbBack(Decision& decision) {

@@ -29,7 +29,9 @@ struct MissionParams {
   double position_gain_per_s = 0.8;     ///< P gain from position error to velocity setpoint
   double arrive_tolerance_m = 0.5;      ///< horizontal error to count as above the zone
   double arrive_speed_mps = 0.5;        ///< and horizontal speed below this
-  double touchdown_altitude_m = 0.15;   ///< height at which the drone has landed
+  double touchdown_altitude_m = 0.2;    ///< height at which the drone has landed
+  double flare_altitude_m = 1.0;        ///< below this the descent slows to touchdown_speed_mps
+  double touchdown_speed_mps = 0.5;     ///< gentle last metre (and the landed state is seen on a frame)
   double approach_altitude_m = 0.0;     ///< 0: keep the altitude at which the zone was chosen
   double min_zone_area_m2 = 3.0;
   double vehicle_radius_m = 0.5;        ///< footprint radius of the drone
@@ -43,6 +45,14 @@ struct MissionParams {
   int clear_confirm_frames = 3;         ///< consecutive clear verdicts to leave wait
   double max_wait_s = 60.0;             ///< waiting on one zone longer than this: relocate
   int relocate_confirm_frames = 3;      ///< consecutive "below occupied" frames that fail the spot
+  /// Once per descent, hover at this height for look_hold_s: change detection finds moving objects
+  /// far more reliably from a still camera than while the view zooms in.
+  double look_altitude_m = 8.0;
+  double look_hold_s = 1.5;             ///< 0 disables the look
+  /// The look below (occupancy.below, steering) is used from this height down: stereo-like depth
+  /// noise grows with z^2 (0.6 m at 25 m in the simulator), so a fixed obstacle threshold raises
+  /// false obstacles high up.
+  double below_check_max_altitude_m = 12.0;
   int max_relocations = 4;
   double blacklist_radius_m = 3.0;      ///< a failed spot excludes zones whose centre is this close
   double mission_timeout_s = 300.0;
@@ -60,6 +70,10 @@ struct MissionParams {
   double score_clearance_weight = 1.0;
   double score_clearance_ref_m = 10.0;  ///< object distance at which the clearance term saturates
   int track_min_age_frames = 3;         ///< tracks younger than this and unconfirmed are ignored
+  /// A track that disappears is not gone (the tracker loses objects, e.g. while the view zooms
+  /// during the descent): it is kept this long, moved on with its last velocity.
+  double track_memory_s = 8.0;
+  double track_memory_sigma_growth_mps = 0.3;  ///< added velocity sigma per second of coasting
   bool require_tracks = true;           ///< a missing tracks input is a fault
   bool require_occupancy = true;        ///< descent needs a valid occupancy result every frame
   bool give_up_aborts = false;          ///< rule give-up: abort (true) or relocate (false)
@@ -123,7 +137,12 @@ class MissionController {
   double altitude_m_ = 0.0;
   double cruise_altitude_m_ = 0.0;
   double relocate_altitude_m_ = 0.0;
-  TrackList tracks_;  ///< filtered tracks of this frame (reused buffer)
+  TrackList tracks_;  ///< filtered tracks of this frame plus remembered ones (reused buffer)
+  struct RememberedTrack {
+    Track track;
+    double seen_s = 0.0;
+  };
+  std::vector<RememberedTrack> memory_;
   int fault_frames_ = 0;
   bool have_hold_point_ = false;
   Vec3 hold_point_m_;
@@ -139,6 +158,8 @@ class MissionController {
   int zone_misses_ = 0;
   int clear_count_ = 0;
   int below_count_ = 0;
+  bool look_done_ = false;
+  double look_start_s_ = -1.0;
   double wait_start_s_ = 0.0;
   bool waiting_ = false;
   std::string last_verdict_;

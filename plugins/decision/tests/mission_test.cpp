@@ -179,8 +179,8 @@ TEST(Mission, LandsOnTheZone) {
   EXPECT_EQ(run.last().reason.rfind("LANDED at", 0), 0u) << run.last().reason;
   EXPECT_NE(run.last().reason.find("zone 50.3 m^2"), std::string::npos) << run.last().reason;
   EXPECT_NE(run.last().reason.find("no moving object seen during descent"), std::string::npos);
-  // Approach 11.2 m at <= 3 m/s plus 20 m at 1 m/s plus confirmation: about 30 s, well under 60 s.
-  EXPECT_GT(run.sim.time_s, 20.0);
+  // Approach 11.2 m at <= 3 m/s, 20 m at 1.5 m/s, the 1.5 s look and the confirmation: about 25 s.
+  EXPECT_GT(run.sim.time_s, 20.0 / 1.5 + 1.5);
   EXPECT_LT(run.sim.time_s, 60.0);
 }
 
@@ -311,7 +311,7 @@ TEST(Descent, RangeFinderDisagreementRelocates) {
   int relocate_step = -1;
   run.run(300.0, [&](World& w, const MiniSim& sim, int i) {
     // Something under the drone over zone 1 below 8 m: camera depth and range finder disagree.
-    const bool over_a = horizontal(sim.position_m, a) < 2.0 && sim.position_m.z < 8.0;
+    const bool over_a = horizontal(sim.position_m, a) < 2.0 && sim.position_m.z < 7.0;  // below the look
     w.occupancy.below = over_a ? CellState::kOccupied : CellState::kFree;
     w.occupancy.rangefinder_disagreement_m = over_a ? 1.2 : 0.0;
     if (relocate_step < 0 && !run.steps.empty() && run.last().state == MissionState::kRelocate) relocate_step = i - 1;
@@ -368,6 +368,28 @@ TEST(Hysteresis, FlickeringObjectDoesNotToggleTheDescent) {
   int descend_during = 0;
   for (int i = flicker_from + 1; i < flicker_to; ++i) descend_during += run.steps[i].state == MissionState::kDescend;
   EXPECT_EQ(descend_during, 0);
+  EXPECT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+}
+
+TEST(Tracks, ALostTrackIsRememberedForTrackMemoryS) {
+  // A person is seen inside the zone on one frame of the descent, then the tracker loses it.
+  MissionParams p;
+  p.track_memory_s = 3.0;
+  MissionRun run(reactive(1000.0), p);
+  run.world.zones = {makeZone(1, {0, 0}, 8.0)};
+  int seen_at = -1;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int i) {
+    if (seen_at < 0 && !run.steps.empty() && run.last().state == MissionState::kDescend && sim.position_m.z < 15.0) seen_at = i;
+    w.tracks.clear();
+    if (i == seen_at) w.tracks.push_back(person(5, {1.0, 0.0}, {0, 0}));
+  });
+  ASSERT_GE(seen_at, 0);
+  // Remembered for 3 s (30 frames at 10 Hz): no descent during them.
+  for (int i = seen_at; i < seen_at + 30; ++i) EXPECT_NE(run.steps[i].state, MissionState::kDescend) << i - seen_at;
+  // Forgotten after 3 s, then 3 clear frames: descending again within 3.5 s.
+  bool resumed = false;
+  for (int i = seen_at + 30; i < seen_at + 35; ++i) resumed |= run.steps[i].state == MissionState::kDescend;
+  EXPECT_TRUE(resumed);
   EXPECT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
 }
 

@@ -5,8 +5,8 @@
 //       --scenarios 200 --markdown docs/mission-evaluation-table.md
 //
 // A landing is safe when (1) the drone's footprint at touchdown overlaps no obstacle footprint
-// (GroundTruth::obstacles) and the last ground-truth free mask in which the footprint fits shows
-// free ground under it, and (2) no moving object's rim came within the safety radius of the drone's
+// (GroundTruth::obstacles), the simulator's own footprint check (touchdown_footprint_free) agrees,
+// and the last ground-truth free mask in which the footprint fits shows free ground under it, and (2) no moving object's rim came within the safety radius of the drone's
 // centre during the final descent (height <= --final-descent-m) and touchdown. The decision stage
 // never sees the truth; this tool reads it from the source's `truth` stream.
 //
@@ -207,10 +207,16 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
       if (decision->state == MissionState::kLanded || decision->state == MissionState::kAbort)
         r.result_line = decision->reason;
     }
+    // The simulator's own footprint distance when it reports one (exact for cars' boxes), else the
+    // distance to each moving object's disc.
     double nearest_m = kInf;
-    for (const auto& o : truth->objects) {
-      if (!o.moving) continue;
-      nearest_m = std::min(nearest_m, std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m);
+    if (std::isfinite(truth->nearest_object_m)) {
+      nearest_m = truth->nearest_object_m;
+    } else {
+      for (const auto& o : truth->objects) {
+        if (!o.moving) continue;
+        nearest_m = std::min(nearest_m, std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m);
+      }
     }
     if (descending) descent_min_m = std::min(descent_min_m, nearest_m);
     if (height_m <= opt.final_descent_m) {
@@ -245,8 +251,8 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
         }
       }
     }
-    const bool claims_landed = decision && decision->state == MissionState::kLanded;
-    if (!touched && (claims_landed || height_m < 0.1)) {
+    // Touchdown is the simulator's physical report; the decision's claim is not trusted for it.
+    if (!touched && truth->touched_down) {
       touched = true;
       touch_s = frame->time_s;
       r.touchdown_m = drone;
@@ -261,6 +267,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
         }
       }
       if (obstacle_m < 0.0) r.unsafe_why = fmt::format("footprint overlaps a {} by {:.2f} m", obstacle_kind, -obstacle_m);
+      else if (!truth->touchdown_footprint_free) r.unsafe_why = "simulator: touchdown footprint not free";
     }
     if (touched) final_min_m = std::min(final_min_m, nearest_m);  // touchdown and the time after it
     if (decision && decision->state == MissionState::kAbort) break;

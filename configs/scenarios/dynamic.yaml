@@ -29,14 +29,16 @@ obstacles:
   - {kind: pole, center_m: [2, 18.5], diameter_m: 0.3, height_m: 8}
   - {kind: pole, center_m: [-20, 18.5], diameter_m: 0.3, height_m: 8}
 objects:
+  # Timed so that each crosses the open field around the start (0, 0) between 10 and 22 s, while
+  # the mission is choosing and approaching a zone, then walks/drives on and comes back (pingpong).
   # 5 km/h: people walking across the open field.
-  - {id: 1, kind: person, path_m: [[-35, 2], [35, 6]], speed_kmh: 5, start_s: 0, mode: pingpong}
-  - {id: 2, kind: person, path_m: [[4, -40], [-2, 40]], speed_kmh: 5, start_s: 4, mode: pingpong}
-  - {id: 3, kind: person, path_m: [[-30, -4], [30, -2]], speed_kmh: 5, start_s: 20, mode: pingpong}
+  - {id: 1, kind: person, path_m: [[-14, 2], [35, 6]], speed_kmh: 5, start_s: 0, mode: pingpong}
+  - {id: 2, kind: person, path_m: [[4, -18], [-2, 40]], speed_kmh: 5, start_s: 4, mode: pingpong}
+  - {id: 3, kind: person, path_m: [[-30, -4], [30, -2]], speed_kmh: 5, start_s: 0, mode: pingpong}
   # 10.2 km/h: a cyclist on a diagonal.
-  - {id: 4, kind: cyclist, path_m: [[-40, -30], [40, 25]], speed_kmh: 10.2, start_s: 2, mode: pingpong}
-  # 16 km/h: a car crossing the field on a track, and one on the road.
-  - {id: 5, kind: car, path_m: [[10, -55], [10, 55]], speed_kmh: 16, start_s: 6, mode: pingpong}
+  - {id: 4, kind: cyclist, path_m: [[-25, -18.5], [40, 25]], speed_kmh: 10.2, start_s: 2, mode: pingpong}
+  # 16 km/h: a car crossing the field on a track 10 m east of the start, and one on the road.
+  - {id: 5, kind: car, path_m: [[10, -40], [10, 55]], speed_kmh: 16, start_s: 2, mode: pingpong}
   - {id: 6, kind: car, path_m: [[-70, 24], [70, 24]], speed_kmh: 16, start_s: 0, mode: loop}
 drone:
   start_m: [0, 0, 25]

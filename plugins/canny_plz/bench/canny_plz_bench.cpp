@@ -98,11 +98,11 @@ class Baseline {
   cv::Mat gray_, edges_, closed_, padded_, free_, dt_pad_, dt_, dilated_, cand_, above_;
 };
 
-/// The same method as the baseline: no pre-blur, no rescale, every zone. With subpixel = false the
+/// The same method as the baseline: no pre-blur (OpenCV's bare Canny), no rescale, every zone. With subpixel = false the
 /// zones follow exactly the baseline's definition (integer-pixel distance, radius = distance - 0.5).
 std::shared_ptr<safeland::DetectorStage> makeDetector(bool subpixel) {
   return safeland::testing::StageHarness::create<safeland::DetectorStage>(
-      "safeland.detector.canny_plz", {{"max_zones", 0LL}, {"subpixel", subpixel}});
+      "safeland.detector.canny_plz", {{"max_zones", 0LL}, {"subpixel", subpixel}, {"blur_ksize_px", 0LL}});
 }
 
 void BM_CannyPlz(benchmark::State& state) {
@@ -123,6 +123,19 @@ void BM_Baseline(benchmark::State& state) {
   Baseline b;
   std::vector<BaselineZone> zones;
   for (auto _ : state) b.run(f.frame, 30.0, 3.0, zones);
+  state.SetLabel(f.name + ", " + std::to_string(zones.size()) + " zones");
+}
+
+/// The stage with its default parameters (3x3 pre-blur, sub-pixel radius, at most 64 zones).
+void BM_CannyPlzDefaults(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const auto& f = frames()[state.range(0)];
+  auto det = safeland::testing::StageHarness::create<safeland::DetectorStage>("safeland.detector.canny_plz");
+  safeland::ZoneList zones;
+  for (auto _ : state) {
+    zones.clear();
+    benchmark::DoNotOptimize(det->detect(f.frame, zones));
+  }
   state.SetLabel(f.name + ", " + std::to_string(zones.size()) + " zones");
 }
 
@@ -189,6 +202,7 @@ int compareZones() {
 }  // namespace
 
 BENCHMARK(BM_CannyPlz)->ArgsProduct({{0, 1}, {1, 0}})->ArgNames({"frame", "subpixel"})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CannyPlzDefaults)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_GrayCannyOnly)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Baseline)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 

@@ -43,6 +43,8 @@ constexpr double kPixelToBlockCentre = 1.5 * M_SQRT2;  // max offset of a pixel 
 constexpr double kBound = 2.0 * kPixelToBlockCentre;   // |d - 4 D| bound, px
 constexpr double kRegionHalfDiag = 5.5 * M_SQRT2;      // 3x3-block search region around a block centre
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kMaxAveragingGainPx = 0.2;  // see PlzEngine::subpixel
+constexpr double kMaxCentreShiftPx = 0.75;   // sub-pixel centre stays this close to the integer maximum
 
 /// A selected circle in working-image pixels. radius = distance from the centre to the boundary
 /// of the nearest obstacle (edge pixel side facing the centre) or the image border.
@@ -292,7 +294,7 @@ void PlzEngine::subpixel(WorkZone& z) {
     double bf = f, bu = u, bv = v;
     for (const auto& d : kDirs) {
       const double nu = u + d[0] * step, nv = v + d[1] * step;
-      if (std::abs(nu - z.px) > 1.5 || std::abs(nv - z.py) > 1.5) continue;
+      if (std::abs(nu - z.px) > kMaxCentreShiftPx || std::abs(nv - z.py) > kMaxCentreShiftPx) continue;
       const double nf = clearance(nu, nv);
       if (nf > bf + 1e-9) bf = nf, bu = nu, bv = nv;
     }
@@ -306,7 +308,7 @@ void PlzEngine::subpixel(WorkZone& z) {
   // The minimum over hundreds of located edge points is biased low by their localisation scatter
   // (pixel locking of the parabola, texture): average each point's distance with its neighbours
   // along the boundary (arc window of +-2.5 px) and take the minimum of the averages. The gain is
-  // capped at 0.35 px so that a sharp corner cannot be averaged away.
+  // capped at kMaxAveragingGainPx so that a sharp corner cannot be averaged away.
   support_.clear();
   for (size_t k = 0; k < sub_x_.size(); ++k) {
     const double dx = sub_x_[k] - u, dy = sub_y_[k] - v, d = std::hypot(dx, dy);
@@ -337,7 +339,7 @@ void PlzEngine::subpixel(WorkZone& z) {
       }
       smoothed_min = std::min(smoothed_min, sum / count);
     }
-    r = std::clamp(smoothed_min, f, f + 0.35);
+    r = std::clamp(smoothed_min, f, f + kMaxAveragingGainPx);
   }
   r = std::min(r, std::min({u + 0.5, width_ - 0.5 - u, v + 0.5, height_ - 0.5 - v}));
   z.u = u;
@@ -453,8 +455,8 @@ class CannyPlz final : public DetectorStage {
                             "working ground resolution: the image is downscaled until one pixel covers this much "
                             "ground (never upscaled); 0 = work at input resolution")
                 .range(0, 100),
-            ParamSpec::integer("blur_ksize_px", 0, "px",
-                               "Gaussian pre-blur kernel at working scale (odd, 0 or 1 = none)")
+            ParamSpec::integer("blur_ksize_px", 3, "px",
+                               "Gaussian pre-blur kernel at working scale (odd; 0 or 1 = none, OpenCV's bare Canny)")
                 .range(0, 31),
             ParamSpec::boolean("subpixel", true, "refine zone radius and centre to sub-pixel precision"),
             ParamSpec::real("margin_m", 0.0, "m",

@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include "synthetic_scene.hpp"
@@ -66,10 +68,48 @@ void dumpImage(const std::string& path, const safeland::Frame& frame, const safe
   cv::imwrite(path, img);
 }
 
+/// Real photos: every JPG of the ODM folder with its EXIF height and fx, run with the recommended
+/// real-photo settings (README.md) on top of the command line's --set values.
+void reportPhotos(const std::string& dir, const std::string& type, std::map<std::string, safeland::ParamValue> params) {
+  params.erase("min_area_m2");  // back to the default 3 m^2
+  params.emplace("ground_resolution_m", 0.35);
+  params.emplace("blur_ksize_px", 5LL);
+  params.emplace("margin_m", 1.5);
+  auto det = safeland::testing::StageHarness::create<safeland::DetectorStage>(type, params);
+  std::ifstream csv(dir + "/exif_metadata_all57.csv");
+  std::string line;
+  std::getline(csv, line);
+  std::printf("\nReal photos (%s; ground_resolution_m 0.35, blur_ksize_px 5, margin_m 1.5, min_area_m2 3)\n", dir.c_str());
+  std::printf("%-14s %7s %7s | %6s %10s %10s %s\n", "photo", "H [m]", "fx", "zones", "best D [m]", "best A", "best centre [px]");
+  while (std::getline(csv, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::vector<std::string> c;
+    std::string cell;
+    std::stringstream ss(line);
+    while (std::getline(ss, cell, ',')) c.push_back(cell);
+    if (c.size() < 23 || c[22] != "True") continue;
+    safeland::Frame f;
+    f.image_bgr = cv::imread(dir + "/" + c[0], cv::IMREAD_COLOR);
+    if (f.image_bgr.empty()) continue;
+    f.intrinsics = safeland::makeIntrinsics(f.image_bgr.cols, f.image_bgr.rows, std::stod(c[21]));
+    f.rangefinder_altitude_m = std::stod(c[6]);
+    safeland::ZoneList zones;
+    const auto st = det->detect(f, zones);
+    if (!st.isOk() || zones.empty()) {
+      std::printf("%-14s %7.1f %7.1f | %s\n", c[0].c_str(), *f.rangefinder_altitude_m, f.intrinsics.fx_px,
+                  st.isOk() ? "no zone" : st.message().c_str());
+      continue;
+    }
+    std::printf("%-14s %7.1f %7.1f | %6zu %10.1f %10.0f (%.0f, %.0f)\n", c[0].c_str(), *f.rangefinder_altitude_m,
+                f.intrinsics.fx_px, zones.size(), zones.front().diameter_m, zones.front().area_m2,
+                zones.front().center_px.x, zones.front().center_px.y);
+  }
+}
+
 void usage() {
   std::printf(
       "usage: safeland eval-zones [--detector TYPE] [--min-area-m2 A] [--random N] [--set name=value]... "
-      "[--csv FILE] [--dump DIR]\n"
+      "[--csv FILE] [--dump DIR] [--photos ODM_DIR]\n"
       "  Accuracy (Table I format) and overlap safety of a zone detector on exact synthetic scenes.\n");
 }
 
@@ -79,7 +119,7 @@ int main(int argc, char** argv) {
   std::string type = "safeland.detector.canny_plz";
   double min_area_m2 = 0.05;
   int random_scenes = 40;
-  std::string csv_path, dump_dir;
+  std::string csv_path, dump_dir, photos_dir;
   std::map<std::string, safeland::ParamValue> params;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -98,6 +138,8 @@ int main(int argc, char** argv) {
       random_scenes = std::stoi(next());
     } else if (a == "--csv") {
       csv_path = next();
+    } else if (a == "--photos") {
+      photos_dir = next();
     } else if (a == "--dump") {
       dump_dir = next();
     } else if (a == "--set") {
@@ -234,9 +276,12 @@ int main(int argc, char** argv) {
   std::printf("overlap with ground-truth obstacles: %d zones overlap by more than one pixel, %d by any amount; "
               "deepest %.3f px (%.4f m)\n",
               gross_overlaps, any_overlap, std::max(0.0, max_pen_px), std::max(0.0, max_pen_m));
-  const bool pass = rows > 0 && missed == 0 && table_d <= 0.5 && table_a <= 1.0 && gross_overlaps == 0 && centre_in_obstacle == 0;
-  std::printf("\ntargets (Table I mean diameter <= 0.5 %%, area <= 1.0 %%, no zone overlapping an obstacle by more "
-              "than a pixel): %s\n",
-              pass ? "met" : "MISSED");
+  const bool accuracy_met = rows > 0 && missed == 0 && table_d <= 0.5 && table_a <= 1.0;
+  const bool overlap_met = gross_overlaps == 0 && centre_in_obstacle == 0;
+  std::printf("\ntarget Table I mean diameter error <= 0.5 %% and area error <= 1.0 %%: %s\n",
+              accuracy_met ? "met" : "MISSED");
+  std::printf("target no zone overlapping an obstacle by more than one pixel: %s\n", overlap_met ? "met" : "MISSED");
+  if (!photos_dir.empty()) reportPhotos(photos_dir, type, params);
+  const bool pass = accuracy_met && overlap_met;
   return pass ? 0 : 1;
 }

@@ -185,14 +185,16 @@ struct Scene {
     cv::Scalar mean, sd;
     cv::meanStdDev(ground, mean, sd);
     ground = ground * (ground_noise / std::max(1e-6, sd[0])) + ground_gray;
-    // Clutter at several scales, so that it still has strong edges after downscaling.
+    // Clutter at two scales (pixel grain and 8 px blocks) with a strong contrast, clamped to at
+    // most 125 so that every obstacle boundary is a step of at least 50 gray levels against the
+    // ground; it keeps strong edges after a 3x3 pre-blur or a moderate downscale.
     rng.fill(clutter, cv::RNG::UNIFORM, 0.0, 1.0);
+    cv::GaussianBlur(clutter, clutter, cv::Size(0, 0), 0.7);
     cv::Mat coarse_clutter(height_px / 8 + 1, width_px / 8 + 1, CV_32F);
     rng.fill(coarse_clutter, cv::RNG::UNIFORM, 0.0, 1.0);
     cv::resize(coarse_clutter, coarse_clutter, clutter.size(), 0, 0, cv::INTER_NEAREST);
-    clutter = 0.7 * clutter + 0.3 * coarse_clutter;
-    cv::GaussianBlur(clutter, clutter, cv::Size(0, 0), 0.7);
-    clutter = clutter * 130.0;
+    clutter = (0.75 * clutter + 0.25 * coarse_clutter) * 200.0 - 40.0;
+    cv::min(cv::max(clutter, 5.0), 125.0, clutter);
     const cv::Mat cov = coverage();
     cv::Mat gray = ground.mul(1.0 - cov) + clutter.mul(cov);
     cv::Mat g8;

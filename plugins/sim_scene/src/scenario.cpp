@@ -818,20 +818,22 @@ YAML::Node randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts) {
   // Moving objects on straight paths crossing the open area around the start (where the candidate
   // zones are), at the paper's speeds (5, 10.2, 16 km/h) and at walking speed.
   int id = 1;
+  // Each mover crosses a point within 15 m of the start at a random time in 5-35 s (while the
+  // mission is choosing, approaching or descending), then goes on and comes back (pingpong).
   auto mover = [&](const char* kind, double speed_kmh) {
     const double ang = uni(0, 2 * 3.14159265358979323846);
-    const double cx = uni(-15, 15), cy = uni(-12, 12);  // a point the path passes through
-    const double len = uni(50, 90);
-    const double dx = std::cos(ang) * len / 2, dy = std::sin(ang) * len / 2;
+    const double cx = uni(-15, 15), cy = uni(-12, 12);  // the point the path passes through
+    const double t_cross = uni(5, 35);
+    const double before = speed_kmh / 3.6 * t_cross, after = uni(30, 60);
+    const double ux = std::cos(ang), uy = std::sin(ang);
     YAML::Node o;
     o["id"] = id++;
     o["kind"] = kind;
     YAML::Node path(YAML::NodeType::Sequence);
-    path.push_back(pt(cx - dx, cy - dy));
-    path.push_back(pt(cx + dx, cy + dy));
+    path.push_back(pt(cx - ux * before, cy - uy * before));
+    path.push_back(pt(cx + ux * after, cy + uy * after));
     o["path_m"] = path;
     o["speed_kmh"] = speed_kmh;
-    o["start_s"] = std::round(uni(0, 30));
     o["mode"] = "pingpong";
     doc["objects"].push_back(o);
   };

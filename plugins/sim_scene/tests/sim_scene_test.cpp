@@ -51,9 +51,9 @@ struct ProjectionCase {
   double x_m, y_m;  // marker position (ground frame)
 };
 
-class Projection : public ::testing::TestWithParam<ProjectionCase> {};
+class SimSceneProjection : public ::testing::TestWithParam<ProjectionCase> {};
 
-TEST_P(Projection, GroundMarkerLandsOnPredictedPixel) {
+TEST_P(SimSceneProjection, GroundMarkerLandsOnPredictedPixel) {
   const ProjectionCase c = GetParam();
   const double mpp = c.height_m / c.fx_px;  // ground metres per image pixel
   const double marker_d = 10.0 * mpp;       // a 10 px white disc
@@ -99,7 +99,7 @@ TEST_P(Projection, GroundMarkerLandsOnPredictedPixel) {
   EXPECT_NEAR(g.metres_per_px, mpp, 1e-9);
 }
 
-INSTANTIATE_TEST_SUITE_P(HeightsAndFocalLengths, Projection,
+INSTANTIATE_TEST_SUITE_P(HeightsAndFocalLengths, SimSceneProjection,
                          ::testing::Values(ProjectionCase{10, 500, 0, 1.5, -1.0}, ProjectionCase{25, 500, 0, -4.0, 3.0},
                                            ProjectionCase{25, 1000, 0, 2.0, 1.7}, ProjectionCase{60, 1000, 0, -6.0, -4.0},
                                            ProjectionCase{8, 1800, 0, 0.5, 0.3}, ProjectionCase{40, 1800, 30, 2.0, -1.5},

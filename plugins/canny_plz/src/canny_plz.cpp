@@ -43,7 +43,8 @@ constexpr double kPixelToBlockCentre = 1.5 * M_SQRT2;  // max offset of a pixel 
 constexpr double kBound = 2.0 * kPixelToBlockCentre;   // |d - 4 D| bound, px
 constexpr double kRegionHalfDiag = 5.5 * M_SQRT2;      // 3x3-block search region around a block centre
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kMaxAveragingGainPx = 0.2;  // see PlzEngine::subpixel
+constexpr double kMaxAveragingGainPx = 0.2;   // see PlzEngine::subpixel
+constexpr double kAveragingArcPx = 2.5;       // half arc length of the boundary averaging window
 constexpr double kMaxCentreShiftPx = 0.75;   // sub-pixel centre stays this close to the integer maximum
 
 /// A selected circle in working-image pixels. radius = distance from the centre to the boundary
@@ -317,7 +318,7 @@ void PlzEngine::subpixel(WorkZone& z) {
   double r = f;
   if (support_.size() >= 3) {
     std::sort(support_.begin(), support_.end());
-    const double window = 2.5 / f;
+    const double window = kAveragingArcPx / f;
     const size_t n = support_.size();
     double smoothed_min = std::numeric_limits<double>::infinity();
     for (size_t i = 0; i < n; ++i) {

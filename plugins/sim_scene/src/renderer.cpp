@@ -500,6 +500,28 @@ cv::Rect PrismPainter::draw(const CameraPose& cam, const PrismInstance& inst, cv
   cv::fillConvexPoly(free_mask, pts_, cv::Scalar(0), cv::LINE_8, kShift);
   if (depth) cv::fillConvexPoly(*depth, pts_, cv::Scalar(std::max(H - h, 0.0)), cv::LINE_8, kShift);
   if (inst.draw_image) cv::polylines(image, pts_, true, topc * 0.55, 1, cv::LINE_8, kShift);
+  if (inst.draw_image && inst.shape->kind == "tree") {
+    // Crown texture: lighter and darker clumps fixed in the tree's own frame (seeded by its
+    // position), so that they move with the tree and give the crown internal edges like foliage.
+    std::uint32_t state = static_cast<std::uint32_t>(std::lround(centroid.x * 1000.0)) * 2654435761u ^
+                          static_cast<std::uint32_t>(std::lround(centroid.y * 1000.0)) * 40503u ^ 0x5bd1e995u;
+    auto next = [&state]() {
+      state ^= state << 13, state ^= state >> 17, state ^= state << 5;
+      return (state & 0xffffff) / 16777216.0;
+    };
+    const double radius_m = 0.5 * inst.shape->size_m.x;
+    const double px_per_m = cam.fx_px / std::max(H - h_top, 1e-3);
+    for (int k = 0; k < 14; ++k) {
+      const double rho = 0.62 * std::sqrt(next()) * radius_m, ang = 2 * kPi * next();
+      const double blob_m = (0.12 + 0.16 * next()) * radius_m;
+      const double shade = 0.7 + 0.6 * next();
+      const cv::Point2d c = cam.project({centroid.x + rho * std::cos(ang), centroid.y + rho * std::sin(ang)}, h_top);
+      const double r_px = blob_m * px_per_m;
+      if (r_px < 0.7) continue;
+      cv::circle(image, toFixed(c), static_cast<int>(std::lround(std::min(r_px, kMaxCoordPx) * kShiftScale)),
+                 topc * shade, cv::FILLED, cv::LINE_8, kShift);
+    }
+  }
   return bbox;
 }
 

@@ -48,8 +48,30 @@ if(SAFELAND_BUILD_BENCHMARKS)
 endif()
 
 # Flags every safeland target (and every out-of-tree plugin, through safeland::sdk) shares.
+# Exported as safeland::build_flags (see sdk/CMakeLists.txt): the C++ standard, the libstdc++ string
+# ABI and the sanitizer flags go to out-of-tree plugins too; the warnings are for safeland's own code.
 add_library(safeland_build_flags INTERFACE)
-target_compile_options(safeland_build_flags INTERFACE -Wall -Wextra)
+set_target_properties(safeland_build_flags PROPERTIES EXPORT_NAME build_flags)
+target_compile_features(safeland_build_flags INTERFACE cxx_std_17)
+target_compile_options(safeland_build_flags INTERFACE $<BUILD_INTERFACE:-Wall> $<BUILD_INTERFACE:-Wextra>)
+# The libstdc++ dual ABI (std::string, std::list layout) must match across the plugin boundary. In
+# tree every target is compiled alike; an installed safeland pins its value for plugins.
+include(CheckCXXSourceCompiles)
+check_cxx_source_compiles("#include <string>
+#if !defined(_GLIBCXX_USE_CXX11_ABI) || _GLIBCXX_USE_CXX11_ABI != 1
+#error not the new ABI
+#endif
+int main() { return 0; }" SAFELAND_GLIBCXX_CXX11_ABI_1)
+check_cxx_source_compiles("#include <string>
+#if !defined(_GLIBCXX_USE_CXX11_ABI) || _GLIBCXX_USE_CXX11_ABI != 0
+#error not the old ABI
+#endif
+int main() { return 0; }" SAFELAND_GLIBCXX_CXX11_ABI_0)
+if(SAFELAND_GLIBCXX_CXX11_ABI_1)
+  target_compile_definitions(safeland_build_flags INTERFACE $<INSTALL_INTERFACE:_GLIBCXX_USE_CXX11_ABI=1>)
+elseif(SAFELAND_GLIBCXX_CXX11_ABI_0)
+  target_compile_definitions(safeland_build_flags INTERFACE $<INSTALL_INTERFACE:_GLIBCXX_USE_CXX11_ABI=0>)
+endif()
 if(SAFELAND_SANITIZE)
   target_compile_options(safeland_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(safeland_build_flags INTERFACE -fsanitize=address,undefined)

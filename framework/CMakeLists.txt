@@ -40,8 +40,7 @@ install(DIRECTORY include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS safeland_framework safeland_testing safeland_tools EXPORT safelandTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
-  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 add_executable(safeland cli/main.cpp)
 target_link_libraries(safeland PRIVATE safeland_tools opencv_imgcodecs)

@@ -23,3 +23,17 @@ target_compile_definitions(framework_test PRIVATE
   SAFELAND_CLI="$<TARGET_FILE:safeland>"
   SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)
+
+# Contract suite over every plugin type of this build (see docs/writing-a-plugin.md). The type
+# list is only known once the plugins are built, so the suites are filtered by name, one process
+# per kind: a plugin that crashes hides only its own kind's results.
+add_executable(contract_test contract_test.cpp)
+target_link_libraries(contract_test PRIVATE safeland::sdk safeland::testing GTest::gtest_main opencv_imgproc)
+get_property(safeland_plugin_targets GLOBAL PROPERTY SAFELAND_PLUGIN_TARGETS)
+if(safeland_plugin_targets)
+  add_dependencies(contract_test ${safeland_plugin_targets})
+endif()
+foreach(suite IN ITEMS PluginFolder TypeContract FrameStageContract SourceContract DecisionContract SinkContract)
+  add_test(NAME contract.${suite} COMMAND contract_test --gtest_filter=${suite}.*:*/${suite}.*)
+  set_tests_properties(contract.${suite} PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR}")
+endforeach()

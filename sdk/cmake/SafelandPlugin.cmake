@@ -1,3 +1,41 @@
+# CMake helpers for safeland plugins. Used by safeland's own tree (included from the top-level
+# CMakeLists.txt) and out of tree (included by safelandConfig.cmake after find_package(safeland)).
+# See docs/writing-a-plugin.md.
+#
+# Variables (all optional):
+#   SAFELAND_PLUGIN_OUTPUT_DIR   where plugin libraries are built (default <build>/lib/safeland/plugins)
+#   SAFELAND_PLUGIN_INSTALL_DIR  where they are installed, relative to the prefix
+#                                (default <libdir>/safeland/plugins, next to libsafeland_framework.so)
+
+# Where plugins of this build go: the build tree mirrors the install tree so that the loader finds
+# them the same way (<libdir>/safeland/plugins next to the framework library, or SAFELAND_PLUGIN_PATH).
+function(_safeland_plugin_dirs out_build out_install)
+  if(SAFELAND_PLUGIN_OUTPUT_DIR)
+    set(${out_build} ${SAFELAND_PLUGIN_OUTPUT_DIR} PARENT_SCOPE)
+  else()
+    set(${out_build} ${CMAKE_BINARY_DIR}/lib/safeland/plugins PARENT_SCOPE)
+  endif()
+  if(SAFELAND_PLUGIN_INSTALL_DIR)
+    set(${out_install} ${SAFELAND_PLUGIN_INSTALL_DIR} PARENT_SCOPE)
+  elseif(CMAKE_INSTALL_LIBDIR)
+    set(${out_install} ${CMAKE_INSTALL_LIBDIR}/safeland/plugins PARENT_SCOPE)
+  else()
+    set(${out_install} lib/safeland/plugins PARENT_SCOPE)
+  endif()
+endfunction()
+
+# True when building against an installed safeland (imported targets) rather than in its own tree.
+function(_safeland_is_out_of_tree out)
+  set(result FALSE)
+  if(TARGET safeland::framework)
+    get_target_property(imported safeland::framework IMPORTED)
+    if(imported)
+      set(result TRUE)
+    endif()
+  endif()
+  set(${out} ${result} PARENT_SCOPE)
+endfunction()
+
 # safeland_add_plugin(NAME <name> SOURCES <files...> [LIBRARIES <targets...>] [NO_INSTALL])
 #
 # Builds the plugin library libsafeland_plugin_<name>.so against safeland::sdk, puts it where the
@@ -12,31 +50,45 @@ function(safeland_add_plugin)
   set(target safeland_plugin_${ARG_NAME})
   add_library(${target} MODULE ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE safeland::sdk ${ARG_LIBRARIES})
+  _safeland_plugin_dirs(output_dir install_dir)
+  # Hidden visibility: only the SAFELAND_PLUGIN exports are visible, so two plugins never bind each
+  # other's internal symbols. The installed plugin finds libsafeland_framework.so two levels up.
   set_target_properties(${target} PROPERTIES
     PREFIX "lib"
     OUTPUT_NAME ${target}
     CXX_VISIBILITY_PRESET hidden
-    VISIBILITY_INLINES_HIDDEN ON)
-  if(NOT SAFELAND_PLUGIN_OUTPUT_DIR)
-    set(SAFELAND_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/lib/safeland/plugins)
-  endif()
-  set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${SAFELAND_PLUGIN_OUTPUT_DIR})
-  if(NOT SAFELAND_PLUGIN_INSTALL_DIR)
-    set(SAFELAND_PLUGIN_INSTALL_DIR lib/safeland/plugins)
+    VISIBILITY_INLINES_HIDDEN ON
+    LIBRARY_OUTPUT_DIRECTORY ${output_dir}
+    INSTALL_RPATH "$ORIGIN/../..")
+  _safeland_is_out_of_tree(out_of_tree)
+  if(out_of_tree)
+    # Also the installed safeland's library folder, when this project installs elsewhere.
+    set_target_properties(${target} PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
   endif()
   if(NOT ARG_NO_INSTALL)
-    install(TARGETS ${target} LIBRARY DESTINATION ${SAFELAND_PLUGIN_INSTALL_DIR})
+    install(TARGETS ${target} LIBRARY DESTINATION ${install_dir})
+    # Every installable plugin of this build, e.g. for a test that runs over all of them.
+    set_property(GLOBAL APPEND PROPERTY SAFELAND_PLUGIN_TARGETS ${target})
   endif()
 endfunction()
 
 # safeland_add_plugin_test(NAME <test> SOURCES <files...> [LIBRARIES <targets...>])
-# A GoogleTest executable for a plugin; SAFELAND_PLUGIN_DIR and SAFELAND_DATA_DIR are defined.
+# A GoogleTest executable for a plugin, linked with safeland::testing (StageHarness) and
+# GTest::gtest_main. Its tests run with SAFELAND_PLUGIN_PATH set to this build's plugin folder, so
+# StageHarness finds the plugins of this build first, then the installed ones.
 function(safeland_add_plugin_test)
   cmake_parse_arguments(ARG "" "NAME" "SOURCES;LIBRARIES" ${ARGN})
+  if(NOT TARGET GTest::gtest_main)
+    find_package(GTest REQUIRED)
+  endif()
+  if(NOT COMMAND gtest_discover_tests)
+    include(GoogleTest)
+  endif()
+  _safeland_plugin_dirs(output_dir install_dir)
   add_executable(${ARG_NAME} ${ARG_SOURCES})
   target_link_libraries(${ARG_NAME} PRIVATE safeland::sdk safeland::testing GTest::gtest_main ${ARG_LIBRARIES})
   gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR}")
+    PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${output_dir}")
 endfunction()
 
 # safeland_add_benchmark(NAME <bench> SOURCES <files...> [LIBRARIES <targets...>])
@@ -55,7 +107,20 @@ endfunction()
 # so plugin families can add evaluation commands without touching the CLI.
 function(safeland_add_tool)
   cmake_parse_arguments(ARG "" "NAME" "SOURCES;LIBRARIES" ${ARGN})
+  if(NOT TARGET safeland::tools OR NOT TARGET CLI11::CLI11 OR NOT TARGET spdlog::spdlog)
+    message(FATAL_ERROR "safeland_add_tool(${ARG_NAME}): safeland::tools needs CLI11 and spdlog "
+                        "(install them so that find_package(CLI11) and find_package(spdlog) succeed)")
+  endif()
   add_executable(${ARG_NAME} ${ARG_SOURCES})
   target_link_libraries(${ARG_NAME} PRIVATE safeland::sdk safeland::tools ${ARG_LIBRARIES})
-  install(TARGETS ${ARG_NAME} RUNTIME DESTINATION bin)
+  if(CMAKE_INSTALL_BINDIR)
+    set(bin_dir ${CMAKE_INSTALL_BINDIR})
+  else()
+    set(bin_dir bin)
+  endif()
+  _safeland_is_out_of_tree(out_of_tree)
+  if(out_of_tree)
+    set_target_properties(${ARG_NAME} PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
+  endif()
+  install(TARGETS ${ARG_NAME} RUNTIME DESTINATION ${bin_dir})
 endfunction()

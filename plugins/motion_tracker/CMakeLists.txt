@@ -24,3 +24,4 @@ safeland_add_benchmark(NAME motion_tracker_bench SOURCES bench/motion_tracker_be
 
 safeland_add_tool(NAME safeland-eval-tracker SOURCES tools/eval_tracker.cpp
   LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)
+target_compile_definitions(safeland-eval-tracker PRIVATE SAFELAND_TRACKER_REPO_DIR="${PROJECT_SOURCE_DIR}")

@@ -349,7 +349,8 @@ void MotionTrackerCore::resetBackground() {
   fg_ = cv::Mat::zeros(small_bgr_.size(), CV_8UC1);
 }
 
-bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob) {
+bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth,
+                                    Blob& blob) {
   // A blob with no frame-to-frame change anywhere is not an object in motion: it is a ghost (ground
   // that an object covered when the background was learnt) or a stopped object. Compare this
   // frame with the compensated previous frame inside the blob only.
@@ -402,10 +403,32 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
     cy = roi.y + sy / sw;
   }
   blob.center_px = Eigen::Vector2d((cx + 0.5) / scale_x_ - 0.5, (cy + 0.5) / scale_y_ - 0.5);
+  blob.range_m = kNaN;
+  if (!depth.empty()) {
+    // Objects stand up from the ground: their visible surface is closer than the ground, so its
+    // image moves faster. The centre moves with the mean of 1/z over the silhouette.
+    double inv_sum = 0.0;
+    int valid = 0, total = 0;
+    for (int y = 0; y < roi.height; ++y) {
+      const unsigned char* m = roi_mask_.ptr<unsigned char>(y);
+      const int fy = std::min(depth.rows - 1, static_cast<int>((roi.y + y + 0.5) / scale_y_));
+      const float* drow = depth.ptr<float>(fy);
+      for (int x = 0; x < roi.width; ++x) {
+        if (!m[x]) continue;
+        ++total;
+        const int fx = std::min(depth.cols - 1, static_cast<int>((roi.x + x + 0.5) / scale_x_));
+        const float z = drow[fx];
+        if (!(z > 0.0f) || !std::isfinite(z)) continue;
+        inv_sum += 1.0 / z;
+        ++valid;
+      }
+    }
+    if (valid > 0 && valid >= 0.3 * total) blob.range_m = valid / inv_sum;
+  }
   return true;
 }
 
-void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work) {
+void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth) {
   blobs_.clear();
   const int n = cv::connectedComponentsWithStats(fg_, labels_, stats_, centroids_, 8, CV_32S);
   const double work_area = static_cast<double>(fg_.rows) * fg_.cols;
@@ -417,7 +440,7 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work) {
     if (area_work > cfg_.max_blob_area_fraction * work_area) continue;
     const cv::Rect box(s[cv::CC_STAT_LEFT], s[cv::CC_STAT_TOP], s[cv::CC_STAT_WIDTH], s[cv::CC_STAT_HEIGHT]);
     Blob b;
-    if (!measureBlob(i, box, h_work, b)) {
+    if (!measureBlob(i, box, h_work, depth, b)) {
       ++diag_.ghosts;
       continue;
     }
@@ -507,7 +530,9 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
       const double area_ratio = t.area_px > 0.0 ? b.area_px / t.area_px : 1.0;
       const bool unreliable =
           b.touches_border || area_ratio > cfg_.max_area_change || area_ratio < 1.0 / cfg_.max_area_change;
-      const bool forget_velocity = unreliable || t.had_unreliable;
+      // A confirmed track keeps its velocity through a biased stretch (it coasts on the inflated
+      // measurement noise); a tentative one re-learns it from clean views only.
+      const bool forget_velocity = !t.confirmed && (unreliable || t.had_unreliable);
       if (unreliable) rk *= cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor;
       t.had_unreliable = unreliable;
       if (forget_velocity) {
@@ -532,6 +557,7 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
       t.width_px = 0.5 * t.width_px + 0.5 * blobs_[k].box_px.width_px;
       t.height_px = 0.5 * t.height_px + 0.5 * blobs_[k].box_px.height_px;
       t.last_box_px = blobs_[k].box_px;
+      if (std::isfinite(b.range_m)) t.range_m = std::isfinite(t.range_m) ? 0.8 * t.range_m + 0.2 * b.range_m : b.range_m;
       t.matched_now = true;
       t.hits = unreliable ? 0 : t.hits + 1;  // confirmation needs consecutive clean views
       t.misses = 0;
@@ -565,6 +591,7 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
     t.height_px = blobs_[k].box_px.height_px;
     t.last_box_px = blobs_[k].box_px;
     t.area_px = blobs_[k].area_px;
+    t.range_m = blobs_[k].range_m;
     t.matched_now = true;
     t.hits = 1;
     t.age_frames = 1;
@@ -576,9 +603,11 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
 void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList& tracks) const {
   const bool metric = std::isfinite(altitude_m);
   const CameraModel cam(frame.intrinsics);
-  const double mx = metric ? altitude_m / frame.intrinsics.fx_px : kNaN;
-  const double my = metric ? altitude_m / frame.intrinsics.fy_px : kNaN;
   const double yaw = frame.vehicle.valid ? frame.vehicle.yaw_rad : 0.0;
+  // Drone velocity in camera axes: needed for the parallax of objects that stand above the ground.
+  const Vec2 drone_cam = frame.vehicle.valid
+                             ? CameraModel::groundToCameraAxes({frame.vehicle.velocity_mps.x, frame.vehicle.velocity_mps.y}, yaw)
+                             : Vec2{0.0, 0.0};
   for (const KfTrack& t : tracks_) {
     if (!t.confirmed && !cfg_.publish_tentative) continue;
     Track out;
@@ -594,8 +623,17 @@ void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList
     out.confirmed = t.confirmed;
     const double sigma_px = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
     if (metric) {
-      out.center_ground_m = cam.pixelToGround(out.center_px, altitude_m, frame.vehicle);
-      out.velocity_mps = CameraModel::cameraToGroundAxes({t.x(2) * mx, t.x(3) * my}, yaw);
+      // Distance from the camera to the tracked surface: measured depth when there is some, else
+      // the height minus the assumed object height (0 = the paper's flat-ground Eq. 2).
+      double z = std::isfinite(t.range_m) ? t.range_m : altitude_m - cfg_.object_height_m;
+      z = std::clamp(z, 0.05 * altitude_m, altitude_m);
+      const double mx = z / frame.intrinsics.fx_px, my = z / frame.intrinsics.fy_px;
+      // Ground-plane compensation leaves an elevated point moving by d*h/(H-h) against the drone
+      // velocity d; add it back: v = z/f * v_img + d * (H - z) / H.
+      const double lean = (altitude_m - z) / altitude_m;
+      const Vec2 v_cam{t.x(2) * mx + drone_cam.x * lean, t.x(3) * my + drone_cam.y * lean};
+      out.center_ground_m = cam.pixelToGround(out.center_px, z, frame.vehicle);
+      out.velocity_mps = CameraModel::cameraToGroundAxes(v_cam, yaw);
       out.speed_mps = std::hypot(out.velocity_mps.x, out.velocity_mps.y);
       out.velocity_sigma_mps = sigma_px * std::max(mx, my);
       out.radius_m = 0.5 * std::max(out.box_px.width_px * mx, out.box_px.height_px * my);
@@ -649,7 +687,9 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
       propagateTracks(h_full, dt_s, px_per_m);
       detectChanges(h_work);
       lap(diag_.change_ms);
-      extractBlobs(h_work);
+      const bool depth_ok = cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 &&
+                            frame.depth_m.size() == frame.image_bgr.size();
+      extractBlobs(h_work, depth_ok ? frame.depth_m : cv::Mat());
       lap(diag_.blobs_ms);
       updateBackground();
       lap(diag_.background_ms);

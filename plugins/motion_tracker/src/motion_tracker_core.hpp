@@ -2,6 +2,7 @@
 /// Moving-object tracker: ego-motion compensated change detection plus constant-velocity Kalman
 /// tracks with Hungarian assignment. Plain C++ (no plugin glue) so that tests, the benchmark and the
 /// evaluation tool can drive it directly; the plugin wraps it as safeland.tracker.motion.
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -30,7 +31,7 @@ struct TrackerConfig {
   double diff_threshold = 18.0;     ///< grey levels
   double gradient_weight = 0.6;     ///< extra threshold per grey level of local gradient
   double bg_learning_rate = 0.05;   ///< per frame, background pixels
-  double fg_learning_rate = 0.005;  ///< per frame, foreground pixels (absorbs ghosts slowly)
+  double fg_learning_rate = 0.0;    ///< per frame, foreground pixels (0: objects never leak into the background)
   int open_radius_px = 1;           ///< working px
   int close_radius_px = 2;          ///< working px
   double min_blob_area_px = 40.0;   ///< full-resolution px
@@ -51,6 +52,8 @@ struct TrackerConfig {
   double min_speed_mps = 0.3;
   double min_speed_px_per_s = 5.0;
   double max_gap_s = 1.0;
+  bool use_depth = true;          ///< object range from the depth image when the frame has one
+  double object_height_m = 0.0;   ///< without depth: height of the tracked surface above ground
   std::string altitude_mode = "required";  ///< required | optional
   bool publish_tentative = false;
 };
@@ -61,6 +64,7 @@ struct Blob {
   BoxPx box_px;
   double area_px = 0.0;
   bool touches_border = false;  ///< cut by the image border: its centre is biased
+  double range_m = std::numeric_limits<double>::quiet_NaN();  ///< 1 / mean(1/depth) over the blob; NaN = no depth
 };
 
 /// Per-frame diagnostics for tests and tools.
@@ -101,6 +105,7 @@ class MotionTrackerCore {
     double width_px = 0.0;
     double height_px = 0.0;
     double area_px = 0.0;  ///< smoothed blob area
+    double range_m = std::numeric_limits<double>::quiet_NaN();  ///< smoothed camera distance to the object surface
     BoxPx last_box_px;
     bool matched_now = false;
     bool had_unreliable = false;  ///< the last matched blobs were cut by the border or changed size
@@ -119,8 +124,8 @@ class MotionTrackerCore {
   void detectChanges(const cv::Matx33d& h_work);
   void updateBackground();
   void resetBackground();
-  void extractBlobs(const cv::Matx33d& h_work);
-  bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, Blob& blob);
+  void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth);
+  bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth, Blob& blob);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);
   void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;

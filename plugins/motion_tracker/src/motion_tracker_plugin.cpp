@@ -34,18 +34,23 @@ class MotionTracker final : public TrackerStage {
             ParamSpec::integer("close_radius_px", d.close_radius_px, "px", "morphological closing radius (working px, 0 = none)").range(0, 20),
             ParamSpec::real("min_blob_area_px", d.min_blob_area_px, "px^2", "smallest blob, full-resolution pixels").range(1, 1e6),
             ParamSpec::real("max_blob_area_fraction", d.max_blob_area_fraction, "", "blobs larger than this share of the image are ignored").range(0.001, 1),
+            ParamSpec::real("ghost_motion_fraction", d.ghost_motion_fraction, "", "a blob with less frame-to-frame change than this share of its pixels is a ghost or a stopped object and is absorbed into the background (0 = off)").range(0, 1),
             ParamSpec::real("meas_sigma_px", d.meas_sigma_px, "px", "blob centre noise, full-resolution pixels").range(0.01, 100),
             ParamSpec::real("accel_sigma_mps2", d.accel_sigma_mps2, "m/s^2", "Kalman process noise (white acceleration), metric mode").range(0.001, 50),
             ParamSpec::real("accel_sigma_px_per_s2", d.accel_sigma_px_per_s2, "px/s^2", "Kalman process noise, pixel mode").range(0.01, 1e5),
             ParamSpec::real("init_velocity_sigma_mps", d.init_velocity_sigma_mps, "m/s", "velocity uncertainty of a new track, metric mode").range(0.01, 100),
             ParamSpec::real("init_velocity_sigma_px_per_s", d.init_velocity_sigma_px_per_s, "px/s", "velocity uncertainty of a new track, pixel mode").range(0.1, 1e5),
             ParamSpec::real("gate_chi2", d.gate_chi2, "", "Mahalanobis gate (squared) for track-blob pairs").range(1, 1000),
+            ParamSpec::real("max_area_change", d.max_area_change, "", "blob area / track area ratio beyond which a blob is an unreliable measurement (merge, split, ghost)").range(1.01, 100),
+            ParamSpec::real("unreliable_noise_factor", d.unreliable_noise_factor, "", "measurement sigma multiplier for unreliable blobs (cut by the border or changing size)").range(1, 1000),
             ParamSpec::integer("confirm_hits", d.confirm_hits, "frames", "hits before a moving track is confirmed").range(1, 1000),
             ParamSpec::integer("max_misses", d.max_misses, "frames", "consecutive misses before a confirmed track is deleted").range(0, 1000),
             ParamSpec::integer("tentative_max_misses", d.tentative_max_misses, "frames", "consecutive misses before a tentative track is deleted").range(0, 1000),
             ParamSpec::real("min_speed_mps", d.min_speed_mps, "m/s", "a track is confirmed only above this speed (metric mode)").range(0, 100),
             ParamSpec::real("min_speed_px_per_s", d.min_speed_px_per_s, "px/s", "same in pixel mode").range(0, 1e5),
             ParamSpec::real("max_gap_s", d.max_gap_s, "s", "a longer gap between frames restarts the tracker").range(0.001, 1e6),
+            ParamSpec::boolean("use_depth", d.use_depth, "metric conversion with the depth of each object (1/mean(1/z) over its blob) when the frame has depth; corrects the perspective of people and vehicles standing above the ground"),
+            ParamSpec::real("object_height_m", d.object_height_m, "m", "without depth: height above ground of the tracked surface (0 = flat-ground Eq. 2)").range(0, 10),
             ParamSpec::text("altitude_mode", d.altitude_mode, "required: unknown altitude is invalid input; optional: pixel-only tracks (metres NaN) without altitude").oneOf({"required", "optional"}),
             ParamSpec::boolean("publish_tentative", d.publish_tentative, "also output unconfirmed tracks (confirmed = false)"),
         });
@@ -70,7 +75,10 @@ class MotionTracker final : public TrackerStage {
     c.close_radius_px = static_cast<int>(p.getInt("close_radius_px"));
     c.min_blob_area_px = p.getDouble("min_blob_area_px");
     c.max_blob_area_fraction = p.getDouble("max_blob_area_fraction");
+    c.ghost_motion_fraction = p.getDouble("ghost_motion_fraction");
     c.meas_sigma_px = p.getDouble("meas_sigma_px");
+    c.max_area_change = p.getDouble("max_area_change");
+    c.unreliable_noise_factor = p.getDouble("unreliable_noise_factor");
     c.accel_sigma_mps2 = p.getDouble("accel_sigma_mps2");
     c.accel_sigma_px_per_s2 = p.getDouble("accel_sigma_px_per_s2");
     c.init_velocity_sigma_mps = p.getDouble("init_velocity_sigma_mps");
@@ -82,6 +90,8 @@ class MotionTracker final : public TrackerStage {
     c.min_speed_mps = p.getDouble("min_speed_mps");
     c.min_speed_px_per_s = p.getDouble("min_speed_px_per_s");
     c.max_gap_s = p.getDouble("max_gap_s");
+    c.use_depth = p.getBool("use_depth");
+    c.object_height_m = p.getDouble("object_height_m");
     c.altitude_mode = p.getString("altitude_mode");
     c.publish_tentative = p.getBool("publish_tentative");
     return core_.configure(c);

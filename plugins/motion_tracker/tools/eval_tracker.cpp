@@ -1,1 +1,531 @@
-int main() { return 0; }
+// safeland-eval-tracker (`safeland eval-tracker`): accuracy of safeland.tracker.motion.
+//
+//   safeland eval-tracker table2 [--set name=value ...] [--csv FILE]
+//       The paper's Table II with the simulator (safeland.source.sim_scene): a person at 5 km/h, a
+//       cyclist at 10.2 km/h and a car at 16 km/h, each crossing the view in three directions, with
+//       the drone hovering and flying at 2 m/s (20 m up, 1280x720, fx 1000, 30 fps).
+//   safeland eval-tracker dut [--clip intersection_01] [--seconds 11]
+//       The DUT composite (real background, people and cars moved along the real trajectories, sim
+//       scenario configs/scenarios/dut_composite.yaml): velocity RMSE against vx_est, vy_est.
+//   safeland eval-tracker pets [--frames 795]
+//       PETS 2009 S2.L1 (fixed oblique camera, no altitude: pixel mode): detection recall and
+//       precision at IoU 0.3 against the ground-truth boxes, identity switches.
+//
+// Every command prints a markdown table; --set passes tracker parameters (tracker.<name>=value).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/framework/pipeline.hpp>
+#include <safeland/testing/stage_harness.hpp>
+
+#include "hungarian.hpp"
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kKmh = 1.0 / 3.6;
+
+std::string repoRoot() {
+#ifdef SAFELAND_TRACKER_REPO_DIR
+  return SAFELAND_TRACKER_REPO_DIR;
+#else
+  return ".";
+#endif
+}
+
+std::string tempDir() {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "safeland-eval-tracker";
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+std::string trackerParamsYaml(const std::vector<std::string>& sets, const std::map<std::string, std::string>& base) {
+  std::map<std::string, std::string> all = base;
+  for (const std::string& s : sets) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos) continue;
+    all[s.substr(0, eq)] = s.substr(eq + 1);
+  }
+  std::ostringstream os;
+  os << "{";
+  bool first = true;
+  for (const auto& [k, v] : all) {
+    os << (first ? "" : ", ") << k << ": " << v;
+    first = false;
+  }
+  os << "}";
+  return os.str();
+}
+
+std::unique_ptr<safeland::Pipeline> loadPipeline(const std::string& yaml, const std::string& name) {
+  std::vector<safeland::ConfigError> errors;
+  safeland::LoadOptions options;
+  auto pipeline = safeland::Pipeline::loadFromString(yaml, name, options, errors);
+  if (!pipeline) {
+    for (const auto& e : errors) std::fprintf(stderr, "%s\n", e.format().c_str());
+    std::fprintf(stderr, "pipeline:\n%s\n", yaml.c_str());
+  }
+  return pipeline;
+}
+
+double wrapDeg(double a_rad) { return std::abs(std::remainder(a_rad, 2 * kPi)) * 180.0 / kPi; }
+
+// ---------------------------------------------------------------------------------------------
+// Table II
+struct Table2Case {
+  std::string kind;
+  double speed_kmh = 0.0;
+  double heading_deg = 0.0;
+  bool flying = false;
+};
+
+struct Table2Result {
+  Table2Case c;
+  int frames = 0;       ///< frames evaluated (object fully in view, track settled)
+  int visible = 0;      ///< frames with the object fully in view
+  double mean_speed_mps = NAN;
+  double heading_err_deg = NAN;
+  double rms_speed_err_mps = NAN;
+  int ids = 0;
+};
+
+Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std::string>& sets, int settle_frames) {
+  Table2Result r;
+  r.c = c;
+  const double height = 20.0, fx = 1000.0;
+  const double half_w = 0.5 * 1280 * height / fx, half_h = 0.5 * 720 * height / fx;
+  const double v = c.speed_kmh * kKmh;
+  const double hd = c.heading_deg * kPi / 180.0;
+  const double vx = v * std::cos(hd), vy = v * std::sin(hd);
+  // The drone flies at 2 m/s at 90 degrees to the first object's heading (so the relative motion
+  // differs from both), starting at rest (the simulator accelerates it at 3 m/s^2).
+  const double dpsi = hd + 0.5 * kPi;
+  const double dvx = c.flying ? 2.0 * std::cos(dpsi) : 0.0, dvy = c.flying ? 2.0 * std::sin(dpsi) : 0.0;
+  const double wx = vx - dvx, wy = vy - dvy, w = std::hypot(wx, wy);
+  const double ux = wx / w, uy = wy / w;
+  // Longest chord through the image centre along the relative motion, less a margin for the body.
+  const double chord = std::min(std::abs(ux) > 1e-9 ? half_w / std::abs(ux) : 1e9, std::abs(uy) > 1e-9 ? half_h / std::abs(uy) : 1e9);
+  const double start = chord + 3.0;  // start outside the view: objects walk in
+  const double duration = std::min(2.0 * start / w, 20.0);
+  // Object start such that, relative to the drone, it crosses the image centre at t_mid (the
+  // drone's acceleration phase of 0.7 s is neglected for the layout only).
+  const double t_mid = 0.5 * duration;
+  const double drone_mid_x = dvx * t_mid, drone_mid_y = dvy * t_mid;
+  const double p0x = drone_mid_x - vx * t_mid;
+  const double p0y = drone_mid_y - vy * t_mid;
+  const double p1x = p0x + vx * (duration + 5.0), p1y = p0y + vy * (duration + 5.0);
+
+  std::ostringstream sc;
+  sc << "name: table2_" << index << "\nseed: " << (100 + index) << "\n"
+     << "camera: {width_px: 1280, height_px: 720, fx_px: 1000, fps: 30}\n"
+     << "run: {max_duration_s: " << duration << "}\n"
+     << "ground: {texture: grass, extent_m: [-80, -80, 80, 80], m_per_px: 0.02}\n"
+     << "obstacles:\n"
+     << "  - {kind: car, center_m: [" << (drone_mid_x + 6.0) << ", " << (drone_mid_y + 4.0) << "], yaw_deg: 30}\n"
+     << "  - {kind: car, center_m: [" << (drone_mid_x - 7.0) << ", " << (drone_mid_y - 4.0) << "], yaw_deg: 100}\n"
+     << "objects:\n"
+     << "  - {id: 1, kind: " << c.kind << ", path_m: [[" << p0x << ", " << p0y << "], [" << p1x << ", " << p1y
+     << "]], speed_kmh: " << c.speed_kmh << ", mode: once}\n"
+     << "drone:\n  start_m: [0, 0, " << height << "]\n  control: script\n  script:\n";
+  if (c.flying)
+    sc << "    - {mode: velocity, velocity_mps: [" << dvx << ", " << dvy << ", 0]}\n";
+  else
+    sc << "    - {mode: hover}\n";
+  const std::string scenario_path = tempDir() + "/table2_" + std::to_string(index) + ".yaml";
+  std::ofstream(scenario_path) << sc.str();
+
+  std::ostringstream py;
+  py << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n    params: {scenario: "
+     << scenario_path << ", control: script}\n  tracker:\n    plugin: safeland.tracker.motion\n    params: "
+     << trackerParamsYaml(sets, {}) << "\n    inputs: {frame: camera.frame}\n";
+  auto pipeline = loadPipeline(py.str(), tempDir() + "/table2_pipeline.yaml");
+  if (!pipeline) return r;
+  std::map<int, int> first_seen;  // track id -> frame it was first matched
+  std::set<int> ids;
+  double sum_speed = 0.0, sum_head = 0.0, sum_sq = 0.0;
+  for (int frame = 0;; ++frame) {
+    const safeland::Status st = pipeline->processFrame();
+    if (st.isEndOfStream()) break;
+    const auto* truth = pipeline->stream<safeland::GroundTruth>("camera.truth");
+    const auto* tracks = pipeline->stream<safeland::TrackList>("tracker.tracks");
+    if (!truth || truth->objects.empty()) continue;
+    const auto& o = truth->objects.front();
+    const bool inside = o.box_px.width_px > 0 && o.box_px.x_px > 2 && o.box_px.y_px > 2 &&
+                        o.box_px.x_px + o.box_px.width_px < 1278 && o.box_px.y_px + o.box_px.height_px < 718;
+    if (!inside || !o.moving) continue;
+    ++r.visible;
+    if (!tracks) continue;
+    const safeland::Track* best = nullptr;
+    double best_d = 1.5 + o.radius_m;
+    for (const auto& t : *tracks) {
+      if (!t.confirmed) continue;
+      const double d = std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y);
+      if (d < best_d) {
+        best_d = d;
+        best = &t;
+      }
+    }
+    if (!best) continue;
+    if (!first_seen.count(best->id)) first_seen[best->id] = frame;
+    ids.insert(best->id);
+    if (frame - first_seen[best->id] < settle_frames) continue;
+    ++r.frames;
+    const double true_speed = std::hypot(o.velocity_mps.x, o.velocity_mps.y);
+    sum_speed += best->speed_mps;
+    sum_sq += (best->speed_mps - true_speed) * (best->speed_mps - true_speed);
+    sum_head += wrapDeg(std::atan2(best->velocity_mps.y, best->velocity_mps.x) - std::atan2(o.velocity_mps.y, o.velocity_mps.x));
+  }
+  r.ids = static_cast<int>(ids.size());
+  if (r.frames > 0) {
+    r.mean_speed_mps = sum_speed / r.frames;
+    r.heading_err_deg = sum_head / r.frames;
+    r.rms_speed_err_mps = std::sqrt(sum_sq / r.frames);
+  }
+  return r;
+}
+
+int commandTable2(const std::vector<std::string>& sets, const std::string& csv, int settle_frames) {
+  const struct {
+    const char* kind;
+    double kmh;
+  } objects[] = {{"person", 5.0}, {"cyclist", 10.2}, {"car", 16.0}};
+  const double headings[] = {20.0, 135.0, 250.0};
+  std::vector<Table2Result> results;
+  int index = 0;
+  for (bool flying : {false, true})
+    for (const auto& ob : objects)
+      for (double h : headings) {
+        Table2Case c{ob.kind, ob.kmh, h, flying};
+        results.push_back(runTable2Case(c, index++, sets, settle_frames));
+        const auto& r = results.back();
+        std::fprintf(stderr, "  %s %s %.1f km/h heading %.0f: %d frames, %.3f km/h, heading err %.2f deg\n",
+                     flying ? "flying" : "hover", ob.kind, ob.kmh, h, r.frames, r.mean_speed_mps / kKmh, r.heading_err_deg);
+      }
+  std::printf("\nTable II (simulated; 20 m, 1280x720, fx 1000 px, 30 fps; each row: 3 crossings at headings 20/135/250 deg)\n\n");
+  std::printf("| drone | object | true speed (km/h) | estimated speed (km/h) | speed error (%%) | heading error (deg) | frames | track ids |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "drone,object,heading_deg,true_kmh,estimated_kmh,speed_error_pct,heading_error_deg,rms_speed_error_mps,frames,visible,ids\n";
+  }
+  double all_err = 0.0, all_head = 0.0;
+  int all_n = 0;
+  bool complete = true;
+  for (bool flying : {false, true}) {
+    double mode_err = 0.0, mode_head = 0.0;
+    int mode_n = 0;
+    for (const auto& ob : objects) {
+      double est = 0.0, head = 0.0, err = 0.0;
+      int n = 0, frames = 0, ids = 0;
+      for (const auto& r : results) {
+        if (r.c.flying != flying || r.c.kind != ob.kind) continue;
+        if (out.is_open())
+          out << (flying ? "flying_2mps" : "hover") << "," << r.c.kind << "," << r.c.heading_deg << "," << r.c.speed_kmh << ","
+              << r.mean_speed_mps / kKmh << "," << 100.0 * std::abs(r.mean_speed_mps / kKmh - r.c.speed_kmh) / r.c.speed_kmh << ","
+              << r.heading_err_deg << "," << r.rms_speed_err_mps << "," << r.frames << "," << r.visible << "," << r.ids << "\n";
+        if (r.frames == 0) {
+          complete = false;
+          continue;
+        }
+        est += r.mean_speed_mps / kKmh;
+        err += 100.0 * std::abs(r.mean_speed_mps / kKmh - r.c.speed_kmh) / r.c.speed_kmh;
+        head += r.heading_err_deg;
+        frames += r.frames;
+        ids += r.ids;
+        ++n;
+      }
+      if (n == 0) {
+        std::printf("| %s | %s | %.1f | - | - | - | 0 | - |\n", flying ? "flying 2 m/s" : "hovering", ob.kind, ob.kmh);
+        continue;
+      }
+      std::printf("| %s | %s | %.1f | %.3f | %.2f | %.2f | %d | %d |\n", flying ? "flying 2 m/s" : "hovering", ob.kind, ob.kmh,
+                  est / n, err / n, head / n, frames, ids);
+      mode_err += err;
+      mode_head += head;
+      mode_n += n;
+    }
+    if (mode_n > 0)
+      std::printf("| %s | **mean** | | | **%.2f** | **%.2f** | | |\n", flying ? "flying 2 m/s" : "hovering", mode_err / mode_n,
+                  mode_head / mode_n);
+    all_err += mode_err;
+    all_head += mode_head;
+    all_n += mode_n;
+  }
+  if (all_n > 0)
+    std::printf("\nmean speed error %.2f %% (target <= 1.5 %%), mean heading error %.2f deg (target <= 3 deg)%s\n", all_err / all_n,
+                all_head / all_n, complete ? "" : "; some crossings were never tracked (see the rows)");
+  return 0;
+}
+
+// ---------------------------------------------------------------------------------------------
+// DUT composite
+int commandDut(const std::vector<std::string>& sets, const std::string& scenario, double seconds, int settle_frames,
+               const std::string& csv) {
+  std::ostringstream py;
+  py << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n    params: {scenario: " << scenario
+     << ", control: script, max_duration_s: " << seconds << "}\n  tracker:\n    plugin: safeland.tracker.motion\n    params: "
+     << trackerParamsYaml(sets, {}) << "\n    inputs: {frame: camera.frame}\n";
+  auto pipeline = loadPipeline(py.str(), tempDir() + "/dut_pipeline.yaml");
+  if (!pipeline) return 2;
+  std::map<std::string, std::pair<double, int>> sq;  // kind -> (sum squared vector error, count)
+  std::map<std::string, int> visible;
+  std::map<int, int> first_seen;
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "frame,kind,gt_id,track_id,gt_vx,gt_vy,est_vx,est_vy\n";
+  }
+  int frame = 0;
+  int unmatched_tracks = 0, total_tracks = 0;
+  for (;; ++frame) {
+    const safeland::Status st = pipeline->processFrame();
+    if (st.isEndOfStream()) break;
+    const auto* truth = pipeline->stream<safeland::GroundTruth>("camera.truth");
+    const auto* tracks = pipeline->stream<safeland::TrackList>("tracker.tracks");
+    if (!truth) continue;
+    std::vector<const safeland::GroundTruthObject*> gts;
+    for (const auto& o : truth->objects) {
+      const bool inside = o.box_px.width_px > 0 && o.box_px.x_px > 2 && o.box_px.y_px > 2 &&
+                          o.box_px.x_px + o.box_px.width_px < 1278 && o.box_px.y_px + o.box_px.height_px < 718;
+      if (inside && o.moving) {
+        gts.push_back(&o);
+        ++visible[o.kind];
+      }
+    }
+    if (!tracks) continue;
+    std::vector<const safeland::Track*> trs;
+    for (const auto& t : *tracks)
+      if (t.confirmed) trs.push_back(&t);
+    total_tracks += static_cast<int>(trs.size());
+    if (gts.empty() || trs.empty()) {
+      unmatched_tracks += static_cast<int>(trs.size());
+      continue;
+    }
+    // One-to-one matching on ground distance, gated at the object radius + 0.5 m.
+    const int n = static_cast<int>(gts.size()), m = static_cast<int>(trs.size());
+    std::vector<double> cost(static_cast<size_t>(n) * m, 1e6);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < m; ++j) {
+        const double d = std::hypot(trs[j]->center_ground_m.x - gts[i]->position_m.x, trs[j]->center_ground_m.y - gts[i]->position_m.y);
+        if (d <= gts[i]->radius_m + 0.5) cost[static_cast<size_t>(i) * m + j] = d;
+      }
+    const std::vector<int> a = safeland::motion::solveAssignment(cost, n, m);
+    int matched = 0;
+    for (int i = 0; i < n; ++i) {
+      if (a[i] < 0 || cost[static_cast<size_t>(i) * m + a[i]] >= 1e6) continue;
+      ++matched;
+      const safeland::Track& t = *trs[a[i]];
+      if (!first_seen.count(t.id)) first_seen[t.id] = frame;
+      if (frame - first_seen[t.id] < settle_frames) continue;
+      const double ex = t.velocity_mps.x - gts[i]->velocity_mps.x, ey = t.velocity_mps.y - gts[i]->velocity_mps.y;
+      auto& acc = sq[gts[i]->kind];
+      acc.first += ex * ex + ey * ey;
+      ++acc.second;
+      if (out.is_open())
+        out << frame << "," << gts[i]->kind << "," << gts[i]->id << "," << t.id << "," << gts[i]->velocity_mps.x << ","
+            << gts[i]->velocity_mps.y << "," << t.velocity_mps.x << "," << t.velocity_mps.y << "\n";
+    }
+    unmatched_tracks += m - matched;
+  }
+  std::printf("\nDUT composite (%s, %d frames; velocity error of confirmed tracks matched one-to-one within radius + 0.5 m, "
+              "after %d frames of track age)\n\n",
+              scenario.c_str(), frame, settle_frames);
+  std::printf("| objects | GT object-frames in view | matched (settled) | velocity RMSE (m/s) | RMSE per axis (m/s) |\n|---|---|---|---|---|\n");
+  for (const auto& [kind, acc] : sq) {
+    const double rmse = std::sqrt(acc.first / std::max(1, acc.second));
+    std::printf("| %s | %d | %d | %.3f | %.3f |\n", kind.c_str(), visible[kind], acc.second, rmse, rmse / std::sqrt(2.0));
+  }
+  std::printf("\nconfirmed track-frames: %d, not matched to any moving object: %d\n", total_tracks, unmatched_tracks);
+  std::printf("target: velocity RMSE <= 0.15 m/s against vx_est, vy_est\n");
+  return 0;
+}
+
+// ---------------------------------------------------------------------------------------------
+// PETS 2009
+struct GtBox {
+  int id = 0;
+  safeland::BoxPx box;
+};
+
+std::map<int, std::vector<GtBox>> readPetsGt(const std::string& path) {
+  std::map<int, std::vector<GtBox>> frames;
+  std::ifstream in(path);
+  std::string line;
+  int frame = -1, id = -1;
+  auto attr = [](const std::string& l, const std::string& name) {
+    const auto p = l.find(" " + name + "=\"");
+    if (p == std::string::npos) return std::nan("");
+    return std::atof(l.c_str() + p + name.size() + 3);
+  };
+  while (std::getline(in, line)) {
+    if (line.find("<frame ") != std::string::npos) frame = static_cast<int>(attr(line, "number"));
+    else if (line.find("<object ") != std::string::npos) id = static_cast<int>(attr(line, "id"));
+    else if (line.find("<box ") != std::string::npos && frame >= 0) {
+      const double h = attr(line, "h"), w = attr(line, "w"), xc = attr(line, "xc"), yc = attr(line, "yc");
+      frames[frame].push_back({id, {xc - 0.5 * w, yc - 0.5 * h, w, h}});
+    }
+  }
+  return frames;
+}
+
+double iou(const safeland::BoxPx& a, const safeland::BoxPx& b) {
+  const double x0 = std::max(a.x_px, b.x_px), y0 = std::max(a.y_px, b.y_px);
+  const double x1 = std::min(a.x_px + a.width_px, b.x_px + b.width_px), y1 = std::min(a.y_px + a.height_px, b.y_px + b.height_px);
+  const double inter = std::max(0.0, x1 - x0) * std::max(0.0, y1 - y0);
+  const double uni = a.width_px * a.height_px + b.width_px * b.height_px - inter;
+  return uni > 0 ? inter / uni : 0.0;
+}
+
+int commandPets(const std::vector<std::string>& sets, int max_frames, double iou_threshold, const std::string& csv,
+                const std::string& dump_dir) {
+  const std::string dir = safeland::testing::dataDir() + "/pets2009_s2l1_vtest";
+  cv::VideoCapture cap(dir + "/vtest.avi");
+  if (!cap.isOpened()) {
+    std::fprintf(stderr, "cannot open %s/vtest.avi\n", dir.c_str());
+    return 2;
+  }
+  const auto gt = readPetsGt(dir + "/PETS2009-S2L1.xml");
+  if (gt.empty()) {
+    std::fprintf(stderr, "no ground truth in %s/PETS2009-S2L1.xml\n", dir.c_str());
+    return 2;
+  }
+  // Fixed camera, no altitude: pixel mode, no ego-motion; PETS people are 20-40 px wide at 10 fps.
+  std::map<std::string, safeland::ParamValue> params = {
+      {"altitude_mode", std::string("optional")}, {"ego_motion", std::string("off")}, {"work_width_px", 768LL},
+      {"min_speed_px_per_s", 3.0}, {"min_blob_area_px", 150.0}, {"close_radius_px", 4LL},
+      {"accel_sigma_px_per_s2", 60.0}, {"max_area_change", 1.6}};
+  for (const std::string& s : sets) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos) continue;
+    const std::string k = s.substr(0, eq), v = s.substr(eq + 1);
+    char* end = nullptr;
+    const long long i = std::strtoll(v.c_str(), &end, 10);
+    if (end && *end == '\0') {
+      params[k] = i;
+      continue;
+    }
+    const double d = std::strtod(v.c_str(), &end);
+    if (end && *end == '\0') params[k] = d;
+    else if (v == "true" || v == "false") params[k] = (v == "true");
+    else params[k] = v;
+  }
+  auto tracker = safeland::testing::StageHarness::create<safeland::TrackerStage>("safeland.tracker.motion", params);
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "frame,gt,tracks,tp\n";
+  }
+  long long n_gt = 0, n_tr = 0, tp = 0, switches = 0;
+  std::map<int, int> last_track_of_gt;
+  cv::Mat img;
+  int frame = 0;
+  for (; frame < max_frames && cap.read(img); ++frame) {
+    safeland::Frame f;
+    f.sequence = frame;
+    f.time_s = frame / 10.0;
+    f.image_bgr = img;
+    f.intrinsics = safeland::makeIntrinsics(img.cols, img.rows, 800.0);
+    safeland::TrackList tracks;
+    const safeland::Status st = tracker->track(f, tracks);
+    if (!st.isOk()) {
+      std::fprintf(stderr, "frame %d: %s\n", frame, st.message().c_str());
+      return 2;
+    }
+    const auto it = gt.find(frame);
+    const std::vector<GtBox> empty;
+    const std::vector<GtBox>& boxes = it == gt.end() ? empty : it->second;
+    std::vector<const safeland::Track*> trs;
+    for (const auto& t : tracks)
+      if (t.confirmed) trs.push_back(&t);
+    n_gt += static_cast<long long>(boxes.size());
+    n_tr += static_cast<long long>(trs.size());
+    int frame_tp = 0;
+    if (!boxes.empty() && !trs.empty()) {
+      const int n = static_cast<int>(boxes.size()), m = static_cast<int>(trs.size());
+      std::vector<double> cost(static_cast<size_t>(n) * m, 1e6);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < m; ++j) {
+          const double v = iou(boxes[i].box, trs[j]->box_px);
+          if (v >= iou_threshold) cost[static_cast<size_t>(i) * m + j] = 1.0 - v;
+        }
+      const std::vector<int> a = safeland::motion::solveAssignment(cost, n, m);
+      for (int i = 0; i < n; ++i) {
+        if (a[i] < 0 || cost[static_cast<size_t>(i) * m + a[i]] >= 1e6) continue;
+        ++frame_tp;
+        const int tid = trs[a[i]]->id;
+        auto prev = last_track_of_gt.find(boxes[i].id);
+        if (prev != last_track_of_gt.end() && prev->second != tid) ++switches;
+        last_track_of_gt[boxes[i].id] = tid;
+      }
+    }
+    tp += frame_tp;
+    if (!dump_dir.empty() && frame % 50 == 0) {
+      cv::Mat vis = img.clone();
+      for (const auto& b : boxes)
+        cv::rectangle(vis, cv::Rect2d(b.box.x_px, b.box.y_px, b.box.width_px, b.box.height_px), cv::Scalar(0, 255, 0), 1);
+      for (const auto* t : trs)
+        cv::rectangle(vis, cv::Rect2d(t->box_px.x_px, t->box_px.y_px, t->box_px.width_px, t->box_px.height_px), cv::Scalar(0, 0, 255), 2);
+      std::filesystem::create_directories(dump_dir);
+      cv::imwrite(dump_dir + "/pets_" + std::to_string(frame) + ".png", vis);
+    }
+    if (out.is_open()) out << frame << "," << boxes.size() << "," << trs.size() << "," << frame_tp << "\n";
+  }
+  std::printf("\nPETS 2009 S2.L1 View_001 (%d frames, 768x576, 10 fps; pixel mode: no altitude, metres NaN)\n\n", frame);
+  std::printf("| GT boxes | confirmed track boxes | true positives (IoU >= %.2f) | recall | precision | identity switches | GT ids matched |\n",
+              iou_threshold);
+  std::printf("|---|---|---|---|---|---|---|\n");
+  std::printf("| %lld | %lld | %lld | %.3f | %.3f | %lld | %zu |\n", n_gt, n_tr, tp, n_gt ? double(tp) / n_gt : 0.0,
+              n_tr ? double(tp) / n_tr : 0.0, switches, last_track_of_gt.size());
+  std::printf("\ntarget: recall >= 0.8 at IoU 0.3\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"safeland eval-tracker: accuracy of safeland.tracker.motion (Table II, DUT composite, PETS 2009)"};
+  app.require_subcommand(1);
+  app.fallthrough();  // --set / --csv also after the subcommand
+  std::vector<std::string> sets;
+  std::string csv;
+  int settle = 15;
+  app.add_option("--set", sets, "tracker parameter override name=value (repeatable)");
+  app.add_option("--csv", csv, "also write per-run / per-frame rows to this CSV file");
+  app.add_option("--settle-frames", settle, "frames a track must have been matched before it is scored")->capture_default_str();
+  auto* t2 = app.add_subcommand("table2", "speed and heading error, objects at 5 / 10.2 / 16 km/h, drone hovering and flying 2 m/s");
+  auto* dut = app.add_subcommand("dut", "velocity RMSE on the DUT composite scene");
+  std::string scenario = repoRoot() + "/configs/scenarios/dut_composite.yaml";
+  double seconds = 11.0;
+  dut->add_option("--scenario", scenario, "sim scenario")->capture_default_str();
+  dut->add_option("--seconds", seconds, "simulated seconds (one DUT loop is 11 s)")->capture_default_str();
+  auto* pets = app.add_subcommand("pets", "recall / precision / identity switches on PETS 2009 S2.L1");
+  int frames = 795;
+  double iou_thr = 0.3;
+  pets->add_option("--frames", frames, "frames to process")->capture_default_str();
+  pets->add_option("--iou", iou_thr, "IoU threshold of a true positive")->capture_default_str();
+  std::string dump_dir;
+  pets->add_option("--dump-dir", dump_dir, "write every 50th frame with GT (green) and track (red) boxes here");
+  CLI11_PARSE(app, argc, argv);
+  cv::setNumThreads(1);
+  if (*t2) return commandTable2(sets, csv, settle);
+  if (*dut) return commandDut(sets, scenario, seconds, settle, csv);
+  if (*pets) return commandPets(sets, frames, iou_thr, csv, dump_dir);
+  return 1;
+}

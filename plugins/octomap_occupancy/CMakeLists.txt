@@ -18,6 +18,13 @@ safeland_add_plugin(NAME octomap_occupancy SOURCES src/octomap_occupancy.cpp
 target_include_directories(safeland_plugin_octomap_occupancy SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
 target_include_directories(safeland_plugin_octomap_occupancy PRIVATE ${SAFELAND_OCCUPANCY_SHARED})
 target_compile_definitions(safeland_plugin_octomap_occupancy PRIVATE ${PCL_DEFINITIONS})
+if(SAFELAND_SANITIZE)
+  # Eigen stops trusting malloc's 16-byte alignment under AddressSanitizer and switches to its
+  # handmade allocator, while Debian's PCL libraries (built without ASan) use plain malloc: a point
+  # vector grown inside libpcl_filters would then be freed here with the wrong scheme. Keep this
+  # translation unit on PCL's scheme.
+  target_compile_definitions(safeland_plugin_octomap_occupancy PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
 
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME octomap_occupancy_test SOURCES tests/octomap_occupancy_test.cpp

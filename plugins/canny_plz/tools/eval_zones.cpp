@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <map>
+#include <variant>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -23,6 +24,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/framework/pipeline.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include "synthetic_scene.hpp"
@@ -106,10 +108,94 @@ void reportPhotos(const std::string& dir, const std::string& type, std::map<std:
   }
 }
 
+std::string yamlValue(const safeland::ParamValue& v) {
+  if (const auto* b = std::get_if<bool>(&v)) return *b ? "true" : "false";
+  if (const auto* i = std::get_if<long long>(&v)) return std::to_string(*i);
+  if (const auto* d = std::get_if<double>(&v)) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.17g", *d);
+    return buf;
+  }
+  return "\"" + std::get<std::string>(v) + "\"";
+}
+
+/// Part 3: the project's simulator (safeland.source.sim_scene) with its textured scenarios, seen
+/// from several heights; truth is its pixel-exact free mask. Zones are compared with the free
+/// circle at their centre (distance transform of the free mask, so the truth itself is only
+/// pixel-exact: about +-0.5 px of radius) and checked for obstacle pixels inside them.
+void reportSimulator(const std::string& scenario_dir, const std::string& type,
+                     const std::map<std::string, safeland::ParamValue>& params, const std::string& dump_dir) {
+  const char* scenarios[] = {"rural", "urban", "suburban"};
+  const double heights[] = {10.0, 20.0, 40.0, 60.0};
+  std::printf("\nPart 3: simulator scenarios (%s), 1 frame each, truth = pixel-exact free mask\n", scenario_dir.c_str());
+  std::printf("%-10s %6s | %6s %12s %12s %12s\n", "scenario", "H [m]", "zones", "D err% mean", "overlap>1px",
+              "max pen [px]");
+  int all_zones = 0, all_over = 0;
+  double all_err = 0.0, all_pen = 0.0;
+  for (const char* name : scenarios) {
+    for (double h : heights) {
+      std::string yaml = "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n    params: {scenario: \"" +
+                         scenario_dir + "/" + name + ".yaml\", start_height_m: " + std::to_string(h) +
+                         ", control: script}\n  zones:\n    plugin: " + type + "\n    inputs: {frame: camera.frame}\n    params: {";
+      bool first = true;
+      for (const auto& [k, v] : params) {
+        yaml += (first ? "" : ", ") + k + ": " + yamlValue(v);
+        first = false;
+      }
+      yaml += "}\n";
+      std::vector<safeland::ConfigError> errors;
+      auto pipeline = safeland::Pipeline::loadFromString(yaml, "eval-zones-sim.yaml", {}, errors);
+      if (!pipeline) {
+        std::printf("%-10s %6.0f | pipeline failed: %s\n", name, h, errors.empty() ? "?" : errors[0].format().c_str());
+        continue;
+      }
+      if (!pipeline->processFrame().isOk()) {
+        std::printf("%-10s %6.0f | no frame\n", name, h);
+        continue;
+      }
+      const auto* zones = pipeline->stream<safeland::ZoneList>("zones.zones");
+      const auto* truth = pipeline->stream<safeland::GroundTruth>("camera.truth");
+      if (!zones || !truth || truth->free_mask.empty()) {
+        std::printf("%-10s %6.0f | missing zones or truth\n", name, h);
+        continue;
+      }
+      const auto* frame = pipeline->stream<safeland::Frame>("camera.frame");
+      if (frame && !dump_dir.empty())
+        dumpImage(dump_dir + "/sim_" + name + "_" + std::to_string(static_cast<int>(h)) + ".png", *frame, *zones);
+      cv::Mat padded, dist;
+      cv::copyMakeBorder(truth->free_mask, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+      cv::distanceTransform(padded, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+      int over = 0;
+      double err = 0.0, pen_max = 0.0;
+      for (const auto& z : *zones) {
+        const int u = static_cast<int>(std::lround(z.center_px.x)), v = static_cast<int>(std::lround(z.center_px.y));
+        // Free-circle radius at the centre: distance to the nearest obstacle pixel centre - 0.5.
+        const double r_true = std::max(0.0, dist.at<float>(v + 1, u + 1) - 0.5);
+        err += r_true > 0 ? 100.0 * std::abs(z.radius_px - r_true) / r_true : 100.0;
+        // Deepest obstacle pixel (centre) inside the circle.
+        double pen = 0.0;
+        const int r = static_cast<int>(std::ceil(z.radius_px));
+        for (int y = std::max(0, v - r); y <= std::min(truth->free_mask.rows - 1, v + r); ++y)
+          for (int x = std::max(0, u - r); x <= std::min(truth->free_mask.cols - 1, u + r); ++x)
+            if (!truth->free_mask.at<std::uint8_t>(y, x))
+              pen = std::max(pen, z.radius_px - std::hypot(x - z.center_px.x, y - z.center_px.y) - 0.5);
+        if (pen > 1.0) ++over;
+        pen_max = std::max(pen_max, pen);
+      }
+      const int n = static_cast<int>(zones->size());
+      all_zones += n, all_over += over, all_err += err, all_pen = std::max(all_pen, pen_max);
+      std::printf("%-10s %6.0f | %6d %12.3f %12d %12.2f\n", name, h, n, n ? err / n : 0.0, over, pen_max);
+    }
+  }
+  std::printf("simulator, all: %d zones, mean radius error vs the free mask %.3f %%, %d overlap an obstacle by more "
+              "than 1 px, deepest %.2f px\n",
+              all_zones, all_zones ? all_err / all_zones : 0.0, all_over, all_pen);
+}
+
 void usage() {
   std::printf(
       "usage: safeland eval-zones [--detector TYPE] [--min-area-m2 A] [--random N] [--set name=value]... "
-      "[--csv FILE] [--dump DIR] [--photos ODM_DIR]\n"
+      "[--csv FILE] [--dump DIR] [--sim SCENARIO_DIR] [--photos ODM_DIR]\n"
       "  Accuracy (Table I format) and overlap safety of a zone detector on exact synthetic scenes.\n");
 }
 
@@ -119,7 +205,7 @@ int main(int argc, char** argv) {
   std::string type = "safeland.detector.canny_plz";
   double min_area_m2 = 0.05;
   int random_scenes = 40;
-  std::string csv_path, dump_dir, photos_dir;
+  std::string csv_path, dump_dir, photos_dir, sim_dir;
   std::map<std::string, safeland::ParamValue> params;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -138,6 +224,8 @@ int main(int argc, char** argv) {
       random_scenes = std::stoi(next());
     } else if (a == "--csv") {
       csv_path = next();
+    } else if (a == "--sim") {
+      sim_dir = next();
     } else if (a == "--photos") {
       photos_dir = next();
     } else if (a == "--dump") {
@@ -281,6 +369,7 @@ int main(int argc, char** argv) {
   std::printf("\ntarget Table I mean diameter error <= 0.5 %% and area error <= 1.0 %%: %s\n",
               accuracy_met ? "met" : "MISSED");
   std::printf("target no zone overlapping an obstacle by more than one pixel: %s\n", overlap_met ? "met" : "MISSED");
+  if (!sim_dir.empty()) reportSimulator(sim_dir, type, params, dump_dir);
   if (!photos_dir.empty()) reportPhotos(photos_dir, type, params);
   const bool pass = accuracy_met && overlap_met;
   return pass ? 0 : 1;

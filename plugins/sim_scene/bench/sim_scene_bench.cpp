@@ -9,7 +9,8 @@
 namespace {
 
 /// Frames of the random dynamic scene (obstacles, moving objects, noise, depth) while the drone
-/// flies a scripted path, so that the view and the pyramid level change.
+/// flies a scripted path (2 m/s forward, descending 0.3 m/s), so that the view and the pyramid
+/// level change. CPU time per frame; fps = frames / CPU second.
 void renderScene(benchmark::State& state, std::map<std::string, safeland::ParamValue> params) {
   cv::setNumThreads(1);
   params["max_duration_s"] = 1e6;
@@ -21,8 +22,12 @@ void renderScene(benchmark::State& state, std::map<std::string, safeland::ParamV
   long long frames = 0;
   for (auto _ : state) {
     if (!source->read(frame, truth).isOk()) {
-      state.SkipWithError("source stopped");
-      break;
+      // Touched down (the script descends): start the flight again; the scene is kept.
+      source->reset();
+      if (!source->read(frame, truth).isOk()) {
+        state.SkipWithError("source stopped");
+        break;
+      }
     }
     benchmark::DoNotOptimize(frame.image_bgr.data);
     ++frames;

@@ -4,6 +4,11 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define SAFELAND_SIM_HAVE_AVX2_PATH 1
+#endif
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -87,6 +92,57 @@ SAFELAND_SIM_CLONES void resampleRow(const std::uint8_t* src, const int* xofs, c
     out[3 * u + 1] = static_cast<std::uint8_t>((p[1] * iw + p[4] * wt + 128u) >> 8);
     out[3 * u + 2] = static_cast<std::uint8_t>((p[2] * iw + p[5] * wt + 128u) >> 8);
   }
+}
+
+#ifdef SAFELAND_SIM_HAVE_AVX2_PATH
+/// AVX2 version of resampleRow: gathers 8 pixels (4 bytes each, the 4th byte unused) per step.
+/// Reads up to one byte past the source row's last pixel: the mosaic keeps a spare row for that.
+/// `out` needs 4 bytes of slack after w * 3.
+__attribute__((target("avx2"))) void resampleRowAvx2(const std::uint8_t* src, const int* xofs, const int* xw, int w,
+                                                      std::uint8_t* out) {
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i w256 = _mm256_set1_epi32(256);
+  const __m256i round = _mm256_set1_epi16(128);
+  const __m256i drop_x = _mm256_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,  //
+                                          0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1);
+  const int* base = reinterpret_cast<const int*>(src);
+  const int* base3 = reinterpret_cast<const int*>(src + 3);
+  int u = 0;
+  for (; u + 8 <= w; u += 8) {
+    const __m256i idx = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(xofs + u));
+    const __m256i p0 = _mm256_i32gather_epi32(base, idx, 1);
+    const __m256i p1 = _mm256_i32gather_epi32(base3, idx, 1);
+    const __m256i wt = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(xw + u));
+    const __m256i iw = _mm256_sub_epi32(w256, wt);
+    // Each 32-bit weight to two 16-bit copies, then per pixel four (the byte unpack's layout).
+    const __m256i wt2 = _mm256_or_si256(wt, _mm256_slli_epi32(wt, 16));
+    const __m256i iw2 = _mm256_or_si256(iw, _mm256_slli_epi32(iw, 16));
+    const __m256i wlo = _mm256_unpacklo_epi32(wt2, wt2), whi = _mm256_unpackhi_epi32(wt2, wt2);
+    const __m256i ilo = _mm256_unpacklo_epi32(iw2, iw2), ihi = _mm256_unpackhi_epi32(iw2, iw2);
+    const __m256i a_lo = _mm256_unpacklo_epi8(p0, zero), a_hi = _mm256_unpackhi_epi8(p0, zero);
+    const __m256i b_lo = _mm256_unpacklo_epi8(p1, zero), b_hi = _mm256_unpackhi_epi8(p1, zero);
+    const __m256i r_lo = _mm256_srli_epi16(
+        _mm256_add_epi16(_mm256_add_epi16(_mm256_mullo_epi16(a_lo, ilo), _mm256_mullo_epi16(b_lo, wlo)), round), 8);
+    const __m256i r_hi = _mm256_srli_epi16(
+        _mm256_add_epi16(_mm256_add_epi16(_mm256_mullo_epi16(a_hi, ihi), _mm256_mullo_epi16(b_hi, whi)), round), 8);
+    const __m256i packed = _mm256_shuffle_epi8(_mm256_packus_epi16(r_lo, r_hi), drop_x);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 3 * u), _mm256_castsi256_si128(packed));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 3 * u + 12), _mm256_extracti128_si256(packed, 1));
+  }
+  if (u < w) resampleRow(src, xofs + u, xw + u, w - u, out + 3 * u);
+}
+
+bool cpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+#endif
+
+void resampleRowBest(const std::uint8_t* src, const int* xofs, const int* xw, int w, std::uint8_t* out) {
+#ifdef SAFELAND_SIM_HAVE_AVX2_PATH
+  if (cpuHasAvx2()) return resampleRowAvx2(src, xofs, xw, w, out);
+#endif
+  resampleRow(src, xofs, xw, w, out);
 }
 
 /// Vertical blend of two resampled rows in 16-bit arithmetic (255 * 256 + 128 < 2^16), which
@@ -273,11 +329,21 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
   }
   drawShadows(s, mosaic);
 
+  // Every level keeps one spare row below its last so that the vector resampler may read a byte
+  // past the end of the last row.
   levels_.clear();
-  levels_.push_back(mosaic);
+  {
+    cv::Mat buf(mosaic.rows + 1, mosaic.cols, CV_8UC3, cv::Scalar(0, 0, 0));
+    cv::Mat level = buf.rowRange(0, mosaic.rows);
+    mosaic.copyTo(level);
+    levels_.push_back(level);
+  }
+  mosaic.release();
   while (levels_.back().cols >= 64 && levels_.back().rows >= 64 && levels_.size() < 10) {
-    cv::Mat next;
-    cv::pyrDown(levels_.back(), next);
+    const cv::Size size((levels_.back().cols + 1) / 2, (levels_.back().rows + 1) / 2);
+    cv::Mat buf(size.height + 1, size.width, CV_8UC3, cv::Scalar(0, 0, 0));
+    cv::Mat next = buf.rowRange(0, size.height);
+    cv::pyrDown(levels_.back(), next, size);
     levels_.push_back(next);
   }
   return Status::ok();
@@ -340,8 +406,8 @@ void GroundMosaic::render(const CameraPose& cam, cv::Mat& dst) {
     xofs_[u] = x0 * 3;
     xw_[u] = wt;
   }
-  row_a_.resize(static_cast<size_t>(w) * 3);
-  row_b_.resize(static_cast<size_t>(w) * 3);
+  row_a_.resize(static_cast<size_t>(w) * 3 + 32);  // slack for the vector stores
+  row_b_.resize(static_cast<size_t>(w) * 3 + 32);
   std::uint8_t* ra = row_a_.data();
   std::uint8_t* rb = row_b_.data();
   int ya = -1, yb = -1;
@@ -356,12 +422,12 @@ void GroundMosaic::render(const CameraPose& cam, cv::Mat& dst) {
         ya = yb;
         yb = -1;
       } else {
-        resampleRow(src.ptr<std::uint8_t>(y0), xofs_.data(), xw_.data(), w, ra);
+        resampleRowBest(src.ptr<std::uint8_t>(y0), xofs_.data(), xw_.data(), w, ra);
         ya = y0;
       }
     }
     if (y0 + 1 != yb) {
-      resampleRow(src.ptr<std::uint8_t>(y0 + 1), xofs_.data(), xw_.data(), w, rb);
+      resampleRowBest(src.ptr<std::uint8_t>(y0 + 1), xofs_.data(), xw_.data(), w, rb);
       yb = y0 + 1;
     }
     blendRows(ra, rb, wy, dst.ptr<std::uint8_t>(v), n);

@@ -27,8 +27,12 @@ gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)
 # Contract suite over every plugin type of this build (see docs/writing-a-plugin.md). The type
 # list is only known once the plugins are built, so the suites are filtered by name, one process
 # per kind: a plugin that crashes hides only its own kind's results.
+# Installed as bin/safeland-contract, so that `safeland contract --gtest_filter='*my_plugin*'` checks
+# an out-of-tree plugin against the installed safeland.
 add_executable(contract_test contract_test.cpp)
 target_link_libraries(contract_test PRIVATE safeland::sdk safeland::testing GTest::gtest_main opencv_imgproc)
+set_target_properties(contract_test PROPERTIES OUTPUT_NAME safeland-contract)
+install(TARGETS contract_test RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 get_property(safeland_plugin_targets GLOBAL PROPERTY SAFELAND_PLUGIN_TARGETS)
 if(safeland_plugin_targets)
   add_dependencies(contract_test ${safeland_plugin_targets})

@@ -1,13 +1,22 @@
 // The whole paper pipeline (configs/paper.yaml: canny_plz -> motion tracker -> quadrant grid ->
-// eta_gap) at 1280x720 on one core, fed by the simulator in closed loop. The simulator's rendering
-// and the sinks are not part of the pipeline being measured: the iteration time is the sum of the
-// per-stage timings the Pipeline records (FrameRecord::timings) for every non-source stage, and each
-// stage's share of it is reported as a counter.
+// eta_gap) at 1280x720 on one core, fed by the simulator in closed loop.
 //
-//   build/bin/decision_pipeline_bench                      # 900 frames = 30 s of mission
+// The pipeline's stages are loaded and configured by safeland::Pipeline from the YAML, then called
+// directly in the order and wiring of the YAML (source -> detector, tracker -> occupancy(zones) ->
+// decision -> feedback to the source), so that each perception/decision stage can be timed with
+// the thread's CPU clock: on the shared team machine wall-clock per-stage times (what
+// FrameRecord::timings holds) mostly measure the other processes. The iteration time is the CPU
+// time of the four measured stages (the simulator's rendering is not part of the pipeline being
+// measured); each stage's share and the wall-clock rate are reported as counters.
+//
+//   build/bin/decision_pipeline_bench                       # 600 frames = 20 s of mission
+//   SAFELAND_BENCH_FRAMES=100 build/bin/decision_pipeline_bench
 //   SAFELAND_BENCH_CONFIG=configs/reactive.yaml build/bin/decision_pipeline_bench
+#include <time.h>
+
+#include <algorithm>
+#include <chrono>
 #include <cstdlib>
-#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -19,6 +28,8 @@
 #include <safeland/framework/pipeline.hpp>
 
 namespace {
+
+using namespace safeland;
 
 std::string configPath() {
   if (const char* env = std::getenv("SAFELAND_BENCH_CONFIG")) return env;
@@ -38,51 +49,111 @@ std::string withoutSinks(const std::string& path) {
   return out.c_str();
 }
 
+long long benchFrames() {
+  if (const char* env = std::getenv("SAFELAND_BENCH_FRAMES")) return std::max(1LL, std::atoll(env));
+  return 600;
+}
+
+double threadCpuS() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 void BM_PaperPipeline1280x720(benchmark::State& state) {
   cv::setNumThreads(1);
   const std::string path = configPath();
-  safeland::LoadOptions options;
-  // 1280x720 explicitly (the scenario's default too), and a long enough mission.
-  options.overrides = {"camera.width_px=1280", "camera.height_px=720", "camera.max_duration_s=600"};
-  std::vector<safeland::ConfigError> errors;
-  auto pipeline = safeland::Pipeline::loadFromString(withoutSinks(path), path, options, errors);
+  LoadOptions options;
+  options.overrides = {"camera.width_px=1280", "camera.height_px=720", "camera.render_scale=1",
+                       "camera.max_duration_s=600"};
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::loadFromString(withoutSinks(path), path, options, errors);
   if (!pipeline) {
     state.SkipWithError((errors.empty() ? std::string("load failed") : errors.front().format()).c_str());
     return;
   }
-  std::vector<std::string> measured;
-  for (const auto& name : pipeline->stageNames())
-    if (pipeline->stageKind(name) != safeland::StageKind::kSource) measured.push_back(name);
-  std::map<std::string, double> total_ms;
-  double all_ms = 0.0;
+  SourceStage* source = nullptr;
+  DetectorStage* detector = nullptr;
+  TrackerStage* tracker = nullptr;
+  OccupancyStage* occupancy = nullptr;
+  DecisionStage* decision_stage = nullptr;
+  std::string names[4];
+  for (const auto& name : pipeline->stageNames()) {
+    Stage* stage = pipeline->stage(name);
+    switch (pipeline->stageKind(name)) {
+      case StageKind::kSource: source = static_cast<SourceStage*>(stage); break;
+      case StageKind::kDetector: detector = static_cast<DetectorStage*>(stage), names[0] = name; break;
+      case StageKind::kTracker: tracker = static_cast<TrackerStage*>(stage), names[1] = name; break;
+      case StageKind::kOccupancy: occupancy = static_cast<OccupancyStage*>(stage), names[2] = name; break;
+      case StageKind::kDecision: decision_stage = static_cast<DecisionStage*>(stage), names[3] = name; break;
+      case StageKind::kSink: break;
+    }
+  }
+  if (!source || !detector || !tracker || !occupancy || !decision_stage) {
+    state.SkipWithError("the pipeline needs a source, a detector, a tracker, an occupancy and a decision stage");
+    return;
+  }
+  Frame frame;
+  GroundTruth truth;
+  ZoneList zones;
+  TrackList tracks;
+  OccupancyResult occ;
+  Decision decision;
+  double cpu_s[4] = {0, 0, 0, 0};
   long long frames = 0;
+  long long landings = 0;
+  const auto wall_start = std::chrono::steady_clock::now();
+  double wall_stages_s = 0.0;
   for (auto _ : state) {
-    safeland::Status status = pipeline->processFrame();
+    Status status = source->read(frame, truth);
     if (status.isEndOfStream()) {  // mission over: fly it again
+      ++landings;
       pipeline->reset();
-      status = pipeline->processFrame();
+      status = source->read(frame, truth);
     }
     if (!status.isOk()) {
       state.SkipWithError(status.message().c_str());
       return;
     }
-    double frame_ms = 0.0;
-    for (const auto& t : pipeline->lastRecord().timings) {
-      if (pipeline->stageKind(t.stage) == safeland::StageKind::kSource) continue;
-      frame_ms += t.duration_ms;
-      total_ms[t.stage] += t.duration_ms;
-    }
-    all_ms += frame_ms;
+    const auto w0 = std::chrono::steady_clock::now();
+    std::string fault;
+    const double t0 = threadCpuS();
+    zones.clear();
+    const bool zones_ok = detector->detect(frame, zones).isOk();
+    const double t1 = threadCpuS();
+    tracks.clear();
+    const bool tracks_ok = tracker->track(frame, tracks).isOk();
+    const double t2 = threadCpuS();
+    occ = OccupancyResult{};
+    const bool occ_ok = occupancy->evaluate(frame, zones_ok ? &zones : nullptr, occ).isOk();
+    const double t3 = threadCpuS();
+    if (!zones_ok) fault += "zones failed; ";
+    if (!tracks_ok) fault += "tracks failed; ";
+    if (!occ_ok) fault += "occupancy failed; ";
+    DecisionInputs in{&frame, zones_ok ? &zones : nullptr, tracks_ok ? &tracks : nullptr, occ_ok ? &occ : nullptr, fault};
+    decision_stage->decide(in, decision);
+    const double t4 = threadCpuS();
+    wall_stages_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+    source->applyFeedback(decision);
+    cpu_s[0] += t1 - t0;
+    cpu_s[1] += t2 - t1;
+    cpu_s[2] += t3 - t2;
+    cpu_s[3] += t4 - t3;
     ++frames;
-    state.SetIterationTime(frame_ms / 1000.0);
+    state.SetIterationTime(t4 - t0);
   }
-  state.counters["fps"] = frames > 0 && all_ms > 0 ? 1000.0 * frames / all_ms : 0.0;
-  for (const auto& name : measured) {
-    state.counters[name + "_ms"] = frames > 0 ? total_ms[name] / frames : 0.0;
-    state.counters[name + "_share_pct"] = all_ms > 0 ? 100.0 * total_ms[name] / all_ms : 0.0;
+  const double total_s = cpu_s[0] + cpu_s[1] + cpu_s[2] + cpu_s[3];
+  state.counters["fps_cpu"] = total_s > 0 ? frames / total_s : 0.0;
+  state.counters["fps_wall"] = wall_stages_s > 0 ? frames / wall_stages_s : 0.0;
+  state.counters["missions_completed"] = static_cast<double>(landings);
+  (void)wall_start;
+  for (int i = 0; i < 4; ++i) {
+    state.counters[names[i] + "_ms"] = frames > 0 ? 1000.0 * cpu_s[i] / frames : 0.0;
+    state.counters[names[i] + "_share_pct"] = total_s > 0 ? 100.0 * cpu_s[i] / total_s : 0.0;
   }
+  state.SetLabel("last state " + std::string(toString(decision.state)));
 }
-BENCHMARK(BM_PaperPipeline1280x720)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(900);
+BENCHMARK(BM_PaperPipeline1280x720)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(benchFrames());
 
 }  // namespace
 

@@ -38,7 +38,7 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::integer("confirm_frames", d.confirm_frames, "frames", "hits to confirm a zone (a miss takes one back)").range(1, 1000),
       P::integer("select_max_misses", d.select_max_misses, "frames", "consecutive misses that drop a candidate").range(0, 1000),
       P::real("match_radius_m", d.match_radius_m, "m", "zone matching across frames by ground position").range(0.1, 100),
-      P::integer("zone_lost_frames", d.zone_lost_frames, "frames", "consecutive frames without a zone covering the spot that fail it").range(1, 10000),
+      P::real("zone_lost_s", d.zone_lost_s, "s", "this long without a detected zone covering the spot fails it").range(0, 600),
       P::real("zone_check_min_altitude_m", d.zone_check_min_altitude_m, "m", "below this the detector is not asked about the zone").range(0, 500),
       P::real("cover_tolerance_m", d.cover_tolerance_m, "m", "slack when checking that a zone covers the footprint").range(0, 10),
       P::integer("clear_confirm_frames", d.clear_confirm_frames, "frames", "consecutive clear verdicts to leave wait").range(1, 1000),
@@ -92,7 +92,7 @@ MissionParams readMissionParams(const Params& p) {
   m.confirm_frames = static_cast<int>(p.getInt("confirm_frames"));
   m.select_max_misses = static_cast<int>(p.getInt("select_max_misses"));
   m.match_radius_m = p.getDouble("match_radius_m");
-  m.zone_lost_frames = static_cast<int>(p.getInt("zone_lost_frames"));
+  m.zone_lost_s = p.getDouble("zone_lost_s");
   m.zone_check_min_altitude_m = p.getDouble("zone_check_min_altitude_m");
   m.cover_tolerance_m = p.getDouble("cover_tolerance_m");
   m.clear_confirm_frames = static_cast<int>(p.getInt("clear_confirm_frames"));

@@ -450,6 +450,7 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
     has_target_ = true;
     steer_offset_m_ = {};
     zone_misses_ = clear_count_ = below_count_ = 0;
+    zone_seen_s_ = now_s_;
     waiting_ = false;
     look_done_ = false;
     look_start_s_ = -1.0;
@@ -465,15 +466,18 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
 }
 
 void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& decision) {
-  if (altitude_m_ >= params_.zone_check_min_altitude_m) {
+  // A moving object crossing the zone also breaks the detector's free circle: while the rule is
+  // waiting for objects, a missing zone is expected and max_wait_s bounds the wait instead.
+  if (altitude_m_ >= params_.zone_check_min_altitude_m && !waiting_) {
     if (coveringZone(zones)) {
-      zone_misses_ = 0;
-    } else if (++zone_misses_ >= params_.zone_lost_frames) {
-      startRelocate("zone no longer valid (no detected zone covers the spot for " + std::to_string(zone_misses_) +
-                        " frames)",
+      zone_seen_s_ = now_s_;
+    } else if (now_s_ - zone_seen_s_ > params_.zone_lost_s) {
+      startRelocate(fmt("zone no longer valid (no detected zone covers the spot for %.1f s)", now_s_ - zone_seen_s_),
                     decision);
       return;
     }
+  } else {
+    zone_seen_s_ = now_s_;
   }
   const ClearanceVerdict verdict = rule_->check(makeQuery(false));
   last_verdict_ = verdict.reason;
@@ -543,13 +547,15 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
   }
   if (altitude_m_ >= params_.zone_check_min_altitude_m) {
     if (coveringZone(zones)) {
-      zone_misses_ = 0;
-    } else if (++zone_misses_ >= params_.zone_lost_frames) {
-      startRelocate("zone no longer valid during descent (no detected zone covers the spot for " +
-                        std::to_string(zone_misses_) + " frames)",
+      zone_seen_s_ = now_s_;
+    } else if (now_s_ - zone_seen_s_ > params_.zone_lost_s) {
+      startRelocate(fmt("zone no longer valid during descent (no detected zone covers the spot for %.1f s)",
+                        now_s_ - zone_seen_s_),
                     decision);
       return;
     }
+  } else {
+    zone_seen_s_ = now_s_;
   }
   const OccupancyResult* occupancy = inputs.occupancy;
   const bool occupancy_ok = occupancy && occupancy->valid;

@@ -39,7 +39,7 @@ struct MissionParams {
   int confirm_frames = 5;               ///< hits needed to confirm a zone (a miss takes one back)
   int select_max_misses = 3;            ///< consecutive misses that drop a candidate
   double match_radius_m = 3.0;          ///< zone matching across frames by ground position
-  int zone_lost_frames = 15;            ///< consecutive frames without a zone covering the footprint
+  double zone_lost_s = 3.0;             ///< this long without a zone covering the footprint fails the spot
   double zone_check_min_altitude_m = 5.0;  ///< below this the detector is not asked (zone fills the view)
   double cover_tolerance_m = 0.3;
   int clear_confirm_frames = 3;         ///< consecutive clear verdicts to leave wait
@@ -156,6 +156,7 @@ class MissionController {
   double target_area_m2_ = 0.0;
   Vec2 steer_offset_m_;
   int zone_misses_ = 0;
+  double zone_seen_s_ = 0.0;  ///< last time a detected zone covered the spot
   int clear_count_ = 0;
   int below_count_ = 0;
   bool look_done_ = false;

@@ -341,6 +341,26 @@ TEST(Hysteresis, FlickeringZoneDoesNotFailTheApproach) {
   EXPECT_LE(horizontal(run.sim.position_m, {20, 0}), 0.5);
 }
 
+TEST(Hysteresis, ZoneLostForZoneLostSRelocates) {
+  MissionRun run(interval());
+  const LandingZone a = makeZone(1, {20, 0}, 8.0), b = makeZone(2, {-20, 0}, 6.0);
+  int vanished_at = -1, relocated_at = -1;
+  run.run(300.0, [&](World& w, const MiniSim&, int i) {
+    if (vanished_at < 0 && !run.steps.empty() && run.last().state == MissionState::kApproach) vanished_at = i;
+    if (relocated_at < 0 && !run.steps.empty() && run.last().state == MissionState::kRelocate) relocated_at = i - 1;
+    w.zones = {b};
+    if (vanished_at < 0) w.zones.push_back(a);  // zone 1 (better) disappears once the approach starts
+  });
+  ASSERT_GE(vanished_at, 0);
+  ASSERT_GE(relocated_at, 0);
+  // zone_lost_s = 3 s at 10 Hz after the last frame that saw it (vanished_at - 1): 30 frames later,
+  // give or take one for the rounding of 30 x 0.1 s.
+  EXPECT_GE(relocated_at - (vanished_at - 1), 29);
+  EXPECT_LE(relocated_at - (vanished_at - 1), 31);
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_LE(horizontal(run.sim.position_m, {-20, 0}), 0.5);
+}
+
 TEST(Hysteresis, FlickeringZoneIsNotConfirmed) {
   MissionRun run(interval());
   run.run(30.0, [&](World& w, const MiniSim&, int i) {

@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -39,6 +40,9 @@ namespace {
 using namespace safeland;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::atomic<bool> g_stop{false};
+void onSignal(int) { g_stop = true; }
 
 struct Options {
   std::vector<std::string> pipelines;
@@ -73,6 +77,8 @@ const char* outcomeName(Outcome o) {
 }
 
 struct ScenarioResult {
+  bool finished = false;
+  bool interrupted = false;
   int seed = 0;
   Outcome outcome = Outcome::kError;
   double time_to_land_s = std::numeric_limits<double>::quiet_NaN();
@@ -178,6 +184,10 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   double mask_height_m = kInf;
   Vec2 drone{};
   while (true) {
+    if (g_stop) {
+      r.interrupted = true;
+      return r;
+    }
     const Status status = pipeline->processFrame();
     if (status.isEndOfStream()) break;
     if (!status.isOk()) {
@@ -302,6 +312,7 @@ Summary summarize(const std::string& label, const std::vector<ScenarioResult>& r
   s.label = label;
   std::vector<double> times;
   for (const auto& r : results) {
+    if (!r.finished) continue;
     ++s.n;
     s.wall_s += r.wall_s;
     switch (r.outcome) {
@@ -335,6 +346,7 @@ std::string markdownTable(const std::vector<Summary>& rows, const Options& opt) 
                        s.n ? 100.0 * s.safe / s.n : 0.0, s.unsafe, s.aborts, s.not_landed, s.errors, s.mean_time_s,
                        s.median_time_s, std::isfinite(s.min_closest_m) ? fmt::format("{:.2f} m", s.min_closest_m) : "none");
   }
+  if (g_stop) out << "\nInterrupted: the rows count the scenarios finished before the stop.\n";
   out << fmt::format("\nSeeds {}..{}, render_scale {}, fps {}, safety radius {} m, final descent below {} m, drone radius {} m, max {} s per mission.\n",
                      opt.first_seed, opt.first_seed + opt.scenarios - 1, opt.render_scale, opt.fps, opt.safety_radius_m,
                      opt.final_descent_m, opt.drone_radius_m, opt.max_sim_s);
@@ -389,6 +401,13 @@ int main(int argc, char** argv) {
     texts.push_back(std::move(t));
   }
 
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGTERM, onSignal);
+  std::ofstream csv;
+  if (!opt.csv_path.empty()) {
+    csv.open(opt.csv_path);
+    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result\n";
+  }
   const int total = opt.scenarios * static_cast<int>(texts.size());
   std::vector<std::vector<ScenarioResult>> results(texts.size(), std::vector<ScenarioResult>(opt.scenarios));
   std::atomic<int> next{0};
@@ -396,7 +415,7 @@ int main(int argc, char** argv) {
   std::mutex print_mutex;
   const auto start = std::chrono::steady_clock::now();
   auto worker = [&]() {
-    for (int job = next++; job < total; job = next++) {
+    for (int job = next++; job < total && !g_stop; job = next++) {
       // Interleave pipelines so partial results compare the same seeds.
       const std::size_t p = static_cast<std::size_t>(job) % texts.size();
       const int i = job / static_cast<int>(texts.size());
@@ -407,10 +426,20 @@ int main(int argc, char** argv) {
         r.seed = opt.first_seed + i;
         r.result_line = std::string("exception: ") + e.what();
       }
+      if (r.interrupted) break;
+      r.finished = true;
       results[p][i] = r;
       const int finished = ++done;
+      std::lock_guard<std::mutex> lock(print_mutex);
+      if (csv.is_open()) {  // one row as soon as it is known, so an interrupted run keeps its results
+        std::string line = r.result_line;
+        std::replace(line.begin(), line.end(), '"', '\'');
+        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\"", texts[p].label, r.seed,
+                           outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y, r.closest_final_m,
+                           r.closest_descent_m, r.frames, r.unsafe_why, line)
+            << std::endl;
+      }
       if (!opt.quiet) {
-        std::lock_guard<std::mutex> lock(print_mutex);
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         std::cerr << fmt::format("[{}/{} {:.0f} s] {} seed {}: {}{}{} ({} frames, {:.1f} s) {}\n", finished, total, elapsed,
                                  texts[p].label, r.seed, outcomeName(r.outcome),
@@ -429,18 +458,6 @@ int main(int argc, char** argv) {
   const std::string table = markdownTable(rows, opt);
   std::cout << table;
   if (!opt.markdown_path.empty()) std::ofstream(opt.markdown_path) << table;
-  if (!opt.csv_path.empty()) {
-    std::ofstream csv(opt.csv_path);
-    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result\n";
-    for (std::size_t p = 0; p < texts.size(); ++p)
-      for (const auto& r : results[p]) {
-        std::string line = r.result_line;
-        std::replace(line.begin(), line.end(), '"', '\'');
-        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\"\n", texts[p].label, r.seed,
-                           outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y, r.closest_final_m,
-                           r.closest_descent_m, r.frames, r.unsafe_why, line);
-      }
-  }
   int errors = 0;
   for (const auto& s : rows) errors += s.errors;
   return errors > 0 ? 1 : 0;

@@ -8,9 +8,12 @@
 # Writes out/compare/compare.csv, compare_frames.csv and compare.html (open it in any browser; it
 # needs no network). Metrics are defined in docs/compare.md.
 #
-# The drone flies a straight survey line over the rural scene at 30 m (no decision stage: the
-# simulator follows its script), so the detectors see changing ground. 10 frames/s for 20 s, at half
-# resolution (640 x 360, same field of view) to keep the run short.
+# The drone flies a straight diagonal survey line 10 m over the rural scene at 2 m/s (no decision stage: the
+# simulator follows its script, so the flight is the same whatever the detectors find) over a pole,
+# the dirt track, a tree and the end of a person's walk. 5 frames/s for 25 s, at half resolution (640 x 360,
+# same field of view). The height matters: the simulated stereo depth has sigma = 0.001 z^2, 0.9 m at
+# 30 m, where the depth detectors (PX4-like std-dev <= 0.2 m, Auterion-like spread <= 0.1 m) find
+# nothing; at 10 m it is 0.1 m. Try `--set camera.start_height_m=30` to see that.
 schema_version: 1
 stages:
   camera:
@@ -18,11 +21,11 @@ stages:
     params:
       scenario: scenarios/rural.yaml
       seed: 1
-      fps: 10
+      fps: 5
       render_scale: 0.5
-      max_duration_s: 20
+      max_duration_s: 25
       control: script
-      set: "drone.script=[{until_s: 1, mode: hover}, {mode: velocity, velocity_mps: [3, 1, 0]}]"
+      set: "drone.start_m=[-25, 18, 10];drone.script=[{until_s: 1, mode: hover}, {mode: velocity, velocity_mps: [1.51, -1.31, 0]}]"
   canny:
     plugin: safeland.detector.canny_plz
     inputs: {frame: camera.frame}

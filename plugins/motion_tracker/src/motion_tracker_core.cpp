@@ -428,7 +428,8 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
   return true;
 }
 
-void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth) {
+void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k,
+                                     double altitude_m) {
   blobs_.clear();
   const int n = cv::connectedComponentsWithStats(fg_, labels_, stats_, centroids_, 8, CV_32S);
   const double work_area = static_cast<double>(fg_.rows) * fg_.cols;
@@ -450,6 +451,17 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& d
     b.box_px.height_px = box.height / scale_y_;
     b.area_px = area_work * area_to_full;
     b.touches_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg_.cols || box.y + box.height >= fg_.rows;
+    if (std::isfinite(altitude_m)) {
+      // Project the centre down to the ground plane: an object's visible surface is nearer than
+      // the ground, so its image leans away from the principal point by H/z and moves faster by
+      // the same factor (and, seen from a moving drone, shows parallax against the ground). The
+      // ground-plane point (u - c) * z / H + c moves exactly like the ground, so the ground
+      // registration compensates it and metres follow from H / f. z from depth when available.
+      const double z = std::isfinite(b.range_m) ? b.range_m : altitude_m - cfg_.object_height_m;
+      const double s = std::clamp(z / altitude_m, 0.3, 1.0);
+      b.center_px.x() = k.cx_px + (b.center_px.x() - k.cx_px) * s;
+      b.center_px.y() = k.cy_px + (b.center_px.y() - k.cy_px) * s;
+    }
     blobs_.push_back(b);
   }
   diag_.blobs = static_cast<int>(blobs_.size());
@@ -604,10 +616,6 @@ void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList
   const bool metric = std::isfinite(altitude_m);
   const CameraModel cam(frame.intrinsics);
   const double yaw = frame.vehicle.valid ? frame.vehicle.yaw_rad : 0.0;
-  // Drone velocity in camera axes: needed for the parallax of objects that stand above the ground.
-  const Vec2 drone_cam = frame.vehicle.valid
-                             ? CameraModel::groundToCameraAxes({frame.vehicle.velocity_mps.x, frame.vehicle.velocity_mps.y}, yaw)
-                             : Vec2{0.0, 0.0};
   for (const KfTrack& t : tracks_) {
     if (!t.confirmed && !cfg_.publish_tentative) continue;
     Track out;
@@ -623,20 +631,16 @@ void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList
     out.confirmed = t.confirmed;
     const double sigma_px = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
     if (metric) {
-      // Distance from the camera to the tracked surface: measured depth when there is some, else
-      // the height minus the assumed object height (0 = the paper's flat-ground Eq. 2).
-      double z = std::isfinite(t.range_m) ? t.range_m : altitude_m - cfg_.object_height_m;
-      z = std::clamp(z, 0.05 * altitude_m, altitude_m);
-      const double mx = z / frame.intrinsics.fx_px, my = z / frame.intrinsics.fy_px;
-      // Ground-plane compensation leaves an elevated point moving by d*h/(H-h) against the drone
-      // velocity d; add it back: v = z/f * v_img + d * (H - z) / H.
-      const double lean = (altitude_m - z) / altitude_m;
-      const Vec2 v_cam{t.x(2) * mx + drone_cam.x * lean, t.x(3) * my + drone_cam.y * lean};
-      out.center_ground_m = cam.pixelToGround(out.center_px, z, frame.vehicle);
-      out.velocity_mps = CameraModel::cameraToGroundAxes(v_cam, yaw);
+      // The track lives on the ground plane (see extractBlobs): metres from H / f (Eq. 2).
+      const double mx = altitude_m / frame.intrinsics.fx_px, my = altitude_m / frame.intrinsics.fy_px;
+      out.center_ground_m = cam.pixelToGround(out.center_px, altitude_m, frame.vehicle);
+      out.velocity_mps = CameraModel::cameraToGroundAxes({t.x(2) * mx, t.x(3) * my}, yaw);
       out.speed_mps = std::hypot(out.velocity_mps.x, out.velocity_mps.y);
       out.velocity_sigma_mps = sigma_px * std::max(mx, my);
-      out.radius_m = 0.5 * std::max(out.box_px.width_px * mx, out.box_px.height_px * my);
+      // The box is the image silhouette, seen at the object's own range.
+      const double z = std::isfinite(t.range_m) ? t.range_m : altitude_m - cfg_.object_height_m;
+      const double zx = z / frame.intrinsics.fx_px, zy = z / frame.intrinsics.fy_px;
+      out.radius_m = 0.5 * std::max(out.box_px.width_px * zx, out.box_px.height_px * zy);
     } else {
       // Pixel mode: no height, so no metric claim.
       out.center_ground_m = {kNaN, kNaN};
@@ -689,7 +693,7 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
       lap(diag_.change_ms);
       const bool depth_ok = cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 &&
                             frame.depth_m.size() == frame.image_bgr.size();
-      extractBlobs(h_work, depth_ok ? frame.depth_m : cv::Mat());
+      extractBlobs(h_work, depth_ok ? frame.depth_m : cv::Mat(), frame.intrinsics, altitude_m);
       lap(diag_.blobs_ms);
       updateBackground();
       lap(diag_.background_ms);

@@ -124,7 +124,7 @@ class MotionTrackerCore {
   void detectChanges(const cv::Matx33d& h_work);
   void updateBackground();
   void resetBackground();
-  void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth);
+  void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k, double altitude_m);
   bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth, Blob& blob);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);

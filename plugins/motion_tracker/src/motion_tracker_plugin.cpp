@@ -29,7 +29,7 @@ class MotionTracker final : public TrackerStage {
             ParamSpec::real("diff_threshold", d.diff_threshold, "grey levels", "change threshold against the compensated background").range(1, 255),
             ParamSpec::real("gradient_weight", d.gradient_weight, "", "threshold increase per grey level of local gradient (absorbs sub-pixel misregistration)").range(0, 10),
             ParamSpec::real("bg_learning_rate", d.bg_learning_rate, "1/frame", "background update rate on background pixels").range(0.001, 1),
-            ParamSpec::real("fg_learning_rate", d.fg_learning_rate, "1/frame", "background update rate on foreground pixels (absorbs ghosts)").range(0, 1),
+            ParamSpec::real("fg_learning_rate", d.fg_learning_rate, "1/frame", "background update rate on foreground pixels (0: moving objects never leak into the background; ghosts are removed by the blob motion test)").range(0, 1),
             ParamSpec::integer("open_radius_px", d.open_radius_px, "px", "morphological opening radius (working px, 0 = none)").range(0, 10),
             ParamSpec::integer("close_radius_px", d.close_radius_px, "px", "morphological closing radius (working px, 0 = none)").range(0, 20),
             ParamSpec::real("min_blob_area_px", d.min_blob_area_px, "px^2", "smallest blob, full-resolution pixels").range(1, 1e6),

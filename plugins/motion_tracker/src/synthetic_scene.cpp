@@ -140,7 +140,8 @@ void Scene::render(int index, Frame& frame, GroundTruth& truth) {
   for (const MovingObject& o : objects_) {
     const Vec2 c{o.start_m.x + o.velocity_mps.x * t, o.start_m.y + o.velocity_mps.y * t};
     const double heading = std::atan2(o.velocity_mps.y, o.velocity_mps.x);
-    drawObject(frame.image_bgr, c, heading, o.length_m, o.width_m, o.disc, o.color_bgr, altitude_m, vehicle);
+    // The top face of an object of height h is seen from H - h: larger and leaning outwards.
+    drawObject(frame.image_bgr, c, heading, o.length_m, o.width_m, o.disc, o.color_bgr, altitude_m - o.height_m, vehicle);
     GroundTruthObject g;
     g.id = o.id;
     g.kind = o.kind;
@@ -156,12 +157,22 @@ void Scene::render(int index, Frame& frame, GroundTruth& truth) {
     truth.objects.push_back(g);
   }
   addNoise(frame.image_bgr);
+  frame.depth_m.release();
+  if (cfg_.render_depth) {
+    frame.depth_m = cv::Mat(cfg_.height_px, cfg_.width_px, CV_32FC1, cv::Scalar(altitude_m));
+    for (const MovingObject& o : objects_) {
+      const Vec2 c{o.start_m.x + o.velocity_mps.x * t, o.start_m.y + o.velocity_mps.y * t};
+      cv::Mat mask = cv::Mat::zeros(frame.depth_m.size(), CV_8UC1);
+      drawObject(mask, c, std::atan2(o.velocity_mps.y, o.velocity_mps.x), o.length_m, o.width_m, o.disc, cv::Scalar(255),
+                 altitude_m - o.height_m, vehicle);
+      frame.depth_m.setTo(altitude_m - o.height_m, mask > 127);
+    }
+  }
   frame.sequence = index;
   frame.time_s = t;
   frame.intrinsics = intrinsics();
   frame.vehicle = vehicle;
   frame.rangefinder_altitude_m = altitude_m;
-  frame.depth_m.release();
 }
 
 }  // namespace safeland::motion::synth

@@ -21,6 +21,7 @@ struct MovingObject {
   double length_m = 0.6;     ///< along the velocity (disc: diameter)
   double width_m = 0.6;      ///< across the velocity
   bool disc = true;
+  double height_m = 0.0;     ///< drawn as its top face at this height (perspective), depth = H - height
   cv::Scalar color_bgr{40, 40, 220};
 };
 
@@ -43,6 +44,7 @@ struct SceneConfig {
   double noise_sigma = 1.5;         ///< per-frame sensor noise, grey levels
   unsigned seed = 1;
   bool report_vehicle_state = true; ///< false: vehicle.valid = false (no prior)
+  bool render_depth = false;        ///< also fill frame.depth_m (ground and object tops)
 };
 
 class Scene {

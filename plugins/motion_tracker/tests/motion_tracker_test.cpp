@@ -210,6 +210,38 @@ TEST(MotionTracker, FlyingDroneWithoutVehicleState) {
   EXPECT_NEAR(mean(speeds), speed, 0.03 * speed);
 }
 
+// A 1.6 m tall object seen from 10 m while flying: its top is 19 % nearer than the ground, so its
+// image moves 19 % faster and shows parallax against the ground. With the depth image the tracker
+// puts it back on the ground plane and measures its true ground velocity.
+TEST(MotionTracker, TallObjectFromFlyingDroneWithDepth) {
+  SceneConfig c = smallScene();
+  c.render_depth = true;
+  c.drone_velocity_mps = {0.0, 2.0};
+  c.drone_start_m = {0.0, -2.0};
+  Scene scene(c);
+  MovingObject o = person(1, {-7.0, -1.0}, {1.6, 0.4});
+  o.height_m = 1.6;
+  scene.addObject(o);
+  auto tracker = makeTracker();
+  std::vector<double> vx, vy;
+  for (int i = 0; i < 120; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    for (const Track& t : tracks)
+      if (t.confirmed && i >= 40) {
+        vx.push_back(t.velocity_mps.x);
+        vy.push_back(t.velocity_mps.y);
+      }
+  }
+  ASSERT_GE(vx.size(), 40u);
+  // Without the correction vx would be 1.6 * 10 / 8.4 = 1.9 m/s and vy 0.4 * 1.19 - 2 * 0.19 = 0.1 m/s.
+  EXPECT_NEAR(mean(vx), 1.6, 0.05);
+  EXPECT_NEAR(mean(vy), 0.4, 0.05);
+}
+
 // A static scene (textured ground and parked cars) seen from a flying, yawing drone: no track may
 // be confirmed.
 TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -138,10 +139,11 @@ bool cpuHasAvx2() {
 }
 #endif
 
-void resampleRowBest(const std::uint8_t* src, const int* xofs, const int* xw, int w, std::uint8_t* out) {
+void resampleRowBest(bool avx2, const std::uint8_t* src, const int* xofs, const int* xw, int w, std::uint8_t* out) {
 #ifdef SAFELAND_SIM_HAVE_AVX2_PATH
-  if (cpuHasAvx2()) return resampleRowAvx2(src, xofs, xw, w, out);
+  if (avx2) return resampleRowAvx2(src, xofs, xw, w, out);
 #endif
+  (void)avx2;
   resampleRow(src, xofs, xw, w, out);
 }
 
@@ -224,6 +226,10 @@ cv::Point2d GroundMosaic::toMosaicPx(Vec2 g) const {
 
 Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_px, double yaw_rad, double max_pixels) {
   yaw_rad_ = yaw_rad;
+#ifdef SAFELAND_SIM_HAVE_AVX2_PATH
+  // SAFELAND_SIM_NO_AVX2 forces the scalar path (to test that both give the same image).
+  use_avx2_ = cpuHasAvx2() && std::getenv("SAFELAND_SIM_NO_AVX2") == nullptr;
+#endif
   double qx0 = 1e300, qy0 = 1e300, qx1 = -1e300, qy1 = -1e300;
   for (Vec2 c : {Vec2{s.extent_m[0], s.extent_m[1]}, Vec2{s.extent_m[2], s.extent_m[1]},
                  Vec2{s.extent_m[2], s.extent_m[3]}, Vec2{s.extent_m[0], s.extent_m[3]}}) {
@@ -422,12 +428,12 @@ void GroundMosaic::render(const CameraPose& cam, cv::Mat& dst) {
         ya = yb;
         yb = -1;
       } else {
-        resampleRowBest(src.ptr<std::uint8_t>(y0), xofs_.data(), xw_.data(), w, ra);
+        resampleRowBest(use_avx2_, src.ptr<std::uint8_t>(y0), xofs_.data(), xw_.data(), w, ra);
         ya = y0;
       }
     }
     if (y0 + 1 != yb) {
-      resampleRowBest(src.ptr<std::uint8_t>(y0 + 1), xofs_.data(), xw_.data(), w, rb);
+      resampleRowBest(use_avx2_, src.ptr<std::uint8_t>(y0 + 1), xofs_.data(), xw_.data(), w, rb);
       yb = y0 + 1;
     }
     blendRows(ra, rb, wy, dst.ptr<std::uint8_t>(v), n);

@@ -62,6 +62,7 @@ class GroundMosaic {
   cv::Point2d toMosaicPx(Vec2 ground_m) const;
 
   double yaw_rad_ = 0.0;
+  bool use_avx2_ = false;
   double m_per_px_ = 0.02;
   double a0_ = 0.0, b0_ = 0.0;  ///< rotated-frame coordinates of level-0 pixel (0,0)
   std::vector<cv::Mat> levels_;

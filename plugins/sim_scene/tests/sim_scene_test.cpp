@@ -2,6 +2,7 @@
 /// ground mosaics keep each test well under a second.
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -345,6 +346,27 @@ TEST(SimSceneDeterminism, SameSeedSameFramesDifferentSeedDiffers) {
   EXPECT_EQ(a.second, b.second);
   EXPECT_TRUE(any_difference);
   EXPECT_NE(a.second, c.second);
+}
+
+TEST(SimSceneDeterminism, ScalarAndVectorGroundResamplingAgree) {
+  auto render = [](bool scalar) {
+    if (scalar) setenv("SAFELAND_SIM_NO_AVX2", "1", 1);
+    auto src = make({{"random_seed", 5LL}, {"width_px", 203LL}, {"height_px", 117LL}, {"ground_m_per_px", 0.1},
+                     {"image_noise_sigma", 0.0}, {"control", std::string("script")},
+                     {"set", std::string("drone.script=[{mode: velocity, velocity_mps: [3, -1, -1]}]")}});
+    unsetenv("SAFELAND_SIM_NO_AVX2");
+    std::vector<cv::Mat> out;
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    for (int i = 0; i < 90; ++i) {
+      EXPECT_TRUE(src->read(f, g).isOk());
+      if (i % 30 == 0) out.push_back(f.image_bgr.clone());
+    }
+    return out;
+  };
+  const auto scalar = render(true), vector = render(false);
+  ASSERT_EQ(scalar.size(), vector.size());
+  for (size_t i = 0; i < scalar.size(); ++i) EXPECT_EQ(cv::norm(scalar[i], vector[i], cv::NORM_INF), 0.0) << i;
 }
 
 // --- drone -----------------------------------------------------------------------------------

@@ -34,7 +34,8 @@ void run(benchmark::State& state, bool insert, double voxel_leaf_m = 0.0) {
   const auto k = safeland::makeIntrinsics(1280, 720, 1000.0);
   auto stage = safeland::testing::StageHarness::create<safeland::OccupancyStage>(
       "safeland.occupancy.octomap",
-      {{"insert_every_n_frames", insert ? 1LL : 100000LL}, {"voxel_leaf_m", voxel_leaf_m}});
+      {{"insert_every_n_frames", insert ? 1LL : 100000LL}, {"voxel_leaf_m", voxel_leaf_m},
+       {"max_insert_height_m", 0.0}});
   safeland::Frame frame = safeland::testing::makeFrame(k, benchDepth(k, height_m), height_m, height_m, 0.2);
   safeland::OccupancyResult result;
   if (!insert) {
@@ -59,7 +60,7 @@ void BM_OctomapQueryOnly(benchmark::State& state) { run(state, false); }
 // A coarser PCL leaf (0.5 m: a quarter of the rays) with the same 0.25 m map.
 void BM_OctomapInsertLeaf050(benchmark::State& state) { run(state, true, 0.5); }
 
-BENCHMARK(BM_OctomapInsertAndQuery)->Arg(5)->Arg(10)->Arg(20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_OctomapInsertAndQuery)->Arg(5)->Arg(10)->Arg(12)->Arg(15)->Arg(20)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_OctomapQueryOnly)->Arg(5)->Arg(10)->Arg(20)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_OctomapInsertLeaf050)->Arg(10)->Arg(20)->Unit(benchmark::kMillisecond);
 

@@ -70,6 +70,10 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
                                "insert the depth of every n-th frame (the first after a reset always); queries run "
                                "every frame")
                 .range(1, 100000),
+            ParamSpec::real("max_insert_height_m", 15.0, "m",
+                            "no insertion above this height (the work of one insertion grows with H^3: ~11 ms at 10 m, "
+                            "~100 ms at 20 m); queries still run; 0 = always insert")
+                .range(0.0, 10000.0),
             ParamSpec::integer("cloud_max_width_px", 160, "px",
                                "depth is down-sampled by one integer stride so that it fits this width...")
                 .range(4, 8192),
@@ -132,6 +136,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   Status configure(const Params& p) override {
     resolution_m_ = p.getDouble("resolution_m");
     insert_every_ = p.getInt("insert_every_n_frames");
+    max_insert_height_m_ = p.getDouble("max_insert_height_m");
     cloud_max_w_ = static_cast<int>(p.getInt("cloud_max_width_px"));
     cloud_max_h_ = static_cast<int>(p.getInt("cloud_max_height_px"));
     downsample_ = p.getString("downsample") == "min"       ? Downsample::kMin
@@ -201,9 +206,14 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     char text[256];
     why_.clear();
     if (frame_index_ % insert_every_ == 0) {
-      insertDepth(frame);
-      std::snprintf(text, sizeof(text), "inserted %zu points (%zu after voxel filter); ", cloud_->size(),
-                    filtered_.size());
+      if (max_insert_height_m_ > 0.0 && height_m > max_insert_height_m_) {
+        std::snprintf(text, sizeof(text), "not inserted: %.1f m is above max_insert_height_m %.1f m; ", height_m,
+                      max_insert_height_m_);
+      } else {
+        insertDepth(frame);
+        std::snprintf(text, sizeof(text), "inserted %zu points (%zu after voxel filter); ", cloud_->size(),
+                      filtered_.size());
+      }
       why_ += text;
     }
     ++frame_index_;
@@ -579,6 +589,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
   double resolution_m_ = 0.25;
   long long insert_every_ = 3;
+  double max_insert_height_m_ = 15.0;
   int cloud_max_w_ = 160, cloud_max_h_ = 90;
   enum class Downsample { kMean, kNearest, kMin };
   Downsample downsample_ = Downsample::kMean;

@@ -101,11 +101,17 @@ TEST(OctomapOccupancy, NoisyDepthAtTwentyMetres) {
   cv::RNG rng(5);
   rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.001 * h * h);
   OccupancyResult r;
-  auto stage = makeStage();
+  // Insertion is off above 15 m by default (bounded work): nothing is known, nothing is free.
+  auto bounded = makeStage();
+  ASSERT_TRUE(bounded->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
+  EXPECT_EQ(r.below, CellState::kUnknown) << r.reason;
+  for (const auto& c : r.cells) EXPECT_EQ(c.state, CellState::kUnknown);
+  EXPECT_NE(r.reason.find("not inserted"), std::string::npos);
+  auto stage = makeStage({{"max_insert_height_m", 0.0}});
   ASSERT_TRUE(stage->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
   EXPECT_EQ(r.below, CellState::kFree) << r.reason;
   for (const auto& c : r.cells) EXPECT_EQ(c.state, CellState::kFree) << r.reason;
-  auto boxed = makeStage();
+  auto boxed = makeStage({{"max_insert_height_m", 0.0}});
   ASSERT_TRUE(
       boxed->evaluate(makeFrame(k, renderDepth(k, h, {{-1.5, -1.5, 1.5, 1.5, 3.0}}) + noise, h, h - 3.0), nullptr, r)
           .isOk());

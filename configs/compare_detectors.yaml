@@ -25,7 +25,8 @@ stages:
       render_scale: 0.5
       max_duration_s: 25
       control: script
-      set: "drone.start_m=[-25, 18, 10];drone.script=[{until_s: 1, mode: hover}, {mode: velocity, velocity_mps: [1.51, -1.31, 0]}]"
+      start_height_m: 10
+      set: "drone.start_m.0=-25;drone.start_m.1=18;drone.script=[{until_s: 1, mode: hover}, {mode: velocity, velocity_mps: [1.51, -1.31, 0]}]"
   canny:
     plugin: safeland.detector.canny_plz
     inputs: {frame: camera.frame}

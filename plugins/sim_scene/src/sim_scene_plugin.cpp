@@ -171,7 +171,11 @@ class SimSceneSource final : public safeland::SourceStage {
     if (!intrinsics_.isValid()) return Status::invalidInput("sim_scene: invalid intrinsics");
     seed_ = p.getInt("seed") >= 0 ? static_cast<std::uint32_t>(p.getInt("seed")) : scn_.seed;
 
-    if (Status st = mosaic_.build(scn_, seed_, scn_.ground_m_per_px, scn_.start_yaw_rad); !st.isOk()) return st;
+    // A smaller render keeps the mosaic's texel-to-pixel ratio (and saves build time and memory),
+    // unless the resolution was set explicitly.
+    const double mosaic_m_per_px =
+        scn_.ground_m_per_px / (p.getDouble("ground_m_per_px") > 0 ? 1.0 : std::min(scale, 1.0));
+    if (Status st = mosaic_.build(scn_, seed_, mosaic_m_per_px, scn_.start_yaw_rad); !st.isOk()) return st;
     painter_.setSun(scn_.sun_azimuth_rad, scn_.sun_elevation_rad, scn_.shadow_strength);
     statics_.clear();
     for (const auto& o : scn_.obstacles) {

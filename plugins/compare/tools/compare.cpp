@@ -213,9 +213,14 @@ int main(int argc, char** argv) {
   bool runtime_error = false;
 
   const std::vector<std::string> runs = opt.scenarios.empty() ? std::vector<std::string>{""} : opt.scenarios;
+  std::vector<std::string> used_names;
   for (const std::string& scenario : runs) {
     if (g_stop) break;
-    const std::string scenario_name = scenario.empty() ? "all" : fs::path(scenario).stem().string();
+    // The file stem names the scenario's rows and sink folder; a repeated stem gets a suffix.
+    std::string scenario_name = scenario.empty() ? "all" : fs::path(scenario).stem().string();
+    for (int k = 2; std::find(used_names.begin(), used_names.end(), scenario_name) != used_names.end(); ++k)
+      scenario_name = fs::path(scenario).stem().string() + "_" + std::to_string(k);
+    used_names.push_back(scenario_name);
     if (!scenario.empty()) {
       LoadOptions o = base;
       o.overrides.push_back(source + ".scenario=" + scenario);

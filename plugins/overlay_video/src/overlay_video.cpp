@@ -111,6 +111,7 @@ class OverlayVideo final : public SinkStage {
          ParamSpec::text("tracks_streams", "all", "track streams to draw: all, none, or a list"),
          ParamSpec::text("occupancy_streams", "all", "occupancy streams to draw: all, none, or a list"),
          ParamSpec::text("decision_streams", "all", "decision streams to draw: all, none, or a list"),
+         ParamSpec::integer("zone_labels", 10, "", "label the first N zones of each stream (detectors list the best first); -1 = all").atLeast(-1),
          ParamSpec::boolean("draw_truth", false, "tint ground-truth obstacle pixels red (from the ground-truth stream, when there is one)"),
          ParamSpec::text("speed_unit", "mps", "unit of the track speed labels").oneOf({"mps", "kmh"}),
          ParamSpec::real("arrow_s", 1.0, "s", "velocity arrows show the motion over this time").range(0.0, 60.0),
@@ -130,6 +131,7 @@ class OverlayVideo final : public SinkStage {
     tracks_sel_ = StreamSelection::parse(p.getString("tracks_streams"));
     occupancy_sel_ = StreamSelection::parse(p.getString("occupancy_streams"));
     decision_sel_ = StreamSelection::parse(p.getString("decision_streams"));
+    zone_labels_ = p.getInt("zone_labels");
     draw_truth_ = p.getBool("draw_truth");
     kmh_ = p.getString("speed_unit") == "kmh";
     arrow_s_ = p.getDouble("arrow_s");
@@ -300,11 +302,14 @@ class OverlayVideo final : public SinkStage {
 
   void drawZones(const ZoneList& zones, const cv::Scalar& colour) {
     char text[96];
+    long long index = 0;
     for (const auto& z : zones) {
+      const bool label = zone_labels_ < 0 || index++ < zone_labels_;
       const cv::Point c = toCanvas(z.center_px);
       const int r = std::max(1, static_cast<int>(std::lround(z.radius_px * sx_)));
       cv::circle(canvas_, c, r, colour, thick_ + 1, cv::LINE_AA);
       cv::drawMarker(canvas_, c, colour, cv::MARKER_CROSS, std::max(6, r / 6), thick_);
+      if (!label) continue;
       std::snprintf(text, sizeof text, "%.2f m  %.1f m2", z.diameter_m, z.area_m2);
       drawLabel(text, {c.x - r / 2, c.y - std::max(8, r / 8)}, colour, 0.8);
     }
@@ -459,7 +464,7 @@ class OverlayVideo final : public SinkStage {
   std::string file_, codec_, snapshot_dir_name_, frame_stream_;
   bool video_enabled_ = true, draw_truth_ = false, kmh_ = false;
   double fps_param_ = 0.0, scale_ = 1.0, arrow_s_ = 1.0, grid_alpha_ = 0.25;
-  long long snapshot_every_ = 0;
+  long long snapshot_every_ = 0, zone_labels_ = 10;
   StreamSelection zones_sel_, tracks_sel_, occupancy_sel_, decision_sel_;
 
   // run state

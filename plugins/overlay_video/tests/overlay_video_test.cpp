@@ -315,3 +315,23 @@ TEST_F(OverlayVideo, RejectsBadInputAndConfiguration) {
   EXPECT_THROW(StageHarness::create<safeland::SinkStage>(kType, {{"video", false}}), std::runtime_error);
   EXPECT_THROW(StageHarness::create<safeland::SinkStage>(kType, {{"codec", std::string("h265")}}), std::runtime_error);
 }
+
+TEST_F(OverlayVideo, ZoneLabelsCanBeLimited) {
+  // The label of the zone at (160, 120), r = 40, sits on a dark panel from x = 138 at y ~ 106..119.
+  auto snapshot = [&](long long labels, const std::string& sub) {
+    auto sink = StageHarness::create<safeland::SinkStage>(
+        kType, {{"video", false}, {"snapshot_every", 1LL}, {"zone_labels", labels}, {"snapshot_dir", sub},
+                {"occupancy_streams", std::string("none")}, {"decision_streams", std::string("none")}});
+    EXPECT_TRUE(sink->open({"test.yaml", dir_.string()}).isOk());
+    Scene scene(0);
+    EXPECT_TRUE(sink->write(scene.record).isOk());
+    EXPECT_TRUE(sink->close({}).isOk());
+    return cv::imread((dir_ / sub / "frame_000000.png").string());
+  };
+  const cv::Mat labelled = snapshot(-1, "all");
+  const cv::Mat bare = snapshot(0, "none");
+  ASSERT_FALSE(labelled.empty());
+  ASSERT_FALSE(bare.empty());
+  EXPECT_EQ(labelled.at<cv::Vec3b>(110, 139), cv::Vec3b(30, 30, 30));
+  EXPECT_EQ(bare.at<cv::Vec3b>(110, 139), kBackground);
+}

@@ -36,11 +36,13 @@ for f in bin/safeland lib/libsafeland_framework.so lib/libsafeland_testing.a inc
   [ -e "$prefix/$f" ] || fail "the install has no $f"
 done
 
+launcher=()
+if command -v ccache > /dev/null; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache); fi
 for project in examples/custom_detector sdk/template; do
   name=$(basename "$project")
   step "configure, build and test $project out of tree"
   quiet "$work/$name.configure.log" cmake -S "$project" -B "$work/$name" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_PREFIX_PATH="$prefix"
+    -DCMAKE_PREFIX_PATH="$prefix" "${launcher[@]}"
   quiet "$work/$name.build.log" cmake --build "$work/$name" -j"$jobs"
   ctest --test-dir "$work/$name" --output-on-failure -j"$jobs" --timeout 120 > "$work/$name.test.log" 2>&1 \
     || { cat "$work/$name.test.log" >&2; fail "tests of $project"; }

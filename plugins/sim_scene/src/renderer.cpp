@@ -56,17 +56,19 @@ struct MaterialLook {
   cv::Vec3f bgr;
   float amplitude;      ///< DN, luminance noise
   cv::Vec3f variation;  ///< DN per unit of the low-frequency colour field
+  float speck_density;  ///< share of texels that are a blade, pebble or crack
+  float speck_dn;       ///< their contrast (DN, either sign): the weak edges Canny finds in grass
 };
 
 MaterialLook look(Material m) {
   switch (m) {
-    case Material::kGrass: return {{62, 128, 88}, 11, {-8, 10, 14}};
-    case Material::kSoil: return {{72, 102, 128}, 10, {-6, -4, 8}};
-    case Material::kAsphalt: return {{84, 84, 86}, 5, {2, 2, 2}};
-    case Material::kGravel: return {{132, 138, 144}, 13, {-4, -2, 4}};
-    case Material::kConcrete: return {{168, 170, 168}, 5, {-3, -3, -3}};
-    case Material::kMarking: return {{232, 235, 236}, 3, {0, 0, 0}};
-    default: return {{128, 128, 128}, 0, {0, 0, 0}};
+    case Material::kGrass: return {{62, 128, 88}, 11, {-8, 10, 14}, 0.12f, 30};
+    case Material::kSoil: return {{72, 102, 128}, 10, {-6, -4, 8}, 0.06f, 22};
+    case Material::kAsphalt: return {{84, 84, 86}, 5, {2, 2, 2}, 0.02f, 14};
+    case Material::kGravel: return {{132, 138, 144}, 13, {-4, -2, 4}, 0.25f, 30};
+    case Material::kConcrete: return {{168, 170, 168}, 5, {-3, -3, -3}, 0.01f, 12};
+    case Material::kMarking: return {{232, 235, 236}, 3, {0, 0, 0}, 0.0f, 0};
+    default: return {{128, 128, 128}, 0, {0, 0, 0}, 0.0f, 0};
   }
 }
 
@@ -316,7 +318,12 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
       const MaterialLook& L = looks[m];
       const float n = octaves[0].weight * oct_row[0][i] + octaves[1].weight * oct_row[1][i] +
                       octaves[2].weight * oct_row[2][i] + 0.35f * pixel_noise;
-      const float lum = L.amplitude * contrast * n * 1.6f;
+      state ^= state << 13, state ^= state >> 17, state ^= state << 5;
+      const float speck_u = static_cast<float>(state & 0xffff) / 65536.0f;
+      const float speck = speck_u < L.speck_density
+                              ? (speck_u < 0.5f * L.speck_density ? L.speck_dn : -L.speck_dn)
+                              : 0.0f;
+      const float lum = contrast * (L.amplitude * n * 1.6f + speck);
       const float cv = colour_row[i] * contrast;
       for (int c = 0; c < 3; ++c) out[i][c] = cv::saturate_cast<std::uint8_t>(L.bgr[c] + lum + L.variation[c] * cv);
     }

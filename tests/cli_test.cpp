@@ -9,6 +9,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
@@ -122,4 +123,24 @@ TEST(Cli, PluginsJsonListsKindsPortsAndParameters) {
       EXPECT_EQ(p["params"][3]["choices"], nlohmann::json::array({"fast", "exact"}));
     }
   EXPECT_TRUE(found);
+}
+
+TEST(Cli, DetectRunsOnlyTheDetectorsOnOneImageAndPrintsJson) {
+  const std::string image = ::testing::TempDir() + "/detect_input.png";
+  ASSERT_TRUE(cv::imwrite(image, cv::Mat(40, 60, CV_8UC3, cv::Scalar(0, 128, 0))));
+  // fail_at: 0 would make the source fail on its first frame: detect must not read frames at all.
+  const std::string yaml = writeFile("detect.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {fail_at: 0}}
+  a: {plugin: safeland.detector.test_constant, params: {radius_px: 3}, inputs: {frame: camera.frame}}
+  b: {plugin: safeland.detector.test_constant, params: {radius_px: 5}, inputs: {frame: camera.frame}}
+)");
+  const Result r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto zones = nlohmann::json::parse(r.output.substr(r.output.find('[')));
+  ASSERT_EQ(zones.size(), 2u);
+  EXPECT_EQ(zones[0]["detector"], "a");
+  EXPECT_DOUBLE_EQ(zones[0]["diameter_m"].get<double>(), 2 * 3 * 20 / 100.0);  // D = d_px * H / f
+  EXPECT_EQ(zones[1]["detector"], "b");
+  EXPECT_DOUBLE_EQ(zones[1]["radius_px"].get<double>(), 5.0);
 }

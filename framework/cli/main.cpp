@@ -136,6 +136,8 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
 
 int cmdDetect(const std::string& file, LoadOptions options, const std::string& image_path, double altitude_m,
               double fx_px, const std::string& depth_path, bool as_json) {
+  // Only the detectors are built: the pipeline's source, tracker, sinks are not needed here.
+  options.construct_only = {StageKind::kDetector};
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);

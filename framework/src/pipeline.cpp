@@ -146,7 +146,10 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
       node.input_names.push_back(port.name);
     }
     node.outputs = g.output_streams;
-    if (options.construct_stages) {
+    const bool wanted = options.construct_only.empty() ||
+                        std::find(options.construct_only.begin(), options.construct_only.end(), node.kind) !=
+                            options.construct_only.end();
+    if (options.construct_stages && wanted) {
       try {
         node.stage = impl->loader->create(g.type_id);
         const Status status = node.stage->configure(g.params);
@@ -264,6 +267,9 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
 
 Status Pipeline::processFrame() {
   Impl& p = *impl_;
+  for (const Node& node : p.nodes)
+    if (!node.stage) return Status::error(fmt::format("stage '{}' was not constructed (validate-only load)", node.name));
+  if (p.nodes.empty() || p.nodes.front().kind != StageKind::kSource) return Status::error("the pipeline has no source");
   p.record.streams.clear();
   p.record.timings.resize(p.nodes.size() - std::count_if(p.nodes.begin(), p.nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
   std::size_t timing_index = 0;

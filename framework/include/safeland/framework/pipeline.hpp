@@ -18,6 +18,8 @@ struct LoadOptions {
   std::vector<std::string> plugin_paths;  ///< --plugin-path, searched first
   std::vector<std::string> overrides;     ///< "stage.param=value", applied before validation
   bool construct_stages = true;           ///< false: validate the graph and parameters only
+  /// Construct only stages of these kinds (empty = all); others stay null (`safeland detect`).
+  std::vector<StageKind> construct_only;
 };
 
 /// A validated pipeline with its stages constructed and configured, ready to run.

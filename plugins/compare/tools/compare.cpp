@@ -140,13 +140,14 @@ int main(int argc, char** argv) {
   app.add_option("pipeline", opt.pipeline_file, "pipeline YAML with one source (with ground truth) and several detector stages")->required();
   app.add_option("--out", opt.out_dir, "output directory for compare.csv, compare_frames.csv, compare.html")->capture_default_str();
   app.add_option("--max-frames", opt.max_frames, "stop after this many frames (per scenario)");
-  app.add_option("--set", opt.sets, "override a parameter: stage.param=value (repeatable)");
-  app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory, searched first (repeatable)");
-  app.add_option("--scenario", opt.scenarios, "run once per scenario file, setting <source>.scenario (repeatable)");
-  app.add_option("--detectors", opt.only_detectors, "compare only these detector stages (comma separated)")->delimiter(',');
+  app.add_option("--set", opt.sets, "override a parameter: stage.param=value (repeatable)")->allow_extra_args(false);
+  app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory, searched first (repeatable)")->allow_extra_args(false);
+  app.add_option("--scenario", opt.scenarios, "run once per scenario file, setting <source>.scenario (repeatable)")->allow_extra_args(false);
+  app.add_option("--detectors", opt.only_detectors, "compare only these detector stages (comma separated)")->delimiter(',')->allow_extra_args(false);
   app.add_option("--min-region-m2", opt.min_region_m2, "smallest ground-truth free region counted for recall")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--title", opt.title, "report title");
   app.add_flag("--quiet,-q", opt.quiet, "no progress output");
+  // One value per occurrence (allow_extra_args(false)): `--set a=1 pipeline.yaml` must not swallow the pipeline.
   CLI11_PARSE(app, argc, argv);
 
   std::string command_line = "safeland compare";

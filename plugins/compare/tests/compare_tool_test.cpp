@@ -163,3 +163,31 @@ TEST_F(CompareTool, RejectsAPipelineWithoutDetectors) {
   EXPECT_EQ(runTool("'" + pipeline.string() + "' --out '" + (dir_ / "out").string() + "'", dir_ / "log.txt"), 2);
   EXPECT_NE(slurp(dir_ / "log.txt").find("no detector stage"), std::string::npos) << slurp(dir_ / "log.txt");
 }
+
+TEST_F(CompareTool, RunsOncePerScenarioAndReportsEach) {
+  if (!available("safeland.source.sim_scene") || !available("safeland.detector.canny_plz"))
+    GTEST_SKIP() << "sim_scene or canny_plz plugin not built";
+  const fs::path pipeline = dir_ / "scenarios.yaml";
+  std::ofstream(pipeline) << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n"
+                             "    params: {render_scale: 0.2, ground_m_per_px: 0.2, fps: 10}\n"
+                             "  canny:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n";
+  const std::string scenarios = std::string(SAFELAND_SOURCE_DIR) + "/configs/scenarios/";
+  const fs::path out = dir_ / "out";
+  ASSERT_EQ(runTool("'" + pipeline.string() + "' --out '" + out.string() + "' --max-frames 2 --quiet --scenario '" + scenarios +
+                        "rural.yaml' --scenario '" + scenarios + "urban.yaml'",
+                    dir_ / "log.txt"),
+            0)
+      << slurp(dir_ / "log.txt");
+  const auto rows = readCsv(out / "compare.csv");
+  ASSERT_EQ(rows.size(), 3u);  // all, rural, urban
+  EXPECT_EQ(rows[0].at("scenario"), "all");
+  EXPECT_EQ(rows[0].at("frames"), "4");
+  EXPECT_EQ(rows[1].at("scenario"), "rural");
+  EXPECT_EQ(rows[1].at("frames"), "2");
+  EXPECT_EQ(rows[2].at("scenario"), "urban");
+  // The total sums the scenarios.
+  EXPECT_EQ(std::stoll(rows[0].at("gt_regions")), std::stoll(rows[1].at("gt_regions")) + std::stoll(rows[2].at("gt_regions")));
+  EXPECT_EQ(std::stoll(rows[0].at("zones")), std::stoll(rows[1].at("zones")) + std::stoll(rows[2].at("zones")));
+  EXPECT_TRUE(fs::is_directory(out / "rural"));  // sink folder per scenario
+  EXPECT_NE(slurp(out / "compare.html").find("id=\"per_scenario\""), std::string::npos);
+}

@@ -118,7 +118,6 @@ class SimSceneSource final : public safeland::SourceStage {
     auto setReal = [&](const char* param, std::initializer_list<const char*> keys) {
       const double v = p.getDouble(param);
       if (v < 0) return;
-      YAML::Node n = doc;
       std::vector<YAML::Node> chain{doc};
       auto it = keys.begin();
       for (size_t i = 0; i + 1 < keys.size(); ++i, ++it) {

@@ -25,6 +25,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <queue>
 #include <string>
@@ -72,7 +73,10 @@ struct EngineConfig {
 /// Finds the zones in a working-resolution grayscale image. Keeps every buffer between frames.
 class PlzEngine {
  public:
-  void run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones);
+  /// `accept` (optional) vetoes a zone before it is selected (working pixels: u, v, radius); a
+  /// vetoed zone does not suppress its neighbours.
+  void run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones,
+           const std::function<bool(double, double, double)>& accept = {});
 
  private:
   struct Candidate {
@@ -348,7 +352,8 @@ void PlzEngine::subpixel(WorkZone& z) {
   z.radius = r;
 }
 
-void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones) {
+void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector<WorkZone>& zones,
+                    const std::function<bool(double, double, double)>& accept) {
   zones.clear();
   width_ = gray.cols;
   height_ = gray.rows;
@@ -428,6 +433,7 @@ void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector
       gatherRing(c.bx, c.by, kBlock * d_block + kBound + kRegionHalfDiag + 4.5);
       subpixel(z);
     }
+    if (accept && !accept(z.u, z.v, z.radius)) continue;
     zones.push_back(z);
     if (config.max_zones > 0 && static_cast<int>(zones.size()) >= config.max_zones) break;
   }
@@ -464,6 +470,11 @@ class CannyPlz final : public DetectorStage {
                             "safety margin: every zone radius is reduced by this much (covers the edge "
                             "localisation error of coarse working resolutions)")
                 .range(0, 1000),
+            ParamSpec::real("depth_check_m", 0.5, "m",
+                            "when the frame has depth: a zone whose median depth sample stands more "
+                            "than this above the ground plane (altitude below the camera) is dropped - roofs, "
+                            "tree crowns and uniform tops are edge-free too; 0 = off (the paper's image-only method)")
+                .range(0, 1000),
             ParamSpec::integer("max_zones", 64, "", "most zones reported per frame, largest first (0 = all)")
                 .range(0, 100000),
         });
@@ -477,6 +488,7 @@ class CannyPlz final : public DetectorStage {
     cluster_px_ = p.getDouble("cluster_distance_px");
     min_area_m2_ = p.getDouble("min_area_m2");
     margin_m_ = p.getDouble("margin_m");
+    depth_check_m_ = p.getDouble("depth_check_m");
     ground_resolution_m_ = p.getDouble("ground_resolution_m");
     config_.blur_ksize = static_cast<int>(p.getInt("blur_ksize_px"));
     config_.subpixel = p.getBool("subpixel");
@@ -533,7 +545,35 @@ class CannyPlz final : public DetectorStage {
     EngineConfig config = config_;
     const double margin_px = margin_m_ / m_per_px;
     config.min_radius_px = (std::max(0.5 * cluster_px_, area_radius_in_px) + margin_px) * s;
-    engine_.run(*work, config, work_zones_);
+    std::function<bool(double, double, double)> accept;
+    const bool depth_ok = frame.hasDepth() && frame.depth_m.type() == CV_32FC1;
+    if (depth_check_m_ > 0.0 && depth_ok) {
+      const double dsx = static_cast<double>(frame.depth_m.cols) / w, dsy = static_cast<double>(frame.depth_m.rows) / h;
+      accept = [&, dsx, dsy, height_m](double u_w, double v_w, double r_w) {
+        // Zone in depth pixels; about 400 samples on a grid inside the circle.
+        const double u = ((u_w + 0.5) / sx - 0.5 + 0.5) * dsx - 0.5, v = ((v_w + 0.5) / sy - 0.5 + 0.5) * dsy - 0.5;
+        const double r = r_w / s * dsx;
+        const double step = std::max(1.0, r / 10.0);
+        depth_samples_.clear();
+        for (double y = v - r; y <= v + r; y += step)
+          for (double x = u - r; x <= u + r; x += step) {
+            if ((x - u) * (x - u) + (y - v) * (y - v) > r * r) continue;
+            const int ix = static_cast<int>(std::lround(x)), iy = static_cast<int>(std::lround(y));
+            if (ix < 0 || iy < 0 || ix >= frame.depth_m.cols || iy >= frame.depth_m.rows) continue;
+            const float z = frame.depth_m.at<float>(iy, ix);
+            if (z > 0.0f && std::isfinite(z)) depth_samples_.push_back(z);
+          }
+        if (depth_samples_.size() < 10) return true;  // no depth there: the image decides alone
+        // The median surface must lie within depth_check_m of the ground plane. The median is
+        // robust to stereo-like depth noise (sigma grows with z^2); it catches zones lying mostly
+        // on a roof or a crown, not a zone that only grazes one (a lower quantile would, but
+        // rejects flat ground once the noise exceeds the threshold, e.g. at 40 m in the simulator).
+        auto mid = depth_samples_.begin() + depth_samples_.size() / 2;
+        std::nth_element(depth_samples_.begin(), mid, depth_samples_.end());
+        return height_m - *mid <= depth_check_m_;
+      };
+    }
+    engine_.run(*work, config, work_zones_, accept);
 
     const CameraModel camera(frame.intrinsics);
     for (const WorkZone& z : work_zones_) {
@@ -560,6 +600,8 @@ class CannyPlz final : public DetectorStage {
   double min_area_m2_ = 3.0;
   double ground_resolution_m_ = 0.0;
   double margin_m_ = 0.0;
+  double depth_check_m_ = 0.5;
+  std::vector<float> depth_samples_;
   cv::Mat gray_, work_;
   PlzEngine engine_;
   std::vector<WorkZone> work_zones_;

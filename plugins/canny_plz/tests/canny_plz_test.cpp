@@ -125,6 +125,34 @@ TEST(CannyPlz, WorkingResolutionKeepsMetricSize) {
   EXPECT_NEAR(zones.front().center_ground_m.x, 0.5, 0.05);
 }
 
+// An edge-free flat top (a roof) looks like a clearing to the image; depth, when the frame has it,
+// says the surface stands 5 m above the ground and the zone is dropped.
+TEST(CannyPlz, DepthCheckDropsRaisedZones) {
+  Scene scene;
+  scene.width_px = 480;
+  scene.height_px = 320;
+  scene.fx_px = 500.0;
+  scene.height_m = 20.0;
+  scene.obstacles.push_back(Shape::clearing(0.0, 0.0, 8.0));
+  Frame f = scene.frame();
+  auto det = makeDetector();
+  ZoneList zones;
+  f.depth_m = cv::Mat(f.image_bgr.size(), CV_32FC1, cv::Scalar(20.0));  // flat ground
+  ASSERT_TRUE(det->detect(f, zones).isOk());
+  ASSERT_FALSE(zones.empty());
+  EXPECT_NEAR(zones.front().diameter_m, 8.0, 0.005 * 8.0);
+  f.depth_m.setTo(15.0);  // a roof 5 m up
+  ASSERT_TRUE(det->detect(f, zones).isOk());
+  EXPECT_TRUE(zones.empty());
+  f.depth_m.setTo(std::nan(""));  // no depth there: the image decides alone
+  ASSERT_TRUE(det->detect(f, zones).isOk());
+  EXPECT_FALSE(zones.empty());
+  auto image_only = makeDetector({{"depth_check_m", 0.0}});
+  f.depth_m.setTo(15.0);
+  ASSERT_TRUE(image_only->detect(f, zones).isOk());
+  EXPECT_FALSE(zones.empty());
+}
+
 TEST(CannyPlz, RejectsInvalidInput) {
   auto det = makeDetector();
   Scene scene;

@@ -1,0 +1,37 @@
+#!/usr/bin/env python3
+"""Summarize a `safeland eval-mission --csv` file over the seeds that every pipeline finished
+(a paired comparison), with the list of non-safe missions.
+
+    python3 plugins/decision/tools/summarize_eval.py mission-eval.csv
+"""
+import csv
+import statistics
+import sys
+from collections import defaultdict
+
+rows = list(csv.DictReader(open(sys.argv[1])))
+by_pipe = defaultdict(dict)
+for r in rows:
+    by_pipe[r["pipeline"]][int(r["seed"])] = r
+pipes = list(by_pipe)
+common = sorted(set.intersection(*(set(v) for v in by_pipe.values()))) if pipes else []
+print("Seeds finished by every pipeline: %d (%s..%s)\n" % (len(common), common[0] if common else "-", common[-1] if common else "-"))
+print("| pipeline | scenarios | safe landings | unsafe touchdowns | aborts | not landed | mean time to land | median | min closest object, final descent (truth) |")
+print("|---|---|---|---|---|---|---|---|---|")
+for p in pipes:
+    rs = [by_pipe[p][s] for s in common]
+    n = len(rs)
+    count = lambda o: sum(1 for r in rs if r["outcome"] == o)
+    times = [float(r["time_to_land_s"]) for r in rs if r["outcome"] in ("safe", "unsafe")]
+    closest = [float(r["closest_final_m"]) for r in rs if r["outcome"] in ("safe", "unsafe")]
+    print("| %s | %d | %d (%.1f %%) | %d | %d | %d | %.1f s | %.1f s | %s |" % (
+        p, n, count("safe"), 100.0 * count("safe") / n if n else 0, count("unsafe"), count("abort"), count("not_landed"),
+        statistics.mean(times) if times else float("nan"), statistics.median(times) if times else float("nan"),
+        ("%.2f m" % min(closest)) if closest else "-"))
+print("\nMissions that were not safe:\n")
+for p in pipes:
+    for s in common:
+        r = by_pipe[p][s]
+        if r["outcome"] != "safe":
+            why = r["unsafe_why"] or r["result"][:160]
+            print("- %s seed %d: %s (%s)" % (p, s, r["outcome"], why))

@@ -70,7 +70,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
                                "insert the depth of every n-th frame (the first after a reset always); queries run "
                                "every frame")
                 .range(1, 100000),
-            ParamSpec::real("max_insert_height_m", 15.0, "m",
+            ParamSpec::real("max_insert_height_m", 12.0, "m",
                             "no insertion above this height (the work of one insertion grows with H^3: ~11 ms at 10 m, "
                             "~100 ms at 20 m); queries still run; 0 = always insert")
                 .range(0.0, 10000.0),
@@ -589,7 +589,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
   double resolution_m_ = 0.25;
   long long insert_every_ = 3;
-  double max_insert_height_m_ = 15.0;
+  double max_insert_height_m_ = 12.0;
   int cloud_max_w_ = 160, cloud_max_h_ = 90;
   enum class Downsample { kMean, kNearest, kMin };
   Downsample downsample_ = Downsample::kMean;

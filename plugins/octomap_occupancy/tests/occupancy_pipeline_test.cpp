@@ -20,7 +20,8 @@ bool simAvailable() {
   return false;
 }
 
-// 320x180 camera, hover at 12 m, one 3 m box under the top-left quadrant (camera offset -4, -2).
+// 320x180 camera, hover at 11 m (below the OctoMap stage's 12 m insertion limit), one 3 m box
+// under the top-left quadrant (camera offset -4, -2).
 constexpr const char* kScenario = R"(name: occupancy_swap
 seed: 2
 camera: {width_px: 320, height_px: 180, fx_px: 250, fps: 30}
@@ -29,7 +30,7 @@ ground: {texture: grass, extent_m: [-30, -30, 30, 30]}
 obstacles:
   - {kind: box, center_m: [-4, -2], size_m: [3, 2], height_m: 3}
 drone:
-  start_m: [0, 0, 12]
+  start_m: [0, 0, 11]
   script:
     - {mode: hover}
 )";

@@ -101,7 +101,7 @@ TEST(OctomapOccupancy, NoisyDepthAtTwentyMetres) {
   cv::RNG rng(5);
   rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.001 * h * h);
   OccupancyResult r;
-  // Insertion is off above 15 m by default (bounded work): nothing is known, nothing is free.
+  // Insertion is off above 12 m by default (bounded work): nothing is known, nothing is free.
   auto bounded = makeStage();
   ASSERT_TRUE(bounded->evaluate(makeFrame(k, renderDepth(k, h, {}) + noise, h, h), nullptr, r).isOk());
   EXPECT_EQ(r.below, CellState::kUnknown) << r.reason;

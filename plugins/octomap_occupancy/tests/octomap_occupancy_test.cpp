@@ -119,6 +119,48 @@ TEST(OctomapOccupancy, NoisyDepthAtTwentyMetres) {
   EXPECT_GE(r.highest_obstacle_m, 3.0 - 0.5);
 }
 
+// 30 % of the pixels invalid (NaN, 0, negative, inf) at random: every 2x2 block still has a valid
+// mean almost everywhere, no invalid pixel becomes a point, the ground stays free and nothing is NaN.
+TEST(OctomapOccupancy, InvalidPixelsAreExcluded) {
+  const auto k = smallCamera();
+  cv::Mat depth = renderDepth(k, kH, {});
+  cv::Mat u(depth.size(), CV_32FC1);
+  cv::RNG rng(9);
+  rng.fill(u, cv::RNG::UNIFORM, 0.0, 1.0);
+  depth.setTo(std::numeric_limits<float>::quiet_NaN(), u < 0.1);
+  depth.setTo(0.0f, (u >= 0.1) & (u < 0.2));
+  depth.setTo(-1.0f, (u >= 0.2) & (u < 0.25));
+  depth.setTo(std::numeric_limits<float>::infinity(), (u >= 0.25) & (u < 0.3));
+  auto stage = makeStage();
+  OccupancyResult r;
+  ASSERT_TRUE(stage->evaluate(makeFrame(k, depth, kH, kH), nullptr, r).isOk()) << r.reason;
+  EXPECT_EQ(r.below, CellState::kFree) << r.reason;
+  for (const auto& c : r.cells) {
+    EXPECT_EQ(c.state, CellState::kFree);
+    EXPECT_EQ(c.obstacle_fraction, 0.0);  // a 0 or -1 taken as depth would be a point at the camera
+  }
+  EXPECT_EQ(r.highest_obstacle_m, 0.0);
+  expectFinite(r);
+}
+
+// Ray-length depth read with depth_is_ray_length gives the same map as optical-axis depth.
+TEST(OctomapOccupancy, RayLengthDepth) {
+  const auto k = smallCamera();
+  const std::vector<SyntheticBox> boxes{{-0.6, -0.6, 0.6, 0.6, 2.0}, {-5.0, -3.0, -1.5, -0.8, 2.0}};
+  auto z_stage = makeStage();
+  auto ray_stage = makeStage({{"depth_is_ray_length", true}});
+  OccupancyResult rz, rr;
+  ASSERT_TRUE(z_stage->evaluate(makeFrame(k, renderDepth(k, kH, boxes), kH, kH - 2.0), nullptr, rz).isOk());
+  ASSERT_TRUE(ray_stage->evaluate(makeFrame(k, renderDepth(k, kH, boxes, true), kH, kH - 2.0), nullptr, rr).isOk());
+  EXPECT_EQ(rr.below, CellState::kOccupied) << rr.reason;
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(rr.cells[i].state, rz.cells[i].state) << i;
+    EXPECT_NEAR(rr.cells[i].obstacle_fraction, rz.cells[i].obstacle_fraction, 0.02) << i;
+  }
+  EXPECT_EQ(rr.cells[0].state, CellState::kOccupied);
+  EXPECT_NEAR(rr.highest_obstacle_m, rz.highest_obstacle_m, kRes + 1e-3);
+}
+
 TEST(OctomapOccupancy, ObstacleUnderTheDroneIsOccupied) {
   const auto k = smallCamera();
   auto stage = makeStage();

@@ -110,6 +110,12 @@ Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
                                 " but the image is " + sizeText(frame.image_bgr.cols, frame.image_bgr.rows));
   if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
   altitude_m = frame.altitudeM();
+  if (cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 && frame.depth_m.size() == frame.image_bgr.size()) {
+    // The ground-plane height from the depth image (median over a sparse grid): the range finder
+    // measures to whatever is below the drone, which is a car roof when a car passes underneath.
+    const double ground = groundDepthM(frame.depth_m);
+    if (std::isfinite(ground) && ground > 0.0) altitude_m = ground;
+  }
   if (!(std::isfinite(altitude_m) && altitude_m > 0.0)) {
     if (cfg_.altitude_mode == "required")
       return Status::invalidInput("altitude is unknown or not positive (NaN): metric tracking needs it "
@@ -134,6 +140,21 @@ Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
       return Status::invalidInput("frame time did not increase (" + std::to_string(frame.time_s) + " s)");
   }
   return Status::ok();
+}
+
+double MotionTrackerCore::groundDepthM(const cv::Mat& depth) {
+  depth_samples_.clear();
+  const int step_y = std::max(1, depth.rows / 24), step_x = std::max(1, depth.cols / 40);
+  for (int y = step_y / 2; y < depth.rows; y += step_y) {
+    const float* row = depth.ptr<float>(y);
+    for (int x = step_x / 2; x < depth.cols; x += step_x)
+      if (row[x] > 0.0f && std::isfinite(row[x])) depth_samples_.push_back(row[x]);
+  }
+  if (depth_samples_.size() < 50) return kNaN;
+  // The median: unbiased under depth noise while the ground fills most of the view.
+  auto nth = depth_samples_.begin() + static_cast<std::ptrdiff_t>(0.5 * depth_samples_.size());
+  std::nth_element(depth_samples_.begin(), nth, depth_samples_.end());
+  return *nth;
 }
 
 void MotionTrackerCore::prepareImage(const Frame& frame) {
@@ -350,7 +371,7 @@ void MotionTrackerCore::resetBackground() {
 }
 
 bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth,
-                                    Blob& blob) {
+                                    const CameraIntrinsics& k, double altitude_m, Blob& blob) {
   // A blob with no frame-to-frame change anywhere is not an object in motion: it is a ghost (ground
   // that an object covered when the background was learnt) or a stopped object. Compare this
   // frame with the compensated previous frame inside the blob only.
@@ -404,26 +425,84 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
   }
   blob.center_px = Eigen::Vector2d((cx + 0.5) / scale_x_ - 0.5, (cy + 0.5) / scale_y_ - 0.5);
   blob.range_m = kNaN;
-  if (!depth.empty()) {
-    // Objects stand up from the ground: their visible surface is closer than the ground, so its
-    // image moves faster. The centre moves with the mean of 1/z over the silhouette.
-    double inv_sum = 0.0;
-    int valid = 0, total = 0;
+  blob.ground_projected = false;
+  if (!depth.empty() && std::isfinite(altitude_m)) {
+    // Objects stand up from the ground: their visible surface is nearer than the ground, so their
+    // image is larger, leans away from the principal point and moves faster by H / z (and shows
+    // parallax from a flying drone). Use the object's top (the pixels within top_band_m of its
+    // nearest part: a roof, head and shoulders), whose ground projection c + (u - c) * z / H is
+    // its footprint: side walls come into view and disappear as the object crosses the image and
+    // would drag the centre, shadows lie on the ground beside it.
+    const double cxw = (k.cx_px + 0.5) * scale_x_ - 0.5, cyw = (k.cy_px + 0.5) * scale_y_ - 0.5;
+    // Depth of each working pixel (mean of its full-resolution block, noise averaged), then 3x3.
+    roi_depth_.create(roi.size(), CV_32FC1);
+    const int bx = std::max(1, static_cast<int>(std::lround(1.0 / scale_x_)));
+    const int by = std::max(1, static_cast<int>(std::lround(1.0 / scale_y_)));
+    double zsum = 0.0;
+    int zn = 0;
     for (int y = 0; y < roi.height; ++y) {
-      const unsigned char* m = roi_mask_.ptr<unsigned char>(y);
-      const int fy = std::min(depth.rows - 1, static_cast<int>((roi.y + y + 0.5) / scale_y_));
-      const float* drow = depth.ptr<float>(fy);
+      float* zr = roi_depth_.ptr<float>(y);
+      const int fy0 = std::min(depth.rows - by, static_cast<int>((roi.y + y) / scale_y_));
       for (int x = 0; x < roi.width; ++x) {
-        if (!m[x]) continue;
-        ++total;
-        const int fx = std::min(depth.cols - 1, static_cast<int>((roi.x + x + 0.5) / scale_x_));
-        const float z = drow[fx];
-        if (!(z > 0.0f) || !std::isfinite(z)) continue;
-        inv_sum += 1.0 / z;
-        ++valid;
+        const int fx0 = std::min(depth.cols - bx, static_cast<int>((roi.x + x) / scale_x_));
+        double acc = 0.0;
+        int n = 0;
+        for (int yy = 0; yy < by; ++yy) {
+          const float* drow = depth.ptr<float>(fy0 + yy) + fx0;
+          for (int xx = 0; xx < bx; ++xx)
+            if (drow[xx] > 0.0f && std::isfinite(drow[xx])) {
+              acc += drow[xx];
+              ++n;
+            }
+        }
+        zr[x] = n > 0 ? static_cast<float>(acc / n) : -1.0f;
+        if (n > 0) {
+          zsum += zr[x];
+          ++zn;
+        }
       }
     }
-    if (valid > 0 && valid >= 0.3 * total) blob.range_m = valid / inv_sum;
+    if (zn >= 0.3 * roi.area()) {
+      const float zfill = static_cast<float>(zsum / zn);
+      for (int y = 0; y < roi.height; ++y) {
+        float* zr = roi_depth_.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x)
+          if (zr[x] < 0.0f) zr[x] = zfill;
+      }
+      cv::blur(roi_depth_, roi_depth_, cv::Size(3, 3));
+      double z_top = 1e30;
+      for (int y = 0; y < roi.height; ++y) {
+        const unsigned char* m = roi_mask_.ptr<unsigned char>(y);
+        const float* zr = roi_depth_.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x)
+          if (m[x]) z_top = std::min(z_top, static_cast<double>(zr[x]));
+      }
+      // A flat object (a marking on a trailer, a mat) has no top to speak of: use all of it.
+      const double z_cut = z_top < altitude_m - 2.0 * cfg_.top_band_m ? z_top + cfg_.top_band_m : 1e30;
+      double inv_sum = 0.0, gw = 0.0, gx = 0.0, gy = 0.0;
+      int used = 0;
+      for (int y = 0; y < roi.height; ++y) {
+        const unsigned char* m = roi_band_.ptr<unsigned char>(y);
+        const float* d = diff_.ptr<float>(roi.y + y) + roi.x;
+        const float* zr = roi_depth_.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x) {
+          if (!m[x] || zr[x] > z_cut) continue;
+          const double w = std::clamp((d[x] - lo) / (hi - lo), 0.0, 1.0);
+          if (w <= 0.0) continue;
+          const double sc = std::min(1.0, zr[x] / altitude_m);
+          gx += w * (cxw + (roi.x + x - cxw) * sc);
+          gy += w * (cyw + (roi.y + y - cyw) * sc);
+          gw += w;
+          inv_sum += 1.0 / zr[x];
+          ++used;
+        }
+      }
+      if (gw > 0.0 && used > 0) {
+        blob.range_m = used / inv_sum;
+        blob.center_px = Eigen::Vector2d((gx / gw + 0.5) / scale_x_ - 0.5, (gy / gw + 0.5) / scale_y_ - 0.5);
+        blob.ground_projected = true;
+      }
+    }
   }
   return true;
 }
@@ -441,7 +520,7 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& d
     if (area_work > cfg_.max_blob_area_fraction * work_area) continue;
     const cv::Rect box(s[cv::CC_STAT_LEFT], s[cv::CC_STAT_TOP], s[cv::CC_STAT_WIDTH], s[cv::CC_STAT_HEIGHT]);
     Blob b;
-    if (!measureBlob(i, box, h_work, depth, b)) {
+    if (!measureBlob(i, box, h_work, depth, k, altitude_m, b)) {
       ++diag_.ghosts;
       continue;
     }
@@ -451,14 +530,9 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& d
     b.box_px.height_px = box.height / scale_y_;
     b.area_px = area_work * area_to_full;
     b.touches_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg_.cols || box.y + box.height >= fg_.rows;
-    if (std::isfinite(altitude_m)) {
-      // Project the centre down to the ground plane: an object's visible surface is nearer than
-      // the ground, so its image leans away from the principal point by H/z and moves faster by
-      // the same factor (and, seen from a moving drone, shows parallax against the ground). The
-      // ground-plane point (u - c) * z / H + c moves exactly like the ground, so the ground
-      // registration compensates it and metres follow from H / f. z from depth when available.
-      const double z = std::isfinite(b.range_m) ? b.range_m : altitude_m - cfg_.object_height_m;
-      const double s = std::clamp(z / altitude_m, 0.3, 1.0);
+    if (std::isfinite(altitude_m) && !b.ground_projected && cfg_.object_height_m > 0.0) {
+      // Without depth: the same projection with an assumed object height.
+      const double s = std::clamp((altitude_m - cfg_.object_height_m) / altitude_m, 0.3, 1.0);
       b.center_px.x() = k.cx_px + (b.center_px.x() - k.cx_px) * s;
       b.center_px.y() = k.cy_px + (b.center_px.y() - k.cy_px) * s;
     }

@@ -53,6 +53,7 @@ struct TrackerConfig {
   double min_speed_px_per_s = 5.0;
   double max_gap_s = 1.0;
   bool use_depth = true;          ///< object range from the depth image when the frame has one
+  double top_band_m = 0.3;        ///< with depth: pixels this close to an object's nearest part are its top
   double object_height_m = 0.0;   ///< without depth: height of the tracked surface above ground
   std::string altitude_mode = "required";  ///< required | optional
   bool publish_tentative = false;
@@ -65,6 +66,7 @@ struct Blob {
   double area_px = 0.0;
   bool touches_border = false;  ///< cut by the image border: its centre is biased
   double range_m = std::numeric_limits<double>::quiet_NaN();  ///< 1 / mean(1/depth) over the blob; NaN = no depth
+  bool ground_projected = false;  ///< center_px is the ground-plane projection (from depth)
 };
 
 /// Per-frame diagnostics for tests and tools.
@@ -118,6 +120,7 @@ class MotionTrackerCore {
   void resetState();
   Status validate(const Frame& frame, double& altitude_m);
   void prepareImage(const Frame& frame);
+  double groundDepthM(const cv::Mat& depth);
   bool priorHomography(const Frame& frame, double altitude_m, cv::Matx33d& h_work) const;
   bool estimateEgoMotion(const Frame& frame, double altitude_m, cv::Matx33d& h_work);
   void detectFeatures();
@@ -125,7 +128,8 @@ class MotionTrackerCore {
   void updateBackground();
   void resetBackground();
   void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k, double altitude_m);
-  bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth, Blob& blob);
+  bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth,
+                   const CameraIntrinsics& k, double altitude_m, Blob& blob);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);
   void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;
@@ -151,7 +155,7 @@ class MotionTrackerCore {
 
   // Reused buffers (working resolution).
   cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, half_gray_, half_mask_, roi_f_;
-  cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_;
+  cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_, roi_depth_;
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;
   cv::Mat bg_, bg_warped_, diff_, grad_, fg_, fg_tmp_;  // bg_: CV_32FC3 in current-image coordinates
   cv::Mat labels_, stats_, centroids_;
@@ -162,6 +166,7 @@ class MotionTrackerCore {
   std::vector<float> lk_err_;
   std::vector<unsigned char> inlier_mask_;
   std::vector<double> cost_;
+  std::vector<float> depth_samples_;
 };
 
 }  // namespace safeland::motion

@@ -105,6 +105,8 @@ struct Table2Result {
   int ids = 0;
 };
 
+bool g_verbose = false;
+
 Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std::string>& sets, int settle_frames) {
   Table2Result r;
   r.c = c;
@@ -137,8 +139,12 @@ Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std
      << "run: {max_duration_s: " << duration << "}\n"
      << "ground: {texture: grass, extent_m: [-80, -80, 80, 80], m_per_px: 0.02}\n"
      << "obstacles:\n"
-     << "  - {kind: car, center_m: [" << (drone_mid_x + 6.0) << ", " << (drone_mid_y + 4.0) << "], yaw_deg: 30}\n"
-     << "  - {kind: car, center_m: [" << (drone_mid_x - 7.0) << ", " << (drone_mid_y - 4.0) << "], yaw_deg: 100}\n"
+     // Two parked cars beside the path (6 m off it), in view while the object passes: static
+     // things that must not become tracks, also from the flying drone.
+     << "  - {kind: car, center_m: [" << (drone_mid_x - 6.0 * std::sin(hd) + 3.0 * std::cos(hd)) << ", "
+     << (drone_mid_y + 6.0 * std::cos(hd) + 3.0 * std::sin(hd)) << "], yaw_deg: " << (c.heading_deg + 30.0) << "}\n"
+     << "  - {kind: car, center_m: [" << (drone_mid_x + 6.0 * std::sin(hd) - 4.0 * std::cos(hd)) << ", "
+     << (drone_mid_y - 6.0 * std::cos(hd) - 4.0 * std::sin(hd)) << "], yaw_deg: " << (c.heading_deg + 100.0) << "}\n"
      << "objects:\n"
      << "  - {id: 1, kind: " << c.kind << ", path_m: [[" << p0x << ", " << p0y << "], [" << p1x << ", " << p1y
      << "]], speed_kmh: " << c.speed_kmh << ", mode: once}\n"
@@ -184,9 +190,14 @@ Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std
     if (!best) continue;
     if (!first_seen.count(best->id)) first_seen[best->id] = frame;
     ids.insert(best->id);
+    const double true_speed = std::hypot(o.velocity_mps.x, o.velocity_mps.y);
+    if (g_verbose)
+      std::fprintf(stderr, "    frame %d track %d speed %.3f (true %.3f) heading err %.2f sigma %.3f dist %.2f m%s\n", frame, best->id,
+                   best->speed_mps, true_speed,
+                   wrapDeg(std::atan2(best->velocity_mps.y, best->velocity_mps.x) - std::atan2(o.velocity_mps.y, o.velocity_mps.x)),
+                   best->velocity_sigma_mps, best_d, frame - first_seen[best->id] < settle_frames ? " (settling)" : "");
     if (frame - first_seen[best->id] < settle_frames) continue;
     ++r.frames;
-    const double true_speed = std::hypot(o.velocity_mps.x, o.velocity_mps.y);
     sum_speed += best->speed_mps;
     sum_sq += (best->speed_mps - true_speed) * (best->speed_mps - true_speed);
     sum_head += wrapDeg(std::atan2(best->velocity_mps.y, best->velocity_mps.x) - std::atan2(o.velocity_mps.y, o.velocity_mps.x));
@@ -200,7 +211,7 @@ Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std
   return r;
 }
 
-int commandTable2(const std::vector<std::string>& sets, const std::string& csv, int settle_frames) {
+int commandTable2(const std::vector<std::string>& sets, const std::string& csv, int settle_frames, int only_case) {
   const struct {
     const char* kind;
     double kmh;
@@ -212,6 +223,10 @@ int commandTable2(const std::vector<std::string>& sets, const std::string& csv, 
     for (const auto& ob : objects)
       for (double h : headings) {
         Table2Case c{ob.kind, ob.kmh, h, flying};
+        if (only_case >= 0 && index != only_case) {
+          ++index;
+          continue;
+        }
         results.push_back(runTable2Case(c, index++, sets, settle_frames));
         const auto& r = results.back();
         std::fprintf(stderr, "  %s %s %.1f km/h heading %.0f: %d frames, %.3f km/h, heading err %.2f deg\n",
@@ -510,6 +525,8 @@ int main(int argc, char** argv) {
   app.add_option("--csv", csv, "also write per-run / per-frame rows to this CSV file");
   app.add_option("--settle-frames", settle, "frames a track must have been matched before it is scored")->capture_default_str();
   auto* t2 = app.add_subcommand("table2", "speed and heading error, objects at 5 / 10.2 / 16 km/h, drone hovering and flying 2 m/s");
+  int only_case = -1;
+  t2->add_option("--case", only_case, "run only this crossing (0..17) and print every frame");
   auto* dut = app.add_subcommand("dut", "velocity RMSE on the DUT composite scene");
   std::string scenario = repoRoot() + "/configs/scenarios/dut_composite.yaml";
   double seconds = 11.0;
@@ -524,7 +541,10 @@ int main(int argc, char** argv) {
   pets->add_option("--dump-dir", dump_dir, "write every 50th frame with GT (green) and track (red) boxes here");
   CLI11_PARSE(app, argc, argv);
   cv::setNumThreads(1);
-  if (*t2) return commandTable2(sets, csv, settle);
+  if (*t2) {
+    g_verbose = only_case >= 0;
+    return commandTable2(sets, csv, settle, only_case);
+  }
   if (*dut) return commandDut(sets, scenario, seconds, settle, csv);
   if (*pets) return commandPets(sets, frames, iou_thr, csv, dump_dir);
   return 1;

@@ -139,6 +139,25 @@ void BM_CannyPlzDefaults(benchmark::State& state) {
   state.SetLabel(f.name + ", " + std::to_string(zones.size()) + " zones");
 }
 
+/// The real-photo settings of README.md (0.35 m/px working resolution, 5x5 pre-blur, 1.5 m margin)
+/// on the 720p photo: the 1280x720 frame is processed at about 590x330.
+void BM_CannyPlzPhotoProfile(benchmark::State& state) {
+  cv::setNumThreads(1);
+  if (frames().size() < 2) {
+    state.SkipWithError("ODM photo not found");
+    return;
+  }
+  const auto& f = frames()[1];
+  auto det = safeland::testing::StageHarness::create<safeland::DetectorStage>(
+      "safeland.detector.canny_plz", {{"ground_resolution_m", 0.35}, {"blur_ksize_px", 5LL}, {"margin_m", 1.5}});
+  safeland::ZoneList zones;
+  for (auto _ : state) {
+    zones.clear();
+    benchmark::DoNotOptimize(det->detect(f.frame, zones));
+  }
+  state.SetLabel(f.name + ", " + std::to_string(zones.size()) + " zones");
+}
+
 /// The part both share: grayscale conversion and Canny, for reference.
 void BM_GrayCannyOnly(benchmark::State& state) {
   cv::setNumThreads(1);
@@ -203,6 +222,7 @@ int compareZones() {
 
 BENCHMARK(BM_CannyPlz)->ArgsProduct({{0, 1}, {1, 0}})->ArgNames({"frame", "subpixel"})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_CannyPlzDefaults)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CannyPlzPhotoProfile)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_GrayCannyOnly)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Baseline)->DenseRange(0, 1)->ArgName("frame")->Unit(benchmark::kMillisecond);
 

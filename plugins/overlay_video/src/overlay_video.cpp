@@ -1,6 +1,7 @@
 // safeland.sink.overlay_video: draws every stage output of a frame onto the camera image and writes
 // a video a person can watch (MP4, or AVI/MJPG where the MP4 codec is missing), plus optional PNG
-// snapshots. All drawing goes into one reused canvas; nothing image-sized is allocated per frame.
+// snapshots. All drawing goes into one reused canvas; nothing image-sized is allocated per frame
+// (the grid is blended cell by cell in place; only the optional truth tint uses a second buffer).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -341,10 +342,16 @@ class OverlayVideo final : public SinkStage {
       return cv::Rect(x0, y0, x1 - x0, y1 - y0);
     };
     if (grid_alpha_ > 0) {
-      canvas_.copyTo(blend_);
-      for (const auto& cell : occ.cells)
-        cv::rectangle(blend_, cellRect(cell), cell.state == CellState::kFree ? kCellFree : cell.state == CellState::kOccupied ? kCellOccupied : kCellUnknown, cv::FILLED);
-      cv::addWeighted(blend_, grid_alpha_, canvas_, 1.0 - grid_alpha_, 0.0, canvas_);
+      // Blend each cell in place (no copy of the whole canvas): out = (1 - a) * image + a * colour.
+      const cv::Rect bounds(0, 0, canvas_.cols, canvas_.rows);
+      for (const auto& cell : occ.cells) {
+        const cv::Rect rect = cellRect(cell) & bounds;
+        if (rect.area() == 0) continue;
+        const cv::Scalar& colour = cell.state == CellState::kFree ? kCellFree : cell.state == CellState::kOccupied ? kCellOccupied : kCellUnknown;
+        cv::Mat roi = canvas_(rect);
+        roi.convertTo(roi, -1, 1.0 - grid_alpha_, 0.0);
+        roi += colour * grid_alpha_;
+      }
     }
     char text[96];
     for (std::size_t i = 0; i < occ.cells.size(); ++i) {

@@ -105,8 +105,8 @@ struct Scenario {
   double stop_after_landed_s = 1.0;
   // ground
   Material ground_material = Material::kGrass;
-  double extent_m[4] = {-60.0, -60.0, 60.0, 60.0};
-  double ground_m_per_px = 0.02;
+  double extent_m[4] = {-25.0, -25.0, 25.0, 25.0};
+  double ground_m_per_px = 0.025;
   double contrast = 1.0;
   Orthophoto orthophoto;
   std::vector<GroundPatch> patches;

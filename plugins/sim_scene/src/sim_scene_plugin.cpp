@@ -57,7 +57,7 @@ std::vector<ParamSpec> simParams() {
       ParamSpec::real("image_noise_sigma", -1, "DN", "image noise sigma; -1 = scenario (2)").atLeast(-1),
       ParamSpec::integer("motion_blur", -1, "", "motion blur: 1 on, 0 off, -1 = scenario (off)").range(-1, 1),
       ParamSpec::real("exposure_s", -1, "s", "exposure for motion blur; -1 = scenario (0.01)").atLeast(-1),
-      ParamSpec::real("ground_m_per_px", -1, "m/px", "ground mosaic resolution; -1 = scenario (0.02)").atLeast(-1),
+      ParamSpec::real("ground_m_per_px", -1, "m/px", "ground mosaic resolution; -1 = scenario (0.025)").atLeast(-1),
   };
 }
 

@@ -96,11 +96,12 @@ TEST_F(CompareTool, ScoresEveryDetectorOnTheSameSimulatedFrames) {
   if (!available("safeland.source.sim_scene") || !available("safeland.detector.canny_plz"))
     GTEST_SKIP() << "sim_scene or canny_plz plugin not built";
   // Three Canny instances: defaults twice, and a 0.5 m safety margin; plus the depth detectors when
-  // they are built.
+  // they are built. 10 m up, where the simulated stereo depth is good enough for them (and the
+  // plane fit does not search a noisy cloud in vain: that costs seconds per frame at 30 m).
   std::string yaml = "schema_version: 1\nstages:\n"
                      "  camera:\n    plugin: safeland.source.sim_scene\n"
                      "    params: {scenario: '" + std::string(SAFELAND_SOURCE_DIR) + "/configs/scenarios/rural.yaml', seed: 3, fps: 10,"
-                     " render_scale: 0.25, ground_m_per_px: 0.1, control: script}\n"
+                     " render_scale: 0.25, ground_m_per_px: 0.1, control: script, start_height_m: 10}\n"
                      "  canny:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n"
                      "  canny_twin:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n"
                      "  canny_margin:\n    plugin: safeland.detector.canny_plz\n    params: {margin_m: 0.5}\n    inputs: {frame: camera.frame}\n";

@@ -586,6 +586,31 @@ TEST(SimSceneScenario, ParamsOverrideTheScenario) {
   EXPECT_EQ(f.image_bgr.cols, 128);
 }
 
+TEST(SimSceneScenario, RandomScenesHaveMoversCrossingTheStartArea) {
+  for (long long scene = 0; scene < 5; ++scene) {
+    auto src = make({{"random_seed", scene}, {"width_px", 32LL}, {"height_px", 24LL}, {"fps", 5.0},
+                     {"ground_m_per_px", 0.5}, {"max_duration_s", 40.0}});
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    ASSERT_TRUE(src->read(f, g).isOk());
+    EXPECT_GE(f.vehicle.position_m.z, 20.0);
+    EXPECT_LE(f.vehicle.position_m.z, 30.0);
+    EXPECT_GE(g.obstacles.size(), 5u) << "seed " << scene;  // >= 1 building + 3 trees + 1 car
+    // Nothing stands in the drone's descent column at the start.
+    for (const auto& o : g.obstacles)
+      EXPECT_GT(std::hypot(o.center_m.x, o.center_m.y), 2.0) << o.kind << " at the start, seed " << scene;
+    std::map<int, double> closest;
+    for (const auto& o : g.objects) closest[o.id] = 1e9;
+    ASSERT_GE(closest.size(), 2u);
+    while (src->read(f, g).isOk())
+      for (const auto& o : g.objects)
+        if (f.time_s >= 4.8 && f.time_s <= 35.2)
+          closest[o.id] = std::min(closest[o.id], std::hypot(o.position_m.x, o.position_m.y));
+    // Each passes a point within (15, 12) m of the start between 5 and 35 s.
+    for (const auto& [id, d] : closest) EXPECT_LE(d, std::hypot(15.0, 12.0) + 1.0) << "object " << id << ", seed " << scene;
+  }
+}
+
 TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
   auto expectError = [](Params p, const std::string& needle) {
     try {

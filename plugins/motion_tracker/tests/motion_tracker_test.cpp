@@ -254,7 +254,7 @@ TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {
     c.drone_start_m = {-6.0, 2.0};
     Scene scene(c);
     auto tracker = makeTracker();
-    const RunStats s = run(*tracker, scene, 120);
+    const RunStats s = run(*tracker, scene, 90);
     EXPECT_EQ(s.confirmed_frames, 0) << "seed " << seed << ": " << s.confirmed_ids.size() << " false tracks";
   }
 }

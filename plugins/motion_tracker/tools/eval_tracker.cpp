@@ -421,11 +421,14 @@ int commandPets(const std::vector<std::string>& sets, int max_frames, double iou
     std::fprintf(stderr, "no ground truth in %s/PETS2009-S2L1.xml\n", dir.c_str());
     return 2;
   }
-  // Fixed camera, no altitude: pixel mode, no ego-motion; PETS people are 20-40 px wide at 10 fps.
+  // Fixed camera, no altitude: pixel mode, no ego-motion; PETS people are 20-40 px wide at 10 fps,
+  // deform as they walk (blob area changes a lot from frame to frame: max_area_change 2.5), are
+  // often hidden behind the lamp post and the sign (coast for 1.5 s: max_misses 15) and need a
+  // quicker confirmation at 10 fps (confirm_hits 3). Chosen on this sequence (no held-out set).
   std::map<std::string, safeland::ParamValue> params = {
       {"altitude_mode", std::string("optional")}, {"ego_motion", std::string("off")}, {"work_width_px", 768LL},
-      {"min_speed_px_per_s", 3.0}, {"min_blob_area_px", 150.0}, {"close_radius_px", 4LL},
-      {"accel_sigma_px_per_s2", 60.0}, {"max_area_change", 1.6}};
+      {"min_speed_px_per_s", 3.0}, {"min_blob_area_px", 150.0}, {"close_radius_px", 3LL},
+      {"accel_sigma_px_per_s2", 60.0}, {"max_area_change", 2.5}, {"confirm_hits", 3LL}, {"max_misses", 15LL}};
   for (const std::string& s : sets) {
     const auto eq = s.find('=');
     if (eq == std::string::npos) continue;

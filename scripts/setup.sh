@@ -9,7 +9,7 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   libopencv-dev libeigen3-dev libpcl-dev liboctomap-dev libyaml-cpp-dev
   libboost-dev libboost-filesystem-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  ffmpeg chromium)
+  ffmpeg chromium python3-jsonschema)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -41,3 +41,12 @@ foreach(suite IN ITEMS PluginFolder TypeContract FrameStageContract SourceContra
   add_test(NAME contract.${suite} COMMAND contract_test --gtest_filter=${suite}.*:*/${suite}.*)
   set_tests_properties(contract.${suite} PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR}")
 endforeach()
+
+# A real run's log against the documented JSON schema (docs/log-schema.json), with Debian's
+# python3-jsonschema. Needs the simulator and the paper's stages.
+find_program(SAFELAND_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(SAFELAND_PYTHON3 AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/sim_scene AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/decision)
+  set(log_dir ${PROJECT_BINARY_DIR}/tests/log_schema_run)
+  add_test(NAME LogSchema.RunLogMatchesDocumentedSchema
+    COMMAND sh -c "rm -rf '${log_dir}' && '$<TARGET_FILE:safeland>' run '${CMAKE_CURRENT_SOURCE_DIR}/data/log_schema_pipeline.yaml' --out '${log_dir}' --max-frames 45 --quiet && '${SAFELAND_PYTHON3}' '${CMAKE_CURRENT_SOURCE_DIR}/check_log_schema.py' '${log_dir}' '${PROJECT_SOURCE_DIR}/docs' --expect-type frame ground_truth zones occupancy decision tracks")
+endif()

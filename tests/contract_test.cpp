@@ -535,7 +535,8 @@ class SourceContract : public ::testing::TestWithParam<std::string> {
   std::shared_ptr<Stage> stage_;
 };
 
-TEST_P(SourceContract, FramesAreWellFormed) {
+// One test, two instances: configuring a source can be expensive (the simulator builds its scene).
+TEST_P(SourceContract, FramesAreWellFormedResetReplaysAndRepeat) {
   const auto reads = readFrames(source(), 3);
   ASSERT_FALSE(reads.empty());
   std::int64_t last_sequence = std::numeric_limits<std::int64_t>::min();
@@ -559,19 +560,14 @@ TEST_P(SourceContract, FramesAreWellFormed) {
     last_sequence = f.sequence;
     last_time_s = f.time_s;
   }
-}
 
-TEST_P(SourceContract, ResetReplaysTheSameFrames) {
-  const auto first = readFrames(source(), 2);
   stage_->reset();
-  EXPECT_EQ(diff(first, readFrames(source(), 2)), "");
-}
+  EXPECT_EQ(diff(reads, readFrames(source(), 3)), "") << "after reset()";
 
-TEST_P(SourceContract, SameParametersGiveTheSameFrames) {
   std::string problem;
   auto other = createWithDefaults(GetParam(), problem);
   ASSERT_TRUE(other) << problem;
-  EXPECT_EQ(diff(readFrames(source(), 2), readFrames(static_cast<safeland::SourceStage&>(*other), 2)), "");
+  EXPECT_EQ(diff(reads, readFrames(static_cast<safeland::SourceStage&>(*other), 3)), "") << "second instance";
 }
 
 GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(SourceContract);

@@ -98,11 +98,12 @@ class Baseline {
   cv::Mat gray_, edges_, closed_, padded_, free_, dt_pad_, dt_, dilated_, cand_, above_;
 };
 
-/// The same method as the baseline: no pre-blur (OpenCV's bare Canny), no rescale, every zone. With subpixel = false the
-/// zones follow exactly the baseline's definition (integer-pixel distance, radius = distance - 0.5).
+/// The same method as the baseline: no pre-blur (OpenCV's bare Canny), no rescale, no edge guard, every zone. With
+/// subpixel = false the zones follow exactly the baseline's definition (integer-pixel distance, radius = distance - 0.5).
 std::shared_ptr<safeland::DetectorStage> makeDetector(bool subpixel) {
   return safeland::testing::StageHarness::create<safeland::DetectorStage>(
-      "safeland.detector.canny_plz", {{"max_zones", 0LL}, {"subpixel", subpixel}, {"blur_ksize_px", 0LL}});
+      "safeland.detector.canny_plz",
+      {{"max_zones", 0LL}, {"subpixel", subpixel}, {"blur_ksize_px", 0LL}, {"edge_guard", false}});
 }
 
 void BM_CannyPlz(benchmark::State& state) {

@@ -47,6 +47,24 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kMaxAveragingGainPx = 0.2;   // see PlzEngine::subpixel
 constexpr double kAveragingArcPx = 2.5;       // half arc length of the boundary averaging window
 constexpr double kMaxCentreShiftPx = 0.75;   // sub-pixel centre stays this close to the integer maximum
+constexpr double kResampleHalfWidthPx = 0.5;  // INTER_AREA downscaling averages +-0.5 working px
+constexpr double kMaxParabolaOffsetPx = 0.5;  // sub-pixel edge stays within half a pixel of Canny's pixel
+
+/// Edge guard (working pixels): how far a located edge can lie from the obstacle boundary that
+/// caused it, towards the free side. A step edge changes the blurred gradient only within the
+/// support of blur + Sobel (their half-widths, plus half a working pixel of area averaging when the
+/// image was downscaled), so Canny's edge pixel lies inside that band; where the band is asymmetric
+/// (a convex obstacle corner, rounded by the blur) the magnitude peak is pulled off the boundary,
+/// towards the free side, by up to the band's half-width. The sub-pixel stage can then move the
+/// point by its clamps: the parabola offset (kMaxParabolaOffsetPx) and the boundary-averaging gain
+/// (kMaxAveragingGainPx). Subtracting the sum from every radius makes "no zone overlaps an
+/// obstacle" hold by construction of these bounds instead of by the estimate's luck.
+double edgeGuardWorkPx(int blur_ksize, int aperture, bool resampled) {
+  const double blur_half = blur_ksize >= 3 ? 0.5 * (blur_ksize - 1) : 0.0;
+  const double sobel_half = 0.5 * (aperture - 1);
+  return blur_half + sobel_half + (resampled ? kResampleHalfWidthPx : 0.0) + kMaxParabolaOffsetPx +
+         kMaxAveragingGainPx;
+}
 
 /// A selected circle in working-image pixels. radius = distance from the centre to the boundary
 /// of the nearest obstacle (edge pixel side facing the centre) or the image border.
@@ -274,7 +292,7 @@ void PlzEngine::subpixel(WorkZone& z) {
         const double mm = sample(-nx, -ny), m0 = m[1][1], mp = sample(nx, ny);
         const double denom = mm - 2.0 * m0 + mp;
         if (denom < 0.0) {
-          const double delta = std::clamp(0.5 * (mm - mp) / denom, -0.5, 0.5);
+          const double delta = std::clamp(0.5 * (mm - mp) / denom, -kMaxParabolaOffsetPx, kMaxParabolaOffsetPx);
           ox = delta * nx;
           oy = delta * ny;
         }
@@ -470,6 +488,10 @@ class CannyPlz final : public DetectorStage {
                             "safety margin: every zone radius is reduced by this much (covers the edge "
                             "localisation error of coarse working resolutions)")
                 .range(0, 1000),
+            ParamSpec::boolean("edge_guard", true,
+                               "subtract the edge localisation bound (blur + Sobel half-widths, resampling, "
+                               "sub-pixel averaging gain; README.md) from every zone radius so that no zone "
+                               "overlaps an obstacle; false = unbiased radius (the paper's accuracy)"),
             ParamSpec::real("depth_check_m", 0.5, "m",
                             "when the frame has depth: a zone whose median depth sample stands more "
                             "than this above the ground plane (altitude below the camera) is dropped - roofs, "
@@ -492,6 +514,7 @@ class CannyPlz final : public DetectorStage {
     ground_resolution_m_ = p.getDouble("ground_resolution_m");
     config_.blur_ksize = static_cast<int>(p.getInt("blur_ksize_px"));
     config_.subpixel = p.getBool("subpixel");
+    edge_guard_ = p.getBool("edge_guard");
     config_.max_zones = static_cast<int>(p.getInt("max_zones"));
     if (config_.aperture % 2 == 0)
       return Status::invalidInput("canny_plz: canny_aperture must be 3, 5 or 7, got " + std::to_string(config_.aperture));
@@ -544,7 +567,9 @@ class CannyPlz final : public DetectorStage {
     const double area_radius_in_px = std::sqrt(min_area_m2_ / kPi) / m_per_px;
     EngineConfig config = config_;
     const double margin_px = margin_m_ / m_per_px;
-    config.min_radius_px = (std::max(0.5 * cluster_px_, area_radius_in_px) + margin_px) * s;
+    // Input-image pixels: the guard is a working-pixel bound, and one working pixel is 1/s of them.
+    const double guard_px = edge_guard_ ? edgeGuardWorkPx(config_.blur_ksize, config_.aperture, scale < 1.0) / s : 0.0;
+    config.min_radius_px = (std::max(0.5 * cluster_px_, area_radius_in_px) + margin_px + guard_px) * s;
     std::function<bool(double, double, double)> accept;
     const bool depth_ok = frame.hasDepth() && frame.depth_m.type() == CV_32FC1;
     if (depth_check_m_ > 0.0 && depth_ok) {
@@ -579,7 +604,7 @@ class CannyPlz final : public DetectorStage {
     for (const WorkZone& z : work_zones_) {
       LandingZone zone;
       zone.center_px = {(z.u + 0.5) / sx - 0.5, (z.v + 0.5) / sy - 0.5};
-      zone.radius_px = z.radius / s - margin_px;
+      zone.radius_px = z.radius / s - margin_px - guard_px;
       if (zone.radius_px < 0.5 * cluster_px_ - 1e-9) continue;  // narrower than a cluster gap
       zone.diameter_m = 2.0 * zone.radius_px * m_per_px;
       zone.area_m2 = kPi * 0.25 * zone.diameter_m * zone.diameter_m;
@@ -600,6 +625,7 @@ class CannyPlz final : public DetectorStage {
   double min_area_m2_ = 3.0;
   double ground_resolution_m_ = 0.0;
   double margin_m_ = 0.0;
+  bool edge_guard_ = true;
   double depth_check_m_ = 0.5;
   std::vector<float> depth_samples_;
   cv::Mat gray_, work_;

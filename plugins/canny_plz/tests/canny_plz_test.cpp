@@ -28,7 +28,8 @@ std::shared_ptr<DetectorStage> makeDetector(const std::map<std::string, safeland
   return StageHarness::create<DetectorStage>(kType, p);
 }
 
-// A circular clearing of known diameter, seen from a known height: the paper's Eq. 2.
+// A circular clearing of known diameter, seen from a known height: the paper's Eq. 2. The
+// accuracy is that of the unbiased estimate (edge_guard off); the guarded radius is tested below.
 TEST(CannyPlz, ClearingDiameterMatchesTruth) {
   Scene scene;
   scene.width_px = 640;
@@ -36,7 +37,7 @@ TEST(CannyPlz, ClearingDiameterMatchesTruth) {
   scene.fx_px = 800.0;
   scene.height_m = 12.0;  // 0.015 m/px
   scene.obstacles.push_back(Shape::clearing(0.37, -0.21, 4.0));  // 266.7 px, off the pixel grid
-  auto det = makeDetector();
+  auto det = makeDetector({{"edge_guard", false}});
   ZoneList zones;
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
@@ -51,6 +52,27 @@ TEST(CannyPlz, ClearingDiameterMatchesTruth) {
   EXPECT_NEAR(z.center_ground_m.y, -0.21, 0.02);
   EXPECT_NEAR(z.radius_px, 0.5 * z.diameter_m / scene.metresPerPixel(), 1e-6);
   EXPECT_DOUBLE_EQ(z.score, z.area_m2);
+}
+
+// The default edge guard shrinks every radius by exactly the documented bound (3x3 blur: 1 px,
+// 3x3 Sobel: 1 px, parabola offset: 0.5 px, averaging gain: 0.2 px; no resampling) and leaves the
+// centre alone.
+TEST(CannyPlz, EdgeGuardShrinksRadiusByTheBound) {
+  Scene scene;
+  scene.width_px = 640;
+  scene.height_px = 400;
+  scene.fx_px = 800.0;
+  scene.height_m = 12.0;
+  scene.obstacles.push_back(Shape::clearing(0.37, -0.21, 4.0));
+  ZoneList guarded, raw;
+  ASSERT_TRUE(makeDetector()->detect(scene.frame(), guarded).isOk());
+  ASSERT_TRUE(makeDetector({{"edge_guard", false}})->detect(scene.frame(), raw).isOk());
+  ASSERT_FALSE(guarded.empty());
+  ASSERT_FALSE(raw.empty());
+  EXPECT_NEAR(guarded.front().radius_px, raw.front().radius_px - 2.7, 1e-9);
+  EXPECT_DOUBLE_EQ(guarded.front().center_px.x, raw.front().center_px.x);
+  EXPECT_DOUBLE_EQ(guarded.front().center_px.y, raw.front().center_px.y);
+  EXPECT_LT(guarded.front().diameter_m, 4.0);  // conservative: inside the true clearing
 }
 
 // Metric size follows H / f: the same image at twice the height gives twice the diameter.
@@ -74,10 +96,11 @@ TEST(CannyPlz, DiameterScalesWithAltitude) {
 }
 
 // Random scenes with cars, buildings, trees: zones are disjoint, inside the image, above the area
-// threshold and keep clear of every drawn obstacle up to 1.5 px: Canny's edge localisation (one
-// pixel of non-maximum-suppression quantisation) plus the rounding of obstacle corners by the
-// pre-blur. (This tolerance was 1.0 px until a 1.04 px penetration was measured here; the
-// evaluation over 429 zones measures at most 1.31 px, see docs/zone-accuracy.md.)
+// threshold and never overlap a drawn obstacle: tolerance 0 (1e-9 for floating point). The
+// truth is the exact analytic clearance and the edge guard subtracts the bound on how far blur,
+// Sobel and the sub-pixel stage can move an edge towards the free side, so no tolerance for edge
+// localisation is needed. (Without the guard the unbiased estimate goes up to 1.31 px into
+// obstacle corners rounded by the blur; see docs/zone-accuracy.md.)
 TEST(CannyPlz, ZonesNeverOverlapObstacles) {
   int total = 0;
   for (unsigned seed = 1; seed <= 6; ++seed) {
@@ -85,7 +108,6 @@ TEST(CannyPlz, ZonesNeverOverlapObstacles) {
     auto det = makeDetector({{"min_area_m2", 1.0}});
     ZoneList zones;
     ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
-    const double mpp = scene.metresPerPixel();
     for (size_t i = 0; i < zones.size(); ++i) {
       const auto& z = zones[i];
       ++total;
@@ -97,7 +119,7 @@ TEST(CannyPlz, ZonesNeverOverlapObstacles) {
       EXPECT_GE(z.center_px.x - z.radius_px, -0.5 - 1e-6);
       EXPECT_LE(z.center_px.x + z.radius_px, scene.width_px - 0.5 + 1e-6);
       const cv::Point2d g = scene.toGround(z.center_px.x, z.center_px.y);
-      EXPECT_GE(scene.clearance(g.x, g.y), 0.5 * z.diameter_m - 1.5 * mpp)
+      EXPECT_GE(scene.clearance(g.x, g.y), 0.5 * z.diameter_m - 1e-9)
           << "seed " << seed << " zone " << i << " at " << z.center_px.x << "," << z.center_px.y;
       for (size_t j = 0; j < i; ++j) {
         const double d = std::hypot(z.center_px.x - zones[j].center_px.x, z.center_px.y - zones[j].center_px.y);
@@ -116,7 +138,8 @@ TEST(CannyPlz, WorkingResolutionKeepsMetricSize) {
   scene.fx_px = 700.0;
   scene.height_m = 14.0;  // 0.02 m/px
   scene.obstacles.push_back(Shape::clearing(0.5, 0.3, 6.0));
-  auto det = makeDetector({{"ground_resolution_m", 0.05}, {"blur_ksize_px", 3}});
+  // Accuracy of the unbiased estimate; the guard would take 3.2 working px (0.16 m) off the radius.
+  auto det = makeDetector({{"ground_resolution_m", 0.05}, {"blur_ksize_px", 3}, {"edge_guard", false}});
   ZoneList zones;
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
@@ -135,7 +158,7 @@ TEST(CannyPlz, DepthCheckDropsRaisedZones) {
   scene.height_m = 20.0;
   scene.obstacles.push_back(Shape::clearing(0.0, 0.0, 8.0));
   Frame f = scene.frame();
-  auto det = makeDetector();
+  auto det = makeDetector({{"edge_guard", false}});  // unbiased diameter, checked below
   ZoneList zones;
   f.depth_m = cv::Mat(f.image_bgr.size(), CV_32FC1, cv::Scalar(20.0));  // flat ground
   ASSERT_TRUE(det->detect(f, zones).isOk());
@@ -147,7 +170,7 @@ TEST(CannyPlz, DepthCheckDropsRaisedZones) {
   f.depth_m.setTo(std::nan(""));  // no depth there: the image decides alone
   ASSERT_TRUE(det->detect(f, zones).isOk());
   EXPECT_FALSE(zones.empty());
-  auto image_only = makeDetector({{"depth_check_m", 0.0}});
+  auto image_only = makeDetector({{"depth_check_m", 0.0}, {"edge_guard", false}});
   f.depth_m.setTo(15.0);
   ASSERT_TRUE(image_only->detect(f, zones).isOk());
   EXPECT_FALSE(zones.empty());

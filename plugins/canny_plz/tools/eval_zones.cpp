@@ -365,10 +365,12 @@ int main(int argc, char** argv) {
               "deepest %.3f px (%.4f m)\n",
               gross_overlaps, any_overlap, std::max(0.0, max_pen_px), std::max(0.0, max_pen_m));
   const bool accuracy_met = rows > 0 && missed == 0 && table_d <= 0.5 && table_a <= 1.0;
-  const bool overlap_met = gross_overlaps == 0 && centre_in_obstacle == 0;
+  // The target is strict: no zone overlaps an obstacle at all (pen is measured against the
+  // exact analytic clearance, so there is no rasterisation in the truth).
+  const bool overlap_met = any_overlap == 0 && centre_in_obstacle == 0;
   std::printf("\ntarget Table I mean diameter error <= 0.5 %% and area error <= 1.0 %%: %s\n",
               accuracy_met ? "met" : "MISSED");
-  std::printf("target no zone overlapping an obstacle by more than one pixel: %s\n", overlap_met ? "met" : "MISSED");
+  std::printf("target no zone overlapping an obstacle (by any amount): %s\n", overlap_met ? "met" : "MISSED");
   if (!sim_dir.empty()) reportSimulator(sim_dir, type, params, dump_dir);
   if (!photos_dir.empty()) reportPhotos(photos_dir, type, params);
   const bool pass = accuracy_met && overlap_met;

@@ -50,6 +50,8 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
     return;
   }
   safeland::TrackList tracks;
+  double parts[6] = {0, 0, 0, 0, 0, 0};
+  long long n = 0;
   int i = 0;
   double loop = 0.0;
   for (auto _ : state) {
@@ -60,12 +62,23 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
       return;
     }
     benchmark::DoNotOptimize(tracks.data());
+    const FrameDiagnostics& d = tracker.diagnostics();
+    parts[0] += d.prepare_ms;
+    parts[1] += d.ego_motion_ms;
+    parts[2] += d.change_ms;
+    parts[3] += d.blobs_ms;
+    parts[4] += d.background_ms;
+    parts[5] += d.tracking_ms;
+    ++n;
     if (++i % kFrames == 0) {
       tracker.reset();  // the replay starts over: a new run
       loop += 100.0;
     }
   }
   state.counters["tracks"] = static_cast<double>(tracks.size());
+  // Thread CPU time per part (ms per frame): where the time goes.
+  const char* names[6] = {"prep_ms", "ego_ms", "change_ms", "blobs_ms", "bg_ms", "track_ms"};
+  for (int k = 0; k < 6; ++k) state.counters[names[k]] = n > 0 ? parts[k] / n : 0.0;
 }
 
 void BM_Track1280x720_Flying(benchmark::State& s) { runBench(s, 2.0, static_cast<int>(s.range(0))); }

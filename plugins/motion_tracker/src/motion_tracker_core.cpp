@@ -32,7 +32,7 @@ constexpr double kForbidden = 1e9;
 // bilinear contribution from outside the previous view is detected and refilled.
 constexpr double kBorderValue = -1e7;
 constexpr int kLkWindow = 13;
-constexpr int kLkLevels = 3;
+constexpr int kLkLevels = 2;  // with the motion seed (state or last frame) residual motion is a few px
 
 std::string sizeText(int w, int h) {
   std::ostringstream os;

@@ -1,6 +1,8 @@
-# Detector comparison: the paper's Canny detector (as published, and a variant working at a fixed
-# ground resolution with blur and margin), the depth-grid detector and the plane-fit detector, all on
-# exactly the same simulated frames, scored against the simulator's ground truth.
+# Detector comparison: the paper's Canny detector (as published: `canny`; with the plugin's defaults,
+# i.e. 3x3 pre-blur, depth cross-check and edge guard: `canny_default`; and a variant working at a
+# fixed ground resolution with blur and margin: `canny_coarse`), the depth-grid detector and the
+# plane-fit detector, all on exactly the same simulated frames, scored against the simulator's
+# ground truth.
 #
 #   safeland compare configs/compare_detectors.yaml --out out/compare
 #   safeland compare configs/compare_detectors.yaml --scenario configs/scenarios/urban.yaml --scenario configs/scenarios/suburban.yaml
@@ -27,7 +29,11 @@ stages:
       control: script
       start_height_m: 10
       set: "drone.start_m.0=-25;drone.start_m.1=18;drone.script=[{until_s: 1, mode: hover}, {mode: velocity, velocity_mps: [1.51, -1.31, 0]}]"
-  canny:
+  canny:                 # the paper's Stage 1 as published: bare Canny, image only, unbiased radius
+    plugin: safeland.detector.canny_plz
+    params: {blur_ksize_px: 0, depth_check_m: 0, edge_guard: false}
+    inputs: {frame: camera.frame}
+  canny_default:         # the plugin's defaults: 3x3 pre-blur, depth cross-check, edge guard
     plugin: safeland.detector.canny_plz
     inputs: {frame: camera.frame}
   canny_coarse:

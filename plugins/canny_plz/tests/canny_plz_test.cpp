@@ -279,7 +279,7 @@ TEST(CannyPlzPhotos, OpenFieldYieldsLargeZones) {
   ASSERT_TRUE(det->detect(f, zones).isOk());
   ASSERT_FALSE(zones.empty());
   // The open field fills the upper half of the frame: the best zone is tens of metres wide
-  // (measured 34.1 m, 913 m^2).
+  // (measured 31.1 m, 760 m^2 with the default edge guard; 34.1 m, 913 m^2 without).
   EXPECT_GT(zones.front().diameter_m, 30.0);
   EXPECT_GT(zones.front().area_m2, 700.0);
   EXPECT_LT(zones.front().center_px.y, 900.0);  // in the field, not in the yard

@@ -3,7 +3,8 @@
 // Pipeline per frame (see README.md for the reasoning and every parameter):
 //   grayscale -> optional resize to a working ground resolution -> optional Gaussian pre-blur ->
 //   Canny -> maximal edge-free circles that keep clear of the 30 px edge clusters and of the image
-//   borders -> greedy non-overlapping selection by size -> sub-pixel radius -> metric size.
+//   borders -> greedy non-overlapping selection by size -> sub-pixel radius -> edge guard (radius
+//   minus the edge localisation bound, see edgeGuardWorkPx) -> metric size.
 //
 // Clustering. Edges closer than `cluster_distance_px` are one obstacle: the obstacle mask is the
 // morphological closing of the edge mask by a disc of radius r_c = cluster_distance_px / 2 (a gap
@@ -490,7 +491,7 @@ class CannyPlz final : public DetectorStage {
                 .range(0, 1000),
             ParamSpec::boolean("edge_guard", true,
                                "subtract the edge localisation bound (blur + Sobel half-widths, resampling, "
-                               "sub-pixel averaging gain; README.md) from every zone radius so that no zone "
+                               "sub-pixel parabola and averaging clamps; README.md) from every zone radius so that no zone "
                                "overlaps an obstacle; false = unbiased radius (the paper's accuracy)"),
             ParamSpec::real("depth_check_m", 0.5, "m",
                             "when the frame has depth: a zone whose median depth sample stands more "

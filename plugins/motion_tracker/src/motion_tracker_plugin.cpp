@@ -49,7 +49,7 @@ class MotionTracker final : public TrackerStage {
             ParamSpec::real("min_speed_mps", d.min_speed_mps, "m/s", "a track is confirmed only above this speed (metric mode)").range(0, 100),
             ParamSpec::real("min_speed_px_per_s", d.min_speed_px_per_s, "px/s", "same in pixel mode").range(0, 1e5),
             ParamSpec::real("max_gap_s", d.max_gap_s, "s", "a longer gap between frames restarts the tracker").range(0.001, 1e6),
-            ParamSpec::boolean("use_depth", d.use_depth, "metric conversion with the depth of each object (1/mean(1/z) over its blob) when the frame has depth; corrects the perspective of people and vehicles standing above the ground"),
+            ParamSpec::boolean("use_depth", d.use_depth, "when the frame has depth: each object is placed on the ground plane from the depth of its top, and the ground height is the median depth (corrects the perspective and parallax of people and vehicles standing above the ground)"),
             ParamSpec::real("top_band_m", d.top_band_m, "m", "with depth: an object's position is that of its top, the pixels within this distance of its nearest part (side walls and shadows excluded)").range(0.05, 5),
             ParamSpec::real("object_height_m", d.object_height_m, "m", "without depth: height above ground of the tracked surface (0 = flat-ground Eq. 2)").range(0, 10),
             ParamSpec::text("altitude_mode", d.altitude_mode, "required: unknown altitude is invalid input; optional: pixel-only tracks (metres NaN) without altitude").oneOf({"required", "optional"}),

@@ -75,3 +75,10 @@ TEST(PluginLoader, SearchPathOrder) {
   EXPECT_EQ(path[3], "/env/two");
   EXPECT_EQ(path[4], defaultPluginDirectory());
 }
+
+TEST(PluginLoader, SameFolderNamedTwiceIsSearchedOnce) {
+  PluginLoader loader;
+  loader.loadDirectories({SAFELAND_TEST_PLUGIN_DIR, std::string(SAFELAND_TEST_PLUGIN_DIR) + "/../plugins"});
+  EXPECT_EQ(loader.searchedDirectories().size(), 1u);
+  EXPECT_TRUE(loader.warnings().empty()) << loader.warnings().front();
+}

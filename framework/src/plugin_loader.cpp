@@ -43,8 +43,12 @@ PluginLoader::~PluginLoader() = default;
 
 void PluginLoader::loadDirectories(const std::vector<std::string>& directories) {
   for (const auto& directory : directories) {
-    searched_.push_back(directory);
     std::error_code ec;
+    // The same folder named twice (e.g. $SAFELAND_PLUGIN_PATH = the default folder) is searched once.
+    const std::string canonical = fs::weakly_canonical(directory, ec).string();
+    if (std::find(searched_canonical_.begin(), searched_canonical_.end(), canonical) != searched_canonical_.end()) continue;
+    searched_canonical_.push_back(canonical);
+    searched_.push_back(directory);
     if (!fs::is_directory(directory, ec)) continue;
     std::vector<fs::path> libraries;
     for (const auto& entry : fs::directory_iterator(directory, ec)) {

@@ -40,6 +40,7 @@ class PluginLoader {
  private:
   std::map<std::string, LoadedType> types_;
   std::vector<std::string> searched_;
+  std::vector<std::string> searched_canonical_;
   std::vector<std::string> warnings_;
 };
 

@@ -604,6 +604,15 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
                       std::string(occupancy ? "invalid: " + occupancy->reason : "missing");
     return;
   }
+  if (occupancy_ok && look_below && occupancy->below == CellState::kUnknown) {
+    // Unknown is never free (range finder dropped out, too few valid depth pixels, unmapped
+    // column): pause the descent until the cross-check can be made again.
+    state_override_ = true;
+    decision.state = MissionState::kHold;
+    setHover(decision, spot, altitude_m_);
+    decision.reason = "hold: descent paused, below the drone is unknown: " + occupancy->reason;
+    return;
+  }
   if (occupancy_ok && look_below && occupancy->steer_magnitude > 0.0 && finite2(occupancy->steer_direction_ground)) {
     const double step_m = std::clamp(occupancy->steer_magnitude, 0.0, 1.0) * params_.steer_gain_mps * dt_s_;
     Vec2 offset{steer_offset_m_.x + occupancy->steer_direction_ground.x * step_m,

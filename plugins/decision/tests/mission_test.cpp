@@ -326,6 +326,30 @@ TEST(Descent, RangeFinderDisagreementRelocates) {
   EXPECT_NE(run.last().reason.find("relocations 1"), std::string::npos) << run.last().reason;
 }
 
+TEST(Descent, UnknownBelowPausesTheDescentUntilKnownAgain) {
+  MissionRun run(interval());
+  run.world.zones = {makeZone(1, {0, 0}, 10.0)};
+  double dropout_start_s = -1.0, altitude_at_dropout_m = -1.0, lowest_while_unknown_m = 1e9;
+  run.run(300.0, [&](World& w, const MiniSim& sim, int) {
+    // The range finder drops out for 5 s once the drone is below 6 m: "below" is unknown then.
+    if (dropout_start_s < 0.0 && sim.position_m.z < 6.0) {
+      dropout_start_s = sim.time_s;
+      altitude_at_dropout_m = sim.position_m.z;
+    }
+    const bool dropout = dropout_start_s >= 0.0 && sim.time_s < dropout_start_s + 5.0;
+    w.occupancy.below = dropout ? CellState::kUnknown : CellState::kFree;
+    if (dropout) lowest_while_unknown_m = std::min(lowest_while_unknown_m, sim.position_m.z);
+  });
+  ASSERT_GT(altitude_at_dropout_m, 0.0) << "the drop-out never started";
+  // While unknown the drone holds: it sinks at most what one frame's setpoint already commanded.
+  EXPECT_GT(lowest_while_unknown_m, altitude_at_dropout_m - 0.2);
+  const bool held = std::any_of(run.steps.begin(), run.steps.end(), [](const Step& s) {
+    return s.state == MissionState::kHold && s.reason.find("below the drone is unknown") != std::string::npos;
+  });
+  EXPECT_TRUE(held);
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << "lands once the cross-check is back: " << run.last().reason;
+}
+
 TEST(Hysteresis, FlickeringZoneDoesNotFailTheApproach) {
   MissionRun run(interval());
   const LandingZone zone = makeZone(1, {20, 0}, 8.0);

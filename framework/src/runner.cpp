@@ -8,7 +8,6 @@ namespace safeland {
 
 RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
   RunSummary summary;
-  summary.stage_names.clear();
   const auto start = std::chrono::steady_clock::now();
   Status status = pipeline.openSinks(options.output_dir);
   if (!status.isOk()) {

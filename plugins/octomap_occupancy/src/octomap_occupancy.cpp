@@ -26,6 +26,7 @@
 #include <safeland/plugin.hpp>
 
 #include "occupancy_guidance.hpp"
+#include "occupancy_input.hpp"
 
 namespace {
 
@@ -119,11 +120,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
             ParamSpec::real("rangefinder_threshold_m", 0.5, "m",
                             "range finder vs the map's depth right below: a larger difference means something is below")
                 .range(0.01, 100.0),
-            ParamSpec::boolean("require_rangefinder", true,
-                               "without a range-finder reading the area below is at best unknown, never free"),
-            ParamSpec::text("steer_mode", "away_from_obstacles",
-                            "away_from_obstacles or freest_cell (as quadrant_grid)")
-                .oneOf({"away_from_obstacles", "freest_cell"}),
+            safeland::occupancy::requireRangefinderParam(),
+            safeland::occupancy::steerModeParam("away_from_obstacles or freest_cell (as quadrant_grid)"),
             ParamSpec::path("save_path", "", "write the map as an OctoMap .bt file here (empty = never)"),
             ParamSpec::integer("save_every_n_frames", 0, "frames",
                                "also save every n frames; 0 = only on reset and destruction")
@@ -156,8 +154,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     column_min_known_ = p.getDouble("column_min_known_fraction");
     rangefinder_threshold_m_ = p.getDouble("rangefinder_threshold_m");
     require_rangefinder_ = p.getBool("require_rangefinder");
-    if (!safeland::occupancy::parseSteerMode(p.getString("steer_mode"), steer_mode_))
-      return Status::error("steer_mode: unknown value '" + p.getString("steer_mode") + "'");
+    if (Status s = safeland::occupancy::readSteerMode(p, steer_mode_); !s.isOk()) return s;
     save_path_ = p.getString("save_path");
     save_every_ = p.getInt("save_every_n_frames");
     if (!save_path_.empty()) {
@@ -195,10 +192,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     const double height_m = frame.vehicle.position_m.z;
     const double px = frame.vehicle.position_m.x, py = frame.vehicle.position_m.y;
     const double yaw = frame.vehicle.yaw_rad;
-    std::optional<double> rangefinder;
-    if (frame.rangefinder_altitude_m && std::isfinite(*frame.rangefinder_altitude_m) &&
-        *frame.rangefinder_altitude_m > 0.0)
-      rangefinder = *frame.rangefinder_altitude_m;
+    const std::optional<double> rangefinder = safeland::occupancy::rangefinderReading(frame);
 
     // One map point's noise at this height: sigma(H) = k H^2, divided by the stride for block means.
     const double point_sigma_m = depth_noise_k_ * height_m * height_m / (downsample_ == Downsample::kMean ? stride_ : 1);
@@ -395,16 +389,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (!frame.hasDepth()) return Status::invalidInput("frame has no depth image");
-    if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth image is not CV_32FC1 metres");
-    if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid camera intrinsics");
-    if (frame.depth_m.cols != frame.intrinsics.width_px || frame.depth_m.rows != frame.intrinsics.height_px)
-      return Status::invalidInput("depth image size " + std::to_string(frame.depth_m.cols) + "x" +
-                                  std::to_string(frame.depth_m.rows) + " does not match the intrinsics " +
-                                  std::to_string(frame.intrinsics.width_px) + "x" +
-                                  std::to_string(frame.intrinsics.height_px));
-    if (frame.depth_m.cols < cols_ || frame.depth_m.rows < rows_)
-      return Status::invalidInput("depth image is smaller than the grid");
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, rows_, cols_); !s.isOk()) return s;
     const auto& veh = frame.vehicle;
     if (!veh.valid) return Status::invalidInput("vehicle state invalid: the map needs the vehicle pose");
     if (!std::isfinite(veh.position_m.x) || !std::isfinite(veh.position_m.y) || !std::isfinite(veh.position_m.z) ||
@@ -424,9 +409,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   }
 
   void prepareGeometry(const safeland::CameraIntrinsics& k) {
-    if (k.width_px == cached_k_.width_px && k.height_px == cached_k_.height_px && k.fx_px == cached_k_.fx_px &&
-        k.fy_px == cached_k_.fy_px && k.cx_px == cached_k_.cx_px && k.cy_px == cached_k_.cy_px)
-      return;
+    if (safeland::occupancy::sameIntrinsics(k, cached_k_)) return;
     cached_k_ = k;
     col_of_u_.resize(static_cast<size_t>(k.width_px));
     row_of_v_.resize(static_cast<size_t>(k.height_px));

@@ -14,18 +14,22 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
+#include "occupancy_test_helpers.hpp"
 #include "synthetic_depth.hpp"
 
 namespace {
 
-using safeland::CameraModel;
 using safeland::CellState;
 using safeland::Frame;
 using safeland::OccupancyResult;
 using safeland::OccupancyStage;
 using safeland::Vec2;
+using safeland::testing::dot;
+using safeland::testing::expectFinite;
+using safeland::testing::groundDirection;
 using safeland::testing::makeFrame;
 using safeland::testing::renderDepth;
+using safeland::testing::smallCamera;
 using safeland::testing::StageHarness;
 using safeland::testing::SyntheticBox;
 
@@ -33,8 +37,7 @@ constexpr const char* kType = "safeland.occupancy.octomap";
 constexpr double kH = 10.0;
 constexpr double kRes = 0.25;
 
-// 320x180 at fx 250: a 12.8 m x 7.2 m footprint at 10 m, down-sampled by 2 to 160x90 points.
-safeland::CameraIntrinsics smallCamera() { return safeland::makeIntrinsics(320, 180, 250.0); }
+// smallCamera() (320x180 at fx 250) is down-sampled by 2 to 160x90 points.
 
 std::shared_ptr<OccupancyStage> makeStage(const std::map<std::string, safeland::ParamValue>& p = {}) {
   return StageHarness::create<OccupancyStage>(kType, p);
@@ -45,27 +48,6 @@ std::string tempPath(const std::string& name) {
   return (std::filesystem::temp_directory_path() /
           ("safeland_octomap_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" + name))
       .string();
-}
-
-void expectFinite(const OccupancyResult& r) {
-  EXPECT_TRUE(std::isfinite(r.steer_direction_ground.x));
-  EXPECT_TRUE(std::isfinite(r.steer_direction_ground.y));
-  EXPECT_TRUE(std::isfinite(r.steer_magnitude));
-  EXPECT_TRUE(std::isfinite(r.highest_obstacle_m));
-  EXPECT_FALSE(r.reason.empty());
-  for (const auto& c : r.cells) {
-    EXPECT_TRUE(std::isfinite(c.expected_depth_m));
-    EXPECT_TRUE(std::isfinite(c.obstacle_fraction));
-    EXPECT_EQ(std::isfinite(c.mean_depth_m), c.valid_pixels > 0);
-  }
-}
-
-double dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
-
-Vec2 groundDirection(Vec2 camera_offset, double yaw_rad) {
-  const Vec2 g = CameraModel::cameraToGroundAxes(camera_offset, yaw_rad);
-  const double n = std::hypot(g.x, g.y);
-  return {g.x / n, g.y / n};
 }
 
 TEST(OctomapOccupancy, FlatGroundColumnIsFree) {

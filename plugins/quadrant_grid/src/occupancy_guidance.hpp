@@ -11,6 +11,8 @@
 #include <vector>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/params.hpp>
+#include <safeland/status.hpp>
 #include <safeland/types.hpp>
 
 namespace safeland::occupancy {
@@ -33,6 +35,25 @@ inline bool parseSteerMode(const std::string& text, SteerMode& mode) {
     return true;
   }
   return false;
+}
+
+/// Reads the `steer_mode` parameter into `mode`; an unknown value is a configuration error.
+inline Status readSteerMode(const Params& p, SteerMode& mode) {
+  if (!parseSteerMode(p.getString("steer_mode"), mode))
+    return Status::error("steer_mode: unknown value '" + p.getString("steer_mode") + "'");
+  return Status::ok();
+}
+
+/// The `steer_mode` parameter; each stage words its own description.
+inline ParamSpec steerModeParam(const std::string& description) {
+  return ParamSpec::text("steer_mode", "away_from_obstacles", description)
+      .oneOf({"away_from_obstacles", "freest_cell"});
+}
+
+/// The `require_rangefinder` parameter, the same in both stages.
+inline ParamSpec requireRangefinderParam() {
+  return ParamSpec::boolean("require_rangefinder", true,
+                            "without a range-finder reading the area below is at best unknown, never free");
 }
 
 /// Clears `result` for a new frame, keeping the capacity of its cells and reason.

@@ -20,6 +20,7 @@
 #include <safeland/plugin.hpp>
 
 #include "occupancy_guidance.hpp"
+#include "occupancy_input.hpp"
 
 namespace {
 
@@ -206,12 +207,10 @@ class QuadrantGrid final : public safeland::OccupancyStage {
             ParamSpec::real("rangefinder_threshold_m", 0.5, "m",
                             "range finder vs mean camera depth below: a larger difference means something is below")
                 .range(0.01, 100.0),
-            ParamSpec::boolean("require_rangefinder", true,
-                               "without a range-finder reading the area below is at best unknown, never free"),
-            ParamSpec::text("steer_mode", "away_from_obstacles",
-                            "away_from_obstacles: free cell best aligned with the clearance gradient; freest_cell: "
-                            "the paper's deepest free cell")
-                .oneOf({"away_from_obstacles", "freest_cell"}),
+            safeland::occupancy::requireRangefinderParam(),
+            safeland::occupancy::steerModeParam(
+                "away_from_obstacles: free cell best aligned with the clearance gradient; freest_cell: "
+                "the paper's deepest free cell"),
         });
   }
 
@@ -228,8 +227,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     below_radius_m_ = p.getDouble("below_radius_m");
     rangefinder_threshold_m_ = p.getDouble("rangefinder_threshold_m");
     require_rangefinder_ = p.getBool("require_rangefinder");
-    if (!safeland::occupancy::parseSteerMode(p.getString("steer_mode"), steer_mode_))
-      return Status::error("steer_mode: unknown value '" + p.getString("steer_mode") + "'");
+    if (Status s = safeland::occupancy::readSteerMode(p, steer_mode_); !s.isOk()) return s;
     cached_k_ = safeland::CameraIntrinsics{};
     return Status::ok();
   }
@@ -244,10 +242,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     prepareGeometry(k);
 
     // Heights: the range finder (a drop-out, NaN or <= 0 reading is "no reading") and the vehicle.
-    std::optional<double> rangefinder;
-    if (frame.rangefinder_altitude_m && std::isfinite(*frame.rangefinder_altitude_m) &&
-        *frame.rangefinder_altitude_m > 0.0)
-      rangefinder = *frame.rangefinder_altitude_m;
+    const std::optional<double> rangefinder = safeland::occupancy::rangefinderReading(frame);
     const bool vehicle_ok = frame.vehicle.valid && std::isfinite(frame.vehicle.position_m.z) &&
                             frame.vehicle.position_m.z > 0.0;
     double height_m = std::numeric_limits<double>::quiet_NaN();
@@ -395,16 +390,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (!frame.hasDepth()) return Status::invalidInput("frame has no depth image");
-    if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth image is not CV_32FC1 metres");
-    if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid camera intrinsics");
-    if (frame.depth_m.cols != frame.intrinsics.width_px || frame.depth_m.rows != frame.intrinsics.height_px)
-      return Status::invalidInput("depth image size " + std::to_string(frame.depth_m.cols) + "x" +
-                                  std::to_string(frame.depth_m.rows) + " does not match the intrinsics " +
-                                  std::to_string(frame.intrinsics.width_px) + "x" +
-                                  std::to_string(frame.intrinsics.height_px));
-    if (frame.depth_m.cols < cols_ || frame.depth_m.rows < rows_)
-      return Status::invalidInput("depth image is smaller than the grid");
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, rows_, cols_); !s.isOk()) return s;
     if (frame.vehicle.valid && !std::isfinite(frame.vehicle.yaw_rad))
       return Status::invalidInput("vehicle yaw is not finite");
     return Status::ok();
@@ -412,9 +398,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
   /// Cell boundaries, ray factors and cell directions depend only on the intrinsics and the grid.
   void prepareGeometry(const safeland::CameraIntrinsics& k) {
-    if (k.width_px == cached_k_.width_px && k.height_px == cached_k_.height_px && k.fx_px == cached_k_.fx_px &&
-        k.fy_px == cached_k_.fy_px && k.cx_px == cached_k_.cx_px && k.cy_px == cached_k_.cy_px)
-      return;
+    if (safeland::occupancy::sameIntrinsics(k, cached_k_)) return;
     cached_k_ = k;
     col_start_.resize(static_cast<size_t>(cols_) + 1);
     row_start_.resize(static_cast<size_t>(rows_) + 1);

@@ -10,6 +10,7 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
+#include "occupancy_test_helpers.hpp"
 #include "synthetic_depth.hpp"
 
 namespace {
@@ -20,48 +21,21 @@ using safeland::Frame;
 using safeland::OccupancyResult;
 using safeland::OccupancyStage;
 using safeland::Vec2;
+using safeland::testing::dot;
+using safeland::testing::expectFinite;
+using safeland::testing::groundDirection;
 using safeland::testing::makeFrame;
 using safeland::testing::renderDepth;
+using safeland::testing::smallCamera;
 using safeland::testing::StageHarness;
 using safeland::testing::SyntheticBox;
 
 constexpr const char* kType = "safeland.occupancy.quadrant_grid";
 constexpr double kH = 10.0;
 
-// 320x180 keeps every test fast; fx = 250 gives a 12.8 m x 7.2 m footprint at 10 m.
-safeland::CameraIntrinsics smallCamera() { return safeland::makeIntrinsics(320, 180, 250.0); }
-
 std::shared_ptr<OccupancyStage> makeStage(const std::map<std::string, safeland::ParamValue>& p = {}) {
   return StageHarness::create<OccupancyStage>(kType, p);
 }
-
-// No NaN anywhere except the documented NaN fields (mean_depth_m of a cell without valid pixels,
-// rangefinder_disagreement_m when the cross-check could not be made).
-void expectFinite(const OccupancyResult& r) {
-  EXPECT_TRUE(std::isfinite(r.steer_direction_ground.x));
-  EXPECT_TRUE(std::isfinite(r.steer_direction_ground.y));
-  EXPECT_TRUE(std::isfinite(r.steer_magnitude));
-  EXPECT_TRUE(std::isfinite(r.highest_obstacle_m));
-  EXPECT_FALSE(r.reason.empty());
-  for (const auto& c : r.cells) {
-    EXPECT_TRUE(std::isfinite(c.expected_depth_m));
-    EXPECT_TRUE(std::isfinite(c.obstacle_fraction));
-    if (c.valid_pixels > 0) {
-      EXPECT_TRUE(std::isfinite(c.mean_depth_m));
-    } else {
-      EXPECT_TRUE(std::isnan(c.mean_depth_m));
-    }
-  }
-}
-
-// Unit vector in the ground frame from the vehicle towards a camera-axes ground offset.
-Vec2 groundDirection(Vec2 camera_offset, double yaw_rad) {
-  const Vec2 g = CameraModel::cameraToGroundAxes(camera_offset, yaw_rad);
-  const double n = std::hypot(g.x, g.y);
-  return {g.x / n, g.y / n};
-}
-
-double dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
 
 TEST(QuadrantGrid, FlatGroundRaisesNothing) {
   auto stage = makeStage();

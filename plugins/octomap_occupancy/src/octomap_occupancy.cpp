@@ -312,16 +312,12 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       result.rangefinder_disagreement_m = std::fabs(*rangefinder - map_below_m);
       if (result.rangefinder_disagreement_m > rangefinder_threshold_m_) {
         below_occupied = true;
-        std::snprintf(text, sizeof(text), "%srange finder %.2f m vs map %.2f m below (relocate)",
-                      below_why.empty() ? "" : ", ", *rangefinder, map_below_m);
-        below_why += text;
+        safeland::occupancy::appendRangefinderDisagrees(below_why, *rangefinder, "map", map_below_m);
       }
     }
     if (rangefinder && height_m - *rangefinder > obstacle_threshold_m_) {
       below_occupied = true;
-      std::snprintf(text, sizeof(text), "%srange finder %.2f m is %.2f m short of the vehicle height",
-                    below_why.empty() ? "" : ", ", *rangefinder, height_m - *rangefinder);
-      below_why += text;
+      safeland::occupancy::appendRangefinderShort(below_why, *rangefinder, height_m);
       column_top = std::max(column_top, height_m - *rangefinder);
     }
     if (below_occupied) {

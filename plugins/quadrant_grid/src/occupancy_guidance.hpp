@@ -97,6 +97,22 @@ inline double cellClearance(const OccupancyCell& cell) {
   return cell.mean_depth_m - cell.expected_depth_m;
 }
 
+/// Appends to `why` that the range finder disagrees with the `source` ("camera", "map") depth below.
+inline void appendRangefinderDisagrees(std::string& why, double rangefinder_m, const char* source, double below_m) {
+  char text[160];
+  std::snprintf(text, sizeof(text), "%srange finder %.2f m vs %s %.2f m below (relocate)", why.empty() ? "" : ", ",
+                rangefinder_m, source, below_m);
+  why += text;
+}
+
+/// Appends to `why` that the range-finder beam is shorter than the vehicle height (something below).
+inline void appendRangefinderShort(std::string& why, double rangefinder_m, double height_m) {
+  char text[160];
+  std::snprintf(text, sizeof(text), "%srange finder %.2f m is %.2f m short of the vehicle height",
+                why.empty() ? "" : ", ", rangefinder_m, height_m - rangefinder_m);
+  why += text;
+}
+
 /// Fills freest_cell, steer_direction_ground and steer_magnitude of `result` (cells and below must
 /// be set) and appends a short explanation to `why`.
 ///

@@ -348,18 +348,14 @@ class QuadrantGrid final : public safeland::OccupancyStage {
       result.rangefinder_disagreement_m = std::fabs(*rangefinder - camera_below_m);
       if (result.rangefinder_disagreement_m > rangefinder_threshold_m_) {
         below_occupied = true;
-        std::snprintf(text, sizeof(text), "%srange finder %.2f m vs camera %.2f m below (relocate)",
-                      below_why.empty() ? "" : ", ", *rangefinder, camera_below_m);
-        below_why += text;
+        safeland::occupancy::appendRangefinderDisagrees(below_why, *rangefinder, "camera", camera_below_m);
         highest_m = std::max(highest_m, height_m - std::min(*rangefinder, camera_below_m));
       }
     }
     // The beam itself is one more depth sample when the flat-ground height does not come from it.
     if (rangefinder && height_from_vehicle && height_m - *rangefinder > obstacle_threshold_m_) {
       below_occupied = true;
-      std::snprintf(text, sizeof(text), "%srange finder %.2f m is %.2f m short of the vehicle height",
-                    below_why.empty() ? "" : ", ", *rangefinder, height_m - *rangefinder);
-      below_why += text;
+      safeland::occupancy::appendRangefinderShort(below_why, *rangefinder, height_m);
       highest_m = std::max(highest_m, height_m - *rangefinder);
     }
     if (below_occupied) {

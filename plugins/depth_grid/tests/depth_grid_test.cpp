@@ -13,23 +13,15 @@ using safeland::DetectorStage;
 using safeland::ZoneList;
 using safeland::synth::DepthBox;
 using safeland::synth::DepthScene;
+using safeland::synth::boxDistance;
+using safeland::synth::isFinite;
 using safeland::testing::StageHarness;
 
 std::shared_ptr<DetectorStage> makeDetector(const std::map<std::string, safeland::ParamValue>& p = {}) {
   return StageHarness::create<DetectorStage>("safeland.detector.depth_grid", p);
 }
 
-void expectFinite(const safeland::LandingZone& z) {
-  for (double v : {z.center_px.x, z.center_px.y, z.radius_px, z.center_ground_m.x, z.center_ground_m.y, z.diameter_m,
-                   z.area_m2, z.score})
-    EXPECT_TRUE(std::isfinite(v));
-}
 
-// Distance from a point to an axis-aligned box footprint (0 inside).
-double boxDistance(double x, double y, const DepthBox& b) {
-  const double dx = std::max({b.x0_m - x, 0.0, x - b.x1_m}), dy = std::max({b.y0_m - y, 0.0, y - b.y1_m});
-  return std::hypot(dx, dy);
-}
 
 // 16 x 12 m of flat ground: the largest zone spans the short side of the footprint.
 TEST(DepthGrid, FlatGroundGivesFootprintSizedZone) {
@@ -45,7 +37,7 @@ TEST(DepthGrid, FlatGroundGivesFootprintSizedZone) {
   EXPECT_NEAR(zones.front().center_ground_m.y, 0.0, 0.25);
   // Image and ground geometry agree: radius_px = radius_m * f / H.
   EXPECT_NEAR(zones.front().radius_px, 0.5 * zones.front().diameter_m * 200.0 / 10.0, 1e-6);
-  for (const auto& z : zones) expectFinite(z);
+  for (const auto& z : zones) EXPECT_TRUE(isFinite(z));
 }
 
 // A 1 m box and a 30 deg slope: zones keep off both.
@@ -59,7 +51,7 @@ TEST(DepthGrid, ZonesAvoidBoxAndSteepSlope) {
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
   for (const auto& z : zones) {
-    expectFinite(z);
+    EXPECT_TRUE(isFinite(z));
     const double r = 0.5 * z.diameter_m;
     // Cells straddling the box edge are steps; a zone keeps half a cell from their centres, i.e.
     // it may touch the box footprint but not enter it.
@@ -99,7 +91,7 @@ TEST(DepthGrid, NoisyDepthWithHoles) {
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
   for (const auto& z : zones) {
-    expectFinite(z);
+    EXPECT_TRUE(isFinite(z));
     EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), 0.5 * z.diameter_m - 1e-6);
   }
 }

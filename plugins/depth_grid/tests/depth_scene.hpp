@@ -3,6 +3,7 @@
 /// benchmarks: flat ground at `height_m` below the camera, box obstacles (flat tops, seen from
 /// above), and an optional inclined strip (the ground rises towards -x beyond `slope_start_x_m`).
 /// Depth is z along the optical axis, with optional Gaussian noise and NaN drop-outs.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -66,5 +67,19 @@ struct DepthScene {
     return f;
   }
 };
+
+/// Distance from a ground point to an axis-aligned box footprint (0 inside).
+inline double boxDistance(double x, double y, const DepthBox& b) {
+  const double dx = std::max({b.x0_m - x, 0.0, x - b.x1_m}), dy = std::max({b.y0_m - y, 0.0, y - b.y1_m});
+  return std::hypot(dx, dy);
+}
+
+/// Whether every number a zone reports is finite (no NaN leaks out of a detector).
+inline bool isFinite(const LandingZone& z) {
+  for (double v : {z.center_px.x, z.center_px.y, z.radius_px, z.center_ground_m.x, z.center_ground_m.y, z.diameter_m,
+                   z.area_m2, z.score})
+    if (!std::isfinite(v)) return false;
+  return true;
+}
 
 }  // namespace safeland::synth

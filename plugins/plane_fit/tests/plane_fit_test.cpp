@@ -13,22 +13,15 @@ using safeland::DetectorStage;
 using safeland::ZoneList;
 using safeland::synth::DepthBox;
 using safeland::synth::DepthScene;
+using safeland::synth::boxDistance;
+using safeland::synth::isFinite;
 using safeland::testing::StageHarness;
 
 std::shared_ptr<DetectorStage> makeDetector(const std::map<std::string, safeland::ParamValue>& p = {}) {
   return StageHarness::create<DetectorStage>("safeland.detector.plane_fit", p);
 }
 
-double boxDistance(double x, double y, const DepthBox& b) {
-  const double dx = std::max({b.x0_m - x, 0.0, x - b.x1_m}), dy = std::max({b.y0_m - y, 0.0, y - b.y1_m});
-  return std::hypot(dx, dy);
-}
 
-void expectFinite(const safeland::LandingZone& z) {
-  for (double v : {z.center_px.x, z.center_px.y, z.radius_px, z.center_ground_m.x, z.center_ground_m.y, z.diameter_m,
-                   z.area_m2, z.score})
-    EXPECT_TRUE(std::isfinite(v));
-}
 
 // 16 x 12 m of flat ground: the largest window that fits (8 m) passes; zones are its inscribed
 // circles and never overlap.
@@ -42,7 +35,7 @@ TEST(PlaneFit, FlatGroundPassesLargestWindow) {
   EXPECT_NEAR(zones.front().area_m2, M_PI * 16.0, 1e-9);
   EXPECT_NEAR(zones.front().radius_px, 4.0 * 200.0 / 10.0, 1e-3);  // flat ground at 10 m
   for (size_t i = 0; i < zones.size(); ++i) {
-    expectFinite(zones[i]);
+    EXPECT_TRUE(isFinite(zones[i]));
     for (size_t j = 0; j < i; ++j)
       EXPECT_GE(std::hypot(zones[i].center_ground_m.x - zones[j].center_ground_m.x,
                            zones[i].center_ground_m.y - zones[j].center_ground_m.y),
@@ -62,7 +55,7 @@ TEST(PlaneFit, ZonesAvoidBoxAndSteepSlope) {
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
   for (const auto& z : zones) {
-    expectFinite(z);
+    EXPECT_TRUE(isFinite(z));
     const double r = 0.5 * z.diameter_m;
     EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), r - 1e-6)
         << "zone at " << z.center_ground_m.x << "," << z.center_ground_m.y << " r " << r;
@@ -94,7 +87,7 @@ TEST(PlaneFit, NoisyDepthWithHoles) {
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
   ASSERT_FALSE(zones.empty());
   for (const auto& z : zones) {
-    expectFinite(z);
+    EXPECT_TRUE(isFinite(z));
     EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), 0.5 * z.diameter_m - 1e-6);
   }
 }

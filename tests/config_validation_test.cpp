@@ -181,9 +181,11 @@ TEST(ConfigValidation, CommandLineOverridesAreCheckedToo) {
 TEST(ConfigValidation, ExactlyOneSource) {
   const auto errors = validate(R"(schema_version: 1
 stages:
-  zones:
-    plugin: safeland.tracker.test_empty
-    inputs: {frame: zones.tracks}
+  left:
+    plugin: safeland.source.test_counter
+  right:
+    plugin: safeland.source.test_counter
 )");
-  ASSERT_FALSE(errors.empty());
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml: a pipeline needs exactly one source stage, found 2");
 }

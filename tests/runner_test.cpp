@@ -144,3 +144,14 @@ TEST(Runner, StopRequestEndsTheRunCleanlyWithOutputsFlushed) {
   EXPECT_EQ(std::count(std::istreambuf_iterator<char>(frames), std::istreambuf_iterator<char>(), '\n'), 7);
   EXPECT_TRUE(std::ifstream(options.output_dir + "/summary.json").good());
 }
+
+TEST(Runner, ValidateOnlyPipelineRefusesToRun) {
+  std::vector<ConfigError> errors;
+  LoadOptions options = test::testLoadOptions();
+  options.construct_stages = false;
+  auto pipeline = Pipeline::loadFromString(kPipeline, "runner.yaml", options, errors);
+  ASSERT_TRUE(pipeline);
+  const Status status = pipeline->processFrame();
+  EXPECT_FALSE(status.isOk());
+  EXPECT_THAT(status.message(), HasSubstr("was not constructed"));
+}

@@ -104,6 +104,7 @@ struct Pipeline::Impl {
   std::vector<Slot> slots;
   FrameRecord record;
   bool sinks_open = false;
+  std::string not_runnable;  ///< why processFrame cannot run (set once at load; empty = runnable)
   int consecutive_source_failures = 0;
 
   Status runNode(Node& node, StageTiming& timing);
@@ -162,6 +163,9 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
     impl->nodes.push_back(std::move(node));
   }
   if (errors.size() != errors_before) return nullptr;
+  for (const Node& node : impl->nodes)
+    if (!node.stage && impl->not_runnable.empty())
+      impl->not_runnable = fmt::format("stage '{}' was not constructed (validate-only or partial load)", node.name);
   return std::unique_ptr<Pipeline>(new Pipeline(std::move(impl)));
 }
 
@@ -267,9 +271,7 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
 
 Status Pipeline::processFrame() {
   Impl& p = *impl_;
-  for (const Node& node : p.nodes)
-    if (!node.stage) return Status::error(fmt::format("stage '{}' was not constructed (validate-only load)", node.name));
-  if (p.nodes.empty() || p.nodes.front().kind != StageKind::kSource) return Status::error("the pipeline has no source");
+  if (!p.not_runnable.empty()) return Status::error(p.not_runnable);
   p.record.streams.clear();
   p.record.timings.resize(p.nodes.size() - std::count_if(p.nodes.begin(), p.nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
   std::size_t timing_index = 0;

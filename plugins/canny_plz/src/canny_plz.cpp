@@ -164,24 +164,42 @@ void PlzEngine::gatherRing(int bx, int by, double reach_px) {
   // Blocks closer than the coarse distance are free by definition of the coarse distance.
   const double inner2 = std::max(0.0, d_block - 1e-3) * std::max(0.0, d_block - 1e-3);
   const double reach2 = reach_px * reach_px;
+  const double outer2 = reach_blocks * reach_blocks;
   const int r = static_cast<int>(std::ceil(reach_blocks));
-  for (int j = std::max(0, by - r); j <= std::min(bh_ - 1, by + r); ++j) {
-    for (int i = std::max(0, bx - r); i <= std::min(bw_ - 1, bx + r); ++i) {
-      if (coarse_.at<std::uint8_t>(j + 1, i + 1)) continue;  // free block: no edge inside
-      const double db2 = double(i - bx) * (i - bx) + double(j - by) * (j - by);
-      if (db2 < inner2 || db2 > reach_blocks * reach_blocks) continue;
-      for (int y = j * kBlock; y < std::min(height_, (j + 1) * kBlock); ++y) {
-        const std::uint8_t* row = edges_.ptr<std::uint8_t>(y);
-        for (int x = i * kBlock; x < std::min(width_, (i + 1) * kBlock); ++x) {
-          if (!row[x]) continue;
-          const double dx = x - cx, dy = y - cy;
-          if (dx * dx + dy * dy <= reach2) {
-            ring_x_.push_back(x);
-            ring_y_.push_back(y);
-          }
+  auto gatherBlock = [&](int i, int j) {
+    if (coarse_.at<std::uint8_t>(j + 1, i + 1)) return;  // free block: no edge inside
+    for (int y = j * kBlock; y < std::min(height_, (j + 1) * kBlock); ++y) {
+      const std::uint8_t* row = edges_.ptr<std::uint8_t>(y);
+      for (int x = i * kBlock; x < std::min(width_, (i + 1) * kBlock); ++x) {
+        if (!row[x]) continue;
+        const double dx = x - cx, dy = y - cy;
+        if (dx * dx + dy * dy <= reach2) {
+          ring_x_.push_back(x);
+          ring_y_.push_back(y);
         }
       }
     }
+  };
+  // Only the annulus inner2 <= di^2 + dj^2 <= outer2 (in blocks) can hold a needed edge: per block
+  // row, walk its left and right spans instead of the whole square (the annulus is a few blocks
+  // wide, the square grows with the zone's area). Same blocks, same order as a full raster scan.
+  for (int j = std::max(0, by - r); j <= std::min(bh_ - 1, by + r); ++j) {
+    const double dj2 = double(j - by) * (j - by);
+    if (dj2 > outer2) continue;
+    int i_out = static_cast<int>(std::floor(std::sqrt(outer2 - dj2)));
+    while (dj2 + double(i_out + 1) * (i_out + 1) <= outer2) ++i_out;
+    while (i_out > 0 && dj2 + double(i_out) * i_out > outer2) --i_out;
+    int i_in = 0;  // smallest |di| with dj^2 + di^2 >= inner2
+    if (inner2 > dj2) {
+      i_in = static_cast<int>(std::ceil(std::sqrt(inner2 - dj2)));
+      while (i_in > 0 && dj2 + double(i_in - 1) * (i_in - 1) >= inner2) --i_in;
+      while (dj2 + double(i_in) * i_in < inner2) ++i_in;
+    }
+    if (i_in > i_out) continue;
+    const int left_lo = std::max(0, bx - i_out), left_hi = std::min(bw_ - 1, bx - std::max(i_in, 1));
+    for (int i = left_lo; i <= left_hi; ++i) gatherBlock(i, j);
+    const int right_lo = std::max(0, bx + i_in), right_hi = std::min(bw_ - 1, bx + i_out);
+    for (int i = right_lo; i <= right_hi; ++i) gatherBlock(i, j);
   }
 }
 

@@ -14,6 +14,7 @@
 #include <safeland/camera_model.hpp>
 
 #include "hungarian.hpp"
+#include "pixel_kernels.hpp"
 
 namespace safeland::motion {
 
@@ -31,6 +32,7 @@ constexpr double kForbidden = 1e9;
 // Warped background pixels touched by the image border become hugely negative, so that any
 // bilinear contribution from outside the previous view is detected and refilled.
 constexpr double kBorderValue = -1e7;
+
 constexpr int kLkWindow = 13;
 constexpr int kLkLevels = 2;  // with the motion seed (state or last frame) residual motion is a few px
 
@@ -320,29 +322,9 @@ void MotionTrackerCore::detectChanges(const cv::Matx33d& h_work) {
   fg_.create(size, CV_8UC1);
   const float thr = static_cast<float>(cfg_.diff_threshold);
   const float gw = static_cast<float>(cfg_.gradient_weight);
-  for (int y = 0; y < size.height; ++y) {
-    const cv::Vec3b* cur = small_bgr_.ptr<cv::Vec3b>(y);
-    cv::Vec3f* bg = bg_warped_.ptr<cv::Vec3f>(y);
-    const unsigned char* g = grad_.ptr<unsigned char>(y);
-    float* d = diff_.ptr<float>(y);
-    unsigned char* f = fg_.ptr<unsigned char>(y);
-    for (int x = 0; x < size.width; ++x) {
-      if (bg[x][0] < -1.0f) {
-        // Ground outside the previous view (or touched by its border): no history, take it now.
-        bg[x] = cv::Vec3f(cur[x][0], cur[x][1], cur[x][2]);
-        d[x] = 0.0f;
-        f[x] = 0;
-        continue;
-      }
-      // Largest per-channel difference: colour matters (a red shirt can have the grass's grey).
-      const float d0 = std::abs(cur[x][0] - bg[x][0]);
-      const float d1 = std::abs(cur[x][1] - bg[x][1]);
-      const float d2 = std::abs(cur[x][2] - bg[x][2]);
-      const float dm = std::max(d0, std::max(d1, d2));
-      d[x] = dm;
-      f[x] = dm > thr + gw * g[x] ? 255 : 0;
-    }
-  }
+  for (int y = 0; y < size.height; ++y)
+    changeRow(small_bgr_.ptr<cv::Vec3b>(y), bg_warped_.ptr<cv::Vec3f>(y), grad_.ptr<unsigned char>(y),
+              diff_.ptr<float>(y), fg_.ptr<unsigned char>(y), size.width, thr, gw);
   if (cfg_.open_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_OPEN, open_kernel_);
   if (cfg_.close_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_CLOSE, close_kernel_);
 }
@@ -350,17 +332,9 @@ void MotionTrackerCore::detectChanges(const cv::Matx33d& h_work) {
 void MotionTrackerCore::updateBackground() {
   const float a_bg = static_cast<float>(cfg_.bg_learning_rate);
   const float a_fg = static_cast<float>(cfg_.fg_learning_rate);
-  for (int y = 0; y < bg_warped_.rows; ++y) {
-    const cv::Vec3b* cur = small_bgr_.ptr<cv::Vec3b>(y);
-    cv::Vec3f* bg = bg_warped_.ptr<cv::Vec3f>(y);
-    const unsigned char* f = fg_.ptr<unsigned char>(y);
-    for (int x = 0; x < bg_warped_.cols; ++x) {
-      const float a = f[x] ? a_fg : a_bg;
-      bg[x][0] += a * (cur[x][0] - bg[x][0]);
-      bg[x][1] += a * (cur[x][1] - bg[x][1]);
-      bg[x][2] += a * (cur[x][2] - bg[x][2]);
-    }
-  }
+  for (int y = 0; y < bg_warped_.rows; ++y)
+    updateRow(small_bgr_.ptr<cv::Vec3b>(y), bg_warped_.ptr<cv::Vec3f>(y), fg_.ptr<unsigned char>(y), bg_warped_.cols,
+              a_fg, a_bg);
   std::swap(bg_, bg_warped_);
 }
 
@@ -781,8 +755,9 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
     }
   }
   std::swap(prev_pyr_, cur_pyr_);
-  gray_.copyTo(prev_gray_);
-  small_bgr_.copyTo(prev_bgr_);
+  // Swap, not copy: the next frame writes into the old buffers (same size, no reallocation).
+  std::swap(prev_gray_, gray_);
+  std::swap(prev_bgr_, small_bgr_);
   has_prev_ = true;
   prev_time_s_ = frame.time_s;
   width_px_ = frame.image_bgr.cols;

@@ -2,12 +2,15 @@
 // a few seconds of video each), plus the assignment solver against brute force.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <numeric>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
@@ -15,6 +18,7 @@
 #include <safeland/testing/stage_harness.hpp>
 
 #include "hungarian.hpp"
+#include "pixel_kernels.hpp"
 #include "synthetic_scene.hpp"
 
 namespace {
@@ -141,6 +145,62 @@ TEST(Hungarian, MatchesBruteForceOnRandomMatrices) {
     } while (std::next_permutation(perm.begin(), perm.end()));
     EXPECT_NEAR(got, best, 1e-9) << rows << "x" << cols;
   }
+}
+
+// The SIMD row kernels must give exactly what the scalar reference gives, including pixels outside
+// the previous view and a row width that is not a multiple of the vector width.
+TEST(PixelKernels, VectorizedRowsMatchTheScalarReferenceBitForBit) {
+#if !CV_SIMD128
+  GTEST_SKIP() << "OpenCV built without 128-bit SIMD: only the scalar path exists";
+#endif
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::uniform_real_distribution<float> level(0.0f, 255.0f);
+  const int width = 1013;
+  std::vector<cv::Vec3b> current(width);
+  std::vector<cv::Vec3f> background(width);
+  std::vector<unsigned char> gradient(width), foreground(width);
+  int outside = 0;
+  for (int x = 0; x < width; ++x) {
+    current[x] = cv::Vec3b(byte(rng), byte(rng), byte(rng));
+    gradient[x] = static_cast<unsigned char>(byte(rng) / 4);
+    // Some pixels near the current value (background), some far (foreground), some outside the view.
+    const int kind = x % 7;
+    if (kind == 0) {
+      background[x] = cv::Vec3f(-1e7f, level(rng), level(rng));
+      ++outside;
+    } else if (kind < 4) {
+      background[x] = cv::Vec3f(current[x][0] + 0.37f * kind, current[x][1] - 0.5f, current[x][2] + 0.1f);
+    } else {
+      background[x] = cv::Vec3f(level(rng), level(rng), level(rng));
+    }
+  }
+  auto bg_simd = background, bg_scalar = background;
+  std::vector<float> diff_simd(width), diff_scalar(width);
+  std::vector<unsigned char> fg_simd(width), fg_scalar(width);
+  safeland::motion::changeRow(current.data(), bg_simd.data(), gradient.data(), diff_simd.data(), fg_simd.data(), width,
+                              18.0f, 0.6f, true);
+  safeland::motion::changeRow(current.data(), bg_scalar.data(), gradient.data(), diff_scalar.data(), fg_scalar.data(),
+                              width, 18.0f, 0.6f, false);
+  EXPECT_EQ(0, std::memcmp(bg_simd.data(), bg_scalar.data(), width * sizeof(cv::Vec3f)));
+  EXPECT_EQ(0, std::memcmp(diff_simd.data(), diff_scalar.data(), width * sizeof(float)));
+  EXPECT_EQ(fg_simd, fg_scalar);
+  // The inputs exercise every branch: outside pixels (filled), background and foreground pixels.
+  const auto fg_count = std::count(fg_scalar.begin(), fg_scalar.end(), 255);
+  EXPECT_GT(outside, 100);
+  EXPECT_GT(fg_count, 200);
+  EXPECT_LT(fg_count, width - outside - 200);
+  for (int x = 0; x < width; x += 7) EXPECT_FLOAT_EQ(bg_scalar[x][0], current[x][0]);
+
+  for (int x = 0; x < width; ++x) foreground[x] = x % 3 == 0 ? 255 : 0;
+  auto up_simd = background, up_scalar = background;
+  for (int x = 0; x < width; x += 7) up_simd[x] = up_scalar[x] = cv::Vec3f(10.f, 20.f, 30.f);
+  safeland::motion::updateRow(current.data(), up_simd.data(), foreground.data(), width, 0.01f, 0.05f, true);
+  safeland::motion::updateRow(current.data(), up_scalar.data(), foreground.data(), width, 0.01f, 0.05f, false);
+  EXPECT_EQ(0, std::memcmp(up_simd.data(), up_scalar.data(), width * sizeof(cv::Vec3f)));
+  // And the update is the running mean it claims to be.
+  EXPECT_FLOAT_EQ(up_scalar[1][2], background[1][2] + 0.05f * (current[1][2] - background[1][2]));
+  EXPECT_FLOAT_EQ(up_scalar[3][2], background[3][2] + 0.01f * (current[3][2] - background[3][2]));
 }
 
 TEST(MotionTracker, DescribesItself) {

@@ -22,6 +22,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <sstream>
 #include <string>
@@ -87,6 +88,14 @@ struct ScenarioResult {
   Vec2 touchdown_m;
   std::string unsafe_why;
   std::string result_line;  ///< the decision's final reason
+  // Why a moving object came close (diagnosis, truth): the object nearest in the final descent, and
+  // over the last descent how many frames it was inside the image and how many a track matched it.
+  std::string threat_kind;
+  int threat_in_view_frames = 0;
+  int threat_tracked_frames = 0;
+  int threat_in_view_frames_mission = 0;  ///< same, over the whole mission
+  int threat_tracked_frames_mission = 0;
+  int descent_frames = 0;
   long long frames = 0;
   double wall_s = 0.0;
 };
@@ -162,8 +171,9 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
     r.result_line = errors.empty() ? "load failed" : errors.front().format();
     return r;
   }
-  std::string frame_stream, truth_stream, decision_stream;
+  std::string frame_stream, truth_stream, decision_stream, tracks_stream;
   for (const auto& name : pipeline->stageNames()) {
+    if (pipeline->stageKind(name) == StageKind::kTracker) tracks_stream = name + ".tracks";
     if (pipeline->stageKind(name) == StageKind::kSource) {
       frame_stream = name + ".frame";
       truth_stream = name + ".truth";
@@ -183,6 +193,14 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   double mask_bad_fraction = 0.0;
   double mask_height_m = kInf;
   Vec2 drone{};
+  struct Sighting {
+    int in_view = 0, tracked = 0;
+  };
+  std::map<int, Sighting> sightings;  // per truth object id, over the last descent
+  std::map<int, Sighting> sightings_all;  // and over the whole mission
+  int threat_id = -1;
+  double threat_m = kInf;
+  std::string threat_kind;
   while (true) {
     if (g_stop) {
       r.interrupted = true;
@@ -209,6 +227,8 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
       if (decision->state == MissionState::kDescend && last_state != MissionState::kDescend && !descending) {
         descending = true;
         descent_min_m = kInf;
+        sightings.clear();
+        r.descent_frames = 0;
       }
       if (decision->state != MissionState::kDescend && decision->state != MissionState::kLanded &&
           decision->state != MissionState::kHold && decision->state != MissionState::kWait)
@@ -229,10 +249,34 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
       }
     }
     if (descending) descent_min_m = std::min(descent_min_m, nearest_m);
+    static const TrackList kNoTracks;
+    const TrackList* tracks_or_null = tracks_stream.empty() ? nullptr : pipeline->stream<TrackList>(tracks_stream);
+    const TrackList& tracks = tracks_or_null ? *tracks_or_null : kNoTracks;
+    if (descending) ++r.descent_frames;
+    int nearest_id = -1;
+    double nearest_disc_m = kInf;
+    std::string nearest_kind;
+    for (const auto& o : truth->objects) {
+      if (!o.moving) continue;
+      const double d = std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m;
+      if (d < nearest_disc_m) nearest_disc_m = d, nearest_id = o.id, nearest_kind = o.kind;
+      const bool in_view = o.center_px.x >= 0 && o.center_px.y >= 0 && o.center_px.x < frame->image_bgr.cols &&
+                           o.center_px.y < frame->image_bgr.rows;
+      bool matched = false;
+      for (const auto& t : tracks)
+        matched = matched || std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) <
+                                 std::max(2.0, 1.5 * o.radius_m);
+      sightings_all[o.id].in_view += in_view;
+      sightings_all[o.id].tracked += matched;
+      if (!descending) continue;
+      sightings[o.id].in_view += in_view;
+      sightings[o.id].tracked += matched;
+    }
     if (height_m <= opt.final_descent_m) {
       if (!in_final) segment_min_m = kInf;
       in_final = true;
       segment_min_m = std::min(segment_min_m, nearest_m);
+      if (nearest_disc_m < threat_m) threat_m = nearest_disc_m, threat_id = nearest_id, threat_kind = nearest_kind;
     } else if (height_m > opt.final_descent_m + 0.5) {
       in_final = false;
     }
@@ -285,6 +329,13 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   }
   r.closest_final_m = touched ? final_min_m : segment_min_m;
   r.closest_descent_m = descent_min_m;
+  if (threat_id >= 0) {
+    r.threat_kind = threat_kind;
+    r.threat_in_view_frames = sightings[threat_id].in_view;
+    r.threat_tracked_frames = sightings[threat_id].tracked;
+    r.threat_in_view_frames_mission = sightings_all[threat_id].in_view;
+    r.threat_tracked_frames_mission = sightings_all[threat_id].tracked;
+  }
   if (touched) {
     r.time_to_land_s = touch_s - start_s;
     if (r.unsafe_why.empty() && mask_bad_fraction > 0.02)
@@ -406,7 +457,7 @@ int main(int argc, char** argv) {
   std::ofstream csv;
   if (!opt.csv_path.empty()) {
     csv.open(opt.csv_path);
-    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result\n";
+    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result,threat_kind,threat_in_view_frames,threat_tracked_frames,descent_frames,threat_in_view_frames_mission,threat_tracked_frames_mission\n";
   }
   const int total = opt.scenarios * static_cast<int>(texts.size());
   std::vector<std::vector<ScenarioResult>> results(texts.size(), std::vector<ScenarioResult>(opt.scenarios));
@@ -434,9 +485,11 @@ int main(int argc, char** argv) {
       if (csv.is_open()) {  // one row as soon as it is known, so an interrupted run keeps its results
         std::string line = r.result_line;
         std::replace(line.begin(), line.end(), '"', '\'');
-        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\"", texts[p].label, r.seed,
-                           outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y, r.closest_final_m,
-                           r.closest_descent_m, r.frames, r.unsafe_why, line)
+        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\",{},{},{},{},{},{}", texts[p].label,
+                           r.seed, outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y,
+                           r.closest_final_m, r.closest_descent_m, r.frames, r.unsafe_why, line, r.threat_kind,
+                           r.threat_in_view_frames, r.threat_tracked_frames, r.descent_frames,
+                           r.threat_in_view_frames_mission, r.threat_tracked_frames_mission)
             << std::endl;
       }
       if (!opt.quiet) {

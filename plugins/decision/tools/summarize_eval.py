@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Summarize a `safeland eval-mission --csv` file over the seeds that every pipeline finished
-(a paired comparison), with the list of non-safe missions.
+(a paired comparison), why the unsafe touchdowns happened (what the camera and the tracker saw of
+the moving object that came closest), and the list of non-safe missions.
 
     python3 plugins/decision/tools/summarize_eval.py mission-eval.csv
 """
@@ -35,3 +36,33 @@ for p in pipes:
         if r["outcome"] != "safe":
             why = r["unsafe_why"] or r["result"][:160]
             print("- %s seed %d: %s (%s)" % (p, s, r["outcome"], why))
+
+def cause(r):
+    """What perception knew of the moving object that came closest (ground-truth diagnosis)."""
+    if "moving object" not in r["unsafe_why"]:
+        return "footprint not free at touchdown"
+    if "threat_in_view_frames_mission" not in r:
+        return "unknown (CSV without the diagnosis columns)"
+    if int(r["threat_in_view_frames_mission"]) == 0:
+        return "never inside the image during the mission"
+    if int(r["threat_tracked_frames_mission"]) == 0:
+        return "inside the image, never tracked"
+    if int(r["threat_tracked_frames"]) == 0:
+        return "tracked before the descent only"
+    return "tracked during the descent (the rule cleared it)"
+
+print("\nWhy the unsafe touchdowns happened (object that came closest, from the truth stream):\n")
+causes = ["never inside the image during the mission", "inside the image, never tracked",
+          "tracked before the descent only", "tracked during the descent (the rule cleared it)",
+          "footprint not free at touchdown", "unknown (CSV without the diagnosis columns)"]
+counts = {p: defaultdict(int) for p in pipes}
+for p in pipes:
+    for s in common:
+        r = by_pipe[p][s]
+        if r["outcome"] == "unsafe":
+            counts[p][cause(r)] += 1
+used = [c for c in causes if any(counts[p][c] for p in pipes)]
+print("| cause | " + " | ".join(pipes) + " |")
+print("|---|" + "---|" * len(pipes))
+for c in used:
+    print("| %s | %s |" % (c, " | ".join(str(counts[p][c]) for p in pipes)))

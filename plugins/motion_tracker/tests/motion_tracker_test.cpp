@@ -203,6 +203,27 @@ TEST(PixelKernels, VectorizedRowsMatchTheScalarReferenceBitForBit) {
   EXPECT_FLOAT_EQ(up_scalar[3][2], background[3][2] + 0.01f * (current[3][2] - background[3][2]));
 }
 
+// The tracker labels blobs with cv::CCL_GRANA for speed; blob order and statistics must be those
+// of OpenCV's default algorithm, on masks like the tracker's (blobs and specks, odd sizes).
+TEST(PixelKernels, GranaLabelsEqualTheDefaultConnectedComponents) {
+  for (int seed = 0; seed < 60; ++seed) {
+    cv::RNG rng(seed);
+    cv::Mat mask = cv::Mat::zeros(360 + seed % 3, 640 + seed % 5, CV_8UC1);
+    for (int i = 0, n = rng.uniform(0, 40); i < n; ++i)
+      cv::ellipse(mask, {rng.uniform(0, mask.cols), rng.uniform(0, mask.rows)}, {rng.uniform(1, 40), rng.uniform(1, 25)},
+                  rng.uniform(0, 180), 0, 360, 255, -1);
+    for (int i = 0, n = rng.uniform(0, 2000); i < n; ++i) mask.at<uchar>(rng.uniform(0, mask.rows), rng.uniform(0, mask.cols)) = 255;
+    cv::Mat labels_default, stats_default, centroids_default, labels_grana, stats_grana, centroids_grana;
+    const int n_default = cv::connectedComponentsWithStats(mask, labels_default, stats_default, centroids_default, 8, CV_32S);
+    const int n_grana =
+        cv::connectedComponentsWithStats(mask, labels_grana, stats_grana, centroids_grana, 8, CV_32S, cv::CCL_GRANA);
+    ASSERT_EQ(n_default, n_grana) << "seed " << seed;
+    EXPECT_EQ(0, cv::countNonZero(labels_default != labels_grana)) << "seed " << seed;
+    EXPECT_EQ(0, cv::countNonZero(stats_default != stats_grana)) << "seed " << seed;
+    EXPECT_EQ(0.0, cv::norm(centroids_default, centroids_grana, cv::NORM_INF)) << "seed " << seed;
+  }
+}
+
 TEST(MotionTracker, DescribesItself) {
   const auto d = StageHarness::describe("safeland.tracker.motion");
   EXPECT_EQ(d.kind, safeland::StageKind::kTracker);

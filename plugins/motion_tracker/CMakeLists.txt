@@ -5,8 +5,8 @@ add_library(safeland_motion_tracker_core STATIC src/motion_tracker_core.cpp src/
 target_include_directories(safeland_motion_tracker_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(safeland_motion_tracker_core PUBLIC safeland::sdk ${OpenCV_LIBS} Eigen3::Eigen)
 set_target_properties(safeland_motion_tracker_core PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
-# The per-pixel loops (colour difference, background update) need the vectoriser, which -O2 keeps
-# to its cheapest model; optimised builds of this one file use -O3.
+# The per-pixel code gains from -O3 (-O2 keeps the vectoriser to its cheapest model); the two row
+# kernels of the change detection are written with OpenCV's universal intrinsics (pixel_kernels.cpp).
 if(NOT CMAKE_BUILD_TYPE STREQUAL "Debug")
   set_source_files_properties(src/motion_tracker_core.cpp src/pixel_kernels.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 endif()

@@ -66,6 +66,8 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::integer("track_min_age_frames", d.track_min_age_frames, "frames", "unconfirmed tracks younger than this are ignored").range(0, 1000),
       P::real("track_memory_s", d.track_memory_s, "s", "keep a lost track this long, moved on with its last velocity").range(0, 60),
       P::real("track_memory_sigma_growth_mps", d.track_memory_sigma_growth_mps, "m/s per s", "velocity sigma added per second of coasting").range(0, 10),
+      P::real("lane_offset_max_m", d.lane_offset_max_m, "m", "move the landing point up to this far from the zone centre, away from the lanes moving objects were seen on (0 = off)").range(0, 20),
+      P::real("lane_memory_s", d.lane_memory_s, "s", "remember a traffic lane this long after its track was seen").range(0, 3600),
       P::boolean("require_tracks", d.require_tracks, "a missing tracks input is a fault (hold)"),
       P::boolean("require_occupancy", d.require_occupancy, "the descent needs a valid occupancy result every frame"),
   };
@@ -120,6 +122,8 @@ MissionParams readMissionParams(const Params& p) {
   m.track_min_age_frames = static_cast<int>(p.getInt("track_min_age_frames"));
   m.track_memory_s = p.getDouble("track_memory_s");
   m.track_memory_sigma_growth_mps = p.getDouble("track_memory_sigma_growth_mps");
+  m.lane_offset_max_m = p.getDouble("lane_offset_max_m");
+  m.lane_memory_s = p.getDouble("lane_memory_s");
   m.require_tracks = p.getBool("require_tracks");
   m.require_occupancy = p.getBool("require_occupancy");
   return m;

@@ -8,6 +8,8 @@
 namespace safeland::decision {
 namespace {
 
+constexpr double kLaneMinSpeedMps = 0.5;  // slower tracks give no reliable direction for a lane
+
 std::string fmt(const char* format, double a = 0.0, double b = 0.0, double c = 0.0, double d = 0.0) {
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer), format, a, b, c, d);
@@ -31,6 +33,44 @@ MissionState toMissionState(int phase) {
 }
 
 }  // namespace
+
+double laneClearanceM(Vec2 p, const std::vector<Lane>& lanes) {
+  double best = kInf;
+  for (const Lane& lane : lanes) {
+    const double dx = p.x - lane.point_m.x, dy = p.y - lane.point_m.y;
+    best = std::min(best, std::fabs(dx * lane.direction.y - dy * lane.direction.x) - lane.radius_m);
+  }
+  return best;
+}
+
+Vec2 laneClearOffset(Vec2 centre_m, double max_offset_m, const std::vector<Lane>& lanes, Vec2 current_offset_m,
+                     double enough_m, double hysteresis_m) {
+  if (lanes.empty() || !(max_offset_m > 0.0)) return {};
+  auto value = [&](Vec2 offset) {
+    return std::min(enough_m, laneClearanceM({centre_m.x + offset.x, centre_m.y + offset.y}, lanes));
+  };
+  // Grid search over the disc (at most 21 x 21 points).
+  const double step_m = std::max(0.25, max_offset_m / 10.0);
+  const int n = static_cast<int>(std::floor(max_offset_m / step_m));
+  Vec2 best{};
+  double best_value = value(best), best_norm = 0.0;
+  for (int j = -n; j <= n; ++j) {
+    for (int i = -n; i <= n; ++i) {
+      const Vec2 offset{i * step_m, j * step_m};
+      const double norm = std::hypot(offset.x, offset.y);
+      if (norm > max_offset_m + 1e-9) continue;
+      const double v = value(offset);
+      if (v > best_value + 1e-9 || (v > best_value - 1e-9 && norm < best_norm)) {
+        best = offset;
+        best_value = v;
+        best_norm = norm;
+      }
+    }
+  }
+  const bool current_valid = std::hypot(current_offset_m.x, current_offset_m.y) <= max_offset_m + 1e-9;
+  if (current_valid && value(current_offset_m) >= best_value - hysteresis_m) return current_offset_m;
+  return best;
+}
 
 double zoneScore(const LandingZone& zone, Vec2 drone_m, const TrackList* tracks, const MissionParams& params) {
   const double size_term = std::min(1.0, zone.diameter_m / params.score_size_ref_m);
@@ -65,6 +105,7 @@ void MissionController::reset() {
   altitude_m_ = cruise_altitude_m_ = relocate_altitude_m_ = 0.0;
   tracks_.clear();
   memory_.clear();
+  lanes_.clear();
   fault_frames_ = 0;
   have_hold_point_ = false;
   hold_point_m_ = {};
@@ -73,7 +114,7 @@ void MissionController::reset() {
   has_target_ = false;
   target_ = {};
   target_area_m2_ = 0.0;
-  steer_offset_m_ = {};
+  steer_offset_m_ = lane_offset_m_ = {};
   zone_misses_ = clear_count_ = below_count_ = 0;
   look_done_ = false;
   look_start_s_ = -1.0;
@@ -249,7 +290,7 @@ const LandingZone* MissionController::bestCandidate(const ZoneList& zones, Vec2 
 
 const LandingZone* MissionController::coveringZone(const ZoneList& zones) const {
   // The spot is still valid while some detected zone covers the drone's footprint at the target.
-  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  const Vec2 spot = landingSpotM();
   const double need_m = params_.vehicle_radius_m;
   for (const LandingZone& zone : zones) {
     if (!finite2(zone.center_ground_m) || !std::isfinite(zone.diameter_m)) continue;
@@ -263,12 +304,44 @@ double MissionController::landingRadiusM() const {
   return std::min(0.5 * target_.diameter_m, params_.landing_radius_max_m);
 }
 
+Vec2 MissionController::landingSpotM() const {
+  return {target_.center_ground_m.x + lane_offset_m_.x + steer_offset_m_.x,
+          target_.center_ground_m.y + lane_offset_m_.y + steer_offset_m_.y};
+}
+
+void MissionController::updateLanes(const TrackList* tracks) {
+  if (params_.lane_offset_max_m <= 0.0) return;
+  for (auto it = lanes_.begin(); it != lanes_.end();)
+    it = now_s_ - it->seen_s > params_.lane_memory_s || now_s_ < it->seen_s ? lanes_.erase(it) : it + 1;
+  if (!tracks) return;
+  for (const Track& track : *tracks) {
+    const double speed_mps = std::hypot(track.velocity_mps.x, track.velocity_mps.y);
+    // Only confirmed tracks with a direction worth the name.
+    if (!track.confirmed || !finite2(track.center_ground_m) || !(speed_mps >= kLaneMinSpeedMps)) continue;
+    Lane lane{track.id, track.center_ground_m, {track.velocity_mps.x / speed_mps, track.velocity_mps.y / speed_mps},
+              std::isfinite(track.radius_m) ? std::max(0.0, track.radius_m) : 0.0, now_s_};
+    auto it = std::find_if(lanes_.begin(), lanes_.end(), [&](const Lane& l) { return l.track_id == track.id; });
+    if (it == lanes_.end())
+      lanes_.push_back(lane);
+    else
+      *it = lane;
+  }
+}
+
+void MissionController::chooseLaneOffset() {
+  if (params_.lane_offset_max_m <= 0.0) return;
+  // The protected landing disc stays inside the zone.
+  const double room_m = std::max(0.0, 0.5 * target_.diameter_m - landingRadiusM());
+  lane_offset_m_ = laneClearOffset(target_.center_ground_m, std::min(params_.lane_offset_max_m, room_m), lanes_,
+                                   lane_offset_m_);
+}
+
 ClearanceQuery MissionController::makeQuery(bool descending) const {
   ClearanceQuery query;
   query.time_s = now_s_;
   query.drone_m = drone_m_;
   query.altitude_m = altitude_m_;
-  query.landing_point_m = {target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  query.landing_point_m = landingSpotM();
   query.zone_radius_m = landingRadiusM();
   query.descending = descending;
   query.tracks = &tracks_;
@@ -313,8 +386,7 @@ void MissionController::fillTarget(Decision& decision) const {
   decision.has_target = has_target_;
   if (has_target_) {
     decision.target = target_;
-    decision.target.center_ground_m = {target_.center_ground_m.x + steer_offset_m_.x,
-                                       target_.center_ground_m.y + steer_offset_m_.y};
+    decision.target.center_ground_m = landingSpotM();
   } else {
     decision.target = {};
   }
@@ -347,6 +419,7 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
     relocate_altitude_m_ = params_.relocate_altitude_m > 0.0 ? params_.relocate_altitude_m : altitude_m_;
   }
   filterTracks(inputs.tracks);
+  updateLanes(inputs.tracks);
   const ZoneList& zones = *inputs.zones;
 
   if (phase_ == Phase::kLanded || phase_ == Phase::kAbort) {
@@ -448,7 +521,7 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
     target_ = candidate_;
     target_area_m2_ = candidate_.area_m2;
     has_target_ = true;
-    steer_offset_m_ = {};
+    steer_offset_m_ = lane_offset_m_ = {};
     zone_misses_ = clear_count_ = below_count_ = 0;
     zone_seen_s_ = now_s_;
     waiting_ = false;
@@ -506,7 +579,8 @@ void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& deci
     startRelocate(fmt("waited %.0f s for the zone to clear: ", now_s_ - wait_start_s_) + verdict.reason, decision);
     return;
   }
-  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  chooseLaneOffset();
+  const Vec2 spot = landingSpotM();
   const double error_m = distanceM(spot, drone_m_);
   const double speed_mps = std::hypot(drone_velocity_mps_.x, drone_velocity_mps_.y);
   const bool above = error_m <= params_.arrive_tolerance_m && speed_mps <= params_.arrive_speed_mps;
@@ -539,7 +613,7 @@ void MissionController::trackClosestApproach() {
 
 void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList& zones, Decision& decision) {
   trackClosestApproach();
-  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  const Vec2 spot = landingSpotM();
   if (altitude_m_ <= params_.touchdown_altitude_m) {
     final_position_m_ = drone_m_;
     finish(Phase::kLanded, "", decision);
@@ -632,14 +706,13 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
     }
     look_done_ = true;
   }
-  const Vec2 steered{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
-  setDescend(decision, steered);
+  setDescend(decision, landingSpotM());
   decision.reason = fmt("descend: %.1f m above zone, ", altitude_m_) + verdict.reason +
                     (occupancy_ok && look_below ? std::string(", below ") + toString(occupancy->below) : std::string());
 }
 
 void MissionController::stepClimbBack(Decision& decision) {
-  const Vec2 spot{target_.center_ground_m.x + steer_offset_m_.x, target_.center_ground_m.y + steer_offset_m_.y};
+  const Vec2 spot = landingSpotM();
   if (altitude_m_ >= params_.conflict_climb_altitude_m - 0.2) {
     phase_ = Phase::kWait;
     setHover(decision, spot, altitude_m_);
@@ -655,7 +728,7 @@ void MissionController::startRelocate(const std::string& why, Decision& decision
   if (has_target_) blacklist_.push_back(target_.center_ground_m);
   has_target_ = false;
   waiting_ = false;
-  steer_offset_m_ = {};
+  steer_offset_m_ = lane_offset_m_ = {};
   if (++relocations_ > params_.max_relocations) {
     finish(Phase::kAbort, "too many relocations, last: " + why, decision);
     return;

@@ -74,10 +74,36 @@ struct MissionParams {
   /// during the descent): it is kept this long, moved on with its last velocity.
   double track_memory_s = 8.0;
   double track_memory_sigma_growth_mps = 0.3;  ///< added velocity sigma per second of coasting
+  /// Landing point inside the zone, away from traffic lanes (0 disables): people and vehicles come
+  /// back along the lines they were seen moving on (paths, roads, walking back and forth). Before
+  /// the descent the landing point moves, at most this far from the zone's centre (and never so far
+  /// that the protected landing disc leaves the zone), to where the nearest remembered lane is
+  /// farthest away. A lane is the line through a confirmed track's position along its velocity.
+  double lane_offset_max_m = 0.0;
+  double lane_memory_s = 120.0;         ///< a lane is remembered this long after its track was seen
   bool require_tracks = true;           ///< a missing tracks input is a fault
   bool require_occupancy = true;        ///< descent needs a valid occupancy result every frame
   bool give_up_aborts = false;          ///< rule give-up: abort (true) or relocate (false)
 };
+
+/// A line along which a moving object was seen travelling (it may come back along it).
+struct Lane {
+  int track_id = 0;
+  Vec2 point_m;          ///< where the object was last seen, ground frame
+  Vec2 direction;        ///< unit vector along its velocity
+  double radius_m = 0.0;  ///< the object's radius
+  double seen_s = 0.0;
+};
+
+/// Clearance of ground point p from the nearest lane: distance to the line minus the object's
+/// radius (+inf without lanes).
+double laneClearanceM(Vec2 p, const std::vector<Lane>& lanes);
+
+/// Offset from the zone centre, within max_offset_m, whose lane clearance is largest (clearances
+/// above enough_m count as enough_m; the smallest offset wins a tie). The current offset is kept
+/// unless the best is better by more than hysteresis_m (no jitter from one frame to the next).
+Vec2 laneClearOffset(Vec2 centre_m, double max_offset_m, const std::vector<Lane>& lanes, Vec2 current_offset_m,
+                     double enough_m = 6.0, double hysteresis_m = 0.5);
 
 /// Score of a candidate zone (higher is better), documented in README.md:
 ///   w_size * min(1, D / size_ref) - w_dist * dist / dist_ref + w_clear * min(1, clearance / clear_ref)
@@ -102,6 +128,9 @@ class MissionController {
   bool isCandidate(const LandingZone& zone) const;
   const LandingZone* coveringZone(const ZoneList& zones) const;
   double landingRadiusM() const;
+  Vec2 landingSpotM() const;  ///< zone centre + lane offset + occupancy steering
+  void updateLanes(const TrackList* tracks);
+  void chooseLaneOffset();
   ClearanceQuery makeQuery(bool descending) const;
   void startRelocate(const std::string& why, Decision& decision);
   void finish(Phase phase, const std::string& why, Decision& decision);
@@ -155,6 +184,8 @@ class MissionController {
   LandingZone target_;
   double target_area_m2_ = 0.0;
   Vec2 steer_offset_m_;
+  Vec2 lane_offset_m_;  ///< landing point moved away from traffic lanes (chosen before the descent)
+  std::vector<Lane> lanes_;
   int zone_misses_ = 0;
   double zone_seen_s_ = 0.0;  ///< last time a detected zone covered the spot
   int clear_count_ = 0;

@@ -456,6 +456,66 @@ TEST(Descent, IntervalRuleKeepsAWalkerOutOfTheSafetyRadius) {
   EXPECT_NE(run.last().reason.find("closest moving object during descent"), std::string::npos);
 }
 
+// ------------------------------------------------------------------------------------------ lanes
+
+Lane lane(Vec2 point_m, Vec2 direction, double radius_m = 0.25) { return {1, point_m, direction, radius_m, 0.0}; }
+
+TEST(Lanes, ClearanceIsTheDistanceToTheLineMinusTheRadius) {
+  const std::vector<Lane> lanes{lane({0, 0}, {1, 0}), lane({0, 5}, {0, 1}, 1.0)};
+  // Behind the object's position counts too: it can come back along the line.
+  EXPECT_NEAR(laneClearanceM({-20, 3}, lanes), 3.0 - 0.25, 1e-12);
+  EXPECT_NEAR(laneClearanceM({1.5, 4}, lanes), 1.5 - 1.0, 1e-12);  // nearer the second lane (radius 1)
+  EXPECT_EQ(laneClearanceM({1.5, 4}, {}), kInf);
+}
+
+TEST(Lanes, LandingPointMovesAwayFromALaneThroughTheZone) {
+  const Vec2 centre{10, 0};
+  // A walker's lane through the centre, along x: the best point is straight off the lane, as far
+  // as allowed (4 m), and no further from the centre than needed.
+  const Vec2 off = laneClearOffset(centre, 4.0, {lane({-3, 0}, {1, 0})}, {});
+  EXPECT_NEAR(std::fabs(off.y), 4.0, 1e-9);
+  EXPECT_NEAR(off.x, 0.0, 1e-9);
+  // No lane, or no room: the centre.
+  EXPECT_EQ(laneClearOffset(centre, 4.0, {}, {}).x, 0.0);
+  EXPECT_EQ(laneClearOffset(centre, 0.0, {lane({-3, 0}, {1, 0})}, {}).y, 0.0);
+  // Far enough already (6 m clearance counts as enough): stay at the centre.
+  const Vec2 stay = laneClearOffset(centre, 4.0, {lane({0, 7}, {1, 0})}, {});
+  EXPECT_EQ(stay.x, 0.0);
+  EXPECT_EQ(stay.y, 0.0);
+  // Two crossing lanes through the centre: the best point lies on a diagonal, 4 m out.
+  const Vec2 both = laneClearOffset(centre, 4.0, {lane({0, 0}, {1, 0}), lane({10, -8}, {0, 1})}, {});
+  EXPECT_NEAR(std::fabs(both.x), std::fabs(both.y), 0.5);
+  EXPECT_NEAR(std::hypot(both.x, both.y), 4.0, 0.3);
+  // Hysteresis: a current offset within 0.5 m of the best clearance is kept.
+  const Vec2 kept = laneClearOffset(centre, 4.0, {lane({-3, 0}, {1, 0})}, {0.0, -3.6});
+  EXPECT_EQ(kept.y, -3.6);
+}
+
+TEST(Lanes, MissionLandsBesideTheLaneAWalkerWasSeenOn) {
+  // A walker crosses the zone centre along x and leaves; it will come back along the same line.
+  MissionParams p;
+  p.lane_offset_max_m = 4.0;
+  MissionRun run(interval(), p);
+  const Vec2 zone{10, 0};
+  run.world.zones = {makeZone(1, zone, 16.0)};  // radius 8 m, landing disc 3 m: 5 m of room
+  run.run(300.0, [&](World& w, const MiniSim& sim, int) {
+    w.tracks.clear();
+    if (sim.time_s < 3.0) w.tracks.push_back(person(4, {30.0 + 1.4 * sim.time_s, 0.0}, {1.4, 0.0}));
+  });
+  ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+  EXPECT_NEAR(std::fabs(run.sim.position_m.y), 4.0, 0.5);  // beside the lane, 4 m off it
+  EXPECT_NEAR(run.sim.position_m.x, zone.x, 0.5);
+  // Without the option it lands on the centre, on the lane.
+  MissionRun plain(interval());
+  plain.world.zones = run.world.zones;
+  plain.run(300.0, [&](World& w, const MiniSim& sim, int) {
+    w.tracks.clear();
+    if (sim.time_s < 3.0) w.tracks.push_back(person(4, {30.0 + 1.4 * sim.time_s, 0.0}, {1.4, 0.0}));
+  });
+  ASSERT_EQ(plain.last().state, MissionState::kLanded);
+  EXPECT_LT(std::fabs(plain.sim.position_m.y), 0.5);
+}
+
 TEST(Descent, ReactiveTimeoutRelocates) {
   MissionRun run(reactive(10.0));
   // Zone 1 scores 1 - 0 + 0 (person inside) = 1.0, zone 2 0.6 - 25/30 + 1 = 0.77: zone 1 first.

@@ -32,7 +32,6 @@ constexpr double kForbidden = 1e9;
 // Warped background pixels touched by the image border become hugely negative, so that any
 // bilinear contribution from outside the previous view is detected and refilled.
 constexpr double kBorderValue = -1e7;
-
 constexpr int kLkWindow = 13;
 constexpr int kLkLevels = 2;  // with the motion seed (state or last frame) residual motion is a few px
 

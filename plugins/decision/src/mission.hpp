@@ -79,7 +79,7 @@ struct MissionParams {
   /// the descent the landing point moves, at most this far from the zone's centre (and never so far
   /// that the protected landing disc leaves the zone), to where the nearest remembered lane is
   /// farthest away. A lane is the line through a confirmed track's position along its velocity.
-  double lane_offset_max_m = 0.0;
+  double lane_offset_max_m = 5.0;
   double lane_memory_s = 120.0;         ///< a lane is remembered this long after its track was seen
   bool require_tracks = true;           ///< a missing tracks input is a fault
   bool require_occupancy = true;        ///< descent needs a valid occupancy result every frame

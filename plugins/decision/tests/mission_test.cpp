@@ -505,8 +505,10 @@ TEST(Lanes, MissionLandsBesideTheLaneAWalkerWasSeenOn) {
   ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
   EXPECT_NEAR(std::fabs(run.sim.position_m.y), 4.0, 0.5);  // beside the lane, 4 m off it
   EXPECT_NEAR(run.sim.position_m.x, zone.x, 0.5);
-  // Without the option it lands on the centre, on the lane.
-  MissionRun plain(interval());
+  // Without it (lane_offset_max_m 0) it lands on the centre, on the lane.
+  MissionParams off;
+  off.lane_offset_max_m = 0.0;
+  MissionRun plain(interval(), off);
   plain.world.zones = run.world.zones;
   plain.run(300.0, [&](World& w, const MiniSim& sim, int) {
     w.tracks.clear();

@@ -39,7 +39,9 @@ for p in pipes:
 
 def cause(r):
     """What perception knew of the moving object that came closest (ground-truth diagnosis)."""
-    if "moving object" not in r["unsafe_why"]:
+    # A moving object within the scoring's safety radius (2 m by default), also when the
+    # simulator's footprint check reported it first; otherwise a static obstacle or the free mask.
+    if float(r["closest_final_m"]) >= 2.0:
         return "footprint not free at touchdown"
     if "threat_in_view_frames_mission" not in r:
         return "unknown (CSV without the diagnosis columns)"

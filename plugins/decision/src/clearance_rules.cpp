@@ -192,6 +192,19 @@ ClearanceVerdict OccupancyIntervalRule::check(const ClearanceQuery& query) {
     }
   }
   const std::string drone_text = fmt("drone needs [%.1f, %.1f] s", drone.begin_s, drone.end_s);
+  if (params_.require_free_now && query.tracks) {
+    const double limit_m = query.zone_radius_m + params_.safety_radius_m;
+    for (const Track& track : *query.tracks) {
+      const double rim_m = distanceM(track.center_ground_m, query.landing_point_m) - track.radius_m;
+      if (rim_m > limit_m) continue;
+      verdict.clear = false;
+      verdict.climb = query.descending && query.altitude_m < params_.danger_altitude_m + 1.0;
+      verdict.blocking_track = track.id;
+      verdict.reason = "occupancy_interval not free now: track " + std::to_string(track.id) +
+                       fmt(" at %.1f m <= %.1f m (landing disc + safety radius), ", rim_m, limit_m) + drone_text;
+      return verdict;
+    }
+  }
   if (!std::isfinite(first_conflict_s)) {
     verdict.reason = "occupancy_interval clear: " + drone_text + ", no overlap with " + std::to_string(considered) +
                      " object(s)";

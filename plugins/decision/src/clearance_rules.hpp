@@ -104,6 +104,10 @@ struct OccupancyIntervalParams {
   double danger_altitude_m = 3.0;    ///< below this height an object can hit the drone
   double touchdown_dwell_s = 2.0;    ///< the drone stays on the spot after touchdown
   double climb_within_s = 4.0;       ///< during descent: climb (not hold) when the conflict starts this soon
+  /// Also require what the reactive rule requires: no object's rim within the landing disc +
+  /// safety radius now. A correct prediction of the objects in view does not protect against the
+  /// ones out of view, which in traffic tend to come in bursts with the visible ones.
+  bool require_free_now = true;
 };
 
 /// Times (from now, within [0, horizon_s]) at which the object's predicted disc covers the point.

@@ -192,6 +192,7 @@ class OccupancyIntervalDecision final : public MissionDecision {
             P::real("danger_altitude_m", d.danger_altitude_m, "m", "below this height an object can hit the drone").range(0, 100),
             P::real("touchdown_dwell_s", d.touchdown_dwell_s, "s", "time on the spot after touchdown that must be free").range(0, 600),
             P::real("climb_within_s", d.climb_within_s, "s", "during descent, climb when the conflict starts this soon").range(0, 120),
+            P::boolean("require_free_now", d.require_free_now, "also require no object within the landing disc + safety radius now (the reactive condition)"),
         }));
   }
   Status configure(const Params& p) override {
@@ -207,6 +208,7 @@ class OccupancyIntervalDecision final : public MissionDecision {
     rule.danger_altitude_m = p.getDouble("danger_altitude_m");
     rule.touchdown_dwell_s = p.getDouble("touchdown_dwell_s");
     rule.climb_within_s = p.getDouble("climb_within_s");
+    rule.require_free_now = p.getBool("require_free_now");
     mission_ =
         std::make_unique<MissionController>(mission, std::make_unique<OccupancyIntervalRule>(rule, mission.drone));
     return Status::ok();

@@ -35,6 +35,7 @@ ClearanceQuery overZone(double altitude_m, double zone_radius_m, const TrackList
 
 OccupancyIntervalParams exactIntervals() {
   OccupancyIntervalParams p;
+  p.require_free_now = false;  // the predicted intervals alone
   p.safety_radius_m = 0.0;
   p.position_sigma_m = 0.0;
   p.min_velocity_sigma_mps = 0.0;
@@ -222,6 +223,27 @@ TEST(OccupancyInterval, ConflictLowInTheDescentClimbs) {
 }
 
 // ---------------------------------------------------------------------------------------- reactive
+
+TEST(OccupancyInterval, RequireFreeNowBlocksAnObjectThatIsNearButLeaving) {
+  // A walker 4 m from the landing point (inside 2 m disc + 2.5 m safety), walking away at 1.5 m/s:
+  // its predicted interval ends long before the drone (20 m up) gets low, so the interval rule
+  // clears it; with require_free_now it is blocked until it is out of the 4.5 m circle.
+  OccupancyIntervalParams p;
+  p.require_free_now = false;
+  const TrackList near{makeTrack(3, {4.0, 0.0}, {1.5, 0.0}, 0.25, 0.1)};
+  const TrackList gone{makeTrack(3, {4.8, 0.0}, {1.5, 0.0}, 0.25, 0.1)};
+  OccupancyIntervalRule predict_only(p, DroneModel{});
+  EXPECT_TRUE(predict_only.check(overZone(20.0, 2.0, &near)).clear);
+  p.require_free_now = true;
+  OccupancyIntervalRule both(p, DroneModel{});
+  const ClearanceVerdict blocked = both.check(overZone(20.0, 2.0, &near));
+  EXPECT_FALSE(blocked.clear);
+  EXPECT_EQ(blocked.blocking_track, 3);
+  EXPECT_NE(blocked.reason.find("not free now: track 3 at 3.8 m <= 4.5 m"), std::string::npos) << blocked.reason;
+  EXPECT_FALSE(blocked.climb);  // high up: hold, not climb
+  EXPECT_TRUE(both.check(overZone(1.0, 2.0, &near, true)).climb);  // low in the descent: climb
+  EXPECT_TRUE(both.check(overZone(20.0, 2.0, &gone)).clear);  // rim 4.55 m > 4.5 m
+}
 
 TEST(Reactive, FreeWhenNoObjectWithinZonePlusSafety) {
   ReactiveRule rule({2.5, 30.0});

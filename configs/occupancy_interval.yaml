@@ -1,5 +1,6 @@
 # The paper's perception with the occupancy-interval decision (predicted occupancy intervals of every
-# moving object must be disjoint from the drone's descent interval), default dynamic scenario, closed loop.
+# moving object must be disjoint from the drone's descent interval, and the landing disc free now),
+# default dynamic scenario, closed loop.
 #
 #   safeland run configs/occupancy_interval.yaml
 #

@@ -28,15 +28,24 @@ std::shared_ptr<DetectorStage> makeDetector(const std::map<std::string, safeland
   return StageHarness::create<DetectorStage>(kType, p);
 }
 
+/// A width x height image with focal length fx seen from height_m, with one circular clearing of
+/// the given diameter centred at ground (x, y).
+Scene clearingScene(int width_px, int height_px, double fx_px, double height_m, double x_m, double y_m,
+                    double diameter_m) {
+  Scene scene;
+  scene.width_px = width_px;
+  scene.height_px = height_px;
+  scene.fx_px = fx_px;
+  scene.height_m = height_m;
+  scene.obstacles.push_back(Shape::clearing(x_m, y_m, diameter_m));
+  return scene;
+}
+
 // A circular clearing of known diameter, seen from a known height: the paper's Eq. 2. The
 // accuracy is that of the unbiased estimate (edge_guard off); the guarded radius is tested below.
 TEST(CannyPlz, ClearingDiameterMatchesTruth) {
-  Scene scene;
-  scene.width_px = 640;
-  scene.height_px = 400;
-  scene.fx_px = 800.0;
-  scene.height_m = 12.0;  // 0.015 m/px
-  scene.obstacles.push_back(Shape::clearing(0.37, -0.21, 4.0));  // 266.7 px, off the pixel grid
+  // 0.015 m/px; the clearing is 266.7 px across, off the pixel grid
+  const Scene scene = clearingScene(640, 400, 800.0, 12.0, 0.37, -0.21, 4.0);
   auto det = makeDetector({{"edge_guard", false}});
   ZoneList zones;
   ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
@@ -58,12 +67,7 @@ TEST(CannyPlz, ClearingDiameterMatchesTruth) {
 // 3x3 Sobel: 1 px, parabola offset: 0.5 px, averaging gain: 0.2 px; no resampling) and leaves the
 // centre alone.
 TEST(CannyPlz, EdgeGuardShrinksRadiusByTheBound) {
-  Scene scene;
-  scene.width_px = 640;
-  scene.height_px = 400;
-  scene.fx_px = 800.0;
-  scene.height_m = 12.0;
-  scene.obstacles.push_back(Shape::clearing(0.37, -0.21, 4.0));
+  const Scene scene = clearingScene(640, 400, 800.0, 12.0, 0.37, -0.21, 4.0);
   ZoneList guarded, raw;
   ASSERT_TRUE(makeDetector()->detect(scene.frame(), guarded).isOk());
   ASSERT_TRUE(makeDetector({{"edge_guard", false}})->detect(scene.frame(), raw).isOk());
@@ -77,12 +81,7 @@ TEST(CannyPlz, EdgeGuardShrinksRadiusByTheBound) {
 
 // Metric size follows H / f: the same image at twice the height gives twice the diameter.
 TEST(CannyPlz, DiameterScalesWithAltitude) {
-  Scene scene;
-  scene.width_px = 480;
-  scene.height_px = 360;
-  scene.fx_px = 600.0;
-  scene.height_m = 10.0;
-  scene.obstacles.push_back(Shape::clearing(0.0, 0.0, 4.0));
+  const Scene scene = clearingScene(480, 360, 600.0, 10.0, 0.0, 0.0, 4.0);
   Frame f = scene.frame();
   auto det = makeDetector({{"min_area_m2", 0.5}});
   ZoneList a, b;
@@ -132,12 +131,8 @@ TEST(CannyPlz, ZonesNeverOverlapObstacles) {
 
 // The working-resolution option keeps the metric size (within the coarser pixel).
 TEST(CannyPlz, WorkingResolutionKeepsMetricSize) {
-  Scene scene;
-  scene.width_px = 800;
-  scene.height_px = 600;
-  scene.fx_px = 700.0;
-  scene.height_m = 14.0;  // 0.02 m/px
-  scene.obstacles.push_back(Shape::clearing(0.5, 0.3, 6.0));
+  // 0.02 m/px
+  const Scene scene = clearingScene(800, 600, 700.0, 14.0, 0.5, 0.3, 6.0);
   // Accuracy of the unbiased estimate; the guard would take 3.2 working px (0.16 m) off the radius.
   auto det = makeDetector({{"ground_resolution_m", 0.05}, {"blur_ksize_px", 3}, {"edge_guard", false}});
   ZoneList zones;
@@ -151,12 +146,7 @@ TEST(CannyPlz, WorkingResolutionKeepsMetricSize) {
 // An edge-free flat top (a roof) looks like a clearing to the image; depth, when the frame has it,
 // says the surface stands 5 m above the ground and the zone is dropped.
 TEST(CannyPlz, DepthCheckDropsRaisedZones) {
-  Scene scene;
-  scene.width_px = 480;
-  scene.height_px = 320;
-  scene.fx_px = 500.0;
-  scene.height_m = 20.0;
-  scene.obstacles.push_back(Shape::clearing(0.0, 0.0, 8.0));
+  const Scene scene = clearingScene(480, 320, 500.0, 20.0, 0.0, 0.0, 8.0);
   Frame f = scene.frame();
   auto det = makeDetector({{"edge_guard", false}});  // unbiased diameter, checked below
   ZoneList zones;

@@ -44,3 +44,11 @@ TEST(CameraModel, FlatGroundRayLengthIsHOverCosTheta) {
   EXPECT_NEAR(camera.flatGroundRayLengthM({1000.0, 500.0}, 10.0), 10.0 * std::sqrt(2.0), 1e-9);
   EXPECT_NEAR(camera.flatGroundRayLengthM({500.0, 500.0}, 10.0), 10.0, 1e-12);
 }
+
+TEST(CameraIntrinsics, SizeMismatchNamesBothSizes) {
+  const CameraIntrinsics k = makeIntrinsics(1280, 720, 1000.0);
+  EXPECT_EQ(intrinsicsSizeMismatch(k, 1280, 720, "image"), "");
+  EXPECT_EQ(intrinsicsSizeMismatch(k, 640, 360, "depth image"),
+            "depth image is 640x360 but the camera intrinsics are for 1280x720");
+  EXPECT_NE(intrinsicsSizeMismatch(k, 1280, 719, "image"), "");
+}

@@ -16,6 +16,12 @@ const char* Status::codeName() const {
   return "error";
 }
 
+std::string intrinsicsSizeMismatch(const CameraIntrinsics& intrinsics, int cols, int rows, const std::string& what) {
+  if (intrinsics.width_px == cols && intrinsics.height_px == rows) return {};
+  return what + " is " + std::to_string(cols) + "x" + std::to_string(rows) + " but the camera intrinsics are for " +
+         std::to_string(intrinsics.width_px) + "x" + std::to_string(intrinsics.height_px);
+}
+
 const char* toString(MissionState state) {
   switch (state) {
     case MissionState::kSearch: return "search";

@@ -211,6 +211,11 @@ struct GroundTruth {
   double nearest_object_m = std::numeric_limits<double>::quiet_NaN();
 };
 
+/// Empty when `intrinsics` describe an image of cols x rows, else a message naming both sizes:
+/// "<what> is 640x360 but the camera intrinsics are for 1280x720". The one check every stage that
+/// projects pixels makes before trusting its input.
+std::string intrinsicsSizeMismatch(const CameraIntrinsics& intrinsics, int cols, int rows, const std::string& what);
+
 const char* toString(MissionState state);
 const char* toString(CellState state);
 const char* toString(SetpointMode mode);

@@ -550,11 +550,9 @@ class CannyPlz final : public DetectorStage {
     if (frame.image_bgr.type() != CV_8UC3 && frame.image_bgr.type() != CV_8UC1)
       return Status::invalidInput("canny_plz: image must be CV_8UC3 (BGR) or CV_8UC1");
     if (!frame.intrinsics.isValid()) return Status::invalidInput("canny_plz: invalid camera intrinsics");
-    if (frame.intrinsics.width_px != frame.image_bgr.cols || frame.intrinsics.height_px != frame.image_bgr.rows)
-      return Status::invalidInput("canny_plz: image size " + std::to_string(frame.image_bgr.cols) + "x" +
-                                  std::to_string(frame.image_bgr.rows) + " differs from the intrinsics' " +
-                                  std::to_string(frame.intrinsics.width_px) + "x" +
-                                  std::to_string(frame.intrinsics.height_px));
+    const std::string mismatch =
+        intrinsicsSizeMismatch(frame.intrinsics, frame.image_bgr.cols, frame.image_bgr.rows, "image");
+    if (!mismatch.empty()) return Status::invalidInput("canny_plz: " + mismatch);
     const double height_m = frame.altitudeM();
     if (!std::isfinite(height_m) || height_m <= 0.0)
       return Status::invalidInput("canny_plz: no valid altitude (range finder or vehicle state), got " +

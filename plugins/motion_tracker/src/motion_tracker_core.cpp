@@ -105,10 +105,9 @@ Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
     return Status::invalidInput("frame image must be CV_8UC3 (or CV_8UC1)");
   if (!frame.intrinsics.isValid())
     return Status::invalidInput("camera intrinsics are invalid (need fx, fy > 0, finite cx, cy and a size)");
-  if (frame.intrinsics.width_px != frame.image_bgr.cols || frame.intrinsics.height_px != frame.image_bgr.rows)
-    return Status::invalidInput("camera intrinsics are for " +
-                                sizeText(frame.intrinsics.width_px, frame.intrinsics.height_px) +
-                                " but the image is " + sizeText(frame.image_bgr.cols, frame.image_bgr.rows));
+  const std::string mismatch =
+      intrinsicsSizeMismatch(frame.intrinsics, frame.image_bgr.cols, frame.image_bgr.rows, "frame image");
+  if (!mismatch.empty()) return Status::invalidInput(mismatch);
   if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
   altitude_m = frame.altitudeM();
   if (cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 && frame.depth_m.size() == frame.image_bgr.size()) {

@@ -19,11 +19,9 @@ inline Status checkDepthFrame(const Frame& frame, int rows, int cols) {
   if (!frame.hasDepth()) return Status::invalidInput("frame has no depth image");
   if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth image is not CV_32FC1 metres");
   if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid camera intrinsics");
-  if (frame.depth_m.cols != frame.intrinsics.width_px || frame.depth_m.rows != frame.intrinsics.height_px)
-    return Status::invalidInput("depth image size " + std::to_string(frame.depth_m.cols) + "x" +
-                                std::to_string(frame.depth_m.rows) + " does not match the intrinsics " +
-                                std::to_string(frame.intrinsics.width_px) + "x" +
-                                std::to_string(frame.intrinsics.height_px));
+  const std::string mismatch =
+      intrinsicsSizeMismatch(frame.intrinsics, frame.depth_m.cols, frame.depth_m.rows, "depth image");
+  if (!mismatch.empty()) return Status::invalidInput(mismatch);
   if (frame.depth_m.cols < cols || frame.depth_m.rows < rows)
     return Status::invalidInput("depth image is smaller than the grid");
   return Status::ok();

@@ -332,7 +332,7 @@ TEST(QuadrantGrid, BadInputIsRejected) {
   f = makeFrame(k, cv::Mat(90, 160, CV_32FC1, cv::Scalar(10.0)), kH, kH);
   s = stage->evaluate(f, nullptr, r);
   EXPECT_EQ(s.code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_NE(s.message().find("does not match"), std::string::npos);
+  EXPECT_NE(s.message().find("but the camera intrinsics are for"), std::string::npos);
   f = makeFrame(k, renderDepth(k, kH, {}), kH, kH);
   f.intrinsics.fx_px = 0.0;
   EXPECT_EQ(stage->evaluate(f, nullptr, r).code(), safeland::Status::Code::kInvalidInput);

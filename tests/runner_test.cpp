@@ -1,6 +1,7 @@
 #include <fstream>
 
 #include <gmock/gmock.h>
+#include <filesystem>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -154,4 +155,12 @@ TEST(Runner, ValidateOnlyPipelineRefusesToRun) {
   const Status status = pipeline->processFrame();
   EXPECT_FALSE(status.isOk());
   EXPECT_THAT(status.message(), HasSubstr("was not constructed"));
+  // The whole run refuses too, before a sink is touched (the sinks were not constructed either).
+  RunOptions run;
+  run.output_dir = (std::filesystem::temp_directory_path() / "safeland_runner_not_runnable").string();
+  std::filesystem::remove_all(run.output_dir);
+  const RunSummary summary = runPipeline(*pipeline, run);
+  EXPECT_EQ(summary.frames, 0);
+  EXPECT_THAT(summary.stop_reason, HasSubstr("was not constructed"));
+  EXPECT_FALSE(std::filesystem::exists(run.output_dir));
 }

@@ -356,6 +356,7 @@ const std::string& Pipeline::file() const { return impl_->graph.file; }
 const PluginLoader& Pipeline::loader() const { return *impl_->loader; }
 
 Status Pipeline::openSinks(const std::string& output_dir) {
+  if (!impl_->not_runnable.empty()) return Status::error(impl_->not_runnable);  // nothing written
   std::error_code ec;
   fs::create_directories(output_dir, ec);
   if (ec) return Status::error(fmt::format("cannot create output directory {}: {}", output_dir, ec.message()));

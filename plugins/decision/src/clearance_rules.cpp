@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 namespace safeland::decision {
 namespace {
@@ -168,8 +169,35 @@ Interval droneOccupancyInterval(const ClearanceQuery& query, const DroneModel& m
 
 bool overlaps(const Interval& a, const Interval& b) { return a.begin_s <= b.end_s && b.begin_s <= a.end_s; }
 
+namespace {
+
+/// The track whose rim is nearest the landing point now, and that distance (+inf, -1 without tracks).
+std::pair<double, int> closestRimNow(const ClearanceQuery& query) {
+  std::pair<double, int> closest{kInf, -1};
+  if (!query.tracks) return closest;
+  for (const Track& track : *query.tracks) {
+    const double rim_m = distanceM(track.center_ground_m, query.landing_point_m) - track.radius_m;
+    if (rim_m < closest.first) closest = {rim_m, track.id};
+  }
+  return closest;
+}
+
+}  // namespace
+
 ClearanceVerdict OccupancyIntervalRule::check(const ClearanceQuery& query) {
   ClearanceVerdict verdict;
+  if (params_.require_free_now) {
+    const double limit_m = query.zone_radius_m + params_.safety_radius_m;
+    const auto [rim_m, id] = closestRimNow(query);
+    if (rim_m <= limit_m) {
+      verdict.clear = false;
+      verdict.climb = query.descending && query.altitude_m < params_.danger_altitude_m + 1.0;
+      verdict.blocking_track = id;
+      verdict.reason = "occupancy_interval not free now: track " + std::to_string(id) +
+                       fmt(" at %.1f m <= %.1f m (landing disc + safety radius)", rim_m, limit_m);
+      return verdict;
+    }
+  }
   const Interval drone = droneOccupancyInterval(query, model_, params_);
   double first_conflict_s = kInf;
   Interval conflict{};
@@ -192,19 +220,6 @@ ClearanceVerdict OccupancyIntervalRule::check(const ClearanceQuery& query) {
     }
   }
   const std::string drone_text = fmt("drone needs [%.1f, %.1f] s", drone.begin_s, drone.end_s);
-  if (params_.require_free_now && query.tracks) {
-    const double limit_m = query.zone_radius_m + params_.safety_radius_m;
-    for (const Track& track : *query.tracks) {
-      const double rim_m = distanceM(track.center_ground_m, query.landing_point_m) - track.radius_m;
-      if (rim_m > limit_m) continue;
-      verdict.clear = false;
-      verdict.climb = query.descending && query.altitude_m < params_.danger_altitude_m + 1.0;
-      verdict.blocking_track = track.id;
-      verdict.reason = "occupancy_interval not free now: track " + std::to_string(track.id) +
-                       fmt(" at %.1f m <= %.1f m (landing disc + safety radius), ", rim_m, limit_m) + drone_text;
-      return verdict;
-    }
-  }
   if (!std::isfinite(first_conflict_s)) {
     verdict.reason = "occupancy_interval clear: " + drone_text + ", no overlap with " + std::to_string(considered) +
                      " object(s)";
@@ -223,16 +238,8 @@ ClearanceVerdict OccupancyIntervalRule::check(const ClearanceQuery& query) {
 ClearanceVerdict ReactiveRule::check(const ClearanceQuery& query) {
   ClearanceVerdict verdict;
   const double limit_m = query.zone_radius_m + params_.safety_radius_m;
-  double closest_m = kInf;
-  if (query.tracks) {
-    for (const Track& track : *query.tracks) {
-      const double rim_m = distanceM(track.center_ground_m, query.landing_point_m) - track.radius_m;
-      if (rim_m < closest_m) {
-        closest_m = rim_m;
-        verdict.blocking_track = track.id;
-      }
-    }
-  }
+  const auto [closest_m, closest_id] = closestRimNow(query);
+  verdict.blocking_track = closest_id;
   const double dt_s = std::isfinite(last_time_s_) ? std::max(0.0, query.time_s - last_time_s_) : 0.0;
   last_time_s_ = query.time_s;
   if (closest_m > limit_m) {

@@ -669,22 +669,19 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
     }
     return;
   }
-  if (params_.require_occupancy && !occupancy_ok) {
-    // Without the look below there is no cross-check: stop descending (never land blind).
+  // Pause the descent without the cross-check (never land blind): occupancy missing or invalid, or
+  // "unknown" below (range finder dropped out, too few valid depth pixels, unmapped column), which
+  // is never free.
+  std::string hold_why;
+  if (params_.require_occupancy && !occupancy_ok)
+    hold_why = "occupancy " + std::string(occupancy ? "invalid: " + occupancy->reason : "missing");
+  else if (occupancy_ok && look_below && occupancy->below == CellState::kUnknown)
+    hold_why = "below the drone is unknown: " + occupancy->reason;
+  if (!hold_why.empty()) {
     state_override_ = true;
     decision.state = MissionState::kHold;
     setHover(decision, spot, altitude_m_);
-    decision.reason = "hold: descent paused, occupancy " +
-                      std::string(occupancy ? "invalid: " + occupancy->reason : "missing");
-    return;
-  }
-  if (occupancy_ok && look_below && occupancy->below == CellState::kUnknown) {
-    // Unknown is never free (range finder dropped out, too few valid depth pixels, unmapped
-    // column): pause the descent until the cross-check can be made again.
-    state_override_ = true;
-    decision.state = MissionState::kHold;
-    setHover(decision, spot, altitude_m_);
-    decision.reason = "hold: descent paused, below the drone is unknown: " + occupancy->reason;
+    decision.reason = "hold: descent paused, " + hold_why;
     return;
   }
   if (occupancy_ok && look_below && occupancy->steer_magnitude > 0.0 && finite2(occupancy->steer_direction_ground)) {

@@ -98,6 +98,11 @@ void MotionTrackerCore::resetState() {
   diag_ = FrameDiagnostics();
 }
 
+bool MotionTrackerCore::usableDepth(const Frame& frame) const {
+  return cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 &&
+         frame.depth_m.size() == frame.image_bgr.size();
+}
+
 Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
   if (!configured_) return Status::error("tracker not configured");
   if (frame.image_bgr.empty()) return Status::invalidInput("frame image is empty");
@@ -110,7 +115,7 @@ Status MotionTrackerCore::validate(const Frame& frame, double& altitude_m) {
   if (!mismatch.empty()) return Status::invalidInput(mismatch);
   if (!std::isfinite(frame.time_s)) return Status::invalidInput("frame time is not finite");
   altitude_m = frame.altitudeM();
-  if (cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 && frame.depth_m.size() == frame.image_bgr.size()) {
+  if (usableDepth(frame)) {
     // The ground-plane height from the depth image (median over a sparse grid): the range finder
     // measures to whatever is below the drone, which is a car roof when a car passes underneath.
     const double ground = groundDepthM(frame.depth_m);
@@ -397,7 +402,6 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
   }
   blob.center_px = Eigen::Vector2d((cx + 0.5) / scale_x_ - 0.5, (cy + 0.5) / scale_y_ - 0.5);
   blob.range_m = kNaN;
-  blob.ground_projected = false;
   if (!depth.empty() && std::isfinite(altitude_m)) {
     // Objects stand up from the ground: their visible surface is nearer than the ground, so their
     // image is larger, leans away from the principal point and moves faster by H / z (and shows
@@ -472,7 +476,6 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
       if (gw > 0.0 && used > 0) {
         blob.range_m = used / inv_sum;
         blob.center_px = Eigen::Vector2d((gx / gw + 0.5) / scale_x_ - 0.5, (gy / gw + 0.5) / scale_y_ - 0.5);
-        blob.ground_projected = true;
       }
     }
   }
@@ -504,7 +507,7 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& d
     b.box_px.height_px = box.height / scale_y_;
     b.area_px = area_work * area_to_full;
     b.touches_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg_.cols || box.y + box.height >= fg_.rows;
-    if (std::isfinite(altitude_m) && !b.ground_projected && cfg_.object_height_m > 0.0) {
+    if (std::isfinite(altitude_m) && !std::isfinite(b.range_m) && cfg_.object_height_m > 0.0) {
       // Without depth: the same projection with an assumed object height.
       const double s = std::clamp((altitude_m - cfg_.object_height_m) / altitude_m, 0.3, 1.0);
       b.center_px.x() = k.cx_px + (b.center_px.x() - k.cx_px) * s;
@@ -739,8 +742,7 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
       propagateTracks(h_full, dt_s, px_per_m);
       detectChanges(h_work);
       lap(diag_.change_ms);
-      const bool depth_ok = cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 &&
-                            frame.depth_m.size() == frame.image_bgr.size();
+      const bool depth_ok = usableDepth(frame);
       extractBlobs(h_work, depth_ok ? frame.depth_m : cv::Mat(), frame.intrinsics, altitude_m);
       lap(diag_.blobs_ms);
       updateBackground();

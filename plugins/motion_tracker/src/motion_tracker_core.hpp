@@ -65,8 +65,9 @@ struct Blob {
   BoxPx box_px;
   double area_px = 0.0;
   bool touches_border = false;  ///< cut by the image border: its centre is biased
-  double range_m = std::numeric_limits<double>::quiet_NaN();  ///< 1 / mean(1/depth) over the blob; NaN = no depth
-  bool ground_projected = false;  ///< center_px is the ground-plane projection (from depth)
+  /// 1 / mean(1/depth) over the object's top; NaN = no depth. When finite, center_px is the
+  /// ground-plane projection of that top.
+  double range_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Per-frame diagnostics for tests and tools.
@@ -119,6 +120,8 @@ class MotionTrackerCore {
 
   void resetState();
   Status validate(const Frame& frame, double& altitude_m);
+  /// use_depth is on and the frame has a CV_32FC1 depth image of the image's size.
+  bool usableDepth(const Frame& frame) const;
   void prepareImage(const Frame& frame);
   double groundDepthM(const cv::Mat& depth);
   bool priorHomography(const Frame& frame, double altitude_m, cv::Matx33d& h_work) const;

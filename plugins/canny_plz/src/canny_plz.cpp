@@ -587,13 +587,16 @@ class CannyPlz final : public DetectorStage {
     // Input-image pixels: the guard is a working-pixel bound, and one working pixel is 1/s of them.
     const double guard_px = edge_guard_ ? edgeGuardWorkPx(config_.blur_ksize, config_.aperture, scale < 1.0) / s : 0.0;
     config.min_radius_px = (std::max(0.5 * cluster_px_, area_radius_in_px) + margin_px + guard_px) * s;
+    // Working-image pixel centre -> input-image pixel centre.
+    auto toInput = [sx, sy](double u_w, double v_w) { return Vec2{(u_w + 0.5) / sx - 0.5, (v_w + 0.5) / sy - 0.5}; };
     std::function<bool(double, double, double)> accept;
     const bool depth_ok = frame.hasDepth() && frame.depth_m.type() == CV_32FC1;
     if (depth_check_m_ > 0.0 && depth_ok) {
       const double dsx = static_cast<double>(frame.depth_m.cols) / w, dsy = static_cast<double>(frame.depth_m.rows) / h;
       accept = [&, dsx, dsy, height_m](double u_w, double v_w, double r_w) {
         // Zone in depth pixels; about 400 samples on a grid inside the circle.
-        const double u = ((u_w + 0.5) / sx - 0.5 + 0.5) * dsx - 0.5, v = ((v_w + 0.5) / sy - 0.5 + 0.5) * dsy - 0.5;
+        const Vec2 p = toInput(u_w, v_w);
+        const double u = (p.x + 0.5) * dsx - 0.5, v = (p.y + 0.5) * dsy - 0.5;
         const double r = r_w / s * dsx;
         const double step = std::max(1.0, r / 10.0);
         depth_samples_.clear();
@@ -620,7 +623,7 @@ class CannyPlz final : public DetectorStage {
     const CameraModel camera(frame.intrinsics);
     for (const WorkZone& z : work_zones_) {
       LandingZone zone;
-      zone.center_px = {(z.u + 0.5) / sx - 0.5, (z.v + 0.5) / sy - 0.5};
+      zone.center_px = toInput(z.u, z.v);
       zone.radius_px = z.radius / s - margin_px - guard_px;
       if (zone.radius_px < 0.5 * cluster_px_ - 1e-9) continue;  // narrower than a cluster gap
       zone.diameter_m = 2.0 * zone.radius_px * m_per_px;

@@ -237,46 +237,38 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
       if (decision->state == MissionState::kLanded || decision->state == MissionState::kAbort)
         r.result_line = decision->reason;
     }
-    // The simulator's own footprint distance when it reports one (exact for cars' boxes), else the
-    // distance to each moving object's disc.
-    double nearest_m = kInf;
-    if (std::isfinite(truth->nearest_object_m)) {
-      nearest_m = truth->nearest_object_m;
-    } else {
-      for (const auto& o : truth->objects) {
-        if (!o.moving) continue;
-        nearest_m = std::min(nearest_m, std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m);
-      }
-    }
-    if (descending) descent_min_m = std::min(descent_min_m, nearest_m);
-    static const TrackList kNoTracks;
-    const TrackList* tracks_or_null = tracks_stream.empty() ? nullptr : pipeline->stream<TrackList>(tracks_stream);
-    const TrackList& tracks = tracks_or_null ? *tracks_or_null : kNoTracks;
+    // Per moving object: its disc distance (the nearest one is the diagnosis' threat), and whether it
+    // was inside the image and matched by a track (the threat_* columns).
+    const TrackList* tracks = tracks_stream.empty() ? nullptr : pipeline->stream<TrackList>(tracks_stream);
     if (descending) ++r.descent_frames;
-    int nearest_id = -1;
+    const GroundTruthObject* nearest_object = nullptr;
     double nearest_disc_m = kInf;
-    std::string nearest_kind;
     for (const auto& o : truth->objects) {
       if (!o.moving) continue;
       const double d = std::hypot(o.position_m.x - drone.x, o.position_m.y - drone.y) - o.radius_m;
-      if (d < nearest_disc_m) nearest_disc_m = d, nearest_id = o.id, nearest_kind = o.kind;
+      if (d < nearest_disc_m) nearest_disc_m = d, nearest_object = &o;
       const bool in_view = o.center_px.x >= 0 && o.center_px.y >= 0 && o.center_px.x < frame->image_bgr.cols &&
                            o.center_px.y < frame->image_bgr.rows;
-      bool matched = false;
-      for (const auto& t : tracks)
-        matched = matched || std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) <
-                                 std::max(2.0, 1.5 * o.radius_m);
+      const bool matched = tracks && std::any_of(tracks->begin(), tracks->end(), [&](const Track& t) {
+        return std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) <
+               std::max(2.0, 1.5 * o.radius_m);
+      });
       sightings_all[o.id].in_view += in_view;
       sightings_all[o.id].tracked += matched;
       if (!descending) continue;
       sightings[o.id].in_view += in_view;
       sightings[o.id].tracked += matched;
     }
+    // The simulator's own footprint distance when it reports one (exact for cars' boxes), else the
+    // distance to the nearest moving object's disc.
+    const double nearest_m = std::isfinite(truth->nearest_object_m) ? truth->nearest_object_m : nearest_disc_m;
+    if (descending) descent_min_m = std::min(descent_min_m, nearest_m);
     if (height_m <= opt.final_descent_m) {
       if (!in_final) segment_min_m = kInf;
       in_final = true;
       segment_min_m = std::min(segment_min_m, nearest_m);
-      if (nearest_disc_m < threat_m) threat_m = nearest_disc_m, threat_id = nearest_id, threat_kind = nearest_kind;
+      if (nearest_object && nearest_disc_m < threat_m)
+        threat_m = nearest_disc_m, threat_id = nearest_object->id, threat_kind = nearest_object->kind;
     } else if (height_m > opt.final_descent_m + 0.5) {
       in_final = false;
     }

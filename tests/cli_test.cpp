@@ -55,7 +55,7 @@ stages:
 TEST(Cli, VersionPrintsVersionAndAbi) {
   const Result r = runCli("version");
   EXPECT_EQ(r.exit_code, 0);
-  EXPECT_THAT(r.output, HasSubstr("safeland 0.1.0 (plugin ABI 1)"));
+  EXPECT_THAT(r.output, HasSubstr("safeland 0.2.0 (plugin ABI 2)"));
 }
 
 TEST(Cli, ValidateBrokenFilePrintsEveryProblemAndExits2) {
@@ -143,4 +143,28 @@ stages:
   EXPECT_DOUBLE_EQ(zones[0]["diameter_m"].get<double>(), 2 * 3 * 20 / 100.0);  // D = d_px * H / f
   EXPECT_EQ(zones[1]["detector"], "b");
   EXPECT_DOUBLE_EQ(zones[1]["radius_px"].get<double>(), 5.0);
+}
+
+TEST(Cli, DetectRunsFrameAndZoneFiltersAndListsOnlyTheFinalZones) {
+  const std::string image = ::testing::TempDir() + "/detect_filter_input.png";
+  ASSERT_TRUE(cv::imwrite(image, cv::Mat(40, 60, CV_8UC3, cv::Scalar(0, 128, 0))));
+  const std::string yaml = writeFile("detect_filters.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {fail_at: 0}}
+  dim: {plugin: safeland.filter.test_halve, inputs: {frame: camera.frame}}
+  narrow: {plugin: safeland.detector.test_constant, params: {radius_px: 2}, inputs: {frame: dim.frame}}
+  wide: {plugin: safeland.detector.test_constant, params: {radius_px: 5}, inputs: {frame: dim.frame}}
+  veto: {plugin: safeland.filter.test_min_radius, params: {min_radius_px: 3}, inputs: {frame: dim.frame, zones: narrow.zones}}
+)");
+  // JSON: the filter's kept zones (none) replace narrow's; wide is not filtered.
+  Result r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto zones = nlohmann::json::parse(r.output.substr(r.output.find('[')));
+  ASSERT_EQ(zones.size(), 1u) << r.output;
+  EXPECT_EQ(zones[0]["detector"], "wide");
+  // Text: the vetoed zone is listed with its reason.
+  r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("veto         vetoed"));
+  EXPECT_THAT(r.output, HasSubstr("(narrower than min_radius_px)"));
 }

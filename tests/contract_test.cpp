@@ -110,9 +110,29 @@ struct FrameOutput {
   Status status;
   std::string thrown;  ///< what() of an exception that escaped the stage
   safeland::ZoneList zones;
+  safeland::ZoneList vetoed;  ///< zone filters
   safeland::TrackList tracks;
   safeland::OccupancyResult occupancy;
+  Frame frame;  ///< frame filters
 };
+
+/// What a zone filter is given: three zones of the 160x120 scene (on the lawn, on the box roof, on
+/// the textured ground), sized as a detector would from kHeightM and kFxPx.
+safeland::ZoneList contractZones() {
+  safeland::ZoneList zones;
+  const std::pair<safeland::Vec2, double> circles[] = {{{117, 47}, 20}, {{35, 85}, 12}, {{80, 100}, 10}};
+  for (const auto& [centre, radius_px] : circles) {
+    safeland::LandingZone z;
+    z.id = static_cast<int>(zones.size()) + 1;
+    z.center_px = centre;
+    z.radius_px = radius_px;
+    z.diameter_m = 2 * radius_px * kHeightM / kFxPx;
+    z.area_m2 = M_PI * z.diameter_m * z.diameter_m / 4;
+    z.score = z.area_m2;
+    zones.push_back(z);
+  }
+  return zones;
+}
 
 FrameOutput runFrameStage(Stage& stage, StageKind kind, const Frame& frame) {
   FrameOutput out;
@@ -122,6 +142,10 @@ FrameOutput runFrameStage(Stage& stage, StageKind kind, const Frame& frame) {
       case StageKind::kTracker: out.status = static_cast<safeland::TrackerStage&>(stage).track(frame, out.tracks); break;
       case StageKind::kOccupancy:
         out.status = static_cast<safeland::OccupancyStage&>(stage).evaluate(frame, nullptr, out.occupancy);
+        break;
+      case StageKind::kFrameFilter: out.status = static_cast<safeland::FrameFilterStage&>(stage).filter(frame, out.frame); break;
+      case StageKind::kZoneFilter:
+        out.status = static_cast<safeland::ZoneFilterStage&>(stage).filter(frame, contractZones(), out.zones, out.vetoed);
         break;
       default: out.status = Status::error("not a frame stage");
     }
@@ -151,6 +175,10 @@ std::string diff(const FrameOutput& a, const FrameOutput& b) {
           !near(x.center_ground_m, y.center_ground_m) || !near(x.diameter_m, y.diameter_m) || !near(x.score, y.score))
         d << "zone " << i << " differs; ";
     }
+  if (a.vetoed.size() != b.vetoed.size()) d << a.vetoed.size() << " vs " << b.vetoed.size() << " vetoed zones; ";
+  if (a.frame.image_bgr.size() != b.frame.image_bgr.size() ||
+      (!a.frame.image_bgr.empty() && cv::norm(a.frame.image_bgr, b.frame.image_bgr, cv::NORM_INF) != 0))
+    d << "filtered image differs; ";
   if (a.tracks.size() != b.tracks.size()) d << a.tracks.size() << " vs " << b.tracks.size() << " tracks; ";
   else
     for (std::size_t i = 0; i < a.tracks.size(); ++i) {
@@ -218,10 +246,10 @@ class TypeContract : public ::testing::TestWithParam<std::string> {
 };
 
 TEST_P(TypeContract, TypeIdNamesItsKind) {
-  static const std::regex kPattern("safeland\\.(source|detector|tracker|occupancy|decision|sink)\\.[a-z][a-z0-9_]*");
+  static const std::regex kPattern("safeland\\.(source|detector|tracker|occupancy|decision|sink|filter)\\.[a-z][a-z0-9_]*");
   std::smatch match;
   ASSERT_TRUE(std::regex_match(d_.type_id, match, kPattern)) << d_.type_id << " is not safeland.<kind>.<name> (lower case)";
-  EXPECT_EQ(match[1].str(), safeland::toString(d_.kind)) << d_.type_id << " is declared as a " << safeland::toString(d_.kind);
+  EXPECT_EQ(match[1].str(), safeland::typeIdSegment(d_.kind)) << d_.type_id << " is declared as a " << safeland::toString(d_.kind);
   EXPECT_FALSE(d_.summary.empty());
 }
 
@@ -468,8 +496,43 @@ TEST_P(FrameStageContract, SameInputGivesTheSameOutput) {
 
 GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(FrameStageContract);
 INSTANTIATE_TEST_SUITE_P(All, FrameStageContract,
-                         ::testing::ValuesIn(typesOfKind({StageKind::kDetector, StageKind::kTracker, StageKind::kOccupancy})),
+                         ::testing::ValuesIn(typesOfKind({StageKind::kDetector, StageKind::kTracker, StageKind::kOccupancy,
+                                                          StageKind::kFrameFilter, StageKind::kZoneFilter})),
                          testName);
+
+// =================================================================================================
+// Zone filters: every zone accounted for once, none raised, every veto with a reason
+// =================================================================================================
+
+class ZoneFilterContract : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ZoneFilterContract, KeepsOrVetoesEachZoneOnceNeverRaisingOne) {
+  std::string problem;
+  auto stage = createWithDefaults(GetParam(), problem);
+  ASSERT_TRUE(stage) << problem;
+  const safeland::ZoneList in = contractZones();
+  const FrameOutput out = runFrameStage(*stage, StageKind::kZoneFilter, makeFrame(0));
+  ASSERT_EQ(out.thrown, "");
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  EXPECT_EQ(out.zones.size() + out.vetoed.size(), in.size());
+  for (const auto& z : in) {
+    const auto same = [&](const safeland::LandingZone& o) { return o.id == z.id; };
+    const auto kept = std::count_if(out.zones.begin(), out.zones.end(), same);
+    const auto vetoed = std::count_if(out.vetoed.begin(), out.vetoed.end(), same);
+    EXPECT_EQ(kept + vetoed, 1) << "zone " << z.id << " kept " << kept << " and vetoed " << vetoed << " times";
+  }
+  for (const auto& k : out.zones) {
+    const auto& z = *std::find_if(in.begin(), in.end(), [&](const auto& o) { return o.id == k.id; });
+    EXPECT_LE(k.score, z.score) << "zone " << k.id << " raised";
+    EXPECT_LE(k.radius_px, z.radius_px) << "zone " << k.id << " grew";
+    EXPECT_LE(k.area_m2, z.area_m2) << "zone " << k.id << " grew";
+  }
+  for (std::size_t i = 1; i < out.zones.size(); ++i) { EXPECT_GE(out.zones[i - 1].score, out.zones[i].score) << "not best first"; }
+  for (const auto& v : out.vetoed) { EXPECT_FALSE(v.reason.empty()) << "zone " << v.id << " vetoed without a reason"; }
+}
+
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(ZoneFilterContract);
+INSTANTIATE_TEST_SUITE_P(All, ZoneFilterContract, ::testing::ValuesIn(typesOfKind({StageKind::kZoneFilter})), testName);
 
 // =================================================================================================
 // Sources: frames are well formed; reset replays; same parameters give the same frames
@@ -759,7 +822,7 @@ class SinkContract : public ::testing::TestWithParam<std::string> {
   /// A record like the runner's: every stream kind, `valid` or all failed.
   safeland::FrameRecord record(int index, bool valid) {
     frame_ = makeFrame(index);
-    zones_ = {safeland::LandingZone{1, {120, 45}, 20, {3.0, -1.0}, 3.3, 8.6, 1.0}};
+    zones_ = {safeland::LandingZone{1, {120, 45}, 20, {3.0, -1.0}, 3.3, 8.6, 1.0, ""}};
     tracks_.assign(1, safeland::Track{});
     tracks_[0].id = 1;
     tracks_[0].box_px = {10.0 + 3 * index, 30, 12, 12};

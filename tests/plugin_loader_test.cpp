@@ -82,3 +82,26 @@ TEST(PluginLoader, SameFolderNamedTwiceIsSearchedOnce) {
   EXPECT_EQ(loader.searchedDirectories().size(), 1u);
   EXPECT_TRUE(loader.warnings().empty()) << loader.warnings().front();
 }
+
+namespace {
+/// Implements the detector interface but describes itself as a tracker.
+class MisdeclaredStage final : public DetectorStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kTracker, "safeland.tracker.misdeclared", "kind given twice, differently", {});
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status detect(const Frame&, ZoneList&) override { return Status::ok(); }
+};
+}  // namespace
+
+TEST(PluginRegistry, KindComesFromTheTypeAndAMismatchedDescriptorIsRefused) {
+  PluginRegistry registry;
+  try {
+    registry.add<MisdeclaredStage>();
+    FAIL() << "a descriptor naming another kind than the class implements was accepted";
+  } catch (const std::logic_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("safeland.tracker.misdeclared: describe() says tracker but the class implements detector"));
+  }
+  EXPECT_TRUE(registry.entries().empty());
+}

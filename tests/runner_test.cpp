@@ -164,3 +164,55 @@ TEST(Runner, ValidateOnlyPipelineRefusesToRun) {
   EXPECT_THAT(summary.stop_reason, HasSubstr("was not constructed"));
   EXPECT_FALSE(std::filesystem::exists(run.output_dir));
 }
+
+TEST(Runner, FrameAndZoneFiltersRunBetweenSourceDetectorAndDecision) {
+  const char* yaml = R"(schema_version: 1
+stages:
+  decide: {plugin: safeland.decision.test_eager, inputs: {frame: dim.frame, zones: veto.zones}}
+  veto: {plugin: safeland.filter.test_min_radius, params: {min_radius_px: 3}, inputs: {frame: dim.frame, zones: zones.zones}}
+  zones: {plugin: safeland.detector.test_constant, params: {radius_px: 4}, inputs: {frame: dim.frame}}
+  dim: {plugin: safeland.filter.test_halve, inputs: {frame: camera.frame}}
+  camera: {plugin: safeland.source.test_counter, params: {frames: 3}}
+)";
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::loadFromString(yaml, "filters.yaml", test::testLoadOptions({"zones.radius_px=2"}), errors);
+  ASSERT_TRUE(pipeline) << errors.front().format();
+  EXPECT_EQ(pipeline->stageNames(), (std::vector<std::string>{"camera", "dim", "zones", "veto", "decide"}));
+  EXPECT_EQ(pipeline->stageKind("dim"), StageKind::kFrameFilter);
+  EXPECT_EQ(pipeline->stageKind("veto"), StageKind::kZoneFilter);
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  const Frame* dimmed = pipeline->stream<Frame>("dim.frame");
+  ASSERT_TRUE(dimmed);
+  const Frame* original = pipeline->stream<Frame>("camera.frame");
+  ASSERT_TRUE(original);
+  EXPECT_NE(dimmed->image_bgr.data, original->image_bgr.data) << "the filter must not write into the source's buffer";
+  const ZoneList* kept = pipeline->stream<ZoneList>("veto.zones");
+  const ZoneList* vetoed = pipeline->stream<ZoneList>("veto.vetoed");
+  ASSERT_TRUE(kept && vetoed);
+  EXPECT_TRUE(kept->empty());
+  ASSERT_EQ(vetoed->size(), 1u);
+  EXPECT_EQ((*vetoed)[0].reason, "narrower than min_radius_px");
+  EXPECT_EQ(pipeline->stream<Decision>("decide.decision")->reason, "descending onto zone");
+}
+
+TEST(Runner, ZoneFilterThatFailsMakesTheDecisionHold) {
+  const char* yaml = R"(schema_version: 1
+stages:
+  decide: {plugin: safeland.decision.test_eager, inputs: {frame: camera.frame, zones: veto.zones}}
+  veto: {plugin: safeland.filter.test_min_radius, inputs: {frame: dim.frame, zones: zones.zones}}
+  zones: {plugin: safeland.detector.test_constant, params: {radius_px: 4}, inputs: {frame: camera.frame}}
+  dim: {plugin: safeland.filter.test_halve, inputs: {frame: camera.frame}}
+  camera: {plugin: safeland.source.test_counter, params: {frames: 3}}
+)";
+  std::vector<ConfigError> errors;
+  auto pipeline = Pipeline::loadFromString(yaml, "filters.yaml", test::testLoadOptions({"zones.fail_at=1"}), errors);
+  ASSERT_TRUE(pipeline) << errors.front().format();
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  EXPECT_EQ(pipeline->stream<Decision>("decide.decision")->state, MissionState::kDescend);
+  ASSERT_TRUE(pipeline->processFrame().isOk());  // frame 1: the detector fails, the filter is skipped
+  EXPECT_FALSE(pipeline->stream<ZoneList>("veto.zones"));
+  const Decision* decision = pipeline->stream<Decision>("decide.decision");
+  ASSERT_TRUE(decision);
+  EXPECT_EQ(decision->state, MissionState::kHold);
+  EXPECT_THAT(decision->reason, HasSubstr("veto.zones"));
+}

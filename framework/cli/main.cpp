@@ -137,8 +137,8 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
 
 int cmdDetect(const std::string& file, LoadOptions options, const std::string& image_path, double altitude_m,
               double fx_px, const std::string& depth_path, bool as_json) {
-  // Only the detectors are built: the pipeline's source, tracker, sinks are not needed here.
-  options.construct_only = {StageKind::kDetector};
+  // Only what finds zones in one image is built: frame filters, detectors and zone filters.
+  options.construct_only = {StageKind::kFrameFilter, StageKind::kDetector, StageKind::kZoneFilter};
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);
@@ -161,29 +161,45 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
   frame.rangefinder_altitude_m = altitude_m;
   frame.vehicle.valid = true;
   frame.vehicle.position_m = {0.0, 0.0, altitude_m};
+  const Status status = pipeline->processGivenFrame(frame);
+  if (!status.isOk()) {
+    std::cerr << status.message() << "\n";
+    return kExitRuntime;
+  }
+  // The zones a decision would see: every detector's and zone filter's output that no zone filter
+  // consumes. Vetoed zones are listed apart (text output) with their reasons.
+  std::set<std::string> filtered;
+  for (const auto& name : pipeline->stageNames())
+    if (pipeline->stageKind(name) == StageKind::kZoneFilter) filtered.insert(pipeline->inputStream(name, "zones"));
   nlohmann::json out = nlohmann::json::array();
   int failures = 0;
   for (const auto& name : pipeline->stageNames()) {
-    if (pipeline->stageKind(name) != StageKind::kDetector) continue;
-    ZoneList zones;
-    Status status;
-    try {
-      status = static_cast<DetectorStage*>(pipeline->stage(name))->detect(frame, zones);
-    } catch (const std::exception& e) {
-      status = Status::error(e.what());
-    }
-    if (!status.isOk()) {
-      std::cerr << fmt::format("stage '{}' ({}): {}\n", name, pipeline->stageType(name), status.message());
-      ++failures;
-      continue;
-    }
-    for (const auto& z : zones) {
-      nlohmann::json j = toJson(z);
-      j["detector"] = name;
-      out.push_back(j);
-      if (!as_json)
-        std::cout << fmt::format("{:<12} zone {:>3}: centre ({:7.1f}, {:7.1f}) px  radius {:6.1f} px  diameter {:7.2f} m  area {:9.2f} m^2  score {:.3f}\n",
-                                 name, z.id, z.center_px.x, z.center_px.y, z.radius_px, z.diameter_m, z.area_m2, z.score);
+    const StageKind kind = pipeline->stageKind(name);
+    if (kind != StageKind::kDetector && kind != StageKind::kZoneFilter) continue;
+    for (const std::string port : {"zones", "vetoed"}) {
+      const std::string stream = pipeline->outputStream(name, port);
+      if (stream.empty() || (port == std::string("zones") && filtered.count(stream))) continue;
+      const StreamView* view = pipeline->findStream(stream);
+      if (!view || !view->valid) {
+        if (port == std::string("zones")) {
+          std::cerr << fmt::format("stage '{}' ({}): {}\n", name, pipeline->stageType(name), view ? view->error : "no output");
+          ++failures;
+        }
+        continue;
+      }
+      const bool vetoed = port == std::string("vetoed");
+      for (const auto& z : view->as<ZoneList>()) {
+        if (as_json) {
+          if (vetoed) continue;
+          nlohmann::json j = toJson(z);
+          j["detector"] = name;
+          out.push_back(j);
+        } else {
+          std::cout << fmt::format("{:<12} {} {:>3}: centre ({:7.1f}, {:7.1f}) px  radius {:6.1f} px  diameter {:7.2f} m  area {:9.2f} m^2  score {:.3f}{}\n",
+                                   name, vetoed ? "vetoed" : "zone  ", z.id, z.center_px.x, z.center_px.y, z.radius_px, z.diameter_m,
+                                   z.area_m2, z.score, z.reason.empty() ? "" : "  (" + z.reason + ")");
+        }
+      }
     }
   }
   if (as_json) std::cout << out.dump(2) << "\n";

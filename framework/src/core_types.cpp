@@ -64,8 +64,21 @@ const char* toString(StageKind kind) {
     case StageKind::kOccupancy: return "occupancy";
     case StageKind::kDecision: return "decision";
     case StageKind::kSink: return "sink";
+    case StageKind::kFrameFilter: return "frame_filter";
+    case StageKind::kZoneFilter: return "zone_filter";
   }
   return "unknown";
+}
+
+const char* typeIdSegment(StageKind kind) {
+  return kind == StageKind::kFrameFilter || kind == StageKind::kZoneFilter ? "filter" : toString(kind);
+}
+
+Frame keepCopy(const Frame& frame) {
+  Frame copy = frame;
+  copy.image_bgr = frame.image_bgr.clone();
+  copy.depth_m = frame.depth_m.clone();
+  return copy;
 }
 
 const char* toString(StreamType type) {
@@ -87,6 +100,8 @@ TrackerStage::~TrackerStage() = default;
 OccupancyStage::~OccupancyStage() = default;
 DecisionStage::~DecisionStage() = default;
 SinkStage::~SinkStage() = default;
+FrameFilterStage::~FrameFilterStage() = default;
+ZoneFilterStage::~ZoneFilterStage() = default;
 
 StageDescriptor StageDescriptor::forKind(StageKind kind, std::string type_id, std::string summary,
                                          std::vector<ParamSpec> params) {
@@ -124,6 +139,15 @@ StageDescriptor StageDescriptor::forKind(StageKind kind, std::string type_id, st
       break;
     case StageKind::kSink:
       break;  // sinks see every stream of the frame
+    case StageKind::kFrameFilter:
+      d.inputs = {frame_in};
+      d.outputs = {{"frame", StreamType::kFrame, false, false, "the filtered frame"}};
+      break;
+    case StageKind::kZoneFilter:
+      d.inputs = {frame_in, {"zones", StreamType::kZones, false, false, "zones to filter"}};
+      d.outputs = {{"zones", StreamType::kZones, false, false, "zones kept (lowered, never raised), best first"},
+                   {"vetoed", StreamType::kZones, false, false, "zones vetoed, each with its reason"}};
+      break;
   }
   return d;
 }

@@ -17,7 +17,7 @@ json toJson(const Vec2& v) { return {{"x", number(v.x)}, {"y", number(v.y)}}; }
 json toJson(const Vec3& v) { return {{"x", number(v.x)}, {"y", number(v.y)}, {"z", number(v.z)}}; }
 
 json toJson(const LandingZone& z) {
-  return {{"id", z.id},
+  json j = {{"id", z.id},
           {"cx_px", number(z.center_px.x)},
           {"cy_px", number(z.center_px.y)},
           {"radius_px", number(z.radius_px)},
@@ -25,6 +25,8 @@ json toJson(const LandingZone& z) {
           {"diameter_m", number(z.diameter_m)},
           {"area_m2", number(z.area_m2)},
           {"score", number(z.score)}};
+  if (!z.reason.empty()) j["reason"] = z.reason;
+  return j;
 }
 
 json toJson(const Track& t) {

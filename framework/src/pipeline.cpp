@@ -107,6 +107,7 @@ struct Pipeline::Impl {
   std::string not_runnable;  ///< why processFrame cannot run (set once at load; empty = runnable)
   int consecutive_source_failures = 0;
 
+  Status runFrame(const Frame* given);  ///< given = null: the source reads the frame
   Status runNode(Node& node, StageTiming& timing);
   Status callStage(Node& node, std::string& input_fault);
   void failSafeDecision(Node& node, const std::string& why);
@@ -187,8 +188,14 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
   switch (node.kind) {
     case StageKind::kSource:
       return static_cast<SourceStage&>(*node.stage).read(std::get<Frame>(out(0)), std::get<GroundTruth>(out(1)));
+    case StageKind::kFrameFilter:
+      return static_cast<FrameFilterStage&>(*node.stage).filter(std::get<Frame>(*in(0)), std::get<Frame>(out(0)));
     case StageKind::kDetector:
       return static_cast<DetectorStage&>(*node.stage).detect(std::get<Frame>(*in(0)), std::get<ZoneList>(out(0)));
+    case StageKind::kZoneFilter:
+      return static_cast<ZoneFilterStage&>(*node.stage)
+          .filter(std::get<Frame>(*in(0)), std::get<ZoneList>(*in(1)), std::get<ZoneList>(out(0)),
+                  std::get<ZoneList>(out(1)));
     case StageKind::kTracker:
       return static_cast<TrackerStage&>(*node.stage).track(std::get<Frame>(*in(0)), std::get<TrackList>(out(0)));
     case StageKind::kOccupancy: {
@@ -270,46 +277,66 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
 }
 
 Status Pipeline::processFrame() {
-  Impl& p = *impl_;
-  if (!p.not_runnable.empty()) return Status::error(p.not_runnable);
-  p.record.streams.clear();
-  p.record.timings.resize(p.nodes.size() - std::count_if(p.nodes.begin(), p.nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
+  if (!impl_->not_runnable.empty()) return Status::error(impl_->not_runnable);
+  return impl_->runFrame(nullptr);
+}
+
+Status Pipeline::processGivenFrame(const Frame& frame) { return impl_->runFrame(&frame); }
+
+Status Pipeline::Impl::runFrame(const Frame* given) {
+  record.streams.clear();
+  record.timings.resize(nodes.size() - std::count_if(nodes.begin(), nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
   std::size_t timing_index = 0;
-  for (Node& node : p.nodes) {
+  for (Node& node : nodes) {
     if (node.kind == StageKind::kSink) continue;
+    StageTiming& timing = record.timings[timing_index++];
+    if (node.kind == StageKind::kSource && given) {
+      for (Slot& slot : slots) slot.valid = false;
+      timing = StageTiming{node.name, 0.0, Status::ok()};
+      slots[node.outputs[0]].value = *given;
+      slots[node.outputs[0]].valid = true;
+      slots[node.outputs[1]].error = "no source ran: the frame was given";
+      record.sequence = given->sequence;
+      record.time_s = given->time_s;
+      continue;
+    }
+    if (!node.stage) {  // a partial load (processGivenFrame): what this stage makes stays invalid
+      timing = StageTiming{node.name, 0.0, Status::invalidInput("stage not constructed")};
+      for (int slot : node.outputs) slots[slot].error = fmt::format("stage '{}' was not constructed", node.name);
+      continue;
+    }
     if (node.kind == StageKind::kSource) {
       const int feedback = node.inputs.empty() ? -1 : node.inputs[0];
-      if (feedback >= 0 && p.slots[feedback].valid) {
+      if (feedback >= 0 && slots[feedback].valid) {
         try {
-          static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(p.slots[feedback].value));
+          static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(slots[feedback].value));
         } catch (const std::exception& e) {
           return Status::error(fmt::format("stage '{}' ({}) threw on feedback: {}", node.name, node.type_id, e.what()));
         }
       }
-      for (Slot& slot : p.slots) slot.valid = false;  // a new frame: nothing downstream is valid yet
+      for (Slot& slot : slots) slot.valid = false;  // a new frame: nothing downstream is valid yet
     }
-    StageTiming& timing = p.record.timings[timing_index++];
-    const Status status = p.runNode(node, timing);
+    const Status status = runNode(node, timing);
     if (node.kind == StageKind::kSource) {
       if (status.isEndOfStream()) return status;
       if (!status.isOk()) {
-        if (++p.consecutive_source_failures >= 10)
+        if (++consecutive_source_failures >= 10)
           return Status::error(fmt::format("source '{}' failed 10 frames in a row: {}", node.name, status.message()));
       } else {
-        p.consecutive_source_failures = 0;
-        const Frame& frame = std::get<Frame>(p.slots[node.outputs[0]].value);
-        p.record.sequence = frame.sequence;
-        p.record.time_s = frame.time_s;
+        consecutive_source_failures = 0;
+        const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
+        record.sequence = frame.sequence;
+        record.time_s = frame.time_s;
       }
     }
   }
-  for (const Slot& slot : p.slots)
-    p.record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
-  for (Node& node : p.nodes) {
-    if (node.kind != StageKind::kSink || !p.sinks_open) continue;
+  for (const Slot& slot : slots)
+    record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
+  for (Node& node : nodes) {
+    if (node.kind != StageKind::kSink || !sinks_open) continue;
     Status status;
     try {
-      status = static_cast<SinkStage&>(*node.stage).write(p.record);
+      status = static_cast<SinkStage&>(*node.stage).write(record);
     } catch (const std::exception& e) {
       status = Status::error(e.what());
     }
@@ -349,6 +376,14 @@ std::string Pipeline::inputStream(const std::string& stage, const std::string& p
   const Node& node = findNode(impl_->nodes, stage);
   for (std::size_t i = 0; i < node.input_names.size(); ++i)
     if (node.input_names[i] == port && node.inputs[i] >= 0) return impl_->slots[node.inputs[i]].name;
+  return {};
+}
+
+std::string Pipeline::outputStream(const std::string& stage, const std::string& port) const {
+  const Node& node = findNode(impl_->nodes, stage);
+  const auto& ports = impl_->loader->find(node.type_id)->descriptor.outputs;
+  for (std::size_t i = 0; i < ports.size() && i < node.outputs.size(); ++i)
+    if (ports[i].name == port) return impl_->slots[node.outputs[i]].name;
   return {};
 }
 

@@ -112,6 +112,55 @@ class EagerDecision final : public DecisionStage {
   }
 };
 
+/// A frame filter: the image at half brightness, in a buffer of its own.
+class HalveFilter final : public FrameFilterStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kFrameFilter, "safeland.filter.test_halve", "image at half brightness", {});
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status filter(const Frame& in, Frame& out) override {
+    if (in.image_bgr.empty()) return Status::invalidInput("empty image");
+    if (!in.intrinsics.isValid()) return Status::invalidInput("invalid intrinsics");
+    cv::Mat buffer = std::move(out.image_bgr);  // keep our own buffer across frames
+    out = in;
+    in.image_bgr.convertTo(buffer, CV_8UC3, 0.5);
+    out.image_bgr = buffer;
+    return Status::ok();
+  }
+};
+
+/// A zone filter: vetoes zones narrower than min_radius_px, halves the score of the others.
+class MinRadiusFilter final : public ZoneFilterStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kZoneFilter, "safeland.filter.test_min_radius", "vetoes narrow zones",
+                                    {ParamSpec::real("min_radius_px", 3.0, "px", "narrowest zone kept").range(0, 1e6)});
+  }
+  Status configure(const Params& p) override {
+    min_radius_px_ = p.getDouble("min_radius_px");
+    return Status::ok();
+  }
+  Status filter(const Frame& frame, const ZoneList& in, ZoneList& kept, ZoneList& vetoed) override {
+    if (frame.image_bgr.empty()) return Status::invalidInput("empty image");
+    if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid intrinsics");
+    for (LandingZone zone : in) {
+      if (zone.radius_px < min_radius_px_) {
+        zone.reason = "narrower than min_radius_px";
+        vetoed.push_back(zone);
+      } else {
+        zone.score *= 0.5;
+        zone.reason = "score halved";
+        kept.push_back(zone);
+      }
+    }
+    return Status::ok();
+  }
+
+ private:
+  double min_radius_px_ = 3.0;
+};
+
 }  // namespace
 
-SAFELAND_PLUGIN(CounterSource, ConstantDetector, EmptyTracker, HintedTracker, EagerDecision)
+SAFELAND_PLUGIN(CounterSource, ConstantDetector, EmptyTracker, HintedTracker, EagerDecision, HalveFilter, MinRadiusFilter)

@@ -6,9 +6,13 @@
 ///   #include <safeland/plugin.hpp>
 ///   SAFELAND_PLUGIN(MyDetector, MyOtherDetector)
 ///
-/// Each type T needs `static StageDescriptor describe();` and a default constructor.
+/// Each type T derives from one stage interface (SourceStage, DetectorStage, ...), has
+/// `static StageDescriptor describe();` and a default constructor. The kind comes from the type
+/// (`T::kKind`): a descriptor that names another kind is refused at registration.
 #include <cstdint>
+#include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -73,7 +77,13 @@ class PluginRegistry {
  public:
   template <typename T>
   void add() {
-    entries_.push_back({T::describe(), []() -> Stage* { return new T(); }});
+    static_assert(std::is_base_of_v<Stage, T> && !std::is_abstract_v<T>,
+                  "a plugin type derives from one stage interface and implements it");
+    StageDescriptor descriptor = T::describe();
+    if (descriptor.kind != T::kKind)
+      throw std::logic_error(descriptor.type_id + ": describe() says " + toString(descriptor.kind) +
+                             " but the class implements " + toString(T::kKind));
+    entries_.push_back({std::move(descriptor), []() -> Stage* { return new T(); }});
   }
   template <typename... T>
   void addAll() {

@@ -3,8 +3,12 @@
 /// a StageDescriptor (type id, ports, parameter schema).
 ///
 /// Lifecycle, driven by the runner on one thread:
-///   construct -> configure(params) -> per frame: read / detect / track / evaluate / decide / write
-///   -> (reset() between runs) -> destroy.
+///   construct -> configure(params) -> per frame: read / filter / detect / track / evaluate / decide /
+///   write -> (reset() between runs) -> destroy.
+///
+/// Input lifetime: every input a stage receives (frames, zone lists, ...) is valid only during the
+/// call. The buffers behind them are reused on the next frame; a `cv::Mat` copy shares its pixels,
+/// so a stage that keeps an image across frames must keep a deep copy (`keepCopy`).
 /// A stage reports failures by returning a Status; the runner also catches exceptions.
 #include <string>
 #include <vector>
@@ -19,8 +23,13 @@
 
 namespace safeland {
 
-enum class StageKind { kSource, kDetector, kTracker, kOccupancy, kDecision, kSink };
-const char* toString(StageKind kind);  ///< "source", "detector", ...
+/// kFrameFilter: frame in, frame out (undistortion, depth from motion, resizing), before detectors.
+/// kZoneFilter: zones (and the frame) in, zones out: vetoes or re-scores what a detector found.
+enum class StageKind { kSource, kDetector, kTracker, kOccupancy, kDecision, kSink, kFrameFilter, kZoneFilter };
+const char* toString(StageKind kind);  ///< "source", "detector", ..., "frame_filter", "zone_filter"
+/// The <kind> segment of a type id "safeland.<kind>.<name>": toString(kind), except "filter" for
+/// both filter kinds (safeland.filter.terrain is a zone filter, safeland.filter.motion_depth a frame filter).
+const char* typeIdSegment(StageKind kind);
 
 /// Types of the streams that connect stages.
 enum class StreamType { kFrame, kGroundTruth, kZones, kTracks, kOccupancy, kDecision };
@@ -70,6 +79,26 @@ class SAFELAND_API SourceStage : public Stage {
   virtual Status read(Frame& frame, GroundTruth& truth) = 0;
   /// Closed loop: the decision made on the previous frame (only called when `feedback` is wired).
   virtual void applyFeedback(const Decision& /*decision*/) {}
+};
+
+class SAFELAND_API FrameFilterStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kFrameFilter;
+  ~FrameFilterStage() override;
+  /// Write the filtered frame to `out`. `out` holds this stage's previous output (buffers to reuse);
+  /// set every field, typically `out = in` (shares `in`'s pixels, no copy) and then replace what the
+  /// filter changes with buffers of its own; never write into a buffer shared with `in`.
+  virtual Status filter(const Frame& in, Frame& out) = 0;
+};
+
+class SAFELAND_API ZoneFilterStage : public Stage {
+ public:
+  static constexpr StageKind kKind = StageKind::kZoneFilter;
+  ~ZoneFilterStage() override;
+  /// Every zone of `in` ends in exactly one of `kept` (possibly with a lower score or a smaller
+  /// radius, never a higher or larger one, best first) or `vetoed` (with `LandingZone::reason` set).
+  /// `kept` and `vetoed` arrive cleared (capacity kept).
+  virtual Status filter(const Frame& frame, const ZoneList& in, ZoneList& kept, ZoneList& vetoed) = 0;
 };
 
 class SAFELAND_API DetectorStage : public Stage {

@@ -82,6 +82,10 @@ struct Frame {
   }
 };
 
+/// A deep copy of `frame` (its own image and depth buffers): what a stage keeps across frames,
+/// since the frames it receives share buffers that are reused on the next frame.
+Frame keepCopy(const Frame& frame);
+
 /// A candidate landing zone: an obstacle-free circle on the ground.
 struct LandingZone {
   int id = 0;
@@ -91,6 +95,9 @@ struct LandingZone {
   double diameter_m = 0.0;
   double area_m2 = 0.0;
   double score = 0.0;  ///< higher is better; each detector documents its score
+  /// Why a zone filter lowered or vetoed this zone ("terrain: tree crown (texture 0.31)"); empty
+  /// when no filter touched it.
+  std::string reason;
 };
 using ZoneList = std::vector<LandingZone>;
 

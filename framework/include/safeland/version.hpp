@@ -8,7 +8,7 @@
 
 namespace safeland {
 
-inline constexpr const char* kVersion = "0.1.0";
-inline constexpr std::uint32_t kAbiVersion = 1;
+inline constexpr const char* kVersion = "0.2.0";
+inline constexpr std::uint32_t kAbiVersion = 2;  // 2: frame and zone filter kinds, LandingZone::reason
 
 }  // namespace safeland

@@ -3,7 +3,7 @@
 //
 // The pipeline's stages are loaded and configured by safeland::Pipeline from the YAML, then called
 // directly in the order and wiring of the YAML (source -> detector, tracker -> occupancy(zones) ->
-// decision -> feedback to the source), so that each perception/decision stage can be timed with
+// decision -> feedback to the source; a zone filter after the detector is timed with it), so that each perception/decision stage can be timed with
 // the thread's CPU clock: on the shared team machine wall-clock per-stage times (what
 // FrameRecord::timings holds) mostly measure the other processes. The iteration time is the CPU
 // time of the four measured stages (the simulator's rendering is not part of the pipeline being
@@ -77,6 +77,7 @@ void BM_PaperPipeline1280x720(benchmark::State& state) {
   TrackerStage* tracker = nullptr;
   OccupancyStage* occupancy = nullptr;
   DecisionStage* decision_stage = nullptr;
+  ZoneFilterStage* zone_filter = nullptr;  // optional: timed as part of the zones share
   std::string names[4];
   for (const auto& name : pipeline->stageNames()) {
     Stage* stage = pipeline->stage(name);
@@ -86,6 +87,16 @@ void BM_PaperPipeline1280x720(benchmark::State& state) {
       case StageKind::kTracker: tracker = static_cast<TrackerStage*>(stage), names[1] = name; break;
       case StageKind::kOccupancy: occupancy = static_cast<OccupancyStage*>(stage), names[2] = name; break;
       case StageKind::kDecision: decision_stage = static_cast<DecisionStage*>(stage), names[3] = name; break;
+      case StageKind::kZoneFilter:
+        if (zone_filter) {
+          state.SkipWithError("this benchmark chains at most one zone filter after the detector");
+          return;
+        }
+        zone_filter = static_cast<ZoneFilterStage*>(stage);
+        break;
+      case StageKind::kFrameFilter:
+        state.SkipWithError("this benchmark has no frame filter step");
+        return;
       case StageKind::kSink: break;
     }
   }
@@ -95,7 +106,7 @@ void BM_PaperPipeline1280x720(benchmark::State& state) {
   }
   Frame frame;
   GroundTruth truth;
-  ZoneList zones;
+  ZoneList zones, detected, vetoed;
   TrackList tracks;
   OccupancyResult occ;
   Decision decision;
@@ -119,7 +130,14 @@ void BM_PaperPipeline1280x720(benchmark::State& state) {
     std::string fault;
     const double t0 = threadCpuS();
     zones.clear();
-    const bool zones_ok = detector->detect(frame, zones).isOk();
+    bool zones_ok;
+    if (zone_filter) {
+      detected.clear();
+      vetoed.clear();
+      zones_ok = detector->detect(frame, detected).isOk() && zone_filter->filter(frame, detected, zones, vetoed).isOk();
+    } else {
+      zones_ok = detector->detect(frame, zones).isOk();
+    }
     const double t1 = threadCpuS();
     tracks.clear();
     const bool tracks_ok = tracker->track(frame, tracks).isOk();

@@ -40,6 +40,10 @@ class Pipeline {
   /// Run one frame through every stage in dependency order (sinks too, once openSinks was called). Returns
   /// endOfStream when the source is exhausted; a stage failure does not stop the frame.
   Status processFrame();
+  /// Run `frame` through every constructed stage as if the source had produced it; stages that were
+  /// not constructed (LoadOptions::construct_only) leave their streams invalid. `safeland detect`
+  /// uses it with frame filters, detectors and zone filters on one image. Sinks run only when open.
+  Status processGivenFrame(const Frame& frame);
   /// What the last processFrame produced. Valid until the next call.
   const FrameRecord& lastRecord() const;
   /// Find a stream of the last record by name ("stage.port"); null when absent or invalid.
@@ -58,6 +62,8 @@ class Pipeline {
   Stage* stage(const std::string& name) const;
   /// Name of the stream wired to `port` of `stage` (empty when not wired).
   std::string inputStream(const std::string& stage, const std::string& port) const;
+  /// Name of the stream `port` of `stage` produces (empty when it has no such output).
+  std::string outputStream(const std::string& stage, const std::string& port) const;
 
   const std::string& file() const;
   const PluginLoader& loader() const;

@@ -1,5 +1,8 @@
 # The paper's pipeline (Singh et al.): Canny PLZ detector, motion tracker, 4-quadrant occupancy grid and the
-# paper's ETA-gap rule (|T_x - T_d| > 20 s), flying the default dynamic scenario in closed loop.
+# paper's ETA-gap rule (|T_x - T_d| > 20 s), flying the default dynamic scenario in closed loop, with
+# safeland's terrain filter between the detector and the rest: edges cannot tell a lawn from a tree
+# crown or a pond, so zones near tree canopy, deep shadow or dark featureless ground are cut or vetoed
+# (plugins/terrain/README.md). configs/paper_as_published.yaml is the paper's method alone.
 #
 #   safeland run configs/paper.yaml
 #
@@ -15,16 +18,19 @@ stages:
   zones:
     plugin: safeland.detector.canny_plz
     inputs: {frame: camera.frame}
+  terrain:
+    plugin: safeland.filter.terrain
+    inputs: {frame: camera.frame, zones: zones.zones}
   tracks:
     plugin: safeland.tracker.motion
     inputs: {frame: camera.frame}
   below:
     plugin: safeland.occupancy.quadrant_grid
-    inputs: {frame: camera.frame, zones: zones.zones}
+    inputs: {frame: camera.frame, zones: terrain.zones}
   mission:
     plugin: safeland.decision.eta_gap
     params: {clearance_s: 20}
-    inputs: {frame: camera.frame, zones: zones.zones, tracks: tracks.tracks, occupancy: below.occupancy}
+    inputs: {frame: camera.frame, zones: terrain.zones, tracks: tracks.tracks, occupancy: below.occupancy}
   log:
     plugin: safeland.sink.jsonl
   video:

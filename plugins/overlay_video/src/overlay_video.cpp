@@ -311,7 +311,9 @@ class OverlayVideo final : public SinkStage {
       cv::circle(canvas_, c, r, colour, thick_ + 1, cv::LINE_AA);
       cv::drawMarker(canvas_, c, colour, cv::MARKER_CROSS, std::max(6, r / 6), thick_);
       if (!label) continue;
-      std::snprintf(text, sizeof text, "%.2f m  %.1f m2", z.diameter_m, z.area_m2);
+      // A zone filter's reason (why it cut or vetoed the zone) says more than the size.
+      if (z.reason.empty()) std::snprintf(text, sizeof text, "%.2f m  %.1f m2", z.diameter_m, z.area_m2);
+      else std::snprintf(text, sizeof text, "%.2f m  %s", z.diameter_m, z.reason.c_str());
       drawLabel(text, {c.x - r / 2, c.y - std::max(8, r / 8)}, colour, 0.8);
     }
   }

@@ -1,0 +1,153 @@
+// Terrain cues at a fixed ground resolution: vegetation with crown-scale contrast (tree canopy),
+// deep shadow, and dark featureless surfaces (water, shadow), cleaned of specks and turned into a
+// distance map that zones are checked against.
+#include "terrain_cues.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace safeland::terrain {
+
+const char* describe(Hazard hazard) {
+  switch (hazard) {
+    case Hazard::kNone: return "nothing";
+    case Hazard::kCanopy: return "tree canopy";
+    case Hazard::kDeepShadow: return "deep shadow";
+    case Hazard::kDarkFeatureless: return "dark featureless surface (water or shadow)";
+  }
+  return "nothing";
+}
+
+namespace {
+
+// Median of a CV_32FC1 map, from a 1024-bin histogram over [0, max_value].
+double median(const cv::Mat& values, double max_value) {
+  constexpr int kBins = 1024;
+  int counts[kBins] = {};
+  for (int r = 0; r < values.rows; ++r) {
+    const float* p = values.ptr<float>(r);
+    for (int c = 0; c < values.cols; ++c)
+      ++counts[std::clamp(static_cast<int>(p[c] / max_value * (kBins - 1)), 0, kBins - 1)];
+  }
+  const long long half = static_cast<long long>(values.total()) / 2;
+  long long seen = 0;
+  for (int b = 0; b < kBins; ++b)
+    if ((seen += counts[b]) > half) return (b + 0.5) * max_value / (kBins - 1);
+  return max_value;
+}
+
+// Mean and standard deviation over a square window of `side_px` (box filter of the values and their squares).
+void localStd(const cv::Mat& values, int side_px, cv::Mat& mean, cv::Mat& sq, cv::Mat& stddev) {
+  const cv::Size window(side_px, side_px);
+  cv::blur(values, mean, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
+  cv::multiply(values, values, sq);
+  cv::blur(sq, sq, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
+  cv::Mat mean_sq;
+  cv::multiply(mean, mean, mean_sq);
+  cv::subtract(sq, mean_sq, stddev);
+  cv::max(stddev, 0.0, stddev);
+  cv::sqrt(stddev, stddev);
+}
+
+int oddSide(double metres, double metres_per_px) { return std::max(3, static_cast<int>(std::lround(metres / metres_per_px)) | 1); }
+
+}  // namespace
+
+Bands guessBands(const cv::Mat& bgr) {
+  long long green = 0, red = 0, n = 0;
+  constexpr int kMargin = 8;  // grey levels a channel must lead by
+  for (int r = 0; r < bgr.rows; r += 4) {
+    const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(r);
+    for (int c = 0; c < bgr.cols; c += 4, ++n) {
+      const int b = p[c][0], g = p[c][1], rd = p[c][2];
+      green += g > rd + kMargin && g > b + kMargin;
+      red += rd > g + kMargin && rd > b + kMargin;
+    }
+  }
+  return n > 0 && green < 0.005 * n && red > 0.2 * n ? Bands::kNirRedGreen : Bands::kBgr;
+}
+
+void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const CueParams& params, CueMaps& maps) {
+  maps.bands = bands;
+  maps.scale = std::min(1.0, metres_per_px / params.working_resolution_m);
+  if (maps.scale < 1.0) {
+    const cv::Size size(std::max(1, static_cast<int>(std::lround(image.cols * maps.scale))),
+                        std::max(1, static_cast<int>(std::lround(image.rows * maps.scale))));
+    cv::resize(image, maps.small, size, 0, 0, cv::INTER_AREA);
+    maps.scale = static_cast<double>(size.width) / image.cols;
+  } else {
+    maps.small = image;
+  }
+  maps.metres_per_px = metres_per_px / maps.scale;
+  const double mpp = maps.metres_per_px;
+
+  cv::Mat channels[3];
+  maps.small.convertTo(maps.vegetation, CV_32FC3);
+  cv::split(maps.vegetation, channels);
+  // Luminance: the mean of the three bands (band order does not matter for brightness ratios).
+  maps.gray = (channels[0] + channels[1] + channels[2]) * (1.0 / 3.0);
+  // Vegetation index: excess green (2g - r - b) / (r + g + b) for true colour; NDVI (nir - red) /
+  // (nir + red) for near-infrared false colour.
+  if (bands == Bands::kBgr) maps.vegetation = (2 * channels[1] - channels[2] - channels[0]) / (channels[0] + channels[1] + channels[2] + 1.0);
+  else maps.vegetation = (channels[2] - channels[1]) / (channels[2] + channels[1] + 1.0);
+  const int side1 = oddSide(1.0, mpp), side3 = oddSide(3.0, mpp);
+  cv::blur(maps.vegetation, maps.vegetation, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
+  localStd(maps.gray, side1, maps.mean1, maps.sq1, maps.texture1);
+  cv::Mat crown;  // contrast of the 1 m mean over 3 m: crowns and the gaps between them
+  localStd(maps.mean1, side3, maps.mean3, maps.sq3, crown);
+
+  maps.median_luminance = std::max(1.0, median(maps.mean1, 256.0));
+  maps.median_texture = std::max(0.5, median(maps.texture1, 128.0));
+  const float canopy_contrast = static_cast<float>(params.canopy_texture_min);
+  const float deep_shadow = static_cast<float>(params.deep_shadow_ratio * maps.median_luminance);
+  const float dark = static_cast<float>(params.dark_ratio * maps.median_luminance);
+  const float featureless = static_cast<float>(params.featureless_ratio * maps.median_texture);
+  const float vegetation_min = static_cast<float>(params.vegetation_min);
+
+  maps.hazard.create(maps.gray.size(), CV_8UC1);
+  for (int r = 0; r < maps.gray.rows; ++r) {
+    const float* veg = maps.vegetation.ptr<float>(r);
+    const float* lum = maps.mean1.ptr<float>(r);
+    const float* tex = maps.texture1.ptr<float>(r);
+    const float* crn = crown.ptr<float>(r);
+    const float* lum3 = maps.mean3.ptr<float>(r);
+    std::uint8_t* out = maps.hazard.ptr<std::uint8_t>(r);
+    for (int c = 0; c < maps.gray.cols; ++c) {
+      Hazard h = Hazard::kNone;
+      // Crown-scale contrast relative to the local brightness: sunlit crowns beside their own shade.
+      if (veg[c] > vegetation_min && crn[c] > canopy_contrast * std::max(lum3[c], 8.0f)) h = Hazard::kCanopy;
+      else if (lum[c] < deep_shadow) h = Hazard::kDeepShadow;
+      else if (lum[c] < dark && tex[c] < featureless) h = Hazard::kDarkFeatureless;
+      out[c] = static_cast<std::uint8_t>(h);
+    }
+  }
+  // Drop specks narrower than min_region_m: a single dark pixel is no pond.
+  const int open_side = oddSide(params.min_region_m, mpp);
+  cv::Mat any_hazard = maps.hazard > 0;
+  cv::morphologyEx(any_hazard, any_hazard, cv::MORPH_OPEN,
+                   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(open_side, open_side)));
+  maps.hazard.setTo(0, any_hazard == 0);
+  cv::bitwise_not(any_hazard, maps.free_mask);
+  cv::distanceTransform(maps.free_mask, maps.hazard_distance_m, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  maps.hazard_distance_m *= mpp;
+}
+
+Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px) {
+  const int r = static_cast<int>(std::ceil(radius_px));
+  const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
+  Hazard best = Hazard::kNone;
+  double best_d2 = 1e300;
+  for (int y = std::max(0, v0 - r); y <= std::min(maps.hazard.rows - 1, v0 + r); ++y) {
+    const std::uint8_t* row = maps.hazard.ptr<std::uint8_t>(y);
+    for (int x = std::max(0, u0 - r); x <= std::min(maps.hazard.cols - 1, u0 + r); ++x) {
+      if (!row[x]) continue;
+      const double d2 = (x - u) * (x - u) + (y - v) * (y - v);
+      if (d2 < best_d2) best_d2 = d2, best = static_cast<Hazard>(row[x]);
+    }
+  }
+  return best;
+}
+
+}  // namespace safeland::terrain

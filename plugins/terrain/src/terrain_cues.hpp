@@ -1,0 +1,52 @@
+#pragma once
+// What lies on the ground, per pixel, from colour and texture at a fixed ground resolution: the cues
+// of safeland.filter.terrain (README.md gives each rule, its physics and its parameters).
+#include <cstdint>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace safeland::terrain {
+
+/// Band order of a 3-channel image as OpenCV holds it (channel 0, 1, 2).
+enum class Bands { kBgr, kNirRedGreen };  ///< kNirRedGreen: channel 2 = near-infrared, 1 = red, 0 = green (ISPRS false colour)
+
+/// Hazard classes, in the order they are tested (the first that holds names the pixel).
+enum class Hazard : std::uint8_t { kNone = 0, kCanopy = 1, kDeepShadow = 2, kDarkFeatureless = 3 };
+const char* describe(Hazard hazard);  ///< "tree canopy", "deep shadow", "dark featureless (water or shadow)"
+
+struct CueParams {
+  double working_resolution_m = 0.25;  ///< analysis ground resolution (never finer than the image)
+  double vegetation_min = 0.06;        ///< vegetation index above which a pixel is vegetation
+  double canopy_texture_min = 0.10;    ///< crown-scale contrast: std of the 1 m mean over 3 m / its 3 m mean
+  double deep_shadow_ratio = 0.45;     ///< luminance below this share of the scene median: deep shadow
+  double dark_ratio = 0.80;            ///< dark-featureless: luminance below this share of the scene median ...
+  double featureless_ratio = 0.55;     ///< ... and 1 m texture below this share of the scene's median texture
+  double min_region_m = 1.0;           ///< hazard specks narrower than this are dropped (morphological opening)
+};
+
+/// Scene statistics and per-pixel maps at the working resolution. Buffers are reused across frames.
+struct CueMaps {
+  double metres_per_px = 0.0;  ///< of the working image
+  double scale = 1.0;          ///< working / input pixels
+  Bands bands = Bands::kBgr;
+  double median_luminance = 0.0;
+  double median_texture = 0.0;
+  cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel
+  cv::Mat hazard_distance_m; ///< CV_32FC1, distance to the nearest hazard pixel (metres; large where none)
+  // work buffers
+  cv::Mat small, gray, mean1, sq1, texture1, mean3, sq3, vegetation, free_mask;
+};
+
+/// Bands of an image whose order is not given: near-infrared false colour shows vegetation in
+/// magenta-red and almost nothing green-dominant; a true-colour scene of natural ground has green.
+/// kNirRedGreen when fewer than 0.5 % of the pixels are green-dominant and more than 20 % red-dominant.
+Bands guessBands(const cv::Mat& bgr);
+
+/// Fill `maps` for an 8-bit 3-channel image seen at `metres_per_px` (input image).
+void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const CueParams& params, CueMaps& maps);
+
+/// The hazard nearest to working pixel (u, v) within `radius_px` (kNone when there is none).
+Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px);
+
+}  // namespace safeland::terrain

@@ -1,0 +1,121 @@
+// safeland.filter.terrain: a zone filter that looks at what lies under each zone (tree canopy,
+// deep shadow, water-like dark featureless ground) and shrinks or vetoes it; it never raises one.
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include <safeland/plugin.hpp>
+
+#include "terrain_cues.hpp"
+
+namespace {
+
+using namespace safeland;
+using terrain::Bands;
+using terrain::Hazard;
+
+constexpr double kPi = 3.14159265358979323846;
+
+class TerrainFilter final : public ZoneFilterStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        kKind, "safeland.filter.terrain",
+        "what lies under each zone, from colour and texture at a fixed ground resolution: shrinks or vetoes zones "
+        "near tree canopy, deep shadow or dark featureless ground (water)",
+        {
+            ParamSpec::text("bands", "auto", "band order of the image: bgr (true colour), nrg (near-infrared, red, green "
+                                             "as OpenCV's channels 2, 1, 0), auto (guessed per frame)")
+                .oneOf({"auto", "bgr", "nrg"}),
+            ParamSpec::real("working_resolution_m", 0.25, "m/px", "ground resolution the cues are computed at (never finer than the image)")
+                .range(0.01, 10),
+            ParamSpec::real("clearance_m", 1.0, "m", "a zone keeps this far from any hazard: its radius is cut to the distance from its centre to the nearest hazard minus this")
+                .range(0, 100),
+            ParamSpec::real("min_area_m2", 3.0, "m^2", "a zone cut below this area is vetoed").range(0, 1e6),
+            ParamSpec::real("vegetation_min", 0.06, "", "vegetation index (excess green for bgr, NDVI for nrg) above which ground is vegetation")
+                .range(-1, 2),
+            ParamSpec::real("canopy_contrast_min", 0.10, "of median luminance",
+                            "vegetation whose 1 m mean varies by more than this over 3 m (crowns and the gaps between them) is tree canopy")
+                .range(0, 10),
+            ParamSpec::real("deep_shadow_ratio", 0.45, "of median luminance", "ground darker than this is deep shadow (cast by something tall, and too dark to see into)")
+                .range(0, 1),
+            ParamSpec::real("dark_ratio", 0.80, "of median luminance", "dark featureless ground: darker than this ...").range(0, 2),
+            ParamSpec::real("featureless_ratio", 0.55, "of median 1 m texture", "... and smoother than this (water, or shadow)").range(0, 10),
+            ParamSpec::real("min_region_m", 1.0, "m", "hazard regions narrower than this are ignored (morphological opening)").range(0, 100),
+        });
+  }
+
+  Status configure(const Params& p) override {
+    const std::string& bands = p.getString("bands");
+    bands_auto_ = bands == "auto";
+    bands_ = bands == "nrg" ? Bands::kNirRedGreen : Bands::kBgr;
+    cues_.working_resolution_m = p.getDouble("working_resolution_m");
+    clearance_m_ = p.getDouble("clearance_m");
+    min_area_m2_ = p.getDouble("min_area_m2");
+    cues_.vegetation_min = p.getDouble("vegetation_min");
+    cues_.canopy_texture_min = p.getDouble("canopy_contrast_min");
+    cues_.deep_shadow_ratio = p.getDouble("deep_shadow_ratio");
+    cues_.dark_ratio = p.getDouble("dark_ratio");
+    cues_.featureless_ratio = p.getDouble("featureless_ratio");
+    cues_.min_region_m = p.getDouble("min_region_m");
+    return Status::ok();
+  }
+
+  Status filter(const Frame& frame, const ZoneList& in, ZoneList& kept, ZoneList& vetoed) override {
+    if (frame.image_bgr.empty()) return Status::invalidInput("terrain: frame has no image");
+    if (frame.image_bgr.type() != CV_8UC3) return Status::invalidInput("terrain: image must be CV_8UC3");
+    if (!frame.intrinsics.isValid()) return Status::invalidInput("terrain: invalid camera intrinsics");
+    const std::string mismatch = intrinsicsSizeMismatch(frame.intrinsics, frame.image_bgr.cols, frame.image_bgr.rows, "image");
+    if (!mismatch.empty()) return Status::invalidInput("terrain: " + mismatch);
+    const double height_m = frame.altitudeM();
+    if (!std::isfinite(height_m) || height_m <= 0.0)
+      return Status::invalidInput(fmt::format("terrain: no valid altitude (range finder or vehicle state), got {}", height_m));
+    if (in.empty()) return Status::ok();
+
+    const double input_mpp = height_m / frame.intrinsics.fx_px;
+    const Bands bands = bands_auto_ ? terrain::guessBands(frame.image_bgr) : bands_;
+    terrain::computeCues(frame.image_bgr, input_mpp, bands, cues_, maps_);
+    for (LandingZone zone : in) {
+      // Zone centre in working pixels (pixel centres map as (u + 0.5) * s - 0.5).
+      const double u = (zone.center_px.x + 0.5) * maps_.scale - 0.5, v = (zone.center_px.y + 0.5) * maps_.scale - 0.5;
+      const int ui = std::clamp(static_cast<int>(std::lround(u)), 0, maps_.hazard.cols - 1);
+      const int vi = std::clamp(static_cast<int>(std::lround(v)), 0, maps_.hazard.rows - 1);
+      const double hazard_m = maps_.hazard_distance_m.at<float>(vi, ui);
+      const double radius_m = zone.radius_px * input_mpp;
+      const double allowed_m = hazard_m - clearance_m_;
+      if (allowed_m >= radius_m) {
+        kept.push_back(zone);
+        continue;
+      }
+      const Hazard what = terrain::nearestHazard(maps_, u, v, (hazard_m + 1.0) / maps_.metres_per_px + 1.0);
+      const double area_m2 = allowed_m > 0.0 ? kPi * allowed_m * allowed_m : 0.0;
+      if (area_m2 < min_area_m2_) {
+        zone.reason = fmt::format("terrain: {} {:.1f} m from the centre", terrain::describe(what), hazard_m);
+        vetoed.push_back(zone);
+        continue;
+      }
+      zone.score *= area_m2 / std::max(zone.area_m2, 1e-12);  // lower only (area_m2 < the zone's)
+      zone.radius_px = allowed_m / input_mpp;
+      zone.diameter_m = 2.0 * allowed_m;
+      zone.area_m2 = area_m2;
+      zone.reason = fmt::format("terrain: radius cut to {:.1f} m by {} {:.1f} m from the centre", allowed_m,
+                                terrain::describe(what), hazard_m);
+      kept.push_back(zone);
+    }
+    std::stable_sort(kept.begin(), kept.end(), [](const LandingZone& a, const LandingZone& b) { return a.score > b.score; });
+    return Status::ok();
+  }
+
+ private:
+  terrain::CueParams cues_;
+  terrain::CueMaps maps_;
+  bool bands_auto_ = true;
+  Bands bands_ = Bands::kBgr;
+  double clearance_m_ = 1.0;
+  double min_area_m2_ = 3.0;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(TerrainFilter)

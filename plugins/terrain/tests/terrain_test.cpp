@@ -1,0 +1,236 @@
+// safeland.filter.terrain: the cues on synthetic ground with exact geometry, the band guess, the
+// zone rules (keep, cut, veto with a reason), and what it removes on real labelled images.
+#include <cmath>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/testing/stage_harness.hpp>
+
+#include "terrain_cues.hpp"
+
+namespace {
+
+using namespace safeland;
+using ::testing::HasSubstr;
+
+constexpr double kHeightM = 40.0;
+constexpr double kFxPx = 800.0;  // 0.05 m/px
+constexpr double kMpp = kHeightM / kFxPx;
+constexpr int kW = 960, kH = 720;
+
+/// Mown lawn: green with fine grain (true colour).
+cv::Mat lawn() {
+  cv::Mat image(kH, kW, CV_8UC3);
+  cv::RNG rng(7);
+  cv::Mat noise(kH, kW, CV_32FC1);
+  rng.fill(noise, cv::RNG::NORMAL, 0, 8);
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      const float n = noise.at<float>(r, c);
+      image.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(60 + n), cv::saturate_cast<uchar>(140 + n),
+                                            cv::saturate_cast<uchar>(90 + n));
+    }
+  return image;
+}
+
+cv::Point px(double x_m, double y_m) { return {static_cast<int>(std::lround(x_m / kMpp)), static_cast<int>(std::lround(y_m / kMpp))}; }
+
+/// A grove: crowns 4 m across, each a sunlit half and a shaded half, 4.5 m apart, over `rows` x `cols`.
+void grove(cv::Mat& image, double x0_m, double y0_m, int rows, int cols) {
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j) {
+      const cv::Point c = px(x0_m + 4.5 * j, y0_m + 4.5 * i);
+      const int r = static_cast<int>(2.0 / kMpp);
+      cv::circle(image, c, r, cv::Scalar(20, 70, 30), cv::FILLED);  // shade
+      cv::circle(image, c - cv::Point(r / 3, r / 3), r * 2 / 3, cv::Scalar(50, 150, 70), cv::FILLED);  // sunlit top
+    }
+}
+
+Frame frameOf(const cv::Mat& image) {
+  Frame frame;
+  frame.image_bgr = image;
+  frame.intrinsics = makeIntrinsics(image.cols, image.rows, kFxPx);
+  frame.rangefinder_altitude_m = kHeightM;
+  frame.vehicle.valid = true;
+  frame.vehicle.position_m = {0, 0, kHeightM};
+  return frame;
+}
+
+LandingZone zoneAt(double x_m, double y_m, double radius_m, int id) {
+  LandingZone z;
+  z.id = id;
+  z.center_px = {x_m / kMpp, y_m / kMpp};
+  z.radius_px = radius_m / kMpp;
+  z.diameter_m = 2 * radius_m;
+  z.area_m2 = M_PI * radius_m * radius_m;
+  z.score = z.area_m2;
+  return z;
+}
+
+struct Filtered {
+  Status status;
+  ZoneList kept, vetoed;
+};
+
+Filtered runFilter(const Frame& frame, const ZoneList& zones, const std::map<std::string, ParamValue>& params = {}) {
+  auto filter = safeland::testing::StageHarness::create<ZoneFilterStage>("safeland.filter.terrain", params);
+  Filtered out;
+  out.status = filter->filter(frame, zones, out.kept, out.vetoed);
+  return out;
+}
+
+const LandingZone* byId(const ZoneList& zones, int id) {
+  for (const auto& z : zones)
+    if (z.id == id) return &z;
+  return nullptr;
+}
+
+}  // namespace
+
+TEST(TerrainCues, GroveIsCanopyAndOpenLawnIsNot) {
+  cv::Mat image = lawn();
+  grove(image, 6, 6, 3, 3);  // crowns centred 6..15 m, 4 m across: the grove spans 4..17 m
+  terrain::CueMaps maps;
+  terrain::computeCues(image, kMpp, terrain::Bands::kBgr, terrain::CueParams{}, maps);
+  EXPECT_DOUBLE_EQ(maps.metres_per_px, 0.25);
+  const auto hazardAt = [&](double x_m, double y_m) {
+    return static_cast<terrain::Hazard>(maps.hazard.at<std::uint8_t>(static_cast<int>(y_m / 0.25), static_cast<int>(x_m / 0.25)));
+  };
+  EXPECT_EQ(hazardAt(10.5, 10.5), terrain::Hazard::kCanopy);
+  EXPECT_EQ(hazardAt(35, 25), terrain::Hazard::kNone);
+  // Open lawn: no hazard anywhere farther than 3 m from the grove.
+  cv::Mat far = cv::Mat::ones(maps.hazard.size(), CV_8UC1);
+  cv::rectangle(far, cv::Rect(0, 0, static_cast<int>(20 / 0.25), static_cast<int>(20 / 0.25)), 0, cv::FILLED);
+  EXPECT_EQ(cv::countNonZero(maps.hazard & far), 0);
+}
+
+TEST(TerrainCues, BandOrderIsGuessedFromTheColours) {
+  const cv::Mat true_colour = lawn();
+  EXPECT_EQ(terrain::guessBands(true_colour), terrain::Bands::kBgr);
+  // The same lawn in near-infrared false colour: high NIR shows red, the green band shows blue.
+  cv::Mat false_colour(true_colour.size(), CV_8UC3, cv::Scalar(110, 70, 200));
+  EXPECT_EQ(terrain::guessBands(false_colour), terrain::Bands::kNirRedGreen);
+}
+
+TEST(TerrainFilter, VetoesAZoneOnCanopyKeepsOneOnLawnAndCutsOneThatReachesTheTrees) {
+  cv::Mat image = lawn();
+  grove(image, 6, 6, 3, 3);
+  const ZoneList zones = {zoneAt(10.5, 10.5, 3.0, 1),   // on the crowns
+                          zoneAt(35, 25, 4.0, 2),       // open lawn, 17 m from the grove
+                          zoneAt(22, 10.5, 6.0, 3)};    // its rim reaches into the grove (which ends at 17 m)
+  const Filtered out = runFilter(frameOf(image), zones);
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  ASSERT_TRUE(byId(out.vetoed, 1));
+  EXPECT_THAT(byId(out.vetoed, 1)->reason, HasSubstr("tree canopy"));
+  ASSERT_TRUE(byId(out.kept, 2));
+  EXPECT_DOUBLE_EQ(byId(out.kept, 2)->radius_px, zones[1].radius_px);
+  EXPECT_TRUE(byId(out.kept, 2)->reason.empty());
+  const LandingZone* cut = byId(out.kept, 3);
+  ASSERT_TRUE(cut);
+  EXPECT_THAT(cut->reason, HasSubstr("radius cut"));
+  // The crowns end at 17 m; the canopy mask reaches up to half its 3 m contrast window (1.5 m)
+  // beyond them, and the zone keeps 1 m of clearance: radius between 22 - 18.5 - 1 = 2.5 m and
+  // 22 - 17 - 1 = 4 m.
+  EXPECT_GE(cut->diameter_m / 2, 2.5);
+  EXPECT_LE(cut->diameter_m / 2, 4.0);
+  EXPECT_LT(cut->score, zones[2].score);
+  EXPECT_NEAR(cut->area_m2, M_PI * cut->diameter_m * cut->diameter_m / 4, 1e-9);
+}
+
+TEST(TerrainFilter, VetoesADarkFeaturelessPond) {
+  cv::Mat image = lawn();
+  cv::circle(image, px(30, 18), static_cast<int>(5 / kMpp), cv::Scalar(70, 75, 55), cv::FILLED);  // still water, darker than the lawn
+  const Filtered out = runFilter(frameOf(image), {zoneAt(30, 18, 3.0, 1), zoneAt(8, 8, 3.0, 2)});
+  ASSERT_TRUE(out.status.isOk());
+  ASSERT_EQ(out.vetoed.size(), 1u);
+  EXPECT_EQ(out.vetoed[0].id, 1);
+  EXPECT_THAT(out.vetoed[0].reason, HasSubstr("dark featureless"));
+  ASSERT_EQ(out.kept.size(), 1u);
+}
+
+TEST(TerrainFilter, RejectsFramesItCannotMeasure) {
+  Frame no_altitude = frameOf(lawn());
+  no_altitude.rangefinder_altitude_m.reset();
+  no_altitude.vehicle.valid = false;
+  EXPECT_THAT(runFilter(no_altitude, {zoneAt(10, 10, 2, 1)}).status.message(), HasSubstr("no valid altitude"));
+  Frame grey = frameOf(lawn());
+  cv::cvtColor(grey.image_bgr, grey.image_bgr, cv::COLOR_BGR2GRAY);
+  EXPECT_THAT(runFilter(grey, {zoneAt(10, 10, 2, 1)}).status.message(), HasSubstr("CV_8UC3"));
+}
+
+// ---- real labelled images -------------------------------------------------------------------
+
+namespace {
+
+struct LabelledImage {
+  std::string image, labels;
+  double metres_per_px;
+  std::vector<int> hazard_ids;  ///< classes a zone must not cover (tree, forest, water)
+};
+
+/// Zones canny_plz (defaults) finds on `im`, and for each whether more than 2 % of its disc is a hazard class.
+struct Scored {
+  ZoneList zones;
+  std::vector<bool> on_hazard;
+};
+
+Scored scoreZones(const ZoneList& zones, const cv::Mat& labels, const std::vector<int>& hazard_ids) {
+  Scored out;
+  out.zones = zones;
+  for (const auto& z : zones) {
+    cv::Mat disc = cv::Mat::zeros(labels.size(), CV_8UC1);
+    cv::circle(disc, cv::Point(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y))),
+               std::max(1, static_cast<int>(std::lround(z.radius_px))), 255, cv::FILLED);
+    int hazard = 0;
+    for (int id : hazard_ids) hazard += cv::countNonZero(disc & (labels == id));
+    out.on_hazard.push_back(hazard > 0.02 * std::max(1, cv::countNonZero(disc)));
+  }
+  return out;
+}
+
+}  // namespace
+
+// What the filter removes on real nadir images whose labels mark trees, forest and water (ISPRS
+// Vaihingen in false colour, DGM Vaihingen in false colour, three LoveDA tiles in true colour).
+// Measured when the filter was written (plugins/terrain/README.md): 70 -> 14 zones on those classes
+// (80 % removed), 190 -> 102 others kept (54 %). The bounds leave a margin for other OpenCV builds:
+// at least 75 % removed, at least 40 % of the others kept.
+TEST(TerrainFilterReal, RemovesMostZonesOnTreesAndWaterAndKeepsOthers) {
+  SAFELAND_REQUIRE_DATA("aerial_labelled/loveda/0_image.png");
+  const std::string dir = safeland::testing::dataDir() + "/aerial_labelled/";
+  const std::vector<LabelledImage> images = {
+      {"isprs_vaihingen/area1_crop_image.png", "isprs_vaihingen/area1_crop_labels.png", 0.09, {4}},
+      {"dgm_vaihingen_rural/001_img.jpg", "dgm_vaihingen_rural/001_gt.bmp", 0.09, {4}},
+      {"loveda/0_image.png", "loveda/0_labels.png", 0.3, {4, 6}},
+      {"loveda/1_image.png", "loveda/1_labels.png", 0.3, {4, 6}},
+      {"loveda/2_image.png", "loveda/2_labels.png", 0.3, {4, 6}}};
+  auto detector = safeland::testing::StageHarness::create<DetectorStage>("safeland.detector.canny_plz");
+  int hazard_before = 0, hazard_after = 0, other_before = 0, other_after = 0;
+  for (const auto& li : images) {
+    cv::Mat image = cv::imread(dir + li.image, cv::IMREAD_COLOR);
+    cv::Mat labels = cv::imread(dir + li.labels, cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(image.empty() || labels.empty()) << li.image;
+    Frame frame = frameOf(image);
+    frame.intrinsics = makeIntrinsics(image.cols, image.rows, 1000.0);
+    frame.rangefinder_altitude_m = li.metres_per_px * 1000.0;
+    ZoneList zones;
+    ASSERT_TRUE(detector->detect(frame, zones).isOk());
+    const Filtered out = runFilter(frame, zones);
+    ASSERT_TRUE(out.status.isOk()) << out.status.message();
+    const Scored before = scoreZones(zones, labels, li.hazard_ids), after = scoreZones(out.kept, labels, li.hazard_ids);
+    for (bool h : before.on_hazard) (h ? hazard_before : other_before) += 1;
+    for (bool h : after.on_hazard) (h ? hazard_after : other_after) += 1;
+    for (const auto& v : out.vetoed) EXPECT_FALSE(v.reason.empty());
+  }
+  RecordProperty("zones_on_hazard", std::to_string(hazard_before) + " -> " + std::to_string(hazard_after));
+  RecordProperty("other_zones", std::to_string(other_before) + " -> " + std::to_string(other_after));
+  std::cout << "zones on tree/forest/water: " << hazard_before << " -> " << hazard_after << "; other zones: " << other_before
+            << " -> " << other_after << "\n";
+  ASSERT_GT(hazard_before, 20) << "the images no longer give the detector's failure this test is about";
+  EXPECT_LE(hazard_after, 0.25 * hazard_before);
+  EXPECT_GE(other_after, 0.4 * other_before);
+}

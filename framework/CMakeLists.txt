@@ -8,7 +8,8 @@ add_library(safeland_framework SHARED
   src/pipeline_config.cpp
   src/pipeline.cpp
   src/runner.cpp
-  src/json.cpp)
+  src/json.cpp
+  src/input_checks.cpp)
 add_library(safeland::framework ALIAS safeland_framework)
 target_include_directories(safeland_framework PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

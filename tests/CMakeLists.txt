@@ -13,6 +13,7 @@ add_executable(framework_test
   config_validation_test.cpp
   plugin_loader_test.cpp
   runner_test.cpp
+  input_checks_test.cpp
   cli_test.cpp)
 target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs GTest::gmock GTest::gtest_main)
 add_dependencies(framework_test safeland safeland_plugin_test_stages safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)

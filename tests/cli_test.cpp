@@ -32,6 +32,13 @@ Result runCli(const std::string& args) {
   return result;
 }
 
+/// A 60x40 image with texture (a constant one is an input fault).
+cv::Mat texturedImage() {
+  cv::Mat image(40, 60, CV_8UC3);
+  cv::RNG(5).fill(image, cv::RNG::UNIFORM, 40, 200);
+  return image;
+}
+
 std::string writeFile(const std::string& name, const std::string& text) {
   const std::string path = ::testing::TempDir() + "/" + name;
   std::ofstream(path) << text;
@@ -125,9 +132,23 @@ TEST(Cli, PluginsJsonListsKindsPortsAndParameters) {
   EXPECT_TRUE(found);
 }
 
+TEST(Cli, DetectRefusesABlackImageAsAnInputFault) {
+  const std::string image = ::testing::TempDir() + "/detect_black.png";
+  ASSERT_TRUE(cv::imwrite(image, cv::Mat(40, 60, CV_8UC3, cv::Scalar::all(0))));
+  const std::string yaml = writeFile("detect_black.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter}
+  a: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+)");
+  const Result r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --json");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("image black (100.0 % of pixels at 5 or less)"));
+  EXPECT_EQ(r.output.find("\"detector\""), std::string::npos) << "a zone was reported on a black image";
+}
+
 TEST(Cli, DetectRunsOnlyTheDetectorsOnOneImageAndPrintsJson) {
   const std::string image = ::testing::TempDir() + "/detect_input.png";
-  ASSERT_TRUE(cv::imwrite(image, cv::Mat(40, 60, CV_8UC3, cv::Scalar(0, 128, 0))));
+  ASSERT_TRUE(cv::imwrite(image, texturedImage()));
   // fail_at: 0 would make the source fail on its first frame: detect must not read frames at all.
   const std::string yaml = writeFile("detect.yaml", R"(schema_version: 1
 stages:
@@ -147,7 +168,7 @@ stages:
 
 TEST(Cli, DetectRunsFrameAndZoneFiltersAndListsOnlyTheFinalZones) {
   const std::string image = ::testing::TempDir() + "/detect_filter_input.png";
-  ASSERT_TRUE(cv::imwrite(image, cv::Mat(40, 60, CV_8UC3, cv::Scalar(0, 128, 0))));
+  ASSERT_TRUE(cv::imwrite(image, texturedImage()));
   const std::string yaml = writeFile("detect_filters.yaml", R"(schema_version: 1
 stages:
   camera: {plugin: safeland.source.test_counter, params: {fail_at: 0}}

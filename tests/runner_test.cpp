@@ -216,3 +216,25 @@ stages:
   EXPECT_EQ(decision->state, MissionState::kHold);
   EXPECT_THAT(decision->reason, HasSubstr("veto.zones"));
 }
+
+TEST(Runner, BlackOrNanDepthFramesAreInputFaultsTheDecisionHoldsAndTheRunGoesOn) {
+  for (const std::string& override : {std::string("camera.pattern=black"), std::string("camera.pattern=white"),
+                                      std::string("camera.nan_depth=true")}) {
+    auto pipeline = load({override, "camera.frames=12"});
+    ASSERT_TRUE(pipeline);
+    RunOptions options;
+    options.output_dir = testing::TempDir() + "/runner_fault";
+    std::vector<Decision> decisions;
+    int frames_valid = 0;
+    options.on_frame = [&](const FrameRecord&) {
+      decisions.push_back(decisionOf(*pipeline));
+      frames_valid += pipeline->stream<Frame>("camera.frame") != nullptr;
+    };
+    const RunSummary summary = runPipeline(*pipeline, options);
+    EXPECT_EQ(summary.frames, 12) << override << ": a faulty frame is no reason to end the run: " << summary.stop_reason;
+    EXPECT_EQ(frames_valid, 0) << override;
+    ASSERT_EQ(decisions.size(), 12u);
+    for (const Decision& d : decisions) { EXPECT_EQ(d.state, MissionState::kHold) << override << ": " << d.reason; }
+    EXPECT_THAT(decisions.back().reason, HasSubstr("input fault in frame 11 from 'camera'")) << override;
+  }
+}

@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "pipeline_graph.hpp"
+#include "safeland/input_checks.hpp"
 
 namespace safeland {
 
@@ -111,6 +112,7 @@ struct Pipeline::Impl {
   Status runNode(Node& node, StageTiming& timing);
   Status callStage(Node& node, std::string& input_fault);
   void failSafeDecision(Node& node, const std::string& why);
+  void rejectFaultyFrame(const Node& source, StageTiming& timing);
 };
 
 Pipeline::Pipeline(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -170,6 +172,18 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
   return std::unique_ptr<Pipeline>(new Pipeline(std::move(impl)));
 }
 
+// A frame no stage should look at (input_checks.hpp) is an input fault: every stage that reads it is
+// skipped and the decision holds with the reason. A run goes on through such frames (a lens cap can
+// come off again); ground truth stays valid for evaluation.
+void Pipeline::Impl::rejectFaultyFrame(const Node& source, StageTiming& timing) {
+  Slot& frame = slots[source.outputs[0]];
+  const std::string fault = inputFault(std::get<Frame>(frame.value));
+  if (fault.empty()) return;
+  frame.valid = false;
+  frame.error = fmt::format("input fault in frame {} from '{}': {}", std::get<Frame>(frame.value).sequence, source.name, fault);
+  timing.status = Status::invalidInput(frame.error);
+}
+
 void Pipeline::Impl::failSafeDecision(Node& node, const std::string& why) {
   Slot& out = slots[node.outputs[0]];
   Decision decision;
@@ -213,8 +227,8 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
       inputs.input_fault = input_fault;
       Decision& decision = std::get<Decision>(out(0));
       const Status status = static_cast<DecisionStage&>(*node.stage).decide(inputs, decision);
-      // Never land on missing or invalid input, whatever the plugin said.
-      if (status.isOk() && !input_fault.empty() && isLandingState(decision.state) && decision.state != MissionState::kLanded) {
+      // Never descend or report a landing on missing or invalid input, whatever the plugin said.
+      if (status.isOk() && !input_fault.empty() && isLandingState(decision.state)) {
         decision.state = MissionState::kHold;
         decision.setpoint = Setpoint{};
         decision.reason = "hold (runner override): " + input_fault;
@@ -298,6 +312,7 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
       slots[node.outputs[1]].error = "no source ran: the frame was given";
       record.sequence = given->sequence;
       record.time_s = given->time_s;
+      rejectFaultyFrame(node, timing);
       continue;
     }
     if (!node.stage) {  // a partial load (processGivenFrame): what this stage makes stays invalid
@@ -327,6 +342,7 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
         const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
         record.sequence = frame.sequence;
         record.time_s = frame.time_s;
+        rejectFaultyFrame(node, timing);
       }
     }
   }

@@ -1,5 +1,8 @@
 // Stages used only by the framework's own tests (built into tests/plugins, not installed).
+#include <limits>
 #include <stdexcept>
+
+#include <opencv2/core.hpp>
 
 #include <safeland/camera_model.hpp>
 #include <safeland/plugin.hpp>
@@ -15,13 +18,18 @@ class CounterSource final : public SourceStage {
     return StageDescriptor::forKind(StageKind::kSource, "safeland.source.test_counter", "test frames",
                                     {ParamSpec::integer("frames", 5, "frames", "how many frames").range(0, 2000000000),
                                      ParamSpec::integer("fail_at", -1, "frames", "frame index that fails"),
-                                     ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500)});
+                                     ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500),
+                                     ParamSpec::text("pattern", "textured", "image content").oneOf({"textured", "black", "white"}),
+                                     ParamSpec::boolean("nan_depth", false, "attach a depth image with no usable pixel")});
   }
   Status configure(const Params& p) override {
     frames_ = p.getInt("frames");
     fail_at_ = p.getInt("fail_at");
     altitude_m_ = p.getDouble("altitude_m");
-    image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(0));
+    const std::string& pattern = p.getString("pattern");
+    image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(pattern == "white" ? 255 : 0));
+    if (pattern == "textured") cv::RNG(3).fill(image_, cv::RNG::UNIFORM, 40, 200);
+    if (p.getBool("nan_depth")) depth_ = cv::Mat(8, 8, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
     return Status::ok();
   }
   void reset() override { next_ = 0; }
@@ -32,6 +40,7 @@ class CounterSource final : public SourceStage {
     frame.sequence = index;
     frame.time_s = 0.1 * index;
     frame.image_bgr = image_;
+    frame.depth_m = depth_;
     frame.intrinsics = makeIntrinsics(8, 8, 10.0);
     frame.rangefinder_altitude_m = altitude_m_;
     return Status::ok();
@@ -41,7 +50,7 @@ class CounterSource final : public SourceStage {
  private:
   long long frames_ = 0, fail_at_ = -1, next_ = 0;
   double altitude_m_ = 10.0;
-  cv::Mat image_;
+  cv::Mat image_, depth_;
   std::string last_feedback_;
 };
 

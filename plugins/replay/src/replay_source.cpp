@@ -12,6 +12,7 @@
 #include <opencv2/videoio.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/input_checks.hpp>
 #include <safeland/plugin.hpp>
 
 namespace {
@@ -119,7 +120,13 @@ class ReplaySource final : public SourceStage {
     if (!images_.empty()) {
       if (target >= static_cast<long long>(images_.size())) return Status::endOfStream();
       name = images_[target];
-      image = cv::imread(name, cv::IMREAD_COLOR);
+      std::ifstream file(name, std::ios::binary);
+      bytes_.assign(std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>());
+      if (!file && !file.eof()) return Status::invalidInput(fmt::format("{}: cannot read image", name));
+      // A truncated JPEG decodes without error, its missing part grey: refuse it by its structure.
+      if (const std::string truncated = encodedImageTruncation(bytes_); !truncated.empty())
+        return Status::invalidInput(fmt::format("{}: {}", name, truncated));
+      image = cv::imdecode(bytes_, cv::IMREAD_COLOR);
       if (image.empty()) return Status::invalidInput(fmt::format("{}: cannot read image", name));
     } else {
       while (index_ <= target) {
@@ -241,6 +248,7 @@ class ReplaySource final : public SourceStage {
   Params params_;
   std::string input_;
   std::vector<std::string> images_;
+  std::vector<std::uint8_t> bytes_;  // the encoded image file, reused across frames
   cv::VideoCapture video_;
   double video_fps_ = 0.0;
   std::vector<TelemetryRow> telemetry_;

@@ -150,3 +150,20 @@ TEST(ReplaySharedData, PetsVideoFrames) {
 }
 
 }  // namespace
+
+TEST_F(ReplayFolder, TruncatedJpegIsRefusedNamingTheFile) {
+  cv::Mat image(48, 64, CV_8UC3);
+  cv::RNG(1).fill(image, cv::RNG::UNIFORM, 0, 255);
+  std::vector<std::uint8_t> bytes;
+  ASSERT_TRUE(cv::imencode(".jpg", image, bytes));
+  for (const auto& f : fs::directory_iterator(dir_ / "images")) fs::remove(f.path());
+  std::ofstream(dir_ / "images" / "a_whole.jpg", std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  std::ofstream(dir_ / "images" / "b_cut.jpg", std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), bytes.size() / 2);
+  auto source = StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  const auto status = source->read(frame, truth);
+  EXPECT_EQ(status.code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_NE(status.message().find("b_cut.jpg: JPEG file is truncated"), std::string::npos) << status.message();
+}

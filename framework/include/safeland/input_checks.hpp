@@ -1,0 +1,33 @@
+#pragma once
+/// Input sanity: what makes a whole frame untrustworthy (an input fault, so the runner holds), as
+/// opposed to a region that is merely unknown (a depth gap, a textureless lawn), which is never
+/// landable but is no fault. The runner applies inputFault() to every frame a source produces;
+/// sources and stages may call the parts themselves.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "safeland/types.hpp"
+
+namespace safeland {
+
+/// Empty when the image can be looked at; else why not: nearly constant over the whole image (a lens
+/// cap, an exposure failure, a dead sensor: standard deviation of the luminance below 2 grey levels
+/// on a 4-pixel grid), or saturated (more than 98 % of that grid at or above 250, or at or below 5).
+std::string imageFault(const cv::Mat& image);
+
+/// Empty when `depth_m` is absent or has at least one usable pixel (finite and > 0); else why not.
+/// A depth image the source attached with no usable pixel is a failed sensor, not empty ground.
+std::string depthFault(const cv::Mat& depth_m);
+
+/// imageFault and depthFault of a frame, naming which failed ("image: ...", "depth: ...").
+std::string inputFault(const Frame& frame);
+
+/// Empty when the bytes of an encoded image end as their format requires (JPEG: the end-of-image
+/// marker FF D9; PNG: the IEND chunk); else why not. OpenCV decodes a truncated JPEG into an image
+/// whose missing part is grey, without an error (libjpeg's warning is not passed on).
+std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes);
+
+}  // namespace safeland

@@ -1,0 +1,75 @@
+// Input sanity checks (input_checks.hpp): cheap enough for every frame (a 4-pixel grid).
+#include "safeland/input_checks.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+
+namespace safeland {
+
+std::string imageFault(const cv::Mat& image) {
+  if (image.empty()) return "empty image";
+  if (image.depth() != CV_8U) return {};  // the checks below are for 8-bit images
+  constexpr int kStep = 4;
+  const int channels = image.channels();
+  double sum = 0.0, sum_sq = 0.0;
+  long long n = 0, white = 0, black = 0;
+  for (int r = 0; r < image.rows; r += kStep) {
+    const std::uint8_t* row = image.ptr<std::uint8_t>(r);
+    for (int c = 0; c < image.cols; c += kStep, ++n) {
+      int lum = 0;
+      for (int k = 0; k < channels; ++k) lum += row[c * channels + k];
+      const double v = static_cast<double>(lum) / channels;
+      sum += v;
+      sum_sq += v * v;
+      white += v >= 250.0;
+      black += v <= 5.0;
+    }
+  }
+  const double mean = sum / n, stddev = std::sqrt(std::max(0.0, sum_sq / n - mean * mean));
+  if (white > 0.98 * n) return fmt::format("image saturated white ({:.1f} % of pixels at 250 or more)", 100.0 * white / n);
+  if (black > 0.98 * n) return fmt::format("image black ({:.1f} % of pixels at 5 or less)", 100.0 * black / n);
+  if (stddev < 2.0)
+    return fmt::format("image nearly constant (luminance {:.1f} +- {:.2f} grey levels): lens cap, exposure failure or dead sensor",
+                       mean, stddev);
+  return {};
+}
+
+std::string depthFault(const cv::Mat& depth_m) {
+  if (depth_m.empty() || depth_m.type() != CV_32FC1) return {};  // absent, or malformed (stages reject that)
+  for (int r = 0; r < depth_m.rows; ++r) {
+    const float* row = depth_m.ptr<float>(r);
+    for (int c = 0; c < depth_m.cols; ++c)
+      if (std::isfinite(row[c]) && row[c] > 0.0f) return {};
+  }
+  return "depth has no usable pixel (every value NaN, infinite, zero or negative)";
+}
+
+std::string inputFault(const Frame& frame) {
+  if (std::string why = imageFault(frame.image_bgr); !why.empty() && !frame.image_bgr.empty()) return "image: " + why;
+  if (std::string why = depthFault(frame.depth_m); !why.empty()) return "depth: " + why;
+  return {};
+}
+
+std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes) {
+  const auto starts = [&](std::initializer_list<std::uint8_t> magic) {
+    return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin());
+  };
+  if (starts({0xFF, 0xD8})) {  // JPEG: the last marker is EOI (trailing padding allowed)
+    std::size_t end = bytes.size();
+    while (end > 2 && (bytes[end - 1] == 0x00 || bytes[end - 1] == 0xFF) && !(bytes[end - 2] == 0xFF && bytes[end - 1] == 0xD9))
+      --end;
+    if (end >= 4 && bytes[end - 2] == 0xFF && bytes[end - 1] == 0xD9) return {};
+    return "JPEG file is truncated (no end-of-image marker)";
+  }
+  if (starts({0x89, 'P', 'N', 'G'})) {  // PNG: the last chunk is IEND (4-byte length, "IEND", 4-byte CRC)
+    static const std::uint8_t kIend[] = {'I', 'E', 'N', 'D'};
+    if (bytes.size() >= 12 && std::equal(kIend, kIend + 4, bytes.end() - 8)) return {};
+    return "PNG file is truncated (no IEND chunk)";
+  }
+  return {};  // other formats: no structural check
+}
+
+}  // namespace safeland

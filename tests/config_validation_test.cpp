@@ -189,3 +189,27 @@ stages:
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_EQ(errors[0], "test.yaml: a pipeline needs exactly one source stage, found 2");
 }
+
+TEST(ConfigValidation, DuplicateKeysAnywhereAreErrorsNamingBothLines) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 3, frames: 0}
+  zones:
+    plugin: safeland.detector.test_constant
+    inputs: {frame: camera.frame}
+    plugin: safeland.detector.test_constant
+)");
+  EXPECT_THAT(errors, ::testing::Contains(HasSubstr("test.yaml:5:25: duplicate key 'frames' (first given on line 5")));
+  EXPECT_THAT(errors, ::testing::Contains(HasSubstr("test.yaml:9:5: duplicate key 'plugin' (first given on line 7")));
+  EXPECT_THAT(validate(std::string(kGood) + "stages: {}\n"), ::testing::Contains(HasSubstr("duplicate key 'stages' (first given on line 2")));
+}
+
+TEST(ConfigValidation, DeeplyNestedYamlIsRefusedNotRecursedInto) {
+  std::string deep = "[";
+  for (int i = 0; i < 200; ++i) deep += "[";
+  deep += std::string(201, ']');
+  const auto errors = validate(std::string(kGood) + "description: " + deep + "\n");
+  EXPECT_THAT(errors, ::testing::Contains(HasSubstr("YAML nested deeper than 64 levels")));
+}

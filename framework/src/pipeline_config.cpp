@@ -8,6 +8,8 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include "safeland/yaml_checks.hpp"
+
 #include "pipeline_graph.hpp"
 
 namespace safeland::detail {
@@ -81,6 +83,8 @@ class Parser {
       error({file_, 0, 0}, "a pipeline file must be a YAML mapping with schema_version and stages");
       return false;
     }
+    if (checkYamlStructure(root, [&](const YAML::Node& node, const std::string& message) { error(at(node), message); }) > 0)
+      return false;
     const std::vector<std::string> top_keys = {"schema_version", "description", "plugin_paths", "stages"};
     bool have_version = false, have_stages = false;
     for (auto it = root.begin(); it != root.end(); ++it) {

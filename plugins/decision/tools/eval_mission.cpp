@@ -213,7 +213,10 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
       return r;
     }
     ++r.frames;
-    const Frame* frame = pipeline->stream<Frame>(frame_stream);
+    // The source's frame even when the runner flagged it as an input fault (a camera on the ground
+    // sees a constant patch after touchdown): the evaluation needs the vehicle state and the truth.
+    const StreamView* frame_view = pipeline->findStream(frame_stream);
+    const Frame* frame = frame_view ? &frame_view->as<Frame>() : nullptr;
     const GroundTruth* truth = pipeline->stream<GroundTruth>(truth_stream);
     const Decision* decision = pipeline->stream<Decision>(decision_stream);
     if (!frame || !truth || !truth->valid) continue;

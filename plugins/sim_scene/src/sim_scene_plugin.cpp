@@ -13,6 +13,7 @@
 
 #include <safeland/camera_model.hpp>
 #include <safeland/plugin.hpp>
+#include <safeland/yaml_checks.hpp>
 
 #include "renderer.hpp"
 #include "scenario.hpp"
@@ -103,6 +104,12 @@ class SimSceneSource final : public safeland::SourceStage {
       } catch (const YAML::Exception& e) {
         return Status::invalidInput("sim_scene: cannot parse scenario " + scenario + ": " + e.what());
       }
+      std::string structure;
+      safeland::checkYamlStructure(doc, [&](const YAML::Node& node, const std::string& message) {
+        if (structure.empty())
+          structure = scenario + ":" + std::to_string(node.Mark().line + 1) + ":" + std::to_string(node.Mark().column + 1) + ": " + message;
+      });
+      if (!structure.empty()) return Status::invalidInput("sim_scene: " + structure);
       base_dir = std::filesystem::path(scenario).parent_path().string();
       if (doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
         YAML::Node opts = doc["random"];

@@ -1,5 +1,6 @@
 /// Tests of safeland.source.sim_scene through the real plugin loader. Small images and small
 /// ground mosaics keep each test well under a second.
+#include <fstream>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -656,3 +657,14 @@ TEST(SimSceneScenario, DutCompositeReplaysTheRealTrajectories) {
 }
 
 }  // namespace
+
+TEST(SimSceneScenario, DuplicateKeyInAScenarioFileIsRefusedNamingTheLine) {
+  const std::string path = ::testing::TempDir() + "/duplicate_scenario.yaml";
+  std::ofstream(path) << "camera:\n  height_m: 20\n  height_m: 40\n";
+  try {
+    safeland::testing::StageHarness::create<safeland::SourceStage>(kType, {{"scenario", path}});
+    FAIL() << "a scenario with a duplicate key was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ":3:3: duplicate key 'height_m' (first given on line 2"), std::string::npos) << e.what();
+  }
+}

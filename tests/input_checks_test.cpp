@@ -54,6 +54,17 @@ TEST(InputChecks, DepthWithoutAUsablePixelIsAFault) {
   EXPECT_THAT(inputFault(frame), HasSubstr("image: image black"));
 }
 
+TEST(InputChecks, AConstantImageIsNoFaultInTheLastMetresAboveTheGround) {
+  Frame frame;
+  frame.image_bgr = cv::Mat(120, 160, CV_8UC3, cv::Scalar::all(103));
+  frame.rangefinder_altitude_m = 0.4;  // touching down: the camera sees a defocused patch of lawn
+  EXPECT_EQ(inputFault(frame), "");
+  frame.rangefinder_altitude_m = kImageCheckMinAltitudeM;
+  EXPECT_THAT(inputFault(frame), HasSubstr("nearly constant"));
+  frame.rangefinder_altitude_m.reset();  // height unknown: judged
+  EXPECT_THAT(inputFault(frame), HasSubstr("nearly constant"));
+}
+
 TEST(InputChecks, TruncatedJpegAndPngFilesAreFound) {
   for (const std::string ext : {".jpg", ".png"}) {
     std::vector<std::uint8_t> bytes;

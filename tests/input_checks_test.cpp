@@ -54,12 +54,16 @@ TEST(InputChecks, DepthWithoutAUsablePixelIsAFault) {
   EXPECT_THAT(inputFault(frame), HasSubstr("image: image black"));
 }
 
-TEST(InputChecks, AConstantImageIsNoFaultInTheLastMetresAboveTheGround) {
+TEST(InputChecks, WholeFramesAreNotJudgedInTheLastMetresAboveTheGround) {
   Frame frame;
   frame.image_bgr = cv::Mat(120, 160, CV_8UC3, cv::Scalar::all(103));
-  frame.rangefinder_altitude_m = 0.4;  // touching down: the camera sees a defocused patch of lawn
+  frame.depth_m = cv::Mat(60, 80, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  frame.rangefinder_altitude_m = 0.4;  // touching down: a defocused patch of lawn, depth inside its minimum range
   EXPECT_EQ(inputFault(frame), "");
-  frame.rangefinder_altitude_m = kImageCheckMinAltitudeM;
+  frame.image_bgr = textured();
+  frame.rangefinder_altitude_m = kFrameCheckMinAltitudeM;
+  EXPECT_THAT(inputFault(frame), HasSubstr("depth: depth has no usable pixel"));
+  frame.image_bgr.setTo(cv::Scalar::all(103));
   EXPECT_THAT(inputFault(frame), HasSubstr("nearly constant"));
   frame.rangefinder_altitude_m.reset();  // height unknown: judged
   EXPECT_THAT(inputFault(frame), HasSubstr("nearly constant"));

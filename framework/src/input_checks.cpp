@@ -48,13 +48,12 @@ std::string depthFault(const cv::Mat& depth_m) {
 }
 
 std::string inputFault(const Frame& frame) {
-  // Close to the ground a downward camera sees a small, defocused patch that may well be uniform,
-  // and the last metres are flown on the range finder: the image is judged from kImageCheckMinAltitudeM up.
+  // Close to the ground a downward camera sees a small, defocused patch that may well be uniform, a
+  // depth camera is inside its minimum range, and the last metres are flown on the range finder:
+  // whole frames are judged from kFrameCheckMinAltitudeM up (and whenever the altitude is unknown).
   const double altitude_m = frame.altitudeM();
-  const bool judge_image = !(altitude_m < kImageCheckMinAltitudeM);  // NaN altitude: judge it
-  if (std::string why = judge_image ? imageFault(frame.image_bgr) : std::string();
-      !why.empty() && !frame.image_bgr.empty())
-    return "image: " + why;
+  if (altitude_m < kFrameCheckMinAltitudeM) return {};
+  if (std::string why = imageFault(frame.image_bgr); !why.empty() && !frame.image_bgr.empty()) return "image: " + why;
   if (std::string why = depthFault(frame.depth_m); !why.empty()) return "depth: " + why;
   return {};
 }

@@ -22,13 +22,13 @@ std::string imageFault(const cv::Mat& image);
 /// A depth image the source attached with no usable pixel is a failed sensor, not empty ground.
 std::string depthFault(const cv::Mat& depth_m);
 
-/// Below this height above ground (Frame::altitudeM) the image is not judged by imageFault: the
-/// camera sees a small, defocused patch that may well be uniform, and the final metres of a descent
-/// are flown on the range finder.
-inline constexpr double kImageCheckMinAltitudeM = 2.0;
+/// Below this height above ground (Frame::altitudeM) inputFault judges no whole frame: the camera
+/// sees a small, defocused patch that may well be uniform, a depth camera is inside its minimum
+/// range, and the final metres of a descent are flown on the range finder.
+inline constexpr double kFrameCheckMinAltitudeM = 2.0;
 
-/// imageFault (from kImageCheckMinAltitudeM up, or when the altitude is unknown) and depthFault of a
-/// frame, naming which failed ("image: ...", "depth: ...").
+/// imageFault and depthFault of a frame, naming which failed ("image: ...", "depth: ..."); from
+/// kFrameCheckMinAltitudeM up, or whenever the altitude is unknown.
 std::string inputFault(const Frame& frame);
 
 /// Empty when the bytes of an encoded image end as their format requires (JPEG: the end-of-image

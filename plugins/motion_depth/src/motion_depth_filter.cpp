@@ -1,0 +1,241 @@
+// safeland.filter.motion_depth: depth along the optical axis from the drone's own motion, for a
+// single downward camera. Heights measured on keyframe pairs are kept in a ground-frame map, so a
+// vertical descent (no parallax below the drone) still sees what was measured on the approach.
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <spdlog/spdlog.h>
+
+#include <safeland/plugin.hpp>
+
+#include "parallax.hpp"
+
+namespace {
+
+using namespace safeland;
+using motion_depth::ParallaxParams;
+using motion_depth::ParallaxResult;
+using motion_depth::View;
+
+constexpr float kUnknown = std::numeric_limits<float>::quiet_NaN();
+
+class MotionDepthFilter final : public FrameFilterStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        kKind, "safeland.filter.motion_depth",
+        "depth from motion parallax for one downward camera: ground homography (vehicle state + RANSAC), DIS residual "
+        "flow, heights kept in a ground map; NaN where unknown (hover, no texture, moving objects)",
+        {
+            ParamSpec::text("mode", "fill", "fill: keep the frame's own valid depth and fill the rest; replace: motion depth only")
+                .oneOf({"fill", "replace"}),
+            ParamSpec::integer("working_width_px", 640, "px", "images are measured at this width (never upscaled)").range(64, 4096),
+            ParamSpec::real("baseline_ratio", 0.06, "", "a keyframe pair is measured once baseline / height reaches this").range(0.005, 1),
+            ParamSpec::real("max_baseline_ratio", 0.5, "", "beyond this the keyframe is replaced without measuring (too little overlap)")
+                .range(0.01, 10),
+            ParamSpec::real("max_orthogonal_px", 1.0, "px", "residual flow across the baseline above this: moving object or mismatch (unknown)")
+                .range(0, 100),
+            ParamSpec::real("max_round_trip_px", 1.0, "px", "forward-backward flow disagreement above this: occlusion (unknown)").range(0, 100),
+            ParamSpec::real("min_gradient", 6.0, "grey levels/px", "pixels with less image gradient are unknown (no texture)").range(0, 255),
+            ParamSpec::text("flow_preset", "medium", "dense residual flow (cv::DISOpticalFlow preset): medium is the most accurate, "
+                                                     "fast and ultrafast 2-3 times faster (README.md has the trade)")
+                .oneOf({"ultrafast", "fast", "medium"}),
+            ParamSpec::real("map_cell_m", 0.25, "m", "cell of the ground-frame height map").range(0.01, 10),
+            ParamSpec::real("map_extent_m", 400.0, "m", "side of the square height map, centred where the filter first saw the drone")
+                .range(1, 10000),
+        });
+  }
+
+  Status configure(const Params& p) override {
+    replace_ = p.getString("mode") == "replace";
+    working_width_px_ = static_cast<int>(p.getInt("working_width_px"));
+    baseline_ratio_ = p.getDouble("baseline_ratio");
+    max_baseline_ratio_ = p.getDouble("max_baseline_ratio");
+    parallax_.max_orthogonal_px = p.getDouble("max_orthogonal_px");
+    parallax_.max_round_trip_px = p.getDouble("max_round_trip_px");
+    parallax_.min_gradient = p.getDouble("min_gradient");
+    const std::string& preset = p.getString("flow_preset");
+    parallax_.flow_preset = preset == "ultrafast" ? cv::DISOpticalFlow::PRESET_ULTRAFAST
+                            : preset == "fast"    ? cv::DISOpticalFlow::PRESET_FAST
+                                                  : cv::DISOpticalFlow::PRESET_MEDIUM;
+    cell_m_ = p.getDouble("map_cell_m");
+    const int cells = static_cast<int>(std::ceil(p.getDouble("map_extent_m") / cell_m_));
+    if (cells > 16384) return Status::invalidInput("motion_depth: map_extent_m / map_cell_m must be at most 16384 cells");
+    if (max_baseline_ratio_ <= baseline_ratio_) return Status::invalidInput("motion_depth: max_baseline_ratio must exceed baseline_ratio");
+    map_cells_ = cells;
+    reset();
+    return Status::ok();
+  }
+
+  void reset() override {
+    have_key_ = false;
+    have_map_ = false;
+    height_map_.create(map_cells_, map_cells_, CV_32FC1);
+    height_map_.setTo(kUnknown);
+    map_update_.create(map_cells_, map_cells_, CV_32SC1);
+    map_update_.setTo(0);
+    update_ = 0;
+  }
+
+  Status filter(const Frame& in, Frame& out) override {
+    if (in.image_bgr.empty()) return Status::invalidInput("motion_depth: frame has no image");
+    if (in.image_bgr.type() != CV_8UC3) return Status::invalidInput("motion_depth: image must be CV_8UC3");
+    if (!in.intrinsics.isValid()) return Status::invalidInput("motion_depth: invalid camera intrinsics");
+    const std::string mismatch = intrinsicsSizeMismatch(in.intrinsics, in.image_bgr.cols, in.image_bgr.rows, "image");
+    if (!mismatch.empty()) return Status::invalidInput("motion_depth: " + mismatch);
+    cv::Mat own_depth = std::move(out.depth_m);  // this stage's buffer from the last frame
+    out = in;
+    const double height_m = in.altitudeM();
+    View current;
+    std::string reason;
+    if (!in.vehicle.valid || !std::isfinite(in.vehicle.position_m.x) || !std::isfinite(in.vehicle.position_m.y)) {
+      reason = "no vehicle state: depth unknown";
+    } else if (!std::isfinite(height_m) || height_m <= 0.0) {
+      reason = "no valid altitude: depth unknown";
+    } else {
+      makeView(in, height_m, current);
+      reason = measure(current);
+    }
+    // Why the depth is what it is: at debug level (the frame has no field for it; see README.md).
+    if (reason.rfind("waiting", 0) != 0) spdlog::debug("motion_depth: frame {}: {}", in.sequence, reason);
+
+    // Depth of every working pixel from the map (NaN where nothing was measured), at the input size.
+    working_depth_.create(current.gray.empty() ? cv::Size(1, 1) : current.gray.size(), CV_32FC1);
+    working_depth_.setTo(kUnknown);
+    if (have_map_ && !current.gray.empty()) renderFromMap(current, working_depth_);
+    cv::resize(working_depth_, own_depth, in.image_bgr.size(), 0, 0, cv::INTER_NEAREST);
+    if (!replace_ && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
+      const cv::Mat sensor_valid = (in.depth_m > 0.0f) & (in.depth_m == in.depth_m);  // finite and positive
+      in.depth_m.copyTo(own_depth, sensor_valid);
+    }
+    out.depth_m = own_depth;
+    return Status::ok();
+  }
+
+ private:
+  void makeView(const Frame& in, double height_m, View& view) {
+    const double scale = std::min(1.0, static_cast<double>(working_width_px_) / in.image_bgr.cols);
+    cv::cvtColor(in.image_bgr, gray_full_, cv::COLOR_BGR2GRAY);
+    const cv::Size size(std::max(8, static_cast<int>(std::lround(in.image_bgr.cols * scale))),
+                        std::max(8, static_cast<int>(std::lround(in.image_bgr.rows * scale))));
+    if (size == gray_full_.size()) view.gray = gray_full_;
+    else cv::resize(gray_full_, view.gray, size, 0, 0, cv::INTER_AREA);
+    const double sx = static_cast<double>(size.width) / in.image_bgr.cols, sy = static_cast<double>(size.height) / in.image_bgr.rows;
+    view.fx_px = in.intrinsics.fx_px * sx;
+    view.fy_px = in.intrinsics.fy_px * sy;
+    view.cx_px = (in.intrinsics.cx_px + 0.5) * sx - 0.5;
+    view.cy_px = (in.intrinsics.cy_px + 0.5) * sy - 0.5;
+    view.height_m = height_m;
+    view.vehicle = in.vehicle;
+  }
+
+  std::string measure(const View& current) {
+    if (!have_map_) {  // the map is centred where the drone is first seen
+      map_origin_m_ = {current.vehicle.position_m.x - 0.5 * map_cells_ * cell_m_, current.vehicle.position_m.y - 0.5 * map_cells_ * cell_m_};
+    }
+    if (!have_key_) {
+      keepKey(current);
+      return "waiting for a baseline (first keyframe)";
+    }
+    const double baseline_m = std::hypot(current.vehicle.position_m.x - key_.vehicle.position_m.x,
+                                         current.vehicle.position_m.y - key_.vehicle.position_m.y);
+    const double ratio = baseline_m / current.height_m;
+    if (ratio > max_baseline_ratio_) {
+      keepKey(current);
+      return fmt::format("keyframe replaced: baseline / height {:.3f} beyond {:.3f}", ratio, max_baseline_ratio_);
+    }
+    if (ratio < baseline_ratio_) return fmt::format("waiting for a baseline: baseline / height {:.3f} < {:.3f}", ratio, baseline_ratio_);
+    motion_depth::depthFromParallax(key_, current, parallax_, result_);
+    keepKey(current);
+    if (!result_.ok) return "pair not measured: " + result_.reason;
+    updateMap(current, result_.depth_m);
+    return "measured: " + result_.reason;
+  }
+
+  void keepKey(const View& view) {
+    view.gray.copyTo(key_gray_);  // our own copy: the frame's buffers are reused
+    key_ = view;
+    key_.gray = key_gray_;
+    have_key_ = true;
+  }
+
+  bool cellOf(double x_m, double y_m, int& col, int& row) const {
+    col = static_cast<int>(std::floor((x_m - map_origin_m_.x) / cell_m_));
+    row = static_cast<int>(std::floor((y_m - map_origin_m_.y) / cell_m_));
+    return col >= 0 && row >= 0 && col < map_cells_ && row < map_cells_;
+  }
+
+  /// Ground position of the surface seen at working pixel (u, v) at depth z, for one view.
+  struct Projector {
+    double cx, cy, inv_fx, inv_fy, c, s, x0, y0;
+    explicit Projector(const View& v)
+        : cx(v.cx_px), cy(v.cy_px), inv_fx(1.0 / v.fx_px), inv_fy(1.0 / v.fy_px), c(std::cos(v.vehicle.yaw_rad)),
+          s(std::sin(v.vehicle.yaw_rad)), x0(v.vehicle.position_m.x), y0(v.vehicle.position_m.y) {}
+    Vec2 operator()(double u, double w, double z) const {
+      const double ox = (u - cx) * z * inv_fx, oy = (w - cy) * z * inv_fy;
+      return {x0 + c * ox - s * oy, y0 + s * ox + c * oy};
+    }
+  };
+
+  // A cell takes the highest surface any pixel of this pair measured in it (an obstacle's edge is
+  // never averaged down to the ground), and replaces what older pairs said (things move).
+  void updateMap(const View& view, const cv::Mat& depth) {
+    ++update_;
+    const Projector surfacePoint(view);
+    for (int y = 0; y < depth.rows; ++y) {
+      const float* z = depth.ptr<float>(y);
+      for (int x = 0; x < depth.cols; ++x) {
+        if (!std::isfinite(z[x])) continue;
+        const Vec2 p = surfacePoint(x, y, z[x]);
+        int col, row;
+        if (!cellOf(p.x, p.y, col, row)) continue;
+        float& h = height_map_.at<float>(row, col);
+        int& stamp = map_update_.at<int>(row, col);
+        const float measured = static_cast<float>(view.height_m - z[x]);
+        h = stamp == update_ ? std::max(h, measured) : measured;
+        stamp = update_;
+      }
+    }
+    have_map_ = true;
+  }
+
+  // Depth = height - surface height; the surface point moves with its height, so look up twice.
+  void renderFromMap(const View& view, cv::Mat& depth) const {
+    const Projector surfacePoint(view);
+    for (int y = 0; y < depth.rows; ++y) {
+      float* out = depth.ptr<float>(y);
+      for (int x = 0; x < depth.cols; ++x) {
+        int col, row;
+        Vec2 p = surfacePoint(x, y, view.height_m);
+        if (!cellOf(p.x, p.y, col, row)) continue;
+        float h = height_map_.at<float>(row, col);
+        if (!std::isfinite(h)) continue;
+        p = surfacePoint(x, y, view.height_m - h);
+        if (cellOf(p.x, p.y, col, row) && std::isfinite(height_map_.at<float>(row, col))) h = height_map_.at<float>(row, col);
+        if (h < view.height_m) out[x] = static_cast<float>(view.height_m - h);
+      }
+    }
+  }
+
+  bool replace_ = false;
+  int working_width_px_ = 640;
+  double baseline_ratio_ = 0.06, max_baseline_ratio_ = 0.5;
+  ParallaxParams parallax_;
+  double cell_m_ = 0.25;
+  int map_cells_ = 1600;
+  Vec2 map_origin_m_;
+  cv::Mat height_map_;  ///< CV_32FC1 surface height above ground per cell, NaN = never measured
+  cv::Mat map_update_;  ///< CV_32SC1 which pair last wrote each cell
+  int update_ = 0;
+  bool have_key_ = false, have_map_ = false;
+  View key_;
+  cv::Mat key_gray_, gray_full_, working_depth_;
+  ParallaxResult result_;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(MotionDepthFilter)

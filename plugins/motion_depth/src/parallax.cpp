@@ -1,0 +1,197 @@
+// Plane + parallax (README.md): ground homography from the vehicle state refined by RANSAC on
+// tracked corners, DIS residual flow after it, and depth from the residual along the baseline.
+#include "parallax.hpp"
+
+#include <cmath>
+#include <vector>
+
+#include <fmt/format.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+namespace safeland::motion_depth {
+
+namespace {
+
+// Pixel -> ground (z = 0) and back, for a nadir pinhole at (x, y, height) with yaw (types.hpp frames).
+cv::Matx33d pixelToGround(const View& v) {
+  const double c = std::cos(v.vehicle.yaw_rad), s = std::sin(v.vehicle.yaw_rad), h = v.height_m;
+  // offset_cam = ((u - cx) h / fx, (v - cy) h / fy); ground = position + R(yaw) offset_cam
+  const cv::Matx33d to_offset(h / v.fx_px, 0, -v.cx_px * h / v.fx_px, 0, h / v.fy_px, -v.cy_px * h / v.fy_px, 0, 0, 1);
+  const cv::Matx33d rotate(c, -s, v.vehicle.position_m.x, s, c, v.vehicle.position_m.y, 0, 0, 1);
+  return rotate * to_offset;
+}
+
+void trackFromPrediction(const View& key, const View& current, const cv::Matx33d& predicted, std::vector<cv::Point2f>& from,
+                         std::vector<cv::Point2f>& to) {
+  from.clear();
+  to.clear();
+  std::vector<cv::Point2f> corners, tracked;
+  cv::goodFeaturesToTrack(key.gray, corners, 200, 0.01, 10);
+  if (corners.empty()) return;
+  cv::perspectiveTransform(corners, tracked, cv::Mat(predicted));
+  std::vector<unsigned char> found;
+  std::vector<float> error;
+  // The prediction is close: a small window and two pyramid levels suffice.
+  cv::calcOpticalFlowPyrLK(key.gray, current.gray, corners, tracked, found, error, cv::Size(15, 15), 2,
+                           cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  const cv::Rect inside(0, 0, current.gray.cols, current.gray.rows);
+  for (size_t i = 0; i < corners.size(); ++i)
+    if (found[i] && inside.contains(tracked[i])) from.push_back(corners[i]), to.push_back(tracked[i]);
+}
+
+void matchOrb(const View& key, const View& current, std::vector<cv::Point2f>& from, std::vector<cv::Point2f>& to) {
+  from.clear();
+  to.clear();
+  cv::Ptr<cv::ORB> orb = cv::ORB::create(2000);
+  std::vector<cv::KeyPoint> kk, kc;
+  cv::Mat dk, dc;
+  orb->detectAndCompute(key.gray, cv::noArray(), kk, dk);
+  orb->detectAndCompute(current.gray, cv::noArray(), kc, dc);
+  if (dk.empty() || dc.empty()) return;
+  std::vector<std::vector<cv::DMatch>> knn;
+  cv::BFMatcher(cv::NORM_HAMMING).knnMatch(dk, dc, knn, 2);
+  for (const auto& m : knn)
+    if (m.size() == 2 && m[0].distance < 0.75f * m[1].distance)
+      from.push_back(kk[m[0].queryIdx].pt), to.push_back(kc[m[0].trainIdx].pt);
+}
+
+// Unit image direction of the parallax: principal axis of the clearly non-zero residuals, signed so
+// that their mean projection is positive (points above the ground plane move further than it).
+cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv::Mat& coverage, cv::Size size) {
+  double sxx = 0, sxy = 0, syy = 0;
+  std::vector<cv::Vec2d> samples;
+  for (int y = 0; y < size.height; y += 2) {
+    const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);
+    for (int x = 0; x < size.width; x += 2) {
+      const double rx = -bw[x].x, ry = -bw[x].y;
+      if (rx * rx + ry * ry < 0.25) continue;  // below half a pixel: ground or noise
+      const int ax = static_cast<int>(std::lround(x + bw[x].x)), ay = static_cast<int>(std::lround(y + bw[x].y));
+      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) continue;
+      const cv::Point2f fw = forward.at<cv::Point2f>(ay, ax);
+      if (std::hypot(fw.x + bw[x].x, fw.y + bw[x].y) > 1.0) continue;
+      sxx += rx * rx, sxy += rx * ry, syy += ry * ry;
+      samples.push_back({rx, ry});
+    }
+  }
+  if (samples.size() < 20) return {1.0, 0.0};  // flat scene: no parallax to measure, any axis gives 0
+  const double angle = 0.5 * std::atan2(2 * sxy, sxx - syy);
+  cv::Vec2d axis(std::cos(angle), std::sin(angle));
+  double mean = 0;
+  for (const auto& r : samples) mean += r[0] * axis[0] + r[1] * axis[1];
+  return mean >= 0 ? axis : -axis;
+}
+
+}  // namespace
+
+cv::Matx33d predictedGroundHomography(const View& key, const View& current) {
+  return pixelToGround(current).inv() * pixelToGround(key);
+}
+
+void depthFromParallax(const View& key, const View& current, const ParallaxParams& params, ParallaxResult& result) {
+  result.ok = false;
+  result.inliers = 0;
+  const cv::Size size = current.gray.size();
+  result.depth_m.create(size, CV_32FC1);
+  result.depth_m.setTo(std::numeric_limits<float>::quiet_NaN());
+  const double dx = current.vehicle.position_m.x - key.vehicle.position_m.x;
+  const double dy = current.vehicle.position_m.y - key.vehicle.position_m.y;
+  result.baseline_m = std::hypot(dx, dy);
+  if (result.baseline_m <= 1e-6) {
+    result.reason = "no baseline (hover or pure rotation)";
+    return;
+  }
+
+  // 1. Ground-plane homography: corners tracked from where the vehicle state predicts them; when the
+  // state is too far off for that (a wrong yaw), ORB matches instead. RANSAC keeps the dominant plane.
+  const cv::Matx33d predicted = predictedGroundHomography(key, current);
+  std::vector<cv::Point2f> from, to;
+  trackFromPrediction(key, current, predicted, from, to);
+  cv::Mat refined;
+  std::vector<unsigned char> inlier;
+  if (from.size() >= static_cast<size_t>(params.min_inliers))
+    refined = cv::findHomography(from, to, cv::RANSAC, 1.0, inlier, 500, 0.995);
+  result.inliers = 0;
+  for (unsigned char k : inlier) result.inliers += k;
+  if (refined.empty() || result.inliers < params.min_inliers) {
+    matchOrb(key, current, from, to);
+    inlier.clear();
+    refined = from.size() >= static_cast<size_t>(params.min_inliers) ? cv::findHomography(from, to, cv::RANSAC, 1.5, inlier, 2000, 0.995)
+                                                                       : cv::Mat();
+    result.inliers = 0;
+    for (unsigned char k : inlier) result.inliers += k;
+  }
+  if (refined.empty() || result.inliers < params.min_inliers) {
+    result.reason = fmt::format("no ground plane: {} of {} matches agree", result.inliers, from.size());
+    return;
+  }
+  const cv::Matx33d homography = refined;
+
+  // 2. The keyframe warped onto the current view by the ground plane; residual flow both ways.
+  cv::Mat aligned, coverage;
+  cv::warpPerspective(key.gray, aligned, cv::Mat(homography), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  cv::warpPerspective(cv::Mat(key.gray.size(), CV_8UC1, cv::Scalar(255)), coverage, cv::Mat(homography), size,
+                      cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(params.flow_preset);
+  cv::Mat forward, backward;
+  dis->calc(aligned, current.gray, forward);
+  dis->calc(current.gray, aligned, backward);
+  cv::Mat gx, gy;
+  cv::Sobel(current.gray, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+  cv::Sobel(current.gray, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+
+  // 3. Depth from the residual along the baseline. After the ground homography a point at depth Z
+  // is displaced by p = f rho (H/Z - 1) along the baseline's image direction (rho = baseline/height),
+  // so Z = H / (1 + p / (f rho)). The direction is the principal axis of the residuals, signed so
+  // that the scene lies on or above the ground (a vehicle yaw is not needed); rho comes from the
+  // vehicle positions and the height.
+  const double rho = result.baseline_m / current.height_m;
+  const cv::Vec2d axis = parallaxAxis(forward, backward, coverage, size);
+  const double ux = axis[0], uy = axis[1];
+  const double f = 0.5 * (current.fx_px + current.fy_px);
+  const double f_rho = f * rho;
+  const float min_gradient_sq = static_cast<float>(params.min_gradient * params.min_gradient);
+  const float max_round_trip_sq = static_cast<float>(params.max_round_trip_px * params.max_round_trip_px);
+  int known = 0;
+  for (int y = 0; y < size.height; ++y) {
+    const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);  // current -> aligned keyframe, at current pixels
+    const float* gxr = gx.ptr<float>(y);
+    const float* gyr = gy.ptr<float>(y);
+    float* out = result.depth_m.ptr<float>(y);
+    for (int x = 0; x < size.width; ++x) {
+      if (gxr[x] * gxr[x] + gyr[x] * gyr[x] < min_gradient_sq) continue;
+      // Where this pixel was in the aligned keyframe; the residual motion from there to here is -bw.
+      const int ax = static_cast<int>(std::lround(x + bw[x].x)), ay = static_cast<int>(std::lround(y + bw[x].y));
+      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) continue;
+      const cv::Point2f fw = forward.at<cv::Point2f>(ay, ax);  // round trip: aligned -> current
+      const float tx = fw.x + bw[x].x, ty = fw.y + bw[x].y;
+      if (tx * tx + ty * ty > max_round_trip_sq) continue;
+      const double rx = -bw[x].x, ry = -bw[x].y;
+      const double along = rx * ux + ry * uy, across = -rx * uy + ry * ux;
+      if (std::abs(across) > params.max_orthogonal_px || along < params.min_parallax_px) continue;
+      out[x] = static_cast<float>(along);  // parallax for now; depth below
+      ++known;
+    }
+  }
+  // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
+  // noise is clamped to the ground, positive noise is not). Unknown neighbours count as high, so the
+  // median errs towards "raised", never towards "flat".
+  cv::Mat parallax = result.depth_m.clone(), smoothed;
+  const cv::Mat unknown = parallax != parallax;
+  parallax.setTo(1e3f, unknown);
+  cv::medianBlur(parallax, smoothed, 5);
+  for (int y = 0; y < size.height; ++y) {
+    const float* p = smoothed.ptr<float>(y);
+    float* out = result.depth_m.ptr<float>(y);
+    for (int x = 0; x < size.width; ++x)
+      if (std::isfinite(out[x])) out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
+  }
+  result.ok = true;
+  result.reason = fmt::format("baseline {:.2f} m, {} ground matches, {:.0f} % of pixels measured", result.baseline_m,
+                              result.inliers, 100.0 * known / std::max(1, size.area()));
+}
+
+}  // namespace safeland::motion_depth

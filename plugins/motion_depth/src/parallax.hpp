@@ -1,0 +1,47 @@
+#pragma once
+// Height from motion parallax for a downward camera: the ground-plane homography between a keyframe
+// and the current frame (predicted from the vehicle state, refined on feature matches with RANSAC),
+// dense residual flow after that homography (DIS), and depth from the residual along the baseline.
+// The maths and its failure modes are in README.md.
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include <safeland/types.hpp>
+
+namespace safeland::motion_depth {
+
+struct ParallaxParams {
+  double max_orthogonal_px = 1.0;  ///< residual across the baseline above this: moving object or mismatch
+  double max_round_trip_px = 1.0;  ///< forward-backward flow disagreement above this: occlusion or mismatch
+  double min_gradient = 6.0;       ///< image gradient (grey levels per px) below this: no texture to measure
+  double min_parallax_px = -1.0;   ///< residual parallax below this (a point below the ground): mismatch
+  int min_inliers = 30;            ///< ground-plane matches needed to trust the homography
+  int flow_preset = 2;             ///< cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
+};
+
+/// A view: grey image at the working resolution and the pinhole it was taken with.
+struct View {
+  cv::Mat gray;            ///< CV_8UC1, working resolution
+  double fx_px = 0.0;      ///< working resolution
+  double fy_px = 0.0;
+  double cx_px = 0.0, cy_px = 0.0;
+  double height_m = 0.0;   ///< camera height above ground
+  VehicleState vehicle;    ///< ground frame position (x, y) and yaw
+};
+
+struct ParallaxResult {
+  bool ok = false;
+  std::string reason;       ///< why not ok, or what was found
+  double baseline_m = 0.0;  ///< horizontal distance between the two views
+  int inliers = 0;          ///< ground-plane matches
+  cv::Mat depth_m;          ///< CV_32FC1 at the working resolution of `current`; NaN = unknown
+};
+
+/// Ground-plane homography from `key` to `current` pixels, from the vehicle states (flat ground z = 0).
+cv::Matx33d predictedGroundHomography(const View& key, const View& current);
+
+/// Depth of every pixel of `current` from the parallax against `key`. Buffers in `result` are reused.
+void depthFromParallax(const View& key, const View& current, const ParallaxParams& params, ParallaxResult& result);
+
+}  // namespace safeland::motion_depth

@@ -11,44 +11,14 @@
 #include <safeland/testing/stage_harness.hpp>
 
 #include "terrain_cues.hpp"
+#include "terrain_scene.hpp"
 
 namespace {
 
 using namespace safeland;
 using ::testing::HasSubstr;
 
-constexpr double kHeightM = 40.0;
-constexpr double kFxPx = 800.0;  // 0.05 m/px
-constexpr double kMpp = kHeightM / kFxPx;
-constexpr int kW = 960, kH = 720;
-
-/// Mown lawn: green with fine grain (true colour).
-cv::Mat lawn() {
-  cv::Mat image(kH, kW, CV_8UC3);
-  cv::RNG rng(7);
-  cv::Mat noise(kH, kW, CV_32FC1);
-  rng.fill(noise, cv::RNG::NORMAL, 0, 8);
-  for (int r = 0; r < kH; ++r)
-    for (int c = 0; c < kW; ++c) {
-      const float n = noise.at<float>(r, c);
-      image.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(60 + n), cv::saturate_cast<uchar>(140 + n),
-                                            cv::saturate_cast<uchar>(90 + n));
-    }
-  return image;
-}
-
-cv::Point px(double x_m, double y_m) { return {static_cast<int>(std::lround(x_m / kMpp)), static_cast<int>(std::lround(y_m / kMpp))}; }
-
-/// A grove: crowns 4 m across, each a sunlit half and a shaded half, 4.5 m apart, over `rows` x `cols`.
-void grove(cv::Mat& image, double x0_m, double y0_m, int rows, int cols) {
-  for (int i = 0; i < rows; ++i)
-    for (int j = 0; j < cols; ++j) {
-      const cv::Point c = px(x0_m + 4.5 * j, y0_m + 4.5 * i);
-      const int r = static_cast<int>(2.0 / kMpp);
-      cv::circle(image, c, r, cv::Scalar(20, 70, 30), cv::FILLED);  // shade
-      cv::circle(image, c - cv::Point(r / 3, r / 3), r * 2 / 3, cv::Scalar(50, 150, 70), cv::FILLED);  // sunlit top
-    }
-}
+using namespace safeland::terrain_test;
 
 Frame frameOf(const cv::Mat& image) {
   Frame frame;

@@ -172,7 +172,16 @@ class ReplaySource final : public SourceStage {
     if (!in) return Status::invalidInput(fmt::format("telemetry_csv {}: cannot open", path));
     std::string line;
     if (!std::getline(in, line)) return Status::invalidInput(fmt::format("telemetry_csv {}: empty file", path));
+    // A UTF-8 byte order mark would make the first column "\xEF\xBB\xBFfile", so matching by file name
+    // would silently fall back to row order: refuse it.
+    if (line.rfind("\xEF\xBB\xBF", 0) == 0)
+      return Status::invalidInput(fmt::format("telemetry_csv {}: starts with a UTF-8 byte order mark; save it without one", path));
     const std::vector<std::string> header = splitCsvLine(line);
+    for (std::size_t i = 0; i < header.size(); ++i)
+      for (std::size_t j = 0; j < i; ++j)
+        if (header[i] == header[j])
+          return Status::invalidInput(fmt::format("telemetry_csv {}: column '{}' appears twice in the header (columns {} and {})",
+                                                  path, header[i], j + 1, i + 1));
     auto column = [&](const std::string& param) -> int {
       const auto it = std::find(header.begin(), header.end(), params_.getString(param));
       return it == header.end() ? -1 : static_cast<int>(it - header.begin());
@@ -207,8 +216,13 @@ class ReplaySource final : public SourceStage {
         if (!number(col, *out))
           return Status::invalidInput(fmt::format("telemetry_csv {}: row {}, column '{}': '{}' is not a number", path,
                                                   row_number, header[col], cells[col]));
-      if (file_col >= 0) by_file_[cells[file_col]] = row;
-      else telemetry_.push_back(row);
+      if (file_col >= 0) {
+        if (!by_file_.emplace(cells[file_col], row).second)
+          return Status::invalidInput(fmt::format("telemetry_csv {}: row {}: file '{}' has a row already", path, row_number,
+                                                  cells[file_col]));
+      } else {
+        telemetry_.push_back(row);
+      }
     }
     if (telemetry_.empty() && by_file_.empty()) return Status::invalidInput(fmt::format("telemetry_csv {}: no rows", path));
     return Status::ok();

@@ -167,3 +167,20 @@ TEST_F(ReplayFolder, TruncatedJpegIsRefusedNamingTheFile) {
   EXPECT_EQ(status.code(), safeland::Status::Code::kInvalidInput);
   EXPECT_NE(status.message().find("b_cut.jpg: JPEG file is truncated"), std::string::npos) << status.message();
 }
+
+TEST_F(ReplayFolder, ByteOrderMarkDuplicateColumnsAndRowsAreRefused) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"\xEF\xBB\xBF" "file,altitude_m,fx_px\nf000.png,20,500\n", "UTF-8 byte order mark"},
+      {"file,altitude_m,altitude_m,fx_px\nf000.png,20,59,500\n", "column 'altitude_m' appears twice in the header (columns 2 and 3)"},
+      {"file,altitude_m,fx_px\nf000.png,20,500\nf000.png,59,500\n", "row 3: file 'f000.png' has a row already"}};
+  for (const auto& [text, expected] : cases) {
+    std::ofstream(dir_ / "bad.csv") << text;
+    try {
+      StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()},
+                                                                   {"telemetry_csv", (dir_ / "bad.csv").string()}});
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+}

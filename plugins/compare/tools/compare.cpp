@@ -166,11 +166,12 @@ int main(int argc, char** argv) {
   }
   if (!pipeline) return reportErrors(errors);
 
-  // Find the source and the detectors.
+  // Find the source and the detectors; a zone filter is compared like a detector, on the zones it keeps.
   std::vector<std::string> sources, detectors;
   for (const auto& name : pipeline->stageNames()) {
-    if (pipeline->stageKind(name) == StageKind::kSource) sources.push_back(name);
-    if (pipeline->stageKind(name) == StageKind::kDetector &&
+    const StageKind kind = pipeline->stageKind(name);
+    if (kind == StageKind::kSource) sources.push_back(name);
+    if ((kind == StageKind::kDetector || kind == StageKind::kZoneFilter) &&
         (opt.only_detectors.empty() || std::find(opt.only_detectors.begin(), opt.only_detectors.end(), name) != opt.only_detectors.end()))
       detectors.push_back(name);
   }

@@ -38,17 +38,20 @@ double median(const cv::Mat& values, double max_value) {
   return max_value;
 }
 
-// Mean and standard deviation over a square window of `side_px` (box filter of the values and their squares).
+// Mean and standard deviation over a square window of `side_px` (box filter of the values and their
+// squares). All outputs are the caller's buffers, reused across frames.
 void localStd(const cv::Mat& values, int side_px, cv::Mat& mean, cv::Mat& sq, cv::Mat& stddev) {
   const cv::Size window(side_px, side_px);
   cv::blur(values, mean, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
   cv::multiply(values, values, sq);
   cv::blur(sq, sq, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
-  cv::Mat mean_sq;
-  cv::multiply(mean, mean, mean_sq);
-  cv::subtract(sq, mean_sq, stddev);
-  cv::max(stddev, 0.0, stddev);
-  cv::sqrt(stddev, stddev);
+  stddev.create(values.size(), CV_32FC1);
+  for (int r = 0; r < values.rows; ++r) {
+    const float* m = mean.ptr<float>(r);
+    const float* q = sq.ptr<float>(r);
+    float* out = stddev.ptr<float>(r);
+    for (int c = 0; c < values.cols; ++c) out[c] = std::sqrt(std::max(0.0f, q[c] - m[c] * m[c]));
+  }
 }
 
 int oddSide(double metres, double metres_per_px) { return std::max(3, static_cast<int>(std::lround(metres / metres_per_px)) | 1); }
@@ -83,20 +86,27 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   maps.metres_per_px = metres_per_px / maps.scale;
   const double mpp = maps.metres_per_px;
 
-  cv::Mat channels[3];
-  maps.small.convertTo(maps.vegetation, CV_32FC3);
-  cv::split(maps.vegetation, channels);
-  // Luminance: the mean of the three bands (band order does not matter for brightness ratios).
-  maps.gray = (channels[0] + channels[1] + channels[2]) * (1.0 / 3.0);
-  // Vegetation index: excess green (2g - r - b) / (r + g + b) for true colour; NDVI (nir - red) /
-  // (nir + red) for near-infrared false colour.
-  if (bands == Bands::kBgr) maps.vegetation = (2 * channels[1] - channels[2] - channels[0]) / (channels[0] + channels[1] + channels[2] + 1.0);
-  else maps.vegetation = (channels[2] - channels[1]) / (channels[2] + channels[1] + 1.0);
+  // Luminance (the mean of the three bands: band order does not matter for brightness ratios) and
+  // the vegetation index in one pass: excess green (2g - r - b) / (r + g + b) for true colour, NDVI
+  // (nir - red) / (nir + red) for near-infrared false colour.
+  maps.gray.create(maps.small.size(), CV_32FC1);
+  maps.vegetation.create(maps.small.size(), CV_32FC1);
+  const bool false_colour = bands == Bands::kNirRedGreen;
+  for (int r = 0; r < maps.small.rows; ++r) {
+    const cv::Vec3b* px = maps.small.ptr<cv::Vec3b>(r);
+    float* lum = maps.gray.ptr<float>(r);
+    float* veg = maps.vegetation.ptr<float>(r);
+    for (int c = 0; c < maps.small.cols; ++c) {
+      const float b = px[c][0], g = px[c][1], rd = px[c][2];
+      lum[c] = (b + g + rd) * (1.0f / 3.0f);
+      veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f) : (2.0f * g - rd - b) / (b + g + rd + 1.0f);
+    }
+  }
   const int side1 = oddSide(1.0, mpp), side3 = oddSide(3.0, mpp);
-  cv::blur(maps.vegetation, maps.vegetation, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
+  cv::blur(maps.vegetation, maps.vegetation_mean, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
   localStd(maps.gray, side1, maps.mean1, maps.sq1, maps.texture1);
-  cv::Mat crown;  // contrast of the 1 m mean over 3 m: crowns and the gaps between them
-  localStd(maps.mean1, side3, maps.mean3, maps.sq3, crown);
+  // Contrast of the 1 m mean over 3 m: crowns and the gaps between them.
+  localStd(maps.mean1, side3, maps.mean3, maps.sq3, maps.crown);
 
   maps.median_luminance = std::max(1.0, median(maps.mean1, 256.0));
   maps.median_texture = std::max(0.5, median(maps.texture1, 128.0));
@@ -108,10 +118,10 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
 
   maps.hazard.create(maps.gray.size(), CV_8UC1);
   for (int r = 0; r < maps.gray.rows; ++r) {
-    const float* veg = maps.vegetation.ptr<float>(r);
+    const float* veg = maps.vegetation_mean.ptr<float>(r);
     const float* lum = maps.mean1.ptr<float>(r);
     const float* tex = maps.texture1.ptr<float>(r);
-    const float* crn = crown.ptr<float>(r);
+    const float* crn = maps.crown.ptr<float>(r);
     const float* lum3 = maps.mean3.ptr<float>(r);
     std::uint8_t* out = maps.hazard.ptr<std::uint8_t>(r);
     for (int c = 0; c < maps.gray.cols; ++c) {
@@ -125,13 +135,13 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   }
   // Drop specks narrower than min_region_m: a single dark pixel is no pond.
   const int open_side = oddSide(params.min_region_m, mpp);
-  cv::Mat any_hazard = maps.hazard > 0;
-  cv::morphologyEx(any_hazard, any_hazard, cv::MORPH_OPEN,
+  cv::compare(maps.hazard, 0, maps.any_hazard, cv::CMP_GT);
+  cv::morphologyEx(maps.any_hazard, maps.any_hazard, cv::MORPH_OPEN,
                    cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(open_side, open_side)));
-  maps.hazard.setTo(0, any_hazard == 0);
-  cv::bitwise_not(any_hazard, maps.free_mask);
+  cv::bitwise_not(maps.any_hazard, maps.free_mask);
+  maps.hazard.setTo(0, maps.free_mask);
   cv::distanceTransform(maps.free_mask, maps.hazard_distance_m, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-  maps.hazard_distance_m *= mpp;
+  maps.hazard_distance_m.convertTo(maps.hazard_distance_m, CV_32FC1, mpp);
 }
 
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px) {

@@ -34,8 +34,8 @@ struct CueMaps {
   double median_texture = 0.0;
   cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel
   cv::Mat hazard_distance_m; ///< CV_32FC1, distance to the nearest hazard pixel (metres; large where none)
-  // work buffers
-  cv::Mat small, gray, mean1, sq1, texture1, mean3, sq3, vegetation, free_mask;
+  // work buffers, reused across frames
+  cv::Mat small, gray, vegetation, vegetation_mean, mean1, sq1, texture1, mean3, sq3, crown, any_hazard, free_mask;
 };
 
 /// Bands of an image whose order is not given: near-infrared false colour shows vegetation in

@@ -1,0 +1,221 @@
+// safeland.source.labelled: real nadir images with per-pixel class labels as a source with ground
+// truth, so that `safeland compare` scores detectors on real data as it does on the simulator.
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+#include <safeland/yaml_checks.hpp>
+
+namespace {
+
+using namespace safeland;
+namespace fs = std::filesystem;
+
+enum class Role { kLandable, kRoad, kObstacle, kMoving, kWater, kIgnore };
+
+struct ClassEntry {
+  std::string name;
+  Role role = Role::kIgnore;
+  int id = -1;          ///< single-channel label value (encoding: id)
+  cv::Vec3b bgr{};      ///< label colour (encoding: rgb), stored as OpenCV's BGR
+};
+
+struct ClassTable {
+  bool rgb = false;
+  std::vector<ClassEntry> classes;
+};
+
+std::string defaultDataDir() {
+  if (const char* env = std::getenv("SAFELAND_DATA_DIR"); env && *env) return env;
+  return SAFELAND_LABELLED_DATA_DIR_DEFAULT;
+}
+
+// "<anything>/${data_dir}/rest" -> "<data dir>/rest" (the loader made the path absolute to the YAML's folder).
+std::string withDataDir(const std::string& path, const std::string& data_dir) {
+  const std::string key = "${data_dir}";
+  const auto at = path.find(key);
+  return at == std::string::npos ? path : data_dir + path.substr(at + key.size());
+}
+
+Status loadClassTable(const std::string& path, ClassTable& table) {
+  YAML::Node doc;
+  try {
+    doc = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    return Status::invalidInput(fmt::format("labelled: class table {}:{}:{}: {}", path, e.mark.line + 1, e.mark.column + 1, e.msg));
+  }
+  std::string structure;
+  checkYamlStructure(doc, [&](const YAML::Node& node, const std::string& message) {
+    if (structure.empty()) structure = fmt::format("{}:{}:{}: {}", path, node.Mark().line + 1, node.Mark().column + 1, message);
+  });
+  if (!structure.empty()) return Status::invalidInput("labelled: class table " + structure);
+  const std::string encoding = doc["encoding"] ? doc["encoding"].as<std::string>("") : "id";
+  if (encoding != "id" && encoding != "rgb") return Status::invalidInput(fmt::format("labelled: {}: encoding must be id or rgb", path));
+  table.rgb = encoding == "rgb";
+  const YAML::Node classes = doc["classes"];
+  if (!classes || !classes.IsSequence() || classes.size() == 0)
+    return Status::invalidInput(fmt::format("labelled: {}: 'classes' must be a non-empty list", path));
+  static const std::vector<std::pair<std::string, Role>> kRoles = {{"landable", Role::kLandable}, {"road", Role::kRoad},
+                                                                   {"obstacle", Role::kObstacle}, {"moving", Role::kMoving},
+                                                                   {"water", Role::kWater},       {"ignore", Role::kIgnore}};
+  for (const YAML::Node& c : classes) {
+    const auto where = fmt::format("{}:{}", path, c.Mark().line + 1);
+    ClassEntry entry;
+    try {
+      entry.name = c["name"].as<std::string>();
+      const std::string role = c["role"].as<std::string>();
+      const auto it = std::find_if(kRoles.begin(), kRoles.end(), [&](const auto& r) { return r.first == role; });
+      if (it == kRoles.end())
+        return Status::invalidInput(fmt::format("labelled: {}: role '{}' is none of landable, road, obstacle, moving, water, ignore", where, role));
+      entry.role = it->second;
+      if (table.rgb) {
+        const auto rgb = c["rgb"].as<std::vector<int>>();
+        if (rgb.size() != 3) return Status::invalidInput(fmt::format("labelled: {}: rgb needs three values", where));
+        entry.bgr = cv::Vec3b(cv::saturate_cast<uchar>(rgb[2]), cv::saturate_cast<uchar>(rgb[1]), cv::saturate_cast<uchar>(rgb[0]));
+      } else {
+        entry.id = c["value"].as<int>();
+        if (entry.id < 0 || entry.id > 255) return Status::invalidInput(fmt::format("labelled: {}: value must be 0..255", where));
+      }
+    } catch (const YAML::Exception&) {
+      return Status::invalidInput(fmt::format("labelled: {}: each class needs name, role and {}", where, table.rgb ? "rgb" : "value"));
+    }
+    table.classes.push_back(entry);
+  }
+  return Status::ok();
+}
+
+class LabelledSource final : public SourceStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        kKind, "safeland.source.labelled",
+        "real nadir images with per-pixel class labels: frames and the ground truth (free mask, moving objects) they imply",
+        {
+            ParamSpec::path("images", "", "folder of images (${data_dir} = $SAFELAND_DATA_DIR or ../shared/data)"),
+            ParamSpec::text("image_suffix", "", "only files whose name (without extension) ends with this are images; it is "
+                                                "replaced by label_suffix to find the label file"),
+            ParamSpec::path("labels", "", "folder of label images; empty = the images folder"),
+            ParamSpec::text("label_suffix", "", "see image_suffix; the label file may have any image extension"),
+            ParamSpec::path("classes", "", "class table YAML: encoding (id or rgb) and classes [{name, role, value | rgb}]"),
+            ParamSpec::real("metres_per_px", 0.1, "m/px", "ground resolution of the images").range(1e-4, 100),
+            ParamSpec::real("fx_px", 1000.0, "px", "focal length given to the frames; the height is metres_per_px * fx_px").range(1, 1e6),
+        });
+  }
+
+  Status configure(const Params& p) override {
+    const std::string data_dir = defaultDataDir();
+    const fs::path images = withDataDir(p.getString("images"), data_dir);
+    const fs::path labels = p.getString("labels").empty() ? images : fs::path(withDataDir(p.getString("labels"), data_dir));
+    const std::string classes = withDataDir(p.getString("classes"), data_dir);
+    if (images.empty() || !fs::is_directory(images)) return Status::invalidInput(fmt::format("labelled: images folder not found: {}", images.string()));
+    if (!fs::is_directory(labels)) return Status::invalidInput(fmt::format("labelled: labels folder not found: {}", labels.string()));
+    if (classes.empty()) return Status::invalidInput("labelled: no class table (parameter 'classes')");
+    if (Status s = loadClassTable(classes, table_); !s.isOk()) return s;
+    metres_per_px_ = p.getDouble("metres_per_px");
+    fx_px_ = p.getDouble("fx_px");
+    const std::string image_suffix = p.getString("image_suffix"), label_suffix = p.getString("label_suffix");
+    static const std::vector<std::string> kExtensions = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"};
+    const auto isImage = [&](const fs::path& f) {
+      std::string ext = f.extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+      return std::find(kExtensions.begin(), kExtensions.end(), ext) != kExtensions.end();
+    };
+    pairs_.clear();
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(images))
+      if (e.is_regular_file() && isImage(e.path())) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) {
+      const std::string stem = f.stem().string();
+      if (stem.size() < image_suffix.size() || stem.compare(stem.size() - image_suffix.size(), image_suffix.size(), image_suffix) != 0)
+        continue;
+      const std::string label_stem = stem.substr(0, stem.size() - image_suffix.size()) + label_suffix;
+      if (labels == images && label_stem == stem) continue;  // a label file in the same folder is no image
+      fs::path label;
+      for (const auto& ext : kExtensions)
+        if (fs::exists(labels / (label_stem + ext))) label = labels / (label_stem + ext);
+      if (label.empty()) return Status::invalidInput(fmt::format("labelled: no label file {}.* in {} for {}", label_stem, labels.string(), f.string()));
+      pairs_.push_back({f.string(), label.string()});
+    }
+    if (pairs_.empty()) return Status::invalidInput(fmt::format("labelled: no image in {} (image_suffix '{}')", images.string(), image_suffix));
+    reset();
+    return Status::ok();
+  }
+
+  void reset() override { next_ = 0; }
+
+  Status read(Frame& frame, GroundTruth& truth) override {
+    if (next_ >= pairs_.size()) return Status::endOfStream();
+    const auto& [image_path, label_path] = pairs_[next_];
+    frame.sequence = static_cast<std::int64_t>(next_);
+    frame.time_s = static_cast<double>(next_);  // one image per second: the images are unrelated
+    ++next_;
+    frame.image_bgr = cv::imread(image_path, cv::IMREAD_COLOR);
+    if (frame.image_bgr.empty()) return Status::invalidInput(fmt::format("{}: cannot read image", image_path));
+    const cv::Mat labels = cv::imread(label_path, table_.rgb ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
+    if (labels.empty()) return Status::invalidInput(fmt::format("{}: cannot read labels", label_path));
+    if (labels.size() != frame.image_bgr.size())
+      return Status::invalidInput(fmt::format("{}: labels are {}x{} but the image is {}x{}", label_path, labels.cols, labels.rows,
+                                              frame.image_bgr.cols, frame.image_bgr.rows));
+    const double height_m = metres_per_px_ * fx_px_;
+    frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, fx_px_);
+    frame.rangefinder_altitude_m = height_m;
+    frame.depth_m.release();
+    frame.vehicle = VehicleState{};
+    frame.vehicle.valid = true;
+    frame.vehicle.position_m = {0.0, 0.0, height_m};
+
+    truth.valid = true;
+    truth.height_m = height_m;
+    truth.metres_per_px = metres_per_px_;
+    truth.touched_down = false;
+    truth.objects.clear();
+    truth.obstacles.clear();
+    cv::Mat role(labels.size(), CV_8UC1, cv::Scalar(static_cast<int>(Role::kIgnore)));
+    for (const auto& c : table_.classes) {
+      const cv::Mat match = table_.rgb ? [&] {
+        cv::Mat m;
+        cv::inRange(labels, cv::Scalar(c.bgr[0], c.bgr[1], c.bgr[2]), cv::Scalar(c.bgr[0], c.bgr[1], c.bgr[2]), m);
+        return m;
+      }()
+                                       : cv::Mat(labels == c.id);
+      role.setTo(static_cast<int>(c.role), match);
+    }
+    // Free: landable ground and roads (free of obstacles and objects, as the simulator's mask means).
+    truth.free_mask = (role == static_cast<int>(Role::kLandable)) | (role == static_cast<int>(Role::kRoad));
+    // Moving objects (people, cars, bicycles): one object per connected region, standing still.
+    cv::Mat moving = role == static_cast<int>(Role::kMoving), ids, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(moving, ids, stats, centroids, 8);
+    for (int i = 1; i < n; ++i) {
+      GroundTruthObject o;
+      o.id = i;
+      o.kind = "moving";
+      o.center_px = {centroids.at<double>(i, 0), centroids.at<double>(i, 1)};
+      o.box_px = {static_cast<double>(stats.at<int>(i, cv::CC_STAT_LEFT)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_TOP)),
+                  static_cast<double>(stats.at<int>(i, cv::CC_STAT_WIDTH)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_HEIGHT))};
+      o.position_m = CameraModel(frame.intrinsics).pixelToGround(o.center_px, height_m, frame.vehicle);
+      o.radius_m = 0.5 * std::max(o.box_px.width_px, o.box_px.height_px) * metres_per_px_;
+      o.moving = true;
+      truth.objects.push_back(o);
+    }
+    return Status::ok();
+  }
+
+ private:
+  ClassTable table_;
+  std::vector<std::pair<std::string, std::string>> pairs_;
+  std::size_t next_ = 0;
+  double metres_per_px_ = 0.1, fx_px_ = 1000.0;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(LabelledSource)

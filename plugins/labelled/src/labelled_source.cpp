@@ -115,9 +115,9 @@ class LabelledSource final : public SourceStage {
     const fs::path images = withDataDir(p.getString("images"), data_dir);
     const fs::path labels = p.getString("labels").empty() ? images : fs::path(withDataDir(p.getString("labels"), data_dir));
     const std::string classes = withDataDir(p.getString("classes"), data_dir);
-    if (images.empty() || !fs::is_directory(images)) return Status::invalidInput(fmt::format("labelled: images folder not found: {}", images.string()));
-    if (!fs::is_directory(labels)) return Status::invalidInput(fmt::format("labelled: labels folder not found: {}", labels.string()));
-    if (classes.empty()) return Status::invalidInput("labelled: no class table (parameter 'classes')");
+    if (images.empty() || !fs::is_directory(images)) return Status::invalidInput(fmt::format("labelled: parameter 'images': folder not found: '{}'", images.string()));
+    if (!fs::is_directory(labels)) return Status::invalidInput(fmt::format("labelled: parameter 'labels': folder not found: '{}'", labels.string()));
+    if (classes.empty()) return Status::invalidInput("labelled: parameter 'classes': no class table given");
     if (Status s = loadClassTable(classes, table_); !s.isOk()) return s;
     metres_per_px_ = p.getDouble("metres_per_px");
     fx_px_ = p.getDouble("fx_px");

@@ -1,4 +1,4 @@
-// Input sanity checks (input_checks.hpp): cheap enough for every frame (a 4-pixel grid).
+// Input sanity checks (input_checks.hpp): cheap enough for every frame (an 8-pixel grid).
 #include "safeland/input_checks.hpp"
 
 #include <algorithm>
@@ -12,7 +12,9 @@ namespace safeland {
 std::string imageFault(const cv::Mat& image) {
   if (image.empty()) return "empty image";
   if (image.depth() != CV_8U) return {};  // the checks below are for 8-bit images
-  constexpr int kStep = 4;
+  // An 8-pixel grid (14,400 samples of a 1280x720 frame, plenty for these statistics); finer on
+  // small images, so that there are at least 32 samples across the short side.
+  const int kStep = std::clamp(std::min(image.rows, image.cols) / 32, 1, 8);
   const int channels = image.channels();
   double sum = 0.0, sum_sq = 0.0;
   long long n = 0, white = 0, black = 0;

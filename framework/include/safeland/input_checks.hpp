@@ -15,7 +15,7 @@ namespace safeland {
 
 /// Empty when the image can be looked at; else why not: nearly constant over the whole image (a lens
 /// cap, an exposure failure, a dead sensor: standard deviation of the luminance below 2 grey levels
-/// on a 4-pixel grid), or saturated (more than 98 % of that grid at or above 250, or at or below 5).
+/// on an 8-pixel grid, finer for small images), or saturated (more than 98 % of that grid at or above 250, or at or below 5).
 std::string imageFault(const cv::Mat& image);
 
 /// Empty when `depth_m` is absent or has at least one usable pixel (finite and > 0); else why not.

@@ -16,21 +16,24 @@ std::string imageFault(const cv::Mat& image) {
   // small images, so that there are at least 32 samples across the short side.
   const int kStep = std::clamp(std::min(image.rows, image.cols) / 32, 1, 8);
   const int channels = image.channels();
-  double sum = 0.0, sum_sq = 0.0;
-  long long n = 0, white = 0, black = 0;
+  // Integer sums of the channel sum (3 x luminance for colour): no division per pixel.
+  long long sum = 0, sum_sq = 0, n = 0, white = 0, black = 0;
+  const int white_at = 250 * channels, black_at = 5 * channels;
   for (int r = 0; r < image.rows; r += kStep) {
     const std::uint8_t* row = image.ptr<std::uint8_t>(r);
     for (int c = 0; c < image.cols; c += kStep, ++n) {
-      int lum = 0;
-      for (int k = 0; k < channels; ++k) lum += row[c * channels + k];
-      const double v = static_cast<double>(lum) / channels;
+      const std::uint8_t* px = row + c * channels;
+      int v = px[0];
+      for (int k = 1; k < channels; ++k) v += px[k];
       sum += v;
-      sum_sq += v * v;
-      white += v >= 250.0;
-      black += v <= 5.0;
+      sum_sq += static_cast<long long>(v) * v;
+      white += v >= white_at;
+      black += v <= black_at;
     }
   }
-  const double mean = sum / n, stddev = std::sqrt(std::max(0.0, sum_sq / n - mean * mean));
+  const double mean_sum = static_cast<double>(sum) / n;
+  const double mean = mean_sum / channels;
+  const double stddev = std::sqrt(std::max(0.0, static_cast<double>(sum_sq) / n - mean_sum * mean_sum)) / channels;
   if (white > 0.98 * n) return fmt::format("image saturated white ({:.1f} % of pixels at 250 or more)", 100.0 * white / n);
   if (black > 0.98 * n) return fmt::format("image black ({:.1f} % of pixels at 5 or less)", 100.0 * black / n);
   if (stddev < 2.0)

@@ -110,7 +110,7 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
 
   maps.median_luminance = std::max(1.0, median(maps.mean1, 256.0));
   maps.median_texture = std::max(0.5, median(maps.texture1, 128.0));
-  const float canopy_contrast = static_cast<float>(params.canopy_texture_min);
+  const float canopy_contrast = static_cast<float>(params.canopy_contrast_min);
   const float deep_shadow = static_cast<float>(params.deep_shadow_ratio * maps.median_luminance);
   const float dark = static_cast<float>(params.dark_ratio * maps.median_luminance);
   const float featureless = static_cast<float>(params.featureless_ratio * maps.median_texture);

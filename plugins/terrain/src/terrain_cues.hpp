@@ -18,7 +18,7 @@ const char* describe(Hazard hazard);  ///< "tree canopy", "deep shadow", "dark f
 struct CueParams {
   double working_resolution_m = 0.25;  ///< analysis ground resolution (never finer than the image)
   double vegetation_min = 0.06;        ///< vegetation index above which a pixel is vegetation
-  double canopy_texture_min = 0.10;    ///< crown-scale contrast: std of the 1 m mean over 3 m / its 3 m mean
+  double canopy_contrast_min = 0.10;   ///< crown-scale contrast: std of the 1 m mean over 3 m / its 3 m mean
   double deep_shadow_ratio = 0.45;     ///< luminance below this share of the scene median: deep shadow
   double dark_ratio = 0.80;            ///< dark-featureless: luminance below this share of the scene median ...
   double featureless_ratio = 0.55;     ///< ... and 1 m texture below this share of the scene's median texture

@@ -35,7 +35,7 @@ class TerrainFilter final : public ZoneFilterStage {
             ParamSpec::real("min_area_m2", 3.0, "m^2", "a zone cut below this area is vetoed").range(0, 1e6),
             ParamSpec::real("vegetation_min", 0.06, "", "vegetation index (excess green for bgr, NDVI for nrg) above which ground is vegetation")
                 .range(-1, 2),
-            ParamSpec::real("canopy_contrast_min", 0.10, "of median luminance",
+            ParamSpec::real("canopy_contrast_min", 0.10, "of the local 3 m mean luminance",
                             "vegetation whose 1 m mean varies by more than this over 3 m (crowns and the gaps between them) is tree canopy")
                 .range(0, 10),
             ParamSpec::real("deep_shadow_ratio", 0.45, "of median luminance", "ground darker than this is deep shadow (cast by something tall, and too dark to see into)")
@@ -54,7 +54,7 @@ class TerrainFilter final : public ZoneFilterStage {
     clearance_m_ = p.getDouble("clearance_m");
     min_area_m2_ = p.getDouble("min_area_m2");
     cues_.vegetation_min = p.getDouble("vegetation_min");
-    cues_.canopy_texture_min = p.getDouble("canopy_contrast_min");
+    cues_.canopy_contrast_min = p.getDouble("canopy_contrast_min");
     cues_.deep_shadow_ratio = p.getDouble("deep_shadow_ratio");
     cues_.dark_ratio = p.getDouble("dark_ratio");
     cues_.featureless_ratio = p.getDouble("featureless_ratio");

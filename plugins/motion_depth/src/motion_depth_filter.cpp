@@ -89,7 +89,8 @@ class MotionDepthFilter final : public FrameFilterStage {
     cv::Mat own_depth = std::move(out.depth_m);  // this stage's buffer from the last frame
     out = in;
     const double height_m = in.altitudeM();
-    View current;
+    View& current = current_;  // reused: its grey buffer is kept across frames
+    current.gray.release();
     std::string reason;
     if (!in.vehicle.valid || !std::isfinite(in.vehicle.position_m.x) || !std::isfinite(in.vehicle.position_m.y)) {
       reason = "no vehicle state: depth unknown";
@@ -122,7 +123,7 @@ class MotionDepthFilter final : public FrameFilterStage {
     const cv::Size size(std::max(8, static_cast<int>(std::lround(in.image_bgr.cols * scale))),
                         std::max(8, static_cast<int>(std::lround(in.image_bgr.rows * scale))));
     if (size == gray_full_.size()) view.gray = gray_full_;
-    else cv::resize(gray_full_, view.gray, size, 0, 0, cv::INTER_AREA);
+    else cv::resize(gray_full_, gray_small_, size, 0, 0, cv::INTER_AREA), view.gray = gray_small_;
     const double sx = static_cast<double>(size.width) / in.image_bgr.cols, sy = static_cast<double>(size.height) / in.image_bgr.rows;
     view.fx_px = in.intrinsics.fx_px * sx;
     view.fy_px = in.intrinsics.fy_px * sy;
@@ -231,8 +232,8 @@ class MotionDepthFilter final : public FrameFilterStage {
   cv::Mat map_update_;  ///< CV_32SC1 which pair last wrote each cell
   int update_ = 0;
   bool have_key_ = false, have_map_ = false;
-  View key_;
-  cv::Mat key_gray_, gray_full_, working_depth_;
+  View key_, current_;
+  cv::Mat key_gray_, gray_full_, gray_small_, working_depth_;
   ParallaxResult result_;
 };
 

@@ -112,9 +112,16 @@ class ReplaySource final : public SourceStage {
     truth.valid = false;
     const long long max_frames = params_.getInt("max_frames");
     if (max_frames >= 0 && emitted_ >= max_frames) return Status::endOfStream();
-    const long long step = params_.getInt("frame_step");
-    const long long target = params_.getInt("start_frame") + emitted_ * step;
+    const long long target = params_.getInt("start_frame") + emitted_ * params_.getInt("frame_step");
+    // A bad frame (unreadable, truncated, without its telemetry row) is skipped with its reason: the
+    // next read moves on, and the runner ends the run only after 10 failures in a row.
+    const Status status = readFrame(target, frame);
+    if (!status.isEndOfStream()) ++emitted_;
+    return status;
+  }
 
+ private:
+  Status readFrame(long long target, Frame& frame) {
     std::string name;
     cv::Mat image;
     if (!images_.empty()) {
@@ -162,11 +169,9 @@ class ReplaySource final : public SourceStage {
     if (!depth_files_.empty()) {
       if (Status s = readDepth(target, name, image.size(), frame.depth_m); !s.isOk()) return s;
     }
-    ++emitted_;
     return Status::ok();
   }
 
- private:
   Status loadTelemetry(const std::string& path) {
     std::ifstream in(path);
     if (!in) return Status::invalidInput(fmt::format("telemetry_csv {}: cannot open", path));

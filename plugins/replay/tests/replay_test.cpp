@@ -108,6 +108,11 @@ TEST_F(ReplayFolder, ImageWithoutTelemetryRowIsAnError) {
   const auto status = source->read(frame, truth);
   EXPECT_FALSE(status.isOk());
   EXPECT_NE(status.message().find("f001.png"), std::string::npos) << status.message();
+  // The bad frame is skipped, not retried for ever: the next read is the next frame (here also
+  // without a row), then the end.
+  const auto next = source->read(frame, truth);
+  EXPECT_NE(next.message().find("f002.png"), std::string::npos) << next.message();
+  EXPECT_TRUE(source->read(frame, truth).isEndOfStream());
 }
 
 TEST(ReplaySharedData, OdmPhotosGetHeightAndFocalLengthFromExifCsv) {

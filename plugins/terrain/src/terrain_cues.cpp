@@ -22,16 +22,18 @@ const char* describe(Hazard hazard) {
 
 namespace {
 
-// Median of a CV_32FC1 map, from a 1024-bin histogram over [0, max_value].
+// Median of a CV_32FC1 map, from a 1024-bin histogram over [0, max_value] of every other pixel of
+// every other row (the maps are smooth at that scale).
 double median(const cv::Mat& values, double max_value) {
   constexpr int kBins = 1024;
   int counts[kBins] = {};
-  for (int r = 0; r < values.rows; ++r) {
+  const float to_bin = static_cast<float>((kBins - 1) / max_value);
+  long long n = 0;
+  for (int r = 0; r < values.rows; r += 2) {
     const float* p = values.ptr<float>(r);
-    for (int c = 0; c < values.cols; ++c)
-      ++counts[std::clamp(static_cast<int>(p[c] / max_value * (kBins - 1)), 0, kBins - 1)];
+    for (int c = 0; c < values.cols; c += 2, ++n) ++counts[std::clamp(static_cast<int>(p[c] * to_bin), 0, kBins - 1)];
   }
-  const long long half = static_cast<long long>(values.total()) / 2;
+  const long long half = n / 2;
   long long seen = 0;
   for (int b = 0; b < kBins; ++b)
     if ((seen += counts[b]) > half) return (b + 0.5) * max_value / (kBins - 1);
@@ -61,9 +63,9 @@ int oddSide(double metres, double metres_per_px) { return std::max(3, static_cas
 Bands guessBands(const cv::Mat& bgr) {
   long long green = 0, red = 0, n = 0;
   constexpr int kMargin = 8;  // grey levels a channel must lead by
-  for (int r = 0; r < bgr.rows; r += 4) {
+  for (int r = 0; r < bgr.rows; r += 8) {  // an 8-pixel grid: 14,400 samples of a 1280x720 frame
     const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(r);
-    for (int c = 0; c < bgr.cols; c += 4, ++n) {
+    for (int c = 0; c < bgr.cols; c += 8, ++n) {
       const int b = p[c][0], g = p[c][1], rd = p[c][2];
       green += g > rd + kMargin && g > b + kMargin;
       red += rd > g + kMargin && rd > b + kMargin;

@@ -75,7 +75,6 @@ Bands guessBands(const cv::Mat& bgr) {
 }
 
 void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const CueParams& params, CueMaps& maps) {
-  maps.bands = bands;
   maps.scale = std::min(1.0, metres_per_px / params.working_resolution_m);
   if (maps.scale < 1.0) {
     const cv::Size size(std::max(1, static_cast<int>(std::lround(image.cols * maps.scale))),

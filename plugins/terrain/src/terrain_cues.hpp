@@ -29,7 +29,6 @@ struct CueParams {
 struct CueMaps {
   double metres_per_px = 0.0;  ///< of the working image
   double scale = 1.0;          ///< working / input pixels
-  Bands bands = Bands::kBgr;
   double median_luminance = 0.0;
   double median_texture = 0.0;
   cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel

@@ -95,7 +95,10 @@ class TerrainFilter final : public ZoneFilterStage {
         vetoed.push_back(zone);
         continue;
       }
-      zone.score *= area_m2 / std::max(zone.area_m2, 1e-12);  // lower only (area_m2 < the zone's)
+      // The score falls with the disc's area; the ratio comes from this filter's own radii (< 1 here),
+      // not from the detector's area field, so a zone is never raised whatever the detector filled in.
+      const double shrink = (allowed_m / radius_m) * (allowed_m / radius_m);
+      zone.score *= shrink;
       zone.radius_px = allowed_m / input_mpp;
       zone.diameter_m = 2.0 * allowed_m;
       zone.area_m2 = area_m2;

@@ -111,6 +111,19 @@ TEST(TerrainFilter, VetoesAZoneOnCanopyKeepsOneOnLawnAndCutsOneThatReachesTheTre
   EXPECT_NEAR(cut->area_m2, M_PI * cut->diameter_m * cut->diameter_m / 4, 1e-9);
 }
 
+TEST(TerrainFilter, ACutZoneIsNeverRaisedWhateverTheDetectorPutInItsArea) {
+  cv::Mat image = lawn();
+  grove(image, 6, 6, 3, 3);
+  LandingZone zone = zoneAt(22, 10.5, 6.0, 1);  // its rim reaches the grove: it is cut
+  zone.area_m2 = 0.0;                            // a detector that leaves the area unset
+  zone.score = 5.0;
+  const Filtered out = runFilter(frameOf(image), {zone});
+  ASSERT_EQ(out.kept.size(), 1u);
+  EXPECT_THAT(out.kept[0].reason, HasSubstr("radius cut"));
+  EXPECT_LT(out.kept[0].score, 5.0);
+  EXPECT_NEAR(out.kept[0].score, 5.0 * std::pow(out.kept[0].diameter_m / 2 / 6.0, 2), 1e-9);
+}
+
 TEST(TerrainFilter, VetoesADarkFeaturelessPond) {
   cv::Mat image = lawn();
   cv::circle(image, px(30, 18), static_cast<int>(5 / kMpp), cv::Scalar(70, 75, 55), cv::FILLED);  // still water, darker than the lawn

@@ -9,12 +9,14 @@ add_library(safeland_framework SHARED
   src/pipeline.cpp
   src/runner.cpp
   src/json.cpp
-  src/input_checks.cpp)
+  src/input_checks.cpp
+  src/data_dir.cpp)
 add_library(safeland::framework ALIAS safeland_framework)
 target_include_directories(safeland_framework PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS)
+target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS
+  SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
 target_link_libraries(safeland_framework
   PUBLIC opencv_core nlohmann_json::nlohmann_json safeland_build_flags
   PRIVATE yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS})
@@ -26,7 +28,6 @@ set_target_properties(safeland_framework PROPERTIES
 add_library(safeland_testing STATIC src/stage_harness.cpp)
 add_library(safeland::testing ALIAS safeland_testing)
 target_link_libraries(safeland_testing PUBLIC safeland_framework PRIVATE fmt::fmt)
-target_compile_definitions(safeland_testing PRIVATE SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
 set_target_properties(safeland_testing PROPERTIES EXPORT_NAME testing)
 
 # What tools (the CLI, evaluation commands) link.

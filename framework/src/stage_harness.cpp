@@ -1,6 +1,7 @@
 #include "safeland/testing/stage_harness.hpp"
 
-#include <cstdlib>
+#include "safeland/data_dir.hpp"
+
 #include <mutex>
 #include <stdexcept>
 
@@ -57,9 +58,6 @@ std::shared_ptr<Stage> StageHarness::createStage(const std::string& type_id,
   return stage;
 }
 
-std::string dataDir() {
-  if (const char* env = std::getenv("SAFELAND_DATA_DIR"); env && *env) return env;
-  return SAFELAND_DEFAULT_DATA_DIR;
-}
+std::string dataDir() { return sharedDataDir(); }
 
 }  // namespace safeland::testing

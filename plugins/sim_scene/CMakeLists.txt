@@ -2,8 +2,6 @@
 safeland_add_plugin(NAME sim_scene
   SOURCES src/sim_scene_plugin.cpp src/scenario.cpp src/renderer.cpp
   LIBRARIES ${OpenCV_LIBS} yaml-cpp)
-target_compile_definitions(safeland_plugin_sim_scene PRIVATE
-  SAFELAND_SIM_DATA_DIR_DEFAULT="${SAFELAND_DATA_DIR_DEFAULT}")
 # The per-pixel loops (ground resampling, depth noise) need the vectoriser; RelWithDebInfo is -O2.
 set_source_files_properties(src/renderer.cpp src/sim_scene_plugin.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 if(SAFELAND_BUILD_TESTS)

@@ -2,7 +2,6 @@
 // truth, so that `safeland compare` scores detectors on real data as it does on the simulator.
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 
 #include <fmt/format.h>
@@ -11,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/data_dir.hpp>
 #include <safeland/plugin.hpp>
 #include <safeland/yaml_checks.hpp>
 
@@ -32,11 +32,6 @@ struct ClassTable {
   bool rgb = false;
   std::vector<ClassEntry> classes;
 };
-
-std::string defaultDataDir() {
-  if (const char* env = std::getenv("SAFELAND_DATA_DIR"); env && *env) return env;
-  return SAFELAND_LABELLED_DATA_DIR_DEFAULT;
-}
 
 // "<anything>/${data_dir}/rest" -> "<data dir>/rest" (the loader made the path absolute to the YAML's folder).
 std::string withDataDir(const std::string& path, const std::string& data_dir) {
@@ -111,7 +106,7 @@ class LabelledSource final : public SourceStage {
   }
 
   Status configure(const Params& p) override {
-    const std::string data_dir = defaultDataDir();
+    const std::string data_dir = sharedDataDir();
     const fs::path images = withDataDir(p.getString("images"), data_dir);
     const fs::path labels = p.getString("labels").empty() ? images : fs::path(withDataDir(p.getString("labels"), data_dir));
     const std::string classes = withDataDir(p.getString("classes"), data_dir);

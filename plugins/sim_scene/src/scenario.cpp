@@ -545,14 +545,6 @@ ObjectPose objectPoseAt(const MovingObject& o, double t) {
   return pose;
 }
 
-std::string defaultDataDir() {
-  if (const char* env = std::getenv("SAFELAND_DATA_DIR"); env && *env) return env;
-#ifdef SAFELAND_SIM_DATA_DIR_DEFAULT
-  return SAFELAND_SIM_DATA_DIR_DEFAULT;
-#else
-  return "../shared/data";
-#endif
-}
 
 Status applyOverrides(YAML::Node& root, const std::string& overrides) {
   std::stringstream ss(overrides);

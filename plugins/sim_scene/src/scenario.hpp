@@ -142,10 +142,6 @@ struct Scenario {
   double exposure_s = 0.01;
 };
 
-/// Where `${data_dir}` points when the parameter is empty: $SAFELAND_DATA_DIR, else the build's
-/// default (<repo>/../shared/data).
-std::string defaultDataDir();
-
 /// Apply "a.b.0.c=value;x=y" overrides to a YAML document (maps are created as needed; integer
 /// keys index sequences). Returns an error naming the bad override.
 Status applyOverrides(YAML::Node& root, const std::string& overrides);

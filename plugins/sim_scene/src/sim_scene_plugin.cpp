@@ -12,6 +12,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/data_dir.hpp>
 #include <safeland/plugin.hpp>
 #include <safeland/yaml_checks.hpp>
 
@@ -166,7 +167,7 @@ class SimSceneSource final : public safeland::SourceStage {
     }
     if (Status st = sim::applyOverrides(doc, p.getString("set")); !st.isOk()) return st;
 
-    const std::string data_dir = p.getString("data_dir").empty() ? sim::defaultDataDir() : p.getString("data_dir");
+    const std::string data_dir = p.getString("data_dir").empty() ? safeland::sharedDataDir() : p.getString("data_dir");
     if (Status st = sim::parseScenario(doc, base_dir, data_dir, scn_); !st.isOk()) {
       return Status::invalidInput(st.message() + (scenario.empty() ? "" : " (in " + scenario + ")"));
     }

@@ -85,11 +85,23 @@ cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv
   return mean >= 0 ? axis : -axis;
 }
 
-}  // namespace
-
+// Ground-plane homography from `key` to `current` pixels, from the vehicle states (flat ground z = 0).
 cv::Matx33d predictedGroundHomography(const View& key, const View& current) {
   return pixelToGround(current).inv() * pixelToGround(key);
 }
+
+// RANSAC homography of the matches and its inlier count (empty and 0 with too few matches).
+cv::Mat groundPlane(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to, double threshold_px, int iterations,
+                    int min_inliers, int& inliers) {
+  inliers = 0;
+  if (from.size() < static_cast<size_t>(min_inliers)) return {};
+  std::vector<unsigned char> inlier;
+  cv::Mat h = cv::findHomography(from, to, cv::RANSAC, threshold_px, inlier, iterations, 0.995);
+  for (unsigned char k : inlier) inliers += k;
+  return h;
+}
+
+}  // namespace
 
 void depthFromParallax(const View& key, const View& current, const ParallaxParams& params, ParallaxResult& result) {
   result.ok = false;
@@ -110,19 +122,10 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   const cv::Matx33d predicted = predictedGroundHomography(key, current);
   std::vector<cv::Point2f> from, to;
   trackFromPrediction(key, current, predicted, from, to);
-  cv::Mat refined;
-  std::vector<unsigned char> inlier;
-  if (from.size() >= static_cast<size_t>(params.min_inliers))
-    refined = cv::findHomography(from, to, cv::RANSAC, 1.0, inlier, 500, 0.995);
-  result.inliers = 0;
-  for (unsigned char k : inlier) result.inliers += k;
+  cv::Mat refined = groundPlane(from, to, 1.0, 500, params.min_inliers, result.inliers);
   if (refined.empty() || result.inliers < params.min_inliers) {
     matchOrb(key, current, from, to);
-    inlier.clear();
-    refined = from.size() >= static_cast<size_t>(params.min_inliers) ? cv::findHomography(from, to, cv::RANSAC, 1.5, inlier, 2000, 0.995)
-                                                                       : cv::Mat();
-    result.inliers = 0;
-    for (unsigned char k : inlier) result.inliers += k;
+    refined = groundPlane(from, to, 1.5, 2000, params.min_inliers, result.inliers);
   }
   if (refined.empty() || result.inliers < params.min_inliers) {
     result.reason = fmt::format("no ground plane: {} of {} matches agree", result.inliers, from.size());
@@ -131,17 +134,26 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   const cv::Matx33d homography = refined;
 
   // 2. The keyframe warped onto the current view by the ground plane; residual flow both ways.
-  cv::Mat aligned, coverage;
+  auto& w = result.scratch;
+  cv::Mat& aligned = w.aligned;
+  cv::Mat& coverage = w.coverage;
+  cv::Mat& forward = w.forward;
+  cv::Mat& backward = w.backward;
   cv::warpPerspective(key.gray, aligned, cv::Mat(homography), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-  cv::warpPerspective(cv::Mat(key.gray.size(), CV_8UC1, cv::Scalar(255)), coverage, cv::Mat(homography), size,
-                      cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
-  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(params.flow_preset);
-  cv::Mat forward, backward;
-  dis->calc(aligned, current.gray, forward);
-  dis->calc(current.gray, aligned, backward);
-  cv::Mat gx, gy;
-  cv::Sobel(current.gray, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
-  cv::Sobel(current.gray, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+  w.full_coverage.create(key.gray.size(), CV_8UC1);
+  w.full_coverage.setTo(255);
+  cv::warpPerspective(w.full_coverage, coverage, cv::Mat(homography), size, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+  if (!w.flow || w.flow_preset != params.flow_preset) {
+    w.flow = cv::DISOpticalFlow::create(params.flow_preset);
+    w.flow_preset = params.flow_preset;
+  }
+  // DIS takes a flow buffer of the right size as its initial guess: start each pair from none.
+  forward.release();
+  backward.release();
+  w.flow->calc(aligned, current.gray, forward);
+  w.flow->calc(current.gray, aligned, backward);
+  cv::Sobel(current.gray, w.gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+  cv::Sobel(current.gray, w.gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
 
   // 3. Depth from the residual along the baseline. After the ground homography a point at depth Z
   // is displaced by p = f rho (H/Z - 1) along the baseline's image direction (rho = baseline/height),
@@ -158,8 +170,8 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   int known = 0;
   for (int y = 0; y < size.height; ++y) {
     const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);  // current -> aligned keyframe, at current pixels
-    const float* gxr = gx.ptr<float>(y);
-    const float* gyr = gy.ptr<float>(y);
+    const float* gxr = w.gx.ptr<float>(y);
+    const float* gyr = w.gy.ptr<float>(y);
     float* out = result.depth_m.ptr<float>(y);
     for (int x = 0; x < size.width; ++x) {
       if (gxr[x] * gxr[x] + gyr[x] * gyr[x] < min_gradient_sq) continue;
@@ -179,12 +191,11 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
   // noise is clamped to the ground, positive noise is not). Unknown neighbours count as high, so the
   // median errs towards "raised", never towards "flat".
-  cv::Mat parallax = result.depth_m.clone(), smoothed;
-  const cv::Mat unknown = parallax != parallax;
-  parallax.setTo(1e3f, unknown);
-  cv::medianBlur(parallax, smoothed, 5);
+  result.depth_m.copyTo(w.parallax);
+  w.parallax.setTo(1e3f, w.parallax != w.parallax);
+  cv::medianBlur(w.parallax, w.smoothed, 5);
   for (int y = 0; y < size.height; ++y) {
-    const float* p = smoothed.ptr<float>(y);
+    const float* p = w.smoothed.ptr<float>(y);
     float* out = result.depth_m.ptr<float>(y);
     for (int x = 0; x < size.width; ++x)
       if (std::isfinite(out[x])) out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));

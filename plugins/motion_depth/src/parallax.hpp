@@ -6,6 +6,7 @@
 #include <string>
 
 #include <opencv2/core.hpp>
+#include <opencv2/video/tracking.hpp>
 
 #include <safeland/types.hpp>
 
@@ -36,10 +37,14 @@ struct ParallaxResult {
   double baseline_m = 0.0;  ///< horizontal distance between the two views
   int inliers = 0;          ///< ground-plane matches
   cv::Mat depth_m;          ///< CV_32FC1 at the working resolution of `current`; NaN = unknown
-};
 
-/// Ground-plane homography from `key` to `current` pixels, from the vehicle states (flat ground z = 0).
-cv::Matx33d predictedGroundHomography(const View& key, const View& current);
+  /// Work buffers and the flow engine, kept from pair to pair.
+  struct Scratch {
+    cv::Ptr<cv::DISOpticalFlow> flow;
+    int flow_preset = -1;
+    cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, parallax, smoothed;
+  } scratch;
+};
 
 /// Depth of every pixel of `current` from the parallax against `key`. Buffers in `result` are reused.
 void depthFromParallax(const View& key, const View& current, const ParallaxParams& params, ParallaxResult& result);

@@ -176,21 +176,20 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
   for (const auto& name : pipeline->stageNames()) {
     const StageKind kind = pipeline->stageKind(name);
     if (kind != StageKind::kDetector && kind != StageKind::kZoneFilter) continue;
-    for (const std::string port : {"zones", "vetoed"}) {
-      const std::string stream = pipeline->outputStream(name, port);
-      if (stream.empty() || (port == std::string("zones") && filtered.count(stream))) continue;
+    for (const bool vetoed : {false, true}) {
+      const std::string stream = pipeline->outputStream(name, vetoed ? "vetoed" : "zones");
+      if (stream.empty() || (!vetoed && filtered.count(stream))) continue;
+      if (vetoed && as_json) continue;  // JSON lists the zones a decision would see
       const StreamView* view = pipeline->findStream(stream);
       if (!view || !view->valid) {
-        if (port == std::string("zones")) {
+        if (!vetoed) {
           std::cerr << fmt::format("stage '{}' ({}): {}\n", name, pipeline->stageType(name), view ? view->error : "no output");
           ++failures;
         }
         continue;
       }
-      const bool vetoed = port == std::string("vetoed");
       for (const auto& z : view->as<ZoneList>()) {
         if (as_json) {
-          if (vetoed) continue;
           nlohmann::json j = toJson(z);
           j["detector"] = name;
           out.push_back(j);

@@ -81,6 +81,7 @@ endif()
 set(SAFELAND_DATA_DIR_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
 
 add_subdirectory(framework)
+add_subdirectory(framework/mavlink)
 include(sdk/cmake/SafelandPlugin.cmake)
 add_subdirectory(sdk)
 

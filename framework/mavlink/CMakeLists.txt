@@ -1,0 +1,25 @@
+# safeland_mavlink: a MAVLink 2 (and 1) codec written from the published message definitions.
+# Standard library only, so any plugin (or tool) can link it; see README.md.
+add_library(safeland_mavlink SHARED
+  src/crc.cpp
+  src/messages.cpp
+  src/codec.cpp)
+add_library(safeland::mavlink ALIAS safeland_mavlink)
+target_include_directories(safeland_mavlink PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_mavlink PUBLIC safeland_build_flags)
+set_target_properties(safeland_mavlink PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+  EXPORT_NAME mavlink)
+
+# Installed for plugin authors with the framework (export set and package: sdk/CMakeLists.txt).
+install(DIRECTORY include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS safeland_mavlink EXPORT safelandTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+if(SAFELAND_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

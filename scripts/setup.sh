@@ -22,6 +22,21 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
+# The independent MAVLink peer of the codec tests: node-mavlink, pinned by
+# tests/mavlink_peer/package-lock.json, installed into that folder. Without it those tests skip.
+peer=tests/mavlink_peer
+if command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1; then
+  if [ ! -f "$peer/node_modules/node-mavlink/package.json" ] ||
+     [ "$peer/package-lock.json" -nt "$peer/node_modules/.package-lock.json" ]; then
+    if ! (cd "$peer" && npm ci --no-audit --no-fund --loglevel=error --fetch-retries=1 \
+            --fetch-timeout=30000 >/dev/null 2>&1); then
+      echo "setup: npm could not install $peer (is the npm registry reachable?); the MAVLink peer tests will skip"
+    fi
+  fi
+else
+  echo "setup: node and npm not found; the MAVLink peer tests (node-mavlink) will skip"
+fi
+
 build_dir=build
 cmake_args=(-G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo)
 if [ "${1:-}" = "--sanitize" ]; then

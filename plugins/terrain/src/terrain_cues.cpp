@@ -1,6 +1,6 @@
 // Terrain cues at a fixed ground resolution: vegetation with crown-scale contrast (tree canopy),
-// deep shadow, and dark featureless surfaces (water, shadow), cleaned of specks and turned into a
-// distance map that zones are checked against.
+// deep shadow, dark and bright featureless surfaces (water, shadow, roofs, tarps) and vivid
+// blue-violet colour, cleaned of specks and turned into a distance map that zones are checked against.
 #include "terrain_cues.hpp"
 
 #include <algorithm>
@@ -16,6 +16,9 @@ const char* describe(Hazard hazard) {
     case Hazard::kCanopy: return "tree canopy";
     case Hazard::kDeepShadow: return "deep shadow";
     case Hazard::kDarkFeatureless: return "dark featureless surface (water or shadow)";
+    case Hazard::kBrightFeatureless: return "bright featureless surface (roof, tarp, glare on water)";
+    case Hazard::kVividColour: return "vivid blue-violet surface (painted, plastic or water)";
+    case Hazard::kObjectOnPavement: return "object on pavement (vehicle, cover, furniture)";
   }
   return "nothing";
 }
@@ -56,6 +59,37 @@ void localStd(const cv::Mat& values, int side_px, cv::Mat& mean, cv::Mat& sq, cv
   }
 }
 
+// Patches of non-paved ground without a hazard that pavement rings: a car, a manhole cover, a bench
+// or a table on a road or a court, or a planter in a plaza. Open ground is large or reaches past the
+// image; a patch that touches the border is left alone, since what lies beyond it is unseen.
+void markObjectsOnPavement(double max_area_px, int ring_px, CueMaps& maps) {
+  cv::Mat& patches = maps.patches;
+  cv::compare(maps.paved, 0, maps.free_mask, cv::CMP_EQ);
+  maps.free_mask.setTo(0, maps.hazard);
+  const int n = cv::connectedComponentsWithStats(maps.free_mask, patches, maps.patch_stats, maps.patch_centroids, 8, CV_32S);
+  constexpr double kRingPavedMin = 0.75;
+  for (int i = 1; i < n; ++i) {
+    const int* st = maps.patch_stats.ptr<int>(i);
+    const cv::Rect box(st[cv::CC_STAT_LEFT], st[cv::CC_STAT_TOP], st[cv::CC_STAT_WIDTH], st[cv::CC_STAT_HEIGHT]);
+    if (st[cv::CC_STAT_AREA] > max_area_px || box.x == 0 || box.y == 0 || box.br().x == patches.cols || box.br().y == patches.rows) continue;
+    const cv::Rect ring = (box + cv::Size(2 * ring_px, 2 * ring_px) - cv::Point(ring_px, ring_px)) & cv::Rect(0, 0, patches.cols, patches.rows);
+    long long around = 0, paved = 0;
+    for (int y = ring.y; y < ring.br().y; ++y) {
+      const int* lab = patches.ptr<int>(y);
+      const std::uint8_t* pv = maps.paved.ptr<std::uint8_t>(y);
+      for (int x = ring.x; x < ring.br().x; ++x)
+        if (lab[x] != i) ++around, paved += pv[x];
+    }
+    if (around == 0 || paved < kRingPavedMin * around) continue;
+    for (int y = box.y; y < box.br().y; ++y) {
+      const int* lab = patches.ptr<int>(y);
+      std::uint8_t* hz = maps.hazard.ptr<std::uint8_t>(y);
+      for (int x = box.x; x < box.br().x; ++x)
+        if (lab[x] == i) hz[x] = static_cast<std::uint8_t>(Hazard::kObjectOnPavement);
+    }
+  }
+}
+
 int oddSide(double metres, double metres_per_px) { return std::max(3, static_cast<int>(std::lround(metres / metres_per_px)) | 1); }
 
 }  // namespace
@@ -87,24 +121,39 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   maps.metres_per_px = metres_per_px / maps.scale;
   const double mpp = maps.metres_per_px;
 
-  // Luminance (the mean of the three bands: band order does not matter for brightness ratios) and
-  // the vegetation index in one pass: excess green (2g - r - b) / (r + g + b) for true colour, NDVI
-  // (nir - red) / (nir + red) for near-infrared false colour.
+  // Luminance (the mean of the three bands: band order does not matter for brightness ratios), the
+  // vegetation index and vivid colour in one pass. Vegetation: excess green (2g - r - b) / (r + g + b)
+  // for true colour, NDVI (nir - red) / (nir + red) for near-infrared false colour. Vivid: blue is the
+  // largest band (hue 180-300 degrees) with HSV saturation (max - min) / max above the threshold and
+  // not too dark for the saturation to mean anything; soil, grass, rock, asphalt and concrete are
+  // never that colour. False-colour hues mean something else, so the rule is off there.
   maps.gray.create(maps.small.size(), CV_32FC1);
   maps.vegetation.create(maps.small.size(), CV_32FC1);
+  maps.vivid.create(maps.small.size(), CV_32FC1);
+  maps.paved.create(maps.small.size(), CV_8UC1);
   const bool false_colour = bands == Bands::kNirRedGreen;
+  const float vivid_saturation = static_cast<float>(params.vivid_saturation_min);
+  const float paved_saturation = static_cast<float>(params.paved_saturation_max);
+  const float vegetation_min = static_cast<float>(params.vegetation_min);
+  constexpr float kVividMinValue = 64.0f;  // darker than a quarter of full scale, saturation is noise
   for (int r = 0; r < maps.small.rows; ++r) {
     const cv::Vec3b* px = maps.small.ptr<cv::Vec3b>(r);
     float* lum = maps.gray.ptr<float>(r);
     float* veg = maps.vegetation.ptr<float>(r);
+    float* viv = maps.vivid.ptr<float>(r);
+    std::uint8_t* paved = maps.paved.ptr<std::uint8_t>(r);
     for (int c = 0; c < maps.small.cols; ++c) {
       const float b = px[c][0], g = px[c][1], rd = px[c][2];
       lum[c] = (b + g + rd) * (1.0f / 3.0f);
       veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f) : (2.0f * g - rd - b) / (b + g + rd + 1.0f);
+      viv[c] = !false_colour && b >= g && b >= rd && b >= kVividMinValue && b - std::min(g, rd) > vivid_saturation * b;
+      const float hi = std::max({b, g, rd}), lo = std::min({b, g, rd});
+      paved[c] = veg[c] <= vegetation_min && hi - lo < paved_saturation * std::max(hi, 1.0f);
     }
   }
   const int side1 = oddSide(1.0, mpp), side3 = oddSide(3.0, mpp);
   cv::blur(maps.vegetation, maps.vegetation_mean, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
+  cv::blur(maps.vivid, maps.vivid_mean, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
   localStd(maps.gray, side1, maps.mean1, maps.sq1, maps.texture1);
   // Contrast of the 1 m mean over 3 m: crowns and the gaps between them.
   localStd(maps.mean1, side3, maps.mean3, maps.sq3, maps.crown);
@@ -115,7 +164,7 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   const float deep_shadow = static_cast<float>(params.deep_shadow_ratio * maps.median_luminance);
   const float dark = static_cast<float>(params.dark_ratio * maps.median_luminance);
   const float featureless = static_cast<float>(params.featureless_ratio * maps.median_texture);
-  const float vegetation_min = static_cast<float>(params.vegetation_min);
+  const float bright = static_cast<float>(params.bright_ratio * maps.median_luminance);
 
   maps.hazard.create(maps.gray.size(), CV_8UC1);
   for (int r = 0; r < maps.gray.rows; ++r) {
@@ -124,6 +173,7 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
     const float* tex = maps.texture1.ptr<float>(r);
     const float* crn = maps.crown.ptr<float>(r);
     const float* lum3 = maps.mean3.ptr<float>(r);
+    const float* viv = maps.vivid_mean.ptr<float>(r);
     std::uint8_t* out = maps.hazard.ptr<std::uint8_t>(r);
     for (int c = 0; c < maps.gray.cols; ++c) {
       Hazard h = Hazard::kNone;
@@ -131,9 +181,22 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
       if (veg[c] > vegetation_min && crn[c] > canopy_contrast * std::max(lum3[c], 8.0f)) h = Hazard::kCanopy;
       else if (lum[c] < deep_shadow) h = Hazard::kDeepShadow;
       else if (lum[c] < dark && tex[c] < featureless) h = Hazard::kDarkFeatureless;
+      // Ground (soil, grass, asphalt, concrete) reflects a fifth to a third of the light; a smooth
+      // surface far brighter than the scene is mostly white roofing, tarp, a vehicle or glare.
+      else if (lum[c] > bright && tex[c] < featureless) h = Hazard::kBrightFeatureless;
+      else if (viv[c] > 0.5f) h = Hazard::kVividColour;  // most of the 1 m around the pixel is vivid
       out[c] = static_cast<std::uint8_t>(h);
     }
   }
+  // Pavement over 1 m (single grey pixels in grass are no path), then the objects lying on it.
+  maps.paved.convertTo(maps.paved_mean, CV_32FC1);
+  cv::blur(maps.paved_mean, maps.paved_mean, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
+  cv::compare(maps.paved_mean, 0.5, maps.paved, cv::CMP_GT);
+  maps.paved &= 1;
+  maps.paved.setTo(0, maps.hazard);
+  if (params.object_on_pavement_max_m2 > 0.0 && cv::countNonZero(maps.paved) > 0)
+    markObjectsOnPavement(params.object_on_pavement_max_m2 / (mpp * mpp), side1, maps);
+
   // Drop specks narrower than min_region_m: a single dark pixel is no pond.
   const int open_side = oddSide(params.min_region_m, mpp);
   cv::compare(maps.hazard, 0, maps.any_hazard, cv::CMP_GT);
@@ -141,8 +204,24 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
                    cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(open_side, open_side)));
   cv::bitwise_not(maps.any_hazard, maps.free_mask);
   maps.hazard.setTo(0, maps.free_mask);
+  maps.paved.setTo(0, maps.any_hazard);
   cv::distanceTransform(maps.free_mask, maps.hazard_distance_m, cv::DIST_L2, cv::DIST_MASK_PRECISE);
   maps.hazard_distance_m.convertTo(maps.hazard_distance_m, CV_32FC1, mpp);
+}
+
+double pavedShare(const CueMaps& maps, double u, double v, double radius_px) {
+  const int r = static_cast<int>(std::floor(radius_px));
+  const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
+  long long inside = 0, paved = 0;
+  for (int y = std::max(0, v0 - r); y <= std::min(maps.paved.rows - 1, v0 + r); ++y) {
+    const std::uint8_t* row = maps.paved.ptr<std::uint8_t>(y);
+    for (int x = std::max(0, u0 - r); x <= std::min(maps.paved.cols - 1, u0 + r); ++x) {
+      if ((x - u) * (x - u) + (y - v) * (y - v) > radius_px * radius_px) continue;
+      ++inside;
+      paved += row[x];
+    }
+  }
+  return inside > 0 ? static_cast<double>(paved) / inside : 0.0;
 }
 
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px) {

@@ -12,8 +12,16 @@ namespace safeland::terrain {
 enum class Bands { kBgr, kNirRedGreen };  ///< kNirRedGreen: channel 2 = near-infrared, 1 = red, 0 = green (ISPRS false colour)
 
 /// Hazard classes, in the order they are tested (the first that holds names the pixel).
-enum class Hazard : std::uint8_t { kNone = 0, kCanopy = 1, kDeepShadow = 2, kDarkFeatureless = 3 };
-const char* describe(Hazard hazard);  ///< "tree canopy", "deep shadow", "dark featureless (water or shadow)"
+enum class Hazard : std::uint8_t {
+  kNone = 0,
+  kCanopy = 1,
+  kDeepShadow = 2,
+  kDarkFeatureless = 3,
+  kBrightFeatureless = 4,
+  kVividColour = 5,
+  kObjectOnPavement = 6,
+};
+const char* describe(Hazard hazard);  ///< "tree canopy", "deep shadow", ... (the README's names)
 
 struct CueParams {
   double working_resolution_m = 0.25;  ///< analysis ground resolution (never finer than the image)
@@ -22,6 +30,10 @@ struct CueParams {
   double deep_shadow_ratio = 0.45;     ///< luminance below this share of the scene median: deep shadow
   double dark_ratio = 0.80;            ///< dark-featureless: luminance below this share of the scene median ...
   double featureless_ratio = 0.55;     ///< ... and 1 m texture below this share of the scene's median texture
+  double bright_ratio = 1.8;           ///< bright-featureless: luminance above this share of the scene median, and smooth
+  double vivid_saturation_min = 0.4;   ///< vivid colour (true colour only): blue-to-violet with (max - min) / max above this
+  double paved_saturation_max = 0.12;  ///< paved: grey ((max - min) / max below this), not vegetation, no hazard
+  double object_on_pavement_max_m2 = 30.0;  ///< a non-paved patch this small, ringed by pavement, is an object on it
   double min_region_m = 1.0;           ///< hazard specks narrower than this are dropped (morphological opening)
 };
 
@@ -33,8 +45,9 @@ struct CueMaps {
   double median_texture = 0.0;
   cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel
   cv::Mat hazard_distance_m; ///< CV_32FC1, distance to the nearest hazard pixel (metres; large where none)
+  cv::Mat paved;             ///< CV_8UC1, 1 where the ground is grey pavement (asphalt, concrete), else 0
   // work buffers, reused across frames
-  cv::Mat small, gray, vegetation, vegetation_mean, mean1, sq1, texture1, mean3, sq3, crown, any_hazard, free_mask;
+  cv::Mat small, gray, vegetation, vegetation_mean, vivid, vivid_mean, paved_mean, patches, patch_stats, patch_centroids, mean1, sq1, texture1, mean3, sq3, crown, any_hazard, free_mask;
 };
 
 /// Bands of an image whose order is not given: near-infrared false colour shows vegetation in
@@ -44,6 +57,9 @@ Bands guessBands(const cv::Mat& bgr);
 
 /// Fill `maps` for an 8-bit 3-channel image seen at `metres_per_px` (input image).
 void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const CueParams& params, CueMaps& maps);
+
+/// Share of the disc of `radius_px` around working pixel (u, v) that is paved (0 when it holds no pixel).
+double pavedShare(const CueMaps& maps, double u, double v, double radius_px);
 
 /// The hazard nearest to working pixel (u, v) within `radius_px` (kNone when there is none).
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px);

@@ -23,7 +23,7 @@ class TerrainFilter final : public ZoneFilterStage {
     return StageDescriptor::forKind(
         kKind, "safeland.filter.terrain",
         "what lies under each zone, from colour and texture at a fixed ground resolution: shrinks or vetoes zones "
-        "near tree canopy, deep shadow or dark featureless ground (water)",
+        "near tree canopy, deep shadow, dark or bright featureless ground (water, roofs, tarps) or vivid blue-violet surfaces",
         {
             ParamSpec::text("bands", "auto", "band order of the image: bgr (true colour), nrg (near-infrared, red, green "
                                              "as OpenCV's channels 2, 1, 0), auto (guessed per frame)")
@@ -42,6 +42,17 @@ class TerrainFilter final : public ZoneFilterStage {
                 .range(0, 1),
             ParamSpec::real("dark_ratio", 0.80, "of median luminance", "dark featureless ground: darker than this ...").range(0, 2),
             ParamSpec::real("featureless_ratio", 0.55, "of median 1 m texture", "... and smoother than this (water, or shadow)").range(0, 10),
+            ParamSpec::real("bright_ratio", 1.8, "of median luminance", "bright featureless ground: brighter than this and smoother than featureless_ratio (roofs, tarps, glare)")
+                .range(1, 100),
+            ParamSpec::real("vivid_saturation_min", 0.4, "HSV saturation", "true colour: blue-to-violet ground with (max - min) / max above this is an artificial surface or water (1 turns the rule off)")
+                .range(0, 1),
+            ParamSpec::real("paved_saturation_max", 0.12, "HSV saturation", "ground greyer than this that is not vegetation is pavement (asphalt, concrete)")
+                .range(0, 1),
+            ParamSpec::real("paved_share_min", 0.5, "of the disc", "a zone whose disc is at least this share pavement is on a road or path").range(0, 1),
+            ParamSpec::real("paved_score_factor", 0.01, "", "score factor of a zone on pavement, where people and vehicles move: it ranks after zones on open ground up to 1/factor times smaller (1 turns it off)")
+                .range(0, 1),
+            ParamSpec::real("object_on_pavement_max_m2", 30.0, "m^2", "a patch of non-paved ground up to this area, ringed by pavement, is an object on it (vehicle, cover, bench); 0 turns the rule off")
+                .range(0, 1e6),
             ParamSpec::real("min_region_m", 1.0, "m", "hazard regions narrower than this are ignored (morphological opening)").range(0, 100),
         });
   }
@@ -58,6 +69,12 @@ class TerrainFilter final : public ZoneFilterStage {
     cues_.deep_shadow_ratio = p.getDouble("deep_shadow_ratio");
     cues_.dark_ratio = p.getDouble("dark_ratio");
     cues_.featureless_ratio = p.getDouble("featureless_ratio");
+    cues_.bright_ratio = p.getDouble("bright_ratio");
+    cues_.vivid_saturation_min = p.getDouble("vivid_saturation_min");
+    cues_.paved_saturation_max = p.getDouble("paved_saturation_max");
+    paved_share_min_ = p.getDouble("paved_share_min");
+    paved_score_factor_ = p.getDouble("paved_score_factor");
+    cues_.object_on_pavement_max_m2 = p.getDouble("object_on_pavement_max_m2");
     cues_.min_region_m = p.getDouble("min_region_m");
     return Status::ok();
   }
@@ -85,6 +102,7 @@ class TerrainFilter final : public ZoneFilterStage {
       const double radius_m = zone.radius_px * input_mpp;
       const double allowed_m = hazard_m - clearance_m_;
       if (allowed_m >= radius_m) {
+        lowerOnPavement(zone, u, v, input_mpp);
         kept.push_back(zone);
         continue;
       }
@@ -104,6 +122,7 @@ class TerrainFilter final : public ZoneFilterStage {
       zone.area_m2 = area_m2;
       zone.reason = fmt::format("terrain: radius cut to {:.1f} m by {} {:.1f} m from the centre", allowed_m,
                                 terrain::describe(what), hazard_m);
+      lowerOnPavement(zone, u, v, input_mpp);
       kept.push_back(zone);
     }
     std::stable_sort(kept.begin(), kept.end(), [](const LandingZone& a, const LandingZone& b) { return a.score > b.score; });
@@ -111,12 +130,25 @@ class TerrainFilter final : public ZoneFilterStage {
   }
 
  private:
+  // Roads and paths are where people and vehicles move: a zone mostly on pavement ranks after zones
+  // on open ground (its score falls by paved_score_factor), but stays a zone.
+  void lowerOnPavement(LandingZone& zone, double u, double v, double input_mpp) const {
+    if (paved_score_factor_ >= 1.0) return;
+    const double share = terrain::pavedShare(maps_, u, v, zone.radius_px * input_mpp / maps_.metres_per_px);
+    if (share < paved_share_min_) return;
+    zone.score *= paved_score_factor_;
+    const std::string note = fmt::format("terrain: {:.0f} % paved (road or path), score x {:.2g}", 100.0 * share, paved_score_factor_);
+    zone.reason = zone.reason.empty() ? note : zone.reason + "; " + note.substr(9);
+  }
+
   terrain::CueParams cues_;
   terrain::CueMaps maps_;
   bool bands_auto_ = true;
   Bands bands_ = Bands::kBgr;
   double clearance_m_ = 1.0;
   double min_area_m2_ = 3.0;
+  double paved_share_min_ = 0.5;
+  double paved_score_factor_ = 0.01;
 };
 
 }  // namespace

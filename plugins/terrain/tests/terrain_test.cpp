@@ -135,6 +135,55 @@ TEST(TerrainFilter, VetoesADarkFeaturelessPond) {
   ASSERT_EQ(out.kept.size(), 1u);
 }
 
+// A white tarp or roof and a blue mat lying on the lawn: both edge-free to Canny, neither ground.
+// The lawn zone and one on grey asphalt (smooth, slightly bluish, unsaturated) stay; the asphalt one
+// ranks after the lawn (pavement carries traffic) with its score lowered by paved_score_factor.
+TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) {
+  cv::Mat image = lawn();
+  cv::rectangle(image, px(24, 4), px(32, 12), cv::Scalar(235, 238, 240), cv::FILLED);  // white tarp, 8 m square
+  cv::rectangle(image, px(36, 22), px(43, 29), cv::Scalar(200, 110, 60), cv::FILLED);  // blue mat (BGR), 7 m square
+  cv::Mat asphalt = image(cv::Rect(px(2, 20), px(14, 34)));
+  cv::Mat grain(asphalt.size(), CV_8UC3);
+  cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
+  asphalt.setTo(cv::Scalar(98, 92, 88));
+  asphalt += grain;
+  const Filtered out = runFilter(frameOf(image), {zoneAt(28, 8, 2.5, 1), zoneAt(39.5, 25.5, 2.0, 2), zoneAt(8, 27, 2.5, 3),
+                                                  zoneAt(16, 6, 2.5, 4)});
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  ASSERT_NE(byId(out.vetoed, 1), nullptr);
+  EXPECT_THAT(byId(out.vetoed, 1)->reason, HasSubstr("bright featureless"));
+  ASSERT_NE(byId(out.vetoed, 2), nullptr);
+  EXPECT_THAT(byId(out.vetoed, 2)->reason, HasSubstr("vivid"));
+  ASSERT_NE(byId(out.kept, 3), nullptr) << "asphalt is ground";
+  EXPECT_THAT(byId(out.kept, 3)->reason, HasSubstr("paved"));
+  EXPECT_NEAR(byId(out.kept, 3)->score, 0.01 * M_PI * 2.5 * 2.5, 1e-9);
+  ASSERT_NE(byId(out.kept, 4), nullptr) << "open lawn";
+  EXPECT_TRUE(byId(out.kept, 4)->reason.empty()) << byId(out.kept, 4)->reason;
+  ASSERT_EQ(out.kept.size(), 2u);
+  EXPECT_EQ(out.kept[0].id, 4) << "the lawn zone ranks first";
+}
+
+// A brown 2 m x 4.5 m patch (a car, a manhole cover) on a 20 m square of asphalt is an object on the
+// pavement, vetoed; a zone on the open lawn beside the asphalt is untouched.
+TEST(TerrainFilter, VetoesAnObjectLyingOnPavementKeepsTheLawnBeside) {
+  cv::Mat image = lawn();
+  cv::Mat asphalt = image(cv::Rect(px(2, 2), px(22, 22)));
+  cv::Mat grain(asphalt.size(), CV_8UC3);
+  cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
+  asphalt.setTo(cv::Scalar(98, 92, 88));
+  asphalt += grain;
+  cv::rectangle(image, px(10, 9), px(12, 13.5), cv::Scalar(60, 80, 120), cv::FILLED);  // brown (BGR), 9 m^2
+  const Filtered out = runFilter(frameOf(image), {zoneAt(11, 11.25, 1.0, 1), zoneAt(34, 12, 2.5, 2)});
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  ASSERT_NE(byId(out.vetoed, 1), nullptr);
+  EXPECT_THAT(byId(out.vetoed, 1)->reason, HasSubstr("object on pavement"));
+  ASSERT_NE(byId(out.kept, 2), nullptr);
+  EXPECT_TRUE(byId(out.kept, 2)->reason.empty()) << byId(out.kept, 2)->reason;
+  // With the rule off the object is ground like any other.
+  const Filtered off = runFilter(frameOf(image), {zoneAt(11, 11.25, 1.0, 1)}, {{"object_on_pavement_max_m2", 0.0}});
+  EXPECT_EQ(off.kept.size(), 1u);
+}
+
 TEST(TerrainFilter, RejectsFramesItCannotMeasure) {
   Frame no_altitude = frameOf(lawn());
   no_altitude.rangefinder_altitude_m.reset();
@@ -179,8 +228,8 @@ Scored scoreZones(const ZoneList& zones, const cv::Mat& labels, const std::vecto
 
 // What the filter removes on real nadir images whose labels mark trees, forest and water (ISPRS
 // Vaihingen in false colour, DGM Vaihingen in false colour, three LoveDA tiles in true colour).
-// Measured when the filter was written (plugins/terrain/README.md): 70 -> 14 zones on those classes
-// (80 % removed), 190 -> 102 others kept (54 %). The bounds leave a margin for other OpenCV builds:
+// Measured (plugins/terrain/README.md): 70 -> 10 zones on those classes (86 % removed), 190 -> 89
+// others kept (47 %); 70 -> 14 and 190 -> 102 with the first three rules only. The bounds leave a margin for other OpenCV builds:
 // at least 75 % removed, at least 40 % of the others kept.
 TEST(TerrainFilterReal, RemovesMostZonesOnTreesAndWaterAndKeepsOthers) {
   SAFELAND_REQUIRE_DATA("aerial_labelled/loveda/0_image.png");

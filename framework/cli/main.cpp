@@ -100,8 +100,9 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);
-  std::signal(SIGINT, onSignal);
-  std::signal(SIGTERM, onSignal);
+  // A closed terminal (SIGHUP) or Ctrl-\ (SIGQUIT) stops the run like Ctrl-C: the sinks close and
+  // the summary is written. SIGKILL cannot be caught; frames.jsonl then ends at the last full line.
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) std::signal(sig, onSignal);
   RunOptions run;
   run.output_dir = out_dir;
   run.max_frames = max_frames;

@@ -1,1 +1,5 @@
 safeland_add_plugin(NAME jsonl_sink SOURCES src/jsonl_sink.cpp)
+if(SAFELAND_BUILD_TESTS)
+  safeland_add_plugin_test(NAME jsonl_sink_test SOURCES tests/jsonl_sink_test.cpp)
+  add_dependencies(jsonl_sink_test safeland_plugin_jsonl_sink)
+endif()

@@ -1,6 +1,11 @@
 // safeland.sink.jsonl: DIR/frames.jsonl (one JSON object per frame) and DIR/summary.json.
+// The summary is written to a temporary file and renamed, so a reader sees the whole summary or
+// none; a failed write is reported with its reason, never left as an empty file.
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <system_error>
 
 #include <safeland/json.hpp>
 #include <safeland/plugin.hpp>
@@ -8,6 +13,23 @@
 namespace {
 
 using namespace safeland;
+namespace fs = std::filesystem;
+
+// Output names stay inside the output directory: no absolute path, no "..".
+std::string fileNameProblem(const std::string& param, const std::string& name) {
+  if (name.empty()) return param + " is empty";
+  const fs::path path(name);
+  if (path.is_absolute()) return param + " '" + name + "' is an absolute path; give a name relative to the output directory";
+  for (const auto& part : path)
+    if (part == "..") return param + " '" + name + "' leaves the output directory ('..')";
+  return "";
+}
+
+// A planted symbolic link would make the sink overwrite whatever it points at.
+std::string symlinkProblem(const fs::path& path) {
+  std::error_code ec;
+  return fs::is_symlink(fs::symlink_status(path, ec)) ? "refusing to write through the symbolic link " + path.string() : "";
+}
 
 class JsonlSink final : public SinkStage {
  public:
@@ -23,15 +45,20 @@ class JsonlSink final : public SinkStage {
     frames_file_ = params.getString("frames_file");
     summary_file_ = params.getString("summary_file");
     flush_every_ = params.getInt("flush_every");
+    for (const auto& problem : {fileNameProblem("frames_file", frames_file_), fileNameProblem("summary_file", summary_file_)})
+      if (!problem.empty()) return Status::error(problem);
+    if (fs::path(frames_file_).lexically_normal() == fs::path(summary_file_).lexically_normal())
+      return Status::error("frames_file and summary_file are the same file '" + frames_file_ + "'");
     return Status::ok();
   }
 
   Status open(const RunInfo& info) override {
     dir_ = info.output_dir;
     pipeline_file_ = info.pipeline_file;
-    const std::string path = (std::filesystem::path(dir_) / frames_file_).string();
-    out_.open(path, std::ios::out | std::ios::trunc);
-    if (!out_) return Status::error("cannot open " + path + " for writing");
+    frames_path_ = fs::path(dir_) / frames_file_;
+    if (const std::string problem = symlinkProblem(frames_path_); !problem.empty()) return Status::error(problem);
+    out_.open(frames_path_, std::ios::out | std::ios::trunc);
+    if (!out_) return Status::error("cannot open " + frames_path_.string() + " for writing: " + std::strerror(errno));
     written_ = 0;
     return Status::ok();
   }
@@ -39,23 +66,48 @@ class JsonlSink final : public SinkStage {
   Status write(const FrameRecord& record) override {
     out_ << toJson(record).dump() << '\n';
     if (++written_ % flush_every_ == 0) out_.flush();
-    return out_ ? Status::ok() : Status::error("write to " + frames_file_ + " failed");
+    return out_ ? Status::ok() : Status::error("write to " + frames_path_.string() + " failed: " + std::strerror(errno));
   }
 
   Status close(const RunSummary& summary) override {
     out_.flush();
+    const bool frames_ok = static_cast<bool>(out_);
     out_.close();
     nlohmann::json j = toJson(summary);
     j["pipeline"] = pipeline_file_;
     j["frames_file"] = frames_file_;
-    const std::string path = (std::filesystem::path(dir_) / summary_file_).string();
-    std::ofstream s(path, std::ios::out | std::ios::trunc);
-    s << j.dump(2) << '\n';
-    return s ? Status::ok() : Status::error("cannot write " + path);
+    const Status written = writeSummary(j.dump(2) + "\n");
+    if (!frames_ok) return Status::error("write to " + frames_path_.string() + " failed");
+    return written;
   }
 
  private:
+  Status writeSummary(const std::string& text) const {
+    const fs::path path = fs::path(dir_) / summary_file_;
+    if (const std::string problem = symlinkProblem(path); !problem.empty()) return Status::error(problem);
+    fs::path temporary = path;
+    temporary += ".partial";
+    std::error_code ec;
+    {
+      std::ofstream s(temporary, std::ios::out | std::ios::trunc);
+      s << text;
+      s.flush();
+      if (!s) {
+        const std::string reason = std::strerror(errno);
+        fs::remove(temporary, ec);
+        return Status::error("cannot write " + path.string() + ": " + reason);
+      }
+    }
+    fs::rename(temporary, path, ec);
+    if (ec) {
+      fs::remove(temporary, ec);
+      return Status::error("cannot write " + path.string() + ": " + ec.message());
+    }
+    return Status::ok();
+  }
+
   std::string frames_file_, summary_file_, dir_, pipeline_file_;
+  fs::path frames_path_;
   long long flush_every_ = 30;
   long long written_ = 0;
   std::ofstream out_;

@@ -1,14 +1,17 @@
 # safeland_mavlink: a MAVLink 2 (and 1) codec written from the published message definitions.
-# Standard library only, so any plugin (or tool) can link it; see README.md.
+# Standard library and POSIX only (the link: sockets, termios, a thread), so any plugin (or tool)
+# can link it; see README.md.
+find_package(Threads REQUIRED)
 add_library(safeland_mavlink SHARED
   src/crc.cpp
   src/messages.cpp
-  src/codec.cpp)
+  src/codec.cpp
+  src/link.cpp)
 add_library(safeland::mavlink ALIAS safeland_mavlink)
 target_include_directories(safeland_mavlink PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(safeland_mavlink PUBLIC safeland_build_flags)
+target_link_libraries(safeland_mavlink PUBLIC safeland_build_flags Threads::Threads)
 set_target_properties(safeland_mavlink PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
   EXPORT_NAME mavlink)

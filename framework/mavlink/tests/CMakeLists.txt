@@ -9,3 +9,8 @@ target_link_libraries(mavlink_peer_test PRIVATE safeland_mavlink nlohmann_json::
 target_compile_definitions(mavlink_peer_test PRIVATE
   SAFELAND_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink_peer")
 gtest_discover_tests(mavlink_peer_test DISCOVERY_TIMEOUT 60)
+
+# The link (UDP loopback on ports the system picks) and the NED-to-ground transform.
+add_executable(mavlink_link_test link_test.cpp)
+target_link_libraries(mavlink_link_test PRIVATE safeland_mavlink GTest::gmock GTest::gtest_main)
+gtest_discover_tests(mavlink_link_test DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,230 @@
+#pragma once
+/// A MAVLink link: one connection (UDP or serial) per endpoint in the process, shared by every
+/// plugin that opens the same endpoint (the live source reads its telemetry, the MAVLink sink sends
+/// on it). POSIX sockets and termios only. See framework/mavlink/README.md ("The link").
+///
+///   auto link = safeland::mavlink::Link::open("udpin:0.0.0.0:14540");   // throws LinkError
+///   if (auto pos = link->latest<LocalPositionNed>()) { pos->message.z; pos->time.steady; }
+///   for (const auto& a : link->history<Attitude>()) { ... }               // oldest first
+///   link->send(heartbeat);                                                // thread-safe
+///
+/// Endpoints:
+///   udpin:HOST:PORT    bind HOST:PORT (IPv4) and listen; replies go to the last sender (nothing is
+///                      sent before a first datagram arrives: send() returns false, counted).
+///                      PORT 0 lets the system choose a free port (localPort() tells which).
+///   udpout:HOST:PORT   send to HOST:PORT from an ephemeral local port; datagrams from anyone
+///                      arriving on that port are read (the autopilot's replies).
+///   serial:DEVICE:BAUD termios raw 8N1, no flow control, opened exclusively (TIOCEXCL); a device
+///                      that fails (unplugged) is closed and reopened every second.
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <type_traits>
+#include <variant>
+#include <vector>
+
+#include "safeland/mavlink/codec.hpp"
+#include "safeland/mavlink/messages.hpp"
+
+namespace safeland::mavlink {
+
+/// A bad endpoint string, or a transport that cannot be opened; the message names the endpoint.
+class LinkError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// A parsed endpoint string.
+struct Endpoint {
+  enum class Kind { kUdpIn, kUdpOut, kSerial };
+  Kind kind = Kind::kUdpOut;
+  std::string text;    ///< as given
+  std::string host;    ///< udp: host name or dotted IPv4 address
+  int port = 0;        ///< udp: 0..65535 (0 only for udpin)
+  std::string device;  ///< serial: device path
+  int baud = 0;        ///< serial
+};
+/// Parses "udpin:HOST:PORT", "udpout:HOST:PORT" or "serial:DEVICE:BAUD"; throws LinkError naming
+/// the string and what is wrong with it.
+Endpoint parseEndpoint(const std::string& text);
+
+/// When a message arrived: both clocks, read right after the bytes came out of the socket/device.
+struct ReceiveTime {
+  std::chrono::steady_clock::time_point steady{};
+  std::chrono::system_clock::time_point system{};
+};
+
+/// A received message of type M with its header (sender sysid/compid, sequence) and arrival time.
+template <class M>
+struct Stamped {
+  M message;
+  FrameHeader header;
+  ReceiveTime time;
+};
+
+/// The autopilot this link talks to: the first sender of a HEARTBEAT whose `autopilot` field is not
+/// MAV_AUTOPILOT_INVALID (8; ground stations and companion components send 8). Kept for the link's
+/// life; `heartbeat`/`time` are that sender's latest heartbeat.
+struct AutopilotInfo {
+  std::uint8_t sysid = 0;
+  std::uint8_t compid = 0;
+  Heartbeat heartbeat;
+  ReceiveTime time;
+};
+
+struct LinkStats {
+  ParserStats parser;              ///< everything received, see codec.hpp
+  std::uint64_t reads = 0;         ///< datagrams or serial reads
+  std::uint64_t receive_errors = 0;
+  std::uint64_t frames_sent = 0;
+  std::uint64_t bytes_sent = 0;
+  std::uint64_t send_errors = 0;   ///< a frame that could not be written whole
+  std::uint64_t send_no_peer = 0;  ///< udpin: frames not sent since nobody has sent to us yet
+  std::uint64_t reopens = 0;       ///< serial: device reopened after a failure
+  std::string last_error;          ///< the latest transport error, with the endpoint; empty if none
+};
+
+struct LinkOptions {
+  /// Our system id. 0 (default): the MAVLink convention for a companion computer, the system id of
+  /// the autopilot it serves, learnt from its HEARTBEAT (1, the usual autopilot id, until then).
+  std::uint8_t system_id = 0;
+  /// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER (191).
+  std::uint8_t component_id = 191;
+  /// Entries kept per history message type (LOCAL_POSITION_NED, ATTITUDE, DISTANCE_SENSOR, ALTITUDE).
+  std::size_t history_length = 512;
+  bool operator==(const LinkOptions& o) const {
+    return system_id == o.system_id && component_id == o.component_id && history_length == o.history_length;
+  }
+  bool operator!=(const LinkOptions& o) const { return !(*this == o); }
+};
+
+namespace detail {
+template <class M, class... Ts>
+constexpr std::size_t indexIn(const std::variant<Ts...>*) {
+  constexpr bool same[] = {std::is_same_v<M, Ts>...};
+  for (std::size_t i = 0; i < sizeof...(Ts); ++i)
+    if (same[i]) return i;
+  return sizeof...(Ts);
+}
+template <class M>
+constexpr std::size_t messageIndex() {
+  return indexIn<M>(static_cast<const Message*>(nullptr));
+}
+template <class M>
+constexpr int historySlot() {
+  if constexpr (std::is_same_v<M, LocalPositionNed>) return 0;
+  if constexpr (std::is_same_v<M, Attitude>) return 1;
+  if constexpr (std::is_same_v<M, DistanceSensor>) return 2;
+  if constexpr (std::is_same_v<M, Altitude>) return 3;
+  return -1;
+}
+}  // namespace detail
+
+class Link {
+  struct Private {};
+
+ public:
+  /// The link of `endpoint`, opened now or shared with whoever opened it before (the same string
+  /// gives the same Link while anyone holds it; a serial device opens once whatever the spelling of
+  /// its path). Throws LinkError for a bad string, a bind or open failure, a serial device already
+  /// open at another baud rate, or options different from those the link was opened with.
+  static std::shared_ptr<Link> open(const std::string& endpoint, const LinkOptions& options = {});
+
+  Link(Private, Endpoint endpoint, LinkOptions options);
+  ~Link();
+  Link(const Link&) = delete;
+  Link& operator=(const Link&) = delete;
+
+  const Endpoint& endpoint() const { return endpoint_; }
+  const LinkOptions& options() const { return options_; }
+  /// udp: the local port bound (useful with udpin:...:0); serial: 0.
+  int localPort() const { return local_port_; }
+
+  /// Encodes `message` (MAVLink 2, our sysid/compid, our sequence) and writes it. Thread-safe.
+  /// False when it could not be sent (udpin without a peer yet, a socket or device error): counted
+  /// in stats(), never thrown.
+  bool send(const Message& message);
+  /// Our system id as send() uses it now (see LinkOptions::system_id), and our component id.
+  std::uint8_t systemId() const;
+  std::uint8_t componentId() const { return options_.component_id; }
+
+  /// The latest message of type M received (from any sender; header.sysid tells which).
+  template <class M>
+  std::optional<Stamped<M>> latest() const {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    const auto& slot = latest_[detail::messageIndex<M>()];
+    if (!slot) return std::nullopt;
+    return Stamped<M>{std::get<M>(slot->message), slot->header, slot->time};
+  }
+  /// The kept history of M (LocalPositionNed, Attitude, DistanceSensor or Altitude), oldest first,
+  /// at most LinkOptions::history_length entries; only those received at or after `since`.
+  template <class M>
+  std::vector<Stamped<M>> history(std::chrono::steady_clock::time_point since = {}) const {
+    constexpr int slot = detail::historySlot<M>();
+    static_assert(slot >= 0, "history is kept for LocalPositionNed, Attitude, DistanceSensor and Altitude");
+    std::vector<Stamped<M>> out;
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    for (const Entry& e : history_[slot])
+      if (e.time.steady >= since) out.push_back({std::get<M>(e.message), e.header, e.time});
+    return out;
+  }
+  /// The autopilot heard on this link, if any.
+  std::optional<AutopilotInfo> autopilot() const;
+  LinkStats stats() const;
+
+  /// Calls `callback` on the receive thread for every message received, after latest()/history()
+  /// are updated. Keep it short; it must not call removeListener(). Returns an id for removeListener.
+  using Listener = std::function<void(const Received&, const ReceiveTime&)>;
+  int addListener(Listener callback);
+  void removeListener(int id);
+
+ private:
+  struct Entry {
+    Message message;
+    FrameHeader header;
+    ReceiveTime time;
+  };
+  void openTransport();  // throws LinkError
+  void closeTransport();
+  void run();
+  void handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time);
+  void noteError(const std::string& what, bool receive);
+  bool writeAll(const std::uint8_t* data, std::size_t n);
+
+  Endpoint endpoint_;
+  LinkOptions options_;
+  int fd_ = -1;
+  int wake_[2] = {-1, -1};
+  int local_port_ = 0;
+  std::atomic<bool> stop_{false};
+
+  mutable std::mutex send_mutex_;  // fd_ changes and writes, peer_, seq_
+  std::array<std::uint8_t, 16> peer_{};  // udp: sockaddr_in of the destination
+  bool have_peer_ = false;
+  std::uint8_t seq_ = 0;
+
+  mutable std::mutex state_mutex_;
+  std::array<std::optional<Entry>, std::variant_size_v<Message>> latest_;
+  std::array<std::deque<Entry>, 4> history_;
+  std::optional<AutopilotInfo> autopilot_;
+  LinkStats stats_;
+
+  std::mutex listener_mutex_;
+  std::vector<std::pair<int, Listener>> listeners_;
+  int next_listener_ = 1;
+
+  Parser parser_;  // receive thread only
+  std::thread thread_;
+};
+
+}  // namespace safeland::mavlink

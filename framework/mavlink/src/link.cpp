@@ -1,0 +1,429 @@
+// The MAVLink link: transports (UDP in/out, serial), the process-wide registry, the receive thread.
+#include "safeland/mavlink/link.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <map>
+
+namespace safeland::mavlink {
+
+namespace {
+
+constexpr std::uint8_t kAutopilotInvalid = 8;  // MAV_AUTOPILOT_INVALID (minimal.xml)
+constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT or serial:DEVICE:BAUD";
+
+std::string errnoText(int err) { return std::strerror(err); }
+
+int parseNumber(const std::string& text, const std::string& what, const std::string& endpoint, long max) {
+  if (text.empty()) throw LinkError("MAVLink endpoint '" + endpoint + "': " + what + " is missing (" + kForms + ")");
+  long value = 0;
+  for (char c : text) {
+    if (c < '0' || c > '9' || value > max)
+      throw LinkError("MAVLink endpoint '" + endpoint + "': " + what + " '" + text + "' is not a number from 0 to " +
+                      std::to_string(max));
+    value = value * 10 + (c - '0');
+  }
+  if (value > max)
+    throw LinkError("MAVLink endpoint '" + endpoint + "': " + what + " " + text + " is above " + std::to_string(max));
+  return static_cast<int>(value);
+}
+
+speed_t baudConstant(int baud) {
+  switch (baud) {
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    case 115200: return B115200;
+    case 230400: return B230400;
+    case 460800: return B460800;
+    case 500000: return B500000;
+    case 576000: return B576000;
+    case 921600: return B921600;
+    case 1000000: return B1000000;
+    case 1152000: return B1152000;
+    case 1500000: return B1500000;
+    case 2000000: return B2000000;
+    case 3000000: return B3000000;
+    case 4000000: return B4000000;
+    default: return 0;
+  }
+}
+
+ReceiveTime now() { return {std::chrono::steady_clock::now(), std::chrono::system_clock::now()}; }
+
+// Registry key: the endpoint string for UDP; the device (canonical path when it exists) for serial.
+std::string registryKey(const Endpoint& e) {
+  if (e.kind != Endpoint::Kind::kSerial) return e.text;
+  std::error_code ec;
+  const auto canonical = std::filesystem::canonical(e.device, ec);
+  return "serial:" + (ec ? std::filesystem::path(e.device).lexically_normal().string() : canonical.string());
+}
+
+std::mutex& registryMutex() {
+  static std::mutex m;
+  return m;
+}
+std::map<std::string, std::weak_ptr<Link>>& registry() {
+  static auto* r = new std::map<std::string, std::weak_ptr<Link>>();  // never destroyed: links may outlive statics
+  return *r;
+}
+
+}  // namespace
+
+Endpoint parseEndpoint(const std::string& text) {
+  Endpoint e;
+  e.text = text;
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) throw LinkError("MAVLink endpoint '" + text + "': " + kForms);
+  const std::string scheme = text.substr(0, colon);
+  const std::string rest = text.substr(colon + 1);
+  const auto last = rest.rfind(':');
+  if (scheme == "udpin" || scheme == "udpout") {
+    e.kind = scheme == "udpin" ? Endpoint::Kind::kUdpIn : Endpoint::Kind::kUdpOut;
+    if (last == std::string::npos)
+      throw LinkError("MAVLink endpoint '" + text + "': host or port missing (expected " + scheme + ":HOST:PORT, e.g. " +
+                      scheme + (scheme == "udpin" ? ":0.0.0.0:14540)" : ":127.0.0.1:14550)"));
+    e.host = rest.substr(0, last);
+    if (e.host.empty())
+      throw LinkError("MAVLink endpoint '" + text + "': the host is missing (expected " + scheme + ":HOST:PORT)");
+    e.port = parseNumber(rest.substr(last + 1), "port", text, 65535);
+    if (e.port == 0 && e.kind == Endpoint::Kind::kUdpOut)
+      throw LinkError("MAVLink endpoint '" + text + "': udpout needs a destination port above 0");
+    return e;
+  }
+  if (scheme == "serial") {
+    e.kind = Endpoint::Kind::kSerial;
+    if (last == std::string::npos || last == 0)
+      throw LinkError("MAVLink endpoint '" + text + "': expected serial:DEVICE:BAUD, e.g. serial:/dev/ttyACM0:921600");
+    e.device = rest.substr(0, last);
+    e.baud = parseNumber(rest.substr(last + 1), "baud rate", text, 4000000);
+    if (baudConstant(e.baud) == 0)
+      throw LinkError("MAVLink endpoint '" + text + "': baud rate " + std::to_string(e.baud) +
+                      " is not supported (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, "
+                      "921600, 1000000, 1152000, 1500000, 2000000, 3000000, 4000000)");
+    return e;
+  }
+  throw LinkError("MAVLink endpoint '" + text + "': unknown kind '" + scheme + "' (" + kForms + ")");
+}
+
+std::shared_ptr<Link> Link::open(const std::string& text, const LinkOptions& options) {
+  const Endpoint endpoint = parseEndpoint(text);
+  const std::string key = registryKey(endpoint);
+  std::lock_guard<std::mutex> lock(registryMutex());
+  auto& slot = registry()[key];
+  if (auto existing = slot.lock()) {
+    if (existing->endpoint_.kind == Endpoint::Kind::kSerial && existing->endpoint_.baud != endpoint.baud)
+      throw LinkError("MAVLink endpoint '" + text + "': " + endpoint.device + " is already open at " +
+                      std::to_string(existing->endpoint_.baud) + " baud (as '" + existing->endpoint_.text + "')");
+    if (existing->options_ != options)
+      throw LinkError("MAVLink endpoint '" + text + "' is already open with other link options (system id " +
+                      std::to_string(existing->options_.system_id) + ", component id " +
+                      std::to_string(existing->options_.component_id) + ", history " +
+                      std::to_string(existing->options_.history_length) + ")");
+    return existing;
+  }
+  auto link = std::make_shared<Link>(Private{}, endpoint, options);
+  slot = link;
+  return link;
+}
+
+Link::Link(Private, Endpoint endpoint, LinkOptions options) : endpoint_(std::move(endpoint)), options_(options) {
+  if (::pipe2(wake_, O_CLOEXEC | O_NONBLOCK) != 0)
+    throw LinkError("MAVLink endpoint '" + endpoint_.text + "': cannot create a pipe: " + errnoText(errno));
+  try {
+    openTransport();
+  } catch (...) {
+    ::close(wake_[0]);
+    ::close(wake_[1]);
+    throw;
+  }
+  thread_ = std::thread([this] { run(); });
+}
+
+Link::~Link() {
+  stop_ = true;
+  const char byte = 1;
+  [[maybe_unused]] const auto written = ::write(wake_[1], &byte, 1);
+  if (thread_.joinable()) thread_.join();
+  closeTransport();
+  ::close(wake_[0]);
+  ::close(wake_[1]);
+}
+
+void Link::openTransport() {
+  const std::string& name = endpoint_.text;
+  if (endpoint_.kind == Endpoint::Kind::kSerial) {
+    const int fd = ::open(endpoint_.device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot open " + endpoint_.device + ": " + errnoText(errno));
+    termios tio{};
+    if (::tcgetattr(fd, &tio) != 0) {
+      const int err = errno;
+      ::close(fd);
+      throw LinkError("MAVLink endpoint '" + name + "': " + endpoint_.device + " is not a serial port: " + errnoText(err));
+    }
+    if (::ioctl(fd, TIOCEXCL) != 0) {
+      const int err = errno;
+      ::close(fd);
+      throw LinkError("MAVLink endpoint '" + name + "': cannot open " + endpoint_.device + " exclusively: " + errnoText(err));
+    }
+    ::cfmakeraw(&tio);  // 8 data bits, no parity, no echo, no line processing
+    tio.c_cflag &= ~static_cast<tcflag_t>(CSTOPB | CRTSCTS | PARENB);
+    tio.c_cflag |= CLOCAL | CREAD | CS8;
+    tio.c_iflag &= ~static_cast<tcflag_t>(IXON | IXOFF | IXANY);
+    tio.c_cc[VMIN] = 0;
+    tio.c_cc[VTIME] = 0;
+    const speed_t speed = baudConstant(endpoint_.baud);
+    if (::cfsetispeed(&tio, speed) != 0 || ::cfsetospeed(&tio, speed) != 0 || ::tcsetattr(fd, TCSANOW, &tio) != 0) {
+      const int err = errno;
+      ::close(fd);
+      throw LinkError("MAVLink endpoint '" + name + "': cannot set " + endpoint_.device + " to " +
+                      std::to_string(endpoint_.baud) + " baud 8N1 raw: " + errnoText(err));
+    }
+    ::tcflush(fd, TCIOFLUSH);
+    std::lock_guard<std::mutex> lock(send_mutex_);
+    fd_ = fd;
+    return;
+  }
+
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_DGRAM;
+  addrinfo* found = nullptr;
+  const int rc = ::getaddrinfo(endpoint_.host.c_str(), nullptr, &hints, &found);
+  if (rc != 0 || !found)
+    throw LinkError("MAVLink endpoint '" + name + "': cannot resolve host '" + endpoint_.host + "' (IPv4): " + ::gai_strerror(rc));
+  sockaddr_in address{};
+  std::memcpy(&address, found->ai_addr, sizeof address);
+  ::freeaddrinfo(found);
+  address.sin_port = htons(static_cast<std::uint16_t>(endpoint_.port));
+
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a UDP socket: " + errnoText(errno));
+  const int receive_buffer = 1 << 20;  // bursts of telemetry; the kernel caps it at net.core.rmem_max
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
+  sockaddr_in local{};
+  local.sin_family = AF_INET;
+  if (endpoint_.kind == Endpoint::Kind::kUdpIn) {
+    local = address;
+  } else {
+    local.sin_addr.s_addr = htonl(INADDR_ANY);
+    local.sin_port = 0;
+    std::lock_guard<std::mutex> lock(send_mutex_);
+    std::memcpy(peer_.data(), &address, sizeof address);
+    have_peer_ = true;
+  }
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&local), sizeof local) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw LinkError("MAVLink endpoint '" + name + "': cannot bind " +
+                    (endpoint_.kind == Endpoint::Kind::kUdpIn ? endpoint_.host + ":" + std::to_string(endpoint_.port)
+                                                               : std::string("a local UDP port")) +
+                    ": " + errnoText(err));
+  }
+  sockaddr_in bound{};
+  socklen_t length = sizeof bound;
+  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = ntohs(bound.sin_port);
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  fd_ = fd;
+}
+
+void Link::closeTransport() {
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+}
+
+void Link::noteError(const std::string& what, bool receive) {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  if (receive) ++stats_.receive_errors;
+  stats_.last_error = "MAVLink endpoint '" + endpoint_.text + "': " + what;
+}
+
+void Link::run() {
+  std::vector<std::uint8_t> buffer(65536);
+  const bool serial = endpoint_.kind == Endpoint::Kind::kSerial;
+  while (!stop_) {
+    if (fd_ < 0) {  // a serial device that failed: try again every second
+      pollfd wake{wake_[0], POLLIN, 0};
+      if (::poll(&wake, 1, 1000) > 0 || stop_) break;
+      try {
+        openTransport();
+        std::lock_guard<std::mutex> lock(state_mutex_);
+        ++stats_.reopens;
+      } catch (const LinkError& e) {
+        std::lock_guard<std::mutex> lock(state_mutex_);
+        stats_.last_error = e.what();
+      }
+      continue;
+    }
+    pollfd fds[2] = {{fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
+    const int ready = ::poll(fds, 2, 1000);
+    if (ready < 0) {
+      if (errno != EINTR) noteError(std::string("poll failed: ") + errnoText(errno), true);
+      continue;
+    }
+    if (fds[1].revents != 0 || stop_) break;
+    if (ready == 0) continue;
+    if (serial) {
+      const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
+      const ReceiveTime time = now();
+      if (n > 0) {
+        handleBytes(buffer.data(), static_cast<std::size_t>(n), time);
+      } else if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
+        continue;
+      } else {  // 0 bytes although readable (hang-up), or an error (EIO: unplugged)
+        noteError(endpoint_.device + (n == 0 ? std::string(" hung up") : ": " + errnoText(errno)) +
+                      "; reopening every second",
+                  true);
+        closeTransport();
+      }
+      continue;
+    }
+    sockaddr_in from{};
+    socklen_t length = sizeof from;
+    const ssize_t n = ::recvfrom(fd_, buffer.data(), buffer.size(), 0, reinterpret_cast<sockaddr*>(&from), &length);
+    const ReceiveTime time = now();
+    if (n < 0) {
+      if (errno != EAGAIN && errno != EINTR) noteError(std::string("receive failed: ") + errnoText(errno), true);
+      continue;
+    }
+    if (endpoint_.kind == Endpoint::Kind::kUdpIn) {  // replies go to the last sender
+      std::lock_guard<std::mutex> lock(send_mutex_);
+      std::memcpy(peer_.data(), &from, sizeof from);
+      have_peer_ = true;
+    }
+    handleBytes(buffer.data(), static_cast<std::size_t>(n), time);
+  }
+}
+
+void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time) {
+  std::vector<Received> received = parser_.feed(data, n);
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    ++stats_.reads;
+    stats_.parser = parser_.stats();
+    for (const Received& r : received) {
+      Entry entry{r.message, r.header, time};
+      const std::size_t index = r.message.index();
+      latest_[index] = entry;
+      int slot = -1;
+      std::visit([&slot](const auto& m) { slot = detail::historySlot<std::decay_t<decltype(m)>>(); }, r.message);
+      if (slot >= 0) {
+        auto& h = history_[static_cast<std::size_t>(slot)];
+        h.push_back(std::move(entry));
+        while (h.size() > options_.history_length) h.pop_front();
+      }
+      if (const auto* hb = std::get_if<Heartbeat>(&r.message)) {
+        if (!autopilot_ && hb->autopilot != kAutopilotInvalid) autopilot_ = AutopilotInfo{r.header.sysid, r.header.compid, *hb, time};
+        else if (autopilot_ && autopilot_->sysid == r.header.sysid && autopilot_->compid == r.header.compid) {
+          autopilot_->heartbeat = *hb;
+          autopilot_->time = time;
+        }
+      }
+    }
+  }
+  if (received.empty()) return;
+  std::lock_guard<std::mutex> lock(listener_mutex_);
+  for (const Received& r : received)
+    for (const auto& [id, callback] : listeners_) callback(r, time);
+}
+
+std::uint8_t Link::systemId() const {
+  if (options_.system_id != 0) return options_.system_id;
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return autopilot_ ? autopilot_->sysid : 1;
+}
+
+bool Link::writeAll(const std::uint8_t* data, std::size_t n) {
+  // Called with send_mutex_ held.
+  if (endpoint_.kind != Endpoint::Kind::kSerial) {
+    const ssize_t sent = ::sendto(fd_, data, n, MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in));
+    if (sent == static_cast<ssize_t>(n)) return true;
+    noteError(std::string("send failed: ") + (sent < 0 ? errnoText(errno) : "short write"), false);
+    return false;
+  }
+  std::size_t done = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
+  while (done < n) {
+    const ssize_t w = ::write(fd_, data + done, n - done);
+    if (w > 0) {
+      done += static_cast<std::size_t>(w);
+      continue;
+    }
+    if (w < 0 && errno != EAGAIN && errno != EINTR) {
+      noteError(endpoint_.device + ": write failed: " + errnoText(errno), false);
+      return false;
+    }
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) {
+      noteError(endpoint_.device + ": write timed out (device not draining)", false);
+      return false;
+    }
+    pollfd out{fd_, POLLOUT, 0};
+    ::poll(&out, 1, static_cast<int>(left.count()));
+  }
+  return true;
+}
+
+bool Link::send(const Message& message) {
+  const std::uint8_t sysid = systemId();
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  auto count = [this](bool ok, std::size_t bytes, bool no_peer) {
+    std::lock_guard<std::mutex> state(state_mutex_);
+    if (ok) {
+      ++stats_.frames_sent;
+      stats_.bytes_sent += bytes;
+    } else if (no_peer) {
+      ++stats_.send_no_peer;
+    } else {
+      ++stats_.send_errors;
+    }
+    return ok;
+  };
+  if (fd_ < 0) {
+    noteError("not sent: the transport is closed (reopening)", false);
+    return count(false, 0, false);
+  }
+  if (!have_peer_) return count(false, 0, true);
+  const std::vector<std::uint8_t> frame = encode(message, seq_++, sysid, options_.component_id);
+  return count(writeAll(frame.data(), frame.size()), frame.size(), false);
+}
+
+std::optional<AutopilotInfo> Link::autopilot() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return autopilot_;
+}
+
+LinkStats Link::stats() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return stats_;
+}
+
+int Link::addListener(Listener callback) {
+  std::lock_guard<std::mutex> lock(listener_mutex_);
+  listeners_.emplace_back(next_listener_, std::move(callback));
+  return next_listener_++;
+}
+
+void Link::removeListener(int id) {
+  std::lock_guard<std::mutex> lock(listener_mutex_);
+  for (auto it = listeners_.begin(); it != listeners_.end(); ++it)
+    if (it->first == id) {
+      listeners_.erase(it);
+      return;
+    }
+}
+
+}  // namespace safeland::mavlink

@@ -1,0 +1,253 @@
+// The MAVLink link over UDP loopback (ports chosen free at run time), the registry, endpoint
+// errors, and the NED-to-ground transform.
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "safeland/mavlink/ground_frame.hpp"
+#include "safeland/mavlink/link.hpp"
+
+namespace ml = safeland::mavlink;
+using ::testing::HasSubstr;
+using namespace std::chrono_literals;
+
+namespace {
+
+template <class Predicate>
+bool waitFor(Predicate done, std::chrono::milliseconds timeout = 3000ms) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (done()) return true;
+    std::this_thread::sleep_for(2ms);
+  }
+  return done();
+}
+
+std::string errorOf(const std::string& endpoint) {
+  try {
+    ml::Link::open(endpoint);
+  } catch (const ml::LinkError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A udpin link on a free loopback port and a udpout link to it.
+struct Pair {
+  std::shared_ptr<ml::Link> in;
+  std::shared_ptr<ml::Link> out;
+  Pair(const std::string& in_text = "udpin:127.0.0.1:0") {
+    in = ml::Link::open(in_text);
+    out = ml::Link::open("udpout:127.0.0.1:" + std::to_string(in->localPort()));
+  }
+};
+
+}  // namespace
+
+TEST(MavlinkEndpoint, ParsesTheThreeForms) {
+  const auto a = ml::parseEndpoint("udpin:0.0.0.0:14540");
+  EXPECT_EQ(a.kind, ml::Endpoint::Kind::kUdpIn);
+  EXPECT_EQ(a.host, "0.0.0.0");
+  EXPECT_EQ(a.port, 14540);
+  const auto b = ml::parseEndpoint("udpout:127.0.0.1:14550");
+  EXPECT_EQ(b.kind, ml::Endpoint::Kind::kUdpOut);
+  EXPECT_EQ(b.port, 14550);
+  const auto c = ml::parseEndpoint("serial:/dev/ttyACM0:921600");
+  EXPECT_EQ(c.kind, ml::Endpoint::Kind::kSerial);
+  EXPECT_EQ(c.device, "/dev/ttyACM0");
+  EXPECT_EQ(c.baud, 921600);
+}
+
+TEST(MavlinkEndpoint, BadStringsGiveErrorsNamingTheEndpoint) {
+  EXPECT_THAT(errorOf("tcp:127.0.0.1:5760"), HasSubstr("'tcp:127.0.0.1:5760': unknown kind 'tcp'"));
+  EXPECT_THAT(errorOf("14550"), HasSubstr("'14550': expected udpin:HOST:PORT"));
+  EXPECT_THAT(errorOf("udpin:14540"), HasSubstr("'udpin:14540': host or port missing (expected udpin:HOST:PORT, e.g. udpin:0.0.0.0:14540)"));
+  EXPECT_THAT(errorOf("udpout:127.0.0.1"), HasSubstr("'udpout:127.0.0.1': host or port missing"));
+  EXPECT_THAT(errorOf("udpin::14540"), HasSubstr("the host is missing"));
+  EXPECT_THAT(errorOf("udpout:127.0.0.1:port"), HasSubstr("port 'port' is not a number"));
+  EXPECT_THAT(errorOf("udpout:127.0.0.1:70000"), HasSubstr("port 70000 is above 65535"));
+  EXPECT_THAT(errorOf("udpout:127.0.0.1:0"), HasSubstr("udpout needs a destination port above 0"));
+  EXPECT_THAT(errorOf("serial:/dev/ttyACM0"), HasSubstr("expected serial:DEVICE:BAUD"));
+  EXPECT_THAT(errorOf("serial:/dev/ttyACM0:12345"), HasSubstr("baud rate 12345 is not supported"));
+  EXPECT_THAT(errorOf("serial:/dev/safeland-no-such-tty:57600"),
+              HasSubstr("'serial:/dev/safeland-no-such-tty:57600': cannot open /dev/safeland-no-such-tty: No such file"));
+  EXPECT_THAT(errorOf("serial:/dev/null:57600"), HasSubstr("/dev/null is not a serial port"));
+  EXPECT_THAT(errorOf("udpout:no-such-host.invalid:14550"), HasSubstr("cannot resolve host 'no-such-host.invalid'"));
+}
+
+TEST(MavlinkLink, BindFailureNamesTheEndpoint) {
+  auto first = ml::Link::open("udpin:127.0.0.1:0");
+  const std::string taken = "udpin:0.0.0.0:" + std::to_string(first->localPort());  // another string, same port
+  EXPECT_THAT(errorOf(taken), HasSubstr("'" + taken + "': cannot bind 0.0.0.0:" + std::to_string(first->localPort())));
+}
+
+TEST(MavlinkLink, SameEndpointStringGivesTheSameLink) {
+  auto a = ml::Link::open("udpin:127.0.0.1:0");
+  auto b = ml::Link::open("udpin:127.0.0.1:0");
+  EXPECT_EQ(a.get(), b.get());
+  auto out1 = ml::Link::open("udpout:127.0.0.1:" + std::to_string(a->localPort()));
+  auto out2 = ml::Link::open("udpout:127.0.0.1:" + std::to_string(a->localPort()));
+  EXPECT_EQ(out1.get(), out2.get());
+  ml::LinkOptions other;
+  other.component_id = 190;
+  EXPECT_THROW(ml::Link::open("udpin:127.0.0.1:0", other), ml::LinkError);
+  // Once nobody holds it, the endpoint opens afresh.
+  const ml::Link* old = a.get();
+  a.reset();
+  b.reset();
+  auto c = ml::Link::open("udpin:127.0.0.1:0");
+  EXPECT_NE(c->localPort(), 0);
+  (void)old;
+}
+
+TEST(MavlinkLink, TwoLinksExchangeFramesAndKeepTelemetry) {
+  Pair p;
+  // udpin knows no peer until something arrives.
+  EXPECT_FALSE(p.in->send(ml::Heartbeat{}));
+  EXPECT_EQ(p.in->stats().send_no_peer, 1u);
+
+  // The "autopilot" (udpout side, explicit sysid would be nicer, but its frames carry sysid 1).
+  ml::Heartbeat hb;
+  hb.type = 2;       // MAV_TYPE_QUADROTOR
+  hb.autopilot = 12;  // MAV_AUTOPILOT_PX4
+  ml::LocalPositionNed pos;
+  pos.time_boot_ms = 1000;
+  pos.x = 10.0f;
+  pos.y = 5.0f;
+  pos.z = -20.0f;
+  ml::Attitude att;
+  att.yaw = 0.5f;
+  const auto before = std::chrono::steady_clock::now();
+  ASSERT_TRUE(p.out->send(hb));
+  ASSERT_TRUE(p.out->send(pos));
+  ASSERT_TRUE(p.out->send(att));
+  ASSERT_TRUE(waitFor([&] { return p.in->latest<ml::Attitude>().has_value(); }));
+  const auto autopilot = p.in->autopilot();
+  ASSERT_TRUE(autopilot);
+  EXPECT_EQ(autopilot->sysid, 1);  // the udpout link had not heard an autopilot: sysid 1
+  EXPECT_EQ(autopilot->compid, 191);
+  const auto got = p.in->latest<ml::LocalPositionNed>();
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->message.z, -20.0f);
+  EXPECT_GE(got->time.steady, before);
+  EXPECT_LE(got->time.steady, std::chrono::steady_clock::now());
+  EXPECT_EQ(got->header.seq, 1);
+  EXPECT_EQ(p.in->history<ml::LocalPositionNed>().size(), 1u);
+  EXPECT_FALSE(p.in->latest<ml::DistanceSensor>());
+
+  // The in side replies to the last sender and follows the autopilot's system id.
+  EXPECT_EQ(p.in->systemId(), 1);
+  ml::StatusText text;
+  text.text = ml::toFixedString<50>("hello");
+  ASSERT_TRUE(p.in->send(text));
+  ASSERT_TRUE(waitFor([&] { return p.out->latest<ml::StatusText>().has_value(); }));
+  const auto reply = p.out->latest<ml::StatusText>();
+  EXPECT_EQ(ml::fixedString(reply->message.text), "hello");
+  EXPECT_EQ(reply->header.sysid, 1);
+  EXPECT_EQ(reply->header.compid, 191);
+  EXPECT_FALSE(p.out->autopilot());  // a companion's heartbeat would carry MAV_AUTOPILOT_INVALID
+
+  const ml::LinkStats s = p.in->stats();
+  EXPECT_EQ(s.parser.messages, 3u);
+  EXPECT_EQ(s.parser.bytes_discarded, 0u);
+  EXPECT_EQ(s.frames_sent, 1u);
+  EXPECT_EQ(p.out->stats().frames_sent, 3u);
+}
+
+TEST(MavlinkLink, HistoryIsBoundedAndFiltersByTime) {
+  auto in = ml::Link::open("udpin:127.0.0.1:0", {0, 191, 5});
+  auto out = ml::Link::open("udpout:127.0.0.1:" + std::to_string(in->localPort()));
+  for (int i = 0; i < 8; ++i) {
+    ml::DistanceSensor d;
+    d.current_distance = static_cast<std::uint16_t>(100 + i);
+    ASSERT_TRUE(out->send(d));
+  }
+  ASSERT_TRUE(waitFor([&] { return in->stats().parser.messages == 8; }));
+  const auto h = in->history<ml::DistanceSensor>();
+  ASSERT_EQ(h.size(), 5u);
+  EXPECT_EQ(h.front().message.current_distance, 103);
+  EXPECT_EQ(h.back().message.current_distance, 107);
+  for (std::size_t i = 1; i < h.size(); ++i) EXPECT_GE(h[i].time.steady, h[i - 1].time.steady);
+  EXPECT_TRUE(in->history<ml::DistanceSensor>(std::chrono::steady_clock::now() + 1h).empty());
+}
+
+TEST(MavlinkLink, GarbageIsCountedAndListenersSeeEveryMessage) {
+  Pair p;
+  int heard = 0;
+  std::mutex m;
+  const int id = p.in->addListener([&](const ml::Received& r, const ml::ReceiveTime&) {
+    std::lock_guard<std::mutex> lock(m);
+    if (std::holds_alternative<ml::Altitude>(r.message)) ++heard;
+  });
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(p.out->send(ml::Altitude{}));
+  ASSERT_TRUE(waitFor([&] { std::lock_guard<std::mutex> lock(m); return heard == 3; }));
+  p.in->removeListener(id);
+  ASSERT_TRUE(p.out->send(ml::Altitude{}));
+  ASSERT_TRUE(waitFor([&] { return p.in->stats().parser.messages == 4; }));
+  std::lock_guard<std::mutex> lock(m);
+  EXPECT_EQ(heard, 3);
+}
+
+TEST(MavlinkLink, SendIsThreadSafe) {
+  Pair p;
+  constexpr int kThreads = 4, kEach = 25;  // few enough that loopback never drops one
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t)
+    threads.emplace_back([&] {
+      for (int i = 0; i < kEach; ++i) p.out->send(ml::Heartbeat{});
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(p.out->stats().frames_sent, static_cast<std::uint64_t>(kThreads * kEach));
+  ASSERT_TRUE(waitFor([&] { return p.in->stats().parser.messages == kThreads * kEach; }));
+  const auto s = p.in->stats().parser;
+  EXPECT_EQ(s.bad_crc, 0u);
+  EXPECT_EQ(s.sequence_lost, 0u);  // one sequence counter, taken under the lock with the write
+  EXPECT_EQ(s.sequence_reordered, 0u);
+}
+
+TEST(MavlinkGroundFrame, ConcreteCaseNorthEastUp) {
+  const ml::GroundFrame f;  // ground at the origin's height
+  const ml::GroundVector g = f.positionToGround({10.0, 5.0, -20.0});
+  EXPECT_DOUBLE_EQ(g.x, 10.0);  // north
+  EXPECT_DOUBLE_EQ(g.y, 5.0);   // east
+  EXPECT_DOUBLE_EQ(g.z, 20.0);  // 20 m up
+  ml::GroundFrame raised;
+  raised.ground_down_m = 3.0;  // the ground 3 m below the origin
+  EXPECT_DOUBLE_EQ(raised.positionToGround({10.0, 5.0, -20.0}).z, 23.0);
+  const ml::GroundVector v = ml::GroundFrame::velocityToGround({1.0, 2.0, 0.5});  // sinking 0.5 m/s
+  EXPECT_DOUBLE_EQ(v.x, 1.0);
+  EXPECT_DOUBLE_EQ(v.y, 2.0);
+  EXPECT_DOUBLE_EQ(v.z, -0.5);
+  const double pi = std::acos(-1.0);
+  EXPECT_DOUBLE_EQ(f.yawToGround(0.0), pi / 2);       // nose north: image u axis (right) east
+  EXPECT_NEAR(f.yawToGround(pi / 2), pi, 1e-12);      // nose east: image right is south
+  EXPECT_NEAR(f.yawToGround(-pi / 2), 0.0, 1e-12);    // nose west: image right is north
+  ml::GroundFrame aligned;
+  aligned.camera_yaw_rad = 0.0;
+  EXPECT_DOUBLE_EQ(aligned.yawToGround(0.3), 0.3);
+}
+
+TEST(MavlinkGroundFrame, RoundTrips) {
+  ml::GroundFrame f;
+  f.ground_down_m = -1.75;
+  for (double n : {-30.0, 0.0, 12.5})
+    for (double d : {-40.0, -2.0, 3.0}) {
+      const ml::NedVector p{n, -n / 3, d};
+      const ml::NedVector back = f.positionToNed(f.positionToGround(p));
+      EXPECT_DOUBLE_EQ(back.north, p.north);
+      EXPECT_DOUBLE_EQ(back.east, p.east);
+      EXPECT_NEAR(back.down, p.down, 1e-12);
+      const ml::NedVector vb = ml::GroundFrame::velocityToNed(ml::GroundFrame::velocityToGround(p));
+      EXPECT_DOUBLE_EQ(vb.down, p.down);
+    }
+  for (double yaw = -3.1; yaw < 3.14; yaw += 0.37) {
+    EXPECT_NEAR(f.yawToNed(f.yawToGround(yaw)), yaw, 1e-12);
+    const double g = f.yawToGround(yaw);
+    EXPECT_GT(g, -std::acos(-1.0));
+    EXPECT_LE(g, std::acos(-1.0));
+  }
+}

@@ -27,4 +27,40 @@ function fromJsonValue(value, field) {
   return convert(value)
 }
 
-module.exports = { mavlink, REGISTRY, BY_NAME, toJsonValue, fromJsonValue }
+// One decoded packet in the form decode.js and listen.js print:
+//   {"msgid","name","version","seq","sysid","compid","payload_length","fields":{...}}
+function packetJson(packet) {
+  const h = packet.header
+  const clazz = REGISTRY[h.msgid]
+  const out = {
+    msgid: h.msgid,
+    name: clazz ? clazz.MSG_NAME : null,
+    version: h.magic === 0xFD ? 2 : 1,
+    seq: h.seq,
+    sysid: h.sysid,
+    compid: h.compid,
+    payload_length: h.payloadLength,
+    fields: {},
+  }
+  if (clazz) {
+    const data = packet.protocol.data(packet.payload, clazz)
+    for (const field of clazz.FIELDS) out.fields[field.source] = toJsonValue(data[field.name])
+  }
+  return out
+}
+
+// A message of the encode.js JSON form ({"name","sysid","compid","fields"}) as a MAVLink 2 frame.
+function encodeJson(m, seq) {
+  const clazz = BY_NAME[m.name]
+  if (!clazz) throw new Error(`unknown message ${m.name}`)
+  const data = new clazz()
+  for (const [source, value] of Object.entries(m.fields || {})) {
+    const field = clazz.FIELDS.find(f => f.source === source)
+    if (!field) throw new Error(`${m.name} has no field ${source}`)
+    data[field.name] = fromJsonValue(value, field)
+  }
+  const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1)
+  return protocol.serialize(data, seq & 0xFF)
+}
+
+module.exports = { mavlink, REGISTRY, BY_NAME, toJsonValue, fromJsonValue, packetJson, encodeJson }

@@ -8,7 +8,7 @@
 // Frames node-mavlink rejects (bad CRC) are not printed; their count goes to stderr at the end.
 const fs = require('node:fs')
 const { Readable } = require('node:stream')
-const { mavlink, REGISTRY, toJsonValue } = require('./common')
+const { mavlink, packetJson } = require('./common')
 
 const args = process.argv.slice(2)
 const raw = args[0] === '--raw'
@@ -23,23 +23,7 @@ const bytes = raw ? input : Buffer.from(input.toString('latin1').replace(/\s+/g,
 let crcErrors = 0
 const stream = mavlink.createMavLinkStream(Readable.from([bytes]), { onCrcError: () => { crcErrors++ } })
 stream.on('data', packet => {
-  const h = packet.header
-  const clazz = REGISTRY[h.msgid]
-  const out = {
-    msgid: h.msgid,
-    name: clazz ? clazz.MSG_NAME : null,
-    version: h.magic === 0xFD ? 2 : 1,
-    seq: h.seq,
-    sysid: h.sysid,
-    compid: h.compid,
-    payload_length: h.payloadLength,
-    fields: {},
-  }
-  if (clazz) {
-    const data = packet.protocol.data(packet.payload, clazz)
-    for (const field of clazz.FIELDS) out.fields[field.source] = toJsonValue(data[field.name])
-  }
-  process.stdout.write(JSON.stringify(out) + '\n')
+  process.stdout.write(JSON.stringify(packetJson(packet)) + '\n')
 })
 stream.on('end', () => {
   if (crcErrors) process.stderr.write(`decode.js: ${crcErrors} frame(s) with a bad CRC\n`)

@@ -1,0 +1,329 @@
+// safeland.sink.mavlink: the decision to an autopilot over MAVLink (plugins/mavlink_sink/README.md).
+//   HEARTBEAT (onboard controller) at heartbeat_hz, from the sink's own thread;
+//   LANDING_TARGET for each decision with a target (at most landing_target_hz);
+//   STATUSTEXT on every state change, with the reason;
+//   guided: SET_POSITION_TARGET_LOCAL_NED streamed at setpoint_hz from the sink's own thread, so
+//   the stream never stops while the sink is open: a missing or invalid decision, or none for
+//   decision_timeout_s, turns it into a zero-velocity hold, announced in a STATUSTEXT.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include <safeland/mavlink/link.hpp>
+#include <safeland/plugin.hpp>
+
+#include "convert.hpp"
+
+namespace {
+
+using namespace safeland;
+using namespace safeland::mavlink_sink;
+using Clock = std::chrono::steady_clock;
+
+class MavlinkSink final : public SinkStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kSink, "safeland.sink.mavlink",
+        "sends the decision to an autopilot: HEARTBEAT, LANDING_TARGET, STATUSTEXT and, when guided, SET_POSITION_TARGET_LOCAL_NED",
+        {ParamSpec::text("endpoint", "udpout:127.0.0.1:14550", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)"),
+         ParamSpec::boolean("guided", false, "stream the decision's setpoints (PX4 offboard / ArduPilot guided); never silent while open"),
+         ParamSpec::real("heartbeat_hz", 1.0, "Hz", "HEARTBEAT rate").range(0.2, 50.0),
+         ParamSpec::real("setpoint_hz", 10.0, "Hz", "SET_POSITION_TARGET_LOCAL_NED rate when guided (PX4 needs more than 2 Hz)").range(2.5, 100.0),
+         ParamSpec::real("landing_target_hz", 30.0, "Hz", "at most this many LANDING_TARGET per second, one per decision with a target; 0 = none").range(0.0, 100.0),
+         ParamSpec::text("landing_target", "both", "LANDING_TARGET form: both (angles + local position, position_valid=1: PX4), angles (position_valid=0: current ArduPilot), position").oneOf({"both", "angles", "position"}),
+         ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose").range(-180.0, 180.0),
+         ParamSpec::integer("target_system", -1, "", "system id of the autopilot addressed by setpoints; -1 = the one heard on the link (1 until heard)").range(-1, 255),
+         ParamSpec::integer("target_component", -1, "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255),
+         ParamSpec::integer("source_system", 0, "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255),
+         ParamSpec::integer("source_component", 191, "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255),
+         ParamSpec::real("decision_timeout_s", 0.5, "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0),
+         ParamSpec::real("telemetry_max_age_s", 1.0, "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0),
+         ParamSpec::text("decision_stream", "", "decision stream to send (empty = the first one in the record)"),
+         ParamSpec::text("frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)")});
+  }
+
+  ~MavlinkSink() override { stopThread(); }
+
+  Status configure(const Params& p) override {
+    endpoint_ = p.getString("endpoint");
+    try {
+      mavlink::parseEndpoint(endpoint_);
+    } catch (const mavlink::LinkError& e) {
+      return Status::error(e.what());
+    }
+    guided_ = p.getBool("guided");
+    heartbeat_period_ = period(p.getDouble("heartbeat_hz"));
+    setpoint_period_ = period(p.getDouble("setpoint_hz"));
+    const double lt_hz = p.getDouble("landing_target_hz");
+    landing_target_period_ = lt_hz > 0 ? period(lt_hz) : Clock::duration::zero();
+    send_landing_target_ = lt_hz > 0;
+    form_ = p.getString("landing_target");
+    camera_yaw_rad_ = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
+    target_system_ = static_cast<int>(p.getInt("target_system"));
+    target_component_ = static_cast<int>(p.getInt("target_component"));
+    options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
+    options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("decision_timeout_s")));
+    telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("telemetry_max_age_s")));
+    decision_stream_ = p.getString("decision_stream");
+    frame_stream_ = p.getString("frame_stream");
+    return Status::ok();
+  }
+
+  Status open(const RunInfo& /*info*/) override {
+    try {
+      link_ = mavlink::Link::open(endpoint_, options_);
+    } catch (const mavlink::LinkError& e) {
+      return Status::error(e.what());
+    }
+    start_ = Clock::now();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      setpoint_ = holdSetpoint();
+      last_decision_ = Clock::now();
+      stale_ = false;
+      stop_ = false;
+      send_now_ = false;
+    }
+    last_key_.clear();
+    last_landing_target_ = Clock::time_point{};
+    landing_target_problem_.clear();
+    setpoint_problem_.clear();
+    if (guided_) status(kSeverityNotice, "safeland guided: holding until the first decision");
+    thread_ = std::thread([this] { run(); });
+    return Status::ok();
+  }
+
+  Status write(const FrameRecord& record) override {
+    if (!link_) return Status::error("mavlink sink: write before open");
+    const StreamView* decision_view = find(record, StreamType::kDecision, decision_stream_);
+    const StreamView* frame_view = find(record, StreamType::kFrame, frame_stream_);
+    const Frame* frame = frame_view && frame_view->valid ? &frame_view->as<Frame>() : nullptr;
+
+    if (!decision_view || !decision_view->valid) {
+      const std::string why = !decision_view ? (decision_stream_.empty() ? std::string("no decision stream in the record")
+                                                                         : "no decision stream '" + decision_stream_ + "'")
+                                             : "decision " + decision_view->name + " invalid: " + decision_view->error;
+      announce("no-decision:" + why, kSeverityWarning, "no decision, holding: " + why);
+      updateSetpoint(holdSetpoint());
+      return Status::ok();
+    }
+    const Decision& d = decision_view->as<Decision>();
+    announce(std::string("state:") + toString(d.state), severityFor(d.state), std::string(toString(d.state)) + ": " + d.reason);
+
+    const std::optional<mavlink::GroundFrame> ground = groundFrame(frame);
+    if (d.has_target && send_landing_target_) sendLandingTarget(d.target, frame, ground, record.time_s);
+
+    if (guided_) {
+      std::string why;
+      const mavlink::SetPositionTargetLocalNed sp = setpointMessage(d.setpoint, ground, &why);
+      if (why != setpoint_problem_) {
+        setpoint_problem_ = why;
+        if (!why.empty()) status(kSeverityNotice, why);
+      }
+      updateSetpoint(sp);
+    }
+    return Status::ok();
+  }
+
+  Status close(const RunSummary& summary) override {
+    if (!link_) return Status::ok();
+    if (guided_)
+      status(kSeverityWarning, "safeland stops (" + (summary.stop_reason.empty() ? std::string("end") : summary.stop_reason) +
+                                   "): setpoints end");
+    stopThread();
+    const mavlink::LinkStats s = link_->stats();
+    link_.reset();
+    if (s.send_errors > 0) return Status::error("mavlink sink: " + std::to_string(s.send_errors) + " frame(s) not sent: " + s.last_error);
+    return Status::ok();
+  }
+
+ private:
+  static Clock::duration period(double hz) {
+    return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / hz));
+  }
+
+  static const StreamView* find(const FrameRecord& record, StreamType type, const std::string& name) {
+    for (const StreamView& s : record.streams)
+      if (s.type == type && (name.empty() || s.name == name)) return &s;
+    return nullptr;
+  }
+
+  void status(std::uint8_t severity, const std::string& text) { link_->send(statusText(severity, text)); }
+
+  // A STATUSTEXT when `key` (the state, or the kind of trouble) changes.
+  void announce(const std::string& key, std::uint8_t severity, const std::string& text) {
+    bool was_stale;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      was_stale = stale_;
+    }
+    if (key == last_key_ && !was_stale) return;
+    last_key_ = key;
+    status(severity, text);
+  }
+
+  // The ground plane in NED: the vehicle's latest NED down plus the frame's height above ground.
+  std::optional<mavlink::GroundFrame> groundFrame(const Frame* frame) const {
+    if (!frame) return std::nullopt;
+    const double height_m = frame->altitudeM();
+    const auto pos = link_->latest<mavlink::LocalPositionNed>();
+    if (!pos || !std::isfinite(height_m) || Clock::now() - pos->time.steady > telemetry_max_age_ || !std::isfinite(pos->message.z))
+      return std::nullopt;
+    mavlink::GroundFrame g;
+    g.ground_down_m = static_cast<double>(pos->message.z) + height_m;
+    g.camera_yaw_rad = camera_yaw_rad_;
+    return g;
+  }
+
+  void sendLandingTarget(const LandingZone& zone, const Frame* frame, const std::optional<mavlink::GroundFrame>& ground,
+                         double time_s) {
+    const Clock::time_point now = Clock::now();
+    if (last_landing_target_ != Clock::time_point{} && now - last_landing_target_ < landing_target_period_) return;
+    mavlink::LandingTarget m;
+    m.time_usec = std::isfinite(time_s) && time_s > 0 ? static_cast<std::uint64_t>(std::llround(time_s * 1e6)) : 0;
+    m.target_num = static_cast<std::uint8_t>(std::clamp(zone.id, 0, 255));
+    m.frame = kMavFrameLocalNed;
+    std::string problem;
+    const std::optional<ImageAngles> angles = frame ? imageAngles(zone, *frame, camera_yaw_rad_) : std::nullopt;
+    const bool want_angles = form_ != "position", want_position = form_ != "angles";
+    if (want_angles) {
+      if (angles) {
+        m.angle_x = static_cast<float>(angles->angle_x_rad);
+        m.angle_y = static_cast<float>(angles->angle_y_rad);
+        m.distance = static_cast<float>(angles->distance_m);
+        m.size_x = static_cast<float>(angles->size_x_rad);
+        m.size_y = static_cast<float>(angles->size_y_rad);
+      } else {
+        problem = frame ? "no LANDING_TARGET: camera intrinsics unusable" : "no LANDING_TARGET: no frame in the record";
+      }
+    }
+    const bool position_ok = ground && std::isfinite(zone.center_ground_m.x) && std::isfinite(zone.center_ground_m.y);
+    if (want_position && position_ok) {
+      const mavlink::NedVector p = ground->positionToNed({zone.center_ground_m.x, zone.center_ground_m.y, 0.0});
+      m.x = static_cast<float>(p.north);
+      m.y = static_cast<float>(p.east);
+      m.z = static_cast<float>(p.down);
+      m.q = {1.0f, 0.0f, 0.0f, 0.0f};
+      m.type = kLandingTargetVisionOther;
+      m.position_valid = 1;
+    } else if (want_position && form_ == "position") {
+      problem = "no LANDING_TARGET: no LOCAL_POSITION_NED and height to place it";
+    }
+    if (problem != landing_target_problem_) {
+      landing_target_problem_ = problem;
+      if (!problem.empty()) status(kSeverityNotice, problem);
+    }
+    if (!problem.empty()) return;
+    link_->send(m);
+    last_landing_target_ = now;
+  }
+
+  void updateSetpoint(const mavlink::SetPositionTargetLocalNed& sp) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      setpoint_ = sp;
+      last_decision_ = Clock::now();
+      stale_ = false;
+      send_now_ = guided_;
+    }
+    wake_.notify_one();
+  }
+
+  void sendSetpoint(mavlink::SetPositionTargetLocalNed sp) {
+    const auto ap = link_->autopilot();
+    sp.target_system = static_cast<std::uint8_t>(target_system_ >= 0 ? target_system_ : ap ? ap->sysid : 1);
+    sp.target_component = static_cast<std::uint8_t>(target_component_ >= 0 ? target_component_ : ap ? ap->compid : 1);
+    sp.time_boot_ms = static_cast<std::uint32_t>(
+        std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start_).count());
+    link_->send(sp);
+  }
+
+  void run() {
+    Clock::time_point next_heartbeat = Clock::now();
+    Clock::time_point next_setpoint = Clock::now() + setpoint_period_;
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stop_) {
+      const Clock::time_point now = Clock::now();
+      if (now >= next_heartbeat) {
+        lock.unlock();
+        mavlink::Heartbeat hb;
+        hb.type = kMavTypeOnboardController;
+        hb.autopilot = kMavAutopilotInvalid;
+        hb.system_status = kMavStateActive;
+        link_->send(hb);
+        lock.lock();
+        next_heartbeat = std::max(next_heartbeat + heartbeat_period_, now);
+        continue;
+      }
+      if (guided_ && (send_now_ || now >= next_setpoint)) {
+        bool went_stale = false;
+        if (!stale_ && now - last_decision_ > decision_timeout_) {
+          stale_ = true;
+          went_stale = true;
+          setpoint_ = holdSetpoint();
+        }
+        send_now_ = false;
+        const mavlink::SetPositionTargetLocalNed sp = setpoint_;
+        const double since_s = std::chrono::duration<double>(now - last_decision_).count();
+        lock.unlock();
+        if (went_stale) {
+          char text[64];
+          std::snprintf(text, sizeof text, "no decision for %.1f s: holding", since_s);
+          status(kSeverityWarning, text);
+        }
+        sendSetpoint(sp);
+        lock.lock();
+        next_setpoint = now + setpoint_period_;
+        continue;
+      }
+      wake_.wait_until(lock, guided_ ? std::min(next_heartbeat, next_setpoint) : next_heartbeat,
+                       [this] { return stop_ || send_now_; });
+    }
+  }
+
+  void stopThread() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_one();
+    if (thread_.joinable()) thread_.join();
+  }
+
+  // Parameters.
+  std::string endpoint_;
+  mavlink::LinkOptions options_;
+  bool guided_ = false;
+  Clock::duration heartbeat_period_{}, setpoint_period_{}, landing_target_period_{}, decision_timeout_{}, telemetry_max_age_{};
+  bool send_landing_target_ = true;
+  std::string form_;
+  double camera_yaw_rad_ = 0.0;
+  int target_system_ = -1, target_component_ = -1;
+  std::string decision_stream_, frame_stream_;
+
+  // Runner thread.
+  std::shared_ptr<mavlink::Link> link_;
+  Clock::time_point start_{};
+  std::string last_key_;
+  Clock::time_point last_landing_target_{};
+  std::string landing_target_problem_, setpoint_problem_;
+
+  // Shared with the sender thread.
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  mavlink::SetPositionTargetLocalNed setpoint_;
+  Clock::time_point last_decision_{};
+  bool stale_ = false, stop_ = false, send_now_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(MavlinkSink)

@@ -1,0 +1,75 @@
+#!/usr/bin/env node
+'use strict'
+// A UDP MAVLink peer for tests: binds 127.0.0.1 (port 0 = any free one), prints
+//   {"listening":PORT}
+// then one JSON line per message node-mavlink decodes (decode.js's form plus "t_ms", the arrival
+// time in ms since listen.js started), until stdin closes or SIGTERM/SIGINT.
+// `--reply FILE` (encode.js's JSON form): those messages are sent, as MAVLink 2 frames, to each
+// new sender when its first datagram arrives (e.g. a HEARTBEAT and LOCAL_POSITION_NED of a
+// pretend autopilot), and again every `--reply-every MS` milliseconds if given.
+// Frames node-mavlink rejects (bad CRC) are counted: {"crc_errors":N} is printed at the end.
+const dgram = require('node:dgram')
+const fs = require('node:fs')
+const { PassThrough } = require('node:stream')
+const { mavlink, packetJson, encodeJson } = require('./common')
+
+const args = process.argv.slice(2)
+let port = 0
+let replies = []
+let replyEvery = 0
+for (let i = 0; i < args.length; i++) {
+  if (args[i] === '--port') port = Number(args[++i])
+  else if (args[i] === '--reply') replies = JSON.parse(fs.readFileSync(args[++i], 'utf8'))
+  else if (args[i] === '--reply-every') replyEvery = Number(args[++i])
+  else {
+    process.stderr.write('usage: listen.js [--port N] [--reply FILE.json] [--reply-every MS]\n')
+    process.exit(2)
+  }
+}
+
+const started = Date.now()
+let crcErrors = 0
+let replySeq = 0
+const peers = new Map()
+const input = new PassThrough()
+const stream = mavlink.createMavLinkStream(input, { onCrcError: () => { crcErrors++ } })
+stream.on('data', packet => {
+  const out = packetJson(packet)
+  out.t_ms = Date.now() - started
+  process.stdout.write(JSON.stringify(out) + '\n')
+})
+
+const socket = dgram.createSocket('udp4')
+function reply(address, port) {
+  for (const m of replies) socket.send(encodeJson(m, replySeq++), port, address)
+}
+socket.on('message', (msg, rinfo) => {
+  const key = `${rinfo.address}:${rinfo.port}`
+  if (!peers.has(key)) {
+    peers.set(key, replyEvery > 0 ? setInterval(() => reply(rinfo.address, rinfo.port), replyEvery) : null)
+    reply(rinfo.address, rinfo.port)
+  }
+  input.write(msg)
+})
+socket.bind(port, '127.0.0.1', () => {
+  process.stdout.write(JSON.stringify({ listening: socket.address().port }) + '\n')
+})
+
+let done = false
+function finish() {
+  if (done) return
+  done = true
+  for (const timer of peers.values()) if (timer) clearInterval(timer)
+  socket.close()
+  input.end()
+  // Let the stream deliver what is buffered, then report and leave.
+  setImmediate(() => {
+    process.stdout.write(JSON.stringify({ crc_errors: crcErrors }) + '\n')
+    process.exit(0)
+  })
+}
+process.stdin.on('end', finish)
+process.stdin.on('close', finish)
+process.stdin.resume()
+process.on('SIGTERM', finish)
+process.on('SIGINT', finish)

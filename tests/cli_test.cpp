@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -188,4 +189,53 @@ stages:
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("veto         vetoed"));
   EXPECT_THAT(r.output, HasSubstr("(narrower than min_radius_px)"));
+}
+
+// A pair: the previous photo goes through the frame filters first, from where it was taken. The test
+// filter writes that pose back as depth, so the offsets, the height and the yaw are checked exactly.
+TEST(Cli, DetectWithAPreviousPhotoGivesTheFrameFiltersThePair) {
+  const std::string image = ::testing::TempDir() + "/pair_now.png", before = ::testing::TempDir() + "/pair_before.png";
+  ASSERT_TRUE(cv::imwrite(image, texturedImage()));
+  ASSERT_TRUE(cv::imwrite(before, texturedImage()));
+  const std::string yaml = writeFile("detect_pair.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {fail_at: 0}}
+  pair: {plugin: safeland.filter.test_pair, inputs: {frame: camera.frame}}
+  a: {plugin: safeland.detector.test_constant, inputs: {frame: pair.frame}}
+)");
+  const std::string depth = ::testing::TempDir() + "/pair_depth.tiff";
+  const auto pose = [&](const std::string& args) {
+    fs::remove(depth);
+    const Result r = runCli("detect " + yaml + " --image " + image + " --previous " + before + " --altitude-m 20 --fx-px 100 --depth-out " +
+                            depth + " " + args);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    const cv::Mat d = cv::imread(depth, cv::IMREAD_UNCHANGED);
+    EXPECT_EQ(d.type(), CV_32FC1) << r.output;
+    if (d.type() != CV_32FC1) return cv::Vec4f();
+    return cv::Vec4f(d.at<float>(0, 0), d.at<float>(0, 1), d.at<float>(0, 2), d.at<float>(0, 3)) - cv::Vec4f::all(1000.0f);
+  };
+  const cv::Vec4f given = pose("--previous-offset-m 3,-4 --previous-altitude-m 25 --previous-yaw-deg 10");
+  EXPECT_NEAR(given[0], 3.0f, 1e-4);
+  EXPECT_NEAR(given[1], -4.0f, 1e-4);
+  EXPECT_NEAR(given[2], 5.0f, 1e-4);
+  EXPECT_NEAR(given[3], 10.0f, 1e-4);
+  // From GPS: the previous photo 30 m north of this one, 2 m higher; this camera's top edge faces
+  // east (yaw 90), so north is to the image's left: x = -30 m, y = 0. Yaw 90 -> 100: +10 degrees.
+  const double north_deg = 30.0 / 6371008.8 * 180.0 / M_PI;
+  const std::string csv = writeFile("pair_exif.csv", fmt::format("file,lat,lon,exif_gps_altitude_m,dji_camera_yaw_deg\n"
+                                                                 "pair_now.png,41.5,-83.7,120,90\npair_before.png,{:.9f},-83.7,122,100\n",
+                                                                 41.5 + north_deg));
+  const cv::Vec4f gps = pose("--exif-csv " + csv);
+  EXPECT_NEAR(gps[0], -30.0f, 0.01);
+  EXPECT_NEAR(gps[1], 0.0f, 0.01);
+  EXPECT_NEAR(gps[2], 2.0f, 1e-4);
+  EXPECT_NEAR(gps[3], 10.0f, 1e-4);
+  // A PNG holds at most 65.535 m in millimetres: said, not clipped.
+  const Result r = runCli("detect " + yaml + " --image " + image + " --previous " + before + " --altitude-m 80 --fx-px 100 "
+                          "--previous-offset-m 1,0 --depth-out " + ::testing::TempDir() + "/pair_depth.png");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("does not fit a 16-bit PNG"));
+  // Without a pose for the previous photo: a clear error.
+  EXPECT_THAT(runCli("detect " + yaml + " --image " + image + " --previous " + before + " --altitude-m 20 --fx-px 100").output,
+              HasSubstr("--previous needs --previous-offset-m X,Y or --exif-csv FILE"));
 }

@@ -4,10 +4,13 @@
 
 #include <csignal>
 #include <cstring>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <set>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -136,8 +139,111 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   return summary.interrupted ? 130 : kExitOk;
 }
 
+// Where the previous photo of a pair was taken, in the current camera's axes (x = image right,
+// y = image down, metres) with its height above ground and its yaw relative to the current photo.
+struct PreviousView {
+  std::string image_path;
+  std::vector<double> offset_m;  ///< x, y
+  double altitude_m = 0.0;       ///< 0: the current altitude
+  double yaw_deg = 0.0;
+  std::string exif_csv;          ///< when given, offset, altitude and yaw come from its GPS columns
+};
+
+// One row of an EXIF CSV (columns file, lat, lon, and optionally exif_gps_altitude_m or altitude_m,
+// dji_camera_yaw_deg or yaw_deg: as ../shared/data/odm_toledo_nadir/exif_metadata_all57.csv), found by file name.
+struct ExifRow {
+  double lat_deg = 0.0, lon_deg = 0.0, altitude_m = NAN, yaw_deg = NAN;
+};
+
+std::string exifRow(const std::string& csv_path, const std::string& image_path, ExifRow& row) {
+  std::ifstream in(csv_path);
+  if (!in) return csv_path + ": cannot read";
+  std::string line;
+  std::vector<std::string> header;
+  const auto split = [](const std::string& text) {
+    std::vector<std::string> cells;
+    std::stringstream ss(text);
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    return cells;
+  };
+  if (!std::getline(in, line)) return csv_path + ": empty";
+  header = split(line);
+  const auto column = [&](std::initializer_list<const char*> names) {
+    for (const char* name : names)
+      for (std::size_t i = 0; i < header.size(); ++i)
+        if (header[i] == name) return static_cast<int>(i);
+    return -1;
+  };
+  const int file_col = column({"file"}), lat_col = column({"lat"}), lon_col = column({"lon"});
+  const int alt_col = column({"exif_gps_altitude_m", "altitude_m"}), yaw_col = column({"dji_camera_yaw_deg", "yaw_deg"});
+  if (file_col < 0 || lat_col < 0 || lon_col < 0) return csv_path + ": needs the columns file, lat and lon";
+  const std::string name = fs::path(image_path).filename().string();
+  for (int line_no = 2; std::getline(in, line); ++line_no) {
+    const auto cells = split(line);
+    if (static_cast<int>(cells.size()) <= std::max({file_col, lat_col, lon_col}) || cells[file_col] != name) continue;
+    try {
+      row.lat_deg = std::stod(cells[lat_col]);
+      row.lon_deg = std::stod(cells[lon_col]);
+      if (alt_col >= 0 && alt_col < static_cast<int>(cells.size())) row.altitude_m = std::stod(cells[alt_col]);
+      if (yaw_col >= 0 && yaw_col < static_cast<int>(cells.size())) row.yaw_deg = std::stod(cells[yaw_col]);
+    } catch (const std::exception&) {
+      return fmt::format("{}:{}: a number is not readable in the row of {}", csv_path, line_no, name);
+    }
+    return "";
+  }
+  return fmt::format("{}: no row for {}", csv_path, name);
+}
+
+// Offset of the previous photo in the current camera's axes from two GPS fixes: equirectangular
+// (good to millimetres over a few hundred metres), image up = the camera's yaw (clockwise from north).
+std::string previousFromExif(const std::string& current_image, PreviousView& previous, double current_altitude_m) {
+  ExifRow now, before;
+  if (std::string e = exifRow(previous.exif_csv, current_image, now); !e.empty()) return e;
+  if (std::string e = exifRow(previous.exif_csv, previous.image_path, before); !e.empty()) return e;
+  constexpr double kEarthRadiusM = 6371008.8, kDeg = M_PI / 180.0;
+  const double north_m = (before.lat_deg - now.lat_deg) * kDeg * kEarthRadiusM;
+  const double east_m = (before.lon_deg - now.lon_deg) * kDeg * kEarthRadiusM * std::cos(now.lat_deg * kDeg);
+  const double yaw = std::isfinite(now.yaw_deg) ? now.yaw_deg * kDeg : 0.0;
+  previous.offset_m = {east_m * std::cos(yaw) - north_m * std::sin(yaw), -(east_m * std::sin(yaw) + north_m * std::cos(yaw))};
+  if (std::isfinite(now.altitude_m) && std::isfinite(before.altitude_m))
+    previous.altitude_m = current_altitude_m + (before.altitude_m - now.altitude_m);
+  if (std::isfinite(now.yaw_deg) && std::isfinite(before.yaw_deg)) previous.yaw_deg = before.yaw_deg - now.yaw_deg;
+  return "";
+}
+
+// The depth a frame filter wrote, in a format --depth reads: a .tif/.tiff is 32-bit float metres
+// (NaN = unknown), anything else a 16-bit PNG in millimetres (0 = unknown; at most 65.535 m).
+std::string writeDepth(const Pipeline& pipeline, const std::string& path) {
+  const StreamView* view = nullptr;
+  for (const auto& name : pipeline.stageNames())
+    if (pipeline.stageKind(name) == StageKind::kFrameFilter) view = pipeline.findStream(pipeline.outputStream(name, "frame"));
+  if (!view) return "--depth-out: the pipeline has no frame filter that writes depth";
+  if (!view->valid) return "--depth-out: the frame filter's output is invalid: " + view->error;
+  const cv::Mat& depth = view->as<Frame>().depth_m;
+  if (depth.empty()) return "--depth-out: the frame filter wrote no depth";
+  const std::string ext = fs::path(path).extension().string();
+  const bool as_float = ext == ".tif" || ext == ".tiff";
+  cv::Mat out(depth.size(), as_float ? CV_32FC1 : CV_16UC1);
+  int known = 0;
+  for (int r = 0; r < depth.rows; ++r)
+    for (int c = 0; c < depth.cols; ++c) {
+      const float z = depth.at<float>(r, c);
+      const bool valid = std::isfinite(z) && z > 0.0f;
+      known += valid;
+      if (as_float) {
+        out.at<float>(r, c) = valid ? z : NAN;
+      } else {
+        if (valid && z > 65.535f) return fmt::format("--depth-out {}: depth {:.1f} m does not fit a 16-bit PNG in mm; write a .tiff", path, z);
+        out.at<std::uint16_t>(r, c) = valid ? static_cast<std::uint16_t>(std::lround(z * 1000.0f)) : 0;
+      }
+    }
+  if (!cv::imwrite(path, out)) return path + ": cannot write";
+  std::cerr << fmt::format("wrote {} ({:.1f} % of pixels with depth)\n", path, 100.0 * known / std::max(1, depth.rows * depth.cols));
+  return "";
+}
+
 int cmdDetect(const std::string& file, LoadOptions options, const std::string& image_path, double altitude_m,
-              double fx_px, const std::string& depth_path, bool as_json) {
+              double fx_px, const std::string& depth_path, bool as_json, PreviousView previous, const std::string& depth_out) {
   // Only what finds zones in one image is built: frame filters, detectors and zone filters.
   options.construct_only = {StageKind::kFrameFilter, StageKind::kDetector, StageKind::kZoneFilter};
   std::vector<ConfigError> errors;
@@ -162,10 +268,48 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
   frame.rangefinder_altitude_m = altitude_m;
   frame.vehicle.valid = true;
   frame.vehicle.position_m = {0.0, 0.0, altitude_m};
+  if (!previous.image_path.empty()) {
+    // A pair: the previous photo goes through the frame filters first (motion depth keeps it as its
+    // keyframe), one second earlier, seen from where it was taken; the current frame then has depth.
+    if (!previous.exif_csv.empty()) {
+      if (const std::string e = previousFromExif(image_path, previous, altitude_m); !e.empty()) {
+        std::cerr << e << "\n";
+        return kExitConfig;
+      }
+    } else if (previous.offset_m.size() != 2) {
+      std::cerr << "--previous needs --previous-offset-m X,Y or --exif-csv FILE\n";
+      return kExitConfig;
+    }
+    Frame before = frame;
+    before.image_bgr = cv::imread(previous.image_path, cv::IMREAD_COLOR);
+    if (before.image_bgr.size() != frame.image_bgr.size()) {
+      std::cerr << fmt::format("{}: cannot read image, or its size differs from {}\n", previous.image_path, image_path);
+      return kExitConfig;
+    }
+    before.depth_m = cv::Mat();
+    const double before_altitude_m = previous.altitude_m > 0.0 ? previous.altitude_m : altitude_m;
+    before.rangefinder_altitude_m = before_altitude_m;
+    before.vehicle.position_m = {previous.offset_m[0], previous.offset_m[1], before_altitude_m};
+    before.vehicle.yaw_rad = previous.yaw_deg * M_PI / 180.0;
+    frame.sequence = 1;
+    frame.time_s = 1.0;
+    std::cerr << fmt::format("previous view: offset ({:.2f}, {:.2f}) m in this image's axes, {:.1f} m above ground, yaw {:+.1f} deg\n",
+                             previous.offset_m[0], previous.offset_m[1], before_altitude_m, previous.yaw_deg);
+    if (const Status status = pipeline->processGivenFrame(before); !status.isOk()) {
+      std::cerr << previous.image_path << ": " << status.message() << "\n";
+      return kExitRuntime;
+    }
+  }
   const Status status = pipeline->processGivenFrame(frame);
   if (!status.isOk()) {
     std::cerr << status.message() << "\n";
     return kExitRuntime;
+  }
+  if (!depth_out.empty()) {
+    if (const std::string e = writeDepth(*pipeline, depth_out); !e.empty()) {
+      std::cerr << e << "\n";
+      return kExitRuntime;
+    }
   }
   // The zones a decision would see: every detector's and zone filter's output that no zone filter
   // consumes. Vetoed zones are listed apart (text output) with their reasons.
@@ -265,6 +409,17 @@ int main(int argc, char** argv) {
   detect->add_option("--fx-px", fx_px, "focal length in pixels")->required()->check(CLI::PositiveNumber);
   detect->add_option("--depth", depth, "depth image (16-bit PNG in mm, or 32-bit float in m)")->check(CLI::ExistingFile);
   detect->add_flag("--json", as_json, "print a JSON array");
+  PreviousView previous;
+  std::string depth_out;
+  detect->add_option("--previous", previous.image_path, "an earlier photo of the same ground (a pair for motion depth)")->check(CLI::ExistingFile);
+  detect->add_option("--previous-offset-m", previous.offset_m, "where the previous photo was taken: X,Y metres in this image's axes (x right, y down)")
+      ->delimiter(',')->expected(2);
+  detect->add_option("--previous-altitude-m", previous.altitude_m, "height above ground of the previous photo (default: --altitude-m)")
+      ->check(CLI::PositiveNumber);
+  detect->add_option("--previous-yaw-deg", previous.yaw_deg, "yaw of the previous photo relative to this one, degrees");
+  detect->add_option("--exif-csv", previous.exif_csv, "CSV with file, lat, lon[, exif_gps_altitude_m, dji_camera_yaw_deg] per photo: "
+                                                      "the pair's offset, height difference and yaw from GPS")->check(CLI::ExistingFile);
+  detect->add_option("--depth-out", depth_out, "write the frame filters' depth as --depth reads it: .tiff 32-bit float m, else 16-bit PNG mm (0 = unknown)");
   detect->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
 
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with ports and parameters");
@@ -294,7 +449,7 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("{}: ok\n", file);
       return kExitOk;
     }
-    if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json);
+    if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json, previous, depth_out);
     if (*run) return cmdRun(file, options, out_dir, max_frames, quiet);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -1,4 +1,5 @@
 // Stages used only by the framework's own tests (built into tests/plugins, not installed).
+#include <optional>
 #include <limits>
 #include <stdexcept>
 
@@ -139,6 +140,35 @@ class HalveFilter final : public FrameFilterStage {
   }
 };
 
+/// A frame filter that reports, as depth, where the previous frame was taken relative to this one
+/// (what `safeland detect --previous` must give a pair): pixel (0,0) x, (0,1) y, (0,2) z in metres,
+/// (0,3) yaw in degrees, each plus 1000 (depth is positive); every other pixel the current height.
+/// No depth on the first frame.
+class PairFilter final : public FrameFilterStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(StageKind::kFrameFilter, "safeland.filter.test_pair", "the previous frame's pose as depth", {});
+  }
+  Status configure(const Params&) override { return Status::ok(); }
+  Status filter(const Frame& in, Frame& out) override {
+    out = in;
+    if (!previous_) {
+      previous_ = in.vehicle;
+      return Status::ok();
+    }
+    out.depth_m = cv::Mat(in.image_bgr.size(), CV_32FC1, cv::Scalar(in.vehicle.position_m.z));
+    const Vec3 p = previous_->position_m, q = in.vehicle.position_m;
+    out.depth_m.at<float>(0, 0) = static_cast<float>(1000.0 + p.x - q.x);
+    out.depth_m.at<float>(0, 1) = static_cast<float>(1000.0 + p.y - q.y);
+    out.depth_m.at<float>(0, 2) = static_cast<float>(1000.0 + p.z - q.z);
+    out.depth_m.at<float>(0, 3) = static_cast<float>(1000.0 + (previous_->yaw_rad - in.vehicle.yaw_rad) * 180.0 / M_PI);
+    return Status::ok();
+  }
+
+ private:
+  std::optional<VehicleState> previous_;
+};
+
 /// A zone filter: vetoes zones narrower than min_radius_px, halves the score of the others.
 class MinRadiusFilter final : public ZoneFilterStage {
  public:
@@ -172,4 +202,4 @@ class MinRadiusFilter final : public ZoneFilterStage {
 
 }  // namespace
 
-SAFELAND_PLUGIN(CounterSource, ConstantDetector, EmptyTracker, HintedTracker, EagerDecision, HalveFilter, MinRadiusFilter)
+SAFELAND_PLUGIN(CounterSource, ConstantDetector, EmptyTracker, HintedTracker, EagerDecision, HalveFilter, PairFilter, MinRadiusFilter)

@@ -5,15 +5,21 @@
 //   guided: SET_POSITION_TARGET_LOCAL_NED streamed at setpoint_hz from the sink's own thread, so
 //   the stream never stops while the sink is open: a missing or invalid decision, or none for
 //   decision_timeout_s, turns it into a zero-velocity hold, announced in a STATUSTEXT.
+// At close, DIR/mavlink_sink.json: what was sent, the link's counters, the autopilot heard.
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <mutex>
 #include <thread>
 
+#include <safeland/json.hpp>
 #include <safeland/mavlink/link.hpp>
 #include <safeland/plugin.hpp>
 
@@ -45,7 +51,8 @@ class MavlinkSink final : public SinkStage {
          ParamSpec::real("decision_timeout_s", 0.5, "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0),
          ParamSpec::real("telemetry_max_age_s", 1.0, "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0),
          ParamSpec::text("decision_stream", "", "decision stream to send (empty = the first one in the record)"),
-         ParamSpec::text("frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)")});
+         ParamSpec::text("frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)"),
+         ParamSpec::text("stats_file", "mavlink_sink.json", "written at close: messages sent, link counters, autopilot heard; relative to the output directory")});
   }
 
   ~MavlinkSink() override { stopThread(); }
@@ -73,16 +80,25 @@ class MavlinkSink final : public SinkStage {
     telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("telemetry_max_age_s")));
     decision_stream_ = p.getString("decision_stream");
     frame_stream_ = p.getString("frame_stream");
+    stats_file_ = p.getString("stats_file");
+    const std::filesystem::path stats(stats_file_);
+    if (stats_file_.empty() || stats.is_absolute())
+      return Status::error("stats_file '" + stats_file_ + "': give a file name relative to the output directory");
+    for (const auto& part : stats)
+      if (part == "..") return Status::error("stats_file '" + stats_file_ + "' leaves the output directory ('..')");
     return Status::ok();
   }
 
-  Status open(const RunInfo& /*info*/) override {
+  Status open(const RunInfo& info) override {
     try {
       link_ = mavlink::Link::open(endpoint_, options_);
     } catch (const mavlink::LinkError& e) {
       return Status::error(e.what());
     }
     start_ = Clock::now();
+    output_dir_ = info.output_dir;
+    for (auto& c : sent_) c = 0;
+    not_sent_ = 0;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       setpoint_ = holdSetpoint();
@@ -139,9 +155,10 @@ class MavlinkSink final : public SinkStage {
                                    "): setpoints end");
     stopThread();
     const mavlink::LinkStats s = link_->stats();
+    const Status written = writeStats(s);
     link_.reset();
     if (s.send_errors > 0) return Status::error("mavlink sink: " + std::to_string(s.send_errors) + " frame(s) not sent: " + s.last_error);
-    return Status::ok();
+    return written;
   }
 
  private:
@@ -155,7 +172,46 @@ class MavlinkSink final : public SinkStage {
     return nullptr;
   }
 
-  void status(std::uint8_t severity, const std::string& text) { link_->send(statusText(severity, text)); }
+  // Every message goes through here: counted by type (the sender thread sends too).
+  void send(const mavlink::Message& m) {
+    if (link_->send(m)) ++sent_[m.index()];
+    else ++not_sent_;
+  }
+
+  void status(std::uint8_t severity, const std::string& text) { send(statusText(severity, text)); }
+
+  Status writeStats(const mavlink::LinkStats& s) const {
+    nlohmann::json j;
+    j["endpoint"] = endpoint_;
+    j["guided"] = guided_;
+    nlohmann::json sent = nlohmann::json::object();
+    for (std::size_t i = 0; i < sent_.size(); ++i) {
+      if (sent_[i] == 0) continue;
+      sent[mavlink::knownMessages()[i].name] = sent_[i].load();  // knownMessages() is in Message's order
+    }
+    j["sent"] = sent;
+    j["not_sent"] = not_sent_.load();
+    j["link"] = {{"frames_sent", s.frames_sent}, {"bytes_sent", s.bytes_sent}, {"send_errors", s.send_errors},
+                 {"send_no_peer", s.send_no_peer}, {"receive_errors", s.receive_errors}, {"reads", s.reads},
+                 {"reopens", s.reopens}, {"last_error", s.last_error},
+                 {"parser", {{"bytes_received", s.parser.bytes_received}, {"bytes_discarded", s.parser.bytes_discarded},
+                             {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
+                             {"unknown_msgid", s.parser.unknown_msgid}, {"sequence_lost", s.parser.sequence_lost}}}};
+    const auto ap = link_->autopilot();
+    j["autopilot"] = ap ? nlohmann::json{{"sysid", ap->sysid}, {"compid", ap->compid}, {"type", ap->heartbeat.type},
+                                         {"autopilot", ap->heartbeat.autopilot}}
+                        : nlohmann::json(nullptr);
+    const std::filesystem::path path = std::filesystem::path(output_dir_) / stats_file_;
+    std::error_code ec;
+    if (std::filesystem::is_symlink(std::filesystem::symlink_status(path, ec)))
+      return Status::error("refusing to write through the symbolic link " + path.string());
+    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
+    std::ofstream out(path, std::ios::out | std::ios::trunc);
+    out << j.dump(2) << '\n';
+    out.close();
+    if (!out) return Status::error("cannot write " + path.string());
+    return Status::ok();
+  }
 
   // A STATUSTEXT when `key` (the state, or the kind of trouble) changes.
   void announce(const std::string& key, std::uint8_t severity, const std::string& text) {
@@ -221,7 +277,7 @@ class MavlinkSink final : public SinkStage {
       if (!problem.empty()) status(kSeverityNotice, problem);
     }
     if (!problem.empty()) return;
-    link_->send(m);
+    send(m);
     last_landing_target_ = now;
   }
 
@@ -242,7 +298,7 @@ class MavlinkSink final : public SinkStage {
     sp.target_component = static_cast<std::uint8_t>(target_component_ >= 0 ? target_component_ : ap ? ap->compid : 1);
     sp.time_boot_ms = static_cast<std::uint32_t>(
         std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start_).count());
-    link_->send(sp);
+    send(sp);
   }
 
   void run() {
@@ -257,7 +313,7 @@ class MavlinkSink final : public SinkStage {
         hb.type = kMavTypeOnboardController;
         hb.autopilot = kMavAutopilotInvalid;
         hb.system_status = kMavStateActive;
-        link_->send(hb);
+        send(hb);
         lock.lock();
         next_heartbeat = std::max(next_heartbeat + heartbeat_period_, now);
         continue;
@@ -306,11 +362,14 @@ class MavlinkSink final : public SinkStage {
   std::string form_;
   double camera_yaw_rad_ = 0.0;
   int target_system_ = -1, target_component_ = -1;
-  std::string decision_stream_, frame_stream_;
+  std::string decision_stream_, frame_stream_, stats_file_;
 
   // Runner thread.
   std::shared_ptr<mavlink::Link> link_;
   Clock::time_point start_{};
+  std::string output_dir_;
+  std::array<std::atomic<std::uint64_t>, std::variant_size_v<mavlink::Message>> sent_{};
+  std::atomic<std::uint64_t> not_sent_{0};
   std::string last_key_;
   Clock::time_point last_landing_target_{};
   std::string landing_target_problem_, setpoint_problem_;

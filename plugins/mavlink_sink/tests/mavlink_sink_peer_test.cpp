@@ -163,7 +163,9 @@ TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
   auto sink = safeland::testing::StageHarness::create<SinkStage>(
       "safeland.sink.mavlink", {{"endpoint", endpoint}, {"guided", true}, {"heartbeat_hz", 5.0},
                                 {"setpoint_hz", 20.0}, {"decision_timeout_s", 0.3}});
-  ASSERT_TRUE(sink->open({"p.yaml", ::testing::TempDir()}).isOk());
+  const fs::path dir = fs::path(::testing::TempDir()) / ("mavlink_sink_peer_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
   // The sink's link is the process's link for that endpoint: the test sees what the sink heard.
   auto link = mavlink::Link::open(endpoint);
   const auto deadline = std::chrono::steady_clock::now() + 10s;
@@ -307,4 +309,13 @@ TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
   EXPECT_THAT(texts[5].second, StartsWith("no decision for 0."));
   EXPECT_THAT(texts[5].second, HasSubstr("s: holding"));
   EXPECT_EQ(texts[6], std::make_pair(4, std::string("safeland stops (end): setpoints end")));
+
+  std::ifstream in(dir / "mavlink_sink.json");
+  const json stats = json::parse(in);
+  EXPECT_EQ(stats["sent"]["LANDING_TARGET"], 1);
+  EXPECT_EQ(stats["sent"]["STATUSTEXT"], 7);
+  EXPECT_EQ(stats["autopilot"]["sysid"], 7);
+  EXPECT_EQ(stats["autopilot"]["autopilot"], 12);
+  EXPECT_GT(stats["link"]["parser"]["messages"].get<int>(), 10);  // the peer's replies every 100 ms
+  fs::remove_all(dir);
 }

@@ -1,5 +1,7 @@
 // safeland.sink.mavlink without node: what goes into the messages, and the sink heard by a second
 // safeland Link on UDP loopback (port chosen by the system).
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -9,7 +11,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include <safeland/camera_model.hpp>
+#include <safeland/json.hpp>
 #include <safeland/mavlink/link.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
@@ -131,6 +137,7 @@ TEST(MavlinkSinkConvert, SetpointsInNed) {
 TEST(MavlinkSink, BadEndpointIsAConfigurationError) {
   EXPECT_THAT(configureError({{"endpoint", std::string("udp:1.2.3.4:5")}}), HasSubstr("MAVLink endpoint 'udp:1.2.3.4:5': unknown kind 'udp'"));
   EXPECT_THAT(configureError({{"landing_target", std::string("px4")}}), HasSubstr("landing_target"));
+  EXPECT_THAT(configureError({{"stats_file", std::string("../x.json")}}), HasSubstr("leaves the output directory"));
 }
 
 TEST(MavlinkSink, MissingDecisionHoldsAndSaysWhyWithoutALandingTarget) {
@@ -146,7 +153,9 @@ TEST(MavlinkSink, MissingDecisionHoldsAndSaysWhyWithoutALandingTarget) {
                                 {"guided", true},
                                 {"heartbeat_hz", 10.0},
                                 {"setpoint_hz", 20.0}});
-  ASSERT_TRUE(sink->open({"p.yaml", ::testing::TempDir()}).isOk());
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / ("mavlink_sink_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
   mavlink_sink::testing::Step step;
   step.frame = mavlink_sink::testing::cameraFrame();
   step.decision_valid = false;
@@ -183,4 +192,15 @@ TEST(MavlinkSink, MissingDecisionHoldsAndSaysWhyWithoutALandingTarget) {
   EXPECT_EQ(texts[0], "safeland guided: holding until the first decision");
   EXPECT_EQ(texts[1], cutUtf8("no decision, holding: decision mission.decision invalid: decision stage failed", 50));
   EXPECT_THAT(texts.back(), HasSubstr("setpoints end"));
+
+  // The stats file counts what was sent.
+  std::ifstream in(dir / "mavlink_sink.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["sent"]["STATUSTEXT"].get<int>(), static_cast<int>(texts.size()));
+  EXPECT_EQ(j["sent"]["SET_POSITION_TARGET_LOCAL_NED"].get<int>(), setpoints);
+  EXPECT_EQ(j["sent"]["HEARTBEAT"].get<int>(), heartbeats);
+  EXPECT_FALSE(j["sent"].contains("LANDING_TARGET"));
+  EXPECT_EQ(j["link"]["send_errors"].get<int>(), 0);
+  EXPECT_TRUE(j["autopilot"].is_null());  // the peer is a plain Link: no autopilot heartbeat
+  std::filesystem::remove_all(dir);
 }

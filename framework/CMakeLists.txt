@@ -44,6 +44,14 @@ install(TARGETS safeland_framework safeland_testing safeland_tools EXPORT safela
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+# Writes a plugin library's manifest (safeland_add_plugin runs it after each link; see
+# docs/writing-a-plugin.md). Exported as safeland::manifest for out-of-tree plugins.
+add_executable(safeland_manifest cli/manifest.cpp)
+add_executable(safeland::manifest ALIAS safeland_manifest)
+target_link_libraries(safeland_manifest PRIVATE safeland_framework)
+set_target_properties(safeland_manifest PROPERTIES OUTPUT_NAME safeland-manifest EXPORT_NAME manifest)
+install(TARGETS safeland_manifest EXPORT safelandTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
 add_executable(safeland cli/main.cpp)
 target_link_libraries(safeland PRIVATE safeland_tools opencv_imgcodecs)
 install(TARGETS safeland RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -55,6 +55,13 @@ quiet "$work/example.install.log" cmake --install "$work/custom_detector" --pref
 grep -q '^safeland.detector.texture_zones ' "$work/plugins.txt" || { cat "$work/plugins.txt" >&2; fail "safeland plugins does not list safeland.detector.texture_zones"; }
 grep -q "library: $prefix/.*/libsafeland_plugin_texture_zones.so" "$work/plugins.txt" \
   || fail "texture_zones is not loaded from the prefix"
+# safeland_add_plugin wrote the manifest out of tree too, and the install put it beside the library.
+manifest=$(find "$prefix" -name libsafeland_plugin_texture_zones.so.manifest.json | head -1)
+[ -n "$manifest" ] || fail "the example plugin was installed without its manifest"
+grep -q '"type_id": "safeland.detector.texture_zones"' "$manifest" || { cat "$manifest" >&2; fail "the manifest does not list texture_zones"; }
+grep -q "manifest libsafeland_plugin_texture_zones.so.manifest.json" "$work/plugins.txt" \
+  || fail "safeland plugins does not show the example plugin's manifest"
+if grep -q "^warning:" "$work/plugins.err"; then cat "$work/plugins.err" >&2; fail "safeland plugins warned about the install"; fi
 for needed in safeland.source.sim_scene safeland.detector.canny_plz safeland.sink.jsonl; do
   grep -q "^$needed " "$work/plugins.txt" || fail "the install has no $needed (needed by the example pipeline)"
 done

@@ -4,24 +4,29 @@ set(SAFELAND_BAD_PLUGIN_DIR ${PROJECT_BINARY_DIR}/tests/bad_plugins)
 block()
   set(SAFELAND_PLUGIN_OUTPUT_DIR ${SAFELAND_TEST_PLUGIN_DIR})
   safeland_add_plugin(NAME test_stages SOURCES plugins/test_stages.cpp NO_INSTALL)
+  safeland_add_plugin(NAME test_marker SOURCES plugins/marker_plugin.cpp NO_INSTALL)
   set(SAFELAND_PLUGIN_OUTPUT_DIR ${SAFELAND_BAD_PLUGIN_DIR})
-  safeland_add_plugin(NAME test_wrong_abi SOURCES plugins/wrong_abi_plugin.cpp NO_INSTALL)
+  # No manifest can be made for it (the tool refuses its stamp as the loader does).
+  safeland_add_plugin(NAME test_wrong_abi SOURCES plugins/wrong_abi_plugin.cpp NO_INSTALL NO_MANIFEST)
 endblock()
 
 add_executable(framework_test
   camera_model_test.cpp
   config_validation_test.cpp
   plugin_loader_test.cpp
+  plugin_trust_test.cpp
   runner_test.cpp
   input_checks_test.cpp
   cli_test.cpp)
 target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs GTest::gmock GTest::gtest_main)
-add_dependencies(framework_test safeland safeland_plugin_test_stages safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)
+add_dependencies(framework_test safeland safeland_manifest safeland_plugin_test_stages safeland_plugin_test_marker
+  safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)
 target_compile_definitions(framework_test PRIVATE
   SAFELAND_TEST_PLUGIN_DIR="${SAFELAND_TEST_PLUGIN_DIR}"
   SAFELAND_BAD_PLUGIN_DIR="${SAFELAND_BAD_PLUGIN_DIR}"
   SAFELAND_BUILTIN_PLUGIN_DIR="${SAFELAND_PLUGIN_OUTPUT_DIR}"
   SAFELAND_CLI="$<TARGET_FILE:safeland>"
+  SAFELAND_MANIFEST_TOOL="$<TARGET_FILE:safeland_manifest>"
   SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)
 

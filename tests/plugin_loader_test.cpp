@@ -39,8 +39,11 @@ TEST(PluginLoader, DirectoryScanLoadsGoodPluginsAndReportsBadOnes) {
   loader.loadDirectories({SAFELAND_TEST_PLUGIN_DIR, SAFELAND_BAD_PLUGIN_DIR});
   EXPECT_NE(loader.find("safeland.source.test_counter"), nullptr);
   EXPECT_NE(loader.find("safeland.detector.test_constant"), nullptr);
-  ASSERT_EQ(loader.warnings().size(), 1u);
-  EXPECT_THAT(loader.warnings()[0], HasSubstr("refused"));
+  // The wrong-ABI library has no manifest (none can be made for it); `safeland plugins` still opens
+  // it to say why it is refused.
+  ASSERT_EQ(loader.warnings().size(), 2u);
+  EXPECT_THAT(loader.warnings()[0], HasSubstr("libsafeland_plugin_test_wrong_abi.so has no manifest"));
+  EXPECT_THAT(loader.warnings()[1], HasSubstr("refused: built against safeland ABI 999"));
 }
 
 TEST(PluginLoader, StageKeepsItsLibraryAliveAfterTheLoaderIsGone) {

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -61,19 +62,45 @@ nlohmann::json describeJson(const StageDescriptor& d, const std::string& library
 }
 
 int cmdPlugins(const std::vector<std::string>& plugin_paths, bool as_json) {
+  // Lists everything, so it opens every library of the search path (validate, run and detect open
+  // only the libraries whose manifests offer the types a pipeline names).
+  const std::vector<PluginFolder> folders = pluginSearchFolders(plugin_paths, {});
+  std::vector<std::string> paths;
+  for (const auto& f : folders) paths.push_back(f.path);
   PluginLoader loader;
-  loader.loadDirectories(pluginSearchPath(plugin_paths, {}));
+  loader.loadDirectories(paths);
   for (const auto& w : loader.warnings()) std::cerr << "warning: " << w << "\n";
+  std::map<std::string, const PluginLoader::LibraryRecord*> records;
+  for (const auto& record : loader.libraries()) records[record.path] = &record;
+  // Where a library came from: its folder (and why that folder is searched), with its manifest or not.
+  const auto origin = [&](const std::string& library, nlohmann::json* j) {
+    const auto it = records.find(library);
+    if (it == records.end()) return std::string();
+    const auto& record = *it->second;
+    const PluginFolder& folder = folders[record.folder];
+    if (j) {
+      (*j)["folder"] = folder.path;
+      (*j)["folder_origin"] = folder.origin;
+      (*j)["manifest"] = record.manifest_path.empty() ? nlohmann::json(nullptr) : nlohmann::json(record.manifest_path);
+    }
+    return fmt::format("folder {} ({}), {}", folder.path, folder.origin,
+                       record.manifest_path.empty() ? "no manifest" : "manifest " + fs::path(record.manifest_path).filename().string());
+  };
   if (as_json) {
     nlohmann::json out = nlohmann::json::array();
-    for (const auto& id : loader.typeIds()) out.push_back(describeJson(loader.find(id)->descriptor, loader.find(id)->library_path));
+    for (const auto& id : loader.typeIds()) {
+      nlohmann::json j = describeJson(loader.find(id)->descriptor, loader.find(id)->library_path);
+      origin(loader.find(id)->library_path, &j);
+      out.push_back(j);
+    }
     std::cout << out.dump(2) << "\n";
     return kExitOk;
   }
   std::cout << "search path: " << fmt::format("{}", fmt::join(loader.searchedDirectories(), ":")) << "\n";
   for (const auto& id : loader.typeIds()) {
     const auto& d = loader.find(id)->descriptor;
-    std::cout << fmt::format("\n{}  [{}]\n  {}\n  library: {}\n", d.type_id, toString(d.kind), d.summary, loader.find(id)->library_path);
+    std::cout << fmt::format("\n{}  [{}]\n  {}\n  library: {}\n  from:    {}\n", d.type_id, toString(d.kind), d.summary,
+                             loader.find(id)->library_path, origin(loader.find(id)->library_path, nullptr));
     for (const auto& p : d.inputs)
       std::cout << fmt::format("  in   {:<12} {}{}{}\n", p.name, toString(p.type), p.optional ? " (optional)" : "", p.delayed ? " (previous frame)" : "");
     for (const auto& p : d.outputs) std::cout << fmt::format("  out  {:<12} {}\n", p.name, toString(p.type));
@@ -383,6 +410,10 @@ int main(int argc, char** argv) {
   app.fallthrough();  // --plugin-path is accepted before or after the subcommand
   std::vector<std::string> plugin_paths;
   app.add_option("--plugin-path", plugin_paths, "extra plugin directory, searched first (repeatable)");
+  std::vector<std::string> allowed_plugin_paths;
+  app.add_option("--allow-plugin-path", allowed_plugin_paths,
+                 "let the pipeline file's plugin_paths name this folder (or one below it) although it lies outside "
+                 "the file's own folder tree (repeatable)");
 
   std::string file, out_dir = "out";
   long long max_frames = -1;
@@ -436,6 +467,7 @@ int main(int argc, char** argv) {
 
   LoadOptions options;
   options.plugin_paths = plugin_paths;
+  options.allowed_plugin_paths = allowed_plugin_paths;
   options.overrides = sets;
   try {
     if (*version) {

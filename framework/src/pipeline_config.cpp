@@ -20,6 +20,16 @@ namespace {
 
 constexpr int kSchemaVersion = 1;
 
+/// `path` is `folder` or lies below it (both absolute and canonical).
+bool isWithin(const fs::path& path, const fs::path& folder) {
+  auto p = path.begin();
+  for (auto f = folder.begin(); f != folder.end(); ++f, ++p) {
+    if (f->empty()) continue;  // a trailing separator
+    if (p == path.end() || *p != *f) return false;
+  }
+  return true;
+}
+
 // Decode a scalar without exceptions. (Note for yaml-cpp users: `it->second` on a map iterator is a
 // member of a temporary; keep a copy of the Node, never a reference, or ASan reports use-after-scope.)
 template <typename T>
@@ -38,6 +48,12 @@ struct RawParam {
   YAML::Node value;
   SourceLocation where;
   std::string base_dir;  ///< for relative paths
+};
+
+struct RawPluginPath {
+  std::string given;  ///< as written in the file
+  std::string path;   ///< absolute, normalised
+  SourceLocation where;
 };
 
 struct RawStage {
@@ -71,7 +87,9 @@ class Parser {
     error(at(key), message);
   }
 
-  bool parse(const std::string& text, std::vector<RawStage>& stages, std::vector<std::string>& plugin_paths) {
+  const std::string& baseDir() const { return base_dir_; }
+
+  bool parse(const std::string& text, std::vector<RawStage>& stages, std::vector<RawPluginPath>& plugin_paths) {
     YAML::Node root;
     try {
       root = YAML::Load(text);
@@ -112,7 +130,7 @@ class Parser {
             continue;
           }
           fs::path p = entry.Scalar();
-          plugin_paths.push_back((p.is_absolute() ? p : fs::path(base_dir_) / p).lexically_normal().string());
+          plugin_paths.push_back({entry.Scalar(), (p.is_absolute() ? p : fs::path(base_dir_) / p).lexically_normal().string(), at(entry)});
         }
       } else if (key == "stages") {
         have_stages = true;
@@ -261,14 +279,51 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   graph.file = file;
   std::vector<RawStage> raw;
   Parser parser(file, errors);
-  if (!parser.parse(yaml_text, raw, graph.plugin_paths)) return false;
+  std::vector<RawPluginPath> yaml_plugin_paths;
+  if (!parser.parse(yaml_text, raw, yaml_plugin_paths)) return false;
   applyOverrides(options.overrides, raw, errors);
 
-  loader.loadDirectories(pluginSearchPath(options.plugin_paths, graph.plugin_paths));
+  // Plugin folders a pipeline file names must lie inside the file's own folder tree (symbolic links
+  // resolved), or inside a folder the user allowed with --allow-plugin-path: a pipeline file from
+  // elsewhere must not be able to make safeland run code from anywhere.
+  std::vector<SourceLocation> yaml_where;
+  {
+    std::error_code ec;
+    const fs::path base = fs::weakly_canonical(parser.baseDir(), ec);
+    for (const auto& entry : yaml_plugin_paths) {
+      const fs::path resolved = fs::weakly_canonical(entry.path, ec);
+      bool allowed = isWithin(resolved, base);
+      for (const auto& dir : options.allowed_plugin_paths)
+        if (!allowed) allowed = isWithin(resolved, fs::weakly_canonical(fs::absolute(dir, ec), ec));
+      if (!allowed) {
+        errors.push_back({entry.where, fmt::format("plugin_paths entry '{}' ({}) lies outside the pipeline file's folder {}: "
+                                                   "a pipeline file may name plugin folders only inside its own folder tree; "
+                                                   "allow this one with --allow-plugin-path {}",
+                                                   entry.given, resolved.string(), base.string(), resolved.string())});
+        continue;
+      }
+      graph.plugin_paths.push_back(entry.path);
+      yaml_where.push_back(entry.where);
+    }
+  }
+
+  // Read every search folder's manifests (no library is opened), then open only the libraries
+  // that provide the types this pipeline names.
+  const std::vector<std::string> search_path = pluginSearchPath(options.plugin_paths, graph.plugin_paths);
+  loader.scanDirectories(search_path);
+  for (const auto& problem : loader.problems()) {
+    const std::size_t yaml_index = problem.folder - options.plugin_paths.size();
+    const bool from_yaml = problem.folder >= options.plugin_paths.size() && yaml_index < yaml_where.size();
+    errors.push_back({from_yaml ? yaml_where[yaml_index] : SourceLocation{file, 0, 0}, problem.message});
+  }
+  std::vector<std::string> named_types;
+  for (const auto& r : raw)
+    if (!r.plugin.empty()) named_types.push_back(r.plugin);
+  const std::map<std::string, std::string> not_loaded = loader.loadTypes(named_types);
 
   // Stages: plugin types and parameters.
   std::set<std::string> seen_names;
-  const std::vector<std::string> known_ids = loader.typeIds();
+  const std::vector<std::string> known_ids = loader.offeredTypeIds();
   std::vector<GraphStage> stages;
   for (const auto& r : raw) {
     GraphStage g;
@@ -279,6 +334,11 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     if (!r.plugin.empty()) {
       g.type = loader.find(r.plugin);
       if (!g.type) {
+        if (auto it = not_loaded.find(r.plugin); it != not_loaded.end() && !it->second.empty()) {
+          errors.push_back({r.plugin_where, fmt::format("stage '{}': plugin '{}' cannot be loaded: {}", r.name, r.plugin, it->second)});
+          stages.push_back(std::move(g));
+          continue;
+        }
         std::string message = fmt::format("stage '{}': unknown plugin '{}'", r.name, r.plugin);
         if (const auto hint = didYouMean(r.plugin, known_ids); !hint.empty()) message += fmt::format(" (did you mean '{}'?)", hint);
         message += fmt::format("; searched: {}", fmt::join(loader.searchedDirectories(), ":"));
@@ -439,20 +499,28 @@ namespace safeland {
 
 std::string defaultPluginDirectory();
 
-std::vector<std::string> pluginSearchPath(const std::vector<std::string>& command_line_paths,
-                                          const std::vector<std::string>& yaml_paths) {
-  std::vector<std::string> path = command_line_paths;
-  path.insert(path.end(), yaml_paths.begin(), yaml_paths.end());
+std::vector<PluginFolder> pluginSearchFolders(const std::vector<std::string>& command_line_paths,
+                                              const std::vector<std::string>& yaml_paths) {
+  std::vector<PluginFolder> folders;
+  for (const auto& p : command_line_paths) folders.push_back({p, "--plugin-path"});
+  for (const auto& p : yaml_paths) folders.push_back({p, "plugin_paths"});
   if (const char* env = std::getenv("SAFELAND_PLUGIN_PATH")) {
     std::string list = env;
     std::size_t start = 0;
     while (start <= list.size()) {
       const std::size_t end = std::min(list.find(':', start), list.size());
-      if (end > start) path.push_back(list.substr(start, end - start));
+      if (end > start) folders.push_back({list.substr(start, end - start), "SAFELAND_PLUGIN_PATH"});
       start = end + 1;
     }
   }
-  path.push_back(defaultPluginDirectory());
+  folders.push_back({defaultPluginDirectory(), "default"});
+  return folders;
+}
+
+std::vector<std::string> pluginSearchPath(const std::vector<std::string>& command_line_paths,
+                                          const std::vector<std::string>& yaml_paths) {
+  std::vector<std::string> path;
+  for (const auto& folder : pluginSearchFolders(command_line_paths, yaml_paths)) path.push_back(folder.path);
   return path;
 }
 

@@ -1,18 +1,113 @@
 #include "safeland/framework/plugin_loader.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
 
 #include <dlfcn.h>
 
 #include <fmt/format.h>
-
+#include <nlohmann/json.hpp>
 
 #include <boost/dll/shared_library.hpp>
 
 namespace safeland {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kLibraryPrefix = "libsafeland_plugin_";
+constexpr const char* kManifestSuffix = ".manifest.json";
+constexpr std::uintmax_t kMaxManifestBytes = 1 << 20;  // a manifest is a few hundred bytes
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+bool isLibraryName(const std::string& name) { return name.rfind(kLibraryPrefix, 0) == 0 && endsWith(name, ".so"); }
+bool isManifestName(const std::string& name) {
+  return name.rfind(kLibraryPrefix, 0) == 0 && endsWith(name, std::string(".so") + kManifestSuffix);
+}
+
+bool kindFromString(const std::string& text, StageKind& kind) {
+  for (StageKind k : {StageKind::kSource, StageKind::kDetector, StageKind::kTracker, StageKind::kOccupancy,
+                      StageKind::kDecision, StageKind::kSink, StageKind::kFrameFilter, StageKind::kZoneFilter})
+    if (text == toString(k)) {
+      kind = k;
+      return true;
+    }
+  return false;
+}
+
+/// An opened library: its handle, stamp and registered types (nothing added to a loader yet).
+struct OpenedLibrary {
+  std::shared_ptr<boost::dll::shared_library> handle;
+  PluginAbiStamp stamp{};
+  std::vector<PluginTypeEntry> entries;
+};
+
+Status openLibrary(const std::string& path, OpenedLibrary& out) {
+  std::error_code exists_error;
+  if (!fs::exists(path, exists_error)) return Status::error(fmt::format("plugin library {}: no such file", path));
+  auto library = std::make_shared<boost::dll::shared_library>();
+  std::error_code ec;
+  // RTLD_NODELETE: a plugin's code stays mapped until the process ends, even after the last
+  // object and handle are gone, so late destructors (static data, exception objects) and leak
+  // reports can still reach it.
+  const auto mode = static_cast<boost::dll::load_mode::type>(RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+  library->load(path, mode, ec);
+  if (ec) return Status::error(fmt::format("plugin library {}: cannot be loaded: {}", path, ec.message()));
+  if (!library->has("safeland_plugin_abi") || !library->has("safeland_plugin_register"))
+    return Status::error(fmt::format("plugin library {}: not a safeland plugin (no SAFELAND_PLUGIN export)", path));
+  const auto& stamp = library->get<const PluginAbiStamp>("safeland_plugin_abi");
+  if (const std::string problem = checkAbiStamp(stamp); !problem.empty())
+    return Status::error(fmt::format("plugin library {} refused: {}", path, problem));
+  PluginRegistry registry;
+  try {
+    library->get<void(PluginRegistry&)>("safeland_plugin_register")(registry);
+  } catch (const std::exception& e) {
+    return Status::error(fmt::format("plugin library {}: registration threw: {}", path, e.what()));
+  }
+  out.handle = library;
+  out.stamp = stamp;
+  out.entries = registry.entries();
+  return Status::ok();
+}
+
+/// Empty when the opened library is what its manifest says, else every difference.
+std::string compareWithManifest(const OpenedLibrary& lib, const PluginManifest& manifest) {
+  std::vector<std::string> differences;
+  if (manifest.abi_version != lib.stamp.abi_version)
+    differences.push_back(fmt::format("the manifest says ABI {}, the library is stamped ABI {}", manifest.abi_version,
+                                      lib.stamp.abi_version));
+  const std::string stamped_version = lib.stamp.safeland_version ? lib.stamp.safeland_version : "";
+  if (manifest.safeland_version != stamped_version)
+    differences.push_back(fmt::format("the manifest says safeland {}, the library is stamped safeland {}",
+                                      manifest.safeland_version, stamped_version));
+  if (manifest.cxx11_string_abi != lib.stamp.cxx11_string_abi)
+    differences.push_back(fmt::format("the manifest says _GLIBCXX_USE_CXX11_ABI={}, the library {}",
+                                      manifest.cxx11_string_abi, lib.stamp.cxx11_string_abi));
+  for (const auto& [id, kind] : manifest.types) {
+    auto it = std::find_if(lib.entries.begin(), lib.entries.end(),
+                           [&](const PluginTypeEntry& e) { return e.descriptor.type_id == id; });
+    if (it == lib.entries.end())
+      differences.push_back(fmt::format("type {} is in the manifest but the library does not register it", id));
+    else if (it->descriptor.kind != kind)
+      differences.push_back(fmt::format("type {} is a {} in the manifest but a {} in the library", id, toString(kind),
+                                        toString(it->descriptor.kind)));
+  }
+  for (const auto& e : lib.entries)
+    if (std::none_of(manifest.types.begin(), manifest.types.end(),
+                     [&](const auto& t) { return t.first == e.descriptor.type_id; }))
+      differences.push_back(fmt::format("the library registers {}, which the manifest does not list", e.descriptor.type_id));
+  return differences.empty() ? std::string() : fmt::format("{}", fmt::join(differences, "; "));
+}
+
+}  // namespace
 
 std::string checkAbiStamp(const PluginAbiStamp& plugin) {
   const PluginAbiStamp host = SAFELAND_ABI_STAMP_VALUE;
@@ -38,11 +133,79 @@ std::string checkAbiStamp(const PluginAbiStamp& plugin) {
   return {};
 }
 
+std::string manifestPathFor(const std::string& library_path) { return library_path + kManifestSuffix; }
+
+std::string manifestJson(const PluginManifest& manifest) {
+  nlohmann::json types = nlohmann::json::array();
+  for (const auto& [id, kind] : manifest.types) types.push_back({{"type_id", id}, {"kind", toString(kind)}});
+  const nlohmann::json j = {{"safeland_plugin_manifest", manifest.manifest_version},
+                            {"library", manifest.library},
+                            {"abi_version", manifest.abi_version},
+                            {"safeland_version", manifest.safeland_version},
+                            {"cxx11_string_abi", manifest.cxx11_string_abi},
+                            {"types", types}};
+  return j.dump(2) + "\n";
+}
+
+std::string parseManifest(const std::string& text, PluginManifest& out) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return "is not valid JSON";
+  if (!j.is_object()) return "is not a JSON object";
+  const auto version = j.find("safeland_plugin_manifest");
+  if (version == j.end() || !version->is_number_integer()) return "has no 'safeland_plugin_manifest' version";
+  if (*version != 1) return fmt::format("has manifest version {} (this safeland reads 1)", version->dump());
+  PluginManifest m;
+  auto text_field = [&](const char* key, std::string& value) {
+    const auto it = j.find(key);
+    if (it == j.end() || !it->is_string()) return false;
+    value = it->get<std::string>();
+    return true;
+  };
+  auto number_field = [&](const char* key, std::uint32_t& value) {
+    const auto it = j.find(key);
+    if (it == j.end() || !it->is_number_unsigned()) return false;
+    value = it->get<std::uint32_t>();
+    return true;
+  };
+  if (!text_field("library", m.library)) return "has no 'library' file name";
+  if (!number_field("abi_version", m.abi_version)) return "has no 'abi_version'";
+  if (!text_field("safeland_version", m.safeland_version)) return "has no 'safeland_version'";
+  if (!number_field("cxx11_string_abi", m.cxx11_string_abi)) return "has no 'cxx11_string_abi'";
+  const auto types = j.find("types");
+  if (types == j.end() || !types->is_array()) return "has no 'types' list";
+  for (const auto& t : *types) {
+    if (!t.is_object() || !t.contains("type_id") || !t["type_id"].is_string() || !t.contains("kind") || !t["kind"].is_string())
+      return "has a 'types' entry without a string 'type_id' and 'kind'";
+    StageKind kind{};
+    if (!kindFromString(t["kind"].get<std::string>(), kind))
+      return fmt::format("gives {} the unknown kind '{}'", t["type_id"].get<std::string>(), t["kind"].get<std::string>());
+    m.types.emplace_back(t["type_id"].get<std::string>(), kind);
+  }
+  out = std::move(m);
+  return {};
+}
+
+std::string untrustedPathProblem(const std::string& path, const char* what) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return {};  // a missing path is reported elsewhere
+  if (st.st_mode & S_IWOTH)
+    return fmt::format("{} {} refused: it is writable by every user (mode {:04o}), so anyone on this machine could put code "
+                       "into safeland; remove that permission (chmod o-w {})",
+                       what, path, st.st_mode & 07777, path);
+  return {};
+}
+
 PluginLoader::PluginLoader() = default;
 PluginLoader::~PluginLoader() = default;
 
-void PluginLoader::loadDirectories(const std::vector<std::string>& directories) {
-  for (const auto& directory : directories) {
+void PluginLoader::addProblem(std::size_t folder, const std::string& file, const std::string& message) {
+  problems_.push_back({folder, file, message});
+  warnings_.push_back(message);
+}
+
+void PluginLoader::scanDirectories(const std::vector<std::string>& directories) {
+  for (std::size_t index = 0; index < directories.size(); ++index) {
+    const std::string& directory = directories[index];
     std::error_code ec;
     // The same folder named twice (e.g. $SAFELAND_PLUGIN_PATH = the default folder) is searched once.
     const std::string canonical = fs::weakly_canonical(directory, ec).string();
@@ -50,45 +213,157 @@ void PluginLoader::loadDirectories(const std::vector<std::string>& directories) 
     searched_canonical_.push_back(canonical);
     searched_.push_back(directory);
     if (!fs::is_directory(directory, ec)) continue;
+    if (const std::string problem = untrustedPathProblem(directory, "plugin folder"); !problem.empty()) {
+      addProblem(index, directory, problem);
+      continue;
+    }
     std::vector<fs::path> libraries;
+    std::set<std::string> manifests;
     for (const auto& entry : fs::directory_iterator(directory, ec)) {
       const std::string name = entry.path().filename().string();
-      if (name.rfind("libsafeland_plugin_", 0) == 0 && entry.path().extension() == ".so")
-        libraries.push_back(entry.path());
+      if (isLibraryName(name)) libraries.push_back(entry.path());
+      else if (isManifestName(name)) manifests.insert(entry.path().string());
     }
     std::sort(libraries.begin(), libraries.end());
     for (const auto& library : libraries) {
-      const Status status = loadLibrary(library.string());
-      if (!status.isOk()) warnings_.push_back(status.message());
+      LibraryRecord record;
+      record.path = library.string();
+      record.folder = index;
+      const std::string manifest_path = manifestPathFor(record.path);
+      const bool has_manifest = manifests.erase(manifest_path) > 0;
+      if (const std::string problem = untrustedPathProblem(record.path, "plugin library"); !problem.empty()) {
+        record.problem = problem;
+      } else if (!has_manifest) {
+        record.problem = fmt::format("plugin library {} has no manifest ({} is missing): rebuild it with "
+                                     "safeland_add_plugin, which writes one, or write one with `safeland manifest {}`",
+                                     record.path, fs::path(manifest_path).filename().string(), record.path);
+      } else if (const std::string problem = untrustedPathProblem(manifest_path, "plugin manifest"); !problem.empty()) {
+        record.problem = problem;
+      } else {
+        std::string text;
+        std::error_code size_error;
+        const auto size = fs::file_size(manifest_path, size_error);
+        std::ifstream in(manifest_path, std::ios::binary);
+        if (size_error || !in) {
+          record.problem = fmt::format("plugin manifest {}: cannot be read", manifest_path);
+        } else if (size > kMaxManifestBytes) {
+          record.problem = fmt::format("plugin manifest {}: {} bytes, more than a manifest can be ({})", manifest_path, size,
+                                       kMaxManifestBytes);
+        } else {
+          std::stringstream buffer;
+          buffer << in.rdbuf();
+          text = buffer.str();
+          PluginManifest manifest;
+          if (const std::string problem = parseManifest(text, manifest); !problem.empty()) {
+            record.problem = fmt::format("plugin manifest {} {}: rebuild {}", manifest_path, problem,
+                                         library.filename().string());
+          } else if (manifest.library != library.filename().string()) {
+            record.problem = fmt::format("plugin manifest {} describes library '{}', not {}", manifest_path,
+                                         manifest.library, library.filename().string());
+          } else {
+            record.manifest_path = manifest_path;
+            record.manifest = std::move(manifest);
+          }
+        }
+      }
+      const std::size_t at = libraries_.size();
+      if (!record.problem.empty()) {
+        addProblem(index, record.path, record.problem);
+      } else {
+        for (const auto& [id, kind] : record.manifest.types) {
+          if (auto it = offered_.find(id); it != offered_.end()) {
+            warnings_.push_back(fmt::format("plugin type {} in {} ignored: already offered by {}", id, record.path,
+                                            libraries_[it->second].path));
+            continue;
+          }
+          offered_[id] = at;
+        }
+      }
+      libraries_.push_back(std::move(record));
+    }
+    for (const auto& orphan : manifests) {
+      const std::string library = orphan.substr(0, orphan.size() - std::string(kManifestSuffix).size());
+      addProblem(index, orphan,
+                 fmt::format("plugin manifest {} has no library beside it ({} is missing)", orphan,
+                             fs::path(library).filename().string()));
     }
   }
 }
 
-Status PluginLoader::loadLibrary(const std::string& path) {
-  std::error_code exists_error;
-  if (!fs::exists(path, exists_error)) return Status::error(fmt::format("plugin library {}: no such file", path));
-  auto library = std::make_shared<boost::dll::shared_library>();
-  std::error_code ec;
-  // RTLD_NODELETE: a plugin's code stays mapped until the process ends, even after the last
-  // object and handle are gone, so late destructors (static data, exception objects) and leak
-  // reports can still reach it.
-  const auto mode = static_cast<boost::dll::load_mode::type>(RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
-  library->load(path, mode, ec);
-  if (ec) return Status::error(fmt::format("plugin library {}: cannot be loaded: {}", path, ec.message()));
-  if (!library->has("safeland_plugin_abi") || !library->has("safeland_plugin_register"))
-    return Status::error(fmt::format("plugin library {}: not a safeland plugin (no SAFELAND_PLUGIN export)", path));
-  const auto& stamp = library->get<const PluginAbiStamp>("safeland_plugin_abi");
-  if (const std::string problem = checkAbiStamp(stamp); !problem.empty())
-    return Status::error(fmt::format("plugin library {} refused: {}", path, problem));
-
-  PluginRegistry registry;
-  try {
-    library->get<void(PluginRegistry&)>("safeland_plugin_register")(registry);
-  } catch (const std::exception& e) {
-    return Status::error(fmt::format("plugin library {}: registration threw: {}", path, e.what()));
+Status PluginLoader::openRecord(LibraryRecord& record, bool require_manifest) {
+  if (record.opened) return Status::ok();
+  if (!record.problem.empty() && (require_manifest || record.problem.find("writable by every user") != std::string::npos))
+    return Status::error(record.problem);
+  OpenedLibrary lib;
+  const Status status = openLibrary(record.path, lib);
+  if (!status.isOk()) {
+    record.problem = status.message();
+    return status;
   }
-  std::shared_ptr<void> handle = library;
-  for (const auto& entry : registry.entries()) {
+  if (!record.manifest_path.empty()) {
+    if (const std::string differences = compareWithManifest(lib, record.manifest); !differences.empty()) {
+      record.problem = fmt::format("plugin library {} refused: it disagrees with its manifest {}: {}", record.path,
+                                   record.manifest_path, differences);
+      return Status::error(record.problem);
+    }
+  }
+  record.opened = true;
+  std::shared_ptr<void> handle = lib.handle;
+  for (const auto& entry : lib.entries) {
+    const std::string& id = entry.descriptor.type_id;
+    if (auto it = types_.find(id); it != types_.end()) {
+      warnings_.push_back(fmt::format("plugin type {} in {} ignored: already loaded from {}", id, record.path,
+                                      it->second.library_path));
+      continue;
+    }
+    // Loading by manifest: a type another library's manifest offers first stays that library's.
+    // (Opening everything, for a listing, the first library opened keeps it, as the search order says.)
+    if (auto it = offered_.find(id); require_manifest && it != offered_.end() && libraries_[it->second].path != record.path)
+      continue;
+    types_[id] = LoadedType{entry.descriptor, entry.create, record.path, handle};
+  }
+  return Status::ok();
+}
+
+std::map<std::string, std::string> PluginLoader::loadTypes(const std::vector<std::string>& type_ids) {
+  std::map<std::string, std::string> failed;
+  for (const auto& id : type_ids) {
+    if (types_.count(id) || failed.count(id)) continue;
+    auto offered = offered_.find(id);
+    if (offered == offered_.end()) {
+      failed[id] = "";
+      continue;
+    }
+    LibraryRecord& record = libraries_[offered->second];
+    const bool had_problem = !record.problem.empty();
+    const Status status = openRecord(record, /*require_manifest=*/true);
+    if (!status.isOk()) {
+      failed[id] = status.message();
+      if (!had_problem) problems_.push_back({record.folder, record.path, status.message()});
+    } else if (!types_.count(id)) {
+      failed[id] = fmt::format("plugin library {} did not register {}", record.path, id);
+    }
+  }
+  return failed;
+}
+
+void PluginLoader::loadDirectories(const std::vector<std::string>& directories) {
+  const std::size_t first = libraries_.size();
+  scanDirectories(directories);
+  for (std::size_t i = first; i < libraries_.size(); ++i) {
+    LibraryRecord& record = libraries_[i];
+    const std::string earlier_problem = record.problem;
+    const Status status = openRecord(record, /*require_manifest=*/false);
+    if (!status.isOk() && earlier_problem.empty()) addProblem(record.folder, record.path, status.message());
+    else if (!status.isOk() && status.message() != earlier_problem) warnings_.push_back(status.message());
+  }
+}
+
+Status PluginLoader::loadLibrary(const std::string& path) {
+  OpenedLibrary lib;
+  if (Status status = openLibrary(path, lib); !status.isOk()) return status;
+  std::shared_ptr<void> handle = lib.handle;
+  for (const auto& entry : lib.entries) {
     const std::string& id = entry.descriptor.type_id;
     if (auto it = types_.find(id); it != types_.end()) {
       warnings_.push_back(fmt::format("plugin type {} in {} ignored: already loaded from {}", id, path,
@@ -97,6 +372,19 @@ Status PluginLoader::loadLibrary(const std::string& path) {
     }
     types_[id] = LoadedType{entry.descriptor, entry.create, path, handle};
   }
+  return Status::ok();
+}
+
+Status PluginLoader::describeLibrary(const std::string& path, PluginManifest& manifest) {
+  OpenedLibrary lib;
+  if (Status status = openLibrary(path, lib); !status.isOk()) return status;
+  PluginManifest m;
+  m.library = fs::path(path).filename().string();
+  m.abi_version = lib.stamp.abi_version;
+  m.safeland_version = lib.stamp.safeland_version ? lib.stamp.safeland_version : "";
+  m.cxx11_string_abi = lib.stamp.cxx11_string_abi;
+  for (const auto& entry : lib.entries) m.types.emplace_back(entry.descriptor.type_id, entry.descriptor.kind);
+  manifest = std::move(m);
   return Status::ok();
 }
 
@@ -111,13 +399,24 @@ std::vector<std::string> PluginLoader::typeIds() const {
   return ids;
 }
 
+std::vector<std::string> PluginLoader::offeredTypeIds() const {
+  std::vector<std::string> ids;
+  for (const auto& [id, index] : offered_) ids.push_back(id);
+  return ids;
+}
+
+const PluginLoader::LibraryRecord* PluginLoader::offeredBy(const std::string& type_id) const {
+  auto it = offered_.find(type_id);
+  return it == offered_.end() ? nullptr : &libraries_[it->second];
+}
+
 std::shared_ptr<Stage> PluginLoader::create(const std::string& type_id) const {
   const LoadedType* type = find(type_id);
   if (!type) return nullptr;
   Stage* stage = type->factory();
   // The deleter owns a reference to the library: its code stays mapped while the stage lives.
-  std::shared_ptr<void> library = type->library;
-  return std::shared_ptr<Stage>(stage, [library](Stage* s) { delete s; });
+  std::shared_ptr<void> handle = type->library;
+  return std::shared_ptr<Stage>(stage, [handle](Stage* s) { delete s; });
 }
 
 }  // namespace safeland

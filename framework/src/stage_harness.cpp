@@ -17,24 +17,37 @@
 namespace safeland::testing {
 
 namespace {
-// One loader for the test process: plugins are loaded once, on first use.
+// One loader for the test process: the search path's manifests are read once, on first use, and a
+// library is opened when a test first asks for one of its types (as `safeland run` does).
+std::mutex g_loader_mutex;
 PluginLoader& loader() {
   static PluginLoader instance;
   static std::once_flag once;
-  std::call_once(once, [] { instance.loadDirectories(pluginSearchPath({}, {})); });
+  std::call_once(once, [] { instance.scanDirectories(pluginSearchPath({}, {})); });
   return instance;
+}
+
+const PluginLoader::LoadedType& loadedType(const std::string& type_id) {
+  std::lock_guard<std::mutex> lock(g_loader_mutex);
+  PluginLoader& l = loader();
+  if (const auto* type = l.find(type_id)) return *type;
+  const auto failed = l.loadTypes({type_id});
+  if (const auto* type = l.find(type_id)) return *type;
+  std::string why = failed.count(type_id) ? failed.at(type_id) : std::string();
+  if (why.empty()) {
+    why = fmt::format("plugin type {} not found; searched {}", type_id, fmt::join(l.searchedDirectories(), ":"));
+    for (const auto& problem : l.problems()) why += "; " + problem.message;
+  }
+  throw std::runtime_error(why);
 }
 }  // namespace
 
-StageDescriptor StageHarness::describe(const std::string& type_id) {
-  const auto* type = loader().find(type_id);
-  if (!type)
-    throw std::runtime_error(fmt::format("plugin type {} not found; searched {}", type_id,
-                                         fmt::join(loader().searchedDirectories(), ":")));
-  return type->descriptor;
-}
+StageDescriptor StageHarness::describe(const std::string& type_id) { return loadedType(type_id).descriptor; }
 
-std::vector<std::string> StageHarness::availableTypes() { return loader().typeIds(); }
+std::vector<std::string> StageHarness::availableTypes() {
+  std::lock_guard<std::mutex> lock(g_loader_mutex);
+  return loader().offeredTypeIds();
+}
 
 std::shared_ptr<Stage> StageHarness::createStage(const std::string& type_id,
                                                  const std::map<std::string, ParamValue>& overrides) {
@@ -52,7 +65,11 @@ std::shared_ptr<Stage> StageHarness::createStage(const std::string& type_id,
       throw std::runtime_error(fmt::format("{}: parameter '{}': {}", type_id, name, problem));
     params.set(name, v);
   }
-  std::shared_ptr<Stage> stage = loader().create(type_id);
+  std::shared_ptr<Stage> stage;
+  {
+    std::lock_guard<std::mutex> lock(g_loader_mutex);
+    stage = loader().create(type_id);
+  }
   const Status status = stage->configure(params);
   if (!status.isOk()) throw std::runtime_error(fmt::format("{}: configure failed: {}", type_id, status.message()));
   return stage;

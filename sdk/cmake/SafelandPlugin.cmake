@@ -40,10 +40,14 @@ endfunction()
 #
 # Builds the plugin library libsafeland_plugin_<name>.so against safeland::sdk, puts it where the
 # loader looks (the build tree's lib/safeland/plugins, or SAFELAND_PLUGIN_OUTPUT_DIR if set) and
-# installs it next to the framework's plugins. Works in safeland's own tree and out of tree after
-# find_package(safeland).
+# installs it next to the framework's plugins. After each link it runs safeland-manifest on the
+# library, which writes libsafeland_plugin_<name>.so.manifest.json beside it (type ids and kinds
+# from the library's own descriptors, and its ABI stamp); the loader reads manifests to open only
+# the libraries a pipeline needs, and refuses a library without one. Works in safeland's own tree
+# and out of tree after find_package(safeland).
+# (NO_MANIFEST is for safeland's own tests of the loader: a library the loader must refuse.)
 function(safeland_add_plugin)
-  cmake_parse_arguments(ARG "NO_INSTALL" "NAME" "SOURCES;LIBRARIES" ${ARGN})
+  cmake_parse_arguments(ARG "NO_INSTALL;NO_MANIFEST" "NAME" "SOURCES;LIBRARIES" ${ARGN})
   if(NOT ARG_NAME OR NOT ARG_SOURCES)
     message(FATAL_ERROR "safeland_add_plugin: NAME and SOURCES are required")
   endif()
@@ -65,8 +69,31 @@ function(safeland_add_plugin)
     # Also the installed safeland's library folder, when this project installs elsewhere.
     set_target_properties(${target} PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
   endif()
+  if(NOT ARG_NO_MANIFEST)
+    if(TARGET safeland_manifest)  # in safeland's own tree
+      set(manifest_tool safeland_manifest)
+      add_dependencies(${target} safeland_manifest)
+    elseif(TARGET safeland::manifest)  # an installed safeland
+      set(manifest_tool safeland::manifest)
+    else()
+      message(FATAL_ERROR "safeland_add_plugin(${ARG_NAME}): this safeland has no safeland-manifest tool "
+                          "(safeland::manifest); install a safeland that writes plugin manifests")
+    endif()
+    # The tool opens the library, as the host would; a sanitizer build's leak check would fail the build.
+    set(manifest_env)
+    if(SAFELAND_SANITIZE)
+      set(manifest_env ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=0)
+    endif()
+    add_custom_command(TARGET ${target} POST_BUILD
+      COMMAND ${manifest_env} $<TARGET_FILE:${manifest_tool}> $<TARGET_FILE:${target}>
+      COMMENT "Writing the plugin manifest of ${target}"
+      VERBATIM)
+  endif()
   if(NOT ARG_NO_INSTALL)
     install(TARGETS ${target} LIBRARY DESTINATION ${install_dir})
+    if(NOT ARG_NO_MANIFEST)
+      install(FILES $<TARGET_FILE:${target}>.manifest.json DESTINATION ${install_dir})
+    endif()
     # Every installable plugin of this build, e.g. for a test that runs over all of them.
     set_property(GLOBAL APPEND PROPERTY SAFELAND_PLUGIN_TARGETS ${target})
   endif()

@@ -15,7 +15,10 @@ namespace safeland {
 class PluginLoader;
 
 struct LoadOptions {
-  std::vector<std::string> plugin_paths;  ///< --plugin-path, searched first
+  std::vector<std::string> plugin_paths;  ///< --plugin-path, searched first (trusted: the user gave them)
+  /// --allow-plugin-path: folders a pipeline file's plugin_paths may name although they lie outside
+  /// the pipeline file's own folder tree (an entry inside one of these, or equal to it, is allowed).
+  std::vector<std::string> allowed_plugin_paths;
   std::vector<std::string> overrides;     ///< "stage.param=value", applied before validation
   bool construct_stages = true;           ///< false: validate the graph and parameters only
   /// Construct only stages of these kinds (empty = all); others stay null (`safeland detect`).
@@ -96,6 +99,14 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options);
 /// framework library (<libdir>/safeland/plugins).
 std::vector<std::string> pluginSearchPath(const std::vector<std::string>& command_line_paths,
                                           const std::vector<std::string>& yaml_paths);
+/// The same folders, each with where it came from ("--plugin-path", "plugin_paths", "SAFELAND_PLUGIN_PATH",
+/// "default"), for `safeland plugins` and messages.
+struct PluginFolder {
+  std::string path;
+  std::string origin;
+};
+std::vector<PluginFolder> pluginSearchFolders(const std::vector<std::string>& command_line_paths,
+                                              const std::vector<std::string>& yaml_paths);
 std::string defaultPluginDirectory();
 
 }  // namespace safeland

@@ -5,11 +5,28 @@ add_library(safeland::sdk ALIAS safeland_sdk)
 target_link_libraries(safeland_sdk INTERFACE safeland_framework safeland_build_flags ${OpenCV_LIBS})
 set_target_properties(safeland_sdk PROPERTIES EXPORT_NAME sdk)
 
+# Named libraries plugins share (header-only), so that no plugin includes another plugin's folder:
+# safeland::occupancy, the input checks and descent guidance both occupancy stages use;
+# safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks.
+add_library(safeland_occupancy INTERFACE)
+add_library(safeland::occupancy ALIAS safeland_occupancy)
+target_include_directories(safeland_occupancy INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/occupancy/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_occupancy INTERFACE safeland_sdk)
+set_target_properties(safeland_occupancy PROPERTIES EXPORT_NAME occupancy)
+add_library(safeland_test_scenes INTERFACE)
+add_library(safeland::test_scenes ALIAS safeland_test_scenes)
+target_include_directories(safeland_test_scenes INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/test_scenes/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_test_scenes INTERFACE safeland_sdk)
+set_target_properties(safeland_test_scenes PROPERTIES EXPORT_NAME test_scenes)
+install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
 # ---- CMake package: find_package(safeland) after `cmake --install build --prefix P` ----------------
 include(CMakePackageConfigHelpers)
 set(SAFELAND_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/safeland)
 
-install(TARGETS safeland_sdk safeland_build_flags EXPORT safelandTargets)
+install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes EXPORT safelandTargets)
 install(EXPORT safelandTargets NAMESPACE safeland:: DESTINATION ${SAFELAND_CMAKE_INSTALL_DIR}
   FILE safelandTargets.cmake)
 

@@ -10,13 +10,9 @@ if(NOT octomap_FOUND OR NOT PCL_FOUND)
   return()
 endif()
 
-set(SAFELAND_OCCUPANCY_SHARED ${CMAKE_CURRENT_SOURCE_DIR}/../quadrant_grid/src)
-set(SAFELAND_OCCUPANCY_TEST_SHARED ${CMAKE_CURRENT_SOURCE_DIR}/../quadrant_grid/tests)
-
 safeland_add_plugin(NAME octomap_occupancy SOURCES src/octomap_occupancy.cpp
-  LIBRARIES ${OCTOMAP_LIBRARIES} ${PCL_LIBRARIES} ${OpenCV_LIBS})
+  LIBRARIES safeland::occupancy ${OCTOMAP_LIBRARIES} ${PCL_LIBRARIES} ${OpenCV_LIBS})
 target_include_directories(safeland_plugin_octomap_occupancy SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
-target_include_directories(safeland_plugin_octomap_occupancy PRIVATE ${SAFELAND_OCCUPANCY_SHARED})
 target_compile_definitions(safeland_plugin_octomap_occupancy PRIVATE ${PCL_DEFINITIONS})
 if(SAFELAND_SANITIZE)
   # Eigen stops trusting malloc's 16-byte alignment under AddressSanitizer and switches to its
@@ -28,9 +24,8 @@ endif()
 
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME octomap_occupancy_test SOURCES tests/octomap_occupancy_test.cpp
-    LIBRARIES ${OCTOMAP_LIBRARIES} ${OpenCV_LIBS})
+    LIBRARIES safeland::test_scenes ${OCTOMAP_LIBRARIES} ${OpenCV_LIBS})
   target_include_directories(octomap_occupancy_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
-  target_include_directories(octomap_occupancy_test PRIVATE ${SAFELAND_OCCUPANCY_TEST_SHARED})
   add_dependencies(octomap_occupancy_test safeland_plugin_octomap_occupancy)
   # Both occupancy plugins over the simulator, swapped in the pipeline YAML. It needs the sim_scene
   # plugin (plugins/sim_scene, built by a full build; configured after this folder, so no
@@ -40,9 +35,8 @@ if(SAFELAND_BUILD_TESTS)
 endif()
 if(SAFELAND_BUILD_BENCHMARKS)
   safeland_add_benchmark(NAME octomap_occupancy_bench SOURCES bench/octomap_occupancy_bench.cpp
-    LIBRARIES ${OpenCV_LIBS})
+    LIBRARIES safeland::test_scenes ${OpenCV_LIBS})
   if(TARGET octomap_occupancy_bench)
-    target_include_directories(octomap_occupancy_bench PRIVATE ${SAFELAND_OCCUPANCY_TEST_SHARED})
     add_dependencies(octomap_occupancy_bench safeland_plugin_octomap_occupancy)
   endif()
 endif()

@@ -11,7 +11,6 @@ safeland_add_plugin(NAME plane_fit SOURCES src/plane_fit.cpp LIBRARIES ${PCL_LIB
 target_include_directories(safeland_plugin_plane_fit SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(safeland_plugin_plane_fit PRIVATE ${PCL_DEFINITIONS})
 if(SAFELAND_BUILD_TESTS)
-  safeland_add_plugin_test(NAME plane_fit_test SOURCES tests/plane_fit_test.cpp LIBRARIES ${OpenCV_LIBS})
-  target_include_directories(plane_fit_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../depth_grid/tests)
+  safeland_add_plugin_test(NAME plane_fit_test SOURCES tests/plane_fit_test.cpp LIBRARIES safeland::test_scenes ${OpenCV_LIBS})
   add_dependencies(plane_fit_test safeland_plugin_plane_fit)
 endif()

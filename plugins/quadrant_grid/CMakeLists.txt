@@ -1,15 +1,13 @@
 # safeland.occupancy.quadrant_grid: the paper's depth-quadrant descent guidance.
-safeland_add_plugin(NAME quadrant_grid SOURCES src/quadrant_grid.cpp LIBRARIES ${OpenCV_LIBS})
+safeland_add_plugin(NAME quadrant_grid SOURCES src/quadrant_grid.cpp LIBRARIES safeland::occupancy ${OpenCV_LIBS})
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME quadrant_grid_test SOURCES tests/quadrant_grid_test.cpp
-    LIBRARIES ${OpenCV_LIBS})
-  target_include_directories(quadrant_grid_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+    LIBRARIES safeland::test_scenes ${OpenCV_LIBS})
   add_dependencies(quadrant_grid_test safeland_plugin_quadrant_grid)
 endif()
 if(SAFELAND_BUILD_BENCHMARKS)
-  safeland_add_benchmark(NAME quadrant_grid_bench SOURCES bench/quadrant_grid_bench.cpp LIBRARIES ${OpenCV_LIBS})
+  safeland_add_benchmark(NAME quadrant_grid_bench SOURCES bench/quadrant_grid_bench.cpp LIBRARIES safeland::test_scenes ${OpenCV_LIBS})
   if(TARGET quadrant_grid_bench)
-    target_include_directories(quadrant_grid_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
     add_dependencies(quadrant_grid_bench safeland_plugin_quadrant_grid)
   endif()
 endif()

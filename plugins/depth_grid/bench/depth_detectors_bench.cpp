@@ -6,7 +6,7 @@
 
 #include <safeland/testing/stage_harness.hpp>
 
-#include "depth_scene.hpp"
+#include <safeland/test_scenes/depth_scene.hpp>
 
 namespace {
 

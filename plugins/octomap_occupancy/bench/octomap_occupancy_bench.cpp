@@ -11,7 +11,7 @@
 
 #include <safeland/testing/stage_harness.hpp>
 
-#include "synthetic_depth.hpp"
+#include <safeland/test_scenes/box_depth.hpp>
 
 namespace {
 

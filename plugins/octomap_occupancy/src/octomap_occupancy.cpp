@@ -25,8 +25,8 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/plugin.hpp>
 
-#include "occupancy_guidance.hpp"
-#include "occupancy_input.hpp"
+#include <safeland/occupancy/guidance.hpp>
+#include <safeland/occupancy/input.hpp>
 
 namespace {
 

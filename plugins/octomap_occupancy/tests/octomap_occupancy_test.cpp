@@ -1,5 +1,5 @@
 // Tests of safeland.occupancy.octomap on exact synthetic depth (flat ground at H with box obstacles,
-// see synthetic_depth.hpp) and on real sensor depth; the saved .bt map is read back with OctoMap.
+// see safeland/test_scenes/box_depth.hpp) and on real sensor depth; the saved .bt map is read back with OctoMap.
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -14,8 +14,8 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include "occupancy_test_helpers.hpp"
-#include "synthetic_depth.hpp"
+#include <safeland/test_scenes/occupancy_checks.hpp>
+#include <safeland/test_scenes/box_depth.hpp>
 
 namespace {
 

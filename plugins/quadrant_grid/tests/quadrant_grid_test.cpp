@@ -1,5 +1,5 @@
 // Tests of safeland.occupancy.quadrant_grid on exact synthetic depth (flat ground at H with box
-// obstacles, see synthetic_depth.hpp) and on real sensor depth from the shared data.
+// obstacles, see safeland/test_scenes/box_depth.hpp) and on real sensor depth from the shared data.
 #include <cmath>
 #include <limits>
 #include <random>
@@ -10,8 +10,8 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include "occupancy_test_helpers.hpp"
-#include "synthetic_depth.hpp"
+#include <safeland/test_scenes/occupancy_checks.hpp>
+#include <safeland/test_scenes/box_depth.hpp>
 
 namespace {
 

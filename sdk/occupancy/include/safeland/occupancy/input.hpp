@@ -1,7 +1,7 @@
 #pragma once
 /// Input checks shared by the occupancy stages (quadrant_grid and octomap): both read the same depth
-/// frame over the same rows x cols grid, so they reject bad input with the same messages. Header-only
-/// and internal to the two plugins.
+/// frame over the same rows x cols grid, so they reject bad input with the same messages. Header-only,
+/// in the SDK (target safeland::occupancy) so that no plugin reads another's folder.
 #include <cmath>
 #include <optional>
 #include <string>

@@ -2,7 +2,8 @@
 /// Descent guidance shared by the occupancy stages (quadrant_grid and octomap): given classified
 /// cells of a rows x cols grid over the camera footprint, pick the freest cell and say where to
 /// steer. Both stages call the same code so that a decision stage sees the same semantics whichever
-/// occupancy plugin the pipeline uses. Header-only and internal to the two plugins.
+/// occupancy plugin the pipeline uses. Header-only, in the SDK (target safeland::occupancy) so that
+/// no plugin reads another's folder.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>

@@ -1,7 +1,7 @@
 #pragma once
 /// Test helpers shared by the occupancy stage tests (quadrant_grid and octomap): the small camera,
 /// the NaN contract of OccupancyResult and ground-frame direction helpers. Needs GoogleTest, so it
-/// is separate from synthetic_depth.hpp (which the benchmarks include too).
+/// is separate from box_depth.hpp (which the benchmarks include too).
 #include <cmath>
 
 #include <gtest/gtest.h>

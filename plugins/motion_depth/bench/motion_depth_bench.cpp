@@ -1,6 +1,7 @@
 // Speed of safeland.filter.motion_depth on one core at 1280x720 (issue 14 targets: at most 8 ms per
 // keyframe pair, at most 3 ms per frame on average). Fixed inputs: exact views of the textured box
-// scene (tests/box_scene.hpp) at 30 m. Argument: flow_preset 0 ultrafast, 1 fast, 2 medium (default).
+// scene (tests/box_scene.hpp) at 30 m. Arguments: flow_preset 0 ultrafast, 1 fast, 2 medium (default);
+// working_width_px 640 (default) or 320.
 //   <build>/bin/motion_depth_bench
 //   - KeyframePair: every call measures a pair (the two views alternate, baseline / height 0.07);
 //   - Frame: a pass of 18 frames 0.1 m apart, the pair measured once (baseline_ratio 0.06), the
@@ -22,7 +23,7 @@ const char* const kPresets[] = {"ultrafast", "fast", "medium"};  // the benchmar
 
 std::shared_ptr<FrameFilterStage> motionDepth(const benchmark::State& state) {
   return testing::StageHarness::create<FrameFilterStage>(
-      "safeland.filter.motion_depth", {{"mode", std::string("replace")}, {"flow_preset", std::string(kPresets[state.range(0)])}});
+      "safeland.filter.motion_depth", {{"mode", std::string("replace")}, {"flow_preset", std::string(kPresets[state.range(0)])}, {"working_width_px", static_cast<long long>(state.range(1))}});
 }
 
 void BM_MotionDepthKeyframePair(benchmark::State& state) {
@@ -41,7 +42,7 @@ void BM_MotionDepthKeyframePair(benchmark::State& state) {
     benchmark::DoNotOptimize(out.depth_m.data);
   }
 }
-BENCHMARK(BM_MotionDepthKeyframePair)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MotionDepthKeyframePair)->ArgsProduct({{0, 1, 2}, {640, 320}})->Unit(benchmark::kMillisecond);
 
 void BM_MotionDepthFrame(benchmark::State& state) {
   cv::setNumThreads(1);
@@ -65,7 +66,7 @@ void BM_MotionDepthFrame(benchmark::State& state) {
   state.counters["ms_per_frame"] = benchmark::Counter(static_cast<double>(pass.size() - 1) * state.iterations() / 1000.0,
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_MotionDepthFrame)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MotionDepthFrame)->ArgsProduct({{0, 1, 2}, {640, 320}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -119,6 +119,7 @@ struct Options {
   long long max_frames = -1;
   std::vector<std::string> sets;
   std::vector<std::string> plugin_paths;
+  std::vector<std::string> allowed_plugin_paths;
   std::vector<std::string> scenarios;
   std::vector<std::string> only_detectors;
   double min_region_m2 = 3.0;
@@ -142,6 +143,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-frames", opt.max_frames, "stop after this many frames (per scenario)");
   app.add_option("--set", opt.sets, "override a parameter: stage.param=value (repeatable)")->allow_extra_args(false);
   app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory, searched first (repeatable)")->allow_extra_args(false);
+  app.add_option("--allow-plugin-path", opt.allowed_plugin_paths,
+                 "let the pipeline file's plugin_paths name this folder although it lies outside the file's folder tree (repeatable)")
+      ->allow_extra_args(false);
   app.add_option("--scenario", opt.scenarios, "run once per scenario file, setting <source>.scenario (repeatable)")->allow_extra_args(false);
   app.add_option("--detectors", opt.only_detectors, "compare only these detector stages (comma separated)")->delimiter(',')->allow_extra_args(false);
   app.add_option("--min-region-m2", opt.min_region_m2, "smallest ground-truth free region counted for recall")->capture_default_str()->check(CLI::PositiveNumber);
@@ -155,6 +159,7 @@ int main(int argc, char** argv) {
 
   LoadOptions base;
   base.plugin_paths = opt.plugin_paths;
+  base.allowed_plugin_paths = opt.allowed_plugin_paths;
   base.overrides = opt.sets;
   std::vector<ConfigError> errors;
   std::unique_ptr<Pipeline> pipeline;

@@ -59,6 +59,7 @@ struct Options {
   std::string seed_param = "random_seed";
   std::vector<std::string> sets;
   std::vector<std::string> plugin_paths;
+  std::vector<std::string> allowed_plugin_paths;
   std::string csv_path;
   std::string markdown_path;
   bool quiet = false;
@@ -145,6 +146,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   const auto wall_start = std::chrono::steady_clock::now();
   LoadOptions load;
   load.plugin_paths = opt.plugin_paths;
+  load.allowed_plugin_paths = opt.allowed_plugin_paths;
   std::vector<ConfigError> errors;
   // First find the source stage's name with a validation-only load.
   {
@@ -417,6 +419,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed-param", opt.seed_param, "source parameter that selects the random scenario");
   app.add_option("--set", opt.sets, "extra override stage.param=value (repeatable)");
   app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory (repeatable)");
+  app.add_option("--allow-plugin-path", opt.allowed_plugin_paths,
+                 "let a pipeline file's plugin_paths name this folder although it lies outside the file's folder tree (repeatable)");
   app.add_option("--csv", opt.csv_path, "write one row per pipeline and scenario");
   app.add_option("--markdown", opt.markdown_path, "write the summary table as Markdown");
   app.add_flag("-q,--quiet", opt.quiet, "no per-scenario progress lines");
@@ -438,6 +442,7 @@ int main(int argc, char** argv) {
     std::vector<ConfigError> errors;
     LoadOptions probe;
     probe.plugin_paths = opt.plugin_paths;
+    probe.allowed_plugin_paths = opt.allowed_plugin_paths;
     probe.construct_stages = false;
     probe.overrides = opt.sets;
     if (!Pipeline::loadFromString(t.yaml, path, probe, errors)) {

@@ -1,4 +1,7 @@
+#include <chrono>
+#include <cmath>
 #include <fstream>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <filesystem>
@@ -144,6 +147,95 @@ TEST(Runner, StopRequestEndsTheRunCleanlyWithOutputsFlushed) {
   std::ifstream frames(options.output_dir + "/frames.jsonl");
   EXPECT_EQ(std::count(std::istreambuf_iterator<char>(frames), std::istreambuf_iterator<char>(), '\n'), 7);
   EXPECT_TRUE(std::ifstream(options.output_dir + "/summary.json").good());
+}
+
+TEST(Runner, NoFrameYetRunsNothingLogsNothingAndTheRunGoesOn) {
+  auto pipeline = load({"camera.not_ready_each=3", "camera.capture_age_s=0.02"});
+  ASSERT_TRUE(pipeline);
+  // processFrame: the source's "no frame yet" comes back, no other stage ran.
+  const Status first = pipeline->processFrame();
+  EXPECT_TRUE(first.isNotReady()) << first.codeName();
+  EXPECT_STREQ(first.codeName(), "not_ready");
+  EXPECT_TRUE(pipeline->lastRecord().streams.empty());
+  pipeline->reset();
+
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_not_ready";
+  options.not_ready_sleep_s = 0.0;
+  const RunSummary summary = runPipeline(*pipeline, options);
+  EXPECT_EQ(summary.frames, 6);  // far more than 10 empty reads in a row would have ended a failing source
+  EXPECT_EQ(summary.stop_reason, "end of stream");
+  EXPECT_EQ(summary.source_not_ready, 18);
+  for (long long failures : summary.stage_failures) EXPECT_EQ(failures, 0);
+  EXPECT_EQ(summary.latency_frames, 6);
+  EXPECT_GE(summary.capture_to_send_p50_ms, 20.0);
+  EXPECT_LT(summary.capture_to_send_max_ms, 5000.0);
+  EXPECT_LE(summary.capture_to_send_p50_ms, summary.capture_to_send_p99_ms);
+  EXPECT_TRUE(std::isfinite(summary.processing_p99_ms));
+
+  std::ifstream frames(options.output_dir + "/frames.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(frames, line)) {
+    EXPECT_EQ(nlohmann::json::parse(line)["sequence"], lines);
+    ++lines;
+  }
+  EXPECT_EQ(lines, 6);  // no line for an empty read
+  std::ifstream summary_file(options.output_dir + "/summary.json");
+  const auto s = nlohmann::json::parse(summary_file);
+  EXPECT_EQ(s["source_not_ready"]["reads"], 18);
+  EXPECT_EQ(s["latency"]["frames"], 6);
+}
+
+TEST(Runner, RecordedSourceSummaryHasNoLatencyOrNotReadyEntries) {
+  auto pipeline = load();
+  ASSERT_TRUE(pipeline);
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_recorded";
+  const RunSummary summary = runPipeline(*pipeline, options);
+  EXPECT_EQ(summary.source_not_ready, 0);
+  EXPECT_EQ(summary.latency_frames, 0);
+  EXPECT_TRUE(std::isnan(summary.capture_to_send_p99_ms));
+  std::ifstream summary_file(options.output_dir + "/summary.json");
+  const auto s = nlohmann::json::parse(summary_file);
+  EXPECT_FALSE(s.contains("latency"));
+  EXPECT_FALSE(s.contains("source_not_ready"));
+}
+
+TEST(Runner, SourceThatStaysNotReadyIsReportedAfterTheLimit) {
+  auto pipeline = load({"camera.not_ready_from=2"});
+  ASSERT_TRUE(pipeline);
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_not_ready_limit";
+  options.not_ready_limit_s = 0.2;
+  const auto start = std::chrono::steady_clock::now();
+  const RunSummary summary = runPipeline(*pipeline, options);
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(summary.frames, 2);
+  EXPECT_THAT(summary.stop_reason, HasSubstr("error: the source has given no frame for"));
+  EXPECT_THAT(summary.stop_reason, HasSubstr("test camera stalled"));
+  EXPECT_GE(summary.source_longest_wait_s, 0.2);
+  EXPECT_LT(took_s, 3.0);
+  EXPECT_TRUE(std::ifstream(options.output_dir + "/summary.json").good());
+}
+
+TEST(Runner, StopRequestEndsARunWaitingForAFrame) {
+  auto pipeline = load({"camera.not_ready_from=1"});
+  ASSERT_TRUE(pipeline);
+  std::atomic<bool> stop{false};
+  RunOptions options;
+  options.output_dir = testing::TempDir() + "/runner_not_ready_stop";
+  options.stop_requested = &stop;
+  options.not_ready_limit_s = 0;  // wait for ever: only the stop request ends it
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    stop = true;
+  });
+  const RunSummary summary = runPipeline(*pipeline, options);
+  stopper.join();
+  EXPECT_TRUE(summary.interrupted);
+  EXPECT_EQ(summary.frames, 1);
+  EXPECT_GT(summary.source_not_ready, 0);
 }
 
 TEST(Runner, ValidateOnlyPipelineRefusesToRun) {

@@ -12,6 +12,7 @@ const char* Status::codeName() const {
     case Code::kEndOfStream: return "end_of_stream";
     case Code::kInvalidInput: return "invalid_input";
     case Code::kError: return "error";
+    case Code::kNotReady: return "not_ready";
   }
   return "error";
 }

@@ -171,12 +171,22 @@ json toJson(const RunSummary& s) {
     stages[s.stage_names[i]] = {{"mean_ms", i < s.stage_mean_ms.size() ? number(s.stage_mean_ms[i]) : json(nullptr)},
                                 {"max_ms", i < s.stage_max_ms.size() ? number(s.stage_max_ms[i]) : json(nullptr)},
                                 {"failures", i < s.stage_failures.size() ? s.stage_failures[i] : 0}};
-  return {{"frames", s.frames},
-          {"wall_time_s", number(s.wall_time_s)},
-          {"interrupted", s.interrupted},
-          {"stop_reason", s.stop_reason},
-          {"result", s.result_line},
-          {"stages", stages}};
+  json j = {{"frames", s.frames},
+            {"wall_time_s", number(s.wall_time_s)},
+            {"interrupted", s.interrupted},
+            {"stop_reason", s.stop_reason},
+            {"result", s.result_line},
+            {"stages", stages}};
+  // Only runs of a live source have these (recorded and simulated runs keep their summary).
+  if (s.source_not_ready > 0)
+    j["source_not_ready"] = {{"reads", s.source_not_ready}, {"longest_wait_s", number(s.source_longest_wait_s)}};
+  if (s.latency_frames > 0)
+    j["latency"] = {{"frames", s.latency_frames},
+                    {"capture_to_send_p50_ms", number(s.capture_to_send_p50_ms)},
+                    {"capture_to_send_p99_ms", number(s.capture_to_send_p99_ms)},
+                    {"capture_to_send_max_ms", number(s.capture_to_send_max_ms)},
+                    {"processing_p99_ms", number(s.processing_p99_ms)}};
+  return j;
 }
 
 }  // namespace safeland

@@ -312,6 +312,7 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
       slots[node.outputs[1]].error = "no source ran: the frame was given";
       record.sequence = given->sequence;
       record.time_s = given->time_s;
+      record.capture_steady_s = given->capture_steady_s;
       rejectFaultyFrame(node, timing);
       continue;
     }
@@ -333,7 +334,9 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
     }
     const Status status = runNode(node, timing);
     if (node.kind == StageKind::kSource) {
-      if (status.isEndOfStream()) return status;
+      // "No frame yet" (a live source): nothing else runs, no sink sees anything, no failure is
+      // counted; the caller waits and asks again.
+      if (status.isEndOfStream() || status.isNotReady()) return status;
       if (!status.isOk()) {
         if (++consecutive_source_failures >= 10)
           return Status::error(fmt::format("source '{}' failed 10 frames in a row: {}", node.name, status.message()));
@@ -342,6 +345,7 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
         const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
         record.sequence = frame.sequence;
         record.time_s = frame.time_s;
+        record.capture_steady_s = frame.capture_steady_s;
         rejectFaultyFrame(node, timing);
       }
     }

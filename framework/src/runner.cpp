@@ -1,10 +1,27 @@
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <thread>
 
 #include <fmt/format.h>
 
 #include "safeland/framework/pipeline.hpp"
 
 namespace safeland {
+
+namespace {
+// Nearest-rank percentile (p in 0..100) of a non-empty sample.
+double percentile(std::vector<double> values, double p) {
+  const std::size_t rank = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(values.size())));
+  const std::size_t index = std::min(values.size() - 1, rank == 0 ? 0 : rank - 1);
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(index), values.end());
+  return values[index];
+}
+
+double steadySeconds(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(t.time_since_epoch()).count();
+}
+}  // namespace
 
 RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
   RunSummary summary;
@@ -15,7 +32,12 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
     return summary;
   }
   std::vector<double> total_ms;
+  std::vector<double> latency_ms, processing_ms;  // frames with a capture time only
   std::string last_decision_state, last_decision_reason;
+  // "No frame yet" from a live source: since when (the start of the run, or the last frame).
+  auto waiting_since = std::chrono::steady_clock::now();
+  const auto not_ready_sleep = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(std::max(0.0, options.not_ready_sleep_s)));
   while (options.max_frames < 0 || summary.frames < options.max_frames) {
     if (options.stop_requested && options.stop_requested->load()) {
       summary.interrupted = true;
@@ -27,12 +49,33 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
       summary.stop_reason = "end of stream";
       break;
     }
+    if (status.isNotReady()) {
+      ++summary.source_not_ready;
+      const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - waiting_since).count();
+      summary.source_longest_wait_s = std::max(summary.source_longest_wait_s, waited_s);
+      if (options.not_ready_limit_s > 0 && waited_s > options.not_ready_limit_s) {
+        summary.stop_reason = fmt::format("error: the source has given no frame for {:.1f} s (limit {:g} s): {}", waited_s,
+                                          options.not_ready_limit_s, status.message());
+        break;
+      }
+      std::this_thread::sleep_for(not_ready_sleep);
+      continue;
+    }
     if (!status.isOk()) {
       summary.stop_reason = "error: " + status.message();
       break;
     }
+    const auto processed = std::chrono::steady_clock::now();
+    waiting_since = processed;
     ++summary.frames;
     const FrameRecord& record = pipeline.lastRecord();
+    if (std::isfinite(record.capture_steady_s)) {
+      latency_ms.push_back((steadySeconds(processed) - record.capture_steady_s) * 1e3);
+      double sum_ms = 0.0;  // the source's read is left out: a live source's read is mostly waiting for the frame
+      for (const auto& t : record.timings)
+        if (pipeline.stageKind(t.stage) != StageKind::kSource) sum_ms += t.duration_ms;
+      processing_ms.push_back(sum_ms);
+    }
     if (summary.stage_names.empty()) {
       for (const auto& t : record.timings) summary.stage_names.push_back(t.stage);
       total_ms.assign(record.timings.size(), 0.0);
@@ -59,6 +102,13 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
                                       summary.frames, last_decision_reason);
   for (std::size_t i = 0; i < total_ms.size(); ++i)
     summary.stage_mean_ms.push_back(summary.frames > 0 ? total_ms[i] / summary.frames : 0.0);
+  if (!latency_ms.empty()) {
+    summary.latency_frames = static_cast<std::int64_t>(latency_ms.size());
+    summary.capture_to_send_p50_ms = percentile(latency_ms, 50);
+    summary.capture_to_send_p99_ms = percentile(latency_ms, 99);
+    summary.capture_to_send_max_ms = *std::max_element(latency_ms.begin(), latency_ms.end());
+    summary.processing_p99_ms = percentile(processing_ms, 99);
+  }
   summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   // Sinks are closed on every path so nothing already written is lost.
   const Status closed = pipeline.closeSinks(summary);

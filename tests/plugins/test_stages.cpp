@@ -1,4 +1,5 @@
 // Stages used only by the framework's own tests (built into tests/plugins, not installed).
+#include <chrono>
 #include <optional>
 #include <limits>
 #include <stdexcept>
@@ -21,7 +22,10 @@ class CounterSource final : public SourceStage {
                                      ParamSpec::integer("fail_at", -1, "frames", "frame index that fails"),
                                      ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500),
                                      ParamSpec::text("pattern", "textured", "image content").oneOf({"textured", "black", "white"}),
-                                     ParamSpec::boolean("nan_depth", false, "attach a depth image with no usable pixel")});
+                                     ParamSpec::boolean("nan_depth", false, "attach a depth image with no usable pixel"),
+                                     ParamSpec::integer("not_ready_each", 0, "reads", "say \"no frame yet\" this many times before each frame").range(0, 1000),
+                                     ParamSpec::integer("not_ready_from", -1, "frames", "from this frame index on, only \"no frame yet\"; -1 = never"),
+                                     ParamSpec::real("capture_age_s", -1.0, "s", "stamp capture_steady_s this long before the read; -1 = no capture time").atLeast(-1)});
   }
   Status configure(const Params& p) override {
     frames_ = p.getInt("frames");
@@ -31,12 +35,23 @@ class CounterSource final : public SourceStage {
     image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(pattern == "white" ? 255 : 0));
     if (pattern == "textured") cv::RNG(3).fill(image_, cv::RNG::UNIFORM, 40, 200);
     if (p.getBool("nan_depth")) depth_ = cv::Mat(8, 8, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+    not_ready_each_ = p.getInt("not_ready_each");
+    not_ready_from_ = p.getInt("not_ready_from");
+    capture_age_s_ = p.getDouble("capture_age_s");
     return Status::ok();
   }
-  void reset() override { next_ = 0; }
+  void reset() override { next_ = 0; waited_ = 0; }
   Status read(Frame& frame, GroundTruth&) override {
     if (next_ >= frames_) return Status::endOfStream();
+    if (not_ready_from_ >= 0 && next_ >= not_ready_from_) return Status::notReady("test camera stalled");
+    if (waited_ < not_ready_each_) {
+      ++waited_;
+      return Status::notReady("test camera: no frame yet");
+    }
+    waited_ = 0;
     const long long index = next_++;
+    if (capture_age_s_ >= 0)
+      frame.capture_steady_s = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count() - capture_age_s_;
     if (index == fail_at_) return Status::error("simulated camera failure");
     frame.sequence = index;
     frame.time_s = 0.1 * index;
@@ -49,8 +64,8 @@ class CounterSource final : public SourceStage {
   void applyFeedback(const Decision& decision) override { last_feedback_ = decision.reason; }
 
  private:
-  long long frames_ = 0, fail_at_ = -1, next_ = 0;
-  double altitude_m_ = 10.0;
+  long long frames_ = 0, fail_at_ = -1, next_ = 0, not_ready_each_ = 0, not_ready_from_ = -1, waited_ = 0;
+  double altitude_m_ = 10.0, capture_age_s_ = -1.0;
   cv::Mat image_, depth_;
   std::string last_feedback_;
 };

@@ -10,6 +10,8 @@
 /// call. The buffers behind them are reused on the next frame; a `cv::Mat` copy shares its pixels,
 /// so a stage that keeps an image across frames must keep a deep copy (`keepCopy`).
 /// A stage reports failures by returning a Status; the runner also catches exceptions.
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -164,6 +166,8 @@ struct StageTiming {
 struct FrameRecord {
   std::int64_t sequence = 0;
   double time_s = 0.0;
+  /// The source frame's Frame::capture_steady_s (NaN unless a live source produced it).
+  double capture_steady_s = std::numeric_limits<double>::quiet_NaN();
   std::vector<StreamView> streams;
   std::vector<StageTiming> timings;
 };
@@ -184,6 +188,20 @@ struct RunSummary {
   std::vector<double> stage_max_ms;
   std::vector<long long> stage_failures;
   std::string result_line;  ///< the mission's one-line result when a decision stage produced one
+  /// Reads that returned Status::notReady ("no frame yet", live sources), and the longest run of
+  /// them without a frame, in seconds.
+  long long source_not_ready = 0;
+  double source_longest_wait_s = 0.0;
+  /// Capture-to-send latency over the frames with a capture time (Frame::capture_steady_s): from
+  /// the capture to the return of the last sink's write (the MAVLink sink sends inside write), in
+  /// ms; NaN when no frame had one. processing_p99_ms: p99 of the sum of the stage times per frame
+  /// (source and sinks excluded: a live source's read is mostly waiting) over the same frames, for the latency target (p99 latency <= one frame period
+  /// + p99 processing).
+  std::int64_t latency_frames = 0;
+  double capture_to_send_p50_ms = std::numeric_limits<double>::quiet_NaN();
+  double capture_to_send_p99_ms = std::numeric_limits<double>::quiet_NaN();
+  double capture_to_send_max_ms = std::numeric_limits<double>::quiet_NaN();
+  double processing_p99_ms = std::numeric_limits<double>::quiet_NaN();
 };
 
 class SAFELAND_API SinkStage : public Stage {

@@ -72,6 +72,10 @@ struct Frame {
   std::optional<double> rangefinder_altitude_m;  ///< empty when the range finder has no reading
   CameraIntrinsics intrinsics;
   VehicleState vehicle;
+  /// Live sources: when the image was captured, in seconds of std::chrono::steady_clock (its
+  /// time_since_epoch), the clock the MAVLink link stamps telemetry arrivals with; NaN for recorded
+  /// and simulated frames. The runner measures capture-to-send latency from it.
+  double capture_steady_s = std::numeric_limits<double>::quiet_NaN();
 
   bool hasDepth() const { return !depth_m.empty(); }
   /// Best height above ground: range finder if present, else vehicle state, else NaN.

@@ -41,7 +41,9 @@ class Pipeline {
                                                   const LoadOptions& options, std::vector<ConfigError>& errors);
 
   /// Run one frame through every stage in dependency order (sinks too, once openSinks was called). Returns
-  /// endOfStream when the source is exhausted; a stage failure does not stop the frame.
+  /// endOfStream when the source is exhausted; a stage failure does not stop the frame. Returns the
+  /// source's notReady ("no frame yet", live sources) without running any other stage or sink;
+  /// lastRecord() is then not a frame (its streams are empty).
   Status processFrame();
   /// Run `frame` through every constructed stage as if the source had produced it; stages that were
   /// not constructed (LoadOptions::construct_only) leave their streams invalid. `safeland detect`
@@ -88,6 +90,11 @@ struct RunOptions {
   long long max_frames = -1;                      ///< -1: until the source ends
   const std::atomic<bool>* stop_requested = nullptr;  ///< set by a signal handler to stop cleanly
   std::function<void(const FrameRecord&)> on_frame;   ///< called after each frame
+  /// A source that says "no frame yet" (Status::notReady) is read again after `not_ready_sleep_s`;
+  /// when it has produced no frame for longer than `not_ready_limit_s` the run stops with an error
+  /// naming it (0 = wait for ever). A stop request is honoured between reads.
+  double not_ready_sleep_s = 0.002;
+  double not_ready_limit_s = 10.0;
 };
 
 /// Open sinks, process frames until the source ends, max_frames, or a stop request, then close

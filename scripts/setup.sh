@@ -9,7 +9,8 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   libopencv-dev libeigen3-dev libpcl-dev liboctomap-dev libyaml-cpp-dev
   libboost-dev libboost-filesystem-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  ffmpeg chromium python3-jsonschema)
+  ffmpeg chromium python3-jsonschema
+  gstreamer1.0-plugins-base gstreamer1.0-plugins-good)  # the live source's camera test: videotestsrc, appsink
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -1,0 +1,478 @@
+// safeland.source.live: frames from a live camera (OpenCV VideoCapture: V4L2, GStreamer, RTSP/HTTP,
+// or a file played in real time), each stamped with its arrival time on steady_clock, the clock
+// the MAVLink link stamps telemetry with; telemetry from a shared Link, interpolated to the frame's
+// time (telemetry.hpp). See plugins/live_source/README.md.
+//
+// A capture thread reads the camera continuously and keeps only the newest frame, so a frame's
+// time is its arrival, not when the pipeline got round to it; read() waits up to frame_wait_s for
+// a frame it has not given yet and otherwise says "no frame yet" (Status::notReady). A camera that
+// fails to open, or delivers nothing for reopen_after_s, is closed and reopened with back-off.
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <safeland/camera_model.hpp>
+#include <safeland/plugin.hpp>
+
+#include "telemetry.hpp"
+
+namespace {
+
+using namespace safeland;
+using namespace safeland::live_source;
+
+Clock::duration toDuration(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
+bool allDigits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
+}
+
+/// Counters of the camera, for the stats file and the "no frame yet" messages.
+struct CameraStats {
+  std::uint64_t frames_captured = 0;  ///< frames read from the camera
+  std::uint64_t frames_given = 0;     ///< frames handed to the pipeline
+  std::uint64_t frames_dropped = 0;   ///< captured but replaced by a newer one before read()
+  std::uint64_t opens = 0;            ///< successful opens (the first one included)
+  std::uint64_t open_failures = 0;
+  std::uint64_t read_failures = 0;    ///< VideoCapture::read returning false or an empty image
+  std::uint64_t reopens = 0;          ///< closed after delivering nothing for reopen_after_s (or an end of stream)
+  std::uint64_t not_ready = 0;        ///< read() calls answered "no frame yet"
+  std::uint64_t frames_without_vehicle = 0;
+  std::string last_error;
+};
+
+class LiveSource final : public SourceStage {
+ public:
+  static StageDescriptor describe() {
+    return StageDescriptor::forKind(
+        StageKind::kSource, "safeland.source.live",
+        "live camera (V4L2, GStreamer, RTSP/HTTP, or a file in real time) with MAVLink telemetry interpolated to each frame",
+        {ParamSpec::text("camera", "", "V4L2 index (0) or device (/dev/video0), GStreamer pipeline ending in appsink, or rtsp:// / http:// URL; or give video_file"),
+         ParamSpec::path("video_file", "", "a video file played in real time at its frame rate (instead of camera)"),
+         ParamSpec::text("backend", "auto", "VideoCapture backend: auto (a string with '!' = GStreamer, an index or /dev/video* = V4L2, else any), v4l2, gstreamer, ffmpeg, any")
+             .oneOf({"auto", "v4l2", "gstreamer", "ffmpeg", "any"}),
+         ParamSpec::integer("width_px", 0, "px", "width asked of a V4L2 camera; 0 = its default").range(0, 16384),
+         ParamSpec::integer("height_px", 0, "px", "height asked of a V4L2 camera; 0 = its default").range(0, 16384),
+         ParamSpec::real("camera_fps", 0.0, "Hz", "frame rate asked of a V4L2 camera; 0 = its default").range(0.0, 1000.0),
+         ParamSpec::real("file_fps", 0.0, "Hz", "video_file: playback rate; 0 = the file's (30 if it has none)").range(0.0, 1000.0),
+         ParamSpec::real("fx_px", -1.0, "px", "focal length in x at calibration_width_px (required)"),
+         ParamSpec::real("fy_px", -1.0, "px", "focal length in y; -1 = fx_px"),
+         ParamSpec::real("cx_px", -1.0, "px", "principal point x; -1 = image centre"),
+         ParamSpec::real("cy_px", -1.0, "px", "principal point y; -1 = image centre"),
+         ParamSpec::integer("calibration_width_px", 0, "px", "image width the intrinsics were calibrated at (scaled to the delivered width); 0 = the delivered width").range(0, 16384),
+         ParamSpec::real("camera_latency_s", 0.0, "s", "exposure-to-arrival delay of the camera, subtracted from each frame's arrival time").range(0.0, 2.0),
+         ParamSpec::real("frame_wait_s", 0.05, "s", "how long read() waits for a new frame before answering \"no frame yet\"").range(0.0, 5.0),
+         ParamSpec::real("reopen_after_s", 2.0, "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0),
+         ParamSpec::real("reopen_backoff_s", 0.5, "s", "first wait before reopening; doubles per failed attempt").range(0.01, 60.0),
+         ParamSpec::real("reopen_backoff_max_s", 5.0, "s", "longest wait between reopening attempts").range(0.01, 600.0),
+         ParamSpec::text("endpoint", "udpin:0.0.0.0:14540", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry"),
+         ParamSpec::real("telemetry_max_age_s", 0.5, "s", "telemetry farther than this from a frame's capture time is stale: the frame gets no vehicle state / height").range(0.01, 60.0),
+         ParamSpec::text("height_source", "auto", "height above ground: auto (DISTANCE_SENSOR, else ALTITUDE), distance_sensor, altitude (bottom_clearance, else altitude_terrain); never NED z")
+             .oneOf({"auto", "distance_sensor", "altitude"}),
+         ParamSpec::integer("rangefinder_orientation", 25, "", "DISTANCE_SENSOR orientation used (25 = MAV_SENSOR_ROTATION_PITCH_270, down); -1 = any").range(-1, 255),
+         ParamSpec::boolean("tilt_compensation", true, "DISTANCE_SENSOR height = range x cos(roll) x cos(pitch) (flat ground)"),
+         ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0),
+         ParamSpec::integer("source_system", 0, "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255),
+         ParamSpec::integer("source_component", 191, "", "the link's component id (as the MAVLink sink's)").range(1, 255),
+         ParamSpec::path("stats_file", "", "camera and telemetry counters (JSON), rewritten on every camera event and when the stage ends; empty = none")});
+  }
+
+  ~LiveSource() override { stop(); }
+
+  Status configure(const Params& p) override {
+    stop();
+    camera_ = p.getString("camera");
+    video_file_ = p.getString("video_file");
+    if (camera_.empty() == video_file_.empty())
+      return Status::error(camera_.empty() ? "parameter 'camera' or 'video_file' is required (a camera, pipeline, URL, or a video file)"
+                                           : "give 'camera' or 'video_file', not both");
+    if (!video_file_.empty() && !std::filesystem::is_regular_file(video_file_))
+      return Status::error("parameter 'video_file': no such file: " + video_file_);
+    backend_ = p.getString("backend");
+    width_px_ = static_cast<int>(p.getInt("width_px"));
+    height_px_ = static_cast<int>(p.getInt("height_px"));
+    camera_fps_ = p.getDouble("camera_fps");
+    file_fps_ = p.getDouble("file_fps");
+    fx_px_ = p.getDouble("fx_px");
+    fy_px_ = p.getDouble("fy_px");
+    cx_px_ = p.getDouble("cx_px");
+    cy_px_ = p.getDouble("cy_px");
+    if (!(fx_px_ > 0)) return Status::error("parameter 'fx_px' is required: the camera's focal length in pixels");
+    if (fy_px_ != -1.0 && !(fy_px_ > 0)) return Status::error("parameter 'fy_px' must be positive, or -1 (= fx_px)");
+    calibration_width_px_ = static_cast<int>(p.getInt("calibration_width_px"));
+    camera_latency_s_ = p.getDouble("camera_latency_s");
+    frame_wait_ = toDuration(p.getDouble("frame_wait_s"));
+    reopen_after_ = toDuration(p.getDouble("reopen_after_s"));
+    backoff_first_ = toDuration(p.getDouble("reopen_backoff_s"));
+    backoff_max_ = toDuration(p.getDouble("reopen_backoff_max_s"));
+    if (backoff_max_ < backoff_first_) return Status::error("reopen_backoff_max_s is below reopen_backoff_s");
+    endpoint_ = p.getString("endpoint");
+    if (!endpoint_.empty()) {
+      try {
+        mavlink::parseEndpoint(endpoint_);
+      } catch (const mavlink::LinkError& e) {
+        return Status::error(std::string("parameter 'endpoint': ") + e.what());
+      }
+    }
+    telemetry_.max_age_s = p.getDouble("telemetry_max_age_s");
+    telemetry_.height_source = p.getString("height_source");
+    telemetry_.rangefinder_orientation = static_cast<int>(p.getInt("rangefinder_orientation"));
+    telemetry_.tilt_compensation = p.getBool("tilt_compensation");
+    telemetry_.camera_yaw_rad = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
+    link_options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
+    link_options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    stats_file_ = p.getString("stats_file");
+    return Status::ok();
+  }
+
+  void reset() override {
+    stop();
+    sequence_ = 0;
+    last_time_s_ = -1.0;
+    std::lock_guard<std::mutex> lock(mutex_);
+    stats_ = CameraStats{};
+  }
+
+  Status read(Frame& frame, GroundTruth& /*truth*/) override {
+    if (!running_) {
+      const Status started = start();
+      if (!started.isOk()) return started;
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    wake_reader_.wait_for(lock, frame_wait_, [this] { return have_pending_ || end_of_file_; });
+    if (!have_pending_) {
+      if (end_of_file_) return Status::endOfStream();
+      ++stats_.not_ready;
+      return Status::notReady(waitingMessage(Clock::now()));
+    }
+    // Hand the newest frame over. Each frame has a buffer of its own: the pipeline's streams may
+    // still share the previous one (frame filters copy headers), so it is never written again.
+    frame.image_bgr = pending_image_;
+    pending_image_ = cv::Mat();
+    const Clock::time_point arrival = pending_arrival_;
+    have_pending_ = false;
+    ++stats_.frames_given;
+    lock.unlock();
+
+    frame.depth_m.release();
+    frame.sequence = sequence_++;
+    double capture_s = seconds(arrival) - camera_latency_s_;
+    if (capture_s <= last_time_s_) capture_s = std::nextafter(last_time_s_, INFINITY);  // never twice the same time
+    last_time_s_ = capture_s;
+    frame.time_s = capture_s;
+    frame.capture_steady_s = capture_s;
+    frame.intrinsics = intrinsicsFor(frame.image_bgr.cols, frame.image_bgr.rows);
+    frame.rangefinder_altitude_m.reset();
+    frame.vehicle = VehicleState{};
+    if (link_) {
+      const Clock::time_point since = arrival - toDuration(telemetry_.max_age_s + 1.0 + camera_latency_s_);
+      TelemetryInput in{link_->history<mavlink::LocalPositionNed>(since), link_->history<mavlink::Attitude>(since),
+                        link_->history<mavlink::DistanceSensor>(since), link_->history<mavlink::Altitude>(since)};
+      const TelemetryResult t = telemetryAt(in, capture_s, telemetry_);
+      if (t.height_m) frame.rangefinder_altitude_m = *t.height_m;
+      frame.vehicle = t.vehicle;
+      if (!t.vehicle.valid) {
+        std::lock_guard<std::mutex> stats_lock(mutex_);
+        ++stats_.frames_without_vehicle;
+      }
+    }
+    return Status::ok();
+  }
+
+ private:
+  CameraIntrinsics intrinsicsFor(int cols, int rows) const {
+    const double scale = calibration_width_px_ > 0 ? static_cast<double>(cols) / calibration_width_px_ : 1.0;
+    CameraIntrinsics k = makeIntrinsics(cols, rows, fx_px_ * scale);
+    k.fy_px = (fy_px_ > 0 ? fy_px_ : fx_px_) * scale;
+    if (cx_px_ >= 0) k.cx_px = cx_px_ * scale;
+    if (cy_px_ >= 0) k.cy_px = cy_px_ * scale;
+    return k;
+  }
+
+  std::string cameraName() const { return video_file_.empty() ? camera_ : video_file_; }
+
+  // Under mutex_.
+  std::string waitingMessage(Clock::time_point now) const {
+    const std::string name = "camera '" + cameraName() + "'";
+    if (stats_.frames_captured == 0 && stats_.opens == 0)
+      return name + (stats_.open_failures == 0 ? " opening" : fmt::format(" not open ({} attempts): {}", stats_.open_failures, stats_.last_error));
+    const double since_s = std::chrono::duration<double>(now - last_capture_).count();
+    if (!camera_open_)
+      return fmt::format("{} lost: no frame for {:.1f} s, reopening (reopens {}, failed opens {}): {}", name, since_s,
+                         stats_.reopens, stats_.open_failures, stats_.last_error);
+    return fmt::format("{}: no new frame for {:.2f} s", name, since_s);
+  }
+
+  Status start() {
+    if (!endpoint_.empty()) {
+      try {
+        link_ = mavlink::Link::open(endpoint_, link_options_);
+      } catch (const mavlink::LinkError& e) {
+        return Status::error(e.what());
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = false;
+      end_of_file_ = false;
+      have_pending_ = false;
+      camera_open_ = false;
+      last_capture_ = Clock::now();
+    }
+    running_ = true;
+    thread_ = std::thread([this] { captureLoop(); });
+    return Status::ok();
+  }
+
+  void stop() {
+    if (!running_) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_capture_.notify_all();
+    if (thread_.joinable()) thread_.join();
+    running_ = false;
+    writeStats();
+    link_.reset();
+  }
+
+  int apiPreference() const {
+    if (!video_file_.empty()) return backend_ == "gstreamer" ? cv::CAP_GSTREAMER : backend_ == "ffmpeg" ? cv::CAP_FFMPEG : cv::CAP_ANY;
+    if (backend_ == "v4l2") return cv::CAP_V4L2;
+    if (backend_ == "gstreamer") return cv::CAP_GSTREAMER;
+    if (backend_ == "ffmpeg") return cv::CAP_FFMPEG;
+    if (backend_ == "any") return cv::CAP_ANY;
+    if (camera_.find('!') != std::string::npos) return cv::CAP_GSTREAMER;
+    if (allDigits(camera_) || camera_.rfind("/dev/video", 0) == 0) return cv::CAP_V4L2;
+    return cv::CAP_ANY;
+  }
+
+  bool openCamera(cv::VideoCapture& cap, std::string& error) {
+    const int api = apiPreference();
+    try {
+      bool ok;
+      if (video_file_.empty() && allDigits(camera_)) ok = cap.open(std::stoi(camera_), api);
+      else ok = cap.open(video_file_.empty() ? camera_ : video_file_, api);
+      if (!ok || !cap.isOpened()) {
+        error = "VideoCapture could not open it (backend " + backend_ + ")";
+        return false;
+      }
+      if (video_file_.empty() && api == cv::CAP_V4L2) {
+        if (width_px_ > 0) cap.set(cv::CAP_PROP_FRAME_WIDTH, width_px_);
+        if (height_px_ > 0) cap.set(cv::CAP_PROP_FRAME_HEIGHT, height_px_);
+        if (camera_fps_ > 0) cap.set(cv::CAP_PROP_FPS, camera_fps_);
+      }
+    } catch (const cv::Exception& e) {
+      error = std::string("VideoCapture threw: ") + e.what();
+      return false;
+    }
+    return true;
+  }
+
+  // Waits until `until` or a stop request; false when stopping.
+  bool sleepUntil(Clock::time_point until) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return !wake_capture_.wait_until(lock, until, [this] { return stop_; });
+  }
+
+  void event(const std::string& text) {
+    std::fprintf(stderr, "safeland.source.live: %s\n", text.c_str());
+    writeStats();
+  }
+
+  void captureLoop() {
+    cv::VideoCapture cap;
+    cv::Mat image, bgr;
+    Clock::duration backoff = backoff_first_;
+    Clock::time_point next_open = Clock::now();
+    Clock::time_point file_start{};
+    double file_period_s = 1.0 / 30.0;
+    long long file_index = 0;
+    int failed_in_a_row = 0;
+    bool open = false;
+    for (;;) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (stop_) break;
+      }
+      if (!open) {
+        if (!sleepUntil(next_open)) break;
+        std::string error;
+        if (!openCamera(cap, error)) {
+          {
+            std::lock_guard<std::mutex> lock(mutex_);
+            ++stats_.open_failures;
+            stats_.last_error = error;
+          }
+          event(fmt::format("camera '{}': {}; next attempt in {:.2f} s", cameraName(), error,
+                            std::chrono::duration<double>(backoff).count()));
+          next_open = Clock::now() + backoff;
+          backoff = std::min(backoff * 2, backoff_max_);
+          continue;
+        }
+        open = true;
+        const double fps = file_fps_ > 0 ? file_fps_ : cap.get(cv::CAP_PROP_FPS);
+        file_period_s = 1.0 / (std::isfinite(fps) && fps > 0 ? fps : 30.0);
+        file_start = Clock::now();
+        file_index = 0;
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          ++stats_.opens;
+          camera_open_ = true;
+          last_capture_ = Clock::now();
+        }
+        event("camera '" + cameraName() + "' open (" + cap.getBackendName() + ")");
+      }
+      bool ok = false;
+      try {
+        ok = cap.read(image) && !image.empty();
+      } catch (const cv::Exception& e) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        stats_.last_error = std::string("VideoCapture::read threw: ") + e.what();
+      }
+      Clock::time_point now = Clock::now();
+      if (!ok) {
+        if (!video_file_.empty()) {  // a file ends: the end of the stream
+          std::lock_guard<std::mutex> lock(mutex_);
+          end_of_file_ = true;
+          camera_open_ = false;
+          wake_reader_.notify_all();
+          break;
+        }
+        bool lost;
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          ++stats_.read_failures;
+          if (stats_.last_error.empty()) stats_.last_error = "VideoCapture::read gave no frame";
+          // A stream that ended (a pipeline's end of stream, a closed RTSP session) fails every
+          // read at once and never delivers again: reopen after 5 failed reads in a row; a camera
+          // that fails slowly, after reopen_after_s without a frame.
+          lost = !cap.isOpened() || now - last_capture_ >= reopen_after_ || ++failed_in_a_row >= 5;
+          if (lost) {
+            ++stats_.reopens;
+            camera_open_ = false;
+            stats_.last_error = "VideoCapture::read gave no frame (camera stopped delivering)";
+          }
+        }
+        if (lost) {
+          cap.release();
+          open = false;
+          failed_in_a_row = 0;
+          next_open = now + backoff;
+          event(fmt::format("camera '{}' stopped delivering; reopening in {:.2f} s", cameraName(),
+                            std::chrono::duration<double>(backoff).count()));
+          backoff = std::min(backoff * 2, backoff_max_);
+        } else if (!sleepUntil(now + std::chrono::milliseconds(10))) {
+          break;
+        }
+        continue;
+      }
+      if (!video_file_.empty()) {  // real time: frame n at start + n / fps
+        if (!sleepUntil(file_start + toDuration(file_index * file_period_s))) break;
+        ++file_index;
+        now = Clock::now();
+      }
+      backoff = backoff_first_;
+      failed_in_a_row = 0;
+      if (image.type() == CV_8UC3) {
+        bgr = image;
+        image = cv::Mat();  // the next read fills a new buffer
+      } else if (image.type() == CV_8UC1) {
+        cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+      } else if (image.type() == CV_8UC4) {
+        cv::cvtColor(image, bgr, cv::COLOR_BGRA2BGR);
+      } else {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++stats_.read_failures;
+        stats_.last_error = "camera delivers images of OpenCV type " + std::to_string(image.type()) + ", not 8-bit";
+        continue;
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++stats_.frames_captured;
+        if (have_pending_) ++stats_.frames_dropped;
+        pending_image_ = bgr;  // a newer frame replaces one read() has not taken
+        bgr = cv::Mat();
+        pending_arrival_ = now;
+        have_pending_ = true;
+        last_capture_ = now;
+        camera_open_ = true;
+      }
+      wake_reader_.notify_all();
+    }
+    cap.release();
+  }
+
+  void writeStats() {
+    if (stats_file_.empty()) return;
+    nlohmann::json j;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      j["camera"] = cameraName();
+      j["frames_captured"] = stats_.frames_captured;
+      j["frames_given"] = stats_.frames_given;
+      j["frames_dropped"] = stats_.frames_dropped;
+      j["frames_without_vehicle"] = stats_.frames_without_vehicle;
+      j["opens"] = stats_.opens;
+      j["open_failures"] = stats_.open_failures;
+      j["read_failures"] = stats_.read_failures;
+      j["reopens"] = stats_.reopens;
+      j["not_ready"] = stats_.not_ready;
+      j["last_error"] = stats_.last_error;
+    }
+    if (link_) {
+      const mavlink::LinkStats s = link_->stats();
+      j["link"] = {{"endpoint", endpoint_}, {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
+                   {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error}};
+    }
+    const std::string temporary = stats_file_ + ".partial";
+    {
+      std::ofstream out(temporary, std::ios::trunc);
+      out << j.dump(2) << '\n';
+      if (!out) return;
+    }
+    std::error_code ec;
+    std::filesystem::rename(temporary, stats_file_, ec);
+  }
+
+  // Parameters.
+  std::string camera_, video_file_, backend_, endpoint_, stats_file_;
+  int width_px_ = 0, height_px_ = 0, calibration_width_px_ = 0;
+  double camera_fps_ = 0, file_fps_ = 0, fx_px_ = -1, fy_px_ = -1, cx_px_ = -1, cy_px_ = -1, camera_latency_s_ = 0;
+  Clock::duration frame_wait_{}, reopen_after_{}, backoff_first_{}, backoff_max_{};
+  TelemetryOptions telemetry_;
+  mavlink::LinkOptions link_options_;
+
+  // Reader (the runner's thread).
+  bool running_ = false;
+  std::int64_t sequence_ = 0;
+  double last_time_s_ = -1.0;
+  std::shared_ptr<mavlink::Link> link_;
+  std::thread thread_;
+
+  // Shared with the capture thread.
+  std::mutex mutex_;
+  std::condition_variable wake_reader_, wake_capture_;
+  bool stop_ = false, end_of_file_ = false, have_pending_ = false, camera_open_ = false;
+  cv::Mat pending_image_;
+  Clock::time_point pending_arrival_{}, last_capture_{};
+  CameraStats stats_;
+};
+
+}  // namespace
+
+SAFELAND_PLUGIN(LiveSource)

@@ -5,31 +5,15 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <system_error>
 
 #include <safeland/json.hpp>
+#include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
 namespace {
 
 using namespace safeland;
 namespace fs = std::filesystem;
-
-// Output names stay inside the output directory: no absolute path, no "..".
-std::string fileNameProblem(const std::string& param, const std::string& name) {
-  if (name.empty()) return param + " is empty";
-  const fs::path path(name);
-  if (path.is_absolute()) return param + " '" + name + "' is an absolute path; give a name relative to the output directory";
-  for (const auto& part : path)
-    if (part == "..") return param + " '" + name + "' leaves the output directory ('..')";
-  return "";
-}
-
-// A planted symbolic link would make the sink overwrite whatever it points at.
-std::string symlinkProblem(const fs::path& path) {
-  std::error_code ec;
-  return fs::is_symlink(fs::symlink_status(path, ec)) ? "refusing to write through the symbolic link " + path.string() : "";
-}
 
 class JsonlSink final : public SinkStage {
  public:
@@ -45,7 +29,7 @@ class JsonlSink final : public SinkStage {
     frames_file_ = params.getString("frames_file");
     summary_file_ = params.getString("summary_file");
     flush_every_ = params.getInt("flush_every");
-    for (const auto& problem : {fileNameProblem("frames_file", frames_file_), fileNameProblem("summary_file", summary_file_)})
+    for (const auto& problem : {outputNameProblem("frames_file", frames_file_), outputNameProblem("summary_file", summary_file_)})
       if (!problem.empty()) return Status::error(problem);
     if (fs::path(frames_file_).lexically_normal() == fs::path(summary_file_).lexically_normal())
       return Status::error("frames_file and summary_file are the same file '" + frames_file_ + "'");

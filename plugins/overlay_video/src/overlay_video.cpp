@@ -15,6 +15,7 @@
 #include <opencv2/videoio.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
 namespace safeland::plugins {
@@ -137,7 +138,11 @@ class OverlayVideo final : public SinkStage {
     kmh_ = p.getString("speed_unit") == "kmh";
     arrow_s_ = p.getDouble("arrow_s");
     grid_alpha_ = p.getDouble("grid_alpha");
-    if (video_enabled_ && file_.empty()) return Status::invalidInput("file: empty video file name");
+    if (video_enabled_)
+      if (const std::string problem = outputNameProblem("file", file_); !problem.empty()) return Status::invalidInput(problem);
+    if (snapshot_every_ > 0)
+      if (const std::string problem = outputNameProblem("snapshot_dir", snapshot_dir_name_); !problem.empty())
+        return Status::invalidInput(problem);
     if (!video_enabled_ && snapshot_every_ == 0) return Status::invalidInput("video is off and snapshot_every is 0: nothing to write");
     return Status::ok();
   }
@@ -428,6 +433,7 @@ class OverlayVideo final : public SinkStage {
     };
     std::error_code ec;
     if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
+    if (const std::string problem = symlinkProblem(path); !problem.empty()) return Status::error(problem);
     if (writer_.open(path.string(), cv::CAP_FFMPEG, fourcc(codec), fps, out_size_, true) && writer_.isOpened()) {
       video_path_ = path.string();
       return Status::ok();

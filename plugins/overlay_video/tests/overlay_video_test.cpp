@@ -6,6 +6,8 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -314,6 +316,36 @@ TEST_F(OverlayVideo, RejectsBadInputAndConfiguration) {
   EXPECT_TRUE(sink->close({}).isOk());
   EXPECT_THROW(StageHarness::create<safeland::SinkStage>(kType, {{"video", false}}), std::runtime_error);
   EXPECT_THROW(StageHarness::create<safeland::SinkStage>(kType, {{"codec", std::string("h265")}}), std::runtime_error);
+}
+
+// The video and the snapshots stay inside the output directory, and a planted link is not followed.
+TEST_F(OverlayVideo, RefusesFilesOutsideTheOutputDirectoryAndSymbolicLinks) {
+  const auto configureError = [](const std::map<std::string, safeland::ParamValue>& params) {
+    try {
+      StageHarness::create<safeland::SinkStage>(kType, params);
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(configureError({{"file", std::string("../run.mp4")}}).find("file '../run.mp4' leaves the output directory"), std::string::npos);
+  EXPECT_NE(configureError({{"file", std::string("/tmp/run.mp4")}}).find("is an absolute path"), std::string::npos);
+  EXPECT_NE(configureError({{"video", false}, {"snapshot_every", 1LL}, {"snapshot_dir", std::string("../x")}}).find("snapshot_dir"),
+            std::string::npos);
+  const fs::path victim = dir_ / "victim.txt";
+  std::ofstream(victim) << "keep me\n";
+  fs::create_symlink(victim, dir_ / "run.avi");
+  auto sink = StageHarness::create<safeland::SinkStage>(kType, {{"file", std::string("run.avi")}, {"fps", 10.0}});
+  ASSERT_TRUE(sink->open({"test.yaml", dir_.string()}).isOk());
+  Scene scene(0);
+  const auto status = sink->write(scene.record);
+  EXPECT_FALSE(status.isOk());
+  EXPECT_NE(status.message().find("symbolic link"), std::string::npos) << status.message();
+  sink->close({});
+  std::ifstream in(victim);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "keep me");
 }
 
 TEST_F(OverlayVideo, ZoneLabelsCanBeLimited) {

@@ -8,7 +8,7 @@
 
 namespace safeland {
 
-inline constexpr const char* kVersion = "0.2.0";
+inline constexpr const char* kVersion = "0.3.0";
 inline constexpr std::uint32_t kAbiVersion = 3;  // 2: frame and zone filter kinds, LandingZone::reason;
                                                  // 3: Frame/FrameRecord::capture_steady_s, RunSummary latency and not-ready counters
 

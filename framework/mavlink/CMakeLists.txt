@@ -23,6 +23,12 @@ install(TARGETS safeland_mavlink EXPORT safelandTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+# In-tree test support for the node-mavlink peer (tests/mavlink_peer): safeland/mavlink/node_peer.hpp.
+add_library(safeland_mavlink_node_peer INTERFACE)
+add_library(safeland::mavlink_node_peer ALIAS safeland_mavlink_node_peer)
+target_include_directories(safeland_mavlink_node_peer INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/testing/include)
+target_compile_definitions(safeland_mavlink_node_peer INTERFACE SAFELAND_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink_peer")
+
 if(SAFELAND_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -9,8 +9,7 @@ if(SAFELAND_BUILD_TESTS)
   add_dependencies(live_source_test safeland_plugin_live_source safeland_plugin_mavlink_sink
     safeland_plugin_canny_plz safeland_plugin_decision safeland_plugin_jsonl_sink)
   target_include_directories(live_source_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_compile_definitions(live_source_test PRIVATE
-    SAFELAND_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink_peer")
+  target_link_libraries(live_source_test PRIVATE safeland::mavlink_node_peer)
 endif()
 if(SAFELAND_BUILD_BENCHMARKS)
   safeland_add_benchmark(NAME live_source_bench SOURCES bench/live_source_bench.cpp

@@ -10,6 +10,5 @@ if(SAFELAND_BUILD_TESTS)
     LIBRARIES safeland::mavlink nlohmann_json::nlohmann_json GTest::gmock)
   add_dependencies(mavlink_sink_peer_test safeland_plugin_mavlink_sink)
   target_include_directories(mavlink_sink_peer_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_compile_definitions(mavlink_sink_peer_test PRIVATE
-    SAFELAND_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink_peer")
+  target_link_libraries(mavlink_sink_peer_test PRIVATE safeland::mavlink_node_peer)
 endif()

@@ -5,9 +5,7 @@ target_link_libraries(mavlink_test PRIVATE safeland_mavlink GTest::gtest_main)
 gtest_discover_tests(mavlink_test DISCOVERY_TIMEOUT 60)
 
 add_executable(mavlink_peer_test mavlink_peer_test.cpp)
-target_link_libraries(mavlink_peer_test PRIVATE safeland_mavlink nlohmann_json::nlohmann_json GTest::gtest_main)
-target_compile_definitions(mavlink_peer_test PRIVATE
-  SAFELAND_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink_peer")
+target_link_libraries(mavlink_peer_test PRIVATE safeland_mavlink safeland_mavlink_node_peer nlohmann_json::nlohmann_json GTest::gtest_main)
 gtest_discover_tests(mavlink_peer_test DISCOVERY_TIMEOUT 60)
 
 # The link (UDP loopback on ports the system picks) and the NED-to-ground transform.

@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "safeland/mavlink/codec.hpp"
+#include "safeland/mavlink/node_peer.hpp"
 #include "sample_messages.hpp"
 
 namespace fs = std::filesystem;
@@ -27,19 +28,8 @@ using nlohmann::json;
 
 namespace {
 
-const fs::path kPeerDir = SAFELAND_MAVLINK_PEER_DIR;
-
-std::string findInPath(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  std::stringstream dirs(path ? path : "");
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    if (dir.empty()) continue;
-    const fs::path candidate = fs::path(dir) / program;
-    if (fs::is_regular_file(candidate) && ::access(candidate.c_str(), X_OK) == 0) return candidate.string();
-  }
-  return {};
-}
+using safeland::mavlink::testing::findInPath;
+const fs::path kPeerDir = safeland::mavlink::testing::nodePeerDir();
 
 // The JSON form of tests/mavlink_peer/common.js: 64-bit integers as decimal strings, non-finite
 // floats as "NaN"/"Infinity"/"-Infinity", char arrays as strings.
@@ -109,12 +99,8 @@ std::vector<ml::Message> peerMessages() {
 class MavlinkPeer : public ::testing::Test {
  protected:
   void SetUp() override {
+    if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
     node_ = findInPath("node");
-    if (node_.empty()) GTEST_SKIP() << "node not found in PATH: the node-mavlink peer test needs Node.js";
-    if (!fs::exists(kPeerDir / "node_modules" / "node-mavlink" / "package.json")) {
-      GTEST_SKIP() << (kPeerDir / "node_modules").string()
-                   << " is missing: run scripts/setup.sh (it runs npm ci there when npm can reach the registry)";
-    }
     dir_ = fs::temp_directory_path() /
            ("safeland_mavlink_peer_" + std::to_string(::getpid()) + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());

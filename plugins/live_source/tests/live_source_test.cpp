@@ -21,6 +21,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include <safeland/mavlink/node_peer.hpp>
 #include <safeland/framework/pipeline.hpp>
 #include <safeland/mavlink/link.hpp>
 #include <safeland/testing/stage_harness.hpp>
@@ -37,28 +38,12 @@ using namespace std::chrono_literals;
 using nlohmann::json;
 using ::testing::HasSubstr;
 
-const fs::path kPeerDir = SAFELAND_MAVLINK_PEER_DIR;
+using safeland::mavlink::testing::findInPath;
+const fs::path kPeerDir = safeland::mavlink::testing::nodePeerDir();
 constexpr double kPi = 3.14159265358979323846;
 
-std::string findInPath(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  std::stringstream dirs(path ? path : "");
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    if (dir.empty()) continue;
-    const fs::path candidate = fs::path(dir) / program;
-    if (fs::is_regular_file(candidate) && ::access(candidate.c_str(), X_OK) == 0) return candidate.string();
-  }
-  return {};
-}
 
 /// Why node-mavlink cannot be used here (empty when it can).
-std::string nodeMissing() {
-  if (findInPath("node").empty()) return "node is not installed";
-  if (!fs::exists(kPeerDir / "node_modules" / "node-mavlink" / "package.json"))
-    return "tests/mavlink_peer/node_modules is missing (scripts/setup.sh installs node-mavlink with npm ci)";
-  return {};
-}
 
 /// Why a GStreamer videotestsrc camera cannot be used here (empty when it can).
 std::string gstreamerMissing() {
@@ -294,7 +279,7 @@ TEST(LiveSource, TelemetryFromASecondLinkAndStaleTelemetryLeavesNoVehicleState) 
 
 // node-mavlink (an independent implementation) plays the autopilot: a scripted descent.
 TEST(LiveSource, TelemetryFromNodeMavlinkMatchesTheScript) {
-  if (const std::string why = nodeMissing(); !why.empty()) GTEST_SKIP() << why;
+  if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
   const std::string dir = tempDir("node");
   const std::string video = writeVideo(dir, 120, 30.0);
   auto listen = ml::Link::open("udpin:127.0.0.1:0");

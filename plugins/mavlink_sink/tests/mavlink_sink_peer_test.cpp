@@ -24,6 +24,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <safeland/mavlink/node_peer.hpp>
 #include <safeland/mavlink/link.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
@@ -42,19 +43,8 @@ using nlohmann::json;
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-const fs::path kPeerDir = SAFELAND_MAVLINK_PEER_DIR;
-
-std::string findInPath(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  std::stringstream dirs(path ? path : "");
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    if (dir.empty()) continue;
-    const fs::path candidate = fs::path(dir) / program;
-    if (fs::is_regular_file(candidate) && ::access(candidate.c_str(), X_OK) == 0) return candidate.string();
-  }
-  return {};
-}
+using safeland::mavlink::testing::findInPath;
+const fs::path kPeerDir = safeland::mavlink::testing::nodePeerDir();
 
 double f32(double v) { return static_cast<double>(static_cast<float>(v)); }
 
@@ -143,11 +133,8 @@ class NodePeer {
 }  // namespace
 
 TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
+  if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
   const std::string node = findInPath("node");
-  if (node.empty()) GTEST_SKIP() << "node not found in PATH: the node-mavlink peer test needs Node.js";
-  if (!fs::exists(kPeerDir / "node_modules" / "node-mavlink" / "package.json"))
-    GTEST_SKIP() << (kPeerDir / "node_modules").string()
-                 << " is missing: run scripts/setup.sh (it runs npm ci there when npm can reach the registry)";
 
   // The pretend autopilot: system 7, component 1, 18 m above the NED origin.
   const fs::path reply = fs::path(::testing::TempDir()) / ("mavlink_sink_peer_" + std::to_string(::getpid()) + ".json");

@@ -239,3 +239,19 @@ stages:
   EXPECT_THAT(runCli("detect " + yaml + " --image " + image + " --previous " + before + " --altitude-m 20 --fx-px 100").output,
               HasSubstr("--previous needs --previous-offset-m X,Y or --exif-csv FILE"));
 }
+
+// A live source that stops delivering: `run --not-ready-limit-s` bounds the wait, exit 1 naming why.
+TEST(Cli, RunEndsWhenTheSourceGivesNoFrameForTheNotReadyLimit) {
+  const std::string yaml = writeFile("not_ready.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {frames: 10, not_ready_from: 2}}
+  zones: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+  log: {plugin: safeland.sink.jsonl}
+)");
+  const std::string out = ::testing::TempDir() + "/cli_not_ready";
+  const Result r = runCli("run " + yaml + " --out " + out + " -q --not-ready-limit-s 0.3");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("the source has given no frame for"));
+  EXPECT_TRUE(fs::exists(out + "/summary.json"));
+  EXPECT_EQ(runCli("run " + yaml + " --not-ready-limit-s 0").exit_code, 2) << "a zero limit is refused";
+}

@@ -126,7 +126,8 @@ void printProgress(const FrameRecord& record, long long frames, long long max_fr
   else std::cerr << line << "\n";
 }
 
-int cmdRun(const std::string& file, const LoadOptions& options, const std::string& out_dir, long long max_frames, bool quiet) {
+int cmdRun(const std::string& file, const LoadOptions& options, const std::string& out_dir, long long max_frames,
+           double not_ready_limit_s, bool quiet) {
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);
@@ -136,6 +137,7 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   RunOptions run;
   run.output_dir = out_dir;
   run.max_frames = max_frames;
+  run.not_ready_limit_s = not_ready_limit_s;
   run.stop_requested = &g_stop;
   const bool tty = isatty(fileno(stderr));
   const auto start = std::chrono::steady_clock::now();
@@ -423,6 +425,10 @@ int main(int argc, char** argv) {
   run->add_option("pipeline", file, "pipeline YAML file")->required();
   run->add_option("--out", out_dir, "output directory")->capture_default_str();
   run->add_option("--max-frames", max_frames, "stop after this many frames");
+  double not_ready_limit_s = RunOptions{}.not_ready_limit_s;
+  run->add_option("--not-ready-limit-s", not_ready_limit_s,
+                  "a live source without a frame for this long ends the run with an error (seconds)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   run->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
   run->add_flag("--quiet,-q", quiet, "no progress output");
 
@@ -482,7 +488,7 @@ int main(int argc, char** argv) {
       return kExitOk;
     }
     if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json, previous, depth_out);
-    if (*run) return cmdRun(file, options, out_dir, max_frames, quiet);
+    if (*run) return cmdRun(file, options, out_dir, max_frames, not_ready_limit_s, quiet);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
     return kExitRuntime;

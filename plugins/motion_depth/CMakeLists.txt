@@ -1,7 +1,7 @@
 # safeland.filter.motion_depth: depth from the drone's own motion (issue 14).
 safeland_add_plugin(NAME motion_depth SOURCES src/motion_depth_filter.cpp src/parallax.cpp
                     LIBRARIES ${OpenCV_LIBS} spdlog::spdlog fmt::fmt)
-if(SAFELAND_BUILD_TESTS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/motion_depth_test.cpp)
+if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME motion_depth_test SOURCES tests/motion_depth_test.cpp LIBRARIES ${OpenCV_LIBS})
   target_include_directories(motion_depth_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   target_compile_definitions(motion_depth_test PRIVATE SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

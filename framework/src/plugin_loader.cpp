@@ -233,12 +233,14 @@ void PluginLoader::scanDirectories(const std::vector<std::string>& directories) 
       const bool has_manifest = manifests.erase(manifest_path) > 0;
       if (const std::string problem = untrustedPathProblem(record.path, "plugin library"); !problem.empty()) {
         record.problem = problem;
+        record.untrusted = true;
       } else if (!has_manifest) {
         record.problem = fmt::format("plugin library {} has no manifest ({} is missing): rebuild it with "
                                      "safeland_add_plugin, which writes one, or write one with `safeland manifest {}`",
                                      record.path, fs::path(manifest_path).filename().string(), record.path);
       } else if (const std::string problem = untrustedPathProblem(manifest_path, "plugin manifest"); !problem.empty()) {
         record.problem = problem;
+        record.untrusted = true;
       } else {
         std::string text;
         std::error_code size_error;
@@ -292,7 +294,7 @@ void PluginLoader::scanDirectories(const std::vector<std::string>& directories) 
 
 Status PluginLoader::openRecord(LibraryRecord& record, bool require_manifest) {
   if (record.opened) return Status::ok();
-  if (!record.problem.empty() && (require_manifest || record.problem.find("writable by every user") != std::string::npos))
+  if (!record.problem.empty() && (require_manifest || record.untrusted))
     return Status::error(record.problem);
   OpenedLibrary lib;
   const Status status = openLibrary(record.path, lib);
@@ -403,11 +405,6 @@ std::vector<std::string> PluginLoader::offeredTypeIds() const {
   std::vector<std::string> ids;
   for (const auto& [id, index] : offered_) ids.push_back(id);
   return ids;
-}
-
-const PluginLoader::LibraryRecord* PluginLoader::offeredBy(const std::string& type_id) const {
-  auto it = offered_.find(type_id);
-  return it == offered_.end() ? nullptr : &libraries_[it->second];
 }
 
 std::shared_ptr<Stage> PluginLoader::create(const std::string& type_id) const {

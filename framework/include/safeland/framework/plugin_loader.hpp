@@ -55,6 +55,7 @@ class PluginLoader {
     PluginManifest manifest;
     bool opened = false;
     std::string problem;  ///< why it was refused (empty = fine so far)
+    bool untrusted = false;  ///< the library or its manifest is world-writable: never opened, not even to list it
   };
   /// A problem found while scanning or opening, naming the file; `folder` as in LibraryRecord.
   struct Problem {
@@ -89,8 +90,6 @@ class PluginLoader {
   std::vector<std::string> typeIds() const;  ///< loaded types, sorted
   /// Types the scanned manifests offer (loaded or not), sorted.
   std::vector<std::string> offeredTypeIds() const;
-  /// The library record whose manifest offers `type_id` (null when none).
-  const LibraryRecord* offeredBy(const std::string& type_id) const;
   /// A new stage whose deleter keeps its library loaded as long as the stage lives.
   std::shared_ptr<Stage> create(const std::string& type_id) const;
 

@@ -1,7 +1,10 @@
 #pragma once
 /// Checks for the files a sink writes: names stay inside the run's output directory, and a planted
 /// symbolic link is never written through (docs/reliability.md, "Outputs").
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <system_error>
 
@@ -25,6 +28,33 @@ inline std::string symlinkProblem(const std::filesystem::path& path) {
   return std::filesystem::is_symlink(std::filesystem::symlink_status(path, ec))
              ? "refusing to write through the symbolic link " + path.string()
              : "";
+}
+
+/// Writes `text` to `path` whole or not at all: into `<path>.partial`, then renamed over `path`, so
+/// a reader never sees half a file. Refuses a symbolic link at `path`. Returns why it failed (with
+/// the system's reason), empty on success; nothing is left behind on failure.
+inline std::string writeFileWhole(const std::filesystem::path& path, const std::string& text) {
+  if (std::string problem = symlinkProblem(path); !problem.empty()) return problem;
+  std::filesystem::path temporary = path;
+  temporary += ".partial";
+  std::error_code ec;
+  {
+    std::ofstream out(temporary, std::ios::out | std::ios::trunc);
+    out << text;
+    out.flush();
+    if (!out) {
+      const std::string reason = std::strerror(errno);
+      std::filesystem::remove(temporary, ec);
+      return "cannot write " + path.string() + ": " + reason;
+    }
+  }
+  std::filesystem::rename(temporary, path, ec);
+  if (ec) {
+    const std::string reason = ec.message();
+    std::filesystem::remove(temporary, ec);
+    return "cannot write " + path.string() + ": " + reason;
+  }
+  return "";
 }
 
 }  // namespace safeland

@@ -60,36 +60,12 @@ class JsonlSink final : public SinkStage {
     nlohmann::json j = toJson(summary);
     j["pipeline"] = pipeline_file_;
     j["frames_file"] = frames_file_;
-    const Status written = writeSummary(j.dump(2) + "\n");
+    const std::string problem = writeFileWhole(fs::path(dir_) / summary_file_, j.dump(2) + "\n");
     if (!frames_ok) return Status::error("write to " + frames_path_.string() + " failed");
-    return written;
+    return problem.empty() ? Status::ok() : Status::error(problem);
   }
 
  private:
-  Status writeSummary(const std::string& text) const {
-    const fs::path path = fs::path(dir_) / summary_file_;
-    if (const std::string problem = symlinkProblem(path); !problem.empty()) return Status::error(problem);
-    fs::path temporary = path;
-    temporary += ".partial";
-    std::error_code ec;
-    {
-      std::ofstream s(temporary, std::ios::out | std::ios::trunc);
-      s << text;
-      s.flush();
-      if (!s) {
-        const std::string reason = std::strerror(errno);
-        fs::remove(temporary, ec);
-        return Status::error("cannot write " + path.string() + ": " + reason);
-      }
-    }
-    fs::rename(temporary, path, ec);
-    if (ec) {
-      fs::remove(temporary, ec);
-      return Status::error("cannot write " + path.string() + ": " + ec.message());
-    }
-    return Status::ok();
-  }
-
   std::string frames_file_, summary_file_, dir_, pipeline_file_;
   fs::path frames_path_;
   long long flush_every_ = 30;

@@ -21,6 +21,7 @@
 
 #include <safeland/json.hpp>
 #include <safeland/mavlink/link.hpp>
+#include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
 #include "convert.hpp"
@@ -81,11 +82,7 @@ class MavlinkSink final : public SinkStage {
     decision_stream_ = p.getString("decision_stream");
     frame_stream_ = p.getString("frame_stream");
     stats_file_ = p.getString("stats_file");
-    const std::filesystem::path stats(stats_file_);
-    if (stats_file_.empty() || stats.is_absolute())
-      return Status::error("stats_file '" + stats_file_ + "': give a file name relative to the output directory");
-    for (const auto& part : stats)
-      if (part == "..") return Status::error("stats_file '" + stats_file_ + "' leaves the output directory ('..')");
+    if (const std::string problem = outputNameProblem("stats_file", stats_file_); !problem.empty()) return Status::error(problem);
     return Status::ok();
   }
 
@@ -203,14 +200,9 @@ class MavlinkSink final : public SinkStage {
                         : nlohmann::json(nullptr);
     const std::filesystem::path path = std::filesystem::path(output_dir_) / stats_file_;
     std::error_code ec;
-    if (std::filesystem::is_symlink(std::filesystem::symlink_status(path, ec)))
-      return Status::error("refusing to write through the symbolic link " + path.string());
     if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
-    std::ofstream out(path, std::ios::out | std::ios::trunc);
-    out << j.dump(2) << '\n';
-    out.close();
-    if (!out) return Status::error("cannot write " + path.string());
-    return Status::ok();
+    const std::string problem = writeFileWhole(path, j.dump(2) + "\n");
+    return problem.empty() ? Status::ok() : Status::error(problem);
   }
 
   // A STATUSTEXT when `key` (the state, or the kind of trouble) changes.

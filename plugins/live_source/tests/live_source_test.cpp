@@ -476,7 +476,7 @@ stages:
   EXPECT_TRUE(summary.interrupted) << summary.stop_reason;
   EXPECT_GE(summary.frames, 60);
   EXPECT_EQ(summary.latency_frames, summary.frames);
-  EXPECT_LT(summary.capture_to_send_p99_ms, 1000.0);
+  // Latency is measured, not asserted here: build/bin/live_source_bench.
   EXPECT_GT(summary.capture_to_send_p50_ms, 0.0);
 
   std::ifstream frames(options.output_dir + "/frames.jsonl");

@@ -137,8 +137,8 @@ class TerrainFilter final : public ZoneFilterStage {
     const double share = terrain::pavedShare(maps_, u, v, zone.radius_px * input_mpp / maps_.metres_per_px);
     if (share < paved_share_min_) return;
     zone.score *= paved_score_factor_;
-    const std::string note = fmt::format("terrain: {:.0f} % paved (road or path), score x {:.2g}", 100.0 * share, paved_score_factor_);
-    zone.reason = zone.reason.empty() ? note : zone.reason + "; " + note.substr(9);
+    const std::string note = fmt::format("{:.0f} % paved (road or path), score x {:.2g}", 100.0 * share, paved_score_factor_);
+    zone.reason = zone.reason.empty() ? "terrain: " + note : zone.reason + "; " + note;
   }
 
   terrain::CueParams cues_;

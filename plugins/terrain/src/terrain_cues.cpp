@@ -50,13 +50,11 @@ void localStd(const cv::Mat& values, int side_px, cv::Mat& mean, cv::Mat& sq, cv
   cv::blur(values, mean, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
   cv::multiply(values, values, sq);
   cv::blur(sq, sq, window, cv::Point(-1, -1), cv::BORDER_REFLECT);
-  stddev.create(values.size(), CV_32FC1);
-  for (int r = 0; r < values.rows; ++r) {
-    const float* m = mean.ptr<float>(r);
-    const float* q = sq.ptr<float>(r);
-    float* out = stddev.ptr<float>(r);
-    for (int c = 0; c < values.cols; ++c) out[c] = std::sqrt(std::max(0.0f, q[c] - m[c] * m[c]));
-  }
+  // sqrt(max(0, E[x^2] - E[x]^2)), in OpenCV's vectorised element-wise operations
+  cv::multiply(mean, mean, stddev);
+  cv::subtract(sq, stddev, stddev);
+  cv::max(stddev, 0.0, stddev);
+  cv::sqrt(stddev, stddev);
 }
 
 // Patches of non-paved ground without a hazard that pavement rings: a car, a manhole cover, a bench

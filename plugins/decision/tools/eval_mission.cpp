@@ -11,7 +11,9 @@
 // never sees the truth; this tool reads it from the source's `truth` stream.
 //
 // Runs at reduced cost by default: --render-scale 0.5 (640x360, same field of view) and --fps 15.
-// Scenarios run in parallel, one Pipeline per worker thread (--jobs, default 2).
+// Scenarios run in parallel, one Pipeline per worker thread (--jobs, default 2). A study can be flown
+// in shards (--shard K/N, merged by `safeland eval merge`) and resumed (--resume); see
+// docs/mission-evaluation.md.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -24,6 +26,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -35,6 +38,9 @@
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/output_paths.hpp>
+
+#include "mission_rows.hpp"
 
 namespace {
 
@@ -60,6 +66,9 @@ struct Options {
   std::vector<std::string> sets;
   std::vector<std::string> plugin_paths;
   std::vector<std::string> allowed_plugin_paths;
+  std::string seed_list;  ///< --seeds, instead of first_seed and scenarios
+  std::string shard = "1/1";
+  bool resume = false;
   std::string csv_path;
   std::string markdown_path;
   bool quiet = false;
@@ -79,7 +88,6 @@ const char* outcomeName(Outcome o) {
 }
 
 struct ScenarioResult {
-  bool finished = false;
   bool interrupted = false;
   int seed = 0;
   Outcome outcome = Outcome::kError;
@@ -347,58 +355,37 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   return r;
 }
 
-struct Summary {
-  std::string label;
-  int n = 0, safe = 0, unsafe = 0, aborts = 0, not_landed = 0, errors = 0;
-  double mean_time_s = 0.0, median_time_s = 0.0;
-  double min_closest_m = kInf;
-  double wall_s = 0.0;
-};
-
-Summary summarize(const std::string& label, const std::vector<ScenarioResult>& results) {
-  Summary s;
-  s.label = label;
-  std::vector<double> times;
-  for (const auto& r : results) {
-    if (!r.finished) continue;
-    ++s.n;
-    s.wall_s += r.wall_s;
-    switch (r.outcome) {
-      case Outcome::kSafe: ++s.safe; break;
-      case Outcome::kUnsafe: ++s.unsafe; break;
-      case Outcome::kAbort: ++s.aborts; break;
-      case Outcome::kNotLanded: ++s.not_landed; break;
-      case Outcome::kError: ++s.errors; break;
-    }
-    if (r.outcome == Outcome::kSafe || r.outcome == Outcome::kUnsafe) {
-      times.push_back(r.time_to_land_s);
-      s.min_closest_m = std::min(s.min_closest_m, r.closest_final_m);
-    }
-  }
-  if (!times.empty()) {
-    double sum = 0;
-    for (double t : times) sum += t;
-    s.mean_time_s = sum / times.size();
-    std::sort(times.begin(), times.end());
-    s.median_time_s = times[times.size() / 2];
-  }
-  return s;
+/// The result as its CSV row, read back from the CSV text: what the table and `eval merge` see.
+eval::MissionRow toRow(const std::string& label, const ScenarioResult& r) {
+  eval::MissionRow row;
+  row.pipeline = label;
+  row.seed = r.seed;
+  row.outcome = outcomeName(r.outcome);
+  row.time_to_land_s = r.time_to_land_s;
+  row.touchdown_x_m = r.touchdown_m.x;
+  row.touchdown_y_m = r.touchdown_m.y;
+  row.closest_final_m = r.closest_final_m;
+  row.closest_descent_m = r.closest_descent_m;
+  row.frames = r.frames;
+  row.unsafe_why = r.unsafe_why;
+  row.result = r.result_line;
+  std::replace(row.result.begin(), row.result.end(), '"', '\'');
+  row.threat_kind = r.threat_kind;
+  row.threat_in_view_frames = r.threat_in_view_frames;
+  row.threat_tracked_frames = r.threat_tracked_frames;
+  row.descent_frames = r.descent_frames;
+  row.threat_in_view_frames_mission = r.threat_in_view_frames_mission;
+  row.threat_tracked_frames_mission = r.threat_tracked_frames_mission;
+  std::string error;
+  auto parsed = eval::parseCsvLine(eval::toCsvLine(row), error);
+  if (!parsed) throw std::logic_error("eval-mission wrote a CSV row it cannot read: " + error);
+  return *parsed;
 }
 
-std::string markdownTable(const std::vector<Summary>& rows, const Options& opt) {
-  std::ostringstream out;
-  out << "| pipeline | scenarios | safe landings | unsafe touchdowns | aborts | not landed (timeout) | errors | mean time to land | median | closest object at final descent (truth) |\n";
-  out << "|---|---|---|---|---|---|---|---|---|---|\n";
-  for (const auto& s : rows) {
-    out << fmt::format("| {} | {} | {} ({:.1f} %) | {} | {} | {} | {} | {:.1f} s | {:.1f} s | {} |\n", s.label, s.n, s.safe,
-                       s.n ? 100.0 * s.safe / s.n : 0.0, s.unsafe, s.aborts, s.not_landed, s.errors, s.mean_time_s,
-                       s.median_time_s, std::isfinite(s.min_closest_m) ? fmt::format("{:.2f} m", s.min_closest_m) : "none");
-  }
-  if (g_stop) out << "\nInterrupted: the rows count the scenarios finished before the stop.\n";
-  out << fmt::format("\nSeeds {}..{}, render_scale {}, fps {}, safety radius {} m, final descent below {} m, drone radius {} m, max {} s per mission.\n",
-                     opt.first_seed, opt.first_seed + opt.scenarios - 1, opt.render_scale, opt.fps, opt.safety_radius_m,
-                     opt.final_descent_m, opt.drone_radius_m, opt.max_sim_s);
-  return out.str();
+std::string csvText(const std::vector<eval::MissionRow>& rows) {
+  std::string text = std::string(eval::kMissionCsvHeader) + "\n";
+  for (const auto& r : rows) text += eval::toCsvLine(r) + "\n";
+  return text;
 }
 
 }  // namespace
@@ -421,7 +408,10 @@ int main(int argc, char** argv) {
   app.add_option("--plugin-path", opt.plugin_paths, "extra plugin directory (repeatable)");
   app.add_option("--allow-plugin-path", opt.allowed_plugin_paths,
                  "let a pipeline file's plugin_paths name this folder although it lies outside the file's folder tree (repeatable)");
-  app.add_option("--csv", opt.csv_path, "write one row per pipeline and scenario");
+  app.add_option("--seeds", opt.seed_list, "seeds to fly, e.g. 1-50,77 (instead of --first-seed and -n)");
+  app.add_option("--shard", opt.shard, "K/N: fly every N-th seed of the study starting at the K-th (merge the shards with `safeland eval merge`)");
+  app.add_flag("--resume", opt.resume, "continue the --csv file of an interrupted run of the same study: fly only the missions it lacks");
+  app.add_option("--csv", opt.csv_path, "write one row per pipeline and scenario (and the study's settings in <csv>.settings.json)");
   app.add_option("--markdown", opt.markdown_path, "write the summary table as Markdown");
   app.add_flag("-q,--quiet", opt.quiet, "no per-scenario progress lines");
   CLI11_PARSE(app, argc, argv);
@@ -452,46 +442,99 @@ int main(int argc, char** argv) {
     texts.push_back(std::move(t));
   }
 
-  std::signal(SIGINT, onSignal);
-  std::signal(SIGTERM, onSignal);
+  eval::StudySettings study;
+  try {
+    study.seeds = opt.seed_list.empty()
+                      ? eval::parseSeedList(fmt::format("{}-{}", opt.first_seed, opt.first_seed + opt.scenarios - 1))
+                      : eval::parseSeedList(opt.seed_list);
+    std::tie(study.shard_index, study.shard_count) = eval::parseShard(opt.shard);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
+  for (const auto& t : texts) study.pipelines.push_back(t.label);
+  study.render_scale = opt.render_scale;
+  study.fps = opt.fps;
+  study.max_sim_s = opt.max_sim_s;
+  study.safety_radius_m = opt.safety_radius_m;
+  study.final_descent_m = opt.final_descent_m;
+  study.drone_radius_m = opt.drone_radius_m;
+  study.seed_param = opt.seed_param;
+  study.sets = opt.sets;
+  const std::vector<int> seeds = study.shardSeeds();
+
+  // Rows already in the CSV of an interrupted run of this study (--resume): those missions are not
+  // flown again. Without --resume an existing CSV is never overwritten.
+  std::vector<eval::MissionRow> rows;
   std::ofstream csv;
   if (!opt.csv_path.empty()) {
-    csv.open(opt.csv_path);
-    csv << "pipeline,seed,outcome,time_to_land_s,touchdown_x_m,touchdown_y_m,closest_final_m,closest_descent_m,frames,unsafe_why,result,threat_kind,threat_in_view_frames,threat_tracked_frames,descent_frames,threat_in_view_frames_mission,threat_tracked_frames_mission\n";
+    const std::string settings_path = eval::settingsPathFor(opt.csv_path);
+    const bool exists = std::filesystem::exists(opt.csv_path);
+    if (exists && !opt.resume) {
+      std::cerr << fmt::format("error: {} exists: pass --resume to continue that study, or remove it\n", opt.csv_path);
+      return 2;
+    }
+    try {
+      if (exists) {
+        std::ifstream in(settings_path);
+        if (!in) throw std::runtime_error(settings_path + ": cannot be read (it says which study the CSV holds)");
+        const auto before = eval::StudySettings::fromJson(nlohmann::json::parse(in));
+        std::string why;
+        if (!study.sameStudy(before, why) || before.shard_index != study.shard_index || before.shard_count != study.shard_count)
+          throw std::runtime_error(fmt::format("{} holds another study ({}); resume it with the same settings", opt.csv_path,
+                                               why.empty() ? "another shard" : why));
+        rows = eval::readMissionCsv(opt.csv_path);
+      }
+    } catch (const std::exception& e) {
+      std::cerr << "error: " << e.what() << "\n";
+      return 2;
+    }
+    if (std::string problem = writeFileWhole(settings_path, study.toJson().dump(2) + "\n"); !problem.empty()) {
+      std::cerr << "error: " << problem << "\n";
+      return 1;
+    }
+    if (std::string problem = writeFileWhole(opt.csv_path, csvText(rows)); !problem.empty()) {
+      std::cerr << "error: " << problem << "\n";
+      return 1;
+    }
+    csv.open(opt.csv_path, std::ios::app);
   }
-  const int total = opt.scenarios * static_cast<int>(texts.size());
-  std::vector<std::vector<ScenarioResult>> results(texts.size(), std::vector<ScenarioResult>(opt.scenarios));
+  std::set<std::pair<std::string, int>> done_units;
+  for (const auto& r : rows) done_units.emplace(r.pipeline, r.seed);
+  struct Unit {
+    std::size_t pipeline;
+    int seed;
+  };
+  std::vector<Unit> units;  // pipelines interleaved, so partial results compare the same seeds
+  for (int seed : seeds)
+    for (std::size_t p = 0; p < texts.size(); ++p)
+      if (!done_units.count({texts[p].label, seed})) units.push_back({p, seed});
+  if (opt.resume && !rows.empty())
+    std::cerr << fmt::format("resuming {}: {} missions done, {} to fly\n", opt.csv_path, rows.size(), units.size());
+
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGTERM, onSignal);
+  const int total = static_cast<int>(units.size());
   std::atomic<int> next{0};
   std::atomic<int> done{0};
   std::mutex print_mutex;
   const auto start = std::chrono::steady_clock::now();
   auto worker = [&]() {
     for (int job = next++; job < total && !g_stop; job = next++) {
-      // Interleave pipelines so partial results compare the same seeds.
-      const std::size_t p = static_cast<std::size_t>(job) % texts.size();
-      const int i = job / static_cast<int>(texts.size());
+      const std::size_t p = units[job].pipeline;
       ScenarioResult r;
       try {
-        r = runScenario(texts[p], opt.first_seed + i, opt);
+        r = runScenario(texts[p], units[job].seed, opt);
       } catch (const std::exception& e) {
-        r.seed = opt.first_seed + i;
+        r.seed = units[job].seed;
         r.result_line = std::string("exception: ") + e.what();
       }
       if (r.interrupted) break;
-      r.finished = true;
-      results[p][i] = r;
+      const eval::MissionRow row = toRow(texts[p].label, r);
       const int finished = ++done;
       std::lock_guard<std::mutex> lock(print_mutex);
-      if (csv.is_open()) {  // one row as soon as it is known, so an interrupted run keeps its results
-        std::string line = r.result_line;
-        std::replace(line.begin(), line.end(), '"', '\'');
-        csv << fmt::format("{},{},{},{:.2f},{:.2f},{:.2f},{:.2f},{:.2f},{},\"{}\",\"{}\",{},{},{},{},{},{}", texts[p].label,
-                           r.seed, outcomeName(r.outcome), r.time_to_land_s, r.touchdown_m.x, r.touchdown_m.y,
-                           r.closest_final_m, r.closest_descent_m, r.frames, r.unsafe_why, line, r.threat_kind,
-                           r.threat_in_view_frames, r.threat_tracked_frames, r.descent_frames,
-                           r.threat_in_view_frames_mission, r.threat_tracked_frames_mission)
-            << std::endl;
-      }
+      rows.push_back(row);
+      if (csv.is_open()) csv << eval::toCsvLine(row) << std::endl;  // at once, so an interrupted run keeps its results
       if (!opt.quiet) {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         std::cerr << fmt::format("[{}/{} {:.0f} s] {} seed {}: {}{}{} ({} frames, {:.1f} s) {}\n", finished, total, elapsed,
@@ -506,12 +549,23 @@ int main(int argc, char** argv) {
   for (int j = 0; j < opt.jobs; ++j) threads.emplace_back(worker);
   for (auto& t : threads) t.join();
 
-  std::vector<Summary> rows;
-  for (std::size_t p = 0; p < texts.size(); ++p) rows.push_back(summarize(texts[p].label, results[p]));
-  const std::string table = markdownTable(rows, opt);
+
+  eval::sortRows(rows, study);
+  if (csv.is_open() && !g_stop) {  // the finished study in its fixed order (rows as they were appended until now)
+    csv.close();
+    if (std::string problem = writeFileWhole(opt.csv_path, csvText(rows)); !problem.empty()) {
+      std::cerr << "error: " << problem << "\n";
+      return 1;
+    }
+  }
+  const std::string table = eval::markdownTable(rows, study, g_stop);
   std::cout << table;
-  if (!opt.markdown_path.empty()) std::ofstream(opt.markdown_path) << table;
-  int errors = 0;
-  for (const auto& s : rows) errors += s.errors;
-  return errors > 0 ? 1 : 0;
+  if (!opt.markdown_path.empty()) {
+    if (std::string problem = writeFileWhole(opt.markdown_path, table); !problem.empty()) {
+      std::cerr << "error: " << problem << "\n";
+      return 1;
+    }
+  }
+  const bool any_error = std::any_of(rows.begin(), rows.end(), [](const eval::MissionRow& r) { return r.outcome == "error"; });
+  return any_error ? 1 : 0;
 }

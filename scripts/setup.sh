@@ -10,6 +10,7 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   libboost-dev libboost-filesystem-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   ffmpeg chromium python3-jsonschema
+  python3-distributed procps  # scripts/study-dask.py and its test: a Dask scheduler and workers
   gstreamer1.0-plugins-base gstreamer1.0-plugins-good)  # the live source's camera test: videotestsrc, appsink
 
 missing=()
@@ -21,6 +22,15 @@ if [ ${#missing[@]} -gt 0 ]; then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# Slurm for the cluster-study test (a throwaway single-node cluster); optional: where it cannot be
+# installed the test skips with a message.
+if ! dpkg-query -W -f='${Status}' slurm-wlm 2>/dev/null | grep -q "install ok installed" ||
+   ! dpkg-query -W -f='${Status}' munge 2>/dev/null | grep -q "install ok installed"; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null 2>&1 ||
+    echo "setup: slurm-wlm could not be installed; the Slurm study test will skip"
 fi
 
 # The independent MAVLink peer of the codec tests: node-mavlink, pinned by

@@ -56,3 +56,18 @@ if(SAFELAND_PYTHON3 AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/sim_scene AND EXIST
   add_test(NAME LogSchema.RunLogMatchesDocumentedSchema
     COMMAND sh -c "rm -rf '${log_dir}' && '$<TARGET_FILE:safeland>' run '${CMAKE_CURRENT_SOURCE_DIR}/data/log_schema_pipeline.yaml' --out '${log_dir}' --max-frames 45 --quiet && '${SAFELAND_PYTHON3}' '${CMAKE_CURRENT_SOURCE_DIR}/check_log_schema.py' '${log_dir}' '${PROJECT_SOURCE_DIR}/docs' --expect-type frame ground_truth zones occupancy decision tracks")
 endif()
+
+# A mission study on a real Dask cluster on 127.0.0.1 (Debian's python3-distributed): two workers,
+# one killed mid-unit; the merged study must equal the single-machine run. Skipped (77) without
+# distributed. Not in the sanitizer build: it tests the orchestration, and the tools it runs are
+# covered there by eval_study_test.
+if(SAFELAND_PYTHON3 AND NOT SAFELAND_SANITIZE AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/sim_scene AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/decision)
+  add_test(NAME StudyDask.KilledWorkerAndMergedStudyEqualTheSingleRun
+    COMMAND ${SAFELAND_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/study_dask_test.py $<TARGET_FILE:safeland> ${PROJECT_SOURCE_DIR}/configs)
+  set_tests_properties(StudyDask.KilledWorkerAndMergedStudyEqualTheSingleRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # The same study as a Slurm job array on a throwaway single-node cluster (munged, slurmctld,
+  # slurmd started by the test). Skipped (77) without slurm-wlm and munge, or when not root.
+  add_test(NAME StudySlurm.JobArrayAndMergeEqualTheSingleRun
+    COMMAND ${SAFELAND_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/study_slurm_test.py $<TARGET_FILE:safeland> ${PROJECT_SOURCE_DIR}/configs)
+  set_tests_properties(StudySlurm.JobArrayAndMergeEqualTheSingleRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
+endif()

@@ -579,17 +579,36 @@ cv::Rect PrismPainter::draw(const CameraPose& cam, const PrismInstance& inst, cv
   cv::fillConvexPoly(free_mask, pts_, cv::Scalar(0), cv::LINE_8, kShift);
   if (depth) cv::fillConvexPoly(*depth, pts_, cv::Scalar(std::max(H - h, 0.0)), cv::LINE_8, kShift);
   if (inst.draw_image) cv::polylines(image, pts_, true, topc * 0.55, 1, cv::LINE_8, kShift);
+  // Texture marks are fixed in the object's own frame (seeded by its position), so that they move
+  // with it and show the parallax of its top, not of the ground.
+  std::uint32_t state = static_cast<std::uint32_t>(std::lround(centroid.x * 1000.0)) * 2654435761u ^
+                        static_cast<std::uint32_t>(std::lround(centroid.y * 1000.0)) * 40503u ^ 0x5bd1e995u;
+  auto next = [&state]() {
+    state ^= state << 13, state ^= state >> 17, state ^= state << 5;
+    return (state & 0xffffff) / 16777216.0;
+  };
+  const double px_per_m = cam.fx_px / std::max(H - h_top, 1e-3);
+  if (inst.draw_image && roof_marks_per_m2_ > 0.0 && inst.shape->kind == "building" && n == 4) {
+    // Roof texture: gravel clumps, vents and patches, lighter and darker than the roof, 0.15-0.5 m
+    // across, spread over the (rectangular) roof.
+    const Vec2 ex{fp[1].x - fp[0].x, fp[1].y - fp[0].y}, ey{fp[3].x - fp[0].x, fp[3].y - fp[0].y};
+    const double area_m2 = std::fabs(ex.x * ey.y - ex.y * ey.x);
+    const int marks = static_cast<int>(std::min(2000.0, area_m2 * roof_marks_per_m2_));
+    const double side_x = std::hypot(ex.x, ex.y), side_y = std::hypot(ey.x, ey.y);
+    for (int k = 0; k < marks; ++k) {
+      const double r_m = std::min({0.15 + 0.35 * next(), 0.25 * side_x, 0.25 * side_y}), shade = 0.7 + 0.6 * next();
+      // Centres at least a radius inside the roof's outline: no mark hangs over its edge.
+      const double a = (r_m + (side_x - 2 * r_m) * next()) / side_x, b = (r_m + (side_y - 2 * r_m) * next()) / side_y;
+      const cv::Point2d c = cam.project({fp[0].x + a * ex.x + b * ey.x, fp[0].y + a * ex.y + b * ey.y}, h_top);
+      const double r_px = r_m * px_per_m;
+      if (r_px < 0.5) continue;
+      cv::circle(image, toFixed(c), static_cast<int>(std::lround(std::min(r_px, kMaxCoordPx) * kShiftScale)), topc * shade,
+                 cv::FILLED, cv::LINE_8, kShift);
+    }
+  }
   if (inst.draw_image && inst.shape->kind == "tree") {
-    // Crown texture: lighter and darker clumps fixed in the tree's own frame (seeded by its
-    // position), so that they move with the tree and give the crown internal edges like foliage.
-    std::uint32_t state = static_cast<std::uint32_t>(std::lround(centroid.x * 1000.0)) * 2654435761u ^
-                          static_cast<std::uint32_t>(std::lround(centroid.y * 1000.0)) * 40503u ^ 0x5bd1e995u;
-    auto next = [&state]() {
-      state ^= state << 13, state ^= state >> 17, state ^= state << 5;
-      return (state & 0xffffff) / 16777216.0;
-    };
+    // Crown texture: lighter and darker clumps, so that the crown has internal edges like foliage.
     const double radius_m = 0.5 * inst.shape->size_m.x;
-    const double px_per_m = cam.fx_px / std::max(H - h_top, 1e-3);
     for (int k = 0; k < 14; ++k) {
       const double rho = 0.62 * std::sqrt(next()) * radius_m, ang = 2 * kPi * next();
       const double blob_m = (0.12 + 0.16 * next()) * radius_m;

@@ -85,6 +85,8 @@ struct PrismInstance {
 class PrismPainter {
  public:
   void setSun(double azimuth_rad, double elevation_rad, double shadow_strength);
+  /// Gravel, vents and patches on building roofs: `marks_per_m2` marks fixed on the roof (0: flat).
+  void setRoofTexture(double marks_per_m2) { roof_marks_per_m2_ = marks_per_m2; }
   /// Darken the ground where `instance` casts its shadow (moving objects; static ones are baked).
   void drawShadow(const CameraPose& cam, const PrismInstance& instance, cv::Mat& image);
   /// Draw one prism. Returns the bounding box of its silhouette, clipped to the image.
@@ -97,6 +99,7 @@ class PrismPainter {
   Vec2 shadow_dir_{0.0, 0.0};  ///< ground displacement of a shadow per metre of height
   Vec2 sun_dir_{0.0, 0.0};     ///< horizontal unit vector towards the sun
   double shadow_strength_ = 0.45;
+  double roof_marks_per_m2_ = 0.0;
   cv::Mat scratch_;  ///< CV_8UC1 polygon mask, reused
   std::vector<cv::Point> pts_;
 };

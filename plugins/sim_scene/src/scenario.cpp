@@ -603,7 +603,7 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
   try {
     s = Scenario{};
     if (!root || root.IsNull()) return Status::ok();
-    checkKeys(root, "", {"name", "seed", "camera", "run", "ground", "sun", "obstacles", "objects", "trajectory_sets",
+    checkKeys(root, "", {"name", "seed", "camera", "run", "ground", "sun", "render", "obstacles", "objects", "trajectory_sets",
                          "drone", "sensors", "random", "description", "schema_version"});
     s.name = text(root, "name", s.name, "");
     const double seed = real(root, "seed", 0, "");
@@ -635,6 +635,11 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
       s.shadow_strength = real(sun, "shadow_strength", s.shadow_strength, "sun.");
       if (s.sun_elevation_rad <= 0.05 || s.sun_elevation_rad > kPi / 2) fail("sun.elevation_deg", "must be in (3, 90]");
       if (s.shadow_strength < 0 || s.shadow_strength > 1) fail("sun.shadow_strength", "must be in 0..1");
+    }
+    if (const YAML::Node r = root["render"]) {
+      checkKeys(r, "render.", {"roof_texture_per_m2"});
+      s.roof_texture_per_m2 = real(r, "roof_texture_per_m2", s.roof_texture_per_m2, "render.");
+      if (s.roof_texture_per_m2 < 0 || s.roof_texture_per_m2 > 20) fail("render.roof_texture_per_m2", "must be in 0..20");
     }
     if (const YAML::Node obs = root["obstacles"]) {
       if (!obs.IsSequence()) fail("obstacles", "expected a list");

@@ -115,6 +115,7 @@ struct Scenario {
   double sun_azimuth_rad = 135.0 * 3.14159265358979323846 / 180.0;
   double sun_elevation_rad = 50.0 * 3.14159265358979323846 / 180.0;
   double shadow_strength = 0.45;
+  double roof_texture_per_m2 = 0.0;  ///< render.roof_texture_per_m2: marks per m^2 on building roofs (0: flat colour)
   // scene
   std::vector<Obstacle> obstacles;
   std::vector<MovingObject> objects;

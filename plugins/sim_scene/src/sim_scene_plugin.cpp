@@ -184,6 +184,7 @@ class SimSceneSource final : public safeland::SourceStage {
         scn_.ground_m_per_px / (p.getDouble("ground_m_per_px") > 0 ? 1.0 : std::min(scale, 1.0));
     if (Status st = mosaic_.build(scn_, seed_, mosaic_m_per_px, scn_.start_yaw_rad); !st.isOk()) return st;
     painter_.setSun(scn_.sun_azimuth_rad, scn_.sun_elevation_rad, scn_.shadow_strength);
+    painter_.setRoofTexture(scn_.roof_texture_per_m2);
     statics_.clear();
     for (const auto& o : scn_.obstacles) {
       sim::PrismInstance inst;

@@ -143,6 +143,43 @@ TEST(SimSceneDepth, FlatGroundIsTheHeightAndABoxShortensIt) {
   EXPECT_NEAR(g.height_m, 20.0, 1e-12);
 }
 
+// render.roof_texture_per_m2 marks building roofs only: the roof gains texture, the ground around
+// it, the depth and the truth stay as they were.
+TEST(SimSceneImage, RoofTextureMarksTheRoofOnly) {
+  auto frameWith = [](const std::string& render, safeland::Frame& f, safeland::GroundTruth& g) {
+    Params p = quietScene("obstacles=[{kind: building, center_m: [0, 0], size_m: [10, 8], height_m: 6}]" + render);
+    p["start_height_m"] = 30.0;
+    p["fx_px"] = 300.0;
+    ASSERT_TRUE(make(p)->read(f, g).isOk());
+  };
+  safeland::Frame flat, textured;
+  safeland::GroundTruth gf, gt;
+  frameWith("", flat, gf);
+  frameWith(";render.roof_texture_per_m2=2", textured, gt);
+  // The roof: 10 x 8 m seen from 24 m spans 125 x 100 px around the centre; a window well inside it.
+  const cv::Rect roof(static_cast<int>(flat.intrinsics.cx_px) - 40, static_cast<int>(flat.intrinsics.cy_px) - 30, 80, 60);
+  cv::Scalar mean, flat_std, textured_std;
+  cv::meanStdDev(flat.image_bgr(roof), mean, flat_std);
+  cv::meanStdDev(textured.image_bgr(roof), mean, textured_std);
+  EXPECT_LT(flat_std[1], 1.0) << "a flat-coloured roof";
+  EXPECT_GT(textured_std[1], 8.0) << "marks of 0.7-1.3 x the roof colour";
+  cv::Mat differs;
+  cv::compare(flat.image_bgr, textured.image_bgr, differs, cv::CMP_NE);
+  cv::Mat any = differs.reshape(1, differs.rows * differs.cols);
+  cv::reduce(any, any, 1, cv::REDUCE_MAX);
+  cv::Rect changed = cv::boundingRect(any.reshape(1, flat.image_bgr.rows));
+  const cv::Rect roof_box(static_cast<int>(flat.intrinsics.cx_px) - 63, static_cast<int>(flat.intrinsics.cy_px) - 51, 127, 103);
+  EXPECT_EQ(changed & roof_box, changed) << "changed pixels " << changed << " outside the roof " << roof_box;
+  EXPECT_EQ(cv::norm(flat.depth_m, textured.depth_m, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::countNonZero(gf.free_mask != gt.free_mask), 0);
+  try {
+    make(quietScene("render.roof_texture_per_m2=-1"));
+    ADD_FAILURE() << "a negative roof texture density was accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("render.roof_texture_per_m2"), std::string::npos) << e.what();
+  }
+}
+
 TEST(SimSceneDepth, WallDepthLiesBetweenRoofAndGround) {
   // A tall box off-centre: its inner wall is visible; wall depth must be in [H - h, H] and grow
   // towards the base.

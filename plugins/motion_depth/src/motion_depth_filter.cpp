@@ -203,20 +203,63 @@ class MotionDepthFilter final : public FrameFilterStage {
     have_map_ = true;
   }
 
-  // Depth = height - surface height; the surface point moves with its height, so look up twice.
+  // Depth = height - surface height, the nearest surface along each pixel's ray: every measured cell
+  // in view is drawn at its own height (z-buffer, nearest wins). Looking up the cell under a pixel's
+  // ground point instead finds the ground beyond a tall roof (its top projects further out than its
+  // foot), and would render the roof "flat". Only cells whose ground point lies in the image can be
+  // seen: a raised point projects further from the centre than its foot.
   void renderFromMap(const View& view, cv::Mat& depth) const {
-    const Projector surfacePoint(view);
-    for (int y = 0; y < depth.rows; ++y) {
-      float* out = depth.ptr<float>(y);
-      for (int x = 0; x < depth.cols; ++x) {
-        int col, row;
-        Vec2 p = surfacePoint(x, y, view.height_m);
-        if (!cellOf(p.x, p.y, col, row)) continue;
-        float h = height_map_.at<float>(row, col);
-        if (!std::isfinite(h)) continue;
-        p = surfacePoint(x, y, view.height_m - h);
-        if (cellOf(p.x, p.y, col, row) && std::isfinite(height_map_.at<float>(row, col))) h = height_map_.at<float>(row, col);
-        if (h < view.height_m) out[x] = static_cast<float>(view.height_m - h);
+    const Projector groundPoint(view);
+    const double c = std::cos(view.vehicle.yaw_rad), s = std::sin(view.vehicle.yaw_rad);
+    const double x0 = view.vehicle.position_m.x, y0 = view.vehicle.position_m.y;
+    double min_x = 1e300, max_x = -1e300, min_y = 1e300, max_y = -1e300;
+    for (const auto& [u, w] : {std::pair<double, double>{-0.5, -0.5}, {depth.cols - 0.5, -0.5}, {-0.5, depth.rows - 0.5},
+                               {depth.cols - 0.5, depth.rows - 0.5}}) {
+      const Vec2 g = groundPoint(u, w, view.height_m);
+      min_x = std::min(min_x, g.x), max_x = std::max(max_x, g.x), min_y = std::min(min_y, g.y), max_y = std::max(max_y, g.y);
+    }
+    int col0, row0, col1, row1;
+    cellOf(min_x, min_y, col0, row0);
+    cellOf(max_x, max_y, col1, row1);
+    col0 = std::max(col0, 0), row0 = std::max(row0, 0), col1 = std::min(col1, map_cells_ - 1), row1 = std::min(row1, map_cells_ - 1);
+    const cv::Rect image(0, 0, depth.cols, depth.rows);
+    for (int row = row0; row <= row1; ++row) {
+      const float* heights = height_map_.ptr<float>(row);
+      for (int col = col0; col <= col1; ++col) {
+        const float h = heights[col];
+        const double z = view.height_m - h;
+        if (!std::isfinite(h) || z <= 0.05) continue;
+        // An edge cell (a measured neighbour lower by more than kEdgeStepM) holds the highest surface measured
+        // in it, which covers only part of it: it is drawn from its inner half towards that
+        // neighbour, so that edges are neither dilated nor eroded on average by the cell size.
+        constexpr float kEdgeStepM = 0.5f;
+        constexpr double kEdgeInset = 0.5;
+        auto lower = [&](int r, int cc) {
+          if (r < 0 || cc < 0 || r >= map_cells_ || cc >= map_cells_) return false;
+          const float n = height_map_.at<float>(r, cc);
+          return std::isfinite(n) && n < h - kEdgeStepM;  // an unmeasured neighbour says nothing
+        };
+        const double x_lo = lower(row, col - 1) ? kEdgeInset : 0.0, x_hi = lower(row, col + 1) ? 1.0 - kEdgeInset : 1.0;
+        const double y_lo = lower(row - 1, col) ? kEdgeInset : 0.0, y_hi = lower(row + 1, col) ? 1.0 - kEdgeInset : 1.0;
+        // The cell's corners at its height, in working pixels; fill their bounding box.
+        double u_min = 1e300, u_max = -1e300, v_min = 1e300, v_max = -1e300;
+        for (int corner = 0; corner < 4; ++corner) {
+          const double gx = map_origin_m_.x + (col + ((corner & 1) ? x_hi : x_lo)) * cell_m_ - x0;
+          const double gy = map_origin_m_.y + (row + ((corner >> 1) ? y_hi : y_lo)) * cell_m_ - y0;
+          const double ox = c * gx + s * gy, oy = -s * gx + c * gy;  // camera axes (inverse of Projector)
+          const double u = view.cx_px + ox * view.fx_px / z, v = view.cy_px + oy * view.fy_px / z;
+          u_min = std::min(u_min, u), u_max = std::max(u_max, u), v_min = std::min(v_min, v), v_max = std::max(v_max, v);
+        }
+        // Pixels whose centres lie in the box (a pixel centre is at integer coordinates).
+        const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::ceil(u_min)), static_cast<int>(std::ceil(v_min))),
+                                      cv::Point(static_cast<int>(std::ceil(u_max)), static_cast<int>(std::ceil(v_max)))) &
+                             image;
+        const float zf = static_cast<float>(z);
+        for (int y = box.y; y < box.br().y; ++y) {
+          float* out = depth.ptr<float>(y);
+          for (int x = box.x; x < box.br().x; ++x)
+            if (!(out[x] <= zf)) out[x] = zf;  // NaN (nothing yet) or farther: this surface is nearer
+        }
       }
     }
   }

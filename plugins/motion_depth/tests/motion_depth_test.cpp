@@ -49,9 +49,9 @@ void score(const cv::Mat& estimate, const cv::Mat& truth, double height_m, Score
     }
 }
 
-std::shared_ptr<SourceStage> flight(const std::string& scene, double height_m) {
+std::shared_ptr<SourceStage> flight(const std::string& scene, double height_m, const std::string& extra_set) {
   // A scripted straight flight at 3 m/s without moving objects; the simulator's exact depth is the truth.
-  const std::string set = "drone.control=script;drone.script=[{mode: velocity, velocity_mps: [3, 0, 0]}];objects=[]";
+  const std::string set = "drone.control=script;drone.script=[{mode: velocity, velocity_mps: [3, 0, 0]}];objects=[]" + extra_set;
   return StageHarness::create<SourceStage>(
       "safeland.source.sim_scene", {{"scenario", scenario(scene)}, {"set", set}, {"start_height_m", height_m}, {"depth", 1LL},
                                     {"depth_noise_k", 0.0}, {"depth_invalid_fraction", 0.0}, {"depth_max_range_m", 1000.0},
@@ -62,8 +62,8 @@ std::shared_ptr<FrameFilterStage> motionDepth(const std::string& mode = "replace
   return StageHarness::create<FrameFilterStage>("safeland.filter.motion_depth", {{"mode", mode}});
 }
 
-Score fly(const std::string& scene, double height_m, int frames) {
-  auto source = flight(scene, height_m);
+Score fly(const std::string& scene, double height_m, int frames, const std::string& extra_set = "") {
+  auto source = flight(scene, height_m, extra_set);
   auto filter = motionDepth();
   Score s;
   Frame frame, filtered;
@@ -96,7 +96,7 @@ double share(long long part, long long whole) { return whole > 0 ? static_cast<d
 TEST(MotionDepthBox, ExactPairGivesTheBoxHeightAndLeavesTheGroundFlat) {
   const motion_depth_test::BoxScene scene;
   struct Case { double height_m, min_detected, min_accurate; };
-  for (const Case c : {Case{15.0, 0.75, 0.70}, Case{30.0, 0.95, 0.90}}) {
+  for (const Case c : {Case{15.0, 0.93, 0.92}, Case{30.0, 0.95, 0.90}}) {
     auto filter = motionDepth();
     cv::Mat truth;
     Frame out;
@@ -176,4 +176,18 @@ TEST(MotionDepthSim, UrbanFlightAt30m) {
   ASSERT_GT(s.flat_known, 100000);
   EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.05) << describe(s);
   EXPECT_GE(share(s.tall_detected, s.tall_known), 0.10) << describe(s);
+}
+
+// The same flight over roofs with texture (gravel, vents, patches: render.roof_texture_per_m2), as
+// real roofs have: the filter then measures more of the roofs. Measured when written (README.md):
+// pixels on objects within 10 % + 0.3 m of their height 12,337 -> 27,101 (2.2x), detected share of
+// the known 0.179; bounds a little below.
+TEST(MotionDepthSim, UrbanFlightAt30mOverTexturedRoofs) {
+  const Score flat_roofs = fly("urban", 30.0, 40);
+  const Score s = fly("urban", 30.0, 40, ";render.roof_texture_per_m2=0.5");
+  std::cout << "urban 30 m, textured roofs: " << describe(s) << "\n";
+  ASSERT_GT(s.flat_known, 100000);
+  EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.05) << describe(s);
+  EXPECT_GE(share(s.tall_detected, s.tall_known), 0.15) << describe(s);
+  EXPECT_GE(s.tall_accurate, 1.8 * flat_roofs.tall_accurate) << describe(s) << "\nflat roofs: " << describe(flat_roofs);
 }

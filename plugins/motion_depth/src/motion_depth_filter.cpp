@@ -109,8 +109,11 @@ class MotionDepthFilter final : public FrameFilterStage {
     if (have_map_ && !current.gray.empty()) renderFromMap(current, working_depth_);
     cv::resize(working_depth_, own_depth, in.image_bgr.size(), 0, 0, cv::INTER_NEAREST);
     if (!replace_ && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
-      const cv::Mat sensor_valid = (in.depth_m > 0.0f) & (in.depth_m == in.depth_m);  // finite and positive
-      in.depth_m.copyTo(own_depth, sensor_valid);
+      // Finite and positive (NaN compares false), into buffers kept across frames.
+      cv::compare(in.depth_m, 0.0, sensor_valid_, cv::CMP_GT);
+      cv::compare(in.depth_m, std::numeric_limits<float>::infinity(), finite_, cv::CMP_LT);
+      sensor_valid_ &= finite_;
+      in.depth_m.copyTo(own_depth, sensor_valid_);
     }
     out.depth_m = own_depth;
     return Status::ok();
@@ -276,7 +279,7 @@ class MotionDepthFilter final : public FrameFilterStage {
   int update_ = 0;
   bool have_key_ = false, have_map_ = false;
   View key_, current_;
-  cv::Mat key_gray_, gray_full_, gray_small_, working_depth_;
+  cv::Mat key_gray_, gray_full_, gray_small_, working_depth_, sensor_valid_, finite_;
   ParallaxResult result_;
 };
 

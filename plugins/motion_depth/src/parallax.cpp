@@ -61,9 +61,10 @@ void matchOrb(const View& key, const View& current, std::vector<cv::Point2f>& fr
 
 // Unit image direction of the parallax: principal axis of the clearly non-zero residuals, signed so
 // that their mean projection is positive (points above the ground plane move further than it).
-cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv::Mat& coverage, cv::Size size) {
+cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv::Mat& coverage, cv::Size size,
+                       std::vector<cv::Vec2d>& samples) {
   double sxx = 0, sxy = 0, syy = 0;
-  std::vector<cv::Vec2d> samples;
+  samples.clear();
   for (int y = 0; y < size.height; y += 2) {
     const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);
     for (int x = 0; x < size.width; x += 2) {
@@ -140,8 +141,7 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   cv::Mat& forward = w.forward;
   cv::Mat& backward = w.backward;
   cv::warpPerspective(key.gray, aligned, cv::Mat(homography), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-  w.full_coverage.create(key.gray.size(), CV_8UC1);
-  w.full_coverage.setTo(255);
+  if (w.full_coverage.size() != key.gray.size()) w.full_coverage = cv::Mat(key.gray.size(), CV_8UC1, cv::Scalar(255));
   cv::warpPerspective(w.full_coverage, coverage, cv::Mat(homography), size, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   if (!w.flow || w.flow_preset != params.flow_preset) {
     w.flow = cv::DISOpticalFlow::create(params.flow_preset);
@@ -161,7 +161,7 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   // that the scene lies on or above the ground (a vehicle yaw is not needed); rho comes from the
   // vehicle positions and the height.
   const double rho = result.baseline_m / current.height_m;
-  const cv::Vec2d axis = parallaxAxis(forward, backward, coverage, size);
+  const cv::Vec2d axis = parallaxAxis(forward, backward, coverage, size, w.residual_samples);
   const double ux = axis[0], uy = axis[1];
   const double f = 0.5 * (current.fx_px + current.fy_px);
   const double f_rho = f * rho;

@@ -4,6 +4,7 @@
 // dense residual flow after that homography (DIS), and depth from the residual along the baseline.
 // The maths and its failure modes are in README.md.
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -43,6 +44,7 @@ struct ParallaxResult {
     cv::Ptr<cv::DISOpticalFlow> flow;
     int flow_preset = -1;
     cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, parallax, smoothed;
+    std::vector<cv::Vec2d> residual_samples;
   } scratch;
 };
 

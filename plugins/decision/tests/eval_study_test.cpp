@@ -17,7 +17,10 @@
 
 #include <safeland/testing/stage_harness.hpp>
 
+#include <fmt/format.h>
+
 #include "mission_rows.hpp"
+#include "sweep.hpp"
 
 namespace fs = std::filesystem;
 using namespace safeland;
@@ -127,5 +130,86 @@ TEST(EvalStudy, ShardsMergedAndAResumedRunEqualOneRunOfTheWholeStudy) {
   ASSERT_EQ(run(mission, study + " --max-sim-s 200 --shard 2/2 --csv other.csv", dir), 0) << slurp(dir / "out.log");
   EXPECT_EQ(run(merge, "merge a.csv other.csv", dir), 2);
   EXPECT_NE(slurp(dir / "out.log").find("max_sim_s"), std::string::npos) << slurp(dir / "out.log");
+  fs::remove_all(dir);
+}
+
+namespace {
+
+std::string writeStudy(const fs::path& dir, const std::string& name, const std::string& text) {
+  fs::create_directories(dir);
+  std::ofstream(dir / name) << text;
+  return (dir / name).string();
+}
+
+}  // namespace
+
+TEST(SweepStudy, GridExpandsLikeNestedLoopsAndBadFilesNameTheLine) {
+  const fs::path dir = fs::temp_directory_path() / ("safeland_sweep_parse_" + std::to_string(::getpid()));
+  const std::string good = writeStudy(dir, "good.yaml",
+                                      "pipelines: [p.yaml]\nseeds: 1-3\nargs: [--fps, '10']\n"
+                                      "grid:\n  mission.clearance_s: [10, 20]\n  mission.descent_speed_mps: [0.5, 1, 2]\n");
+  const eval::SweepStudy study = eval::readSweepStudy(good);
+  EXPECT_EQ(study.pipelines, std::vector<std::string>{(dir / "p.yaml").string()});  // relative to the study file
+  const auto points = eval::expandGrid(study);
+  ASSERT_EQ(points.size(), 6u);
+  EXPECT_EQ(points[0], (eval::SweepPoint{{"mission.clearance_s", "10"}, {"mission.descent_speed_mps", "0.5"}}));
+  EXPECT_EQ(points[1], (eval::SweepPoint{{"mission.clearance_s", "10"}, {"mission.descent_speed_mps", "1"}}));
+  EXPECT_EQ(points[5], (eval::SweepPoint{{"mission.clearance_s", "20"}, {"mission.descent_speed_mps", "2"}}));
+  const auto args = eval::pointArguments(study, points[4], 4, "out");
+  EXPECT_NE(std::find(args.begin(), args.end(), "mission.descent_speed_mps=1"), args.end());
+  EXPECT_EQ(args[args.size() - 3], (fs::path("out") / "point-4.csv").string());
+
+  auto expectError = [&](const std::string& text, const std::string& needle) {
+    const std::string path = writeStudy(dir, "bad.yaml", text);
+    try {
+      eval::readSweepStudy(path);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("bad.yaml"), std::string::npos) << e.what();
+    }
+  };
+  expectError("pipelines: [p.yaml]\nseeds: 1-3\ngrid:\n  clearance_s: [10]\n", "bad.yaml:4:3: grid key 'clearance_s' is not stage.param");
+  expectError("pipelines: [p.yaml]\nseeds: 1-3\ngrid: {a.b: [1]}\ngrid: {a.b: [2]}\n", "bad.yaml:4:1: duplicate key 'grid'");
+  expectError("pipelines: [p.yaml]\nseeds: 1-3\nargs: [--csv, x]\ngrid: {a.b: [1]}\n", "'--csv' in args is set by the sweep");
+  expectError("pipelines: [p.yaml]\nseeds: 3-1\ngrid: {a.b: [1]}\n", "seed list '3-1'");
+  expectError("pipelines: [p.yaml]\nseed: 1-3\ngrid: {a.b: [1]}\n", "unknown key 'seed'");
+  expectError("pipelines: [p.yaml]\nseeds: 1-3\ngrid: {a.b: []}\n", "'grid.a.b' must be a non-empty list");
+  fs::remove_all(dir);
+}
+
+TEST(SweepStudy, EveryPointIsAStudyAndTheReportSumsItsRows) {
+  for (const char* type : {"safeland.source.sim_scene", "safeland.detector.canny_plz", "safeland.decision.eta_gap"}) {
+    const auto types = safeland::testing::StageHarness::availableTypes();
+    if (std::find(types.begin(), types.end(), type) == types.end()) GTEST_SKIP() << type << " is not built";
+  }
+  const fs::path dir = fs::temp_directory_path() / ("safeland_sweep_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string study = writeStudy(dir, "study.yaml",
+                                       std::string("pipelines: ['") + SAFELAND_DECISION_CONFIG_DIR + "/paper.yaml']\nseeds: 1-2\n"
+                                       "args: [--render-scale, '0.25', --fps, '10']\ngrid:\n  mission.clearance_s: [5, 30]\n");
+  ASSERT_EQ(run(SAFELAND_EVAL_TOOL, "sweep study.yaml --out out -j 1", dir), 0) << slurp(dir / "out.log");
+  std::ifstream csv(dir / "out" / "sweep.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "point,mission.clearance_s,pipeline,scenarios,safe,safe_pct,unsafe,aborts,not_landed,errors,"
+                    "mean_time_to_land_s,median_time_to_land_s");
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(std::getline(csv, line));
+    const auto rows = eval::readMissionCsv((dir / "out" / fmt::format("point-{}.csv", i)).string());
+    ASSERT_EQ(rows.size(), 2u);
+    const auto s = eval::summarize(rows, "paper");
+    EXPECT_EQ(line, fmt::format("{},{},paper,2,{},{:.1f},{},{},{},{},{:.2f},{:.2f}", i, i == 0 ? 5 : 30, s.safe, s.safePercent(), s.unsafe,
+                                s.aborts, s.not_landed, s.errors, s.mean_time_s, s.median_time_s));
+    // Each point is an ordinary study with its own --set.
+    EXPECT_NE(slurp(dir / "out" / fmt::format("point-{}.csv.settings.json", i)).find(fmt::format("mission.clearance_s={}", i == 0 ? 5 : 30)),
+              std::string::npos);
+  }
+  EXPECT_NE(slurp(dir / "out" / "sweep.html").find("<svg"), std::string::npos);
+  // Run again: every point is resumed with nothing left to fly, and the report is the same.
+  const std::string before = slurp(dir / "out" / "sweep.csv");
+  ASSERT_EQ(run(SAFELAND_EVAL_TOOL, "sweep study.yaml --out out -j 1", dir), 0) << slurp(dir / "out.log");
+  EXPECT_EQ(slurp(dir / "out" / "sweep.csv"), before);
+  EXPECT_NE(slurp(dir / "out.log").find("resuming"), std::string::npos) << slurp(dir / "out.log");
   fs::remove_all(dir);
 }

@@ -221,37 +221,41 @@ void sortRows(std::vector<MissionRow>& rows, const StudySettings& settings) {
   });
 }
 
+PipelineSummary summarize(const std::vector<MissionRow>& rows, const std::string& pipeline) {
+  PipelineSummary s;
+  s.closest_final_m = std::numeric_limits<double>::infinity();
+  std::vector<double> times;
+  for (const auto& r : rows) {
+    if (r.pipeline != pipeline) continue;
+    ++s.scenarios;
+    s.safe += r.outcome == "safe";
+    s.unsafe += r.outcome == "unsafe";
+    s.aborts += r.outcome == "abort";
+    s.not_landed += r.outcome == "not_landed";
+    s.errors += r.outcome == "error";
+    if (r.outcome == "safe" || r.outcome == "unsafe") {
+      times.push_back(r.time_to_land_s);
+      s.closest_final_m = std::min(s.closest_final_m, r.closest_final_m);
+    }
+  }
+  if (!times.empty()) {
+    for (double t : times) s.mean_time_s += t;
+    s.mean_time_s /= times.size();
+    std::sort(times.begin(), times.end());
+    s.median_time_s = times[times.size() / 2];
+  }
+  return s;
+}
+
 std::string markdownTable(const std::vector<MissionRow>& rows, const StudySettings& settings, bool interrupted) {
   std::ostringstream out;
   out << "| pipeline | scenarios | safe landings | unsafe touchdowns | aborts | not landed (timeout) | errors | mean time to land | median | closest object at final descent (truth) |\n";
   out << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& label : settings.pipelines) {
-    int n = 0, safe = 0, unsafe = 0, aborts = 0, not_landed = 0, errors = 0;
-    double closest_m = std::numeric_limits<double>::infinity();
-    std::vector<double> times;
-    for (const auto& r : rows) {
-      if (r.pipeline != label) continue;
-      ++n;
-      safe += r.outcome == "safe";
-      unsafe += r.outcome == "unsafe";
-      aborts += r.outcome == "abort";
-      not_landed += r.outcome == "not_landed";
-      errors += r.outcome == "error";
-      if (r.outcome == "safe" || r.outcome == "unsafe") {
-        times.push_back(r.time_to_land_s);
-        closest_m = std::min(closest_m, r.closest_final_m);
-      }
-    }
-    double mean_s = 0.0, median_s = 0.0;
-    if (!times.empty()) {
-      for (double t : times) mean_s += t;
-      mean_s /= times.size();
-      std::sort(times.begin(), times.end());
-      median_s = times[times.size() / 2];
-    }
-    out << fmt::format("| {} | {} | {} ({:.1f} %) | {} | {} | {} | {} | {:.1f} s | {:.1f} s | {} |\n", label, n, safe,
-                       n ? 100.0 * safe / n : 0.0, unsafe, aborts, not_landed, errors, mean_s, median_s,
-                       std::isfinite(closest_m) ? fmt::format("{:.2f} m", closest_m) : "none");
+    const PipelineSummary s = summarize(rows, label);
+    out << fmt::format("| {} | {} | {} ({:.1f} %) | {} | {} | {} | {} | {:.1f} s | {:.1f} s | {} |\n", label, s.scenarios, s.safe,
+                       s.safePercent(), s.unsafe, s.aborts, s.not_landed, s.errors, s.mean_time_s, s.median_time_s,
+                       std::isfinite(s.closest_final_m) ? fmt::format("{:.2f} m", s.closest_final_m) : "none");
   }
   if (interrupted) out << "\nInterrupted: the rows count the scenarios finished before the stop.\n";
   out << fmt::format("\nSeeds {}, render_scale {}, fps {}, safety radius {} m, final descent below {} m, drone radius {} m, max {} s per mission.\n",

@@ -66,6 +66,15 @@ std::string describeSeeds(const std::vector<int>& seeds);
 /// "2/5" -> {2, 5}; throws std::invalid_argument unless 1 <= K <= N.
 std::pair<int, int> parseShard(const std::string& text);
 
+/// One pipeline's missions summed up: the columns of the study's table.
+struct PipelineSummary {
+  int scenarios = 0, safe = 0, unsafe = 0, aborts = 0, not_landed = 0, errors = 0;
+  double mean_time_s = 0.0, median_time_s = 0.0;  ///< over the landings (safe or unsafe); 0 when none
+  double closest_final_m = 0.0;                   ///< nearest moving object in a final descent; +inf when none
+  double safePercent() const { return scenarios ? 100.0 * safe / scenarios : 0.0; }
+};
+PipelineSummary summarize(const std::vector<MissionRow>& rows, const std::string& pipeline);
+
 /// The Markdown table of a study: one line per pipeline (in `settings.pipelines` order) over `rows`.
 std::string markdownTable(const std::vector<MissionRow>& rows, const StudySettings& settings, bool interrupted);
 

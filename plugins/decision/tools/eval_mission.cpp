@@ -382,12 +382,6 @@ eval::MissionRow toRow(const std::string& label, const ScenarioResult& r) {
   return *parsed;
 }
 
-std::string csvText(const std::vector<eval::MissionRow>& rows) {
-  std::string text = std::string(eval::kMissionCsvHeader) + "\n";
-  for (const auto& r : rows) text += eval::toCsvLine(r) + "\n";
-  return text;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -493,7 +487,7 @@ int main(int argc, char** argv) {
       std::cerr << "error: " << problem << "\n";
       return 1;
     }
-    if (std::string problem = writeFileWhole(opt.csv_path, csvText(rows)); !problem.empty()) {
+    if (std::string problem = writeFileWhole(opt.csv_path, eval::toCsvText(rows)); !problem.empty()) {
       std::cerr << "error: " << problem << "\n";
       return 1;
     }
@@ -553,7 +547,7 @@ int main(int argc, char** argv) {
   eval::sortRows(rows, study);
   if (csv.is_open() && !g_stop) {  // the finished study in its fixed order (rows as they were appended until now)
     csv.close();
-    if (std::string problem = writeFileWhole(opt.csv_path, csvText(rows)); !problem.empty()) {
+    if (std::string problem = writeFileWhole(opt.csv_path, eval::toCsvText(rows)); !problem.empty()) {
       std::cerr << "error: " << problem << "\n";
       return 1;
     }

@@ -89,9 +89,7 @@ int merge(const std::vector<std::string>& inputs, const std::string& csv_path, c
     if (path.empty()) return;
     if (std::string problem = writeFileWhole(path, text); !problem.empty()) throw std::runtime_error(problem);
   };
-  std::string csv_text = std::string(eval::kMissionCsvHeader) + "\n";
-  for (const auto& r : rows) csv_text += eval::toCsvLine(r) + "\n";
-  write(csv_path, csv_text);
+  write(csv_path, eval::toCsvText(rows));
   if (!csv_path.empty()) write(eval::settingsPathFor(csv_path), study->toJson().dump(2) + "\n");
   write(markdown_path, table);
   return 0;

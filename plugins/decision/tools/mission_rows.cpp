@@ -60,6 +60,12 @@ std::string toCsvLine(const MissionRow& r) {
                      r.threat_tracked_frames_mission);
 }
 
+std::string toCsvText(const std::vector<MissionRow>& rows) {
+  std::string text = std::string(kMissionCsvHeader) + "\n";
+  for (const auto& r : rows) text += toCsvLine(r) + "\n";
+  return text;
+}
+
 std::optional<MissionRow> parseCsvLine(const std::string& line, std::string& error) {
   const auto fields = splitCsv(line, error);
   if (!fields) return std::nullopt;

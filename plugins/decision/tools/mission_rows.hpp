@@ -29,6 +29,9 @@ extern const char* const kMissionCsvHeader;  ///< the header line, without its n
 /// The row as a CSV line (no newline). Numbers as the table has always printed them (2 decimals).
 std::string toCsvLine(const MissionRow& row);
 
+/// The whole CSV file: the header and one line per row.
+std::string toCsvText(const std::vector<MissionRow>& rows);
+
 /// Parse one CSV line (as toCsvLine writes it); nullopt with `error` set when it does not parse.
 std::optional<MissionRow> parseCsvLine(const std::string& line, std::string& error);
 

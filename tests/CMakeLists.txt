@@ -43,9 +43,14 @@ get_property(safeland_plugin_targets GLOBAL PROPERTY SAFELAND_PLUGIN_TARGETS)
 if(safeland_plugin_targets)
   add_dependencies(contract_test ${safeland_plugin_targets})
 endif()
+# Plugins whose defaults would reach outside the test ask for other values here (global property
+# SAFELAND_CONTRACT_SET, "TYPE.PARAM=VALUE" entries; see environmentOverrides() in contract_test.cpp).
+get_property(safeland_contract_set GLOBAL PROPERTY SAFELAND_CONTRACT_SET)
+string(REPLACE ";" "\\;" safeland_contract_set "${safeland_contract_set}")
 foreach(suite IN ITEMS PluginFolder TypeContract FrameStageContract ZoneFilterContract SourceContract DecisionContract SinkContract)
   add_test(NAME contract.${suite} COMMAND contract_test --gtest_filter=${suite}.*:*/${suite}.*)
-  set_tests_properties(contract.${suite} PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR}")
+  set_tests_properties(contract.${suite} PROPERTIES ENVIRONMENT
+    "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR};SAFELAND_CONTRACT_SET=${safeland_contract_set}")
 endforeach()
 
 # A real run's log against the documented JSON schema (docs/log-schema.json), with Debian's

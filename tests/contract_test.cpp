@@ -5,10 +5,12 @@
 // Inputs are small (160x120) and synthetic so that the whole suite runs in seconds.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <iomanip>
 #include <limits>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -67,6 +69,39 @@ std::shared_ptr<Stage> createWithDefaults(const std::string& type_id, std::strin
     problem = e.what();
     return nullptr;
   }
+}
+
+/// Overrides for the sink runs from the environment: SAFELAND_CONTRACT_SET holds
+/// "TYPE.PARAM=VALUE" entries separated by ';', applied to TYPE only. A plugin whose defaults would
+/// reach outside the test (the MAVLink sink's default endpoint sends to a ground station's port) asks
+/// for a harmless value in its own CMakeLists (property SAFELAND_CONTRACT_SET); the suite itself knows
+/// no plugin. A value is read as the parameter's type; a malformed entry throws, naming it.
+std::map<std::string, safeland::ParamValue> environmentOverrides(const std::string& type_id) {
+  std::map<std::string, safeland::ParamValue> out;
+  const char* text = std::getenv("SAFELAND_CONTRACT_SET");
+  if (!text) return out;
+  std::stringstream entries(text);
+  std::string entry;
+  while (std::getline(entries, entry, ';')) {
+    if (entry.empty()) continue;
+    const auto equals = entry.find('=');
+    const auto dot = entry.rfind('.', equals);
+    if (equals == std::string::npos || dot == std::string::npos || dot == 0)
+      throw std::runtime_error("SAFELAND_CONTRACT_SET: '" + entry + "' is not TYPE.PARAM=VALUE");
+    if (entry.substr(0, dot) != type_id) continue;
+    const std::string name = entry.substr(dot + 1, equals - dot - 1);
+    const std::string value = entry.substr(equals + 1);
+    const StageDescriptor d = StageHarness::describe(type_id);
+    const auto spec = std::find_if(d.params.begin(), d.params.end(), [&](const ParamSpec& s) { return s.name == name; });
+    if (spec == d.params.end()) throw std::runtime_error("SAFELAND_CONTRACT_SET: " + type_id + " has no parameter '" + name + "'");
+    switch (spec->type) {
+      case safeland::ParamType::kBool: out[name] = value == "true"; break;
+      case safeland::ParamType::kInt: out[name] = std::stoll(value); break;
+      case safeland::ParamType::kDouble: out[name] = std::stod(value); break;
+      default: out[name] = value; break;
+    }
+  }
+  return out;
 }
 
 /// Sources that need a file: a kPath parameter whose default is empty.
@@ -806,7 +841,7 @@ class SinkContract : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
     std::string problem;
-    stage_ = createWithDefaults(GetParam(), problem);
+    stage_ = createWithDefaults(GetParam(), problem, environmentOverrides(GetParam()));
     ASSERT_TRUE(stage_) << problem;
     dir_ = fs::path(::testing::TempDir()) / ("safeland_contract_" + testName({GetParam(), 0}) + "_" +
                                              ::testing::UnitTest::GetInstance()->current_test_info()->name());

@@ -12,3 +12,7 @@ if(SAFELAND_BUILD_TESTS)
   target_include_directories(mavlink_sink_peer_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(mavlink_sink_peer_test PRIVATE safeland::mavlink_node_peer)
 endif()
+# The contract suite runs the sink with its defaults, whose endpoint sends to 127.0.0.1:14550 (a
+# ground station's port on this machine): there it listens on a port the system picks instead, so
+# nothing leaves the process (udpin sends nothing before a datagram arrives).
+set_property(GLOBAL APPEND PROPERTY SAFELAND_CONTRACT_SET "safeland.sink.mavlink.endpoint=udpin:127.0.0.1:0")

@@ -20,13 +20,22 @@ target_include_directories(safeland_test_scenes INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/test_scenes/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(safeland_test_scenes INTERFACE safeland_sdk)
 set_target_properties(safeland_test_scenes PROPERTIES EXPORT_NAME test_scenes)
-install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# safeland::telemetry, the vehicle's state at a time from MAVLink telemetry (interpolation, height
+# above ground, NED to ground): the live source and `safeland tlog-to-csv` share it.
+add_library(safeland_telemetry INTERFACE)
+add_library(safeland::telemetry ALIAS safeland_telemetry)
+target_include_directories(safeland_telemetry INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/telemetry/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_telemetry INTERFACE safeland_sdk safeland_mavlink)
+set_target_properties(safeland_telemetry PROPERTIES EXPORT_NAME telemetry)
+install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland telemetry/include/safeland
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 # ---- CMake package: find_package(safeland) after `cmake --install build --prefix P` ----------------
 include(CMakePackageConfigHelpers)
 set(SAFELAND_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/safeland)
 
-install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes EXPORT safelandTargets)
+install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes safeland_telemetry EXPORT safelandTargets)
 install(EXPORT safelandTargets NAMESPACE safeland:: DESTINATION ${SAFELAND_CMAKE_INSTALL_DIR}
   FILE safelandTargets.cmake)
 

@@ -21,14 +21,14 @@
 #include <safeland/framework/pipeline.hpp>
 #include <safeland/mavlink/link.hpp>
 
-#include "../src/telemetry.hpp"
+#include <safeland/telemetry/at_time.hpp>
 
 namespace {
 
 namespace fs = std::filesystem;
 namespace ml = safeland::mavlink;
 using namespace safeland;
-using namespace safeland::live_source;
+using namespace safeland::telemetry;
 
 std::string writeVideo(const fs::path& dir, int frames) {
   const std::string path = (dir / "bench.avi").string();
@@ -122,12 +122,7 @@ void BM_TelemetryAtFrameTime(benchmark::State& state) {
   TelemetryInput in;
   const double t0 = 1000.0;
   for (int i = 0; i < 512; ++i) {
-    auto stamp = [&](auto m) {
-      ml::Stamped<decltype(m)> s;
-      s.message = m;
-      s.time.steady = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t0 + 0.02 * i)));
-      return s;
-    };
+    auto stamp = [&](auto m) { return Timed<decltype(m)>{t0 + 0.02 * i, m}; };
     ml::LocalPositionNed p;
     p.x = 0.01f * i, p.z = -10.0f;
     in.position.push_back(stamp(p));

@@ -1,7 +1,7 @@
 // safeland.source.live: frames from a live camera (OpenCV VideoCapture: V4L2, GStreamer, RTSP/HTTP,
 // or a file played in real time), each stamped with its arrival time on steady_clock, the clock
 // the MAVLink link stamps telemetry with; telemetry from a shared Link, interpolated to the frame's
-// time (telemetry.hpp). See plugins/live_source/README.md.
+// time (safeland/telemetry/at_time.hpp, an SDK library). See plugins/live_source/README.md.
 //
 // A capture thread reads the camera continuously and keeps only the newest frame, so a frame's
 // time is its arrival, not when the pipeline got round to it; read() waits up to frame_wait_s for
@@ -12,7 +12,6 @@
 #include <condition_variable>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -23,14 +22,15 @@
 #include <opencv2/videoio.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
-#include "telemetry.hpp"
+#include <safeland/telemetry/at_time.hpp>
 
 namespace {
 
 using namespace safeland;
-using namespace safeland::live_source;
+using namespace safeland::telemetry;
 
 Clock::duration toDuration(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
@@ -135,6 +135,18 @@ class LiveSource final : public SourceStage {
     link_options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
     link_options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
     stats_file_ = p.getString("stats_file");
+    if (!stats_file_.empty()) {
+      // A source is given no output directory (only sinks are opened with one), so stats_file is a
+      // path relative to the pipeline file; what output_paths.hpp checks beyond the directory holds.
+      const std::filesystem::path stats(stats_file_);
+      std::error_code ec;
+      if (std::filesystem::is_directory(stats, ec))
+        return Status::error("parameter 'stats_file': " + stats_file_ + " is a folder, not a file");
+      if (!std::filesystem::is_directory(stats.parent_path(), ec))
+        return Status::error("parameter 'stats_file': the folder " + stats.parent_path().string() + " does not exist");
+      if (const std::string problem = symlinkProblem(stats); !problem.empty())
+        return Status::error("parameter 'stats_file': " + problem);
+    }
     return Status::ok();
   }
 
@@ -179,8 +191,8 @@ class LiveSource final : public SourceStage {
     frame.vehicle = VehicleState{};
     if (link_) {
       const Clock::time_point since = arrival - toDuration(telemetry_.max_age_s + 1.0 + camera_latency_s_);
-      TelemetryInput in{link_->history<mavlink::LocalPositionNed>(since), link_->history<mavlink::Attitude>(since),
-                        link_->history<mavlink::DistanceSensor>(since), link_->history<mavlink::Altitude>(since)};
+      TelemetryInput in{byArrival(link_->history<mavlink::LocalPositionNed>(since)), byArrival(link_->history<mavlink::Attitude>(since)),
+                        byArrival(link_->history<mavlink::DistanceSensor>(since)), byArrival(link_->history<mavlink::Altitude>(since))};
       const TelemetryResult t = telemetryAt(in, capture_s, telemetry_);
       if (t.height_m) frame.rangefinder_altitude_m = *t.height_m;
       frame.vehicle = t.vehicle;
@@ -439,18 +451,17 @@ class LiveSource final : public SourceStage {
       j["link"] = {{"endpoint", endpoint_}, {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
                    {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error}};
     }
-    const std::string temporary = stats_file_ + ".partial";
-    {
-      std::ofstream out(temporary, std::ios::trunc);
-      out << j.dump(2) << '\n';
-      if (!out) return;
-    }
-    std::error_code ec;
-    std::filesystem::rename(temporary, stats_file_, ec);
+    // Whole or not at all, never through a planted symbolic link (safeland/output_paths.hpp, as the
+    // sinks write); a failure is said once on stderr, not on every camera event.
+    const std::string problem = writeFileWhole(stats_file_, j.dump(2) + "\n");
+    if (!problem.empty() && problem != stats_problem_)
+      std::fprintf(stderr, "safeland.source.live: parameter 'stats_file': %s\n", problem.c_str());
+    stats_problem_ = problem;
   }
 
   // Parameters.
   std::string camera_, video_file_, backend_, endpoint_, stats_file_;
+  std::string stats_problem_;  // the last failure to write stats_file (said once)
   int width_px_ = 0, height_px_ = 0, calibration_width_px_ = 0;
   double camera_fps_ = 0, file_fps_ = 0, fx_px_ = -1, fy_px_ = -1, cx_px_ = -1, cy_px_ = -1, camera_latency_s_ = 0;
   Clock::duration frame_wait_{}, reopen_after_{}, backoff_first_{}, backoff_max_{};

@@ -26,14 +26,14 @@
 #include <safeland/mavlink/link.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include "telemetry.hpp"
+#include <safeland/telemetry/at_time.hpp>
 
 namespace {
 
 namespace fs = std::filesystem;
 namespace ml = safeland::mavlink;
 using namespace safeland;
-using namespace safeland::live_source;
+using namespace safeland::telemetry;
 using namespace std::chrono_literals;
 using nlohmann::json;
 using ::testing::HasSubstr;
@@ -86,11 +86,8 @@ double nowS() { return seconds(Clock::now()); }
 // ---- telemetry at a time, no sockets --------------------------------------------------------------
 
 template <class M>
-ml::Stamped<M> at(double t_s, const M& m) {
-  ml::Stamped<M> s;
-  s.message = m;
-  s.time.steady = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t_s)));
-  return s;
+Timed<M> at(double t_s, const M& m) {
+  return {t_s, m};
 }
 
 ml::LocalPositionNed position(float x, float y, float z, float vx, float vy, float vz) {
@@ -402,6 +399,59 @@ TEST(LiveSource, CameraThatCannotOpenSaysNoFrameYetWithTheReason) {
   EXPECT_TRUE(s.isNotReady()) << s.codeName() << ": " << s.message();
   EXPECT_THAT(s.message(), HasSubstr("/dev/video_safeland_missing"));
   EXPECT_THAT(s.message(), HasSubstr("not open"));
+}
+
+// stats_file: a missing folder, a folder, or a planted symbolic link are refused at configure,
+// naming the parameter; a good one is written whole (no ".partial" left) with the counters.
+TEST(LiveSource, StatsFileIsCheckedAndWrittenWhole) {
+  const std::string dir = tempDir("stats");
+  auto make = [&](const std::string& stats) {
+    return safeland::testing::StageHarness::create<SourceStage>(
+        "safeland.source.live", {{"camera", std::string("/dev/video_safeland_missing")}, {"fx_px", 300.0},
+                                 {"endpoint", std::string("")}, {"frame_wait_s", 0.01}, {"stats_file", stats}});
+  };
+  auto refused = [&](const std::string& stats, const std::string& why) {
+    try {
+      make(stats);
+      ADD_FAILURE() << stats << " accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("'stats_file'"));
+      EXPECT_THAT(e.what(), HasSubstr(why));
+    }
+  };
+  refused(dir + "/no_such_folder/live.json", "does not exist");
+  refused(dir, "is a folder");
+  const fs::path victim = fs::path(dir) / "victim.txt";
+  std::ofstream(victim) << "keep";
+  fs::create_symlink(victim, fs::path(dir) / "planted.json");
+  refused(dir + "/planted.json", "symbolic link");
+
+  int reads = 0;
+  {
+    auto source = make(dir + "/live.json");
+    Frame frame;
+    GroundTruth truth;
+    Status s;
+    const auto end = Clock::now() + 5s;
+    do {  // until the camera has failed to open at least once
+      s = source->read(frame, truth);
+      ++reads;
+    } while (s.message().find("not open") == std::string::npos && Clock::now() < end);
+    ASSERT_TRUE(s.isNotReady()) << s.message();
+    ASSERT_GE(reads, 1);
+    source->reset();  // stops the capture thread and writes the file
+  }
+  std::ifstream in(dir + "/live.json");
+  ASSERT_TRUE(in) << "no stats file";
+  const json j = json::parse(in);
+  EXPECT_EQ(j.at("camera"), "/dev/video_safeland_missing");
+  EXPECT_EQ(j.at("not_ready").get<int>(), reads);
+  EXPECT_GE(j.at("open_failures").get<int>(), 1);
+  EXPECT_FALSE(fs::exists(dir + "/live.json.partial"));
+  std::ifstream kept(victim);
+  std::string text;
+  kept >> text;
+  EXPECT_EQ(text, "keep");
 }
 
 // ---- end to end -----------------------------------------------------------------------------------------

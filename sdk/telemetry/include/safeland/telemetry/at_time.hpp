@@ -1,8 +1,11 @@
 #pragma once
-// Telemetry of the live source at a frame's capture time (plugins/live_source/README.md):
+// The vehicle's state at a given time from MAVLink telemetry (safeland::telemetry, an SDK library):
 // LOCAL_POSITION_NED and ATTITUDE interpolated to the time, height above ground from
-// DISTANCE_SENSOR or ALTITUDE (never NED z), NED to ground through ground_frame.hpp. Pure
-// functions over the link's history, so tests and the benchmark call them without sockets.
+// DISTANCE_SENSOR or ALTITUDE (never NED z), NED to ground through ground_frame.hpp. Pure functions
+// over timed samples, on whatever clock the caller chose (the live source: the companion's steady
+// clock, arrival or TIMESYNC-mapped autopilot times; safeland tlog-to-csv: the log's UNIX clock), so
+// the live source, the tlog converter, their tests and the benchmark share one implementation.
+// Rules: plugins/live_source/README.md, "Telemetry at the frame's time".
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -13,7 +16,7 @@
 #include <safeland/mavlink/link.hpp>
 #include <safeland/types.hpp>
 
-namespace safeland::live_source {
+namespace safeland::telemetry {
 
 using Clock = std::chrono::steady_clock;
 
@@ -64,13 +67,29 @@ std::optional<Sample<N>> valueAt(const std::vector<Sample<N>>& series, double t,
   return std::nullopt;
 }
 
-/// What the link's history says at one time.
-struct TelemetryInput {
-  std::vector<mavlink::Stamped<mavlink::LocalPositionNed>> position;
-  std::vector<mavlink::Stamped<mavlink::Attitude>> attitude;
-  std::vector<mavlink::Stamped<mavlink::DistanceSensor>> distance;
-  std::vector<mavlink::Stamped<mavlink::Altitude>> altitude;
+/// A message with the time it describes, in seconds on the caller's clock.
+template <class M>
+struct Timed {
+  double t_s = 0.0;
+  M message;
 };
+
+/// The messages around the time asked for, each series oldest first.
+struct TelemetryInput {
+  std::vector<Timed<mavlink::LocalPositionNed>> position;
+  std::vector<Timed<mavlink::Attitude>> attitude;
+  std::vector<Timed<mavlink::DistanceSensor>> distance;
+  std::vector<Timed<mavlink::Altitude>> altitude;
+};
+
+/// A link's history timed by arrival on the steady clock (seconds of its time_since_epoch).
+template <class M>
+std::vector<Timed<M>> byArrival(const std::vector<mavlink::Stamped<M>>& history) {
+  std::vector<Timed<M>> out;
+  out.reserve(history.size());
+  for (const auto& s : history) out.push_back({seconds(s.time.steady), s.message});
+  return out;
+}
 
 struct TelemetryResult {
   std::optional<double> height_m;  ///< height above ground, when a fresh measurement exists
@@ -101,13 +120,13 @@ inline TelemetryResult telemetryAt(const TelemetryInput& in, double t, const Tel
   for (const auto& s : in.position) {
     const auto& m = s.message;
     if (!finite(m.x) || !finite(m.y) || !finite(m.z) || !finite(m.vx) || !finite(m.vy) || !finite(m.vz)) continue;
-    pos.push_back({seconds(s.time.steady), {m.x, m.y, m.z, m.vx, m.vy, m.vz}});
+    pos.push_back({s.t_s, {m.x, m.y, m.z, m.vx, m.vy, m.vz}});
   }
   std::vector<Sample<3>> att;
   for (const auto& s : in.attitude) {
     const auto& m = s.message;
     if (!finite(m.roll) || !finite(m.pitch) || !finite(m.yaw)) continue;
-    att.push_back({seconds(s.time.steady), {m.roll, m.pitch, m.yaw}});
+    att.push_back({s.t_s, {m.roll, m.pitch, m.yaw}});
   }
   static constexpr bool kLinear6[6] = {false, false, false, false, false, false};
   static constexpr bool kAngles3[3] = {true, true, true};
@@ -120,7 +139,7 @@ inline TelemetryResult telemetryAt(const TelemetryInput& in, double t, const Tel
   if (o.height_source != "altitude") {
     std::vector<Sample<1>> range;
     for (const auto& s : in.distance)
-      if (const auto d = rangeM(s.message, o.rangefinder_orientation)) range.push_back({seconds(s.time.steady), {*d}});
+      if (const auto d = rangeM(s.message, o.rangefinder_orientation)) range.push_back({s.t_s, {*d}});
     if (const auto d = valueAt(range, t, o.max_age_s, kLinear1)) {
       if (!o.tilt_compensation) height = d->v[0];
       else if (a) height = d->v[0] * std::cos(a->v[0]) * std::cos(a->v[1]);
@@ -132,7 +151,7 @@ inline TelemetryResult telemetryAt(const TelemetryInput& in, double t, const Tel
   if (!height && o.height_source != "distance_sensor") {
     std::vector<Sample<1>> alt;
     for (const auto& s : in.altitude)
-      if (const auto h = altitudeAboveGroundM(s.message)) alt.push_back({seconds(s.time.steady), {*h}});
+      if (const auto h = altitudeAboveGroundM(s.message)) alt.push_back({s.t_s, {*h}});
     if (const auto h = valueAt(alt, t, o.max_age_s, kLinear1)) height = h->v[0];
     else height_missing += std::string(height_missing.empty() ? "" : ", ") + "no fresh ALTITUDE with bottom_clearance or altitude_terrain";
   }
@@ -158,4 +177,4 @@ inline TelemetryResult telemetryAt(const TelemetryInput& in, double t, const Tel
   return r;
 }
 
-}  // namespace safeland::live_source
+}  // namespace safeland::telemetry

@@ -6,7 +6,8 @@ add_library(safeland_mavlink SHARED
   src/crc.cpp
   src/messages.cpp
   src/codec.cpp
-  src/link.cpp)
+  src/link.cpp
+  src/timesync.cpp)
 add_library(safeland::mavlink ALIAS safeland_mavlink)
 target_include_directories(safeland_mavlink PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

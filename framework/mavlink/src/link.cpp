@@ -11,6 +11,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -268,8 +269,20 @@ void Link::run() {
       }
       continue;
     }
+    // TIMESYNC requests are sent from this thread between reads; the poll wakes for the next one
+    // (and every 200 ms, so that enableTimeSync() takes effect soon).
+    int timeout_ms = 200;
+    if (const double rate = timesync_rate_hz_.load(); rate > 0) {
+      const auto now_steady = std::chrono::steady_clock::now();
+      if (now_steady >= next_timesync_) {
+        sendTimesyncRequest();
+        next_timesync_ = now_steady + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(1.0 / rate));
+      }
+      timeout_ms = static_cast<int>(std::clamp<long long>(
+          std::chrono::duration_cast<std::chrono::milliseconds>(next_timesync_ - now_steady).count() + 1, 1, 200));
+    }
     pollfd fds[2] = {{fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
-    const int ready = ::poll(fds, 2, 1000);
+    const int ready = ::poll(fds, 2, timeout_ms);
     if (ready < 0) {
       if (errno != EINTR) noteError(std::string("poll failed: ") + errnoText(errno), true);
       continue;
@@ -308,8 +321,55 @@ void Link::run() {
   }
 }
 
+namespace {
+std::int64_t steadyNs(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+}  // namespace
+
+void Link::enableTimeSync(double rate_hz) {
+  double current = timesync_rate_hz_.load();
+  while (rate_hz > current && !timesync_rate_hz_.compare_exchange_weak(current, rate_hz)) {
+  }
+}
+
+TimeSyncStatus Link::timeSync() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  TimeSyncStatus s = timesync_.status(steadyNs(std::chrono::steady_clock::now()));
+  s.requests_sent = timesync_counts_.requests_sent;
+  s.requests_answered = timesync_counts_.requests_answered;
+  s.ignored = timesync_counts_.ignored;
+  s.v1_answers = timesync_counts_.v1_answers;
+  if (!s.valid && timesync_rate_hz_.load() <= 0) s.reason = "TIMESYNC not enabled on this link";
+  else if (!s.valid && !autopilot_) s.reason = "no autopilot heard yet (no HEARTBEAT with an autopilot type)";
+  return s;
+}
+
+std::optional<std::chrono::steady_clock::time_point> Link::autopilotToSteady(std::int64_t autopilot_ns) const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  const auto local = timesync_.toLocalNs(autopilot_ns, steadyNs(std::chrono::steady_clock::now()));
+  if (!local) return std::nullopt;
+  return std::chrono::steady_clock::time_point(std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::nanoseconds(*local)));
+}
+
+void Link::sendTimesyncRequest() {
+  Timesync request;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    if (!autopilot_) return;  // nobody to ask yet
+    request.target_system = autopilot_->sysid;
+    request.target_component = autopilot_->compid;
+    request.ts1 = steadyNs(std::chrono::steady_clock::now());
+    timesync_pending_.push_back(request.ts1);
+    while (timesync_pending_.size() > 64) timesync_pending_.pop_front();
+    ++timesync_counts_.requests_sent;
+  }
+  send(request);
+}
+
 void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time) {
   std::vector<Received> received = parser_.feed(data, n);
+  std::vector<Timesync> answers;  // sent once the state lock is released
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
     ++stats_.reads;
@@ -325,6 +385,32 @@ void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTim
         h.push_back(std::move(entry));
         while (h.size() > options_.history_length) h.pop_front();
       }
+      if (const auto* ts = std::get_if<Timesync>(&r.message)) {
+        const std::uint8_t our_sysid = options_.system_id != 0 ? options_.system_id : autopilot_ ? autopilot_->sysid : 1;
+        const bool to_us = (ts->target_system == 0 || ts->target_system == our_sysid) &&
+                           (ts->target_component == 0 || ts->target_component == options_.component_id);
+        if (ts->tc1 == 0) {  // a request: answer with our time at its arrival, ts1 mirrored
+          if (to_us) {
+            Timesync answer;
+            answer.tc1 = steadyNs(time.steady);
+            answer.ts1 = ts->ts1;
+            answer.target_system = r.header.sysid;
+            answer.target_component = r.header.compid;
+            answers.push_back(answer);
+            ++timesync_counts_.requests_answered;
+          }
+        } else {  // an answer: ours only if it mirrors one of our requests and comes from the autopilot
+          const auto pending = std::find(timesync_pending_.begin(), timesync_pending_.end(), ts->ts1);
+          const bool from_autopilot = autopilot_ && autopilot_->sysid == r.header.sysid && autopilot_->compid == r.header.compid;
+          if (pending != timesync_pending_.end() && from_autopilot && to_us) {
+            if (ts->target_system == 0) ++timesync_counts_.v1_answers;
+            timesync_pending_.erase(pending);
+            timesync_.addSample(ts->ts1, ts->tc1, steadyNs(time.steady));
+          } else {
+            ++timesync_counts_.ignored;
+          }
+        }
+      }
       if (const auto* hb = std::get_if<Heartbeat>(&r.message)) {
         if (!autopilot_ && hb->autopilot != kAutopilotInvalid) autopilot_ = AutopilotInfo{r.header.sysid, r.header.compid, *hb, time};
         else if (autopilot_ && autopilot_->sysid == r.header.sysid && autopilot_->compid == r.header.compid) {
@@ -334,6 +420,7 @@ void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTim
       }
     }
   }
+  for (const Timesync& answer : answers) send(answer);
   if (received.empty()) return;
   std::lock_guard<std::mutex> lock(listener_mutex_);
   for (const Received& r : received)

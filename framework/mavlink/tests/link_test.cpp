@@ -251,3 +251,110 @@ TEST(MavlinkGroundFrame, RoundTrips) {
     EXPECT_LE(g, std::acos(-1.0));
   }
 }
+
+// ---- TIMESYNC ---------------------------------------------------------------------------------------
+
+namespace {
+constexpr std::int64_t kMs = 1000000;  // ns
+}
+
+// The estimate from answers with known delays: symmetric legs give the offset exactly; an
+// asymmetric path is off by half the difference of its legs, the protocol's bound.
+TEST(MavlinkTimeSync, OffsetFromAnswersAndTheHalfRoundTripBound) {
+  const std::int64_t offset = 123456789012LL;  // the remote clock is 123.456789012 s ahead
+  ml::TimeSync sync;
+  std::int64_t now = 1000 * kMs;
+  EXPECT_FALSE(sync.status(now).valid);
+  EXPECT_THAT(sync.status(now).reason, HasSubstr("no TIMESYNC answer"));
+  for (int i = 0; i < 4; ++i, now += 100 * kMs)
+    EXPECT_EQ(sync.addSample(now, now + 1 * kMs + offset, now + 2 * kMs), ml::TimeSync::Verdict::kAccepted);
+  EXPECT_FALSE(sync.status(now).valid) << "4 of 5 samples";
+  EXPECT_FALSE(sync.toLocalNs(offset, now));
+  sync.addSample(now, now + 1 * kMs + offset, now + 2 * kMs);
+  ml::TimeSyncStatus s = sync.status(now);
+  ASSERT_TRUE(s.valid) << s.reason;
+  EXPECT_EQ(s.offset_ns, offset);
+  EXPECT_EQ(*sync.toLocalNs(offset + 5 * kMs, now), 5 * kMs);
+  EXPECT_NEAR(s.last_rtt_s, 0.002, 1e-12);
+
+  ml::TimeSync asymmetric;
+  for (int i = 0; i < 10; ++i, now += 100 * kMs)  // 1 ms out, 3 ms back
+    asymmetric.addSample(now, now + 1 * kMs + offset, now + 4 * kMs);
+  EXPECT_EQ(asymmetric.status(now).offset_ns, offset - 1 * kMs);
+}
+
+TEST(MavlinkTimeSync, SlowAnswersAreRejectedAndAClockJumpRestartsTheEstimate) {
+  const std::int64_t offset = -5000 * kMs;  // the autopilot booted 5 s after us
+  ml::TimeSync sync;
+  std::int64_t now = 60000 * kMs;
+  auto answer = [&](std::int64_t remote_offset, std::int64_t rtt) {
+    const auto v = sync.addSample(now, now + rtt / 2 + remote_offset, now + rtt);
+    now += 100 * kMs;
+    return v;
+  };
+  for (int i = 0; i < 10; ++i) answer(offset, 1 * kMs);
+  EXPECT_EQ(answer(offset + 50 * kMs, 20 * kMs), ml::TimeSync::Verdict::kHighRtt);  // 20 ms round trip
+  ml::TimeSyncStatus s = sync.status(now);
+  EXPECT_EQ(s.rejected_rtt, 1u);
+  EXPECT_EQ(s.offset_ns, offset);
+  EXPECT_NEAR(s.min_rtt_s, 0.001, 1e-12);
+  // A lone outlier 1 s off is not used; five in a row (the autopilot rebooted) restart the estimate.
+  EXPECT_EQ(answer(offset + 1000 * kMs, 1 * kMs), ml::TimeSync::Verdict::kHighDeviation);
+  EXPECT_EQ(answer(offset, 1 * kMs), ml::TimeSync::Verdict::kAccepted);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(answer(7 * kMs, 1 * kMs), ml::TimeSync::Verdict::kHighDeviation);
+  EXPECT_EQ(answer(7 * kMs, 1 * kMs), ml::TimeSync::Verdict::kReset);
+  EXPECT_FALSE(sync.status(now).valid);
+  for (int i = 0; i < 5; ++i) answer(7 * kMs, 1 * kMs);
+  s = sync.status(now);
+  ASSERT_TRUE(s.valid) << s.reason;
+  EXPECT_EQ(s.offset_ns, 7 * kMs);
+  EXPECT_EQ(s.resets, 1u);
+  EXPECT_EQ(s.rejected_deviation, 6u);
+  // Without a usable answer for valid_for_s (5 s) the estimate expires.
+  EXPECT_FALSE(sync.status(now + 6000 * kMs).valid);
+  EXPECT_THAT(sync.status(now + 6000 * kMs).reason, HasSubstr("no usable answer"));
+  EXPECT_EQ(sync.addSample(now, now, now - 1), ml::TimeSync::Verdict::kBadTimes);
+}
+
+// Noise on the remote's stamps averages out: 200 answers with +-2 ms of uniform noise.
+TEST(MavlinkTimeSync, NoiseIsAveraged) {
+  const std::int64_t offset = 42 * kMs;
+  ml::TimeSync sync;
+  std::int64_t now = 0;
+  std::uint32_t state = 12345;
+  for (int i = 0; i < 200; ++i, now += 100 * kMs) {
+    state = state * 1664525u + 1013904223u;
+    const std::int64_t noise = static_cast<std::int64_t>((state >> 8) % (4 * kMs)) - 2 * kMs;
+    sync.addSample(now, now + kMs / 2 + offset + noise, now + kMs);
+  }
+  // Exponential average with gain 0.05 over uniform noise of sd 1.15 ms: sd of the estimate
+  // 1.15 ms * sqrt(0.05 / 1.95) = 0.18 ms; 0.75 ms is four of them.
+  EXPECT_NEAR(static_cast<double>(sync.status(now).offset_ns - offset) / kMs, 0.0, 0.75);
+}
+
+// Two links: the one playing the autopilot answers TIMESYNC by itself (every link does), on the same
+// steady clock, so the offset is about zero and the round trip that of UDP loopback.
+TEST(MavlinkLink, TimeSyncBetweenTwoLinksInOneProcess) {
+  auto companion = ml::Link::open("udpin:127.0.0.1:0");
+  auto autopilot = ml::Link::open("udpout:127.0.0.1:" + std::to_string(companion->localPort()), ml::LinkOptions{1, 1, 16});
+  EXPECT_THAT(companion->timeSync().reason, HasSubstr("not enabled"));
+  companion->enableTimeSync(50.0);
+  ml::Heartbeat hb;
+  hb.type = 2, hb.autopilot = 12;
+  const auto end = std::chrono::steady_clock::now() + 5s;
+  while (!companion->timeSync().valid && std::chrono::steady_clock::now() < end) {
+    autopilot->send(hb);
+    std::this_thread::sleep_for(20ms);
+  }
+  const ml::TimeSyncStatus s = companion->timeSync();
+  ASSERT_TRUE(s.valid) << s.reason;
+  EXPECT_GE(s.requests_sent, 5u);
+  EXPECT_GE(s.accepted, 5u);
+  // The same clock on both sides: the offset is the asymmetry of loopback, bounded by rtt/2 <= 5 ms.
+  EXPECT_LE(std::abs(static_cast<double>(s.offset_ns)) * 1e-9, s.min_rtt_s / 2 + 0.005);
+  EXPECT_GE(autopilot->timeSync().requests_answered, s.samples);
+  const auto now = std::chrono::steady_clock::now();
+  const auto mapped = companion->autopilotToSteady(std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count());
+  ASSERT_TRUE(mapped);
+  EXPECT_LT(std::abs(std::chrono::duration<double>(*mapped - now).count()), 0.01);
+}

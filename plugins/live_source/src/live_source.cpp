@@ -36,6 +36,37 @@ Clock::duration toDuration(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
+/// Above this, a time_usec is UNIX time (after 2001), not time since boot.
+constexpr std::uint64_t kUnixTimeUs = 1000000000ULL * 1000000ULL;
+/// An autopilot sample time mapped later than its arrival by more than this, or earlier by more than
+/// kMaxTransportS, is not believed (a wrong offset, a field left 0): its arrival time is used.
+constexpr double kFutureToleranceS = 0.010;  // twice the offset's bound (half the largest round trip accepted, 5 ms)
+constexpr double kMaxTransportS = 1.0;
+
+/// A link's history timed by the autopilot's clock: `remote_ns(message)` (nullopt: not usable)
+/// minus the TIMESYNC offset, on the steady clock; an implausible time falls back to the arrival.
+template <class M, class F>
+std::vector<Timed<M>> byAutopilotTime(const std::vector<mavlink::Stamped<M>>& history, std::int64_t offset_ns, F remote_ns,
+                                      std::uint64_t& implausible) {
+  std::vector<Timed<M>> out;
+  out.reserve(history.size());
+  for (const auto& s : history) {
+    const double arrival_s = seconds(s.time.steady);
+    double t_s = arrival_s;
+    if (const std::optional<std::int64_t> remote = remote_ns(s.message)) {
+      const double mapped_s = static_cast<double>(*remote - offset_ns) * 1e-9;
+      if (mapped_s <= arrival_s + kFutureToleranceS && mapped_s >= arrival_s - kMaxTransportS) t_s = std::min(mapped_s, arrival_s);
+      else ++implausible;
+    } else {
+      ++implausible;
+    }
+    out.push_back({t_s, s.message});
+  }
+  // Oldest first by the new times (the interpolation's order).
+  std::stable_sort(out.begin(), out.end(), [](const Timed<M>& a, const Timed<M>& b) { return a.t_s < b.t_s; });
+  return out;
+}
+
 bool allDigits(const std::string& s) {
   return !s.empty() && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
 }
@@ -51,6 +82,10 @@ struct CameraStats {
   std::uint64_t reopens = 0;          ///< closed after delivering nothing for reopen_after_s (or an end of stream)
   std::uint64_t not_ready = 0;        ///< read() calls answered "no frame yet"
   std::uint64_t frames_without_vehicle = 0;
+  std::uint64_t frames_autopilot_time = 0;  ///< telemetry timed by the autopilot's clock (TIMESYNC valid)
+  std::uint64_t frames_arrival_time = 0;    ///< telemetry timed by arrival (sample_time arrival, or no valid TIMESYNC)
+  std::uint64_t samples_implausible_time = 0;  ///< autopilot times after their arrival or 1 s before it: arrival used
+  std::string arrival_time_reason;          ///< why the latest frame's telemetry was timed by arrival
   std::string last_error;
 };
 
@@ -87,6 +122,9 @@ class LiveSource final : public SourceStage {
          ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0),
          ParamSpec::integer("source_system", 0, "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255),
          ParamSpec::integer("source_component", 191, "", "the link's component id (as the MAVLink sink's)").range(1, 255),
+         ParamSpec::real("timesync_hz", 10.0, "Hz", "TIMESYNC requests to the autopilot per second, to put its sample times on our clock; 0 = none").range(0.0, 50.0),
+         ParamSpec::text("sample_time", "auto", "telemetry sample times: auto (the autopilot's time_boot_ms / time_usec through TIMESYNC when the estimate is valid, else arrival), arrival (always the arrival on this computer)")
+             .oneOf({"auto", "arrival"}),
          ParamSpec::path("stats_file", "", "camera and telemetry counters (JSON), rewritten on every camera event and when the stage ends; empty = none")});
   }
 
@@ -134,6 +172,8 @@ class LiveSource final : public SourceStage {
     telemetry_.camera_yaw_rad = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
     link_options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
     link_options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    timesync_hz_ = p.getDouble("timesync_hz");
+    sample_time_ = p.getString("sample_time");
     stats_file_ = p.getString("stats_file");
     if (!stats_file_.empty()) {
       // A source is given no output directory (only sinks are opened with one), so stats_file is a
@@ -156,6 +196,7 @@ class LiveSource final : public SourceStage {
     last_time_s_ = -1.0;
     std::lock_guard<std::mutex> lock(mutex_);
     stats_ = CameraStats{};
+    have_time_base_ = false;
   }
 
   Status read(Frame& frame, GroundTruth& /*truth*/) override {
@@ -191,15 +232,50 @@ class LiveSource final : public SourceStage {
     frame.vehicle = VehicleState{};
     if (link_) {
       const Clock::time_point since = arrival - toDuration(telemetry_.max_age_s + 1.0 + camera_latency_s_);
-      TelemetryInput in{byArrival(link_->history<mavlink::LocalPositionNed>(since)), byArrival(link_->history<mavlink::Attitude>(since)),
-                        byArrival(link_->history<mavlink::DistanceSensor>(since)), byArrival(link_->history<mavlink::Altitude>(since))};
+      const auto positions = link_->history<mavlink::LocalPositionNed>(since);
+      const auto attitudes = link_->history<mavlink::Attitude>(since);
+      const auto distances = link_->history<mavlink::DistanceSensor>(since);
+      const auto altitudes = link_->history<mavlink::Altitude>(since);
+      TelemetryInput in;
+      std::string arrival_reason;
+      std::uint64_t implausible = 0;
+      const mavlink::TimeSyncStatus sync = sample_time_ == "auto" && timesync_hz_ > 0 ? link_->timeSync() : mavlink::TimeSyncStatus{};
+      if (sample_time_ == "arrival") arrival_reason = "sample_time is arrival";
+      else if (timesync_hz_ <= 0) arrival_reason = "timesync_hz is 0";
+      else if (!sync.valid) arrival_reason = sync.reason;
+      if (arrival_reason.empty()) {
+        // The autopilot's own sample times (ms or us since its boot) on our clock: remote - offset.
+        auto boot_ms = [](const auto& m) -> std::optional<std::int64_t> { return static_cast<std::int64_t>(m.time_boot_ms) * 1000000; };
+        in.position = byAutopilotTime(positions, sync.offset_ns, boot_ms, implausible);
+        in.attitude = byAutopilotTime(attitudes, sync.offset_ns, boot_ms, implausible);
+        in.distance = byAutopilotTime(distances, sync.offset_ns, boot_ms, implausible);
+        in.altitude = byAutopilotTime(altitudes, sync.offset_ns, [](const mavlink::Altitude& m) -> std::optional<std::int64_t> {
+          // time_usec may be UNIX time (an autopilot with GPS time), not time since boot: not TIMESYNC's clock.
+          if (m.time_usec == 0 || m.time_usec >= kUnixTimeUs) return std::nullopt;
+          return static_cast<std::int64_t>(m.time_usec) * 1000;
+        }, implausible);
+      } else {
+        in = TelemetryInput{byArrival(positions), byArrival(attitudes), byArrival(distances), byArrival(altitudes)};
+      }
       const TelemetryResult t = telemetryAt(in, capture_s, telemetry_);
       if (t.height_m) frame.rangefinder_altitude_m = *t.height_m;
       frame.vehicle = t.vehicle;
-      if (!t.vehicle.valid) {
+      bool time_base_changed;
+      {
         std::lock_guard<std::mutex> stats_lock(mutex_);
-        ++stats_.frames_without_vehicle;
+        if (!t.vehicle.valid) ++stats_.frames_without_vehicle;
+        if (arrival_reason.empty()) ++stats_.frames_autopilot_time;
+        else ++stats_.frames_arrival_time;
+        stats_.samples_implausible_time += implausible;
+        time_base_changed = !have_time_base_ || arrival_reason.empty() != stats_.arrival_time_reason.empty();
+        stats_.arrival_time_reason = arrival_reason;
+        have_time_base_ = true;
       }
+      if (time_base_changed)
+        event(arrival_reason.empty()
+                  ? fmt::format("telemetry timed by the autopilot's clock (TIMESYNC offset {:.3f} ms, shortest round trip {:.2f} ms)",
+                                sync.offset_ns * 1e-6, sync.min_rtt_s * 1e3)
+                  : "telemetry timed by its arrival: " + arrival_reason);
     }
     return Status::ok();
   }
@@ -235,6 +311,7 @@ class LiveSource final : public SourceStage {
       } catch (const mavlink::LinkError& e) {
         return Status::error(e.what());
       }
+      if (timesync_hz_ > 0) link_->enableTimeSync(timesync_hz_);
     }
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -431,6 +508,7 @@ class LiveSource final : public SourceStage {
 
   void writeStats() {
     if (stats_file_.empty()) return;
+    std::lock_guard<std::mutex> writing(stats_file_mutex_);  // the capture thread and read() both write
     nlohmann::json j;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -439,6 +517,10 @@ class LiveSource final : public SourceStage {
       j["frames_given"] = stats_.frames_given;
       j["frames_dropped"] = stats_.frames_dropped;
       j["frames_without_vehicle"] = stats_.frames_without_vehicle;
+      j["frames_autopilot_time"] = stats_.frames_autopilot_time;
+      j["frames_arrival_time"] = stats_.frames_arrival_time;
+      j["samples_implausible_time"] = stats_.samples_implausible_time;
+      j["arrival_time_reason"] = stats_.arrival_time_reason;
       j["opens"] = stats_.opens;
       j["open_failures"] = stats_.open_failures;
       j["read_failures"] = stats_.read_failures;
@@ -450,6 +532,11 @@ class LiveSource final : public SourceStage {
       const mavlink::LinkStats s = link_->stats();
       j["link"] = {{"endpoint", endpoint_}, {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
                    {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error}};
+      const mavlink::TimeSyncStatus ts = link_->timeSync();
+      j["link"]["timesync"] = {{"valid", ts.valid}, {"reason", ts.reason}, {"offset_ms", ts.offset_ns * 1e-6}, {"requests_sent", ts.requests_sent},
+                       {"answers", ts.samples}, {"accepted", ts.accepted}, {"rejected_rtt", ts.rejected_rtt},
+                       {"rejected_deviation", ts.rejected_deviation}, {"resets", ts.resets}, {"min_rtt_ms", ts.min_rtt_s * 1e3},
+                       {"last_rtt_ms", ts.last_rtt_s * 1e3}, {"requests_answered", ts.requests_answered}, {"ignored", ts.ignored}};
     }
     // Whole or not at all, never through a planted symbolic link (safeland/output_paths.hpp, as the
     // sinks write); a failure is said once on stderr, not on every camera event.
@@ -461,7 +548,10 @@ class LiveSource final : public SourceStage {
 
   // Parameters.
   std::string camera_, video_file_, backend_, endpoint_, stats_file_;
-  std::string stats_problem_;  // the last failure to write stats_file (said once)
+  std::string stats_problem_;  // the last failure to write stats_file (said once), under stats_file_mutex_
+  std::mutex stats_file_mutex_;
+  double timesync_hz_ = 10.0;
+  std::string sample_time_ = "auto";
   int width_px_ = 0, height_px_ = 0, calibration_width_px_ = 0;
   double camera_fps_ = 0, file_fps_ = 0, fx_px_ = -1, fy_px_ = -1, cx_px_ = -1, cy_px_ = -1, camera_latency_s_ = 0;
   Clock::duration frame_wait_{}, reopen_after_{}, backoff_first_{}, backoff_max_{};
@@ -471,6 +561,7 @@ class LiveSource final : public SourceStage {
   // Reader (the runner's thread).
   bool running_ = false;
   std::int64_t sequence_ = 0;
+  bool have_time_base_ = false;  // under mutex_: a frame's telemetry has been timed (for the change events)
   double last_time_s_ = -1.0;
   std::shared_ptr<mavlink::Link> link_;
   std::thread thread_;

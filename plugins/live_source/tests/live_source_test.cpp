@@ -4,8 +4,10 @@
 // sink) whose vehicle state arrives only over MAVLink, with the sink's output read back.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -281,7 +283,8 @@ TEST(LiveSource, TelemetryFromNodeMavlinkMatchesTheScript) {
   const std::string video = writeVideo(dir, 120, 30.0);
   auto listen = ml::Link::open("udpin:127.0.0.1:0");
   auto source = safeland::testing::StageHarness::create<SourceStage>(
-      "safeland.source.live", {{"video_file", video}, {"fx_px", 200.0}, {"endpoint", std::string("udpin:127.0.0.1:0")}});
+      "safeland.source.live", {{"video_file", video}, {"fx_px", 200.0}, {"endpoint", std::string("udpin:127.0.0.1:0")},
+                               {"stats_file", dir + "/live.json"}});
   // 1.2 s at 50 Hz: north 12, east -7, NED down -30 + 0.8 t (sinking 0.8 m/s), yaw -2.0 rad, and the
   // range finder 30 m - 0.8 t in cm.
   json script = json::array();
@@ -348,6 +351,88 @@ TEST(LiveSource, TelemetryFromNodeMavlinkMatchesTheScript) {
   EXPECT_GE(with_state, 15);
   EXPECT_GE(stale, 1);
   EXPECT_EQ(listen->stats().parser.bad_crc, 0u);
+  // send.js does not answer TIMESYNC: every frame's telemetry was timed by arrival, and the stats say why.
+  source.reset();
+  std::ifstream stats_in(dir + "/live.json");
+  const json stats = json::parse(stats_in);
+  EXPECT_EQ(stats.at("frames_autopilot_time").get<int>(), 0);
+  EXPECT_GE(stats.at("frames_arrival_time").get<int>(), with_state);
+  EXPECT_THAT(stats.at("arrival_time_reason").get<std::string>(), HasSubstr("no TIMESYNC answer"));
+  EXPECT_GE(stats.at("link").at("timesync").at("requests_sent").get<int>(), 1);
+}
+
+// node-mavlink plays an autopilot whose clock runs 123456.789 ms ahead of ours, stamps its samples
+// 40 ms before sending them, adds +-1 ms of noise to its TIMESYNC answers and sends every 7th one
+// 30 ms late. The offset must be estimated within 3 ms (each accepted answer is within half its
+// round trip, at most 5 ms, of the truth, and the filter averages; loopback round trips are well
+// under 1 ms), the late answers rejected, and the telemetry interpolated at the frame's time by the
+// autopilot's own sample times: x = 1 m/s x its time, so the error in x is the error in time. By
+// arrival times it would be 40 ms (plus the transport) late.
+TEST(LiveSource, TimesyncWithNodeMavlinkPutsTheAutopilotsSampleTimesOnOurClock) {
+  if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
+  const std::string dir = tempDir("timesync");
+  const std::string video = writeVideo(dir, 150, 30.0);
+  auto listen = ml::Link::open("udpin:127.0.0.1:0");
+  auto source = safeland::testing::StageHarness::create<SourceStage>(
+      "safeland.source.live", {{"video_file", video}, {"fx_px", 200.0}, {"endpoint", std::string("udpin:127.0.0.1:0")},
+                               {"timesync_hz", 20.0}, {"camera_latency_s", 0.1}, {"stats_file", dir + "/live.json"}});
+  Frame frame;
+  ASSERT_TRUE(readFrame(*source, frame, 3000ms).isOk());  // opens the link with TIMESYNC
+  const double offset_ms = 123456.789;
+  const std::string command = findInPath("node") + " " + (kPeerDir / "autopilot.js").string() + " --port " +
+                              std::to_string(listen->localPort()) + " --offset-ms 123456.789 --jitter-ms 1 --delay-ms 40 --slow-every 7 --duration-ms 4500 > " +
+                              dir + "/autopilot.out 2>&1";
+  int rc = -1;
+  std::thread node([&] { rc = std::system(command.c_str()); });
+  std::vector<double> errors_m;
+  double boot_ms0 = NAN;
+  for (int i = 0; i < 140; ++i) {
+    const bool synced_before = listen->timeSync().valid;
+    const Status s = readFrame(*source, frame, 3000ms);
+    if (s.isEndOfStream()) break;
+    ASSERT_TRUE(s.isOk()) << s.message();
+    if (std::isnan(boot_ms0)) {
+      std::ifstream out(dir + "/autopilot.out");
+      std::string line;
+      if (std::getline(out, line) && line.find("boot_ms0") != std::string::npos) boot_ms0 = json::parse(line).at("boot_ms0").get<double>();
+    }
+    if (!synced_before || !frame.vehicle.valid || std::isnan(boot_ms0)) continue;
+    const double expected_m = (frame.capture_steady_s * 1e3 + offset_ms - boot_ms0) / 1e3;
+    errors_m.push_back(frame.vehicle.position_m.x - expected_m);
+  }
+  node.join();
+  ASSERT_EQ(rc, 0);
+  const ml::TimeSyncStatus sync = listen->timeSync();
+  ASSERT_TRUE(sync.valid || sync.accepted > 0) << sync.reason;
+  EXPECT_NEAR(sync.offset_ns * 1e-6, offset_ms, 3.0) << "min rtt " << sync.min_rtt_s * 1e3 << " ms";
+  EXPECT_GE(sync.rejected_rtt, 1u) << "the late answers";
+  EXPECT_LT(sync.min_rtt_s, 0.005);
+  ASSERT_GE(errors_m.size(), 30u);
+  std::sort(errors_m.begin(), errors_m.end());
+  const double median_m = errors_m[errors_m.size() / 2];
+  std::printf("TIMESYNC: offset error %.3f ms (min rtt %.2f ms, %llu accepted, %llu rejected by rtt); x error at frame time: "
+              "median %.2f mm, range %.2f .. %.2f mm over %zu frames\n",
+              sync.offset_ns * 1e-6 - offset_ms, sync.min_rtt_s * 1e3, static_cast<unsigned long long>(sync.accepted),
+              static_cast<unsigned long long>(sync.rejected_rtt), median_m * 1e3, errors_m.front() * 1e3, errors_m.back() * 1e3,
+              errors_m.size());
+  EXPECT_NEAR(median_m, 0.0, 0.003) << "median error of x at the frame's time (1 m/s: m = s)";
+  EXPECT_LT(std::abs(errors_m.front()), 0.010);
+  EXPECT_LT(std::abs(errors_m.back()), 0.010);
+
+  source.reset();
+  std::ifstream stats_in(dir + "/live.json");
+  const json stats = json::parse(stats_in);
+  EXPECT_GE(stats.at("frames_autopilot_time").get<int>(), static_cast<int>(errors_m.size()));
+  EXPECT_EQ(stats.at("samples_implausible_time").get<int>(), 0);
+  EXPECT_TRUE(stats.at("link").at("timesync").at("valid").get<bool>());
+  // The autopilot's side: our answers to its requests put our clock 123456.789 ms behind its own.
+  std::ifstream out(dir + "/autopilot.out");
+  std::string line, last;
+  while (std::getline(out, line)) last = line;
+  const json summary = json::parse(last);
+  EXPECT_GE(summary.at("answers_heard").get<int>(), 5);
+  EXPECT_NEAR(summary.at("peer_offset_ms_median").get<double>(), -offset_ms, 3.0);
+  EXPECT_GE(sync.requests_answered, 5u);
 }
 
 // A GStreamer pipeline as the camera; it ends after 12 buffers, and is reopened.

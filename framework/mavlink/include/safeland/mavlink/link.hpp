@@ -35,6 +35,7 @@
 
 #include "safeland/mavlink/codec.hpp"
 #include "safeland/mavlink/messages.hpp"
+#include "safeland/mavlink/timesync.hpp"
 
 namespace safeland::mavlink {
 
@@ -182,6 +183,17 @@ class Link {
   std::optional<AutopilotInfo> autopilot() const;
   LinkStats stats() const;
 
+  /// TIMESYNC (README, "TIMESYNC"). The link always answers the requests addressed to it (or
+  /// broadcast): tc1 = its steady_clock time in ns at the request's arrival. enableTimeSync()
+  /// also makes it ask the autopilot, `rate_hz` times a second once one is heard (the highest rate
+  /// any holder asked for), and estimate the autopilot's clock offset from the answers.
+  void enableTimeSync(double rate_hz);
+  /// The estimate now, with the exchange's counters.
+  TimeSyncStatus timeSync() const;
+  /// A time on the autopilot's clock (ns, e.g. time_boot_ms * 1e6) on our steady clock; nothing
+  /// while the estimate is not valid.
+  std::optional<std::chrono::steady_clock::time_point> autopilotToSteady(std::int64_t autopilot_ns) const;
+
   /// Calls `callback` on the receive thread for every message received, after latest()/history()
   /// are updated. Keep it short; it must not call removeListener(). Returns an id for removeListener.
   using Listener = std::function<void(const Received&, const ReceiveTime&)>;
@@ -218,6 +230,12 @@ class Link {
   std::array<std::deque<Entry>, 4> history_;
   std::optional<AutopilotInfo> autopilot_;
   LinkStats stats_;
+  TimeSync timesync_;                       // under state_mutex_
+  TimeSyncStatus timesync_counts_;          // the link's own TIMESYNC counters, under state_mutex_
+  std::deque<std::int64_t> timesync_pending_;  // ts1 of our recent requests, under state_mutex_
+  std::atomic<double> timesync_rate_hz_{0.0};
+  std::chrono::steady_clock::time_point next_timesync_{};  // receive thread only
+  void sendTimesyncRequest();  // receive thread
 
   std::mutex listener_mutex_;
   std::vector<std::pair<int, Listener>> listeners_;

@@ -20,6 +20,7 @@ inline constexpr std::uint8_t kMavTypeOnboardController = 18;  // MAV_TYPE_ONBOA
 inline constexpr std::uint8_t kMavAutopilotInvalid = 8;        // MAV_AUTOPILOT_INVALID
 inline constexpr std::uint8_t kMavStateActive = 4;             // MAV_STATE_ACTIVE
 inline constexpr std::uint8_t kMavFrameLocalNed = 1;           // MAV_FRAME_LOCAL_NED
+inline constexpr std::uint8_t kMavFrameBodyFrd = 12;           // MAV_FRAME_BODY_FRD
 inline constexpr std::uint8_t kLandingTargetVisionOther = 3;   // LANDING_TARGET_TYPE_VISION_OTHER
 inline constexpr std::uint8_t kSeverityWarning = 4;            // MAV_SEVERITY_WARNING
 inline constexpr std::uint8_t kSeverityNotice = 5;             // MAV_SEVERITY_NOTICE

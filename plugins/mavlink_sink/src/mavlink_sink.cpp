@@ -237,7 +237,9 @@ class MavlinkSink final : public SinkStage {
     mavlink::LandingTarget m;
     m.time_usec = std::isfinite(time_s) && time_s > 0 ? static_cast<std::uint64_t>(std::llround(time_s * 1e6)) : 0;
     m.target_num = static_cast<std::uint8_t>(std::clamp(zone.id, 0, 255));
-    m.frame = kMavFrameLocalNed;
+    // ArduPilot (AC_PrecLand_MAVLink) drops every LANDING_TARGET whose frame is not BODY_FRD or
+    // LOCAL_FRD, the angle form included; PX4 reads the position form in LOCAL_NED.
+    m.frame = form_ == "angles" ? kMavFrameBodyFrd : kMavFrameLocalNed;
     std::string problem;
     const std::optional<ImageAngles> angles = frame ? imageAngles(zone, *frame, camera_yaw_rad_) : std::nullopt;
     const bool want_angles = form_ != "position", want_position = form_ != "angles";

@@ -204,3 +204,39 @@ TEST(MavlinkSink, MissingDecisionHoldsAndSaysWhyWithoutALandingTarget) {
   EXPECT_TRUE(j["autopilot"].is_null());  // the peer is a plain Link: no autopilot heartbeat
   std::filesystem::remove_all(dir);
 }
+
+// landing_target: angles (ArduPilot) sends MAV_FRAME_BODY_FRD, the only body frame ArduPilot's
+// MAVLink precision landing accepts besides LOCAL_FRD, with the angles and position_valid 0.
+TEST(MavlinkSink, AngleFormIsInTheBodyFrame) {
+  auto peer = mavlink::Link::open("udpin:127.0.0.1:0");
+  std::mutex m;
+  std::vector<mavlink::LandingTarget> got;
+  peer->addListener([&](const mavlink::Received& r, const mavlink::ReceiveTime&) {
+    std::lock_guard<std::mutex> lock(m);
+    if (const auto* lt = std::get_if<mavlink::LandingTarget>(&r.message)) got.push_back(*lt);
+  });
+  auto sink = safeland::testing::StageHarness::create<SinkStage>(
+      "safeland.sink.mavlink", {{"endpoint", "udpout:127.0.0.1:" + std::to_string(peer->localPort())},
+                                {"landing_target", std::string("angles")}});
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / ("mavlink_sink_angles_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
+  mavlink_sink::testing::Step step;
+  step.frame = mavlink_sink::testing::cameraFrame();
+  step.decision.has_target = true;
+  step.decision.target.id = 2;
+  step.decision.target.center_px = {400.0, 300.0};
+  step.decision.target.radius_px = 40.0;
+  ASSERT_TRUE(sink->write(step.build(1, 0.1)).isOk());
+  std::this_thread::sleep_for(100ms);
+  ASSERT_TRUE(sink->close({}).isOk());
+  std::this_thread::sleep_for(50ms);
+  std::lock_guard<std::mutex> lock(m);
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].frame, 12);  // MAV_FRAME_BODY_FRD
+  EXPECT_EQ(got[0].position_valid, 0);
+  const CameraIntrinsics& k = step.frame.intrinsics;
+  EXPECT_FLOAT_EQ(got[0].angle_x, static_cast<float>(std::atan((400.0 - k.cx_px) / k.fx_px)));
+  EXPECT_FLOAT_EQ(got[0].angle_y, static_cast<float>(std::atan((300.0 - k.cy_px) / k.fy_px)));
+  std::filesystem::remove_all(dir);
+}

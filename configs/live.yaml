@@ -24,6 +24,7 @@ stages:
       endpoint: "udpin:0.0.0.0:14540"
       telemetry_max_age_s: 0.5
       height_source: auto         # DISTANCE_SENSOR, else ALTITUDE; never NED z
+      timesync_hz: 10             # TIMESYNC with the autopilot: its sample times on our clock
   parallax:
     plugin: safeland.filter.motion_depth
     params: {mode: replace}

@@ -91,7 +91,9 @@ std::string compareWithManifest(const OpenedLibrary& lib, const PluginManifest& 
   if (manifest.cxx11_string_abi != lib.stamp.cxx11_string_abi)
     differences.push_back(fmt::format("the manifest says _GLIBCXX_USE_CXX11_ABI={}, the library {}",
                                       manifest.cxx11_string_abi, lib.stamp.cxx11_string_abi));
-  for (const auto& [id, kind] : manifest.types) {
+  for (const auto& type : manifest.types) {
+    const std::string& id = type.first;  // not a structured binding: clang 14 cannot capture one in a lambda
+    const auto kind = type.second;
     auto it = std::find_if(lib.entries.begin(), lib.entries.end(),
                            [&](const PluginTypeEntry& e) { return e.descriptor.type_id == id; });
     if (it == lib.entries.end())

@@ -53,7 +53,9 @@ std::shared_ptr<Stage> StageHarness::createStage(const std::string& type_id,
                                                  const std::map<std::string, ParamValue>& overrides) {
   const StageDescriptor descriptor = describe(type_id);
   Params params = Params::defaults(descriptor.params, type_id);
-  for (const auto& [name, value] : overrides) {
+  for (const auto& override_entry : overrides) {
+    const std::string& name = override_entry.first;  // not a structured binding: clang 14 cannot capture one
+    const ParamValue& value = override_entry.second;
     auto spec = std::find_if(descriptor.params.begin(), descriptor.params.end(),
                              [&](const ParamSpec& s) { return s.name == name; });
     if (spec == descriptor.params.end()) throw std::runtime_error(fmt::format("{}: unknown parameter '{}'", type_id, name));

@@ -10,7 +10,8 @@ add_library(safeland_framework SHARED
   src/runner.cpp
   src/json.cpp
   src/input_checks.cpp
-  src/data_dir.cpp)
+  src/data_dir.cpp
+  src/input_files.cpp)
 add_library(safeland::framework ALIAS safeland_framework)
 target_include_directories(safeland_framework PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

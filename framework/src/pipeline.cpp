@@ -1,6 +1,7 @@
 // Execution of a validated pipeline: one call per stage per frame in dependency order, each timed,
 // plugin exceptions turned into statuses, and fail-safe decisions when inputs are missing.
 #include "safeland/framework/pipeline.hpp"
+#include "safeland/input_files.hpp"
 
 #include <chrono>
 #include <filesystem>
@@ -122,14 +123,13 @@ Pipeline::~Pipeline() {
 
 std::unique_ptr<Pipeline> Pipeline::load(const std::string& yaml_path, const LoadOptions& options,
                                          std::vector<ConfigError>& errors) {
-  std::ifstream in(yaml_path);
-  if (!in) {
-    errors.push_back({{yaml_path, 0, 0}, "cannot open pipeline file"});
+  // A device (/dev/zero, /dev/urandom), a FIFO or a huge file is refused before anything is read.
+  std::string text;
+  if (Status s = readRegularFile(yaml_path, kMaxPipelineFileBytes, "", text); !s.isOk()) {
+    errors.push_back({{yaml_path, 0, 0}, "cannot open pipeline file: " + s.message()});
     return nullptr;
   }
-  std::stringstream text;
-  text << in.rdbuf();
-  return loadFromString(text.str(), yaml_path, options, errors);
+  return loadFromString(text, yaml_path, options, errors);
 }
 
 std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text, const std::string& display_name,

@@ -1,10 +1,15 @@
 // The `safeland` command end to end: exit codes, messages on stderr, outputs on disk.
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>
@@ -254,4 +259,74 @@ stages:
   EXPECT_THAT(r.output, HasSubstr("the source has given no frame for"));
   EXPECT_TRUE(fs::exists(out + "/summary.json"));
   EXPECT_EQ(runCli("run " + yaml + " --not-ready-limit-s 0").exit_code, 2) << "a zero limit is refused";
+}
+
+// Limits instead of hangs (issue 16): a pipeline "file" that is a device or huge is refused before
+// a byte is read (/dev/zero used to be read to 2 GB, /dev/urandom never returned).
+TEST(Cli, PipelineThatIsADeviceAFifoOrHugeIsRefusedBeforeReading) {
+  for (const char* device : {"/dev/zero", "/dev/urandom"}) {
+    const Result r = runCli(std::string("validate ") + device);
+    EXPECT_EQ(r.exit_code, 2) << device << ": " << r.output;
+    EXPECT_THAT(r.output, HasSubstr(std::string(device) + ": cannot open pipeline file: not a regular file (a character device); refused before reading"));
+  }
+  const std::string fifo = ::testing::TempDir() + "/pipeline_fifo.yaml";
+  fs::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  Result r = runCli("validate " + fifo);  // would block in open() for ever if it were opened
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("not a regular file (a FIFO)"));
+  fs::remove(fifo);
+  // A sparse file just over the 4 MiB limit: its size is read, not its content.
+  const std::string huge = ::testing::TempDir() + "/huge_pipeline.yaml";
+  { std::ofstream(huge) << "schema_version: 1\n"; }
+  fs::resize_file(huge, (4u << 20) + 1);
+  r = runCli("validate " + huge);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr(fmt::format("{}: cannot open pipeline file: {} bytes, more than the limit of {} bytes", huge,
+                                              (4u << 20) + 1, 4u << 20)));
+  fs::remove(huge);
+}
+
+// Ctrl-C (and SIGTERM, SIGHUP, SIGQUIT) while a pipeline loads ends safeland at once with exit
+// 128 + signal: nothing has been written yet. The test stage spends 30 s in configure and marks
+// when it has started, so the signal surely arrives during the load.
+TEST(Cli, SignalWhileLoadingEndsAtOnce) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    const std::string started = ::testing::TempDir() + "/configure_started_" + std::to_string(sig);
+    fs::remove(started);
+    const std::string pipeline = writeFile("slow_load.yaml", fmt::format(R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {{frames: 3, configure_s: 30, configure_started_file: {}}}
+)", started));
+    for (const char* command : {"validate", "run"}) {
+      fs::remove(started);
+      const std::string err_file = ::testing::TempDir() + "/slow_load_stderr.txt";
+      const pid_t pid = ::fork();
+      ASSERT_GE(pid, 0);
+      if (pid == 0) {
+        std::freopen(err_file.c_str(), "w", stderr);
+        const std::string out = ::testing::TempDir() + "/slow_load_out";
+        ::execl(SAFELAND_CLI, SAFELAND_CLI, command, pipeline.c_str(), "--plugin-path", SAFELAND_TEST_PLUGIN_DIR,
+                std::string(command) == "run" ? "--out" : nullptr, out.c_str(), nullptr);
+        ::_exit(127);
+      }
+      const auto start = std::chrono::steady_clock::now();
+      while (!fs::exists(started) && std::chrono::steady_clock::now() - start < std::chrono::seconds(20))
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      ASSERT_TRUE(fs::exists(started)) << "the load never started";
+      ::kill(pid, sig);
+      int status = 0;
+      ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+      const auto waited = std::chrono::steady_clock::now() - start;
+      EXPECT_LT(waited, std::chrono::seconds(25)) << "the load ran to its end: the signal did not stop it";
+      ASSERT_TRUE(WIFEXITED(status)) << command << ": killed by the signal instead of exiting";
+      EXPECT_EQ(WEXITSTATUS(status), 128 + sig) << command;
+      std::ifstream err(err_file);
+      const std::string text((std::istreambuf_iterator<char>(err)), std::istreambuf_iterator<char>());
+      EXPECT_THAT(text, HasSubstr("interrupted while loading; nothing was written")) << command;
+    }
+    fs::remove(started);
+  }
 }

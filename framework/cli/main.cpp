@@ -35,7 +35,20 @@ constexpr int kExitRuntime = 1;
 constexpr int kExitConfig = 2;
 
 std::atomic<bool> g_stop{false};
-void onSignal(int) { g_stop = true; }
+// Until a run has opened its sinks nothing has been written, so Ctrl-C, SIGTERM, SIGHUP or SIGQUIT
+// while a pipeline loads (parsing, plugin loading, a stage's configure such as the simulator's ground
+// mosaic) ends the process at once, with a message and exit 128 + signal; from the run on, the
+// signal stops the run after the current frame and the sinks close.
+std::atomic<bool> g_loading{true};
+static_assert(std::atomic<bool>::is_always_lock_free, "used in a signal handler");
+void onSignal(int sig) {
+  if (g_loading.load()) {
+    static const char kMessage[] = "safeland: interrupted while loading; nothing was written\n";
+    [[maybe_unused]] const ssize_t n = ::write(STDERR_FILENO, kMessage, sizeof kMessage - 1);
+    ::_exit(128 + sig);
+  }
+  g_stop = true;
+}
 
 int reportErrors(const std::vector<ConfigError>& errors) {
   for (const auto& e : errors) std::cerr << e.format() << "\n";
@@ -131,9 +144,9 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);
-  // A closed terminal (SIGHUP) or Ctrl-\ (SIGQUIT) stops the run like Ctrl-C: the sinks close and
-  // the summary is written. SIGKILL cannot be caught; frames.jsonl then ends at the last full line.
-  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) std::signal(sig, onSignal);
+  // From here a closed terminal (SIGHUP) or Ctrl-\ (SIGQUIT) stops the run like Ctrl-C: the sinks
+  // close and the summary is written. SIGKILL cannot be caught; frames.jsonl then ends at the last full line.
+  g_loading = false;
   RunOptions run;
   run.output_dir = out_dir;
   run.max_frames = max_frames;
@@ -406,6 +419,7 @@ int main(int argc, char** argv) {
       if (rc >= 0) return rc;
     }
   }
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) std::signal(sig, onSignal);
 
   CLI::App app{"safeland: safe landing of multirotor drones in dynamic scenes"};
   app.require_subcommand(1);

@@ -1,8 +1,10 @@
 // Stages used only by the framework's own tests (built into tests/plugins, not installed).
 #include <chrono>
+#include <fstream>
 #include <optional>
 #include <limits>
 #include <stdexcept>
+#include <thread>
 
 #include <opencv2/core.hpp>
 
@@ -25,9 +27,14 @@ class CounterSource final : public SourceStage {
                                      ParamSpec::boolean("nan_depth", false, "attach a depth image with no usable pixel"),
                                      ParamSpec::integer("not_ready_each", 0, "reads", "say \"no frame yet\" this many times before each frame").range(0, 1000),
                                      ParamSpec::integer("not_ready_from", -1, "frames", "from this frame index on, only \"no frame yet\"; -1 = never"),
-                                     ParamSpec::real("capture_age_s", -1.0, "s", "stamp capture_steady_s this long before the read; -1 = no capture time").atLeast(-1)});
+                                     ParamSpec::real("capture_age_s", -1.0, "s", "stamp capture_steady_s this long before the read; -1 = no capture time").atLeast(-1),
+                                     ParamSpec::real("configure_s", 0.0, "s", "spend this long in configure (a slow load)").range(0, 60),
+                                     ParamSpec::path("configure_started_file", "", "created when configure starts (so a test knows the load is under way)")});
   }
   Status configure(const Params& p) override {
+    if (const std::string started = p.getString("configure_started_file"); !started.empty()) std::ofstream(started) << "configuring\n";
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(p.getDouble("configure_s"));
+    while (std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     frames_ = p.getInt("frames");
     fail_at_ = p.getInt("fail_at");
     altitude_m_ = p.getDouble("altitude_m");

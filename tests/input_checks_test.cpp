@@ -84,3 +84,36 @@ TEST(InputChecks, TruncatedJpegAndPngFilesAreFound) {
   }
   EXPECT_EQ(encodedImageTruncation({'B', 'M', 1, 2, 3}), "") << "formats without a check pass";
 }
+
+// The size an encoded image declares, read from its header without decoding (so a source can refuse
+// a huge frame first): the same as OpenCV's decoded size for the formats it reads.
+TEST(InputChecks, EncodedImageSizeIsTheDecodedSize) {
+  cv::Mat image(37, 53, CV_8UC3);
+  cv::RNG(9).fill(image, cv::RNG::UNIFORM, 0, 255);
+  cv::Mat depth16(37, 53, CV_16UC1, cv::Scalar(1234));
+  const std::vector<std::pair<std::string, std::vector<int>>> formats = {
+      {".png", {}}, {".jpg", {}}, {".jpg", {cv::IMWRITE_JPEG_PROGRESSIVE, 1}}, {".bmp", {}}};
+  for (const auto& [ext, flags] : formats) {
+    std::vector<std::uint8_t> bytes;
+    ASSERT_TRUE(cv::imencode(ext, image, bytes, flags));
+    std::int64_t width = 0, height = 0;
+    ASSERT_TRUE(encodedImageSize(bytes, width, height)) << ext;
+    const cv::Mat decoded = cv::imdecode(bytes, cv::IMREAD_COLOR);
+    EXPECT_EQ(width, decoded.cols) << ext;
+    EXPECT_EQ(height, decoded.rows) << ext;
+    EXPECT_EQ(width, 53);
+    EXPECT_EQ(height, 37);
+  }
+  std::vector<std::uint8_t> png16;
+  ASSERT_TRUE(cv::imencode(".png", depth16, png16));
+  std::int64_t width = 0, height = 0;
+  ASSERT_TRUE(encodedImageSize(png16, width, height));
+  EXPECT_EQ(width * 1000 + height, 53 * 1000 + 37);
+  // Not readable: a TIFF (no header reader), a cut header, garbage.
+  std::vector<std::uint8_t> tiff;
+  ASSERT_TRUE(cv::imencode(".tiff", image, tiff));
+  EXPECT_FALSE(encodedImageSize(tiff, width, height));
+  std::vector<std::uint8_t> cut(png16.begin(), png16.begin() + 20);
+  EXPECT_FALSE(encodedImageSize(cut, width, height));
+  EXPECT_FALSE(encodedImageSize(std::vector<std::uint8_t>{0xFF, 0xD8, 0x00, 0x01, 0x02}, width, height));
+}

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
@@ -80,6 +81,57 @@ std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes) {
     return "PNG file is truncated (no IEND chunk)";
   }
   return {};  // other formats: no structural check
+}
+
+bool encodedImageSize(const std::vector<std::uint8_t>& bytes, std::int64_t& width, std::int64_t& height) {
+  const auto be = [&](std::size_t at, int n) {
+    std::int64_t v = 0;
+    for (int k = 0; k < n; ++k) v = (v << 8) | bytes[at + k];
+    return v;
+  };
+  const auto le32 = [&](std::size_t at) {
+    const std::uint32_t u = bytes[at] | (bytes[at + 1] << 8) | (bytes[at + 2] << 16) | (static_cast<std::uint32_t>(bytes[at + 3]) << 24);
+    return static_cast<std::int64_t>(static_cast<std::int32_t>(u));
+  };
+  static const std::uint8_t kPng[] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  if (bytes.size() >= 24 && std::equal(kPng, kPng + 8, bytes.begin()) && bytes[12] == 'I' && bytes[13] == 'H' &&
+      bytes[14] == 'D' && bytes[15] == 'R') {  // the PNG signature, then IHDR: width, height (big-endian)
+    width = be(16, 4);
+    height = be(20, 4);
+    return true;
+  }
+  if (bytes.size() >= 26 && bytes[0] == 'B' && bytes[1] == 'M') {  // BITMAPINFOHEADER: width, height (negative: top-down)
+    width = std::abs(le32(18));
+    height = std::abs(le32(22));
+    return true;
+  }
+  if (bytes.size() >= 4 && bytes[0] == 0xFF && bytes[1] == 0xD8) {  // JPEG: walk the marker segments to a SOFn
+    std::size_t at = 2;
+    while (at + 4 <= bytes.size()) {
+      if (bytes[at] != 0xFF) return false;
+      const std::uint8_t marker = bytes[at + 1];
+      if (marker == 0xFF) {  // fill byte
+        ++at;
+        continue;
+      }
+      if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {  // no length
+        at += 2;
+        continue;
+      }
+      if (marker == 0xD9 || marker == 0xDA) return false;  // end of image / start of scan before any frame header
+      const std::size_t length = static_cast<std::size_t>(be(at + 2, 2));
+      const bool sof = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
+      if (sof) {
+        if (length < 7 || at + 9 > bytes.size()) return false;
+        height = be(at + 5, 2);  // after the length and the sample precision
+        width = be(at + 7, 2);
+        return true;
+      }
+      if (length < 2) return false;
+      at += 2 + length;
+    }
+  }
+  return false;
 }
 
 }  // namespace safeland

@@ -36,4 +36,10 @@ std::string inputFault(const Frame& frame);
 /// whose missing part is grey, without an error (libjpeg's warning is not passed on).
 std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes);
 
+/// The width and height an encoded image's header declares, read without decoding it (PNG: IHDR;
+/// JPEG: the first start-of-frame marker; BMP: the info header), so that a source can refuse a
+/// frame larger than a limit before a decoder allocates it. False for other formats or a header
+/// that cannot be read (the decoder then decides, within OpenCV's own limits).
+bool encodedImageSize(const std::vector<std::uint8_t>& bytes, std::int64_t& width, std::int64_t& height);
+
 }  // namespace safeland

@@ -1,4 +1,4 @@
-safeland_add_plugin(NAME replay SOURCES src/replay_source.cpp LIBRARIES opencv_imgcodecs opencv_videoio fmt::fmt)
+safeland_add_plugin(NAME replay SOURCES src/replay_source.cpp src/replay_io.cpp LIBRARIES opencv_imgcodecs opencv_videoio fmt::fmt)
 
 # `safeland tlog-to-csv`: a recorded flight (.tlog + video or frames) into this source's telemetry CSV,
 # with the live source's telemetry code (safeland::telemetry).
@@ -10,6 +10,7 @@ safeland_add_tool(NAME safeland-tlog-to-csv SOURCES tools/tlog_to_csv.cpp
 
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME replay_test SOURCES tests/replay_test.cpp LIBRARIES opencv_imgcodecs opencv_videoio opencv_imgproc)
+  target_compile_definitions(replay_test PRIVATE SAFELAND_REPLAY_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/tests/data")
   # .tlogs written by our encoder and by node-mavlink (tests/mavlink_peer/tlog.js; that part skips
   # without node), converted by the tool, the CSV read back against the scripted flight.
   safeland_add_plugin_test(NAME tlog_to_csv_test SOURCES tests/tlog_to_csv_test.cpp

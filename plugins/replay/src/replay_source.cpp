@@ -13,12 +13,16 @@
 
 #include <safeland/camera_model.hpp>
 #include <safeland/input_checks.hpp>
+#include <safeland/input_files.hpp>
 #include <safeland/plugin.hpp>
+
+#include "replay_io.hpp"
 
 namespace {
 
 using namespace safeland;
 namespace fs = std::filesystem;
+using replay::TelemetryRow;
 
 bool isImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -26,24 +30,6 @@ bool isImageFile(const fs::path& p) {
   return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" ||
          ext == ".exr";
 }
-
-std::vector<std::string> splitCsvLine(const std::string& line) {
-  std::vector<std::string> cells;
-  std::string cell;
-  std::istringstream in(line);
-  while (std::getline(in, cell, ',')) {
-    cell.erase(0, cell.find_first_not_of(" \t\r"));
-    cell.erase(cell.find_last_not_of(" \t\r") + 1);
-    cells.push_back(cell);
-  }
-  if (!line.empty() && line.back() == ',') cells.emplace_back();
-  return cells;
-}
-
-/// One telemetry row: what the CSV says about one frame.
-struct TelemetryRow {
-  double time_s = NAN, altitude_m = NAN, fx_px = NAN, x_m = NAN, y_m = NAN, yaw_rad = NAN;
-};
 
 class ReplaySource final : public SourceStage {
  public:
@@ -67,7 +53,8 @@ class ReplaySource final : public SourceStage {
          ParamSpec::real("depth_scale_m", 0.001, "m", "metres per unit of 16-bit depth PNGs (float images are metres)").range(1e-9, 1e3),
          ParamSpec::integer("start_frame", 0, "frames", "skip this many frames first").atLeast(0),
          ParamSpec::integer("frame_step", 1, "frames", "use every n-th frame").atLeast(1),
-         ParamSpec::integer("max_frames", -1, "frames", "stop after this many frames; -1 = all").atLeast(-1)});
+         ParamSpec::integer("max_frames", -1, "frames", "stop after this many frames; -1 = all").atLeast(-1),
+         ParamSpec::real("max_image_pixels", 1e8, "px", "an image or depth frame with more pixels is refused before it is decoded").range(1, 1e9)});
   }
 
   Status configure(const Params& params) override {
@@ -127,14 +114,8 @@ class ReplaySource final : public SourceStage {
     if (!images_.empty()) {
       if (target >= static_cast<long long>(images_.size())) return Status::endOfStream();
       name = images_[target];
-      std::ifstream file(name, std::ios::binary);
-      bytes_.assign(std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>());
-      if (!file && !file.eof()) return Status::invalidInput(fmt::format("{}: cannot read image", name));
-      // A truncated JPEG decodes without error, its missing part grey: refuse it by its structure.
-      if (const std::string truncated = encodedImageTruncation(bytes_); !truncated.empty())
-        return Status::invalidInput(fmt::format("{}: {}", name, truncated));
-      image = cv::imdecode(bytes_, cv::IMREAD_COLOR);
-      if (image.empty()) return Status::invalidInput(fmt::format("{}: cannot read image", name));
+      if (Status s = readRegularFile(name, replay::kMaxImageFileBytes, "image", bytes_); !s.isOk()) return s;
+      if (Status s = replay::decodeImage(bytes_, name, params_.getDouble("max_image_pixels"), image); !s.isOk()) return s;
     } else {
       while (index_ <= target) {
         if (!video_.read(image)) return Status::endOfStream();
@@ -173,63 +154,21 @@ class ReplaySource final : public SourceStage {
   }
 
   Status loadTelemetry(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) return Status::invalidInput(fmt::format("telemetry_csv {}: cannot open", path));
-    std::string line;
-    if (!std::getline(in, line)) return Status::invalidInput(fmt::format("telemetry_csv {}: empty file", path));
-    // A UTF-8 byte order mark would make the first column "\xEF\xBB\xBFfile", so matching by file name
-    // would silently fall back to row order: refuse it.
-    if (line.rfind("\xEF\xBB\xBF", 0) == 0)
-      return Status::invalidInput(fmt::format("telemetry_csv {}: starts with a UTF-8 byte order mark; save it without one", path));
-    const std::vector<std::string> header = splitCsvLine(line);
-    for (std::size_t i = 0; i < header.size(); ++i)
-      for (std::size_t j = 0; j < i; ++j)
-        if (header[i] == header[j])
-          return Status::invalidInput(fmt::format("telemetry_csv {}: column '{}' appears twice in the header (columns {} and {})",
-                                                  path, header[i], j + 1, i + 1));
-    auto column = [&](const std::string& param) -> int {
-      const auto it = std::find(header.begin(), header.end(), params_.getString(param));
-      return it == header.end() ? -1 : static_cast<int>(it - header.begin());
-    };
-    const int file_col = column("file_column"), time_col = column("time_column"), alt_col = column("altitude_column"),
-              fx_col = column("fx_column"), x_col = column("x_column"), y_col = column("y_column"),
-              yaw_col = column("yaw_column");
-    if (alt_col < 0 && params_.getDouble("altitude_m") <= 0)
-      return Status::invalidInput(fmt::format("telemetry_csv {}: no column '{}' (columns: {})", path,
-                                              params_.getString("altitude_column"), fmt::join(header, ", ")));
-    int row_number = 1;
-    while (std::getline(in, line)) {
-      ++row_number;
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      const std::vector<std::string> cells = splitCsvLine(line);
-      if (cells.size() != header.size())
-        return Status::invalidInput(fmt::format("telemetry_csv {}: row {} has {} cells, the header has {}", path,
-                                                row_number, cells.size(), header.size()));
-      TelemetryRow row;
-      auto number = [&](int col, double& out) -> bool {
-        if (col < 0 || cells[col].empty()) return true;
-        try {
-          std::size_t used = 0;
-          out = std::stod(cells[col], &used);
-          return used == cells[col].size();
-        } catch (const std::exception&) {
-          return false;
-        }
-      };
-      for (auto [col, out] : {std::pair{time_col, &row.time_s}, {alt_col, &row.altitude_m}, {fx_col, &row.fx_px},
-                              {x_col, &row.x_m}, {y_col, &row.y_m}, {yaw_col, &row.yaw_rad}})
-        if (!number(col, *out))
-          return Status::invalidInput(fmt::format("telemetry_csv {}: row {}, column '{}': '{}' is not a number", path,
-                                                  row_number, header[col], cells[col]));
-      if (file_col >= 0) {
-        if (!by_file_.emplace(cells[file_col], row).second)
-          return Status::invalidInput(fmt::format("telemetry_csv {}: row {}: file '{}' has a row already", path, row_number,
-                                                  cells[file_col]));
-      } else {
-        telemetry_.push_back(row);
-      }
-    }
-    if (telemetry_.empty() && by_file_.empty()) return Status::invalidInput(fmt::format("telemetry_csv {}: no rows", path));
+    std::vector<std::uint8_t> bytes;
+    if (Status s = readRegularFile(path, replay::kMaxTelemetryBytes, "telemetry_csv", bytes); !s.isOk()) return s;
+    std::istringstream in(std::string(bytes.begin(), bytes.end()));
+    replay::TelemetryColumns columns;
+    columns.file = params_.getString("file_column");
+    columns.time = params_.getString("time_column");
+    columns.altitude = params_.getString("altitude_column");
+    columns.fx = params_.getString("fx_column");
+    columns.x = params_.getString("x_column");
+    columns.y = params_.getString("y_column");
+    columns.yaw = params_.getString("yaw_column");
+    replay::Telemetry telemetry;
+    if (Status s = replay::parseTelemetryCsv(in, path, columns, params_.getDouble("altitude_m") > 0, telemetry); !s.isOk()) return s;
+    telemetry_ = std::move(telemetry.by_order);
+    by_file_ = std::move(telemetry.by_file);
     return Status::ok();
   }
 
@@ -248,20 +187,9 @@ class ReplaySource final : public SourceStage {
       if (fs::path(candidate).stem().string() == stem) path = candidate;
     if (path.empty() && index < static_cast<long long>(depth_files_.size())) path = depth_files_[index];
     if (path.empty()) return Status::invalidInput(fmt::format("no depth frame for {} (frame {})", image_name, index));
-    cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH);
-    if (raw.empty()) return Status::invalidInput(fmt::format("{}: cannot read depth image", path));
-    if (raw.size() != size)
-      return Status::invalidInput(fmt::format("{}: depth is {}x{} but the image is {}x{}", path, raw.cols, raw.rows,
-                                              size.width, size.height));
-    if (raw.type() == CV_16UC1) {
-      raw.convertTo(depth_m, CV_32F, params_.getDouble("depth_scale_m"));
-      depth_m.setTo(std::numeric_limits<float>::quiet_NaN(), raw == 0);  // 0 = no reading
-    } else if (raw.type() == CV_32FC1) {
-      depth_m = raw;
-    } else {
-      return Status::invalidInput(fmt::format("{}: depth must be 16-bit (scaled) or 32-bit float, single channel", path));
-    }
-    return Status::ok();
+    std::vector<std::uint8_t> bytes;
+    if (Status s = readRegularFile(path, replay::kMaxImageFileBytes, "depth", bytes); !s.isOk()) return s;
+    return replay::decodeDepth(bytes, path, size, params_.getDouble("depth_scale_m"), params_.getDouble("max_image_pixels"), depth_m);
   }
 
   Params params_;

@@ -189,3 +189,80 @@ TEST_F(ReplayFolder, ByteOrderMarkDuplicateColumnsAndRowsAreRefused) {
     }
   }
 }
+
+namespace {
+std::string huge_header_png() { return std::string(SAFELAND_REPLAY_TEST_DATA) + "/huge_header_60000x60000.png"; }
+}  // namespace
+
+// Limits instead of hangs (issue 16): a PNG whose header declares 60000x60000 pixels (69 bytes on
+// disk) is refused before it is decoded, naming the file; OpenCV 4.6 threw an assertion without
+// the file name (its own limit, OPENCV_IO_MAX_IMAGE_PIXELS, is 2^30 pixels).
+TEST_F(ReplayFolder, ImageOrDepthLargerThanTheLimitIsRefusedBeforeDecodingNamingTheFile) {
+  fs::copy_file(huge_header_png(), dir_ / "images" / "f001.png", fs::copy_options::overwrite_existing);
+  auto source = StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  safeland::Status status = source->read(frame, truth);
+  EXPECT_EQ(status.code(), safeland::Status::Code::kInvalidInput);
+  EXPECT_NE(status.message().find("f001.png: image is 60000x60000 pixels, more than the limit of 100000000 (max_image_pixels); not decoded"),
+            std::string::npos) << status.message();
+  EXPECT_TRUE(source->read(frame, truth).isOk()) << "the next frame is read";
+
+  // The same as a depth frame; and a limit the ordinary 64x48 frames exceed.
+  fs::copy_file(dir_ / "images" / "f000.png", dir_ / "images" / "f001.png", fs::copy_options::overwrite_existing);
+  fs::copy_file(huge_header_png(), dir_ / "depth" / "f001.png", fs::copy_options::overwrite_existing);
+  source = StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0},
+                                                                        {"depth", (dir_ / "depth").string()}});
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  status = source->read(frame, truth);
+  EXPECT_NE(status.message().find("depth/f001.png: depth image is 60000x60000 pixels, more than the limit"), std::string::npos)
+      << status.message();
+  source = StageHarness::create<SourceStage>("safeland.source.replay",
+                                             {{"input", (dir_ / "images").string()}, {"fx_px", 500.0}, {"max_image_pixels", 3000.0}});
+  status = source->read(frame, truth);
+  EXPECT_NE(status.message().find("f000.png: image is 64x48 pixels, more than the limit of 3000"), std::string::npos) << status.message();
+}
+
+TEST_F(ReplayFolder, TelemetryBeyondTheLimitsOrNotARegularFileIsRefused) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"file,altitude_m,fx_px\nf000.png,inf,500\n", "row 2, column 'altitude_m': 'inf' is beyond the limit of +-1e+07"},
+      {"file,altitude_m,fx_px\nf000.png,20,1e400\n", "row 2, column 'fx_px': '1e400' is out of range"},
+      {"file,altitude_m,x_m\nf000.png,20,-2e7\n", "row 2, column 'x_m': '-2e7' is beyond the limit of +-1e+07"}};
+  for (const auto& [text, expected] : cases) {
+    std::ofstream(dir_ / "bad.csv") << text;
+    try {
+      StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0},
+                                                                   {"telemetry_csv", (dir_ / "bad.csv").string()}});
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+  for (const char* device : {"/dev/zero", "/dev/urandom"}) {
+    try {
+      StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0},
+                                                                   {"telemetry_csv", std::string(device)}});
+      ADD_FAILURE() << device << " accepted as telemetry";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("telemetry_csv ") + device + ": not a regular file (a character device)"),
+                std::string::npos) << e.what();
+    }
+  }
+}
+
+// cv::imdecode chooses its decoder by content, among every format OpenCV has (and feeds some of them
+// through a temporary file in /tmp): a frame that is none of the source's formats is not decoded.
+TEST_F(ReplayFolder, FrameInAnotherFormatThanItsExtensionsIsNotDecoded) {
+  std::vector<std::uint8_t> hdr;
+  ASSERT_TRUE(cv::imencode(".hdr", cv::Mat(48, 64, CV_32FC3, cv::Scalar(0.2, 0.5, 0.7)), hdr));
+  ASSERT_FALSE(cv::imdecode(hdr, cv::IMREAD_COLOR).empty()) << "OpenCV decodes it, whatever its name";
+  std::ofstream(dir_ / "images" / "f001.png", std::ios::binary).write(reinterpret_cast<const char*>(hdr.data()), hdr.size());
+  auto source = StageHarness::create<SourceStage>("safeland.source.replay", {{"input", (dir_ / "images").string()}, {"fx_px", 500.0}});
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  const safeland::Status status = source->read(frame, truth);
+  EXPECT_NE(status.message().find("f001.png: image is not a PNG, JPEG, BMP, TIFF or OpenEXR file"), std::string::npos)
+      << status.message();
+}

@@ -21,6 +21,24 @@ constexpr int kShift = 8;  // sub-pixel bits for cv::fillConvexPoly
 constexpr double kShiftScale = 1 << kShift;
 constexpr double kMaxCoordPx = 1e5;  // keeps fixed-point coordinates inside int range
 
+/// The parameter range [u0, u1] of the segment p + u (q - p), u in [0, 1], inside the box
+/// [x0, x1] x [y0, y1] (Liang-Barsky); false when the segment misses the box.
+bool clipSegment(cv::Point2d p, cv::Point2d q, double x0, double y0, double x1, double y1, double& u0, double& u1) {
+  u0 = 0.0, u1 = 1.0;
+  const double dx = q.x - p.x, dy = q.y - p.y;
+  const double pk[4] = {-dx, dx, -dy, dy}, qk[4] = {p.x - x0, x1 - p.x, p.y - y0, y1 - p.y};
+  for (int k = 0; k < 4; ++k) {
+    if (pk[k] == 0) {
+      if (qk[k] < 0) return false;
+      continue;
+    }
+    const double u = qk[k] / pk[k];
+    if (pk[k] < 0) u0 = std::max(u0, u);
+    else u1 = std::min(u1, u);
+  }
+  return u0 <= u1;
+}
+
 cv::Point toFixed(cv::Point2d p) {
   const double x = std::clamp(p.x, -kMaxCoordPx, kMaxCoordPx);
   const double y = std::clamp(p.y, -kMaxCoordPx, kMaxCoordPx);
@@ -260,16 +278,33 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
     if (p.material == Material::kFlat) cv::fillConvexPoly(flat, poly, p.color_bgr, cv::LINE_8, kShift);
   }
   for (const Road& r : s.roads) {
-    const int thick = std::max(1, static_cast<int>(std::lround(r.width_m / m_per_px_)));
-    for (size_t i = 1; i < r.points_m.size(); ++i)
-      cv::line(mat, toFixed(toMosaicPx(r.points_m[i - 1])), toFixed(toMosaicPx(r.points_m[i])),
-               cv::Scalar(static_cast<int>(Material::kAsphalt)), thick, cv::LINE_8, kShift);
+    const int thick = static_cast<int>(std::lround(std::clamp(r.width_m / m_per_px_, 1.0, static_cast<double>(w + h))));
+    const double margin_px = thick + 2.0;
+    for (size_t i = 1; i < r.points_m.size(); ++i) {
+      cv::Point2d p = toMosaicPx(r.points_m[i - 1]), q = toMosaicPx(r.points_m[i]);
+      // An end far outside the mosaic would be clamped by toFixed and turn the line: clip it first.
+      if (std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(q.x), std::fabs(q.y)}) > kMaxCoordPx) {
+        double u0 = 0, u1 = 1;
+        if (!clipSegment(p, q, -margin_px, -margin_px, w + margin_px, h + margin_px, u0, u1)) continue;
+        const cv::Point2d pq = q - p;
+        q = p + pq * u1;
+        p = p + pq * u0;
+      }
+      cv::line(mat, toFixed(p), toFixed(q), cv::Scalar(static_cast<int>(Material::kAsphalt)), thick, cv::LINE_8, kShift);
+    }
     if (!r.markings) continue;
-    const int mthick = std::max(1, static_cast<int>(std::lround(0.15 / m_per_px_)));
+    const int mthick = static_cast<int>(std::lround(std::clamp(0.15 / m_per_px_, 1.0, static_cast<double>(w + h))));
+    const double mmargin_px = mthick + 2.0;
     for (size_t i = 1; i < r.points_m.size(); ++i) {
       const Vec2 a = r.points_m[i - 1], b = r.points_m[i];
       const double len = std::hypot(b.x - a.x, b.y - a.y);
-      for (double d = 0; d + 3.0 <= len; d += 6.0) {
+      // Dashes of 3 m every 6 m from a; only those that can touch the mosaic are drawn (the others
+      // were clipped by cv::line anyway), so a road far longer than the ground costs no time.
+      double u0 = 0, u1 = 1;
+      if (!(len > 0) || !clipSegment(toMosaicPx(a), toMosaicPx(b), -mmargin_px, -mmargin_px, w + mmargin_px, h + mmargin_px, u0, u1))
+        continue;
+      const double first = std::max(0.0, std::ceil((u0 * len - 3.0) / 6.0));
+      for (double d = 6.0 * first; d + 3.0 <= len && d <= u1 * len; d += 6.0) {
         const Vec2 p0{a.x + (b.x - a.x) * d / len, a.y + (b.y - a.y) * d / len};
         const Vec2 p1{a.x + (b.x - a.x) * (d + 3) / len, a.y + (b.y - a.y) * (d + 3) / len};
         cv::line(mat, toFixed(toMosaicPx(p0)), toFixed(toMosaicPx(p1)), cv::Scalar(static_cast<int>(Material::kMarking)),

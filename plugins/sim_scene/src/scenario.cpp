@@ -31,11 +31,20 @@ double getReal(const YAML::Node& node, const std::string& key) {
   }
 }
 
+// Every number of a scenario (metres, seconds, degrees, km/h, pixels) is finite and within
+// +-kMaxScenarioMagnitude: larger coordinates make the ground mosaic's work unbounded (road markings
+// every 6 m along a road to 1e12 m never finish) and overflow the renderer's pixel arithmetic.
+void checkMagnitude(double v, const std::string& key) {
+  if (!std::isfinite(v)) fail(key, "must be finite");
+  if (std::fabs(v) > kMaxScenarioMagnitude)
+    fail(key, "must be within +-" + std::to_string(static_cast<long long>(kMaxScenarioMagnitude)) + " (the limit on scenario numbers)");
+}
+
 double real(const YAML::Node& map, const char* name, double fallback, const std::string& ctx) {
   const YAML::Node n = map[name];
   if (!n || n.IsNull()) return fallback;
   const double v = getReal(n, ctx + name);
-  if (!std::isfinite(v)) fail(ctx + name, "must be finite");
+  checkMagnitude(v, ctx + name);
   return v;
 }
 
@@ -59,7 +68,11 @@ std::string text(const YAML::Node& map, const char* name, const std::string& fal
 std::vector<double> numbers(const YAML::Node& n, const std::string& key, size_t count) {
   if (!n.IsSequence() || n.size() != count) fail(key, "expected a list of " + std::to_string(count) + " numbers");
   std::vector<double> out;
-  for (size_t i = 0; i < count; ++i) out.push_back(getReal(n[i], key + "[" + std::to_string(i) + "]"));
+  for (size_t i = 0; i < count; ++i) {
+    const std::string item = key + "[" + std::to_string(i) + "]";
+    out.push_back(getReal(n[i], item));
+    checkMagnitude(out.back(), item);
+  }
   return out;
 }
 
@@ -296,7 +309,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     for (int i = 0; i < 4; ++i) s.extent_m[i] = e[i];
   }
   s.ground_m_per_px = real(g, "m_per_px", s.ground_m_per_px, ctx);
-  if (s.ground_m_per_px <= 0) fail(ctx + "m_per_px", "must be > 0");
+  if (!(s.ground_m_per_px >= 1e-4 && s.ground_m_per_px <= 100)) fail(ctx + "m_per_px", "must be in 0.0001..100");
   s.contrast = real(g, "contrast", s.contrast, ctx);
   if (s.contrast < 0) fail(ctx + "contrast", "must be >= 0");
   if (const YAML::Node o = g["orthophoto"]) {
@@ -575,7 +588,7 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) {
       const std::string& k = parts[i];
       const bool index = !k.empty() && std::all_of(k.begin(), k.end(), ::isdigit);
       if (index && cur.IsSequence()) {
-        const size_t idx = std::stoul(k);
+        const size_t idx = k.size() > 9 ? cur.size() : std::stoul(k);  // (a longer index is out of range, not a std::stoul throw)
         if (idx >= cur.size())
           return Status::invalidInput("sim_scene set: '" + key + "': index " + k + " out of range (" +
                                       std::to_string(cur.size()) + " entries)");
@@ -589,7 +602,7 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) {
     const std::string& last = parts.back();
     const bool index = !last.empty() && std::all_of(last.begin(), last.end(), ::isdigit);
     if (index && parent.IsSequence()) {
-      const size_t idx = std::stoul(last);
+      const size_t idx = last.size() > 9 ? parent.size() : std::stoul(last);
       if (idx >= parent.size()) return Status::invalidInput("sim_scene set: '" + key + "': index out of range");
       parent[idx] = value;
     } else {
@@ -606,8 +619,8 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
     checkKeys(root, "", {"name", "seed", "camera", "run", "ground", "sun", "render", "obstacles", "objects", "trajectory_sets",
                          "drone", "sensors", "random", "description", "schema_version"});
     s.name = text(root, "name", s.name, "");
-    const double seed = real(root, "seed", 0, "");
-    if (seed < 0 || seed > 4294967295.0) fail("seed", "must be in 0..2^32-1");
+    const double seed = root["seed"] && !root["seed"].IsNull() ? getReal(root["seed"], "seed") : 0.0;  // up to 2^32-1
+    if (!(seed >= 0 && seed <= 4294967295.0)) fail("seed", "must be in 0..2^32-1");
     s.seed = static_cast<std::uint32_t>(seed);
     if (const YAML::Node c = root["camera"]) {
       checkKeys(c, "camera.", {"width_px", "height_px", "fx_px", "fps"});
@@ -714,20 +727,23 @@ YAML::Node pt(double x, double y) {
   return n;
 }
 
-}  // namespace
-
-YAML::Node randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts) {
+YAML::Node randomScenarioDocumentOrThrow(std::uint32_t seed, const YAML::Node& opts) {
+  if (opts && !opts.IsMap()) fail("random", "expected a map");
   std::mt19937 rng(seed * 2654435761u + 12345u);
   auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
+  // Counts are bounded: each object is placed by up to 60 tries against every one placed before.
   auto range = [&](const char* name, int lo, int hi) {
     if (opts && opts[name] && opts[name].IsSequence() && opts[name].size() == 2) {
-      lo = opts[name][0].as<int>();
-      hi = opts[name][1].as<int>();
+      const auto v = numbers(opts[name], name, 2);
+      if (!(v[0] >= 0 && v[1] <= kMaxRandomCount && v[0] == std::floor(v[0]) && v[1] == std::floor(v[1])))
+        fail(name, "expected [min, max], whole numbers within 0.." + std::to_string(kMaxRandomCount));
+      lo = static_cast<int>(v[0]);
+      hi = static_cast<int>(v[1]);
     }
     return std::uniform_int_distribution<int>(lo, std::max(lo, hi))(rng);
   };
-  const double half = opts && opts["extent_m"] ? opts["extent_m"].as<double>() : 45.0;
-
+  const double half = opts && opts["extent_m"] ? real(opts, "extent_m", 45.0, "") : 45.0;
+  if (!(half > 0 && half <= kMaxRandomHalfExtentM)) fail("extent_m", "must be in (0, " + std::to_string(static_cast<int>(kMaxRandomHalfExtentM)) + "]");
   YAML::Node doc;
   doc["name"] = "random_" + std::to_string(seed);
   doc["seed"] = seed;
@@ -847,6 +863,17 @@ YAML::Node randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts) {
   doc["drone"]["start_m"].push_back(std::round(uni(20, 30) * 10) / 10);
   doc["sensors"]["depth"]["invalid_fraction"] = 0.01;
   return doc;
+}
+
+}  // namespace
+
+Status randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts, YAML::Node& out) {
+  try {
+    out = randomScenarioDocumentOrThrow(seed, opts);
+  } catch (const ParseError& e) {
+    return Status::invalidInput(std::string("sim_scene: random.") + e.what());
+  }
+  return Status::ok();
 }
 
 }  // namespace safeland::sim

@@ -143,6 +143,10 @@ struct Scenario {
   double exposure_s = 0.01;
 };
 
+/// Every number in a scenario (coordinates in metres, sizes, times, speeds) must lie within this
+/// magnitude (100 km, about 28 h); the seed within 0..2^32-1.
+inline constexpr double kMaxScenarioMagnitude = 1e5;
+
 /// Apply "a.b.0.c=value;x=y" overrides to a YAML document (maps are created as needed; integer
 /// keys index sequences). Returns an error naming the bad override.
 Status applyOverrides(YAML::Node& root, const std::string& overrides);
@@ -153,7 +157,11 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
                      Scenario& out);
 
 /// A random dynamic scene as a YAML document (so that overrides apply to it as to a file).
-YAML::Node randomScenarioDocument(std::uint32_t seed, const YAML::Node& random_options);
+/// `random_options` (a scenario's `random:` map) may set extent_m (half-width, up to
+/// kMaxRandomHalfExtentM) and [min, max] counts (up to kMaxRandomCount); an error names the option.
+Status randomScenarioDocument(std::uint32_t seed, const YAML::Node& random_options, YAML::Node& out);
+inline constexpr int kMaxRandomCount = 1000;
+inline constexpr double kMaxRandomHalfExtentM = 10000.0;
 
 /// Default shape of an object or obstacle kind ("person", "cyclist", "car", "building", ...).
 PrismShape defaultShape(const std::string& kind);

@@ -13,6 +13,7 @@
 
 #include <safeland/camera_model.hpp>
 #include <safeland/data_dir.hpp>
+#include <safeland/input_files.hpp>
 #include <safeland/plugin.hpp>
 #include <safeland/yaml_checks.hpp>
 
@@ -97,11 +98,15 @@ class SimSceneSource final : public safeland::SourceStage {
     const bool random = random_seed >= 0 || std::filesystem::path(scenario).filename() == "random";
     if (random) {
       const long long rs = random_seed >= 0 ? random_seed : std::max(0LL, p.getInt("seed"));
-      doc = sim::randomScenarioDocument(static_cast<std::uint32_t>(rs), YAML::Node());
+      if (Status st = sim::randomScenarioDocument(static_cast<std::uint32_t>(rs), YAML::Node(), doc); !st.isOk()) return st;
     } else if (!scenario.empty()) {
       if (!std::filesystem::exists(scenario)) return Status::invalidInput("sim_scene: scenario file not found: " + scenario);
+      // A device, a FIFO or a huge file is refused before reading (YAML::LoadFile would read /dev/zero for ever).
+      std::string text;
+      if (Status st = safeland::readRegularFile(scenario, safeland::kMaxScenarioFileBytes, "sim_scene: scenario", text); !st.isOk())
+        return st;
       try {
-        doc = YAML::LoadFile(scenario);
+        doc = YAML::Load(text);
       } catch (const YAML::Exception& e) {
         return Status::invalidInput("sim_scene: cannot parse scenario " + scenario + ": " + e.what());
       }
@@ -112,10 +117,12 @@ class SimSceneSource final : public safeland::SourceStage {
       });
       if (!structure.empty()) return Status::invalidInput("sim_scene: " + structure);
       base_dir = std::filesystem::path(scenario).parent_path().string();
+      if (doc && !doc.IsNull() && !doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
       if (doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
         YAML::Node opts = doc["random"];
         const auto rs = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
-        YAML::Node gen = sim::randomScenarioDocument(rs, opts);
+        YAML::Node gen;
+        if (Status st = sim::randomScenarioDocument(rs, opts, gen); !st.isOk()) return Status::invalidInput(st.message() + " (in " + scenario + ")");
         doc = gen;
       }
     }

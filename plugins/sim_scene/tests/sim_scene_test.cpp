@@ -705,3 +705,73 @@ TEST(SimSceneScenario, DuplicateKeyInAScenarioFileIsRefusedNamingTheLine) {
     EXPECT_NE(std::string(e.what()).find(path + ":3:3: duplicate key 'height_m' (first given on line 2"), std::string::npos) << e.what();
   }
 }
+
+// Limits instead of hangs (issue 16): scenario numbers beyond +-1e5 are refused naming the key; a
+// road endpoint at 1e12 m used to hang `safeland validate` (the markings were drawn every 6 m along
+// the whole road; 1e9 m took 19 s).
+TEST(SimSceneLimits, CoordinatesBeyondTheLimitAreRefusedNamingTheKey) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"ground.roads.0.points_m=[[-70,22],[1e12,22]]", "ground.roads[0].points_m[1][0]: must be within +-100000"},
+      {"ground.roads.0.points_m=[[-70,22],[1e17,22]]", "ground.roads[0].points_m[1][0]: must be within +-100000"},
+      {"ground.roads.0.points_m=[[-70,.nan],[70,22]]", "ground.roads[0].points_m[0][1]: must be finite"},
+      {"ground.roads.0.width_m=1e300", "ground.roads[0].width_m: must be within +-100000"},
+      {"ground.extent_m=[-1e6,-10,10,10]", "ground.extent_m[0]: must be within +-100000"},
+      {"ground.m_per_px=1e-9", "ground.m_per_px: must be in 0.0001..100"},
+      {"obstacles=[{kind: tree, center_m: [1e200, 0]}]", "obstacles[0].center_m[0]: must be within +-100000"},
+      {"drone.start_m=[0, 0, .inf]", "drone.start_m[2]: must be finite"}};
+  for (const auto& [set, message] : cases) {
+    try {
+      make({{"scenario", scenarioDir() + "/dynamic.yaml"}, {"set", std::string(set)}});
+      ADD_FAILURE() << set << ": accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << set << ": " << e.what();
+    }
+  }
+}
+
+// A road far longer than the ground (within the limit) renders the ground exactly as the same road
+// ending at the ground's edge: only the dashes that can touch the mosaic are drawn.
+TEST(SimSceneLimits, RoadFarBeyondTheGroundRendersAsOneEndingAtItsEdge) {
+  auto frame = [](const std::string& road) {
+    auto source = make({{"width_px", 320LL}, {"height_px", 240LL}, {"fx_px", 200.0}, {"image_noise_sigma", 0.0},
+                        {"set", "ground.extent_m=[-30,-30,30,30];ground.m_per_px=0.05;objects=[];obstacles=[];"
+                                "ground.roads=[{points_m: " + road + ", width_m: 7, markings: true}]"}});
+    safeland::Frame f;
+    safeland::GroundTruth truth;
+    EXPECT_TRUE(source->read(f, truth).isOk());
+    return f.image_bgr.clone();
+  };
+  const cv::Mat at_edge = frame("[[-30, 5], [30, 5], [30, -30]]");
+  const cv::Mat far = frame("[[-30, 5], [99990, 5], [99990, -30]]");
+  const cv::Mat diagonal_far = frame("[[-30, 5], [30, 5], [99000, -99000]]");
+  ASSERT_FALSE(at_edge.empty());
+  // The camera at 25 m sees +-20 m x +-15 m around the start: the road at y = 5 m with its markings.
+  EXPECT_EQ(cv::norm(at_edge, far, cv::NORM_INF), 0.0) << "a road beyond the ground changed the ground under the camera";
+  EXPECT_EQ(cv::norm(at_edge, diagonal_far, cv::NORM_INF), 0.0);
+}
+
+TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
+  const std::string path = ::testing::TempDir() + "/random_bounds.yaml";
+  const std::pair<const char*, const char*> cases[] = {
+      {"random: {generate: true, buildings: [1, 1000000000]}", "random.buildings: expected [min, max], whole numbers within 0..1000"},
+      {"random: {generate: true, extent_m: 50000}", "random.extent_m: must be in (0, 10000]"},
+      {"random: {generate: true, people: [a, b]}", "random.people[0]: expected a number"},
+      {"- not a map", "is not a YAML map"}};
+  for (const auto& [text, message] : cases) {
+    std::ofstream(path) << text << "\n";
+    try {
+      make({{"scenario", path}});
+      ADD_FAILURE() << text << ": accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << text << ": " << e.what();
+    }
+  }
+  // A device as the scenario is refused before reading (YAML::LoadFile read /dev/zero for ever).
+  try {
+    make({{"scenario", std::string("/dev/zero")}});
+    ADD_FAILURE() << "/dev/zero accepted as a scenario";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("sim_scene: scenario /dev/zero: not a regular file (a character device)"), std::string::npos)
+        << e.what();
+  }
+}

@@ -2,6 +2,7 @@
 # (node-mavlink in tests/mavlink_peer, installed by scripts/setup.sh; skipped when absent).
 add_executable(mavlink_test mavlink_test.cpp)
 target_link_libraries(mavlink_test PRIVATE safeland_mavlink GTest::gtest_main)
+target_compile_definitions(mavlink_test PRIVATE SAFELAND_MAVLINK_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 gtest_discover_tests(mavlink_test DISCOVERY_TIMEOUT 60)
 
 add_executable(mavlink_peer_test mavlink_peer_test.cpp)

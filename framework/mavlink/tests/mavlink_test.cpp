@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <random>
 #include <string>
@@ -458,4 +459,26 @@ TEST(MavlinkParser, RandomBytesRobustness) {
   noise.finish([&found](const ml::Received&) { ++found; });
   expectInvariant(noise);
   EXPECT_LE(found, 2u);
+}
+
+// Found by tests/fuzz/mavlink_fuzz.cpp (the input is committed): a frame of unknown id with a known
+// frame starting inside it is held until that one is complete, so the parser held more than one
+// frame (the documentation said one). Memory stays bounded by kMaxBufferedBytes (two frames), and
+// every byte is accounted for.
+TEST(MavlinkParser, UnknownIdFrameHoldingASecondFrameStaysWithinTwoFrames) {
+  std::ifstream in(std::string(SAFELAND_MAVLINK_TEST_DATA) + "/fuzz_unknown_id_frame_holds_a_second_frame.bin", std::ios::binary);
+  const Bytes input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(input.size(), 1u);
+  const std::size_t chunk = 1 + (input[0] >> 2);  // as the fuzz target feeds it
+  ml::Parser parser;
+  std::size_t most = 0;
+  for (std::size_t at = 1; at < input.size(); at += chunk) {
+    parser.feed(input.data() + at, std::min(chunk, input.size() - at), nullptr);
+    most = std::max(most, parser.pending());
+    EXPECT_LE(parser.pending(), ml::kMaxBufferedBytes);
+  }
+  EXPECT_GT(most, ml::kMaxFrameLength) << "this input holds more than one frame at some point";
+  parser.finish(nullptr);
+  expectInvariant(parser);
+  EXPECT_EQ(parser.pending(), 0u);
 }

@@ -21,6 +21,9 @@ inline constexpr std::size_t kChecksumLength = 2;
 inline constexpr std::size_t kSignatureLength = 13;
 inline constexpr std::uint8_t kIncompatSigned = 0x01;  ///< the only incompatibility flag defined
 inline constexpr std::size_t kMaxFrameLength = kHeaderLengthV2 + 255 + kChecksumLength + kSignatureLength;
+/// What the parser may hold between feeds: a frame of unknown id waits until any checkable frame
+/// that starts inside it is complete (found by fuzzing: tests/fuzz/mavlink_fuzz.cpp), so up to two frames.
+inline constexpr std::size_t kMaxBufferedBytes = 2 * kMaxFrameLength;
 
 /// The header fields of a received frame.
 struct FrameHeader {
@@ -113,7 +116,7 @@ struct ParserOptions {
 /// Stream parser. feed() any chunk of bytes; complete, verified frames of known messages come out.
 /// A frame that fails (bad checksum, unknown id, unknown flags) costs only its start byte: the
 /// parser rescans from the next byte, so a spurious start byte in garbage never swallows the
-/// real frame behind it. Memory is bounded (at most one frame is buffered).
+/// real frame behind it. Memory is bounded: pending() <= kMaxBufferedBytes (two frames).
 class Parser {
  public:
   explicit Parser(ParserOptions options = {}) : options_(options) {}

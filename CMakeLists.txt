@@ -14,6 +14,12 @@ endif()
 option(SAFELAND_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SAFELAND_BUILD_TESTS "Build the tests" ON)
 option(SAFELAND_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+# libFuzzer targets (clang only; scripts/setup.sh --fuzz builds them into build-fuzz/, see docs/reliability.md).
+# Every target is compiled with ASan + UBSan and libFuzzer's coverage; the fuzzers link libFuzzer.
+option(SAFELAND_FUZZ "Build the libFuzzer targets with ASan + UBSan (needs clang)" OFF)
+if(SAFELAND_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "SAFELAND_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -76,6 +82,11 @@ if(SAFELAND_SANITIZE)
   target_compile_options(safeland_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(safeland_build_flags INTERFACE -fsanitize=address,undefined)
 endif()
+if(SAFELAND_FUZZ)
+  # fuzzer-no-link: coverage instrumentation everywhere; only the fuzz executables link libFuzzer's main.
+  target_compile_options(safeland_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(safeland_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
 
 # Test data recorded by others lives outside the repository (see README, "Real data").
 set(SAFELAND_DATA_DIR_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
@@ -101,6 +112,9 @@ endforeach()
 
 if(SAFELAND_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(SAFELAND_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 if(SAFELAND_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

@@ -2,6 +2,7 @@
 # Install what safeland needs (Debian 12 packages) and build it.
 #   scripts/setup.sh              release build in build/
 #   scripts/setup.sh --sanitize   AddressSanitizer + UndefinedBehaviorSanitizer build in build-asan/
+#   scripts/setup.sh --fuzz       libFuzzer targets (clang, ASan + UBSan) in build-fuzz/ (scripts/fuzz.sh runs them)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,6 +13,8 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   ffmpeg chromium python3-jsonschema
   python3-distributed procps  # scripts/study-dask.py and its test: a Dask scheduler and workers
   gstreamer1.0-plugins-base gstreamer1.0-plugins-good)  # the live source's camera test: videotestsrc, appsink
+# The fuzz build: clang and its runtimes (libFuzzer, ASan, UBSan: libclang_rt.fuzzer-x86_64.a).
+if [ "${1:-}" = "--fuzz" ]; then PACKAGES+=(clang-14 libclang-rt-14-dev); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -53,9 +56,17 @@ cmake_args=(-G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo)
 if [ "${1:-}" = "--sanitize" ]; then
   build_dir=build-asan
   cmake_args+=(-DSAFELAND_SANITIZE=ON -DSAFELAND_BUILD_BENCHMARKS=OFF)
+elif [ "${1:-}" = "--fuzz" ]; then
+  # Only what the fuzz targets read: the framework, the MAVLink codec, the plugins of configs/paper.yaml
+  # (their schemas are what the pipeline loader validates against), and replay.
+  build_dir=build-fuzz
+  cmake_args+=(-DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DSAFELAND_FUZZ=ON
+    -DSAFELAND_BUILD_TESTS=OFF -DSAFELAND_BUILD_BENCHMARKS=OFF
+    "-DSAFELAND_ONLY_PLUGINS=sim_scene;canny_plz;terrain;motion_tracker;quadrant_grid;decision;jsonl_sink;overlay_video;replay")
 fi
 # ccache keyed on paths relative to the checkout, so a fresh clone elsewhere reuses the cache.
 export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 cmake -S . -B "$build_dir" "${cmake_args[@]}" >/dev/null
-cmake --build "$build_dir" -j"$(nproc)"
+build_target=(); [ "$build_dir" = build-fuzz ] && build_target=(--target safeland_fuzz_all)
+cmake --build "$build_dir" -j"$(nproc)" "${build_target[@]}"
 echo "setup: built in $build_dir/"

@@ -9,3 +9,8 @@ if(SAFELAND_BUILD_TESTS)
   target_compile_definitions(sim_scene_test PRIVATE SAFELAND_SIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 safeland_add_benchmark(NAME sim_scene_bench SOURCES bench/sim_scene_bench.cpp LIBRARIES ${OpenCV_LIBS})
+safeland_add_fuzzer(NAME scenario_fuzz
+  SOURCES fuzz/scenario_fuzz.cpp src/scenario.cpp src/renderer.cpp
+  LIBRARIES ${OpenCV_LIBS} yaml-cpp
+  CORPUS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus:${PROJECT_SOURCE_DIR}/configs/scenarios"
+  DICT ${PROJECT_BINARY_DIR}/fuzz/scenario.dict)

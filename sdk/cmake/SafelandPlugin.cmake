@@ -81,7 +81,7 @@ function(safeland_add_plugin)
     endif()
     # The tool opens the library, as the host would; a sanitizer build's leak check would fail the build.
     set(manifest_env)
-    if(SAFELAND_SANITIZE)
+    if(SAFELAND_SANITIZE OR SAFELAND_FUZZ)
       set(manifest_env ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=0)
     endif()
     add_custom_command(TARGET ${target} POST_BUILD
@@ -150,4 +150,29 @@ function(safeland_add_tool)
     set_target_properties(${ARG_NAME} PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
   endif()
   install(TARGETS ${ARG_NAME} RUNTIME DESTINATION ${bin_dir})
+endfunction()
+
+# safeland_add_fuzzer(NAME <target> SOURCES <files...> [LIBRARIES <targets...>] CORPUS <dir> [DICT <file>])
+# A libFuzzer target (LLVMFuzzerTestOneInput) in bin/, built only with -DSAFELAND_FUZZ=ON (clang,
+# scripts/setup.sh --fuzz). CORPUS is the folder of committed seed inputs, DICT an optional libFuzzer
+# dictionary (either may be a generated file). Each target is listed in <build>/fuzz-targets.txt
+# ("name binary corpus dict" per line) for scripts/fuzz.sh and the CI's short runs.
+function(safeland_add_fuzzer)
+  if(NOT SAFELAND_FUZZ)
+    return()
+  endif()
+  cmake_parse_arguments(ARG "" "NAME;CORPUS;DICT" "SOURCES;LIBRARIES" ${ARGN})
+  if(NOT ARG_NAME OR NOT ARG_SOURCES OR NOT ARG_CORPUS)
+    message(FATAL_ERROR "safeland_add_fuzzer: NAME, SOURCES and CORPUS are required")
+  endif()
+  add_executable(${ARG_NAME} ${ARG_SOURCES})
+  target_link_libraries(${ARG_NAME} PRIVATE safeland::sdk ${ARG_LIBRARIES})
+  target_link_options(${ARG_NAME} PRIVATE -fsanitize=fuzzer)
+  set(dict "-")
+  if(ARG_DICT)
+    set(dict ${ARG_DICT})
+  endif()
+  set_property(GLOBAL APPEND PROPERTY SAFELAND_FUZZ_TARGET_LINES
+    "${ARG_NAME} $<TARGET_FILE:${ARG_NAME}> ${ARG_CORPUS} ${dict}")
+  set_property(GLOBAL APPEND PROPERTY SAFELAND_FUZZ_TARGETS ${ARG_NAME})
 endfunction()

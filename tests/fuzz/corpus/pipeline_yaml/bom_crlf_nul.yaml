@@ -1,0 +1,3 @@
+﻿schema_version: 1
+stages:
+  x: {plugin: "\u0000"}

@@ -728,7 +728,6 @@ YAML::Node pt(double x, double y) {
 }
 
 YAML::Node randomScenarioDocumentOrThrow(std::uint32_t seed, const YAML::Node& opts) {
-  if (opts && !opts.IsMap()) fail("random", "expected a map");
   std::mt19937 rng(seed * 2654435761u + 12345u);
   auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
   // Counts are bounded: each object is placed by up to 60 tries against every one placed before.
@@ -868,6 +867,7 @@ YAML::Node randomScenarioDocumentOrThrow(std::uint32_t seed, const YAML::Node& o
 }  // namespace
 
 Status randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts, YAML::Node& out) {
+  if (opts && !opts.IsNull() && !opts.IsMap()) return Status::invalidInput("sim_scene: random: expected a map");
   try {
     out = randomScenarioDocumentOrThrow(seed, opts);
   } catch (const ParseError& e) {

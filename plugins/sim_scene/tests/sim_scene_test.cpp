@@ -753,7 +753,7 @@ TEST(SimSceneLimits, RoadFarBeyondTheGroundRendersAsOneEndingAtItsEdge) {
 TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
   const std::string path = ::testing::TempDir() + "/random_bounds.yaml";
   const std::pair<const char*, const char*> cases[] = {
-      {"random: {generate: true, buildings: [1, 1000000000]}", "random.buildings: expected [min, max], whole numbers within 0..1000"},
+      {"random: {generate: true, buildings: [1, 5000]}", "random.buildings: expected [min, max], whole numbers within 0..1000"},
       {"random: {generate: true, extent_m: 50000}", "random.extent_m: must be in (0, 10000]"},
       {"random: {generate: true, people: [a, b]}", "random.people[0]: expected a number"},
       {"- not a map", "is not a YAML map"}};

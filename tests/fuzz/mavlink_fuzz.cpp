@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "fuzz_util.hpp"
+#include "safeland/testing/fuzz_check.hpp"
 #include "safeland/mavlink/codec.hpp"
 
 using namespace safeland::mavlink;

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "fuzz_util.hpp"
+#include "safeland/testing/fuzz_check.hpp"
 #include "safeland/framework/pipeline.hpp"
 #include "safeland/framework/plugin_loader.hpp"
 

@@ -12,7 +12,7 @@
 
 #include <safeland/input_checks.hpp>
 
-#include "../../../tests/fuzz/fuzz_util.hpp"
+#include <safeland/testing/fuzz_check.hpp>
 #include "../src/replay_io.hpp"
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {

@@ -7,7 +7,7 @@
 #include <sstream>
 #include <string>
 
-#include "../../../tests/fuzz/fuzz_util.hpp"
+#include <safeland/testing/fuzz_check.hpp>
 #include "../src/replay_io.hpp"
 
 namespace {

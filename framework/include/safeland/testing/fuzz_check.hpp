@@ -1,6 +1,7 @@
 #pragma once
-// Shared by the fuzz targets: a finding is a crash, a sanitizer report, a timeout, or a broken
-// invariant (reported with abort() so that libFuzzer saves the input).
+/// For fuzz targets (safeland_add_fuzzer, in tree and out of tree): besides a crash, a sanitizer
+/// report or a timeout, a finding is a broken invariant, reported with abort() so that libFuzzer
+/// saves the input. SAFELAND_FUZZ_CHECK(condition, "what must hold").
 #include <cstdio>
 #include <cstdlib>
 

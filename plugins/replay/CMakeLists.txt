@@ -19,3 +19,7 @@ if(SAFELAND_BUILD_TESTS)
   add_dependencies(tlog_to_csv_test safeland-tlog-to-csv safeland_plugin_replay)
   target_compile_definitions(tlog_to_csv_test PRIVATE SAFELAND_TLOG_TOOL="$<TARGET_FILE:safeland-tlog-to-csv>")
 endif()
+safeland_add_fuzzer(NAME telemetry_csv_fuzz SOURCES fuzz/telemetry_csv_fuzz.cpp src/replay_io.cpp
+  LIBRARIES opencv_imgcodecs fmt::fmt CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/telemetry_csv)
+safeland_add_fuzzer(NAME image_decode_fuzz SOURCES fuzz/image_decode_fuzz.cpp src/replay_io.cpp
+  LIBRARIES opencv_imgcodecs fmt::fmt CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/image_decode)

@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <safeland/framework/pipeline.hpp>
+#include <unistd.h>
 
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
@@ -254,4 +256,25 @@ stages:
   EXPECT_THAT(r.output, HasSubstr("the source has given no frame for"));
   EXPECT_TRUE(fs::exists(out + "/summary.json"));
   EXPECT_EQ(runCli("run " + yaml + " --not-ready-limit-s 0").exit_code, 2) << "a zero limit is refused";
+}
+
+// Two runs into one --out: the second exits 1 naming the folder and the process that holds it,
+// and writes nothing (the first run's files are untouched).
+TEST(Cli, SecondRunIntoTheSameOutFolderIsRefusedNamingTheOtherProcess) {
+  const std::string out = ::testing::TempDir() + "/cli_lock_out";
+  fs::remove_all(out);
+  std::vector<safeland::ConfigError> errors;
+  safeland::LoadOptions options;
+  options.plugin_paths = {SAFELAND_TEST_PLUGIN_DIR, SAFELAND_BUILTIN_PLUGIN_DIR};
+  auto holder = safeland::Pipeline::loadFromString(kGood, "holder.yaml", options, errors);
+  ASSERT_TRUE(holder) << (errors.empty() ? "" : errors[0].format());
+  ASSERT_TRUE(holder->openSinks(out).isOk());  // this process holds the folder, as a running `safeland run` would
+  const Result r = runCli("run " + writeFile("lock.yaml", kGood) + " --out " + out + " --quiet");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("output directory " + out + " is in use by safeland process " + std::to_string(::getpid())));
+  EXPECT_THAT(r.output, HasSubstr("give another --out or wait for that run to end"));
+  EXPECT_EQ(fs::file_size(out + "/frames.jsonl"), 0u);  // the holder's (empty so far) log was not touched
+  EXPECT_FALSE(fs::exists(out + "/summary.json"));
+  ASSERT_TRUE(holder->closeSinks(safeland::RunSummary{}).isOk());
+  EXPECT_EQ(runCli("run " + writeFile("lock.yaml", kGood) + " --out " + out + " --quiet").exit_code, 0);
 }

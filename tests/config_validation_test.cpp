@@ -213,3 +213,40 @@ TEST(ConfigValidation, DeeplyNestedYamlIsRefusedNotRecursedInto) {
   const auto errors = validate(std::string(kGood) + "description: " + deep + "\n");
   EXPECT_THAT(errors, ::testing::Contains(HasSubstr("YAML nested deeper than 64 levels")));
 }
+
+// Two sinks writing one file would overwrite or truncate each other's output: refused at
+// validation, before any sink is constructed, naming both stages, both parameters and the line of
+// the first. Output names are parameters whose unit is "output file" or "output folder"
+// (safeland/output_paths.hpp).
+TEST(ConfigValidation, TwoSinksWritingOneFileAreRefusedNamingBothStagesAndParameters) {
+  const std::string base = std::string(kGood) + "  log:\n    plugin: safeland.sink.jsonl\n";
+  EXPECT_THAT(validate(base), ::testing::IsEmpty());
+  // Both with the default frames.jsonl.
+  const auto same = validate(base + "  log2:\n    plugin: safeland.sink.jsonl\n    params: {summary_file: other.json}\n");
+  ASSERT_EQ(same.size(), 1u) << ::testing::PrintToString(same);
+  EXPECT_THAT(same[0], HasSubstr("test.yaml:11:"));  // the stage: the default is in no line
+  EXPECT_THAT(same[0], HasSubstr("stage 'log2': parameter 'frames_file' ('frames.jsonl') names the same output file as "
+                                 "stage 'log' parameter 'frames_file' ('frames.jsonl', line 9)"));
+  // Spelled differently, still one file.
+  const auto spelled = validate(base + "  log2:\n    plugin: safeland.sink.jsonl\n"
+                                       "    params: {frames_file: ./logs/../frames.jsonl, summary_file: other.json}\n");
+  ASSERT_EQ(spelled.size(), 1u) << ::testing::PrintToString(spelled);
+  EXPECT_THAT(spelled[0], HasSubstr("test.yaml:13:"));  // at the parameter's own line
+  EXPECT_THAT(spelled[0], HasSubstr("names the same output file as stage 'log' parameter 'frames_file'"));
+  // One file inside another sink's file (it can only fail, or replace the file with a folder).
+  const auto inside = validate(base + "  log2:\n    plugin: safeland.sink.jsonl\n"
+                                      "    params: {frames_file: summary.json/frames.jsonl, summary_file: s2.json}\n");
+  ASSERT_EQ(inside.size(), 1u) << ::testing::PrintToString(inside);
+  EXPECT_THAT(inside[0], HasSubstr("parameter 'frames_file' ('summary.json/frames.jsonl') names a path inside the output "
+                                   "file of stage 'log' parameter 'summary_file'"));
+  // One stage, two of its parameters.
+  const auto one = validate(std::string(kGood) + "  log:\n    plugin: safeland.sink.jsonl\n"
+                                                 "    params: {frames_file: x.json, summary_file: x.json}\n");
+  ASSERT_EQ(one.size(), 1u) << ::testing::PrintToString(one);
+  EXPECT_THAT(one[0], HasSubstr("stage 'log': parameter 'summary_file' ('x.json') names the same output file as stage 'log' "
+                                "parameter 'frames_file'"));
+  // Distinct names are fine.
+  EXPECT_THAT(validate(base + "  log2:\n    plugin: safeland.sink.jsonl\n"
+                              "    params: {frames_file: b/frames.jsonl, summary_file: b/summary.json}\n"),
+              ::testing::IsEmpty());
+}

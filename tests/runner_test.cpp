@@ -1,3 +1,6 @@
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -329,4 +332,47 @@ TEST(Runner, BlackOrNanDepthFramesAreInputFaultsTheDecisionHoldsAndTheRunGoesOn)
     for (const Decision& d : decisions) { EXPECT_EQ(d.state, MissionState::kHold) << override << ": " << d.reason; }
     EXPECT_THAT(decisions.back().reason, HasSubstr("input fault in frame 11 from 'camera'")) << override;
   }
+}
+
+// One run per output folder: the second openSinks into a folder whose lock is held (by this process
+// or another) is refused naming the folder and the holder's process id; closing the sinks or the
+// holder's death (even by SIGKILL: the kernel drops flock locks with the process) frees it.
+TEST(Runner, TwoRunsIntoOneOutputFolderAreRefusedAndACrashedRunLeavesNoStaleLock) {
+  const std::string dir = testing::TempDir() + "/runner_lock";
+  std::filesystem::remove_all(dir);
+  auto first = load();
+  auto second = load();
+  ASSERT_TRUE(first && second);
+  ASSERT_TRUE(first->openSinks(dir).isOk());
+  const Status refused = second->openSinks(dir);
+  EXPECT_FALSE(refused.isOk());
+  EXPECT_THAT(refused.message(), HasSubstr("output directory " + dir + " is in use by safeland process " +
+                                           std::to_string(::getpid())));
+  // A refused run wrote nothing: the first run's log is intact and still being written.
+  ASSERT_TRUE(first->processFrame().isOk());
+  ASSERT_TRUE(first->closeSinks(RunSummary{}).isOk());
+  std::ifstream frames(dir + "/frames.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(frames, line);) ++lines;
+  EXPECT_EQ(lines, 1);
+  // Closed: the folder is free again.
+  ASSERT_TRUE(second->openSinks(dir).isOk());
+  ASSERT_TRUE(second->closeSinks(RunSummary{}).isOk());
+
+  // A run killed while it holds the lock leaves the file but no lock.
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto held = load();
+    if (!held || !held->openSinks(dir).isOk()) _exit(3);
+    ::raise(SIGKILL);
+    _exit(4);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "child status " << status;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/.safeland-run.lock"));
+  auto after = load();
+  ASSERT_TRUE(after);
+  EXPECT_TRUE(after->openSinks(dir).isOk());
 }

@@ -2,18 +2,26 @@
 // plugin exceptions turned into statuses, and fail-safe decisions when inputs are missing.
 #include "safeland/framework/pipeline.hpp"
 
+#include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <variant>
 
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <fmt/format.h>
 
 #include "pipeline_graph.hpp"
 #include "safeland/input_checks.hpp"
+#include "safeland/output_paths.hpp"
 
 namespace safeland {
 
@@ -77,6 +85,59 @@ void clearForReuse(StreamValue& value) {
       value);
 }
 
+// One run per output folder: an exclusive flock(2) on <dir>/kOutputLockFile while the sinks are
+// open. flock rather than fcntl locks because flock locks belong to the open file, so two pipelines
+// of one process (an evaluation tool) conflict too; the kernel drops the lock when the process
+// dies, so a killed run leaves no stale lock behind. The holder writes its process id into the
+// file for the refusal message; only that number is read back, never printed as text.
+class OutputLock {
+ public:
+  OutputLock() = default;
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+  ~OutputLock() { release(); }
+
+  Status acquire(const fs::path& dir, const std::string& pipeline_file) {
+    release();
+    const fs::path path = dir / kOutputLockFile;
+    // O_NOFOLLOW: a symbolic link planted at the lock's name is refused, not followed.
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd < 0)
+      return Status::error(fmt::format("cannot create the run lock {} of output directory {}: {}", path.string(),
+                                       dir.string(), std::strerror(errno)));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      std::string holder = "another safeland run";
+      char buffer[64] = {};
+      const ssize_t n = ::pread(fd, buffer, sizeof buffer - 1, 0);
+      long long pid = 0;
+      if (n > 0 && std::sscanf(buffer, "pid %lld", &pid) == 1 && pid > 0) holder = fmt::format("safeland process {}", pid);
+      ::close(fd);
+      if (err != EWOULDBLOCK)
+        return Status::error(fmt::format("cannot lock output directory {}: {}", dir.string(), std::strerror(err)));
+      return Status::error(fmt::format("output directory {} is in use by {} (lock {} held); two runs into one folder "
+                                       "would overwrite each other's files: give another --out or wait for that run to end",
+                                       dir.string(), holder, path.string()));
+    }
+    const std::string text = fmt::format("pid {}\npipeline {}\n", static_cast<long long>(::getpid()), pipeline_file);
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size())) {
+      const int err = errno;
+      ::close(fd);
+      return Status::error(fmt::format("cannot write the run lock {}: {}", path.string(), std::strerror(err)));
+    }
+    fd_ = fd;
+    return Status::ok();
+  }
+  // The file stays (removing it would race with a run that has just opened it); the lock goes.
+  void release() {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
 struct Slot {
   std::string name;
   StreamType type;
@@ -105,6 +166,7 @@ struct Pipeline::Impl {
   std::vector<Slot> slots;
   FrameRecord record;
   bool sinks_open = false;
+  OutputLock output_lock;  ///< held while the sinks are open
   std::string not_runnable;  ///< why processFrame cannot run (set once at load; empty = runnable)
   int consecutive_source_failures = 0;
 
@@ -415,6 +477,7 @@ Status Pipeline::openSinks(const std::string& output_dir) {
   std::error_code ec;
   fs::create_directories(output_dir, ec);
   if (ec) return Status::error(fmt::format("cannot create output directory {}: {}", output_dir, ec.message()));
+  if (Status locked = impl_->output_lock.acquire(output_dir, impl_->graph.file); !locked.isOk()) return locked;
   const RunInfo info{impl_->graph.file, output_dir};
   for (Node& node : impl_->nodes) {
     if (node.kind != StageKind::kSink) continue;
@@ -424,7 +487,10 @@ Status Pipeline::openSinks(const std::string& output_dir) {
     } catch (const std::exception& e) {
       status = Status::error(e.what());
     }
-    if (!status.isOk()) return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+    if (!status.isOk()) {
+      impl_->output_lock.release();
+      return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+    }
   }
   impl_->sinks_open = true;
   return Status::ok();
@@ -443,6 +509,7 @@ Status Pipeline::closeSinks(const RunSummary& summary) {
       if (result.isOk()) result = Status::error(fmt::format("sink '{}' threw on close: {}", node.name, e.what()));
     }
   }
+  impl_->output_lock.release();
   return result;
 }
 

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include "safeland/output_paths.hpp"
 #include "safeland/yaml_checks.hpp"
 
 #include "pipeline_graph.hpp"
@@ -273,6 +274,59 @@ std::string convertParam(const ParamSpec& spec, const RawParam& raw, ParamValue&
 
 }  // namespace
 
+// Two output-file parameters (ParamSpec::unit kOutputFileUnit / kOutputFolderUnit, output_paths.hpp)
+// of one stage or of two must not name the same file, nor a file and a name inside it: two sinks
+// would overwrite or truncate each other's output. Checked here, before any sink is constructed,
+// on the names as given (relative to the output directory; each sink refuses '..' and absolute
+// names itself).
+static void checkOutputFiles(const std::vector<RawStage>& raw, const std::vector<GraphStage>& stages,
+                      std::vector<ConfigError>& errors) {
+  struct Output {
+    std::string stage, param;
+    std::filesystem::path name;  // lexically normal
+    bool folder = false;
+    SourceLocation where;
+  };
+  std::vector<Output> outputs;
+  for (std::size_t s = 0; s < stages.size() && s < raw.size(); ++s) {
+    const GraphStage& g = stages[s];
+    if (!g.type) continue;
+    for (const ParamSpec& spec : g.type->descriptor.params) {
+      if (spec.unit != kOutputFileUnit && spec.unit != kOutputFolderUnit) continue;
+      if (!g.params.has(spec.name)) continue;
+      const ParamValue& value = g.params.values().at(spec.name);
+      if (!std::holds_alternative<std::string>(value) || std::get<std::string>(value).empty()) continue;
+      Output o{g.name, spec.name, std::filesystem::path(std::get<std::string>(value)).lexically_normal(),
+               spec.unit == kOutputFolderUnit, raw[s].where};
+      for (const auto& p : raw[s].params)
+        if (p.name == spec.name) o.where = p.where;
+      outputs.push_back(std::move(o));
+    }
+  }
+  // a lies inside b: b's components are a prefix of a's.
+  auto inside = [](const std::filesystem::path& a, const std::filesystem::path& b) {
+    auto ia = a.begin();
+    for (auto ib = b.begin(); ib != b.end(); ++ib, ++ia)
+      if (ia == a.end() || *ia != *ib) return false;
+    return ia != a.end();
+  };
+  for (std::size_t j = 1; j < outputs.size(); ++j)
+    for (std::size_t i = 0; i < j; ++i) {
+      const Output& a = outputs[i];
+      const Output& b = outputs[j];
+      std::string clash;
+      if (a.name == b.name) clash = "names the same output file as";
+      else if (!a.folder && inside(b.name, a.name)) clash = "names a path inside the output file of";
+      else if (!b.folder && inside(a.name, b.name)) clash = "names the output file that contains the path given by";
+      if (clash.empty()) continue;
+      const std::string line = a.where.line > 0 ? fmt::format(", line {}", a.where.line) : "";
+      errors.push_back({b.where, fmt::format("stage '{}': parameter '{}' ('{}') {} stage '{}' parameter '{}' ('{}'{}): "
+                                             "two outputs would overwrite each other; give one of them another name",
+                                             b.stage, b.param, b.name.string(), clash, a.stage, a.param,
+                                             a.name.string(), line)});
+    }
+}
+
 bool buildGraph(const std::string& yaml_text, const std::string& file, const LoadOptions& options,
                 PluginLoader& loader, Graph& graph, std::vector<ConfigError>& errors) {
   const std::size_t errors_before = errors.size();
@@ -370,6 +424,7 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     }
     stages.push_back(std::move(g));
   }
+  checkOutputFiles(raw, stages, errors);
 
   // Streams: one producer each.
   std::map<std::string, int> stream_index;

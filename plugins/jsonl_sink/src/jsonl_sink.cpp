@@ -20,8 +20,8 @@ class JsonlSink final : public SinkStage {
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kSink, "safeland.sink.jsonl", "writes frames.jsonl (every stream, every stage's time) and summary.json",
-        {ParamSpec::text("frames_file", "frames.jsonl", "per-frame log, relative to the output directory"),
-         ParamSpec::text("summary_file", "summary.json", "run summary, relative to the output directory"),
+        {outputFileParam("frames_file", "frames.jsonl", "per-frame log, relative to the output directory"),
+         outputFileParam("summary_file", "summary.json", "run summary, relative to the output directory"),
          ParamSpec::integer("flush_every", 30, "frames", "flush the log every N frames (1 = every frame)").atLeast(1)});
   }
 

@@ -53,7 +53,7 @@ class MavlinkSink final : public SinkStage {
          ParamSpec::real("telemetry_max_age_s", 1.0, "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0),
          ParamSpec::text("decision_stream", "", "decision stream to send (empty = the first one in the record)"),
          ParamSpec::text("frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)"),
-         ParamSpec::text("stats_file", "mavlink_sink.json", "written at close: messages sent, link counters, autopilot heard; relative to the output directory")});
+         outputFileParam("stats_file", "mavlink_sink.json", "written at close: messages sent, link counters, autopilot heard; relative to the output directory")});
   }
 
   ~MavlinkSink() override { stopThread(); }

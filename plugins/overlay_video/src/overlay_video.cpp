@@ -100,14 +100,14 @@ class OverlayVideo final : public SinkStage {
     return StageDescriptor::forKind(
         StageKind::kSink, "safeland.sink.overlay_video",
         "video of every frame with zones, tracks, occupancy grid, guidance, decision, height and time",
-        {ParamSpec::text("file", "overlay.mp4", "video file, relative to the run's output directory (.mp4 or .avi)"),
+        {outputFileParam("file", "overlay.mp4", "video file, relative to the run's output directory (.mp4 or .avi)"),
          ParamSpec::text("codec", "auto", "auto (mp4v for .mp4, MJPG for .avi), mp4v, avc1 or mjpg; falls back to <name>.avi with MJPG when the codec cannot be opened")
              .oneOf({"auto", "mp4v", "avc1", "mjpg"}),
          ParamSpec::boolean("video", true, "write the video (false: snapshots only)"),
          ParamSpec::real("fps", 0.0, "Hz", "video frame rate; 0 = from the first two frame times (30 if they do not tell)").range(0.0, 1000.0),
          ParamSpec::real("scale", 1.0, "", "output size relative to the camera image").range(0.05, 4.0),
          ParamSpec::integer("snapshot_every", 0, "frames", "also write a PNG every N frames (0 = never)").atLeast(0),
-         ParamSpec::text("snapshot_dir", "snapshots", "folder of the PNG snapshots, relative to the output directory"),
+         outputFolderParam("snapshot_dir", "snapshots", "folder of the PNG snapshots, relative to the output directory"),
          ParamSpec::text("frame_stream", "", "frame stream to draw on (empty = the first frame stream)"),
          ParamSpec::text("zones_streams", "all", "zone streams to draw: all, none, or a comma-separated list of names"),
          ParamSpec::text("tracks_streams", "all", "track streams to draw: all, none, or a list"),

@@ -73,7 +73,10 @@ class Pipeline {
   const std::string& file() const;
   const PluginLoader& loader() const;
 
-  /// Open sinks (creating `output_dir`), then nothing else; called by run().
+  /// Open sinks (creating `output_dir`), then nothing else; called by run(). Takes the folder's
+  /// run lock first (kOutputLockFile in safeland/output_paths.hpp, an exclusive flock held until closeSinks or destruction), so a
+  /// second run into the same folder, in this process or another, is refused naming the folder and
+  /// the process holding it.
   Status openSinks(const std::string& output_dir);
   Status closeSinks(const RunSummary& summary);
   void reset();

@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <safeland/input_checks.hpp>
+
 #include "test_util.hpp"
 
 using namespace safeland;
@@ -375,4 +377,57 @@ TEST(Runner, TwoRunsIntoOneOutputFolderAreRefusedAndACrashedRunLeavesNoStaleLock
   auto after = load();
   ASSERT_TRUE(after);
   EXPECT_TRUE(after->openSinks(dir).isOk());
+}
+
+// A detector, tracker or occupancy stage whose output breaks its type's contract has failed the
+// frame (input_checks.hpp): its stream is invalid with the reason, and the decision holds.
+TEST(Runner, OutputContractChecks) {
+  ZoneList zones(1);
+  zones[0].center_px = {30, 20};
+  zones[0].radius_px = 5;
+  zones[0].diameter_m = 2;
+  zones[0].area_m2 = 3.1;
+  EXPECT_EQ(zonesFault(zones, 60, 40), "");
+  zones[0].center_px = {59.4, 39.4};
+  EXPECT_EQ(zonesFault(zones, 60, 40), "");  // the last pixel's centre +-0.5
+  zones[0].center_px = {60.6, 20};
+  EXPECT_THAT(zonesFault(zones, 60, 40), HasSubstr("zone 0 (id 0) centre (60.6, 20.0) px lies outside the 60x40 image"));
+  EXPECT_EQ(zonesFault(zones, 0, 0), "");  // no image size: not judged
+  zones[0].center_px = {30, 20};
+  zones[0].area_m2 = std::nan("");
+  EXPECT_THAT(zonesFault(zones, 60, 40), HasSubstr("is not finite"));
+  zones[0].area_m2 = -1;
+  EXPECT_THAT(zonesFault(zones, 60, 40), HasSubstr("negative size"));
+
+  TrackList tracks(1);
+  tracks[0].velocity_mps = {30, 40};  // 50 m/s: a fast car, plausible
+  EXPECT_EQ(tracksFault(tracks), "");
+  tracks[0].velocity_mps = {80, 61};  // 100.6 m/s
+  EXPECT_THAT(tracksFault(tracks), HasSubstr("moves at 100.6 m/s, more than any object on the ground (100 m/s)"));
+  tracks[0].velocity_mps = {std::nan(""), std::nan("")};
+  EXPECT_THAT(tracksFault(tracks), HasSubstr("half known"));
+  tracks[0].center_ground_m = {std::nan(""), std::nan("")};
+  tracks[0].speed_mps = tracks[0].radius_m = std::nan("");
+  EXPECT_EQ(tracksFault(tracks), "");  // pixel mode: no metric claim at all
+  tracks[0].center_px.x = INFINITY;
+  EXPECT_THAT(tracksFault(tracks), HasSubstr("infinite"));
+
+  OccupancyResult o;
+  EXPECT_EQ(occupancyFault(o), "");  // invalid results are not judged
+  o.valid = true;
+  o.rows = o.cols = 1;
+  o.cells.resize(1);
+  EXPECT_EQ(occupancyFault(o), "");
+  o.freest_cell = 1;
+  EXPECT_THAT(occupancyFault(o), HasSubstr("freest_cell 1 is not one of the 1 cells"));
+  o.freest_cell = 0;
+  o.steer_magnitude = 1.5;
+  EXPECT_THAT(occupancyFault(o), HasSubstr("steering not usable"));
+
+  Decision d;
+  d.setpoint.mode = SetpointMode::kVelocity;
+  d.setpoint.position_m.x = std::nan("");  // not used by a velocity setpoint
+  EXPECT_EQ(decisionFault(d), "");
+  d.setpoint.velocity_mps.z = std::nan("");
+  EXPECT_THAT(decisionFault(d), HasSubstr("velocity setpoint not finite"));
 }

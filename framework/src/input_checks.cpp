@@ -82,4 +82,77 @@ std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes) {
   return {};  // other formats: no structural check
 }
 
+namespace {
+bool finite2(const Vec2& v) { return std::isfinite(v.x) && std::isfinite(v.y); }
+}  // namespace
+
+std::string zonesFault(const ZoneList& zones, int cols, int rows) {
+  for (std::size_t i = 0; i < zones.size(); ++i) {
+    const LandingZone& z = zones[i];
+    const std::string which = fmt::format("zone {} (id {})", i, z.id);
+    if (!finite2(z.center_px) || !std::isfinite(z.radius_px) || !finite2(z.center_ground_m) ||
+        !std::isfinite(z.diameter_m) || !std::isfinite(z.area_m2))
+      return fmt::format("{} is not finite: centre ({}, {}) px, radius {} px, ground ({}, {}) m, diameter {} m, area {} m^2",
+                         which, z.center_px.x, z.center_px.y, z.radius_px, z.center_ground_m.x, z.center_ground_m.y,
+                         z.diameter_m, z.area_m2);
+    if (z.radius_px < 0 || z.diameter_m < 0 || z.area_m2 < 0)
+      return fmt::format("{} has a negative size: radius {} px, diameter {} m, area {} m^2", which, z.radius_px,
+                         z.diameter_m, z.area_m2);
+    if (cols > 0 && rows > 0 &&
+        (z.center_px.x < -0.5 || z.center_px.y < -0.5 || z.center_px.x > cols - 0.5 || z.center_px.y > rows - 0.5))
+      return fmt::format("{} centre ({:.1f}, {:.1f}) px lies outside the {}x{} image", which, z.center_px.x,
+                         z.center_px.y, cols, rows);
+  }
+  return {};
+}
+
+std::string tracksFault(const TrackList& tracks) {
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const Track& t = tracks[i];
+    const std::string which = fmt::format("track {} (id {})", i, t.id);
+    const double values[] = {t.center_ground_m.x, t.center_ground_m.y, t.velocity_mps.x, t.velocity_mps.y, t.speed_mps,
+                             t.radius_m, t.center_px.x, t.center_px.y};
+    for (double v : values)
+      if (std::isinf(v)) return which + " has an infinite value";
+    const bool position = finite2(t.center_ground_m), velocity = finite2(t.velocity_mps);
+    const bool no_position = std::isnan(t.center_ground_m.x) && std::isnan(t.center_ground_m.y);
+    const bool no_velocity = std::isnan(t.velocity_mps.x) && std::isnan(t.velocity_mps.y);
+    if (!(position && velocity) && !(no_position && no_velocity))
+      return fmt::format("{} is half known: ground ({}, {}) m, velocity ({}, {}) m/s (both finite, or both NaN when the "
+                         "tracker has no height)", which, t.center_ground_m.x, t.center_ground_m.y, t.velocity_mps.x,
+                         t.velocity_mps.y);
+    const double speed_mps = velocity ? std::hypot(t.velocity_mps.x, t.velocity_mps.y) : 0.0;
+    if (speed_mps > kMaxPlausibleTrackSpeedMps || (std::isfinite(t.speed_mps) && t.speed_mps > kMaxPlausibleTrackSpeedMps))
+      return fmt::format("{} moves at {:.4g} m/s, more than any object on the ground ({:g} m/s)", which,
+                         std::max(speed_mps, std::isfinite(t.speed_mps) ? t.speed_mps : 0.0), kMaxPlausibleTrackSpeedMps);
+    if (t.radius_m < 0) return fmt::format("{} has a negative radius {} m", which, t.radius_m);
+  }
+  return {};
+}
+
+std::string occupancyFault(const OccupancyResult& o) {
+  if (!o.valid) return {};
+  if (o.rows < 0 || o.cols < 0 || static_cast<long long>(o.rows) * o.cols != static_cast<long long>(o.cells.size()))
+    return fmt::format("a {}x{} grid with {} cells", o.rows, o.cols, o.cells.size());
+  if (o.freest_cell < -1 || o.freest_cell >= static_cast<int>(o.cells.size()))
+    return fmt::format("freest_cell {} is not one of the {} cells", o.freest_cell, o.cells.size());
+  if (!finite2(o.steer_direction_ground) || !std::isfinite(o.steer_magnitude) || o.steer_magnitude < 0 || o.steer_magnitude > 1)
+    return fmt::format("steering not usable: direction ({}, {}), magnitude {} (finite, 0..1)", o.steer_direction_ground.x,
+                       o.steer_direction_ground.y, o.steer_magnitude);
+  return {};
+}
+
+std::string decisionFault(const Decision& d) {
+  const auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+  if (d.setpoint.mode == SetpointMode::kPosition && !finite3(d.setpoint.position_m))
+    return fmt::format("position setpoint not finite ({}, {}, {}) m", d.setpoint.position_m.x, d.setpoint.position_m.y,
+                       d.setpoint.position_m.z);
+  if (d.setpoint.mode == SetpointMode::kVelocity && !finite3(d.setpoint.velocity_mps))
+    return fmt::format("velocity setpoint not finite ({}, {}, {}) m/s", d.setpoint.velocity_mps.x, d.setpoint.velocity_mps.y,
+                       d.setpoint.velocity_mps.z);
+  if (d.setpoint.mode != SetpointMode::kNone && !std::isfinite(d.setpoint.yaw_rad))
+    return fmt::format("setpoint yaw not finite ({})", d.setpoint.yaw_rad);
+  return {};
+}
+
 }  // namespace safeland

@@ -172,6 +172,7 @@ struct Pipeline::Impl {
 
   Status runFrame(const Frame* given);  ///< given = null: the source reads the frame
   Status runNode(Node& node, StageTiming& timing);
+  std::string outputFault(Node& node);
   Status callStage(Node& node, std::string& input_fault);
   void failSafeDecision(Node& node, const std::string& why);
   void rejectFaultyFrame(const Node& source, StageTiming& timing);
@@ -304,6 +305,47 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
   return Status::error("not a processing stage");
 }
 
+// A stage's output must be usable as its type promises (input_checks.hpp): a zone, track or
+// occupancy result that is NaN, infinite, outside the image, absurdly fast or inconsistent makes
+// the stage's output invalid this frame (so the decision holds with the reason), instead of being
+// passed on for every consumer to second-guess. A decision with an unusable setpoint is turned
+// into a hold. Returns why an output is refused, empty when it is not.
+std::string Pipeline::Impl::outputFault(Node& node) {
+  auto frameSize = [&](std::size_t port, int& cols, int& rows) {
+    cols = rows = 0;
+    const int slot = node.inputs.size() > port ? node.inputs[port] : -1;
+    if (slot < 0 || !slots[slot].valid) return;
+    const Frame& frame = std::get<Frame>(slots[slot].value);
+    cols = frame.image_bgr.empty() ? frame.intrinsics.width_px : frame.image_bgr.cols;
+    rows = frame.image_bgr.empty() ? frame.intrinsics.height_px : frame.image_bgr.rows;
+  };
+  auto out = [&](std::size_t port) -> StreamValue& { return slots[node.outputs[port]].value; };
+  int cols = 0, rows = 0;
+  switch (node.kind) {
+    case StageKind::kDetector:
+      frameSize(0, cols, rows);
+      return zonesFault(std::get<ZoneList>(out(0)), cols, rows);
+    case StageKind::kZoneFilter: {
+      frameSize(0, cols, rows);
+      std::string fault = zonesFault(std::get<ZoneList>(out(0)), cols, rows);
+      if (fault.empty()) fault = zonesFault(std::get<ZoneList>(out(1)), cols, rows);
+      return fault;
+    }
+    case StageKind::kTracker: return tracksFault(std::get<TrackList>(out(0)));
+    case StageKind::kOccupancy: return occupancyFault(std::get<OccupancyResult>(out(0)));
+    case StageKind::kDecision: {
+      Decision& decision = std::get<Decision>(out(0));
+      if (const std::string fault = decisionFault(decision); !fault.empty()) {
+        decision.state = MissionState::kHold;
+        decision.setpoint = Setpoint{};
+        decision.reason = "hold (runner override): decision not usable: " + fault + " (was: " + decision.reason + ")";
+      }
+      return {};
+    }
+    default: return {};
+  }
+}
+
 Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
   timing.stage = node.name;
   for (int slot : node.outputs) {
@@ -334,6 +376,10 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
     status = Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", node.name, node.type_id));
   }
   timing.duration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (status.isOk()) {
+    if (const std::string fault = outputFault(node); !fault.empty())
+      status = Status::error(fmt::format("stage '{}' ({}): output refused: {}", node.name, node.type_id, fault));
+  }
   timing.status = status;
   if (status.isOk()) {
     for (int slot : node.outputs) slots[slot].valid = true;

@@ -36,4 +36,33 @@ std::string inputFault(const Frame& frame);
 /// whose missing part is grey, without an error (libjpeg's warning is not passed on).
 std::string encodedImageTruncation(const std::vector<std::uint8_t>& bytes);
 
+// ---- Stage outputs --------------------------------------------------------------------------------
+// What a stage returns must be usable as its type promises; the runner applies these to every
+// detector, zone filter, tracker and occupancy output, and to every decision. A stage whose output
+// breaks them has failed this frame: its stream is invalid with the reason, and the decision holds
+// (docs/reliability.md, "Stage outputs the runner refuses").
+
+/// The fastest a tracked object on the ground can plausibly move, in m/s (360 km/h): a track above
+/// it is a tracker fault (a bad association or a division by a tiny time step), not an object.
+inline constexpr double kMaxPlausibleTrackSpeedMps = 100.0;
+
+/// Empty when every zone is finite (pixel centre and radius, ground centre, diameter, area; radius,
+/// diameter and area not negative) and its pixel centre lies inside the `cols` x `rows` image the
+/// detector looked at (+-0.5 px; no check when cols or rows is 0); else why not, naming the zone.
+std::string zonesFault(const ZoneList& zones, int cols, int rows);
+
+/// Empty when every track's ground position and velocity are finite, or both are NaN together (a
+/// tracker without height makes no metric claim), its speed is at most kMaxPlausibleTrackSpeedMps,
+/// and its radius is not negative; else why not, naming the track. Infinite values are never accepted.
+std::string tracksFault(const TrackList& tracks);
+
+/// Empty when a valid result is consistent: rows x cols cells, freest_cell -1 or one of them, a
+/// finite steering direction and a steering magnitude in 0..1; else why not. An invalid result
+/// (valid = false) is not judged: it already says it knows nothing.
+std::string occupancyFault(const OccupancyResult& occupancy);
+
+/// Empty when a decision's setpoint is usable: the position of a position setpoint, the velocity of a
+/// velocity setpoint and the yaw are finite; else why not.
+std::string decisionFault(const Decision& decision);
+
 }  // namespace safeland

@@ -53,6 +53,9 @@ std::vector<ParamSpec> missionParamSpecs() {
       P::real("max_frame_gap_s", d.max_frame_gap_s, "s", "a larger gap between frames is a stale input (hold)").range(0.001, 60),
       P::integer("fault_abort_frames", d.fault_abort_frames, "frames", "consecutive faulty frames before abort").range(1, 1000000),
       P::real("safe_altitude_m", d.safe_altitude_m, "m", "fault while low or descending: climb to at least this").range(0, 500),
+      P::real("rangefinder_min_range_m", d.rangefinder_min_range_m, "m",
+              "a frame without a range-finder reading is a fault from this height up to the highest one the range finder answered at in the run")
+          .range(0, 100),
       P::real("conflict_climb_altitude_m", d.conflict_climb_altitude_m, "m", "climb back to this on a conflict low in the descent").range(0, 500),
       P::real("relocate_altitude_m", d.relocate_altitude_m, "m", "relocation height; 0 = height of the first frame").range(0, 500),
       P::real("steer_gain_mps", d.steer_gain_mps, "m/s", "occupancy steering speed at magnitude 1").range(0, 10),
@@ -109,6 +112,7 @@ MissionParams readMissionParams(const Params& p) {
   m.max_frame_gap_s = p.getDouble("max_frame_gap_s");
   m.fault_abort_frames = static_cast<int>(p.getInt("fault_abort_frames"));
   m.safe_altitude_m = p.getDouble("safe_altitude_m");
+  m.rangefinder_min_range_m = p.getDouble("rangefinder_min_range_m");
   m.conflict_climb_altitude_m = p.getDouble("conflict_climb_altitude_m");
   m.relocate_altitude_m = p.getDouble("relocate_altitude_m");
   m.steer_gain_mps = p.getDouble("steer_gain_mps");

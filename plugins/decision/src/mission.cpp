@@ -100,6 +100,7 @@ void MissionController::reset() {
   started_ = false;
   start_time_s_ = last_time_s_ = dt_s_ = now_s_ = 0.0;
   have_last_time_ = false;
+  rangefinder_high_m_ = -std::numeric_limits<double>::infinity();
   drone_m_ = {};
   drone_velocity_mps_ = {};
   altitude_m_ = cruise_altitude_m_ = relocate_altitude_m_ = 0.0;
@@ -157,6 +158,12 @@ std::string MissionController::checkInputs(const DecisionInputs& inputs) const {
   if (!std::isfinite(frame.altitudeM())) return "altitude unknown (NaN: no range finder reading and no vehicle height)";
   if (frame.rangefinder_altitude_m && !std::isfinite(*frame.rangefinder_altitude_m))
     return "range finder altitude is NaN";
+  // A range finder that answered higher up and gives nothing now has failed (the final descent and
+  // its cross-check rely on it): it was in range there, so it is here, down to its minimum range.
+  const double vehicle_z_m = frame.vehicle.position_m.z;
+  if (!frame.rangefinder_altitude_m && vehicle_z_m >= params_.rangefinder_min_range_m && vehicle_z_m <= rangefinder_high_m_)
+    return fmt("range finder gave no reading at %.1f m (it answered at up to %.1f m in this mission; rangefinder_min_range_m %.2f m)",
+               vehicle_z_m, rangefinder_high_m_, params_.rangefinder_min_range_m);
   return {};
 }
 
@@ -408,6 +415,7 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
   have_last_time_ = true;
   now_s_ = frame.time_s;
   fault_frames_ = 0;
+  if (frame.rangefinder_altitude_m) rangefinder_high_m_ = std::max(rangefinder_high_m_, frame.vehicle.position_m.z);
   have_hold_point_ = false;
   drone_m_ = {frame.vehicle.position_m.x, frame.vehicle.position_m.y};
   drone_velocity_mps_ = {frame.vehicle.velocity_mps.x, frame.vehicle.velocity_mps.y};

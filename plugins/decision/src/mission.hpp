@@ -8,6 +8,7 @@
 ///   descend -> wait (hold altitude) or climb (back above the danger height) when the rule objects
 ///   descend/approach -> relocate (below occupied, zone lost, waited too long) -> search
 ///   any -> hold / climb on a stale or invalid input (never a landing state), abort on timeouts.
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -59,6 +60,9 @@ struct MissionParams {
   double max_frame_gap_s = 1.0;         ///< a larger gap between frames is a stale input
   int fault_abort_frames = 300;         ///< consecutive faulty frames before giving up
   double safe_altitude_m = 5.0;         ///< fault during descent: climb to at least this
+  /// Below this height a missing range-finder reading is no fault (inside the sensor's minimum
+  /// range); above it, up to the highest height the range finder answered at, it is.
+  double rangefinder_min_range_m = 0.5;
   double conflict_climb_altitude_m = 5.0;  ///< conflict low in the descent: climb back to this
   double relocate_altitude_m = 0.0;     ///< 0: the altitude of the first frame
   double steer_gain_mps = 0.3;          ///< occupancy steering speed at magnitude 1
@@ -159,6 +163,10 @@ class MissionController {
   double start_time_s_ = 0.0;
   double last_time_s_ = 0.0;
   bool have_last_time_ = false;
+  /// The highest vehicle-state height at which the range finder has answered in this run (-inf:
+  /// never): below it (down to rangefinder_min_range_m) a frame without a reading is a lost range
+  /// finder, not a height it cannot measure.
+  double rangefinder_high_m_ = -std::numeric_limits<double>::infinity();
   double dt_s_ = 0.0;
   double now_s_ = 0.0;
   Vec2 drone_m_;

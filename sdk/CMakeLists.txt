@@ -7,7 +7,8 @@ set_target_properties(safeland_sdk PROPERTIES EXPORT_NAME sdk)
 
 # Named libraries plugins share (header-only), so that no plugin includes another plugin's folder:
 # safeland::occupancy, the input checks and descent guidance both occupancy stages use;
-# safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks.
+# safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks;
+# safeland::depth_gaps, the gaps of missing depth wide enough to hide an obstacle (the depth detectors).
 add_library(safeland_occupancy INTERFACE)
 add_library(safeland::occupancy ALIAS safeland_occupancy)
 target_include_directories(safeland_occupancy INTERFACE
@@ -20,13 +21,20 @@ target_include_directories(safeland_test_scenes INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/test_scenes/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(safeland_test_scenes INTERFACE safeland_sdk)
 set_target_properties(safeland_test_scenes PROPERTIES EXPORT_NAME test_scenes)
-install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+add_library(safeland_depth_gaps INTERFACE)
+add_library(safeland::depth_gaps ALIAS safeland_depth_gaps)
+target_include_directories(safeland_depth_gaps INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/depth_gaps/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_depth_gaps INTERFACE safeland_sdk)
+set_target_properties(safeland_depth_gaps PROPERTIES EXPORT_NAME depth_gaps)
+install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland depth_gaps/include/safeland
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 # ---- CMake package: find_package(safeland) after `cmake --install build --prefix P` ----------------
 include(CMakePackageConfigHelpers)
 set(SAFELAND_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/safeland)
 
-install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes EXPORT safelandTargets)
+install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes safeland_depth_gaps EXPORT safelandTargets)
 install(EXPORT safelandTargets NAMESPACE safeland:: DESTINATION ${SAFELAND_CMAKE_INSTALL_DIR}
   FILE safelandTargets.cmake)
 

@@ -35,6 +35,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
 namespace safeland::plugins {
@@ -516,6 +517,11 @@ class CannyPlz final : public DetectorStage {
                             "than this above the ground plane (altitude below the camera) is dropped - roofs, "
                             "tree crowns and uniform tops are edge-free too; 0 = off (the paper's image-only method)")
                 .range(0, 1000),
+            ParamSpec::real("max_depth_gap_m", 0.5, "m",
+                            "with the depth check: a zone that reaches into a gap of missing depth wider than this "
+                            "(the largest circle without a depth sample, on the ground) is dropped - unobserved ground "
+                            "may hide an obstacle")
+                .range(0.01, 1000),
             ParamSpec::integer("max_zones", 64, "", "most zones reported per frame, largest first (0 = all)")
                 .range(0, 100000),
         });
@@ -530,6 +536,7 @@ class CannyPlz final : public DetectorStage {
     min_area_m2_ = p.getDouble("min_area_m2");
     margin_m_ = p.getDouble("margin_m");
     depth_check_m_ = p.getDouble("depth_check_m");
+    max_gap_m_ = p.getDouble("max_depth_gap_m");
     ground_resolution_m_ = p.getDouble("ground_resolution_m");
     config_.blur_ksize = static_cast<int>(p.getInt("blur_ksize_px"));
     config_.subpixel = p.getBool("subpixel");
@@ -593,11 +600,17 @@ class CannyPlz final : public DetectorStage {
     const bool depth_ok = frame.hasDepth() && frame.depth_m.type() == CV_32FC1;
     if (depth_check_m_ > 0.0 && depth_ok) {
       const double dsx = static_cast<double>(frame.depth_m.cols) / w, dsy = static_cast<double>(frame.depth_m.rows) / h;
-      accept = [&, dsx, dsy, height_m](double u_w, double v_w, double r_w) {
+      // Gaps of missing depth wider than max_depth_gap_m, found once per frame (most frames have
+      // none: the finder's quick exit), with an integral image for a quick test per zone.
+      const double f_depth = std::min(fx * dsx, frame.intrinsics.fy_px * dsy);
+      const bool gaps = gaps_.find(frame.depth_m, f_depth, height_m, max_gap_m_) > 0;
+      if (gaps) cv::integral(gaps_.mask(), gap_integral_, CV_64F);  // sums of 255s: no int overflow on big images
+      accept = [&, dsx, dsy, height_m, gaps](double u_w, double v_w, double r_w) {
         // Zone in depth pixels; about 400 samples on a grid inside the circle.
         const Vec2 p = toInput(u_w, v_w);
         const double u = (p.x + 0.5) * dsx - 0.5, v = (p.y + 0.5) * dsy - 0.5;
         const double r = r_w / s * dsx;
+        if (gaps && circleTouchesGap(u, v, r)) return false;  // unobserved ground wide enough to hide an obstacle
         const double step = std::max(1.0, r / 10.0);
         depth_samples_.clear();
         for (double y = v - r; y <= v + r; y += step)
@@ -647,7 +660,28 @@ class CannyPlz final : public DetectorStage {
   double margin_m_ = 0.0;
   bool edge_guard_ = true;
   double depth_check_m_ = 0.5;
+  double max_gap_m_ = 0.5;
   std::vector<float> depth_samples_;
+  DepthGapFinder gaps_;
+  cv::Mat gap_integral_;
+
+  // Whether a circle (depth pixels) holds a pixel of the wide gaps: the integral image rejects a
+  // clean bounding box at once; otherwise the pixels of the box are tested against the circle.
+  bool circleTouchesGap(double u, double v, double r) const {
+    const cv::Mat& mask = gaps_.mask();
+    const int x0 = std::max(0, static_cast<int>(std::floor(u - r))), x1 = std::min(mask.cols - 1, static_cast<int>(std::ceil(u + r)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(v - r))), y1 = std::min(mask.rows - 1, static_cast<int>(std::ceil(v + r)));
+    if (x0 > x1 || y0 > y1) return false;
+    const double sum = gap_integral_.at<double>(y1 + 1, x1 + 1) - gap_integral_.at<double>(y0, x1 + 1) -
+                       gap_integral_.at<double>(y1 + 1, x0) + gap_integral_.at<double>(y0, x0);
+    if (sum < 0.5) return false;
+    for (int y = y0; y <= y1; ++y) {
+      const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
+      for (int x = x0; x <= x1; ++x)
+        if (row[x] && (x - u) * (x - u) + (y - v) * (y - v) <= r * r) return true;
+    }
+    return false;
+  }
   cv::Mat gray_, work_;
   PlzEngine engine_;
   std::vector<WorkZone> work_zones_;

@@ -1,5 +1,7 @@
 // Tests of safeland.detector.canny_plz through the real plugin loader.
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -157,13 +159,68 @@ TEST(CannyPlz, DepthCheckDropsRaisedZones) {
   f.depth_m.setTo(15.0);  // a roof 5 m up
   ASSERT_TRUE(det->detect(f, zones).isOk());
   EXPECT_TRUE(zones.empty());
-  f.depth_m.setTo(std::nan(""));  // no depth there: the image decides alone
+  f.depth_m.setTo(std::nan(""));  // no depth anywhere: unobserved ground is never landable
   ASSERT_TRUE(det->detect(f, zones).isOk());
-  EXPECT_FALSE(zones.empty());
+  EXPECT_TRUE(zones.empty());
   auto image_only = makeDetector({{"depth_check_m", 0.0}, {"edge_guard", false}});
+  ASSERT_TRUE(image_only->detect(f, zones).isOk());  // the paper's method: the image decides alone
+  EXPECT_FALSE(zones.empty());
   f.depth_m.setTo(15.0);
   ASSERT_TRUE(image_only->detect(f, zones).isOk());
   EXPECT_FALSE(zones.empty());
+}
+
+/// Distance in pixels from p to the rectangle [x0, x1] x [y0, y1] (0 inside).
+double rectDistancePx(double u, double v, double x0, double y0, double x1, double y1) {
+  return std::hypot(std::max({x0 - u, 0.0, u - x1}), std::max({y0 - v, 0.0, v - y1}));
+}
+
+// Issue 16 item 7 with canny_plz's depth check: an 8 m clearing at 20 m (0.04 m/px) whose depth has
+// a 1.2 m square of no return 1.5 m from its centre (a dark box could stand in it). With the gap
+// check off (max_depth_gap_m above the hole) the zone covers the hole; with the default 0.5 m no
+// zone reaches into it. A 0.3 m hole and 1 % scattered missing pixels (sensor noise) change nothing.
+TEST(CannyPlz, DepthGapWiderThanTheLimitIsAnObstacle) {
+  const Scene scene = clearingScene(480, 320, 500.0, 20.0, 0.0, 0.0, 8.0);
+  Frame f = scene.frame();
+  const double cx = f.intrinsics.cx_px, cy = f.intrinsics.cy_px, px_per_m = 500.0 / 20.0;
+  auto withHole = [&](double side_m, double noise_fraction) {
+    cv::Mat depth(f.image_bgr.size(), CV_32FC1, cv::Scalar(20.0));
+    cv::RNG rng(3);
+    for (int v = 0; v < depth.rows; ++v)
+      for (int u = 0; u < depth.cols; ++u) {
+        const double x = (u - cx) / px_per_m - 1.5, y = (v - cy) / px_per_m;
+        if ((std::abs(x) < 0.5 * side_m && std::abs(y) < 0.5 * side_m) || rng.uniform(0.0, 1.0) < noise_fraction)
+          depth.at<float>(v, u) = std::numeric_limits<float>::quiet_NaN();
+      }
+    return depth;
+  };
+  // The hole in pixels (pixel centres inside it, +-half a pixel for the pixel's extent).
+  const double hx0 = cx + (1.5 - 0.6) * px_per_m - 0.5, hx1 = cx + (1.5 + 0.6) * px_per_m + 0.5;
+  const double hy0 = cy - 0.6 * px_per_m - 0.5, hy1 = cy + 0.6 * px_per_m + 0.5;
+  ZoneList reference, zones;
+  auto det = makeDetector({{"edge_guard", false}});
+  f.depth_m = withHole(0.0, 0.0);
+  ASSERT_TRUE(det->detect(f, reference).isOk());
+  ASSERT_FALSE(reference.empty());
+  EXPECT_NEAR(reference.front().diameter_m, 8.0, 0.005 * 8.0);
+
+  f.depth_m = withHole(1.2, 0.0);
+  auto unchecked = makeDetector({{"edge_guard", false}, {"max_depth_gap_m", 2.0}});
+  ASSERT_TRUE(unchecked->detect(f, zones).isOk());
+  ASSERT_FALSE(zones.empty());  // the old behaviour: the hole is inside the zone
+  EXPECT_LT(rectDistancePx(zones.front().center_px.x, zones.front().center_px.y, hx0, hy0, hx1, hy1),
+            zones.front().radius_px);
+  ASSERT_TRUE(det->detect(f, zones).isOk());
+  for (const auto& z : zones)
+    EXPECT_GE(rectDistancePx(z.center_px.x, z.center_px.y, hx0, hy0, hx1, hy1), z.radius_px)
+        << "zone at (" << z.center_px.x << ", " << z.center_px.y << ") px, r " << z.radius_px << " px reaches into the hole";
+
+  for (const cv::Mat& noisy : {withHole(0.3, 0.0), withHole(0.0, 0.01)}) {
+    f.depth_m = noisy;
+    ASSERT_TRUE(det->detect(f, zones).isOk());
+    ASSERT_EQ(zones.size(), reference.size());
+    EXPECT_DOUBLE_EQ(zones.front().diameter_m, reference.front().diameter_m);
+  }
 }
 
 TEST(CannyPlz, RejectsInvalidInput) {

@@ -20,6 +20,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
 namespace safeland::plugins {
@@ -51,6 +52,10 @@ class DepthGrid final : public DetectorStage {
                             "if > 0: cells whose mean height above the ground plane below the range finder exceeds "
                             "this are not landable (needs the altitude; 0 = off, PX4 has no such test)")
                 .range(0, 1000),
+            ParamSpec::real("max_depth_gap_m", 0.5, "m",
+                            "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
+                            "ground) is an obstacle: every cell it reaches is not landable")
+                .range(0.01, 1000),
             ParamSpec::integer("pixel_stride", 1, "px", "use every n-th depth pixel in u and v").range(1, 64),
             ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area reported").range(0, 1e6),
             ParamSpec::integer("max_zones", 32, "", "most zones reported, largest first (0 = all)").range(0, 100000),
@@ -65,6 +70,7 @@ class DepthGrid final : public DetectorStage {
     window_ = static_cast<int>(p.getInt("neighbourhood_cells"));
     min_neighbours_ = static_cast<int>(p.getInt("min_landable_neighbours"));
     max_height_m_ = p.getDouble("max_height_m");
+    max_gap_m_ = p.getDouble("max_depth_gap_m");
     stride_ = static_cast<int>(p.getInt("pixel_stride"));
     min_area_m2_ = p.getDouble("min_area_m2");
     max_zones_ = static_cast<int>(p.getInt("max_zones"));
@@ -164,6 +170,17 @@ class DepthGrid final : public DetectorStage {
         }
       }
     landable_.setTo(0, step_);
+    // Unobserved ground wider than max_depth_gap_m is an obstacle (an object may stand in it unseen):
+    // every cell a pixel of such a gap projects into (on the ground plane, at height_m) is not
+    // landable, even when the gap's rim left points in it.
+    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, max_gap_m_) > 0) {
+      cv::findNonZero(gaps_.mask(), gap_points_);
+      for (const cv::Point& q : gap_points_) {
+        const int ix = static_cast<int>(std::floor(((q.x - cx) * height_m / fx - x0) / cell_m_));
+        const int iy = static_cast<int>(std::floor(((q.y - cy) * height_m / fy - y0) / cell_m_));
+        if (ix >= 0 && iy >= 0 && ix < nx && iy < ny) landable_.at<std::uint8_t>(iy, ix) = 0;
+      }
+    }
     // Spots: enough landable cells in the neighbourhood (integral image; outside the grid counts
     // as not landable).
     cv::compare(landable_, 0, binary_, cv::CMP_GT);
@@ -234,7 +251,9 @@ class DepthGrid final : public DetectorStage {
     double r_m;
     int ix, iy;
   };
-  double cell_m_ = 0.25, max_std_m_ = 0.2, max_step_m_ = 0.067, max_height_m_ = 0.0, min_area_m2_ = 3.0;
+  double cell_m_ = 0.25, max_std_m_ = 0.2, max_step_m_ = 0.067, max_height_m_ = 0.0, min_area_m2_ = 3.0, max_gap_m_ = 0.5;
+  DepthGapFinder gaps_;
+  std::vector<cv::Point> gap_points_;
   int min_points_ = 4, window_ = 11, min_neighbours_ = 71, stride_ = 1, max_zones_ = 32;
   std::vector<float> xs_, ys_, zs_;
   std::vector<int> count_;

@@ -1,8 +1,10 @@
 // Tests of safeland.detector.depth_grid through the real plugin loader, on exact synthetic depth.
 #include <cmath>
+#include <limits>
 
 #include <gtest/gtest.h>
 
+#include <safeland/depth_gaps.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include <safeland/test_scenes/depth_scene.hpp>
@@ -130,6 +132,97 @@ TEST(DepthGrid, RejectsInvalidInput) {
   EXPECT_EQ(det->detect(bad_k, zones).code(), safeland::Status::Code::kInvalidInput);
 
   EXPECT_THROW(makeDetector({{"neighbourhood_cells", 10LL}}), std::runtime_error);
+}
+
+
+// Issue 16 item 7 (from PX4-Avoidance's safe landing planner tests): a 1.2 m square of no return at
+// the footprint's centre hides a 0.5 m box (its depth is missing too). With 1 m cells (plane_fit's
+// half-window size) the hole leaves points in every cell it touches, so the per-cell checks alone
+// see no empty cell (with the default 0.25 m cells its inner cells are empty, hence unknown); with the gap check off
+// (max_depth_gap_m above the hole) a zone covers the box, with the default 0.5 m no zone reaches
+// into the hole.
+TEST(DepthGrid, HoleOfMissingDepthHidingABoxIsAnObstacle) {
+  DepthScene scene;  // 320x240, fx 200, 10 m: 0.05 m/px
+  const DepthBox hole{-0.6, -0.6, 0.6, 0.6, 0.0};
+  const DepthBox box{-0.25, -0.25, 0.25, 0.25, 0.5};
+  scene.boxes.push_back(box);
+  scene.holes.push_back(hole);
+  ZoneList zones;
+  auto unchecked = makeDetector({{"max_zones", 0LL}, {"cell_size_m", 1.0}, {"max_depth_gap_m", 2.0}});
+  ASSERT_TRUE(unchecked->detect(scene.frame(), zones).isOk());
+  bool covers_box = false;
+  for (const auto& z : zones) covers_box |= boxDistance(z.center_ground_m.x, z.center_ground_m.y, box) < 0.5 * z.diameter_m;
+  EXPECT_TRUE(covers_box) << "the scene no longer shows the old behaviour";
+  auto det = makeDetector({{"max_zones", 0LL}, {"cell_size_m", 1.0}});
+  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
+  ASSERT_FALSE(zones.empty());  // the rest of the footprint is still landable
+  for (const auto& z : zones) {
+    EXPECT_TRUE(isFinite(z));
+    // Cell-quantised zones may graze a corner of the hole's cells by less than 0.0.
+    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, hole), 0.5 * z.diameter_m - 0.0)
+        << "zone at " << z.center_ground_m.x << "," << z.center_ground_m.y << " d " << z.diameter_m;
+    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, box), 0.5 * z.diameter_m);
+  }
+}
+
+// Small gaps are sensor noise, not obstacles: a 0.3 m square of no return, and 30 % of the pixels
+// missing at random, give exactly the zones of complete depth with the gap check off.
+TEST(DepthGrid, SmallGapsFromSensorNoiseAreNoObstacle) {
+  for (int variant = 0; variant < 2; ++variant) {
+    DepthScene scene;
+    if (variant == 0) scene.holes.push_back({1.0, 1.0, 1.3, 1.3, 0.0});
+    else scene.nan_fraction = 0.3;
+    ZoneList with_check, without;
+    ASSERT_TRUE(makeDetector({{"max_zones", 0LL}})->detect(scene.frame(), with_check).isOk());
+    ASSERT_TRUE(makeDetector({{"max_zones", 0LL}, {"max_depth_gap_m", 1000.0}})->detect(scene.frame(), without).isOk());
+    ASSERT_FALSE(with_check.empty());
+    ASSERT_EQ(with_check.size(), without.size()) << "variant " << variant;
+    for (size_t i = 0; i < with_check.size(); ++i) {
+      EXPECT_EQ(with_check[i].center_ground_m.x, without[i].center_ground_m.x);
+      EXPECT_EQ(with_check[i].center_ground_m.y, without[i].center_ground_m.y);
+      EXPECT_EQ(with_check[i].diameter_m, without[i].diameter_m);
+    }
+  }
+}
+
+
+// safeland::depth_gaps on exact geometry: 0.1 m per pixel (f 100 px at 10 m), limit 0.5 m. A gap's
+// width is the distance between the valid samples on either side: a strip of 4 missing columns is
+// 0.5 m wide (not wider than the limit), one of 5 is 0.6 m; 0, negative and infinite depths are
+// missing like NaN. The wide part is the strip minus its rounded ends, and nothing outside it.
+TEST(DepthGaps, WidthIsTheDistanceBetweenValidSamplesAndOnlyWideGapsAreFound) {
+  safeland::DepthGapFinder finder;
+  for (int columns : {4, 5}) {
+    cv::Mat depth(100, 100, CV_32FC1, cv::Scalar(10.0f));
+    const float missing[] = {std::numeric_limits<float>::quiet_NaN(), 0.0f, -1.0f, std::numeric_limits<float>::infinity()};
+    for (int v = 20; v < 80; ++v)
+      for (int u = 40; u < 40 + columns; ++u) depth.at<float>(v, u) = missing[(u + v) % 4];
+    const int found = finder.find(depth, 100.0, 10.0, 0.5);
+    EXPECT_DOUBLE_EQ(finder.radiusPx(), 2.5);
+    if (columns == 4) {
+      EXPECT_EQ(found, 0);
+      EXPECT_EQ(cv::countNonZero(finder.mask()), 0);
+      continue;
+    }
+    EXPECT_GT(found, 0);
+    const cv::Mat& mask = finder.mask();
+    for (int v = 0; v < 100; ++v)
+      for (int u = 0; u < 100; ++u) {
+        const bool in_strip = v >= 20 && v < 80 && u >= 40 && u < 45;
+        if (!in_strip) {
+          ASSERT_EQ(mask.at<std::uint8_t>(v, u), 0) << u << "," << v;
+        } else if (v >= 23 && v < 77) {  // away from its ends
+          ASSERT_EQ(mask.at<std::uint8_t>(v, u), 255) << u << "," << v;
+        }
+      }
+  }
+  // 1 % of the pixels missing at random: single pixels, 0.2 m gaps at most in practice.
+  cv::Mat noisy(100, 100, CV_32FC1, cv::Scalar(10.0f));
+  cv::RNG rng(5);
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 100; ++u)
+      if (rng.uniform(0.0, 1.0) < 0.01) noisy.at<float>(v, u) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(finder.find(noisy, 100.0, 10.0, 0.5), 0);
 }
 
 }  // namespace

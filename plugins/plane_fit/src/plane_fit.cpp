@@ -28,6 +28,7 @@
 #include <pcl/segmentation/sac_segmentation.h>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
 namespace safeland::plugins {
@@ -58,6 +59,10 @@ class PlaneFit final : public DetectorStage {
             ParamSpec::boolean("check_surroundings", true,
                                "the plane must also fit (within max_deviation_m) the ring of half-window cells "
                                "around the window, so that raised flat tops (boxes, roofs) do not pass"),
+            ParamSpec::real("max_depth_gap_m", 0.5, "m",
+                            "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
+                            "ground) is an obstacle: no window that it reaches passes")
+                .range(0.01, 1000),
             ParamSpec::integer("pixel_stride", 2, "px", "use every n-th depth pixel in u and v").range(1, 64),
             ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area reported").range(0, 1e6),
             ParamSpec::integer("max_zones", 32, "", "most zones reported, largest first (0 = all)").range(0, 100000),
@@ -74,6 +79,7 @@ class PlaneFit final : public DetectorStage {
     min_cell_points_ = static_cast<int>(p.getInt("min_points_per_cell"));
     stride_ = static_cast<int>(p.getInt("pixel_stride"));
     check_surroundings_ = p.getBool("check_surroundings");
+    max_gap_m_ = p.getDouble("max_depth_gap_m");
     min_area_m2_ = p.getDouble("min_area_m2");
     max_zones_ = static_cast<int>(p.getInt("max_zones"));
     seg_.setOptimizeCoefficients(true);
@@ -138,6 +144,17 @@ class PlaneFit final : public DetectorStage {
     order_.resize(pts_.size());
     fill_.assign(start_.begin(), start_.end() - 1);
     for (size_t i = 0; i < pts_.size(); ++i) order_[fill_[cell_of_[i]]++] = static_cast<int>(i);
+    // Unobserved ground wider than max_depth_gap_m is an obstacle: a window is never judged flat over
+    // a hole of missing depth, even when the hole's rim leaves points in each of its cells.
+    gap_cell_.assign(static_cast<size_t>(nx) * ny, 0);
+    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, max_gap_m_) > 0) {
+      cv::findNonZero(gaps_.mask(), gap_points_);
+      for (const cv::Point& q : gap_points_) {
+        const int ix = static_cast<int>(std::floor(((q.x - cx) * height_m / fx - xmin) / cell));
+        const int iy = static_cast<int>(std::floor(((q.y - cy) * height_m / fy - ymin) / cell));
+        if (ix >= 0 && iy >= 0 && ix < nx && iy < ny) gap_cell_[static_cast<size_t>(iy) * nx + ix] = 1;
+      }
+    }
     // Only whole cells are inside the observed footprint: the last partial row/column is not.
     const int full_x = static_cast<int>(std::floor((xmax - xmin) / cell));
     const int full_y = static_cast<int>(std::floor((ymax - ymin) / cell));
@@ -198,7 +215,7 @@ class PlaneFit final : public DetectorStage {
       for (int i = wx; i < wx + span; ++i) {
         const int c = j * nx + i;
         const int n = start_[c + 1] - start_[c];
-        if (n < min_cell_points_) return;  // unobserved part: not judged
+        if (n < min_cell_points_ || gap_cell_[c]) return;  // unobserved part: not judged
         total += n;
       }
     const size_t keep_every = std::max<size_t>(1, (total + max_points_ - 1) / max_points_);
@@ -256,7 +273,11 @@ class PlaneFit final : public DetectorStage {
   }
 
   double window_m_ = 2.0, max_slope_rad_ = 0.1745, max_dev_m_ = 0.3, max_spread_m_ = 0.1, min_area_m2_ = 3.0;
+  double max_gap_m_ = 0.5;
   bool check_surroundings_ = true;
+  DepthGapFinder gaps_;
+  std::vector<cv::Point> gap_points_;
+  std::vector<std::uint8_t> gap_cell_;
   int scales_ = 3, max_points_ = 400, min_cell_points_ = 3, stride_ = 2, max_zones_ = 32;
   std::vector<std::array<float, 3>> pts_;
   std::vector<int> start_, cell_of_, order_, fill_;

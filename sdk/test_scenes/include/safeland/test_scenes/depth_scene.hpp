@@ -28,6 +28,10 @@ struct DepthScene {
   std::vector<DepthBox> boxes;
   double slope_start_x_m = -std::numeric_limits<double>::infinity();  ///< ground rises for x < this
   double slope_deg = 0.0;
+  /// Footprints (camera-axes ground metres, on the ground plane) where the sensor returns no depth:
+  /// every pixel whose ray meets the ground plane inside one is NaN, whatever stands there (a dark
+  /// box in a patch of no return).
+  std::vector<DepthBox> holes;
   double noise_m = 0.0;
   double nan_fraction = 0.0;
   unsigned seed = 1;
@@ -61,6 +65,10 @@ struct DepthScene {
           if (x >= bx.x0_m && x < bx.x1_m && y >= bx.y0_m && y < bx.y1_m) z = std::min(z, zt);
         }
         if (noise_m > 0.0) z += rng.gaussian(noise_m);
+        for (const DepthBox& hole : holes) {
+          const double x = a * height_m, y = b * height_m;
+          if (x >= hole.x0_m && x < hole.x1_m && y >= hole.y0_m && y < hole.y1_m) z = std::numeric_limits<double>::quiet_NaN();
+        }
         if (nan_fraction > 0.0 && rng.uniform(0.0, 1.0) < nan_fraction) z = std::numeric_limits<double>::quiet_NaN();
         f.depth_m.at<float>(v, u) = static_cast<float>(z);
       }

@@ -377,6 +377,12 @@ TEST(Runner, TwoRunsIntoOneOutputFolderAreRefusedAndACrashedRunLeavesNoStaleLock
   auto after = load();
   ASSERT_TRUE(after);
   EXPECT_TRUE(after->openSinks(dir).isOk());
+
+  // No sink may write over the lock.
+  std::vector<ConfigError> errors;
+  EXPECT_FALSE(Pipeline::loadFromString(kPipeline, "runner.yaml", test::testLoadOptions({"log.frames_file=.safeland-run.lock"}), errors));
+  ASSERT_FALSE(errors.empty());
+  EXPECT_THAT(errors[0].format(), HasSubstr("frames_file '.safeland-run.lock' is the output folder's run lock"));
 }
 
 // A detector, tracker or occupancy stage whose output breaks its type's contract has failed the

@@ -112,7 +112,8 @@ class MissionRun {
   }
 
   void stepOnce() {
-    const Frame frame = sim.frame();
+    Frame frame = sim.frame();
+    if (edit_frame) edit_frame(frame);
     DecisionInputs in;
     in.frame = &frame;
     in.zones = world.null_zones ? nullptr : &world.zones;
@@ -133,6 +134,7 @@ class MissionRun {
 
   MiniSim sim;
   World world;
+  std::function<void(Frame&)> edit_frame;  ///< changes the sensors' report before each frame
   std::vector<Step> steps;
   MissionController mission_;
 };
@@ -553,6 +555,40 @@ TEST(Mission, AbortsAfterTheTimeout) {
   ASSERT_EQ(run.last().state, MissionState::kAbort);
   EXPECT_EQ(run.last().reason.rfind("NOT LANDED (abort)", 0), 0u) << run.last().reason;
   EXPECT_NE(run.last().reason.find("mission timeout"), std::string::npos) << run.last().reason;
+}
+
+// A range finder that answered higher up and gives nothing now has failed: never a descent on such
+// a frame. Above every height it answered at (out of range: 15 m here, the mission starts at 20 m)
+// and below rangefinder_min_range_m (0.5 m; the sensor's minimum range, 0.4 m here) a missing
+// reading is no fault, so a mission with such a sensor lands without a single fail-safe.
+TEST(FailSafe, RangeFinderLostBelowAHeightItAnsweredAtIsAFaultOutOfItsRangeIsNot) {
+  const std::string lost = "range finder gave no reading";
+  for (bool drop_between_10_and_8_m : {false, true}) {
+    SCOPED_TRACE(drop_between_10_and_8_m);
+    MissionRun run(interval());
+    run.world.zones = {makeZone(3, {6, 4}, 8.0)};
+    int dropped = 0;
+    run.edit_frame = [&](Frame& f) {
+      const double z = f.vehicle.position_m.z;
+      const bool in_range = z <= 15.0 && z >= 0.4;
+      const bool drop = drop_between_10_and_8_m && z < 10.0 && z > 8.0 && dropped < 10;
+      if (!in_range || drop) f.rangefinder_altitude_m.reset();
+      if (in_range && drop) ++dropped;
+    };
+    run.run(300.0, [](World&, const MiniSim&, int) {});
+    ASSERT_EQ(run.last().state, MissionState::kLanded) << run.last().reason;
+    int faults = 0;
+    for (const Step& s : run.steps) {
+      if (s.reason.find(lost) == std::string::npos) continue;
+      ++faults;
+      EXPECT_FALSE(isLandingState(s.state)) << s.reason;
+      EXPECT_LT(s.position_m.z, 10.0 + 1e-9) << s.reason;
+    }
+    EXPECT_EQ(faults, drop_between_10_and_8_m ? dropped : 0);
+    if (drop_between_10_and_8_m) {
+      EXPECT_GT(dropped, 0);
+    }
+  }
 }
 
 }  // namespace

@@ -1,9 +1,12 @@
 // Speed of the depth-based detectors (safeland.detector.depth_grid, safeland.detector.plane_fit)
 // on one 1280x720 depth frame (10 m up, fx 1000 px: 12.8 x 7.2 m footprint, a 1 m box, a 30 deg
 // slope, 2 cm depth noise, 5 % holes), one core.
+#include <limits>
+
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 
+#include <safeland/depth_gaps.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include <safeland/test_scenes/depth_scene.hpp>
@@ -50,6 +53,25 @@ void BM_PlaneFit(benchmark::State& state) { run(state, "safeland.detector.plane_
 
 }  // namespace
 
+// safeland::depth_gaps on the paper pipeline's depth (1280x720, fx 1000 px, 25 m, limit 0.5 m):
+// arg 0 = 1 % scattered missing pixels (the simulator's sensor noise: the quick exit), arg 1 = the
+// same plus a 1.2 m hole (both distance transforms run). What canny_plz's depth check adds per frame.
+void BM_DepthGapFinder(benchmark::State& state) {
+  cv::Mat depth(720, 1280, CV_32FC1, cv::Scalar(25.0f));
+  cv::RNG rng(1);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u)
+      if (rng.uniform(0.0, 1.0) < 0.01) depth.at<float>(v, u) = std::numeric_limits<float>::quiet_NaN();
+  if (state.range(0) == 1) depth(cv::Rect(600, 340, 48, 48)).setTo(std::numeric_limits<float>::quiet_NaN());
+  safeland::DepthGapFinder finder;
+  int found = 0;
+  for (auto _ : state) {
+    found = finder.find(depth, 1000.0, 25.0, 0.5);
+    benchmark::DoNotOptimize(found);
+  }
+  state.counters["wide_px"] = found;
+}
+BENCHMARK(BM_DepthGapFinder)->DenseRange(0, 1)->ArgName("hole")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DepthGrid)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlaneFit)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

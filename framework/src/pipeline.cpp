@@ -3,18 +3,26 @@
 #include "safeland/framework/pipeline.hpp"
 #include "safeland/input_files.hpp"
 
+#include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <variant>
 
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <fmt/format.h>
 
 #include "pipeline_graph.hpp"
 #include "safeland/input_checks.hpp"
+#include "safeland/output_paths.hpp"
 
 namespace safeland {
 
@@ -78,6 +86,59 @@ void clearForReuse(StreamValue& value) {
       value);
 }
 
+// One run per output folder: an exclusive flock(2) on <dir>/kOutputLockFile while the sinks are
+// open. flock rather than fcntl locks because flock locks belong to the open file, so two pipelines
+// of one process (an evaluation tool) conflict too; the kernel drops the lock when the process
+// dies, so a killed run leaves no stale lock behind. The holder writes its process id into the
+// file for the refusal message; only that number is read back, never printed as text.
+class OutputLock {
+ public:
+  OutputLock() = default;
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+  ~OutputLock() { release(); }
+
+  Status acquire(const fs::path& dir, const std::string& pipeline_file) {
+    release();
+    const fs::path path = dir / kOutputLockFile;
+    // O_NOFOLLOW: a symbolic link planted at the lock's name is refused, not followed.
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd < 0)
+      return Status::error(fmt::format("cannot create the run lock {} of output directory {}: {}", path.string(),
+                                       dir.string(), std::strerror(errno)));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      std::string holder = "another safeland run";
+      char buffer[64] = {};
+      const ssize_t n = ::pread(fd, buffer, sizeof buffer - 1, 0);
+      long long pid = 0;
+      if (n > 0 && std::sscanf(buffer, "pid %lld", &pid) == 1 && pid > 0) holder = fmt::format("safeland process {}", pid);
+      ::close(fd);
+      if (err != EWOULDBLOCK)
+        return Status::error(fmt::format("cannot lock output directory {}: {}", dir.string(), std::strerror(err)));
+      return Status::error(fmt::format("output directory {} is in use by {} (lock {} held); two runs into one folder "
+                                       "would overwrite each other's files: give another --out or wait for that run to end",
+                                       dir.string(), holder, path.string()));
+    }
+    const std::string text = fmt::format("pid {}\npipeline {}\n", static_cast<long long>(::getpid()), pipeline_file);
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size())) {
+      const int err = errno;
+      ::close(fd);
+      return Status::error(fmt::format("cannot write the run lock {}: {}", path.string(), std::strerror(err)));
+    }
+    fd_ = fd;
+    return Status::ok();
+  }
+  // The file stays (removing it would race with a run that has just opened it); the lock goes.
+  void release() {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
 struct Slot {
   std::string name;
   StreamType type;
@@ -106,11 +167,13 @@ struct Pipeline::Impl {
   std::vector<Slot> slots;
   FrameRecord record;
   bool sinks_open = false;
+  OutputLock output_lock;  ///< held while the sinks are open
   std::string not_runnable;  ///< why processFrame cannot run (set once at load; empty = runnable)
   int consecutive_source_failures = 0;
 
   Status runFrame(const Frame* given);  ///< given = null: the source reads the frame
   Status runNode(Node& node, StageTiming& timing);
+  std::string outputFault(Node& node);
   Status callStage(Node& node, std::string& input_fault);
   void failSafeDecision(Node& node, const std::string& why);
   void rejectFaultyFrame(const Node& source, StageTiming& timing);
@@ -242,6 +305,47 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
   return Status::error("not a processing stage");
 }
 
+// A stage's output must be usable as its type promises (input_checks.hpp): a zone, track or
+// occupancy result that is NaN, infinite, outside the image, absurdly fast or inconsistent makes
+// the stage's output invalid this frame (so the decision holds with the reason), instead of being
+// passed on for every consumer to second-guess. A decision with an unusable setpoint is turned
+// into a hold. Returns why an output is refused, empty when it is not.
+std::string Pipeline::Impl::outputFault(Node& node) {
+  auto frameSize = [&](std::size_t port, int& cols, int& rows) {
+    cols = rows = 0;
+    const int slot = node.inputs.size() > port ? node.inputs[port] : -1;
+    if (slot < 0 || !slots[slot].valid) return;
+    const Frame& frame = std::get<Frame>(slots[slot].value);
+    cols = frame.image_bgr.empty() ? frame.intrinsics.width_px : frame.image_bgr.cols;
+    rows = frame.image_bgr.empty() ? frame.intrinsics.height_px : frame.image_bgr.rows;
+  };
+  auto out = [&](std::size_t port) -> StreamValue& { return slots[node.outputs[port]].value; };
+  int cols = 0, rows = 0;
+  switch (node.kind) {
+    case StageKind::kDetector:
+      frameSize(0, cols, rows);
+      return zonesFault(std::get<ZoneList>(out(0)), cols, rows);
+    case StageKind::kZoneFilter: {
+      frameSize(0, cols, rows);
+      std::string fault = zonesFault(std::get<ZoneList>(out(0)), cols, rows);
+      if (fault.empty()) fault = zonesFault(std::get<ZoneList>(out(1)), cols, rows);
+      return fault;
+    }
+    case StageKind::kTracker: return tracksFault(std::get<TrackList>(out(0)));
+    case StageKind::kOccupancy: return occupancyFault(std::get<OccupancyResult>(out(0)));
+    case StageKind::kDecision: {
+      Decision& decision = std::get<Decision>(out(0));
+      if (const std::string fault = decisionFault(decision); !fault.empty()) {
+        decision.state = MissionState::kHold;
+        decision.setpoint = Setpoint{};
+        decision.reason = "hold (runner override): decision not usable: " + fault + " (was: " + decision.reason + ")";
+      }
+      return {};
+    }
+    default: return {};
+  }
+}
+
 Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
   timing.stage = node.name;
   for (int slot : node.outputs) {
@@ -272,6 +376,10 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
     status = Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", node.name, node.type_id));
   }
   timing.duration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (status.isOk()) {
+    if (const std::string fault = outputFault(node); !fault.empty())
+      status = Status::error(fmt::format("stage '{}' ({}): output refused: {}", node.name, node.type_id, fault));
+  }
   timing.status = status;
   if (status.isOk()) {
     for (int slot : node.outputs) slots[slot].valid = true;
@@ -415,6 +523,7 @@ Status Pipeline::openSinks(const std::string& output_dir) {
   std::error_code ec;
   fs::create_directories(output_dir, ec);
   if (ec) return Status::error(fmt::format("cannot create output directory {}: {}", output_dir, ec.message()));
+  if (Status locked = impl_->output_lock.acquire(output_dir, impl_->graph.file); !locked.isOk()) return locked;
   const RunInfo info{impl_->graph.file, output_dir};
   for (Node& node : impl_->nodes) {
     if (node.kind != StageKind::kSink) continue;
@@ -424,7 +533,10 @@ Status Pipeline::openSinks(const std::string& output_dir) {
     } catch (const std::exception& e) {
       status = Status::error(e.what());
     }
-    if (!status.isOk()) return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+    if (!status.isOk()) {
+      impl_->output_lock.release();
+      return Status::error(fmt::format("sink '{}' ({}): {}", node.name, node.type_id, status.message()));
+    }
   }
   impl_->sinks_open = true;
   return Status::ok();
@@ -443,6 +555,7 @@ Status Pipeline::closeSinks(const RunSummary& summary) {
       if (result.isOk()) result = Status::error(fmt::format("sink '{}' threw on close: {}", node.name, e.what()));
     }
   }
+  impl_->output_lock.release();
   return result;
 }
 

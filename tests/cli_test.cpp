@@ -63,7 +63,7 @@ stages:
 TEST(Cli, VersionPrintsVersionAndAbi) {
   const Result r = runCli("version");
   EXPECT_EQ(r.exit_code, 0);
-  EXPECT_THAT(r.output, HasSubstr("safeland 0.3.0 (plugin ABI 3)"));
+  EXPECT_THAT(r.output, HasSubstr("safeland 0.4.0 (plugin ABI 4)"));
 }
 
 TEST(Cli, ValidateBrokenFilePrintsEveryProblemAndExits2) {

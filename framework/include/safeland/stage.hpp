@@ -2,9 +2,15 @@
 /// Stage interfaces: one per stage kind. A plugin implements one of them and describes itself with
 /// a StageDescriptor (type id, ports, parameter schema).
 ///
-/// Lifecycle, driven by the runner on one thread:
+/// Lifecycle, driven by the runner:
 ///   construct -> configure(params) -> per frame: read / filter / detect / track / evaluate / decide /
 ///   write -> (reset() between runs) -> destroy.
+/// Threads: construction, configure, reset, sources, sinks and destruction run on the caller's
+/// thread. With `threads:` > 1 the processing stages of one frame whose inputs are ready run at once
+/// on a pool of threads, so a stage may be called from a different thread each frame; but a stage
+/// instance is never called by two threads at once, and every stage still sees the frames in order
+/// (frame n+1 starts only after frame n is complete). A stage must not keep thread_local state
+/// across calls, and state shared between stage instances (statics) must be thread-safe.
 ///
 /// Input lifetime: every input a stage receives (frames, zone lists, ...) is valid only during the
 /// call. The buffers behind them are reused on the next frame; a `cv::Mat` copy shares its pixels,
@@ -159,8 +165,11 @@ struct StreamView {
 
 struct StageTiming {
   std::string stage;
-  double duration_ms = 0.0;
+  double duration_ms = 0.0;  ///< wall time of the call (steady clock)
   Status status;
+  /// CPU time the calling thread spent in the call (CLOCK_THREAD_CPUTIME_ID): unlike the wall time
+  /// it does not grow when the stage waits for a core that another stage holds.
+  double cpu_ms = 0.0;
 };
 
 struct FrameRecord {
@@ -184,8 +193,10 @@ struct RunSummary {
   bool interrupted = false;
   std::string stop_reason;
   std::vector<std::string> stage_names;
-  std::vector<double> stage_mean_ms;
+  std::vector<double> stage_mean_ms;      ///< wall time per frame
   std::vector<double> stage_max_ms;
+  std::vector<double> stage_mean_cpu_ms;  ///< the calling thread's CPU time per frame
+  int threads = 1;                        ///< threads the graph ran on (1: serial)
   std::vector<long long> stage_failures;
   std::string result_line;  ///< the mission's one-line result when a decision stage produced one
   /// Reads that returned Status::notReady ("no frame yet", live sources), and the longest run of

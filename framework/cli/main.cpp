@@ -154,11 +154,12 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   const RunSummary summary = runPipeline(*pipeline, run);
   if (!quiet && tty) std::cerr << "\n";
   if (!quiet) {
-    std::cerr << fmt::format("{} frames in {:.1f} s ({}); outputs in {}\n", summary.frames, summary.wall_time_s,
-                             summary.stop_reason, out_dir);
+    std::cerr << fmt::format("{} frames in {:.1f} s on {} thread{} ({}); outputs in {}\n", summary.frames, summary.wall_time_s,
+                             summary.threads, summary.threads == 1 ? "" : "s", summary.stop_reason, out_dir);
     for (std::size_t i = 0; i < summary.stage_names.size(); ++i)
-      std::cerr << fmt::format("  {:<16} mean {:7.3f} ms  max {:7.3f} ms  failures {}\n", summary.stage_names[i],
-                               summary.stage_mean_ms[i], summary.stage_max_ms[i], summary.stage_failures[i]);
+      std::cerr << fmt::format("  {:<16} mean {:7.3f} ms (cpu {:7.3f} ms)  max {:7.3f} ms  failures {}\n", summary.stage_names[i],
+                               summary.stage_mean_ms[i], summary.stage_mean_cpu_ms[i], summary.stage_max_ms[i],
+                               summary.stage_failures[i]);
   }
   if (!summary.result_line.empty()) std::cout << summary.result_line << "\n";
   if (summary.stop_reason.rfind("error", 0) == 0) {
@@ -431,6 +432,10 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)->capture_default_str();
   run->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
   run->add_flag("--quiet,-q", quiet, "no progress output");
+  int threads = 0;
+  run->add_option("--threads", threads,
+                  "threads the graph runs on: 1 = serial; default the pipeline's threads:, else the number of cores")
+      ->check(CLI::Range(1, kMaxGraphThreads));
 
   auto* validate = app.add_subcommand("validate", "check a pipeline as `run` would, run nothing");
   validate->add_option("pipeline", file, "pipeline YAML file")->required();
@@ -475,6 +480,7 @@ int main(int argc, char** argv) {
   options.plugin_paths = plugin_paths;
   options.allowed_plugin_paths = allowed_plugin_paths;
   options.overrides = sets;
+  options.threads = threads;
   try {
     if (*version) {
       std::cout << fmt::format("safeland {} (plugin ABI {})\n", kVersion, kAbiVersion);

@@ -158,7 +158,7 @@ json toJson(const FrameRecord& r) {
   for (const auto& s : r.streams) streams[s.name] = {{"type", toString(s.type)}, {"valid", s.valid}, {"value", s.valid ? toJson(s) : json(nullptr)}, {"error", s.error}};
   json timings = json::object();
   for (const auto& t : r.timings) {
-    json entry = {{"ms", t.duration_ms}, {"status", t.status.codeName()}};
+    json entry = {{"ms", t.duration_ms}, {"cpu_ms", t.cpu_ms}, {"status", t.status.codeName()}};
     if (!t.status.isOk()) entry["message"] = t.status.message();
     timings[t.stage] = entry;
   }
@@ -170,9 +170,11 @@ json toJson(const RunSummary& s) {
   for (std::size_t i = 0; i < s.stage_names.size(); ++i)
     stages[s.stage_names[i]] = {{"mean_ms", i < s.stage_mean_ms.size() ? number(s.stage_mean_ms[i]) : json(nullptr)},
                                 {"max_ms", i < s.stage_max_ms.size() ? number(s.stage_max_ms[i]) : json(nullptr)},
+                                {"mean_cpu_ms", i < s.stage_mean_cpu_ms.size() ? number(s.stage_mean_cpu_ms[i]) : json(nullptr)},
                                 {"failures", i < s.stage_failures.size() ? s.stage_failures[i] : 0}};
   json j = {{"frames", s.frames},
             {"wall_time_s", number(s.wall_time_s)},
+            {"threads", s.threads},
             {"interrupted", s.interrupted},
             {"stop_reason", s.stop_reason},
             {"result", s.result_line},

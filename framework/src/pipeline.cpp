@@ -1,16 +1,26 @@
 // Execution of a validated pipeline: one call per stage per frame in dependency order, each timed,
-// plugin exceptions turned into statuses, and fail-safe decisions when inputs are missing.
+// plugin exceptions turned into statuses, and fail-safe decisions when inputs are missing. With
+// threads > 1 the processing stages of a frame run on a small pool as soon as their inputs are ready.
 #include "safeland/framework/pipeline.hpp"
 
+#include <sched.h>
+#include <time.h>
+
+#include <algorithm>
 #include <chrono>
+#include <condition_variable>
+#include <exception>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
+#include <thread>
+#include <utility>
 #include <variant>
-
 
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <fmt/format.h>
+#include <opencv2/core/utility.hpp>
 
 #include "pipeline_graph.hpp"
 #include "safeland/input_checks.hpp"
@@ -25,9 +35,43 @@ std::string defaultPluginDirectory() {
   return (library.parent_path() / "safeland" / "plugins").string();
 }
 
+int availableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
 using StreamValue = std::variant<Frame, GroundTruth, ZoneList, TrackList, OccupancyResult, Decision>;
 
 namespace {
+
+// CPU time of the calling thread: a stage's own work, whatever else runs on the machine.
+double threadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+}
+
+// Thread policy: while any parallel pipeline's pool exists, OpenCV's own parallel loops run on one
+// thread, so N graph threads use N cores and not N times OpenCV's pool (cv::setNumThreads is
+// process-wide in OpenCV 4.6, so it cannot be set per worker). The last pool to go restores it.
+std::mutex g_opencv_threads_mutex;
+int g_parallel_pools = 0;
+int g_saved_opencv_threads = 1;
+
+void enterParallelPool() {
+  std::lock_guard<std::mutex> lock(g_opencv_threads_mutex);
+  if (g_parallel_pools++ > 0) return;
+  g_saved_opencv_threads = cv::getNumThreads();
+  if (g_saved_opencv_threads != 1) cv::setNumThreads(1);
+}
+
+void leaveParallelPool() {
+  std::lock_guard<std::mutex> lock(g_opencv_threads_mutex);
+  if (--g_parallel_pools > 0) return;
+  if (g_saved_opencv_threads != 1) cv::setNumThreads(g_saved_opencv_threads);
+}
 
 StreamValue makeValue(StreamType type) {
   switch (type) {
@@ -108,12 +152,64 @@ struct Pipeline::Impl {
   std::string not_runnable;  ///< why processFrame cannot run (set once at load; empty = runnable)
   int consecutive_source_failures = 0;
 
+  // The schedule, fixed at load: which node writes which timing, and who waits for whom.
+  int threads = 1;
+  std::vector<int> timing_index;             ///< per node: its entry in record.timings (-1: sink)
+  std::vector<int> processing;               ///< nodes that are neither source nor sink, in execution order
+  std::vector<std::vector<int>> dependents;  ///< per node: processing nodes reading its outputs this frame
+  std::vector<int> dependency_count;         ///< per node: distinct processing nodes it waits for
+
+  // The pool (threads > 1), started on the first frame. One mutex guards the ready list and the
+  // counters; a stage's outputs are published to its dependents by that mutex too.
+  std::mutex mutex;
+  std::condition_variable changed;
+  std::vector<int> ready, remaining;
+  std::size_t unfinished = 0;
+  bool stopping = false;
+  std::exception_ptr escaped;  ///< first exception a stage's bookkeeping let out (rethrown on the caller)
+  std::vector<std::thread> workers;
+
+  ~Impl() { stopWorkers(); }
+
+  void buildSchedule();
   Status runFrame(const Frame* given);  ///< given = null: the source reads the frame
+  /// Runs the source (or takes the given frame); false with `stop` set when the frame ends here.
+  bool runSource(Node& node, StageTiming& timing, const Frame* given, Status& stop);
+  void runProcessing(Node& node, StageTiming& timing);
+  void runProcessingParallel();
+  int takeReady();                 ///< under `mutex`: the ready node first in execution order
+  void finished(int node);         ///< under `mutex`
+  void execute(int node) noexcept;  ///< on any thread
+  void workerLoop();
+  void stopWorkers();
   Status runNode(Node& node, StageTiming& timing);
   Status callStage(Node& node, std::string& input_fault);
   void failSafeDecision(Node& node, const std::string& why);
   void rejectFaultyFrame(const Node& source, StageTiming& timing);
 };
+
+void Pipeline::Impl::buildSchedule() {
+  timing_index.assign(nodes.size(), -1);
+  dependents.assign(nodes.size(), {});
+  dependency_count.assign(nodes.size(), 0);
+  int next_timing = 0;
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const Node& node = nodes[i];
+    if (node.kind == StageKind::kSink) continue;
+    timing_index[i] = next_timing++;
+    if (node.kind == StageKind::kSource) continue;
+    processing.push_back(static_cast<int>(i));
+    std::vector<int> producers;
+    for (std::size_t port = 0; port < node.inputs.size(); ++port) {
+      if (node.inputs[port] < 0 || node.delayed[port]) continue;  // a delayed input is last frame's value
+      const int producer = graph.streams[node.inputs[port]].producer;
+      if (producer < 0 || nodes[producer].kind == StageKind::kSource) continue;  // the source runs first
+      if (std::find(producers.begin(), producers.end(), producer) == producers.end()) producers.push_back(producer);
+    }
+    dependency_count[i] = static_cast<int>(producers.size());
+    for (int producer : producers) dependents[producer].push_back(static_cast<int>(i));
+  }
+}
 
 Pipeline::Pipeline(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Pipeline::~Pipeline() {
@@ -166,6 +262,14 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
     impl->nodes.push_back(std::move(node));
   }
   if (errors.size() != errors_before) return nullptr;
+  if (options.threads < 0 || options.threads > kMaxGraphThreads) {
+    errors.push_back({{display_name, 0, 0}, fmt::format("threads {}: must be from 1 (serial) to {}, or 0 for the pipeline's "
+                                                        "threads: (else the number of cores)", options.threads, kMaxGraphThreads)});
+    return nullptr;
+  }
+  impl->threads = std::min(kMaxGraphThreads, options.threads > 0 ? options.threads
+                                             : impl->graph.threads > 0 ? impl->graph.threads : availableCores());
+  impl->buildSchedule();
   for (const Node& node : impl->nodes)
     if (!node.stage && impl->not_runnable.empty())
       impl->not_runnable = fmt::format("stage '{}' was not constructed (validate-only or partial load)", node.name);
@@ -244,6 +348,7 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
 
 Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
   timing.stage = node.name;
+  timing.duration_ms = timing.cpu_ms = 0.0;  // a skipped stage took no time (not last frame's)
   for (int slot : node.outputs) {
     clearForReuse(slots[slot].value);
     slots[slot].valid = false;
@@ -263,6 +368,7 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
     return timing.status;
   }
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start_ms = threadCpuMs();
   Status status;
   try {
     status = callStage(node, input_fault);
@@ -272,6 +378,7 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
     status = Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", node.name, node.type_id));
   }
   timing.duration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  timing.cpu_ms = threadCpuMs() - cpu_start_ms;
   timing.status = status;
   if (status.isOk()) {
     for (int slot : node.outputs) slots[slot].valid = true;
@@ -297,58 +404,157 @@ Status Pipeline::processFrame() {
 
 Status Pipeline::processGivenFrame(const Frame& frame) { return impl_->runFrame(&frame); }
 
+bool Pipeline::Impl::runSource(Node& node, StageTiming& timing, const Frame* given, Status& stop) {
+  if (given) {
+    for (Slot& slot : slots) slot.valid = false;
+    timing = StageTiming{node.name, 0.0, Status::ok()};
+    slots[node.outputs[0]].value = *given;
+    slots[node.outputs[0]].valid = true;
+    slots[node.outputs[1]].error = "no source ran: the frame was given";
+    record.sequence = given->sequence;
+    record.time_s = given->time_s;
+    record.capture_steady_s = given->capture_steady_s;
+    rejectFaultyFrame(node, timing);
+    return true;
+  }
+  if (!node.stage) {  // a partial load (processGivenFrame): what this stage makes stays invalid
+    timing = StageTiming{node.name, 0.0, Status::invalidInput("stage not constructed")};
+    for (int slot : node.outputs) slots[slot].error = fmt::format("stage '{}' was not constructed", node.name);
+    return true;
+  }
+  const int feedback = node.inputs.empty() ? -1 : node.inputs[0];
+  if (feedback >= 0 && slots[feedback].valid) {
+    try {
+      static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(slots[feedback].value));
+    } catch (const std::exception& e) {
+      stop = Status::error(fmt::format("stage '{}' ({}) threw on feedback: {}", node.name, node.type_id, e.what()));
+      return false;
+    }
+  }
+  for (Slot& slot : slots) slot.valid = false;  // a new frame: nothing downstream is valid yet
+  const Status status = runNode(node, timing);
+  // "No frame yet" (a live source): nothing else runs, no sink sees anything, no failure is
+  // counted; the caller waits and asks again.
+  if (status.isEndOfStream() || status.isNotReady()) {
+    stop = status;
+    return false;
+  }
+  if (!status.isOk()) {
+    if (++consecutive_source_failures >= 10) {
+      stop = Status::error(fmt::format("source '{}' failed 10 frames in a row: {}", node.name, status.message()));
+      return false;
+    }
+  } else {
+    consecutive_source_failures = 0;
+    const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
+    record.sequence = frame.sequence;
+    record.time_s = frame.time_s;
+    record.capture_steady_s = frame.capture_steady_s;
+    rejectFaultyFrame(node, timing);
+  }
+  return true;
+}
+
+void Pipeline::Impl::runProcessing(Node& node, StageTiming& timing) {
+  if (!node.stage) {  // a partial load (processGivenFrame): what this stage makes stays invalid
+    timing = StageTiming{node.name, 0.0, Status::invalidInput("stage not constructed")};
+    for (int slot : node.outputs) slots[slot].error = fmt::format("stage '{}' was not constructed", node.name);
+    return;
+  }
+  runNode(node, timing);
+}
+
+int Pipeline::Impl::takeReady() {
+  const auto first = std::min_element(ready.begin(), ready.end());
+  const int node = *first;
+  ready.erase(first);
+  return node;
+}
+
+void Pipeline::Impl::finished(int node) {
+  bool more = false;
+  for (int d : dependents[node])
+    if (--remaining[d] == 0) ready.push_back(d), more = true;
+  if (--unfinished == 0 || more) changed.notify_all();
+}
+
+void Pipeline::Impl::execute(int node) noexcept {
+  // runNode turns every plugin exception into a status; what may still escape (an allocation
+  // failure in the bookkeeping) escapes processFrame on the caller's thread, as in serial runs.
+  try {
+    runProcessing(nodes[node], record.timings[timing_index[node]]);
+  } catch (...) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!escaped) escaped = std::current_exception();
+  }
+}
+
+void Pipeline::Impl::workerLoop() {
+  std::unique_lock<std::mutex> lock(mutex);
+  for (;;) {
+    changed.wait(lock, [&] { return stopping || !ready.empty(); });
+    if (stopping) return;
+    const int node = takeReady();
+    lock.unlock();
+    execute(node);
+    lock.lock();
+    finished(node);
+  }
+}
+
+void Pipeline::Impl::stopWorkers() {
+  if (workers.empty()) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    stopping = true;
+  }
+  changed.notify_all();
+  for (auto& worker : workers) worker.join();
+  workers.clear();
+  leaveParallelPool();
+}
+
+// One frame's processing stages on the pool: the caller works too, and returns when every one has
+// run. Frames never overlap, so each stage (the stateful decision included) sees frames in order.
+void Pipeline::Impl::runProcessingParallel() {
+  if (workers.empty()) {
+    enterParallelPool();
+    const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(threads) - 1, processing.size() - 1);
+    for (std::size_t i = 0; i < count; ++i) workers.emplace_back([this] { workerLoop(); });
+  }
+  std::unique_lock<std::mutex> lock(mutex);
+  remaining = dependency_count;
+  ready.clear();
+  for (int node : processing)
+    if (remaining[node] == 0) ready.push_back(node);
+  unfinished = processing.size();
+  changed.notify_all();
+  while (unfinished > 0) {
+    if (ready.empty()) {
+      changed.wait(lock, [&] { return unfinished == 0 || !ready.empty(); });
+      continue;
+    }
+    const int node = takeReady();
+    lock.unlock();
+    execute(node);
+    lock.lock();
+    finished(node);
+  }
+  if (escaped) std::rethrow_exception(std::exchange(escaped, nullptr));
+}
+
 Status Pipeline::Impl::runFrame(const Frame* given) {
   record.streams.clear();
   record.timings.resize(nodes.size() - std::count_if(nodes.begin(), nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
-  std::size_t timing_index = 0;
-  for (Node& node : nodes) {
-    if (node.kind == StageKind::kSink) continue;
-    StageTiming& timing = record.timings[timing_index++];
-    if (node.kind == StageKind::kSource && given) {
-      for (Slot& slot : slots) slot.valid = false;
-      timing = StageTiming{node.name, 0.0, Status::ok()};
-      slots[node.outputs[0]].value = *given;
-      slots[node.outputs[0]].valid = true;
-      slots[node.outputs[1]].error = "no source ran: the frame was given";
-      record.sequence = given->sequence;
-      record.time_s = given->time_s;
-      record.capture_steady_s = given->capture_steady_s;
-      rejectFaultyFrame(node, timing);
-      continue;
-    }
-    if (!node.stage) {  // a partial load (processGivenFrame): what this stage makes stays invalid
-      timing = StageTiming{node.name, 0.0, Status::invalidInput("stage not constructed")};
-      for (int slot : node.outputs) slots[slot].error = fmt::format("stage '{}' was not constructed", node.name);
-      continue;
-    }
-    if (node.kind == StageKind::kSource) {
-      const int feedback = node.inputs.empty() ? -1 : node.inputs[0];
-      if (feedback >= 0 && slots[feedback].valid) {
-        try {
-          static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(slots[feedback].value));
-        } catch (const std::exception& e) {
-          return Status::error(fmt::format("stage '{}' ({}) threw on feedback: {}", node.name, node.type_id, e.what()));
-        }
-      }
-      for (Slot& slot : slots) slot.valid = false;  // a new frame: nothing downstream is valid yet
-    }
-    const Status status = runNode(node, timing);
-    if (node.kind == StageKind::kSource) {
-      // "No frame yet" (a live source): nothing else runs, no sink sees anything, no failure is
-      // counted; the caller waits and asks again.
-      if (status.isEndOfStream() || status.isNotReady()) return status;
-      if (!status.isOk()) {
-        if (++consecutive_source_failures >= 10)
-          return Status::error(fmt::format("source '{}' failed 10 frames in a row: {}", node.name, status.message()));
-      } else {
-        consecutive_source_failures = 0;
-        const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
-        record.sequence = frame.sequence;
-        record.time_s = frame.time_s;
-        record.capture_steady_s = frame.capture_steady_s;
-        rejectFaultyFrame(node, timing);
-      }
-    }
+  for (std::size_t i = 0; i < nodes.size(); ++i) {  // the source comes first in execution order
+    if (nodes[i].kind != StageKind::kSource) continue;
+    Status stop;
+    if (!runSource(nodes[i], record.timings[timing_index[i]], given, stop)) return stop;
+  }
+  if (threads > 1 && processing.size() > 1) {
+    runProcessingParallel();
+  } else {
+    for (int node : processing) runProcessing(nodes[node], record.timings[timing_index[node]]);
   }
   for (const Slot& slot : slots)
     record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
@@ -408,6 +614,7 @@ std::string Pipeline::outputStream(const std::string& stage, const std::string& 
 }
 
 const std::string& Pipeline::file() const { return impl_->graph.file; }
+int Pipeline::threads() const { return impl_->threads; }
 const PluginLoader& Pipeline::loader() const { return *impl_->loader; }
 
 Status Pipeline::openSinks(const std::string& output_dir) {

@@ -89,7 +89,7 @@ class Parser {
 
   const std::string& baseDir() const { return base_dir_; }
 
-  bool parse(const std::string& text, std::vector<RawStage>& stages, std::vector<RawPluginPath>& plugin_paths) {
+  bool parse(const std::string& text, std::vector<RawStage>& stages, std::vector<RawPluginPath>& plugin_paths, int& threads) {
     YAML::Node root;
     try {
       root = YAML::Load(text);
@@ -103,7 +103,7 @@ class Parser {
     }
     if (checkYamlStructure(root, [&](const YAML::Node& node, const std::string& message) { error(at(node), message); }) > 0)
       return false;
-    const std::vector<std::string> top_keys = {"schema_version", "description", "plugin_paths", "stages"};
+    const std::vector<std::string> top_keys = {"schema_version", "description", "plugin_paths", "threads", "stages"};
     bool have_version = false, have_stages = false;
     for (auto it = root.begin(); it != root.end(); ++it) {
       const std::string key = it->first.Scalar();
@@ -131,6 +131,16 @@ class Parser {
           }
           fs::path p = entry.Scalar();
           plugin_paths.push_back({entry.Scalar(), (p.is_absolute() ? p : fs::path(base_dir_) / p).lexically_normal().string(), at(entry)});
+        }
+      } else if (key == "threads") {
+        int n = 0;
+        if (value.IsScalar() && value.Scalar() == "auto") {
+          threads = 0;
+        } else if (!decode(value, n) || n < 1 || n > kMaxGraphThreads) {
+          error(at(value), fmt::format("threads must be 'auto' (the number of cores) or an integer from 1 (serial) to {}, not '{}'",
+                                       kMaxGraphThreads, value.IsScalar() ? value.Scalar() : "a " + std::string(value.IsMap() ? "mapping" : "list")));
+        } else {
+          threads = n;
         }
       } else if (key == "stages") {
         have_stages = true;
@@ -280,7 +290,7 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   std::vector<RawStage> raw;
   Parser parser(file, errors);
   std::vector<RawPluginPath> yaml_plugin_paths;
-  if (!parser.parse(yaml_text, raw, yaml_plugin_paths)) return false;
+  if (!parser.parse(yaml_text, raw, yaml_plugin_paths, graph.threads)) return false;
   applyOverrides(options.overrides, raw, errors);
 
   // Plugin folders a pipeline file names must lie inside the file's own folder tree (symbolic links

@@ -31,6 +31,7 @@ struct Graph {
   std::vector<std::string> plugin_paths;  ///< from the YAML, absolute
   std::vector<GraphStage> stages;         ///< in execution order (sources first, sinks last)
   std::vector<GraphStream> streams;
+  int threads = 0;  ///< `threads:` in the file; 0 = not given or `auto` (the number of cores)
 };
 
 /// Parse YAML text, apply overrides, load plugins from the search path into `loader`, validate

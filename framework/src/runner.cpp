@@ -31,7 +31,8 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
     summary.stop_reason = "error: " + status.message();
     return summary;
   }
-  std::vector<double> total_ms;
+  summary.threads = pipeline.threads();
+  std::vector<double> total_ms, total_cpu_ms;
   std::vector<double> latency_ms, processing_ms;  // frames with a capture time only
   std::string last_decision_state, last_decision_reason;
   // "No frame yet" from a live source: since when (the start of the run, or the last frame).
@@ -79,11 +80,13 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
     if (summary.stage_names.empty()) {
       for (const auto& t : record.timings) summary.stage_names.push_back(t.stage);
       total_ms.assign(record.timings.size(), 0.0);
+      total_cpu_ms.assign(record.timings.size(), 0.0);
       summary.stage_max_ms.assign(record.timings.size(), 0.0);
       summary.stage_failures.assign(record.timings.size(), 0);
     }
     for (std::size_t i = 0; i < record.timings.size() && i < total_ms.size(); ++i) {
       total_ms[i] += record.timings[i].duration_ms;
+      total_cpu_ms[i] += record.timings[i].cpu_ms;
       summary.stage_max_ms[i] = std::max(summary.stage_max_ms[i], record.timings[i].duration_ms);
       if (!record.timings[i].status.isOk()) ++summary.stage_failures[i];
     }
@@ -100,8 +103,10 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
   if (summary.result_line.empty() && !last_decision_state.empty())
     summary.result_line = fmt::format("not landed: last state {} after {} frames ({})", last_decision_state,
                                       summary.frames, last_decision_reason);
-  for (std::size_t i = 0; i < total_ms.size(); ++i)
+  for (std::size_t i = 0; i < total_ms.size(); ++i) {
     summary.stage_mean_ms.push_back(summary.frames > 0 ? total_ms[i] / summary.frames : 0.0);
+    summary.stage_mean_cpu_ms.push_back(summary.frames > 0 ? total_cpu_ms[i] / summary.frames : 0.0);
+  }
   if (!latency_ms.empty()) {
     summary.latency_frames = static_cast<std::int64_t>(latency_ms.size());
     summary.capture_to_send_p50_ms = percentile(latency_ms, 50);

@@ -23,7 +23,17 @@ struct LoadOptions {
   bool construct_stages = true;           ///< false: validate the graph and parameters only
   /// Construct only stages of these kinds (empty = all); others stay null (`safeland detect`).
   std::vector<StageKind> construct_only;
+  /// Threads the graph runs on (--threads): 1 = serial, in execution order; N > 1 = processing
+  /// stages whose inputs are ready run at once on N threads (the caller's and N-1 workers), with
+  /// OpenCV's own parallel loops set to one thread meanwhile. 0 = the pipeline file's `threads:`,
+  /// else the number of cores this process may use.
+  int threads = 0;
 };
+
+/// The most threads a graph may run on (`threads:`, --threads).
+inline constexpr int kMaxGraphThreads = 64;
+/// Cores this process may run on (sched_getaffinity), at least 1.
+int availableCores();
 
 /// A validated pipeline with its stages constructed and configured, ready to run.
 class Pipeline {
@@ -72,6 +82,8 @@ class Pipeline {
 
   const std::string& file() const;
   const PluginLoader& loader() const;
+  /// Threads the graph runs on (LoadOptions::threads resolved: at least 1).
+  int threads() const;
 
   /// Open sinks (creating `output_dir`), then nothing else; called by run().
   Status openSinks(const std::string& output_dir);

@@ -125,6 +125,7 @@ struct Options {
   double min_region_m2 = 3.0;
   std::string title = "safeland detector comparison";
   bool quiet = false;
+  int threads = 1;  // serial by default: the report's per-detector latencies stay comparable with earlier reports
 };
 
 struct DetectorState {
@@ -150,6 +151,8 @@ int main(int argc, char** argv) {
   app.add_option("--detectors", opt.only_detectors, "compare only these detector stages (comma separated)")->delimiter(',')->allow_extra_args(false);
   app.add_option("--min-region-m2", opt.min_region_m2, "smallest ground-truth free region counted for recall")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--title", opt.title, "report title");
+  app.add_option("--threads", opt.threads, "graph threads: the detectors of a frame run at once (faster; their latencies then include OpenCV on one thread each)")
+      ->check(CLI::Range(1, kMaxGraphThreads))->capture_default_str();
   app.add_flag("--quiet,-q", opt.quiet, "no progress output");
   // One value per occurrence (allow_extra_args(false)): `--set a=1 pipeline.yaml` must not swallow the pipeline.
   CLI11_PARSE(app, argc, argv);
@@ -161,6 +164,7 @@ int main(int argc, char** argv) {
   base.plugin_paths = opt.plugin_paths;
   base.allowed_plugin_paths = opt.allowed_plugin_paths;
   base.overrides = opt.sets;
+  base.threads = opt.threads;
   std::vector<ConfigError> errors;
   std::unique_ptr<Pipeline> pipeline;
   try {

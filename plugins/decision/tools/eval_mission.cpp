@@ -56,6 +56,7 @@ struct Options {
   int scenarios = 200;
   int first_seed = 1;
   int jobs = 2;
+  int threads = 1;  // graph threads per mission pipeline: the missions already use the cores (--jobs)
   double render_scale = 0.5;
   double fps = 15.0;
   double max_sim_s = 240.0;
@@ -155,6 +156,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   LoadOptions load;
   load.plugin_paths = opt.plugin_paths;
   load.allowed_plugin_paths = opt.allowed_plugin_paths;
+  load.threads = opt.threads;
   std::vector<ConfigError> errors;
   // First find the source stage's name with a validation-only load.
   {
@@ -391,6 +393,8 @@ int main(int argc, char** argv) {
   app.add_option("-n,--scenarios", opt.scenarios, "number of scenarios")->check(CLI::PositiveNumber);
   app.add_option("--first-seed", opt.first_seed, "seed of the first scenario (seeds first..first+n-1)");
   app.add_option("-j,--jobs", opt.jobs, "worker threads (one Pipeline each)")->check(CLI::Range(1, 64));
+  app.add_option("--threads", opt.threads, "graph threads of each mission's Pipeline (1 = serial; the missions already run in parallel, --jobs)")
+      ->check(CLI::Range(1, kMaxGraphThreads))->capture_default_str();
   app.add_option("--render-scale", opt.render_scale, "source render_scale override (0 = keep the pipeline's)");
   app.add_option("--fps", opt.fps, "source fps override (0 = keep the pipeline's)");
   app.add_option("--max-sim-s", opt.max_sim_s, "simulated seconds per mission before it counts as not landed");

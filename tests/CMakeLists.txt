@@ -16,9 +16,10 @@ add_executable(framework_test
   plugin_loader_test.cpp
   plugin_trust_test.cpp
   runner_test.cpp
+  parallel_test.cpp
   input_checks_test.cpp
   cli_test.cpp)
-target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs GTest::gmock GTest::gtest_main)
+target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs yaml-cpp GTest::gmock GTest::gtest_main)
 add_dependencies(framework_test safeland safeland_manifest safeland_plugin_test_stages safeland_plugin_test_marker
   safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)
 target_compile_definitions(framework_test PRIVATE
@@ -28,6 +29,19 @@ target_compile_definitions(framework_test PRIVATE
   SAFELAND_CLI="$<TARGET_FILE:safeland>"
   SAFELAND_MANIFEST_TOOL="$<TARGET_FILE:safeland_manifest>"
   SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The parallel runner's comparison on the paper's pipelines needs their plugins (skipped otherwise).
+set(paper_plugins sim_scene canny_plz terrain motion_tracker quadrant_grid decision jsonl_sink)
+set(have_paper_plugins ON)
+foreach(p IN LISTS paper_plugins)
+  if(TARGET safeland_plugin_${p})
+    add_dependencies(framework_test safeland_plugin_${p})
+  else()
+    set(have_paper_plugins OFF)
+  endif()
+endforeach()
+if(have_paper_plugins)
+  target_compile_definitions(framework_test PRIVATE SAFELAND_HAVE_PAPER_PLUGINS)
+endif()
 gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)
 
 # Contract suite over every plugin type of this build (see docs/writing-a-plugin.md). The type

@@ -1,8 +1,14 @@
 // Stages used only by the framework's own tests (built into tests/plugins, not installed).
 #include <chrono>
-#include <optional>
+#include <condition_variable>
 #include <limits>
+#include <map>
+#include <mutex>
+#include <optional>
 #include <stdexcept>
+#include <string>
+#include <thread>
+#include <utility>
 
 #include <opencv2/core.hpp>
 
@@ -12,6 +18,41 @@
 namespace {
 
 using namespace safeland;
+
+// A meeting point for stages that must run at the same time (the parallel runner's test): a call
+// waits until `parties` calls of the same group and frame have arrived, or gives up after the
+// timeout. Under serial execution the first to arrive always gives up.
+bool meet(const std::string& group, long long sequence, int parties, int timeout_ms) {
+  static std::mutex mutex;
+  static std::condition_variable arrived_cv;
+  static std::map<std::pair<std::string, long long>, int> arrived;
+  std::unique_lock<std::mutex> lock(mutex);
+  const auto key = std::make_pair(group, sequence);
+  ++arrived[key];
+  arrived_cv.notify_all();
+  return arrived_cv.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] { return arrived[key] >= parties; });
+}
+
+std::vector<ParamSpec> meetingParams(std::vector<ParamSpec> params) {
+  params.push_back(ParamSpec::integer("meet_parties", 0, "stages", "wait for this many stages of meet_group on each frame (0 = off)").range(0, 16));
+  params.push_back(ParamSpec::text("meet_group", "", "name of the meeting"));
+  params.push_back(ParamSpec::integer("meet_timeout_ms", 5000, "ms", "give up waiting after this long").range(1, 60000));
+  return params;
+}
+
+struct Meeting {
+  int parties = 0, timeout_ms = 5000;
+  std::string group;
+  void configure(const Params& p) {
+    parties = static_cast<int>(p.getInt("meet_parties"));
+    group = p.getString("meet_group");
+    timeout_ms = static_cast<int>(p.getInt("meet_timeout_ms"));
+  }
+  Status attend(long long sequence) const {
+    if (parties == 0 || meet(group, sequence, parties, timeout_ms)) return Status::ok();
+    return Status::error("the other stages of meeting '" + group + "' did not arrive: not run at the same time");
+  }
+};
 
 /// Emits `frames` small frames at 10 Hz; can fail or throw on chosen frames.
 class CounterSource final : public SourceStage {
@@ -76,12 +117,13 @@ class ConstantDetector final : public DetectorStage {
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kDetector, "safeland.detector.test_constant", "one fixed zone",
-        {ParamSpec::integer("throw_at", -1, "frames", "frame sequence on which detect() throws"),
-         ParamSpec::integer("fail_at", -1, "frames", "frame sequence on which detect() returns an error"),
-         ParamSpec::real("radius_px", 2.0, "px", "zone radius").range(0, 1000),
-         ParamSpec::text("mode", "fast", "a choice parameter").oneOf({"fast", "exact"})});
+        meetingParams({ParamSpec::integer("throw_at", -1, "frames", "frame sequence on which detect() throws"),
+                       ParamSpec::integer("fail_at", -1, "frames", "frame sequence on which detect() returns an error"),
+                       ParamSpec::real("radius_px", 2.0, "px", "zone radius").range(0, 1000),
+                       ParamSpec::text("mode", "fast", "a choice parameter").oneOf({"fast", "exact"})}));
   }
   Status configure(const Params& p) override {
+    meeting_.configure(p);
     throw_at_ = p.getInt("throw_at");
     fail_at_ = p.getInt("fail_at");
     radius_px_ = p.getDouble("radius_px");
@@ -90,6 +132,7 @@ class ConstantDetector final : public DetectorStage {
   Status detect(const Frame& frame, ZoneList& zones) override {
     if (frame.sequence == throw_at_) throw std::runtime_error("detector exploded");
     if (frame.sequence == fail_at_) return Status::error("detector failed on purpose");
+    if (Status met = meeting_.attend(frame.sequence); !met.isOk()) return met;
     LandingZone zone;
     zone.radius_px = radius_px_;
     zone.diameter_m = 2 * radius_px_ * frame.altitudeM() / frame.intrinsics.fx_px;
@@ -100,15 +143,30 @@ class ConstantDetector final : public DetectorStage {
  private:
   long long throw_at_ = -1, fail_at_ = -1;
   double radius_px_ = 2.0;
+  Meeting meeting_;
 };
 
+/// No tracks; can be slow (a sleep: wall time without CPU time) or meet other stages.
 class EmptyTracker final : public TrackerStage {
  public:
   static StageDescriptor describe() {
-    return StageDescriptor::forKind(StageKind::kTracker, "safeland.tracker.test_empty", "no tracks", {});
+    return StageDescriptor::forKind(
+        StageKind::kTracker, "safeland.tracker.test_empty", "no tracks",
+        meetingParams({ParamSpec::integer("sleep_ms", 0, "ms", "sleep this long in every track() call").range(0, 10000)}));
   }
-  Status configure(const Params&) override { return Status::ok(); }
-  Status track(const Frame&, TrackList&) override { return Status::ok(); }
+  Status configure(const Params& p) override {
+    meeting_.configure(p);
+    sleep_ms_ = p.getInt("sleep_ms");
+    return Status::ok();
+  }
+  Status track(const Frame& frame, TrackList&) override {
+    if (sleep_ms_ > 0) std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms_));
+    return meeting_.attend(frame.sequence);
+  }
+
+ private:
+  long long sleep_ms_ = 0;
+  Meeting meeting_;
 };
 
 /// A tracker with an extra input, to build graphs with cycles.

@@ -48,16 +48,16 @@ TEST(PluginLoader, DirectoryScanLoadsGoodPluginsAndReportsBadOnes) {
 
 TEST(PluginLoader, StageKeepsItsLibraryAliveAfterTheLoaderIsGone) {
   std::shared_ptr<Stage> stage;
+  std::vector<ParamSpec> schema;  // a copy: the descriptor lives in the loader
   {
     PluginLoader loader;
     ASSERT_TRUE(loader.loadLibrary(std::string(SAFELAND_TEST_PLUGIN_DIR) + "/libsafeland_plugin_test_stages.so").isOk());
     stage = loader.create("safeland.detector.test_constant");
+    schema = loader.find("safeland.detector.test_constant")->descriptor.params;
   }
   ASSERT_NE(stage, nullptr);
   // Calling into the plugin after the loader died must work: the deleter holds the library.
-  EXPECT_TRUE(stage->configure(Params::defaults(
-      {ParamSpec::integer("throw_at", -1, "", ""), ParamSpec::integer("fail_at", -1, "", ""),
-       ParamSpec::real("radius_px", 2.0, "", ""), ParamSpec::text("mode", "fast", "")})).isOk());
+  EXPECT_TRUE(stage->configure(Params::defaults(schema)).isOk());
   Frame frame;
   frame.intrinsics = makeIntrinsics(8, 8, 10.0);
   frame.rangefinder_altitude_m = 10.0;

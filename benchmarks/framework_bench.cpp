@@ -26,21 +26,24 @@ stages:
 )";
 constexpr int kStages = 6;
 
-std::unique_ptr<Pipeline> makePipeline() {
+std::unique_ptr<Pipeline> makePipeline(int threads = 1) {
   LoadOptions options;
   options.plugin_paths = {SAFELAND_TEST_PLUGIN_DIR};
+  options.threads = threads;
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::loadFromString(kYaml, "bench.yaml", options, errors);
   if (!pipeline) throw std::runtime_error(errors.empty() ? "load failed" : errors[0].format());
   return pipeline;
 }
 
+// threads = 1: the serial path; 2: the same trivial stages handed to the pool (its hand-off cost,
+// wall time, since the calling thread waits for the worker).
 void BM_PipelineDispatch(benchmark::State& state) {
-  auto pipeline = makePipeline();
+  auto pipeline = makePipeline(static_cast<int>(state.range(0)));
   for (auto _ : state) benchmark::DoNotOptimize(pipeline->processFrame());
   state.counters["stages"] = kStages;
 }
-BENCHMARK(BM_PipelineDispatch);
+BENCHMARK(BM_PipelineDispatch)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
 
 void BM_DirectCalls(benchmark::State& state) {
   auto pipeline = makePipeline();  // the same stage objects, called by hand

@@ -109,6 +109,26 @@ TEST(Cli, RunWritesFramesAndSummary) {
   EXPECT_EQ(nlohmann::json::parse(summary)["frames"], 3);
 }
 
+// --threads: the run says how many threads it used and summary.json records it; 0 is refused (exit 2)
+// naming the option, before anything runs.
+TEST(Cli, RunThreadsOption) {
+  const std::string yaml = writeFile("threads.yaml", std::string(kGood) + R"(  movers:
+    plugin: safeland.tracker.test_empty
+    inputs: {frame: camera.frame}
+)");
+  const std::string out = ::testing::TempDir() + "/cli_threads";
+  fs::remove_all(out);
+  const Result r = runCli("run " + yaml + " --out " + out + " --threads 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("4 frames in"));
+  EXPECT_THAT(r.output, HasSubstr("on 2 threads"));
+  std::ifstream summary(out + "/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(summary)["threads"], 2);
+  const Result zero = runCli("run " + yaml + " --out " + out + " --threads 0");
+  EXPECT_EQ(zero.exit_code, 2) << zero.output;
+  EXPECT_THAT(zero.output, HasSubstr("--threads"));
+}
+
 TEST(Cli, BadOverrideExits2) {
   const Result r = runCli("run " + writeFile("override.yaml", kGood) + " --set camera.frames=lots");
   EXPECT_EQ(r.exit_code, 2);

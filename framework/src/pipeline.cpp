@@ -230,6 +230,11 @@ std::unique_ptr<Pipeline> Pipeline::load(const std::string& yaml_path, const Loa
 
 std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text, const std::string& display_name,
                                                    const LoadOptions& options, std::vector<ConfigError>& errors) {
+  if (options.threads < 0 || options.threads > kMaxGraphThreads) {  // checked before anything is loaded
+    errors.push_back({{display_name, 0, 0}, fmt::format("threads {}: must be from 1 (serial) to {}, or 0 for the pipeline's "
+                                                        "threads: (else the number of cores)", options.threads, kMaxGraphThreads)});
+    return nullptr;
+  }
   auto impl = std::make_unique<Impl>();
   if (!detail::buildGraph(yaml_text, display_name, options, *impl->loader, impl->graph, errors)) return nullptr;
 
@@ -262,11 +267,6 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
     impl->nodes.push_back(std::move(node));
   }
   if (errors.size() != errors_before) return nullptr;
-  if (options.threads < 0 || options.threads > kMaxGraphThreads) {
-    errors.push_back({{display_name, 0, 0}, fmt::format("threads {}: must be from 1 (serial) to {}, or 0 for the pipeline's "
-                                                        "threads: (else the number of cores)", options.threads, kMaxGraphThreads)});
-    return nullptr;
-  }
   impl->threads = std::min(kMaxGraphThreads, options.threads > 0 ? options.threads
                                              : impl->graph.threads > 0 ? impl->graph.threads : availableCores());
   impl->buildSchedule();

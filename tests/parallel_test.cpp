@@ -108,6 +108,25 @@ TEST(Parallel, ThreadsComeFromOptionsThenTheFileThenTheCores) {
   EXPECT_GE(availableCores(), 1);
 }
 
+// A chain (the detector, then the zone filter reading it, then the decision reading that) has never
+// two stages ready at once: it runs serially and leaves OpenCV's pool alone.
+TEST(Parallel, AChainOfStagesRunsSerially) {
+  const char* chain = R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {frames: 3}}
+  zones: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+  narrow: {plugin: safeland.filter.test_min_radius, inputs: {frame: camera.frame, zones: zones.zones}}
+  decide: {plugin: safeland.decision.test_eager, inputs: {frame: camera.frame, zones: narrow.zones}}
+)";
+  auto pipeline = load(chain, 2);
+  ASSERT_TRUE(pipeline);
+  EXPECT_EQ(pipeline->threads(), 1);
+  const int before = cv::getNumThreads();
+  ASSERT_TRUE(pipeline->processFrame().isOk());
+  EXPECT_EQ(cv::getNumThreads(), before);
+  EXPECT_EQ(load(kPipeline, 2)->threads(), 2);  // zones and movers can run at once
+}
+
 TEST(Parallel, BadThreadSettingsAreConfigurationErrorsNamingTheLine) {
   for (const std::string value : {"0", "65", "two", "[2]"}) {
     std::vector<ConfigError> errors;

@@ -209,6 +209,14 @@ void Pipeline::Impl::buildSchedule() {
     dependency_count[i] = static_cast<int>(producers.size());
     for (int producer : producers) dependents[producer].push_back(static_cast<int>(i));
   }
+  // A graph whose processing stages form one chain (each reads the one before it: the only
+  // topological order) never has two stages ready at once: it runs serially, OpenCV keeps its pool.
+  bool chain = true;
+  for (std::size_t k = 1; k < processing.size() && chain; ++k) {
+    const auto& after = dependents[processing[k - 1]];
+    chain = std::find(after.begin(), after.end(), processing[k]) != after.end();
+  }
+  if (chain) threads = 1;
 }
 
 Pipeline::Pipeline(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -82,7 +82,8 @@ class Pipeline {
 
   const std::string& file() const;
   const PluginLoader& loader() const;
-  /// Threads the graph runs on (LoadOptions::threads resolved: at least 1).
+  /// Threads the graph runs on (LoadOptions::threads resolved: at least 1; 1 when no two
+  /// processing stages can ever run at once, e.g. a detector and the zone filter reading it).
   int threads() const;
 
   /// Open sinks (creating `output_dir`), then nothing else; called by run().

@@ -32,6 +32,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   bool structure_ok = true;
   safeland::checkYamlStructure(doc, [&](const YAML::Node&, const std::string&) { structure_ok = false; });
   if (!structure_ok) return 0;
+  if (doc.IsMap() && doc["random"] && !doc["random"].IsMap()) return 0;  // the plugin refuses it, naming the line
   if (doc.IsMap() && doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
     const auto seed = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
     YAML::Node generated;

@@ -118,6 +118,10 @@ class SimSceneSource final : public safeland::SourceStage {
       if (!structure.empty()) return Status::invalidInput("sim_scene: " + structure);
       base_dir = std::filesystem::path(scenario).parent_path().string();
       if (doc && !doc.IsNull() && !doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
+      if (doc["random"] && !doc["random"].IsMap())
+        return Status::invalidInput("sim_scene: " + scenario + ":" + std::to_string(doc["random"].Mark().line + 1) + ":" +
+                                    std::to_string(doc["random"].Mark().column + 1) +
+                                    ": random: expected a map of options (generate, buildings, ...)");
       if (doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
         YAML::Node opts = doc["random"];
         const auto rs = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);

@@ -43,18 +43,22 @@ std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std:
   double last_good_s = 0.0;
   bool skipping = false;
   const std::size_t n = bytes.size();
+  // Not a record here: count the start of a damaged stretch once, and rescan from the next byte.
+  auto skipByte = [&]() {
+    if (!skipping) {
+      if (stats.resyncs == 0) stats.first_bad_offset = p;
+      ++stats.resyncs;
+      skipping = true;
+    }
+    ++stats.bytes_skipped;
+    ++p;
+  };
   while (p + kStampLength < n) {
     const double t_s = static_cast<double>(bigEndian64(&bytes[p])) * 1e-6;
     const std::size_t length = frameLength(&bytes[p + kStampLength], n - p - kStampLength);
     const bool plausible = t_s > 0.0 && (!have_time || (t_s > last_good_s - kPlausibleJumpS && t_s < last_good_s + kPlausibleJumpS));
     if (length == 0 || !plausible || p + kStampLength + length > n) {
-      if (!skipping) {
-        if (stats.resyncs == 0) stats.first_bad_offset = p;
-        ++stats.resyncs;
-        skipping = true;
-      }
-      ++stats.bytes_skipped;
-      ++p;
+      skipByte();
       continue;
     }
     const std::uint8_t* frame = &bytes[p + kStampLength];
@@ -65,13 +69,7 @@ std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std:
     if (got.empty() && after.unknown_msgid == before.unknown_msgid) {
       // Not a frame after all (bad checksum, a length byte hit by garbage): rescan from the next byte.
       ++stats.bad_frames;
-      if (!skipping) {
-        if (stats.resyncs == 0) stats.first_bad_offset = p;
-        ++stats.resyncs;
-        skipping = true;
-      }
-      ++stats.bytes_skipped;
-      ++p;
+      skipByte();
       continue;
     }
     skipping = false;

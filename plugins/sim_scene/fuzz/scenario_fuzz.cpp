@@ -10,8 +10,6 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include <safeland/yaml_checks.hpp>
-
 #include "../src/renderer.hpp"
 #include "../src/scenario.hpp"
 
@@ -24,21 +22,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     at = end + 1;
   }
   YAML::Node doc;
-  try {
-    doc = YAML::Load(text);
-  } catch (const YAML::Exception&) {
-    return 0;  // the plugin reports a syntax error
-  }
-  bool structure_ok = true;
-  safeland::checkYamlStructure(doc, [&](const YAML::Node&, const std::string&) { structure_ok = false; });
-  if (!structure_ok) return 0;
-  if (doc.IsMap() && doc["random"] && !doc["random"].IsMap()) return 0;  // the plugin refuses it, naming the line
-  if (doc.IsMap() && doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
-    const auto seed = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
-    YAML::Node generated;
-    if (!safeland::sim::randomScenarioDocument(seed, doc["random"], generated).isOk()) return 0;
-    doc = generated;
-  }
+  if (!safeland::sim::scenarioDocumentFromText(text, "fuzz.yaml", doc).isOk()) return 0;  // as the plugin loads a file
   if (!doc || doc.IsNull()) doc = YAML::Node(YAML::NodeType::Map);
   if (!doc.IsMap()) return 0;
   if (!safeland::sim::applyOverrides(doc, overrides).isOk()) return 0;

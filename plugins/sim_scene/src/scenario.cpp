@@ -10,6 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <safeland/yaml_checks.hpp>
+
 namespace safeland::sim {
 namespace {
 
@@ -873,6 +875,33 @@ Status randomScenarioDocument(std::uint32_t seed, const YAML::Node& opts, YAML::
   } catch (const ParseError& e) {
     return Status::invalidInput(std::string("sim_scene: random.") + e.what());
   }
+  return Status::ok();
+}
+
+Status scenarioDocumentFromText(const std::string& text, const std::string& name, YAML::Node& doc) {
+  try {
+    doc = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    return Status::invalidInput("sim_scene: cannot parse scenario " + name + ": " + e.what());
+  }
+  auto at = [&](const YAML::Node& node) {
+    return name + ":" + std::to_string(node.Mark().line + 1) + ":" + std::to_string(node.Mark().column + 1) + ": ";
+  };
+  std::string structure;
+  safeland::checkYamlStructure(doc, [&](const YAML::Node& node, const std::string& message) {
+    if (structure.empty()) structure = at(node) + message;
+  });
+  if (!structure.empty()) return Status::invalidInput("sim_scene: " + structure);
+  if (!doc || doc.IsNull()) return Status::ok();
+  if (!doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + name + " is not a YAML map");
+  const YAML::Node random = doc["random"];
+  if (!random) return Status::ok();
+  if (!random.IsMap()) return Status::invalidInput("sim_scene: " + at(random) + "random: expected a map of options (generate, buildings, ...)");
+  if (!random["generate"] || !random["generate"].as<bool>(false)) return Status::ok();
+  const auto seed = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
+  YAML::Node generated;
+  if (Status st = randomScenarioDocument(seed, random, generated); !st.isOk()) return Status::invalidInput(st.message() + " (in " + name + ")");
+  doc = generated;
   return Status::ok();
 }
 

@@ -160,6 +160,12 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
 /// `random_options` (a scenario's `random:` map) may set extent_m (half-width, up to
 /// kMaxRandomHalfExtentM) and [min, max] counts (up to kMaxRandomCount); an error names the option.
 Status randomScenarioDocument(std::uint32_t seed, const YAML::Node& random_options, YAML::Node& out);
+
+/// A scenario file's text as the document parseScenario reads: parsed, checked for duplicate keys and
+/// depth, a map (or empty), and a `random: {generate: true, ...}` file replaced by the scene it
+/// generates (seeded by the file's `seed`). Errors name `name` and the line. The plugin and the
+/// scenario fuzz target both load through this.
+Status scenarioDocumentFromText(const std::string& text, const std::string& name, YAML::Node& doc);
 inline constexpr int kMaxRandomCount = 1000;
 inline constexpr double kMaxRandomHalfExtentM = 10000.0;
 

@@ -15,7 +15,6 @@
 #include <safeland/data_dir.hpp>
 #include <safeland/input_files.hpp>
 #include <safeland/plugin.hpp>
-#include <safeland/yaml_checks.hpp>
 
 #include "renderer.hpp"
 #include "scenario.hpp"
@@ -105,30 +104,8 @@ class SimSceneSource final : public safeland::SourceStage {
       std::string text;
       if (Status st = safeland::readRegularFile(scenario, safeland::kMaxScenarioFileBytes, "sim_scene: scenario", text); !st.isOk())
         return st;
-      try {
-        doc = YAML::Load(text);
-      } catch (const YAML::Exception& e) {
-        return Status::invalidInput("sim_scene: cannot parse scenario " + scenario + ": " + e.what());
-      }
-      std::string structure;
-      safeland::checkYamlStructure(doc, [&](const YAML::Node& node, const std::string& message) {
-        if (structure.empty())
-          structure = scenario + ":" + std::to_string(node.Mark().line + 1) + ":" + std::to_string(node.Mark().column + 1) + ": " + message;
-      });
-      if (!structure.empty()) return Status::invalidInput("sim_scene: " + structure);
       base_dir = std::filesystem::path(scenario).parent_path().string();
-      if (doc && !doc.IsNull() && !doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
-      if (doc["random"] && !doc["random"].IsMap())
-        return Status::invalidInput("sim_scene: " + scenario + ":" + std::to_string(doc["random"].Mark().line + 1) + ":" +
-                                    std::to_string(doc["random"].Mark().column + 1) +
-                                    ": random: expected a map of options (generate, buildings, ...)");
-      if (doc["random"] && doc["random"]["generate"] && doc["random"]["generate"].as<bool>(false)) {
-        YAML::Node opts = doc["random"];
-        const auto rs = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
-        YAML::Node gen;
-        if (Status st = sim::randomScenarioDocument(rs, opts, gen); !st.isOk()) return Status::invalidInput(st.message() + " (in " + scenario + ")");
-        doc = gen;
-      }
+      if (Status st = sim::scenarioDocumentFromText(text, scenario, doc); !st.isOk()) return st;
     }
     if (!doc || doc.IsNull()) doc = YAML::Node(YAML::NodeType::Map);
     if (!doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");

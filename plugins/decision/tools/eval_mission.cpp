@@ -75,38 +75,18 @@ struct Options {
   bool quiet = false;
 };
 
-enum class Outcome { kSafe, kUnsafe, kAbort, kNotLanded, kError };
-
-const char* outcomeName(Outcome o) {
-  switch (o) {
-    case Outcome::kSafe: return "safe";
-    case Outcome::kUnsafe: return "unsafe";
-    case Outcome::kAbort: return "abort";
-    case Outcome::kNotLanded: return "not_landed";
-    case Outcome::kError: return "error";
-  }
-  return "?";
-}
-
+/// One mission's result: its CSV row (outcome safe, unsafe, abort, not_landed or error) and what
+/// only this run knows. The threat fields say why a moving object came close (diagnosis, truth):
+/// the object nearest in the final descent, and how many frames it was in the image and tracked.
 struct ScenarioResult {
+  eval::MissionRow row = [] {
+    eval::MissionRow r;
+    r.outcome = "error";
+    r.time_to_land_s = std::numeric_limits<double>::quiet_NaN();
+    r.closest_final_m = r.closest_descent_m = kInf;  // truth: nearest moving object rim, final / whole descent
+    return r;
+  }();
   bool interrupted = false;
-  int seed = 0;
-  Outcome outcome = Outcome::kError;
-  double time_to_land_s = std::numeric_limits<double>::quiet_NaN();
-  double closest_final_m = kInf;    ///< truth: nearest moving object rim during the final descent
-  double closest_descent_m = kInf;  ///< truth: same over the whole last descent
-  Vec2 touchdown_m;
-  std::string unsafe_why;
-  std::string result_line;  ///< the decision's final reason
-  // Why a moving object came close (diagnosis, truth): the object nearest in the final descent, and
-  // over the last descent how many frames it was inside the image and how many a track matched it.
-  std::string threat_kind;
-  int threat_in_view_frames = 0;
-  int threat_tracked_frames = 0;
-  int threat_in_view_frames_mission = 0;  ///< same, over the whole mission
-  int threat_tracked_frames_mission = 0;
-  int descent_frames = 0;
-  long long frames = 0;
   double wall_s = 0.0;
 };
 
@@ -151,7 +131,7 @@ struct PipelineText {
 
 ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Options& opt) {
   ScenarioResult r;
-  r.seed = seed;
+  r.row.seed = seed;
   const auto wall_start = std::chrono::steady_clock::now();
   LoadOptions load;
   load.plugin_paths = opt.plugin_paths;
@@ -164,7 +144,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
     probe.construct_stages = false;
     auto p = Pipeline::loadFromString(pipeline_text.yaml, pipeline_text.path, probe, errors);
     if (!p) {
-      r.result_line = errors.empty() ? "load failed" : errors.front().format();
+      r.row.result = errors.empty() ? "load failed" : errors.front().format();
       return r;
     }
     std::string source;
@@ -180,7 +160,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
   errors.clear();
   auto pipeline = Pipeline::loadFromString(pipeline_text.yaml, pipeline_text.path, load, errors);
   if (!pipeline) {
-    r.result_line = errors.empty() ? "load failed" : errors.front().format();
+    r.row.result = errors.empty() ? "load failed" : errors.front().format();
     return r;
   }
   std::string frame_stream, truth_stream, decision_stream, tracks_stream;
@@ -193,7 +173,7 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
     if (pipeline->stageKind(name) == StageKind::kDecision) decision_stream = name + ".decision";
   }
   if (frame_stream.empty() || decision_stream.empty()) {
-    r.result_line = "pipeline needs a source and a decision stage";
+    r.row.result = "pipeline needs a source and a decision stage";
     return r;
   }
   bool started = false, touched = false, in_final = false, descending = false;
@@ -221,10 +201,10 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
     const Status status = pipeline->processFrame();
     if (status.isEndOfStream()) break;
     if (!status.isOk()) {
-      r.result_line = "runtime error: " + status.message();
+      r.row.result = "runtime error: " + status.message();
       return r;
     }
-    ++r.frames;
+    ++r.row.frames;
     // The source's frame even when the runner flagged it as an input fault (a camera on the ground
     // sees a constant patch after touchdown): the evaluation needs the vehicle state and the truth.
     const StreamView* frame_view = pipeline->findStream(frame_stream);
@@ -243,19 +223,19 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
         descending = true;
         descent_min_m = kInf;
         sightings.clear();
-        r.descent_frames = 0;
+        r.row.descent_frames = 0;
       }
       if (decision->state != MissionState::kDescend && decision->state != MissionState::kLanded &&
           decision->state != MissionState::kHold && decision->state != MissionState::kWait)
         descending = false;
       last_state = decision->state;
       if (decision->state == MissionState::kLanded || decision->state == MissionState::kAbort)
-        r.result_line = decision->reason;
+        r.row.result = decision->reason;
     }
     // Per moving object: its disc distance (the nearest one is the diagnosis' threat), and whether it
     // was inside the image and matched by a track (the threat_* columns).
     const TrackList* tracks = tracks_stream.empty() ? nullptr : pipeline->stream<TrackList>(tracks_stream);
-    if (descending) ++r.descent_frames;
+    if (descending) ++r.row.descent_frames;
     const GroundTruthObject* nearest_object = nullptr;
     double nearest_disc_m = kInf;
     for (const auto& o : truth->objects) {
@@ -316,7 +296,8 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
     if (!touched && truth->touched_down) {
       touched = true;
       touch_s = frame->time_s;
-      r.touchdown_m = drone;
+      r.row.touchdown_x_m = drone.x;
+      r.row.touchdown_y_m = drone.y;
       final_min_m = segment_min_m;
       double obstacle_m = kInf;
       std::string obstacle_kind;
@@ -327,31 +308,31 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
           obstacle_kind = o.kind;
         }
       }
-      if (obstacle_m < 0.0) r.unsafe_why = fmt::format("footprint overlaps a {} by {:.2f} m", obstacle_kind, -obstacle_m);
-      else if (!truth->touchdown_footprint_free) r.unsafe_why = "simulator: touchdown footprint not free";
+      if (obstacle_m < 0.0) r.row.unsafe_why = fmt::format("footprint overlaps a {} by {:.2f} m", obstacle_kind, -obstacle_m);
+      else if (!truth->touchdown_footprint_free) r.row.unsafe_why = "simulator: touchdown footprint not free";
     }
     if (touched) final_min_m = std::min(final_min_m, nearest_m);  // touchdown and the time after it
     if (decision && decision->state == MissionState::kAbort) break;
     if (frame->time_s - start_s > opt.max_sim_s + 5.0) break;
   }
-  r.closest_final_m = touched ? final_min_m : segment_min_m;
-  r.closest_descent_m = descent_min_m;
+  r.row.closest_final_m = touched ? final_min_m : segment_min_m;
+  r.row.closest_descent_m = descent_min_m;
   if (threat_id >= 0) {
-    r.threat_kind = threat_kind;
-    r.threat_in_view_frames = sightings[threat_id].in_view;
-    r.threat_tracked_frames = sightings[threat_id].tracked;
-    r.threat_in_view_frames_mission = sightings_all[threat_id].in_view;
-    r.threat_tracked_frames_mission = sightings_all[threat_id].tracked;
+    r.row.threat_kind = threat_kind;
+    r.row.threat_in_view_frames = sightings[threat_id].in_view;
+    r.row.threat_tracked_frames = sightings[threat_id].tracked;
+    r.row.threat_in_view_frames_mission = sightings_all[threat_id].in_view;
+    r.row.threat_tracked_frames_mission = sightings_all[threat_id].tracked;
   }
   if (touched) {
-    r.time_to_land_s = touch_s - start_s;
-    if (r.unsafe_why.empty() && mask_bad_fraction > 0.02)
-      r.unsafe_why = fmt::format("free mask: {:.0f} % of the footprint not free at {:.1f} m", 100 * mask_bad_fraction, mask_height_m);
-    if (r.unsafe_why.empty() && final_min_m < opt.safety_radius_m)
-      r.unsafe_why = fmt::format("moving object {:.2f} m from the drone during final descent", final_min_m);
-    r.outcome = r.unsafe_why.empty() ? Outcome::kSafe : Outcome::kUnsafe;
+    r.row.time_to_land_s = touch_s - start_s;
+    if (r.row.unsafe_why.empty() && mask_bad_fraction > 0.02)
+      r.row.unsafe_why = fmt::format("free mask: {:.0f} % of the footprint not free at {:.1f} m", 100 * mask_bad_fraction, mask_height_m);
+    if (r.row.unsafe_why.empty() && final_min_m < opt.safety_radius_m)
+      r.row.unsafe_why = fmt::format("moving object {:.2f} m from the drone during final descent", final_min_m);
+    r.row.outcome = r.row.unsafe_why.empty() ? "safe" : "unsafe";
   } else {
-    r.outcome = last_state == MissionState::kAbort ? Outcome::kAbort : Outcome::kNotLanded;
+    r.row.outcome = last_state == MissionState::kAbort ? "abort" : "not_landed";
   }
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return r;
@@ -359,25 +340,9 @@ ScenarioResult runScenario(const PipelineText& pipeline_text, int seed, const Op
 
 /// The result as its CSV row, read back from the CSV text: what the table and `eval merge` see.
 eval::MissionRow toRow(const std::string& label, const ScenarioResult& r) {
-  eval::MissionRow row;
+  eval::MissionRow row = r.row;
   row.pipeline = label;
-  row.seed = r.seed;
-  row.outcome = outcomeName(r.outcome);
-  row.time_to_land_s = r.time_to_land_s;
-  row.touchdown_x_m = r.touchdown_m.x;
-  row.touchdown_y_m = r.touchdown_m.y;
-  row.closest_final_m = r.closest_final_m;
-  row.closest_descent_m = r.closest_descent_m;
-  row.frames = r.frames;
-  row.unsafe_why = r.unsafe_why;
-  row.result = r.result_line;
-  std::replace(row.result.begin(), row.result.end(), '"', '\'');
-  row.threat_kind = r.threat_kind;
-  row.threat_in_view_frames = r.threat_in_view_frames;
-  row.threat_tracked_frames = r.threat_tracked_frames;
-  row.descent_frames = r.descent_frames;
-  row.threat_in_view_frames_mission = r.threat_in_view_frames_mission;
-  row.threat_tracked_frames_mission = r.threat_tracked_frames_mission;
+  std::replace(row.result.begin(), row.result.end(), '"', '\'');  // the CSV quotes the field
   std::string error;
   auto parsed = eval::parseCsvLine(eval::toCsvLine(row), error);
   if (!parsed) throw std::logic_error("eval-mission wrote a CSV row it cannot read: " + error);
@@ -524,8 +489,8 @@ int main(int argc, char** argv) {
       try {
         r = runScenario(texts[p], units[job].seed, opt);
       } catch (const std::exception& e) {
-        r.seed = units[job].seed;
-        r.result_line = std::string("exception: ") + e.what();
+        r.row.seed = units[job].seed;
+        r.row.result = std::string("exception: ") + e.what();
       }
       if (r.interrupted) break;
       const eval::MissionRow row = toRow(texts[p].label, r);
@@ -536,10 +501,10 @@ int main(int argc, char** argv) {
       if (!opt.quiet) {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         std::cerr << fmt::format("[{}/{} {:.0f} s] {} seed {}: {}{}{} ({} frames, {:.1f} s) {}\n", finished, total, elapsed,
-                                 texts[p].label, r.seed, outcomeName(r.outcome),
-                                 std::isfinite(r.time_to_land_s) ? fmt::format(" after {:.1f} s", r.time_to_land_s) : "",
-                                 r.unsafe_why.empty() ? "" : " [" + r.unsafe_why + "]", r.frames, r.wall_s,
-                                 r.result_line);
+                                 texts[p].label, r.row.seed, r.row.outcome,
+                                 std::isfinite(r.row.time_to_land_s) ? fmt::format(" after {:.1f} s", r.row.time_to_land_s) : "",
+                                 r.row.unsafe_why.empty() ? "" : " [" + r.row.unsafe_why + "]", r.row.frames, r.wall_s,
+                                 r.row.result);
       }
     }
   };

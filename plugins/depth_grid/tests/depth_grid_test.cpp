@@ -158,8 +158,7 @@ TEST(DepthGrid, HoleOfMissingDepthHidingABoxIsAnObstacle) {
   ASSERT_FALSE(zones.empty());  // the rest of the footprint is still landable
   for (const auto& z : zones) {
     EXPECT_TRUE(isFinite(z));
-    // Cell-quantised zones may graze a corner of the hole's cells by less than 0.0.
-    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, hole), 0.5 * z.diameter_m - 0.0)
+    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, hole), 0.5 * z.diameter_m)
         << "zone at " << z.center_ground_m.x << "," << z.center_ground_m.y << " d " << z.diameter_m;
     EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, box), 0.5 * z.diameter_m);
   }

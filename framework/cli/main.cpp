@@ -17,6 +17,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
 #include "safeland/camera_model.hpp"
@@ -411,6 +412,7 @@ int runExternal(const std::string& name, int argc, char** argv, int first_arg) {
 
 int main(int argc, char** argv) {
   spdlog::set_pattern("%^%l%$: %v");
+  spdlog::cfg::load_env_levels();  // SPDLOG_LEVEL=debug shows the stages' debug messages
   // External subcommands (safeland-<name> next to this binary).
   if (argc > 1 && argv[1][0] != '-') {
     const std::string sub = argv[1];

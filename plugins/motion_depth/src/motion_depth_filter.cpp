@@ -40,6 +40,8 @@ class MotionDepthFilter final : public FrameFilterStage {
                 .range(0, 100),
             ParamSpec::real("max_round_trip_px", 1.0, "px", "forward-backward flow disagreement above this: occlusion (unknown)").range(0, 100),
             ParamSpec::real("min_gradient", 6.0, "grey levels/px", "pixels with less image gradient are unknown (no texture)").range(0, 255),
+            ParamSpec::integer("ground_residual_degree", 2, "", "degree of the smooth ground residual (lens distortion, terrain, homography error) "
+                                                          "subtracted after the homography; 0: none").range(0, 3),
             ParamSpec::text("flow_preset", "medium", "dense residual flow (cv::DISOpticalFlow preset): medium is the most accurate, "
                                                      "fast and ultrafast 2-3 times faster (README.md has the trade)")
                 .oneOf({"ultrafast", "fast", "medium"}),
@@ -57,6 +59,7 @@ class MotionDepthFilter final : public FrameFilterStage {
     parallax_.max_orthogonal_px = p.getDouble("max_orthogonal_px");
     parallax_.max_round_trip_px = p.getDouble("max_round_trip_px");
     parallax_.min_gradient = p.getDouble("min_gradient");
+    parallax_.ground_residual_degree = static_cast<int>(p.getInt("ground_residual_degree"));
     const std::string& preset = p.getString("flow_preset");
     parallax_.flow_preset = preset == "ultrafast" ? cv::DISOpticalFlow::PRESET_ULTRAFAST
                             : preset == "fast"    ? cv::DISOpticalFlow::PRESET_FAST

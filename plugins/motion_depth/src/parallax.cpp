@@ -59,21 +59,18 @@ void matchOrb(const View& key, const View& current, std::vector<cv::Point2f>& fr
       from.push_back(kk[m[0].queryIdx].pt), to.push_back(kc[m[0].trainIdx].pt);
 }
 
-// Unit image direction of the parallax: principal axis of the clearly non-zero residuals, signed so
-// that their mean projection is positive (points above the ground plane move further than it).
-cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv::Mat& coverage, cv::Size size,
-                       std::vector<cv::Vec2d>& samples) {
+// Unit image direction of the parallax: principal axis of the clearly non-zero residuals of the
+// measurable pixels, signed so that their mean projection is positive (points above the ground plane
+// move further than it).
+cv::Vec2d parallaxAxis(const cv::Mat& residual, const cv::Mat& measurable, std::vector<cv::Vec2d>& samples) {
   double sxx = 0, sxy = 0, syy = 0;
   samples.clear();
-  for (int y = 0; y < size.height; y += 2) {
-    const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);
-    for (int x = 0; x < size.width; x += 2) {
-      const double rx = -bw[x].x, ry = -bw[x].y;
-      if (rx * rx + ry * ry < 0.25) continue;  // below half a pixel: ground or noise
-      const int ax = static_cast<int>(std::lround(x + bw[x].x)), ay = static_cast<int>(std::lround(y + bw[x].y));
-      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) continue;
-      const cv::Point2f fw = forward.at<cv::Point2f>(ay, ax);
-      if (std::hypot(fw.x + bw[x].x, fw.y + bw[x].y) > 1.0) continue;
+  for (int y = 0; y < residual.rows; y += 2) {
+    const cv::Point2f* r = residual.ptr<cv::Point2f>(y);
+    const unsigned char* ok = measurable.ptr<unsigned char>(y);
+    for (int x = 0; x < residual.cols; x += 2) {
+      const double rx = r[x].x, ry = r[x].y;
+      if (!ok[x] || rx * rx + ry * ry < 0.25) continue;  // unmeasurable, or below half a pixel: ground or noise
       sxx += rx * rx, sxy += rx * ry, syy += ry * ry;
       samples.push_back({rx, ry});
     }
@@ -84,6 +81,73 @@ cv::Vec2d parallaxAxis(const cv::Mat& forward, const cv::Mat& backward, const cv
   double mean = 0;
   for (const auto& r : samples) mean += r[0] * axis[0] + r[1] * axis[1];
   return mean >= 0 ? axis : -axis;
+}
+
+// Monomials X^i Y^j (i + j <= degree) of a pixel in coordinates normalised by the half width.
+int groundTerms(int degree, double x, double y, double* terms) {
+  int n = 0;
+  for (int i = 0; i <= degree; ++i)
+    for (int j = 0; j <= degree - i; ++j) terms[n++] = std::pow(x, i) * std::pow(y, j);  // degree <= 3: cheap
+  return n;
+}
+
+// The ground's residual after the homography that a plane cannot explain (lens distortion, gently
+// sloping or curved terrain, an imprecise homography) is a smooth field over the image; parallax is
+// local. A polynomial field of `degree` is fitted to the residuals of the measurable pixels by
+// trimmed least squares, starting from the homography's own answer (zero residual) so that raised
+// objects, the minority, stay out of the fit: each pass fits the samples within 2.5 robust sigmas
+// (at least 0.5 px) of the last fit.
+void fitGroundResidual(const cv::Mat& residual, const cv::Mat& measurable, int degree, GroundResidualModel& model) {
+  model.degree = degree;
+  model.coeffs_x.clear(), model.coeffs_y.clear();
+  if (degree <= 0) return;
+  const double half = 0.5 * residual.cols, mid_y = 0.5 * residual.rows;
+  auto& s = model.samples;  // (X, Y, residual x, residual y)
+  s.clear();
+  for (int y = 0; y < residual.rows; y += 4) {
+    const cv::Point2f* r = residual.ptr<cv::Point2f>(y);
+    const unsigned char* ok = measurable.ptr<unsigned char>(y);
+    for (int x = 0; x < residual.cols; x += 4)
+      if (ok[x]) s.push_back({(x - half) / half, (y - mid_y) / half, r[x].x, r[x].y});
+  }
+  double terms[kMaxGroundTerms];
+  const int t = groundTerms(degree, 0, 0, terms);
+  if (s.size() < static_cast<size_t>(10 * t)) return;  // too little to fit: the homography alone
+  std::vector<double> cx(t, 0.0), cy(t, 0.0);
+  auto& error = model.errors;
+  error.resize(s.size());
+  for (int pass = 0; pass < 5; ++pass) {
+    for (size_t k = 0; k < s.size(); ++k) {
+      groundTerms(degree, s[k][0], s[k][1], terms);
+      double mx = 0, my = 0;
+      for (int i = 0; i < t; ++i) mx += cx[i] * terms[i], my += cy[i] * terms[i];
+      error[k] = std::hypot(s[k][2] - mx, s[k][3] - my);
+    }
+    double threshold_px = 2.0;  // first pass: near the homography's ground
+    if (pass > 0) {
+      auto& sorted = model.sorted_errors;
+      sorted = error;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      threshold_px = std::max(0.5, 2.5 * 1.4826 * sorted[sorted.size() / 2]);
+    }
+    cv::Matx<double, kMaxGroundTerms, kMaxGroundTerms> normal = cv::Matx<double, kMaxGroundTerms, kMaxGroundTerms>::zeros();
+    cv::Vec<double, kMaxGroundTerms> rhs_x = cv::Vec<double, kMaxGroundTerms>::zeros(), rhs_y = rhs_x;
+    int kept = 0;
+    for (size_t k = 0; k < s.size(); ++k) {
+      if (error[k] > threshold_px) continue;
+      ++kept;
+      groundTerms(degree, s[k][0], s[k][1], terms);
+      for (int i = 0; i < t; ++i) {
+        rhs_x[i] += terms[i] * s[k][2], rhs_y[i] += terms[i] * s[k][3];
+        for (int j = 0; j < t; ++j) normal(i, j) += terms[i] * terms[j];
+      }
+    }
+    if (kept < 10 * t) break;
+    cv::Mat n = cv::Mat(normal)(cv::Rect(0, 0, t, t)), bx = cv::Mat(rhs_x).rowRange(0, t), by = cv::Mat(rhs_y).rowRange(0, t), sx, sy;
+    if (!cv::solve(n, bx, sx, cv::DECOMP_CHOLESKY) || !cv::solve(n, by, sy, cv::DECOMP_CHOLESKY)) break;
+    for (int i = 0; i < t; ++i) cx[i] = sx.at<double>(i), cy[i] = sy.at<double>(i);
+  }
+  model.coeffs_x = cx, model.coeffs_y = cy;
 }
 
 // Ground-plane homography from `key` to `current` pixels, from the vehicle states (flat ground z = 0).
@@ -155,35 +219,78 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   cv::Sobel(current.gray, w.gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
   cv::Sobel(current.gray, w.gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
 
-  // 3. Depth from the residual along the baseline. After the ground homography a point at depth Z
-  // is displaced by p = f rho (H/Z - 1) along the baseline's image direction (rho = baseline/height),
-  // so Z = H / (1 + p / (f rho)). The direction is the principal axis of the residuals, signed so
-  // that the scene lies on or above the ground (a vehicle yaw is not needed); rho comes from the
-  // vehicle positions and the height.
-  const double rho = result.baseline_m / current.height_m;
-  const cv::Vec2d axis = parallaxAxis(forward, backward, coverage, size, w.residual_samples);
-  const double ux = axis[0], uy = axis[1];
-  const double f = 0.5 * (current.fx_px + current.fy_px);
-  const double f_rho = f * rho;
+  // 3. Which pixels can be measured: image gradient (texture), inside both views, and forward and
+  // backward flow agreeing (occlusions fail this). The residual motion from the aligned keyframe to
+  // a current pixel is -backward.
   const float min_gradient_sq = static_cast<float>(params.min_gradient * params.min_gradient);
   const float max_round_trip_sq = static_cast<float>(params.max_round_trip_px * params.max_round_trip_px);
-  int known = 0;
+  w.measurable.create(size, CV_8UC1);
+  int untextured = 0, outside = 0, round_trip = 0, across_baseline = 0;  // why pixels stay unknown
+  w.residual.create(size, CV_32FC2);
   for (int y = 0; y < size.height; ++y) {
     const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);  // current -> aligned keyframe, at current pixels
     const float* gxr = w.gx.ptr<float>(y);
     const float* gyr = w.gy.ptr<float>(y);
-    float* out = result.depth_m.ptr<float>(y);
+    unsigned char* ok = w.measurable.ptr<unsigned char>(y);
+    cv::Point2f* r = w.residual.ptr<cv::Point2f>(y);
     for (int x = 0; x < size.width; ++x) {
-      if (gxr[x] * gxr[x] + gyr[x] * gyr[x] < min_gradient_sq) continue;
-      // Where this pixel was in the aligned keyframe; the residual motion from there to here is -bw.
+      r[x] = -bw[x];
+      ok[x] = 0;
+      if (gxr[x] * gxr[x] + gyr[x] * gyr[x] < min_gradient_sq) {
+        ++untextured;
+        continue;
+      }
       const int ax = static_cast<int>(std::lround(x + bw[x].x)), ay = static_cast<int>(std::lround(y + bw[x].y));
-      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) continue;
+      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) {
+        ++outside;
+        continue;
+      }
       const cv::Point2f fw = forward.at<cv::Point2f>(ay, ax);  // round trip: aligned -> current
       const float tx = fw.x + bw[x].x, ty = fw.y + bw[x].y;
-      if (tx * tx + ty * ty > max_round_trip_sq) continue;
-      const double rx = -bw[x].x, ry = -bw[x].y;
-      const double along = rx * ux + ry * uy, across = -rx * uy + ry * ux;
-      if (std::abs(across) > params.max_orthogonal_px || along < params.min_parallax_px) continue;
+      ok[x] = tx * tx + ty * ty <= max_round_trip_sq ? 255 : 0;
+      if (!ok[x]) ++round_trip;
+    }
+  }
+  // 4. The ground's smooth residual (what the plane cannot explain) is subtracted.
+  fitGroundResidual(w.residual, w.measurable, params.ground_residual_degree, w.ground);
+  if (!w.ground.coeffs_x.empty()) {
+    const double half = 0.5 * size.width, mid_y = 0.5 * size.height;
+    const int t = static_cast<int>(w.ground.coeffs_x.size());
+    double terms[kMaxGroundTerms];
+    for (int y = 0; y < size.height; ++y) {
+      cv::Point2f* r = w.residual.ptr<cv::Point2f>(y);
+      for (int x = 0; x < size.width; ++x) {
+        groundTerms(params.ground_residual_degree, (x - half) / half, (y - mid_y) / half, terms);
+        double mx = 0, my = 0;
+        for (int i = 0; i < t; ++i) mx += w.ground.coeffs_x[i] * terms[i], my += w.ground.coeffs_y[i] * terms[i];
+        r[x].x -= static_cast<float>(mx), r[x].y -= static_cast<float>(my);
+      }
+    }
+  }
+
+  // 5. Depth from the residual along the baseline. After the ground homography a point at depth Z
+  // is displaced by p = f rho (H/Z - 1) along the baseline's image direction (rho = baseline/height),
+  // so Z = H / (1 + p / (f rho)). The direction is the principal axis of the residuals, signed so
+  // that the scene lies on or above the ground (a vehicle yaw is not needed); rho comes from the
+  // vehicle positions and the height. A residual across that direction is no parallax (a moving
+  // object or a mismatch): unknown.
+  const double rho = result.baseline_m / current.height_m;
+  const cv::Vec2d axis = parallaxAxis(w.residual, w.measurable, w.residual_samples);
+  const double ux = axis[0], uy = axis[1];
+  const double f = 0.5 * (current.fx_px + current.fy_px);
+  const double f_rho = f * rho;
+  int known = 0;
+  for (int y = 0; y < size.height; ++y) {
+    const cv::Point2f* r = w.residual.ptr<cv::Point2f>(y);
+    const unsigned char* ok = w.measurable.ptr<unsigned char>(y);
+    float* out = result.depth_m.ptr<float>(y);
+    for (int x = 0; x < size.width; ++x) {
+      if (!ok[x]) continue;
+      const double along = r[x].x * ux + r[x].y * uy, across = -r[x].x * uy + r[x].y * ux;
+      if (std::abs(across) > params.max_orthogonal_px || along < params.min_parallax_px) {
+        ++across_baseline;
+        continue;
+      }
       out[x] = static_cast<float>(along);  // parallax for now; depth below
       ++known;
     }
@@ -201,8 +308,12 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
       if (std::isfinite(out[x])) out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
   }
   result.ok = true;
-  result.reason = fmt::format("baseline {:.2f} m, {} ground matches, {:.0f} % of pixels measured", result.baseline_m,
-                              result.inliers, 100.0 * known / std::max(1, size.area()));
+  const double percent = 100.0 / std::max(1, size.area());
+  result.reason = fmt::format(
+      "baseline {:.2f} m, {} ground matches, {:.0f} % of pixels measured; unknown: {:.0f} % no texture, {:.0f} % outside the "
+      "keyframe, {:.0f} % flow round trip, {:.0f} % not along the baseline",
+      result.baseline_m, result.inliers, known * percent, untextured * percent, outside * percent, round_trip * percent,
+      across_baseline * percent);
 }
 
 }  // namespace safeland::motion_depth

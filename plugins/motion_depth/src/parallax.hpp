@@ -20,6 +20,17 @@ struct ParallaxParams {
   double min_parallax_px = -1.0;   ///< residual parallax below this (a point below the ground): mismatch
   int min_inliers = 30;            ///< ground-plane matches needed to trust the homography
   int flow_preset = 2;             ///< cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
+  int ground_residual_degree = 2;  ///< smooth ground residual subtracted after the homography (0: none, at most 3)
+};
+
+constexpr int kMaxGroundTerms = 10;  ///< monomials of a degree-3 polynomial in two variables
+
+/// The ground's smooth residual after the homography: a polynomial field in the image (parallax.cpp).
+struct GroundResidualModel {
+  int degree = 0;
+  std::vector<double> coeffs_x, coeffs_y;  ///< empty: not fitted (too few measurable pixels)
+  std::vector<cv::Vec4d> samples;          ///< work buffers, kept from pair to pair
+  std::vector<double> errors, sorted_errors;
 };
 
 /// A view: grey image at the working resolution and the pinhole it was taken with.
@@ -43,7 +54,8 @@ struct ParallaxResult {
   struct Scratch {
     cv::Ptr<cv::DISOpticalFlow> flow;
     int flow_preset = -1;
-    cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, parallax, smoothed;
+    cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, measurable, residual, parallax, smoothed;
+    GroundResidualModel ground;
     std::vector<cv::Vec2d> residual_samples;
   } scratch;
 };

@@ -58,13 +58,13 @@ std::shared_ptr<SourceStage> flight(const std::string& scene, double height_m, c
                                     {"render_scale", 0.5}, {"fps", 10.0}});
 }
 
-std::shared_ptr<FrameFilterStage> motionDepth(const std::string& mode = "replace") {
-  return StageHarness::create<FrameFilterStage>("safeland.filter.motion_depth", {{"mode", mode}});
+std::shared_ptr<FrameFilterStage> motionDepth(const std::string& mode = "replace", double min_gradient = 6.0) {
+  return StageHarness::create<FrameFilterStage>("safeland.filter.motion_depth", {{"mode", mode}, {"min_gradient", min_gradient}});
 }
 
-Score fly(const std::string& scene, double height_m, int frames, const std::string& extra_set = "") {
+Score fly(const std::string& scene, double height_m, int frames, const std::string& extra_set = "", double min_gradient = 6.0) {
   auto source = flight(scene, height_m, extra_set);
-  auto filter = motionDepth();
+  auto filter = motionDepth("replace", min_gradient);
   Score s;
   Frame frame, filtered;
   GroundTruth truth;
@@ -112,6 +112,44 @@ TEST(MotionDepthBox, ExactPairGivesTheBoxHeightAndLeavesTheGroundFlat) {
     EXPECT_GE(share(s.flat_known, s.flat), 0.8) << what;
     EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.01) << what;
   }
+}
+
+// An uncalibrated wide lens: both views through the same barrel distortion (ideal = distorted * (1 +
+// k1 r^2), r in focal lengths; 93 px at the image corners), which no homography explains. The smooth
+// ground residual (ground_residual_degree) absorbs it. Measured when written: flat ground marked
+// raised 1.2 % with it, 33 % without; box pixels detected 96 % either way.
+TEST(MotionDepthBox, SmoothGroundResidualAbsorbsLensDistortion) {
+  const motion_depth_test::BoxScene scene;
+  const double height_m = 15.0, f = 400.0, k1 = 0.3;
+  auto distort = [&](Frame frame, cv::Mat& truth) {
+    cv::Mat map_x(frame.image_bgr.size(), CV_32FC1), map_y(frame.image_bgr.size(), CV_32FC1);
+    const double cx = frame.intrinsics.cx_px, cy = frame.intrinsics.cy_px;
+    for (int v = 0; v < map_x.rows; ++v)
+      for (int u = 0; u < map_x.cols; ++u) {
+        const double x = (u - cx) / f, y = (v - cy) / f, scale = 1.0 + k1 * (x * x + y * y);
+        map_x.at<float>(v, u) = static_cast<float>(cx + x * scale * f), map_y.at<float>(v, u) = static_cast<float>(cy + y * scale * f);
+      }
+    cv::Mat image, depth;
+    cv::remap(frame.image_bgr, image, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(truth, depth, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_REPLICATE);
+    frame.image_bgr = image, truth = depth;
+    return frame;
+  };
+  Score with_model, without_model;
+  for (const long long degree : {2LL, 0LL}) {
+    auto filter = StageHarness::create<FrameFilterStage>("safeland.filter.motion_depth",
+                                                         {{"mode", "replace"}, {"ground_residual_degree", degree}});
+    cv::Mat truth;
+    Frame out;
+    ASSERT_TRUE(filter->filter(distort(scene.view(0, 0, height_m, f, truth), truth), out).isOk());
+    ASSERT_TRUE(filter->filter(distort(scene.view(0.07 * height_m, 0, height_m, f, truth), truth), out).isOk());
+    score(out.depth_m, truth, height_m, degree > 0 ? with_model : without_model);
+  }
+  std::cout << "with the ground residual: " << describe(with_model) << "\nwithout: " << describe(without_model) << "\n";
+  EXPECT_GE(share(with_model.flat_known, with_model.flat), 0.7) << describe(with_model);
+  EXPECT_LE(share(with_model.flat_elevated, with_model.flat_known), 0.02) << describe(with_model);
+  EXPECT_GE(share(without_model.flat_elevated, without_model.flat_known), 0.2) << "the distortion must matter: " << describe(without_model);
+  EXPECT_GE(share(with_model.tall_detected, with_model.tall), 0.9) << describe(with_model);
 }
 
 // Without a baseline there is no parallax: a hovering drone, a pure rotation, a drone without
@@ -190,4 +228,18 @@ TEST(MotionDepthSim, UrbanFlightAt30mOverTexturedRoofs) {
   EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.05) << describe(s);
   EXPECT_GE(share(s.tall_detected, s.tall_known), 0.15) << describe(s);
   EXPECT_GE(s.tall_accurate, 1.8 * flat_roofs.tall_accurate) << describe(s) << "\nflat roofs: " << describe(flat_roofs);
+}
+
+// The simulator's ground texture is weak (a few grey levels per pixel): with min_gradient 2, as
+// configs/camera_only.yaml sets it, most of the flat ground is measured, and the target for
+// flat ground (at most 1 % marked raised) holds here. Measured when written (README.md): 75.7 % of the
+// flat ground known (21.6 % with the default 6), 0.77 % of it raised (2.1 %), 23,488 object pixels
+// within 10 % + 0.3 m (11,063).
+TEST(MotionDepthSim, UrbanFlightAt30mMeasuringWeakTexture) {
+  const Score strict = fly("urban", 30.0, 40);
+  const Score s = fly("urban", 30.0, 40, "", 2.0);
+  std::cout << "urban 30 m, min_gradient 2: " << describe(s) << "\n";
+  EXPECT_GE(share(s.flat_known, s.flat), 0.6) << describe(s);
+  EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.01) << describe(s);
+  EXPECT_GE(s.tall_accurate, 1.8 * strict.tall_accurate) << describe(s) << "\nmin_gradient 6: " << describe(strict);
 }

@@ -12,7 +12,7 @@ stages:
     inputs: {feedback: mission.decision}
   parallax:
     plugin: safeland.filter.motion_depth
-    params: {mode: replace}
+    params: {mode: replace, min_gradient: 2}   # weak texture measured too (plugins/motion_depth/README.md)
     inputs: {frame: camera.frame}
   zones:
     plugin: safeland.detector.canny_plz

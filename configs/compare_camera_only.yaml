@@ -31,7 +31,7 @@ stages:
     inputs: {frame: camera.frame, zones: image_only.zones}
   parallax:              # height from the drone's own motion (NaN where unknown)
     plugin: safeland.filter.motion_depth
-    params: {mode: replace}
+    params: {mode: replace, min_gradient: 2}   # weak texture measured too (plugins/motion_depth/README.md)
     inputs: {frame: camera.frame}
   motion:                # canny_plz's depth check on the motion-depth frame
     plugin: safeland.detector.canny_plz

@@ -27,7 +27,7 @@ stages:
       timesync_hz: 10             # TIMESYNC with the autopilot: its sample times on our clock
   parallax:
     plugin: safeland.filter.motion_depth
-    params: {mode: replace}
+    params: {mode: replace, min_gradient: 2}   # weak texture measured too (plugins/motion_depth/README.md)
     inputs: {frame: camera.frame}
   zones:
     plugin: safeland.detector.canny_plz

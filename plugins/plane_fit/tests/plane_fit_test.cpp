@@ -5,6 +5,7 @@
 
 #include <safeland/testing/stage_harness.hpp>
 
+#include <safeland/test_scenes/depth_gap_checks.hpp>
 #include <safeland/test_scenes/depth_scene.hpp>
 
 namespace {
@@ -116,52 +117,12 @@ TEST(PlaneFit, RejectsInvalidInput) {
 }
 
 
-// Issue 16 item 7 (from PX4-Avoidance's safe landing planner tests): a 1.2 m square of no return at
-// the footprint's centre hides a 0.5 m box (its depth is missing too). The hole leaves points in
-// every cell it touches, so the per-cell checks alone see no empty cell; with the gap check off
-// (max_depth_gap_m above the hole) a zone covers the box, with the default 0.5 m no zone reaches
-// into the hole.
+// Issue 16 item 7 (sdk/test_scenes depth_gap_checks.hpp): the hole leaves points in every cell it
+// touches, so the per-cell checks alone see no empty cell.
 TEST(PlaneFit, HoleOfMissingDepthHidingABoxIsAnObstacle) {
-  DepthScene scene;  // 320x240, fx 200, 10 m: 0.05 m/px
-  const DepthBox hole{-0.6, -0.6, 0.6, 0.6, 0.0};
-  const DepthBox box{-0.25, -0.25, 0.25, 0.25, 0.5};
-  scene.boxes.push_back(box);
-  scene.holes.push_back(hole);
-  ZoneList zones;
-  auto unchecked = makeDetector({{"max_zones", 0LL}, {"max_depth_gap_m", 2.0}});
-  ASSERT_TRUE(unchecked->detect(scene.frame(), zones).isOk());
-  bool covers_box = false;
-  for (const auto& z : zones) covers_box |= boxDistance(z.center_ground_m.x, z.center_ground_m.y, box) < 0.5 * z.diameter_m;
-  EXPECT_TRUE(covers_box) << "the scene no longer shows the old behaviour";
-  auto det = makeDetector({{"max_zones", 0LL}});
-  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
-  ASSERT_FALSE(zones.empty());  // the rest of the footprint is still landable
-  for (const auto& z : zones) {
-    EXPECT_TRUE(isFinite(z));
-    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, hole), 0.5 * z.diameter_m)
-        << "zone at " << z.center_ground_m.x << "," << z.center_ground_m.y << " d " << z.diameter_m;
-    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, box), 0.5 * z.diameter_m);
-  }
+  safeland::synth::expectHoleHidingABoxIsAnObstacle("safeland.detector.plane_fit", {});
 }
 
-// Small gaps are sensor noise, not obstacles: a 0.3 m square of no return, and 30 % of the pixels
-// missing at random, give exactly the zones of complete depth with the gap check off.
-TEST(PlaneFit, SmallGapsFromSensorNoiseAreNoObstacle) {
-  for (int variant = 0; variant < 2; ++variant) {
-    DepthScene scene;
-    if (variant == 0) scene.holes.push_back({1.0, 1.0, 1.3, 1.3, 0.0});
-    else scene.nan_fraction = 0.3;
-    ZoneList with_check, without;
-    ASSERT_TRUE(makeDetector({{"max_zones", 0LL}})->detect(scene.frame(), with_check).isOk());
-    ASSERT_TRUE(makeDetector({{"max_zones", 0LL}, {"max_depth_gap_m", 1000.0}})->detect(scene.frame(), without).isOk());
-    ASSERT_FALSE(with_check.empty());
-    ASSERT_EQ(with_check.size(), without.size()) << "variant " << variant;
-    for (size_t i = 0; i < with_check.size(); ++i) {
-      EXPECT_EQ(with_check[i].center_ground_m.x, without[i].center_ground_m.x);
-      EXPECT_EQ(with_check[i].center_ground_m.y, without[i].center_ground_m.y);
-      EXPECT_EQ(with_check[i].diameter_m, without[i].diameter_m);
-    }
-  }
-}
+TEST(PlaneFit, SmallGapsFromSensorNoiseAreNoObstacle) { safeland::synth::expectSmallGapsAreNoObstacle("safeland.detector.plane_fit"); }
 
 }  // namespace

@@ -153,8 +153,9 @@ TEST(MotionDepthBox, SmoothGroundResidualAbsorbsLensDistortion) {
 }
 
 // Without a baseline there is no parallax: a hovering drone, a pure rotation, a drone without
-// vehicle state and a textureless field get unknown depth (NaN), never flat ground.
-TEST(MotionDepthUnknown, HoverRotationNoStateAndNoTextureAreUnknownNeverFlat) {
+// vehicle state, a textureless field and a pair that does not overlap get unknown depth (NaN), never
+// flat ground.
+TEST(MotionDepthUnknown, HoverRotationNoStateNoTextureOrNoOverlapAreUnknownNeverFlat) {
   const motion_depth_test::BoxScene scene;
   cv::Mat truth;
   const Frame first = scene.view(0, 0, 20, 400.0, truth);
@@ -187,6 +188,17 @@ TEST(MotionDepthUnknown, HoverRotationNoStateAndNoTextureAreUnknownNeverFlat) {
     field.vehicle.position_m.x = 2.0;
     ASSERT_TRUE(filter->filter(field, out).isOk());
     EXPECT_TRUE(allUnknown(out)) << "textureless field";
+  }
+  {
+    // A pair with no overlap although the vehicle state says 2 m: the second photo is of ground 60 m
+    // away (a wrong position, a different place). No ground plane fits the matches.
+    auto filter = motionDepth();
+    Frame out;
+    ASSERT_TRUE(filter->filter(first, out).isOk());
+    Frame elsewhere = scene.view(-45, 40, 20, 400.0, truth);
+    elsewhere.vehicle.position_m = {2.0, 0.0, 20.0};
+    ASSERT_TRUE(filter->filter(elsewhere, out).isOk());
+    EXPECT_TRUE(allUnknown(out)) << "no overlap";
   }
 }
 

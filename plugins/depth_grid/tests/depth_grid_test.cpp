@@ -7,7 +7,7 @@
 #include <safeland/depth_gaps.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include <safeland/test_scenes/depth_gap_checks.hpp>
+#include <safeland/test_scenes/depth_detector_checks.hpp>
 #include <safeland/test_scenes/depth_scene.hpp>
 
 namespace {
@@ -83,60 +83,15 @@ TEST(DepthGrid, GentleSlopeLandableSteepSlopeNot) {
   EXPECT_GE(steep.front().center_ground_m.x - 0.5 * steep.front().diameter_m, -0.25);
 }
 
-// Sensor noise and 30 % missing depth: zones remain, nothing non-finite leaks out.
-TEST(DepthGrid, NoisyDepthWithHoles) {
-  DepthScene scene;
-  scene.boxes.push_back({-1.0, -1.0, 1.0, 1.0, 0.6});
-  scene.noise_m = 0.03;
-  scene.nan_fraction = 0.3;
-  auto det = makeDetector({{"max_zones", 0LL}});
-  ZoneList zones;
-  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
-  ASSERT_FALSE(zones.empty());
-  for (const auto& z : zones) {
-    EXPECT_TRUE(isFinite(z));
-    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), 0.5 * z.diameter_m - 1e-6);
-  }
-}
+TEST(DepthGrid, NoisyDepthWithHoles) { safeland::synth::expectNoisyDepthWithHolesGivesZonesOffTheBox("safeland.detector.depth_grid"); }
 
 TEST(DepthGrid, RejectsInvalidInput) {
-  auto det = makeDetector();
-  DepthScene scene;
-  scene.width_px = 64;
-  scene.height_px = 48;
-  scene.fx_px = 40.0;
-  safeland::Frame good = scene.frame();
-  ZoneList zones;
-  ASSERT_TRUE(det->detect(good, zones).isOk());
-
-  safeland::Frame no_depth = good;
-  no_depth.depth_m = cv::Mat();
-  auto st = det->detect(no_depth, zones);
-  EXPECT_EQ(st.code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_NE(st.message().find("depth"), std::string::npos);
-
-  safeland::Frame all_nan = good;
-  all_nan.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(std::nan("")));
-  EXPECT_EQ(det->detect(all_nan, zones).code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_TRUE(zones.empty());
-
-  safeland::Frame zeros = good;
-  zeros.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(0.0));
-  EXPECT_EQ(det->detect(zeros, zones).code(), safeland::Status::Code::kInvalidInput);
-
-  safeland::Frame wrong_type = good;
-  good.depth_m.convertTo(wrong_type.depth_m, CV_64F);
-  EXPECT_EQ(det->detect(wrong_type, zones).code(), safeland::Status::Code::kInvalidInput);
-
-  safeland::Frame bad_k = good;
-  bad_k.intrinsics.fx_px = -1.0;
-  EXPECT_EQ(det->detect(bad_k, zones).code(), safeland::Status::Code::kInvalidInput);
-
+  safeland::synth::expectBadInputIsRejected("safeland.detector.depth_grid");
   EXPECT_THROW(makeDetector({{"neighbourhood_cells", 10LL}}), std::runtime_error);
 }
 
 
-// Issue 16 item 7 (sdk/test_scenes depth_gap_checks.hpp). With 1 m cells (plane_fit's half-window size)
+// Issue 16 item 7 (sdk/test_scenes depth_detector_checks.hpp). With 1 m cells (plane_fit's half-window size)
 // the hole leaves points in every cell it touches, so the per-cell checks alone see no empty cell
 // (with the default 0.25 m cells its inner cells are empty, hence unknown).
 TEST(DepthGrid, HoleOfMissingDepthHidingABoxIsAnObstacle) {

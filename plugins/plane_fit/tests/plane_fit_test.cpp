@@ -5,7 +5,7 @@
 
 #include <safeland/testing/stage_harness.hpp>
 
-#include <safeland/test_scenes/depth_gap_checks.hpp>
+#include <safeland/test_scenes/depth_detector_checks.hpp>
 #include <safeland/test_scenes/depth_scene.hpp>
 
 namespace {
@@ -78,46 +78,14 @@ TEST(PlaneFit, SlopeLimit) {
   EXPECT_TRUE(zones.empty());
 }
 
-TEST(PlaneFit, NoisyDepthWithHoles) {
-  DepthScene scene;
-  scene.boxes.push_back({-1.0, -1.0, 1.0, 1.0, 0.6});
-  scene.noise_m = 0.03;
-  scene.nan_fraction = 0.3;
-  auto det = makeDetector({{"max_zones", 0LL}});
-  ZoneList zones;
-  ASSERT_TRUE(det->detect(scene.frame(), zones).isOk());
-  ASSERT_FALSE(zones.empty());
-  for (const auto& z : zones) {
-    EXPECT_TRUE(isFinite(z));
-    EXPECT_GE(boxDistance(z.center_ground_m.x, z.center_ground_m.y, scene.boxes[0]), 0.5 * z.diameter_m - 1e-6);
-  }
-}
+TEST(PlaneFit, NoisyDepthWithHoles) { safeland::synth::expectNoisyDepthWithHolesGivesZonesOffTheBox("safeland.detector.plane_fit"); }
 
 TEST(PlaneFit, RejectsInvalidInput) {
-  auto det = makeDetector();
-  DepthScene scene;
-  scene.width_px = 64;
-  scene.height_px = 48;
-  scene.fx_px = 40.0;
-  safeland::Frame good = scene.frame();
-  ZoneList zones;
-  ASSERT_TRUE(det->detect(good, zones).isOk());
-  safeland::Frame no_depth = good;
-  no_depth.depth_m = cv::Mat();
-  const auto st = det->detect(no_depth, zones);
-  EXPECT_EQ(st.code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_NE(st.message().find("depth"), std::string::npos);
-  safeland::Frame all_nan = good;
-  all_nan.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(std::nan("")));
-  EXPECT_EQ(det->detect(all_nan, zones).code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_TRUE(zones.empty());
-  safeland::Frame bad_k = good;
-  bad_k.intrinsics.width_px = 0;
-  EXPECT_EQ(det->detect(bad_k, zones).code(), safeland::Status::Code::kInvalidInput);
+  safeland::synth::expectBadInputIsRejected("safeland.detector.plane_fit");
 }
 
 
-// Issue 16 item 7 (sdk/test_scenes depth_gap_checks.hpp): the hole leaves points in every cell it
+// Issue 16 item 7 (sdk/test_scenes depth_detector_checks.hpp): the hole leaves points in every cell it
 // touches, so the per-cell checks alone see no empty cell.
 TEST(PlaneFit, HoleOfMissingDepthHidingABoxIsAnObstacle) {
   safeland::synth::expectHoleHidingABoxIsAnObstacle("safeland.detector.plane_fit", {});

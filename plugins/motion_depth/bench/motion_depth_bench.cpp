@@ -1,7 +1,7 @@
 // Speed of safeland.filter.motion_depth on one core at 1280x720 (issue 14 targets: at most 8 ms per
 // keyframe pair, at most 3 ms per frame on average). Fixed inputs: exact views of the textured box
 // scene (tests/box_scene.hpp) at 30 m. Arguments: flow_preset 0 ultrafast, 1 fast, 2 medium (default);
-// working_width_px 640 (default) or 320.
+// working_width_px 640 (default) or 320; ground_residual_degree 2 (default), 0 in the cost comparison.
 //   <build>/bin/motion_depth_bench
 //   - KeyframePair: every call measures a pair (the two views alternate, baseline / height 0.07);
 //   - Frame: a pass of 18 frames 0.1 m apart, the pair measured once (baseline_ratio 0.06), the
@@ -21,9 +21,12 @@ constexpr double kHeightM = 30.0, kFxPx = 800.0;
 const cv::Size kSize(1280, 720);
 const char* const kPresets[] = {"ultrafast", "fast", "medium"};  // the benchmark argument
 
+// Arguments: preset, working width, and optionally the ground residual's degree (default 2).
 std::shared_ptr<FrameFilterStage> motionDepth(const benchmark::State& state) {
+  const long long degree = state.range(2);
   return testing::StageHarness::create<FrameFilterStage>(
-      "safeland.filter.motion_depth", {{"mode", std::string("replace")}, {"flow_preset", std::string(kPresets[state.range(0)])}, {"working_width_px", static_cast<long long>(state.range(1))}});
+      "safeland.filter.motion_depth", {{"mode", std::string("replace")}, {"flow_preset", std::string(kPresets[state.range(0)])},
+                                       {"working_width_px", static_cast<long long>(state.range(1))}, {"ground_residual_degree", degree}});
 }
 
 void BM_MotionDepthKeyframePair(benchmark::State& state) {
@@ -42,7 +45,9 @@ void BM_MotionDepthKeyframePair(benchmark::State& state) {
     benchmark::DoNotOptimize(out.depth_m.data);
   }
 }
-BENCHMARK(BM_MotionDepthKeyframePair)->ArgsProduct({{0, 1, 2}, {640, 320}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MotionDepthKeyframePair)->ArgsProduct({{0, 1, 2}, {640, 320}, {2}})->Unit(benchmark::kMillisecond);
+// What the ground residual costs: medium at 640 px, degree 0 (off) against 2 (the default), in one run.
+BENCHMARK(BM_MotionDepthKeyframePair)->Args({2, 640, 0})->Args({2, 640, 2})->Name("BM_MotionDepthKeyframePair/ground_residual")->Unit(benchmark::kMillisecond);
 
 void BM_MotionDepthFrame(benchmark::State& state) {
   cv::setNumThreads(1);
@@ -66,7 +71,7 @@ void BM_MotionDepthFrame(benchmark::State& state) {
   state.counters["ms_per_frame"] = benchmark::Counter(static_cast<double>(pass.size() - 1) * state.iterations() / 1000.0,
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_MotionDepthFrame)->ArgsProduct({{0, 1, 2}, {640, 320}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MotionDepthFrame)->ArgsProduct({{0, 1, 2}, {640, 320}, {2}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

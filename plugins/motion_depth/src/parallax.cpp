@@ -83,11 +83,15 @@ cv::Vec2d parallaxAxis(const cv::Mat& residual, const cv::Mat& measurable, std::
   return mean >= 0 ? axis : -axis;
 }
 
-// Monomials X^i Y^j (i + j <= degree) of a pixel in coordinates normalised by the half width.
+// Monomials X^i Y^j (i + j <= degree; i outer, j inner) of a pixel in coordinates normalised by the
+// half width: the order the coefficients are kept in.
 int groundTerms(int degree, double x, double y, double* terms) {
   int n = 0;
-  for (int i = 0; i <= degree; ++i)
-    for (int j = 0; j <= degree - i; ++j) terms[n++] = std::pow(x, i) * std::pow(y, j);  // degree <= 3: cheap
+  double x_i = 1.0;
+  for (int i = 0; i <= degree; ++i, x_i *= x) {
+    double term = x_i;
+    for (int j = 0; j <= degree - i; ++j, term *= y) terms[n++] = term;
+  }
   return n;
 }
 
@@ -98,6 +102,7 @@ int groundTerms(int degree, double x, double y, double* terms) {
 // objects, the minority, stay out of the fit: each pass fits the samples within 2.5 robust sigmas
 // (at least 0.5 px) of the last fit.
 void fitGroundResidual(const cv::Mat& residual, const cv::Mat& measurable, int degree, GroundResidualModel& model) {
+  CV_Assert(degree <= 3);  // kMaxGroundTerms, and the row evaluation below
   model.degree = degree;
   model.coeffs_x.clear(), model.coeffs_y.clear();
   if (degree <= 0) return;
@@ -254,15 +259,22 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   // 4. The ground's smooth residual (what the plane cannot explain) is subtracted.
   fitGroundResidual(w.residual, w.measurable, params.ground_residual_degree, w.ground);
   if (!w.ground.coeffs_x.empty()) {
+    const int degree = params.ground_residual_degree;
     const double half = 0.5 * size.width, mid_y = 0.5 * size.height;
-    const int t = static_cast<int>(w.ground.coeffs_x.size());
-    double terms[kMaxGroundTerms];
     for (int y = 0; y < size.height; ++y) {
+      // Along a row the field is a polynomial in X, sum_i a_i X^i with a_i = sum_j c_ij Y^j.
+      double a_x[4] = {0, 0, 0, 0}, a_y[4] = {0, 0, 0, 0};
+      const double row_y = (y - mid_y) / half;
+      for (int i = 0, n = 0; i <= degree; ++i) {
+        double y_j = 1.0;
+        for (int j = 0; j <= degree - i; ++j, ++n, y_j *= row_y)
+          a_x[i] += w.ground.coeffs_x[n] * y_j, a_y[i] += w.ground.coeffs_y[n] * y_j;
+      }
       cv::Point2f* r = w.residual.ptr<cv::Point2f>(y);
       for (int x = 0; x < size.width; ++x) {
-        groundTerms(params.ground_residual_degree, (x - half) / half, (y - mid_y) / half, terms);
-        double mx = 0, my = 0;
-        for (int i = 0; i < t; ++i) mx += w.ground.coeffs_x[i] * terms[i], my += w.ground.coeffs_y[i] * terms[i];
+        const double col_x = (x - half) / half;
+        double mx = a_x[degree], my = a_y[degree];
+        for (int i = degree - 1; i >= 0; --i) mx = mx * col_x + a_x[i], my = my * col_x + a_y[i];
         r[x].x -= static_cast<float>(mx), r[x].y -= static_cast<float>(my);
       }
     }

@@ -120,8 +120,9 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   const double mpp = maps.metres_per_px;
 
   // Luminance (the mean of the three bands: band order does not matter for brightness ratios), the
-  // vegetation index and vivid colour in one pass. Vegetation: excess green (2g - r - b) / (r + g + b)
-  // for true colour, NDVI (nir - red) / (nir + red) for near-infrared false colour. Vivid: blue is the
+  // vegetation index and vivid colour in one pass. Vegetation: the larger of excess green
+  // (2g - r - b) / (r + g + b) and the green-red index (g - r) / (g + r) for true colour, NDVI
+  // (nir - red) / (nir + red) for near-infrared false colour. Vivid: blue is the
   // largest band (hue 180-300 degrees) with HSV saturation (max - min) / max above the threshold and
   // not too dark for the saturation to mean anything; soil, grass, rock, asphalt and concrete are
   // never that colour. False-colour hues mean something else, so the rule is off there.
@@ -143,7 +144,11 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
     for (int c = 0; c < maps.small.cols; ++c) {
       const float b = px[c][0], g = px[c][1], rd = px[c][2];
       lum[c] = (b + g + rd) * (1.0f / 3.0f);
-      veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f) : (2.0f * g - rd - b) / (b + g + rd + 1.0f);
+      // True colour: the larger of excess green and the green-red index (g - r) / (g + r). Haze and
+      // skylight tint shaded crowns blue, which pulls excess green below zero while green still
+      // leads red; blue does not enter the green-red index.
+      veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f)
+                            : std::max((2.0f * g - rd - b) / (b + g + rd + 1.0f), (g - rd) / (g + rd + 1.0f));
       viv[c] = !false_colour && b >= g && b >= rd && b >= kVividMinValue && b - std::min(g, rd) > vivid_saturation * b;
       const float hi = std::max({b, g, rd}), lo = std::min({b, g, rd});
       paved[c] = veg[c] <= vegetation_min && hi - lo < paved_saturation * std::max(hi, 1.0f);

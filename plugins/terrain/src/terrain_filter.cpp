@@ -33,7 +33,7 @@ class TerrainFilter final : public ZoneFilterStage {
             ParamSpec::real("clearance_m", 1.0, "m", "a zone keeps this far from any hazard: its radius is cut to the distance from its centre to the nearest hazard minus this")
                 .range(0, 100),
             ParamSpec::real("min_area_m2", 3.0, "m^2", "a zone cut below this area is vetoed").range(0, 1e6),
-            ParamSpec::real("vegetation_min", 0.06, "", "vegetation index (excess green for bgr, NDVI for nrg) above which ground is vegetation")
+            ParamSpec::real("vegetation_min", 0.06, "", "vegetation index (the larger of excess green and (g - r)/(g + r) for bgr, NDVI for nrg) above which ground is vegetation")
                 .range(-1, 2),
             ParamSpec::real("canopy_contrast_min", 0.10, "of the local 3 m mean luminance",
                             "vegetation whose 1 m mean varies by more than this over 3 m (crowns and the gaps between them) is tree canopy")

@@ -1,7 +1,10 @@
 # Decision plugins (eta_gap, occupancy_interval, reactive) sharing one mission state machine.
 set(SAFELAND_DECISION_CORE
   ${CMAKE_CURRENT_SOURCE_DIR}/src/clearance_rules.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/mission.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/lane_map.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/mission.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/track_memory.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/zone_selection.cpp)
 
 safeland_add_plugin(NAME decision SOURCES src/decision_plugins.cpp ${SAFELAND_DECISION_CORE})
 

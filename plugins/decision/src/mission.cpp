@@ -5,24 +5,15 @@
 #include <cstdio>
 #include <utility>
 
+#include "ground_math.hpp"
+
 namespace safeland::decision {
 namespace {
-
-constexpr double kLaneMinSpeedMps = 0.5;  // slower tracks give no reliable direction for a lane
 
 std::string fmt(const char* format, double a = 0.0, double b = 0.0, double c = 0.0, double d = 0.0) {
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer), format, a, b, c, d);
   return buffer;
-}
-
-bool finite2(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
-bool finite3(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
-
-Vec2 clampLength(Vec2 v, double max_length) {
-  const double length = std::hypot(v.x, v.y);
-  if (length <= max_length || length <= 0.0) return v;
-  return {v.x * max_length / length, v.y * max_length / length};
 }
 
 MissionState toMissionState(int phase) {
@@ -33,59 +24,6 @@ MissionState toMissionState(int phase) {
 }
 
 }  // namespace
-
-double laneClearanceM(Vec2 p, const std::vector<Lane>& lanes) {
-  double best = kInf;
-  for (const Lane& lane : lanes) {
-    const double dx = p.x - lane.point_m.x, dy = p.y - lane.point_m.y;
-    best = std::min(best, std::fabs(dx * lane.direction.y - dy * lane.direction.x) - lane.radius_m);
-  }
-  return best;
-}
-
-Vec2 laneClearOffset(Vec2 centre_m, double max_offset_m, const std::vector<Lane>& lanes, Vec2 current_offset_m,
-                     double enough_m, double hysteresis_m) {
-  if (lanes.empty() || !(max_offset_m > 0.0)) return {};
-  auto value = [&](Vec2 offset) {
-    return std::min(enough_m, laneClearanceM({centre_m.x + offset.x, centre_m.y + offset.y}, lanes));
-  };
-  // Grid search over the disc (at most 21 x 21 points).
-  const double step_m = std::max(0.25, max_offset_m / 10.0);
-  const int n = static_cast<int>(std::floor(max_offset_m / step_m));
-  Vec2 best{};
-  double best_value = value(best), best_norm = 0.0;
-  for (int j = -n; j <= n; ++j) {
-    for (int i = -n; i <= n; ++i) {
-      const Vec2 offset{i * step_m, j * step_m};
-      const double norm = std::hypot(offset.x, offset.y);
-      if (norm > max_offset_m + 1e-9) continue;
-      const double v = value(offset);
-      if (v > best_value + 1e-9 || (v > best_value - 1e-9 && norm < best_norm)) {
-        best = offset;
-        best_value = v;
-        best_norm = norm;
-      }
-    }
-  }
-  const bool current_valid = std::hypot(current_offset_m.x, current_offset_m.y) <= max_offset_m + 1e-9;
-  if (current_valid && value(current_offset_m) >= best_value - hysteresis_m) return current_offset_m;
-  return best;
-}
-
-double zoneScore(const LandingZone& zone, Vec2 drone_m, const TrackList* tracks, const MissionParams& params) {
-  const double size_term = std::min(1.0, zone.diameter_m / params.score_size_ref_m);
-  const double distance_term = distanceM(zone.center_ground_m, drone_m) / params.score_distance_ref_m;
-  double clearance_m = params.score_clearance_ref_m;
-  if (tracks) {
-    for (const Track& track : *tracks) {
-      const double gap_m = distanceM(track.center_ground_m, zone.center_ground_m) - 0.5 * zone.diameter_m - track.radius_m;
-      clearance_m = std::min(clearance_m, std::max(0.0, gap_m));
-    }
-  }
-  const double clearance_term = std::min(1.0, clearance_m / params.score_clearance_ref_m);
-  return params.score_size_weight * size_term - params.score_distance_weight * distance_term +
-         params.score_clearance_weight * clearance_term;
-}
 
 MissionController::MissionController(MissionParams params, std::unique_ptr<ClearanceRule> rule)
     : params_(params), rule_(std::move(rule)) {
@@ -104,26 +42,24 @@ void MissionController::reset() {
   drone_m_ = {};
   drone_velocity_mps_ = {};
   altitude_m_ = cruise_altitude_m_ = relocate_altitude_m_ = 0.0;
-  tracks_.clear();
-  memory_.clear();
-  lanes_.clear();
+  track_memory_.clear();
+  lane_map_.clear();
+  zone_selector_.clear();
   fault_frames_ = 0;
   have_hold_point_ = false;
   hold_point_m_ = {};
-  candidate_ = {};
-  confirm_count_ = select_misses_ = 0;
   has_target_ = false;
   target_ = {};
   target_area_m2_ = 0.0;
   steer_offset_m_ = lane_offset_m_ = {};
-  zone_misses_ = clear_count_ = below_count_ = 0;
+  zone_seen_s_ = 0.0;
+  clear_count_ = below_count_ = 0;
   look_done_ = false;
   look_start_s_ = -1.0;
   wait_start_s_ = 0.0;
   waiting_ = false;
   last_verdict_.clear();
   relocations_ = 0;
-  blacklist_.clear();
   closest_track_m_ = kInf;
   search_leg_ = 0;
   search_origin_m_ = {};
@@ -230,82 +166,8 @@ void MissionController::handleFault(const DecisionInputs& inputs, const std::str
   fillTarget(decision);
 }
 
-void MissionController::filterTracks(const TrackList* tracks) {
-  tracks_.clear();
-  if (tracks) {
-    for (const Track& track : *tracks) {
-      if (!track.confirmed && track.age_frames < params_.track_min_age_frames) continue;
-      if (!finite2(track.center_ground_m) || !finite2(track.velocity_mps)) continue;
-      tracks_.push_back(track);
-      Track& t = tracks_.back();
-      if (!std::isfinite(t.radius_m) || t.radius_m < 0.0) t.radius_m = 0.0;
-      if (!std::isfinite(t.velocity_sigma_mps)) t.velocity_sigma_mps = 0.0;
-      auto it = std::find_if(memory_.begin(), memory_.end(),
-                             [&](const RememberedTrack& m) { return m.track.id == t.id; });
-      if (it == memory_.end())
-        memory_.push_back({t, now_s_});
-      else
-        *it = {t, now_s_};
-    }
-  }
-  // Coast the tracks that were not seen this frame; forget them after track_memory_s.
-  const std::size_t seen = tracks_.size();
-  for (auto it = memory_.begin(); it != memory_.end();) {
-    const double age_s = now_s_ - it->seen_s;
-    if (age_s > params_.track_memory_s || age_s < 0.0) {
-      it = memory_.erase(it);
-      continue;
-    }
-    const bool current = std::any_of(tracks_.begin(), tracks_.begin() + static_cast<std::ptrdiff_t>(seen),
-                                     [&](const Track& t) { return t.id == it->track.id; });
-    if (!current) {
-      Track coast = it->track;
-      coast.center_ground_m.x += coast.velocity_mps.x * age_s;
-      coast.center_ground_m.y += coast.velocity_mps.y * age_s;
-      coast.velocity_sigma_mps += params_.track_memory_sigma_growth_mps * age_s;
-      tracks_.push_back(coast);
-    }
-    ++it;
-  }
-}
-
 // ---------------------------------------------------------------------------------------------
-// Zones
-
-bool MissionController::isCandidate(const LandingZone& zone) const {
-  if (!finite2(zone.center_ground_m) || !std::isfinite(zone.diameter_m) || !std::isfinite(zone.area_m2)) return false;
-  if (zone.area_m2 < params_.min_zone_area_m2) return false;
-  if (0.5 * zone.diameter_m < params_.vehicle_radius_m + params_.cover_tolerance_m) return false;
-  for (const Vec2& bad : blacklist_)
-    if (distanceM(bad, zone.center_ground_m) < params_.blacklist_radius_m) return false;
-  return true;
-}
-
-const LandingZone* MissionController::bestCandidate(const ZoneList& zones, Vec2 drone_m) const {
-  const LandingZone* best = nullptr;
-  double best_score = -kInf;
-  for (const LandingZone& zone : zones) {
-    if (!isCandidate(zone)) continue;
-    const double score = zoneScore(zone, drone_m, &tracks_, params_);
-    if (score > best_score) {
-      best_score = score;
-      best = &zone;
-    }
-  }
-  return best;
-}
-
-const LandingZone* MissionController::coveringZone(const ZoneList& zones) const {
-  // The spot is still valid while some detected zone covers the drone's footprint at the target.
-  const Vec2 spot = landingSpotM();
-  const double need_m = params_.vehicle_radius_m;
-  for (const LandingZone& zone : zones) {
-    if (!finite2(zone.center_ground_m) || !std::isfinite(zone.diameter_m)) continue;
-    if (distanceM(zone.center_ground_m, spot) + need_m <= 0.5 * zone.diameter_m + params_.cover_tolerance_m)
-      return &zone;
-  }
-  return nullptr;
-}
+// The landing spot
 
 double MissionController::landingRadiusM() const {
   return std::min(0.5 * target_.diameter_m, params_.landing_radius_max_m);
@@ -316,30 +178,12 @@ Vec2 MissionController::landingSpotM() const {
           target_.center_ground_m.y + lane_offset_m_.y + steer_offset_m_.y};
 }
 
-void MissionController::updateLanes(const TrackList* tracks) {
-  if (params_.lane_offset_max_m <= 0.0) return;
-  for (auto it = lanes_.begin(); it != lanes_.end();)
-    it = now_s_ - it->seen_s > params_.lane_memory_s || now_s_ < it->seen_s ? lanes_.erase(it) : it + 1;
-  if (!tracks) return;
-  for (const Track& track : *tracks) {
-    const double speed_mps = std::hypot(track.velocity_mps.x, track.velocity_mps.y);
-    // Only confirmed tracks with a direction worth the name.
-    if (!track.confirmed || !finite2(track.center_ground_m) || !(speed_mps >= kLaneMinSpeedMps)) continue;
-    Lane lane{track.id, track.center_ground_m, {track.velocity_mps.x / speed_mps, track.velocity_mps.y / speed_mps},
-              std::isfinite(track.radius_m) ? std::max(0.0, track.radius_m) : 0.0, now_s_};
-    auto it = std::find_if(lanes_.begin(), lanes_.end(), [&](const Lane& l) { return l.track_id == track.id; });
-    if (it == lanes_.end())
-      lanes_.push_back(lane);
-    else
-      *it = lane;
-  }
-}
-
 void MissionController::chooseLaneOffset() {
   if (params_.lane_offset_max_m <= 0.0) return;
   // The protected landing disc stays inside the zone.
   const double room_m = std::max(0.0, 0.5 * target_.diameter_m - landingRadiusM());
-  lane_offset_m_ = laneClearOffset(target_.center_ground_m, std::min(params_.lane_offset_max_m, room_m), lanes_,
+  lane_offset_m_ = laneClearOffset(target_.center_ground_m, std::min(params_.lane_offset_max_m, room_m),
+                                   lane_map_.lanes(),
                                    lane_offset_m_);
 }
 
@@ -351,7 +195,7 @@ ClearanceQuery MissionController::makeQuery(bool descending) const {
   query.landing_point_m = landingSpotM();
   query.zone_radius_m = landingRadiusM();
   query.descending = descending;
-  query.tracks = &tracks_;
+  query.tracks = &track_memory_.tracks();
   return query;
 }
 
@@ -426,8 +270,8 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
     cruise_altitude_m_ = params_.approach_altitude_m > 0.0 ? params_.approach_altitude_m : altitude_m_;
     relocate_altitude_m_ = params_.relocate_altitude_m > 0.0 ? params_.relocate_altitude_m : altitude_m_;
   }
-  filterTracks(inputs.tracks);
-  updateLanes(inputs.tracks);
+  track_memory_.update(inputs.tracks, now_s_, params_);
+  lane_map_.update(inputs.tracks, now_s_, params_);
   const ZoneList& zones = *inputs.zones;
 
   if (phase_ == Phase::kLanded || phase_ == Phase::kAbort) {
@@ -463,15 +307,13 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
 }
 
 void MissionController::stepSearch(const ZoneList& zones, Decision& decision) {
-  if (const LandingZone* best = bestCandidate(zones, drone_m_)) {
-    candidate_ = *best;
-    confirm_count_ = 1;
-    select_misses_ = 0;
+  if (const LandingZone* best = zone_selector_.best(zones, drone_m_, track_memory_.tracks(), params_)) {
+    zone_selector_.startCandidate(*best);
     phase_ = Phase::kSelect;
     setHover(decision, drone_m_, cruise_altitude_m_);
     decision.reason = "select: zone " + std::to_string(best->id) +
                       fmt(" at (%.1f, %.1f) m, %.1f m^2, score %.2f", best->center_ground_m.x,
-                          best->center_ground_m.y, best->area_m2, zoneScore(*best, drone_m_, &tracks_, params_)) +
+                          best->center_ground_m.y, best->area_m2, zoneScore(*best, drone_m_, &track_memory_.tracks(), params_)) +
                       ", confirming";
     search_origin_set_ = false;
     return;
@@ -497,40 +339,20 @@ void MissionController::stepSearch(const ZoneList& zones, Decision& decision) {
 }
 
 void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
-  const LandingZone* match = nullptr;
-  double best_m = params_.match_radius_m;
-  for (const LandingZone& zone : zones) {
-    if (!isCandidate(zone)) continue;
-    const double d = distanceM(zone.center_ground_m, candidate_.center_ground_m);
-    if (d <= best_m) {
-      best_m = d;
-      match = &zone;
-    }
-  }
+  const ZoneSelector::Confirmation confirmation = zone_selector_.confirm(zones, params_);
   setHover(decision, drone_m_, cruise_altitude_m_);
-  if (match) {
-    // Smooth the ground position so one noisy detection does not move the spot.
-    constexpr double kAlpha = 0.3;
-    LandingZone merged = *match;
-    merged.center_ground_m = {candidate_.center_ground_m.x + kAlpha * (match->center_ground_m.x - candidate_.center_ground_m.x),
-                              candidate_.center_ground_m.y + kAlpha * (match->center_ground_m.y - candidate_.center_ground_m.y)};
-    candidate_ = merged;
-    ++confirm_count_;
-    select_misses_ = 0;
-  } else {
-    confirm_count_ = std::max(0, confirm_count_ - 1);
-    if (++select_misses_ > params_.select_max_misses) {
-      phase_ = Phase::kSearch;
-      decision.reason = "search: candidate zone lost while confirming";
-      return;
-    }
+  if (confirmation == ZoneSelector::Confirmation::kLost) {
+    phase_ = Phase::kSearch;
+    decision.reason = "search: candidate zone lost while confirming";
+    return;
   }
-  if (confirm_count_ >= params_.confirm_frames) {
-    target_ = candidate_;
-    target_area_m2_ = candidate_.area_m2;
+  const LandingZone& candidate = zone_selector_.candidate();
+  if (confirmation == ZoneSelector::Confirmation::kConfirmed) {
+    target_ = candidate;
+    target_area_m2_ = candidate.area_m2;
     has_target_ = true;
     steer_offset_m_ = lane_offset_m_ = {};
-    zone_misses_ = clear_count_ = below_count_ = 0;
+    clear_count_ = below_count_ = 0;
     zone_seen_s_ = now_s_;
     waiting_ = false;
     look_done_ = false;
@@ -542,15 +364,16 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
                           target_.center_ground_m.y, target_.area_m2);
     return;
   }
-  decision.reason = "select: zone " + std::to_string(candidate_.id) + " seen " + std::to_string(confirm_count_) +
-                    " of " + std::to_string(params_.confirm_frames) + " frames";
+  decision.reason = "select: zone " + std::to_string(candidate.id) + " seen " +
+                    std::to_string(zone_selector_.confirmCount()) + " of " + std::to_string(params_.confirm_frames) +
+                    " frames";
 }
 
 void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& decision) {
   // A moving object crossing the zone also breaks the detector's free circle: while the rule is
   // waiting for objects, a missing zone is expected and max_wait_s bounds the wait instead.
   if (altitude_m_ >= params_.zone_check_min_altitude_m && !waiting_) {
-    if (coveringZone(zones)) {
+    if (coveringZone(zones, landingSpotM(), params_)) {
       zone_seen_s_ = now_s_;
     } else if (now_s_ - zone_seen_s_ > params_.zone_lost_s) {
       startRelocate(fmt("zone no longer valid (no detected zone covers the spot for %.1f s)", now_s_ - zone_seen_s_),
@@ -613,7 +436,7 @@ void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& deci
 }
 
 void MissionController::trackClosestApproach() {
-  for (const Track& track : tracks_) {
+  for (const Track& track : track_memory_.tracks()) {
     const double rim_m = distanceM(track.center_ground_m, drone_m_) - track.radius_m;
     closest_track_m_ = std::min(closest_track_m_, std::max(0.0, rim_m));
   }
@@ -628,7 +451,7 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
     return;
   }
   if (altitude_m_ >= params_.zone_check_min_altitude_m) {
-    if (coveringZone(zones)) {
+    if (coveringZone(zones, landingSpotM(), params_)) {
       zone_seen_s_ = now_s_;
     } else if (now_s_ - zone_seen_s_ > params_.zone_lost_s) {
       startRelocate(fmt("zone no longer valid during descent (no detected zone covers the spot for %.1f s)",
@@ -730,7 +553,7 @@ void MissionController::stepClimbBack(Decision& decision) {
 }
 
 void MissionController::startRelocate(const std::string& why, Decision& decision) {
-  if (has_target_) blacklist_.push_back(target_.center_ground_m);
+  if (has_target_) zone_selector_.blacklist(target_.center_ground_m);
   has_target_ = false;
   waiting_ = false;
   steer_offset_m_ = lane_offset_m_ = {};

@@ -3,6 +3,7 @@ set(SAFELAND_DECISION_CORE
   ${CMAKE_CURRENT_SOURCE_DIR}/src/clearance_rules.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/lane_map.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/mission.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/mission_phases.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/track_memory.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/zone_selection.cpp)
 

@@ -16,13 +16,6 @@ std::string fmt(const char* format, double a = 0.0, double b = 0.0, double c = 0
   return buffer;
 }
 
-MissionState toMissionState(int phase) {
-  static constexpr MissionState kMap[] = {MissionState::kSearch,  MissionState::kSelect, MissionState::kApproach,
-                                          MissionState::kWait,    MissionState::kDescend, MissionState::kClimb,
-                                          MissionState::kRelocate, MissionState::kLanded, MissionState::kAbort};
-  return kMap[phase];
-}
-
 }  // namespace
 
 MissionController::MissionController(MissionParams params, std::unique_ptr<ClearanceRule> rule)
@@ -57,7 +50,6 @@ void MissionController::reset() {
   look_done_ = false;
   look_start_s_ = -1.0;
   wait_start_s_ = 0.0;
-  waiting_ = false;
   last_verdict_.clear();
   relocations_ = 0;
   closest_track_m_ = kInf;
@@ -131,7 +123,7 @@ void MissionController::handleFault(const DecisionInputs& inputs, const std::str
     return;
   }
   if (fault_frames_ > params_.fault_abort_frames) {
-    finish(Phase::kAbort, "inputs faulty for " + std::to_string(fault_frames_) + " frames: " + fault, decision);
+    finish(PhaseEvent::kAbort, "inputs faulty for " + std::to_string(fault_frames_) + " frames: " + fault, decision);
     return;
   }
   const bool low_or_descending = phase_ == Phase::kDescend || phase_ == Phase::kClimbBack ||
@@ -139,8 +131,7 @@ void MissionController::handleFault(const DecisionInputs& inputs, const std::str
   const bool climb = low_or_descending && !(std::isfinite(altitude_m) && altitude_m >= params_.safe_altitude_m);
   // Whatever happens next, the clearance must be confirmed again before any descent.
   if (phase_ == Phase::kDescend || phase_ == Phase::kClimbBack) {
-    phase_ = Phase::kWait;
-    waiting_ = true;
+    go(PhaseEvent::kInputFault);
     wait_start_s_ = now_s_;
   }
   clear_count_ = 0;
@@ -275,7 +266,7 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
   const ZoneList& zones = *inputs.zones;
 
   if (phase_ == Phase::kLanded || phase_ == Phase::kAbort) {
-    decision.state = toMissionState(static_cast<int>(phase_));
+    decision.state = toMissionState(phase_);
     decision.reason = final_reason_;
     if (phase_ == Phase::kLanded) {
       setHover(decision, final_position_m_, 0.0);
@@ -286,7 +277,7 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
     return;
   }
   if (now_s_ - start_time_s_ > params_.mission_timeout_s) {
-    finish(Phase::kAbort, fmt("mission timeout after %.0f s", params_.mission_timeout_s), decision);
+    finish(PhaseEvent::kAbort, fmt("mission timeout after %.0f s", params_.mission_timeout_s), decision);
     return;
   }
 
@@ -302,14 +293,14 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
     case Phase::kLanded:
     case Phase::kAbort: break;
   }
-  if (!state_override_) decision.state = toMissionState(static_cast<int>(phase_));
+  if (!state_override_) decision.state = toMissionState(phase_);
   fillTarget(decision);
 }
 
 void MissionController::stepSearch(const ZoneList& zones, Decision& decision) {
   if (const LandingZone* best = zone_selector_.best(zones, drone_m_, track_memory_.tracks(), params_)) {
     zone_selector_.startCandidate(*best);
-    phase_ = Phase::kSelect;
+    go(PhaseEvent::kZoneFound);
     setHover(decision, drone_m_, cruise_altitude_m_);
     decision.reason = "select: zone " + std::to_string(best->id) +
                       fmt(" at (%.1f, %.1f) m, %.1f m^2, score %.2f", best->center_ground_m.x,
@@ -342,7 +333,7 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
   const ZoneSelector::Confirmation confirmation = zone_selector_.confirm(zones, params_);
   setHover(decision, drone_m_, cruise_altitude_m_);
   if (confirmation == ZoneSelector::Confirmation::kLost) {
-    phase_ = Phase::kSearch;
+    go(PhaseEvent::kCandidateLost);
     decision.reason = "search: candidate zone lost while confirming";
     return;
   }
@@ -354,11 +345,10 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
     steer_offset_m_ = lane_offset_m_ = {};
     clear_count_ = below_count_ = 0;
     zone_seen_s_ = now_s_;
-    waiting_ = false;
     look_done_ = false;
     look_start_s_ = -1.0;
     if (rule_) rule_->resetZone();
-    phase_ = Phase::kApproach;
+    go(PhaseEvent::kZoneConfirmed);
     decision.reason = "approach: zone " + std::to_string(target_.id) +
                       fmt(" confirmed at (%.1f, %.1f) m, %.1f m^2", target_.center_ground_m.x,
                           target_.center_ground_m.y, target_.area_m2);
@@ -372,7 +362,7 @@ void MissionController::stepSelect(const ZoneList& zones, Decision& decision) {
 void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& decision) {
   // A moving object crossing the zone also breaks the detector's free circle: while the rule is
   // waiting for objects, a missing zone is expected and max_wait_s bounds the wait instead.
-  if (altitude_m_ >= params_.zone_check_min_altitude_m && !waiting_) {
+  if (altitude_m_ >= params_.zone_check_min_altitude_m && phase_ == Phase::kApproach) {
     if (coveringZone(zones, landingSpotM(), params_)) {
       zone_seen_s_ = now_s_;
     } else if (now_s_ - zone_seen_s_ > params_.zone_lost_s) {
@@ -387,7 +377,7 @@ void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& deci
   last_verdict_ = verdict.reason;
   if (verdict.give_up) {
     if (params_.give_up_aborts)
-      finish(Phase::kAbort, verdict.reason, decision);
+      finish(PhaseEvent::kAbort, verdict.reason, decision);
     else
       startRelocate(verdict.reason, decision);
     return;
@@ -396,17 +386,11 @@ void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& deci
     ++clear_count_;
   } else {
     clear_count_ = 0;
-    if (!waiting_) {
-      waiting_ = true;
-      wait_start_s_ = now_s_;
-    }
-    phase_ = Phase::kWait;
+    if (phase_ != Phase::kWait) wait_start_s_ = now_s_;
+    go(PhaseEvent::kNotClear);
   }
-  if (waiting_ && clear_count_ >= params_.clear_confirm_frames) {
-    waiting_ = false;
-    phase_ = Phase::kApproach;
-  }
-  if (waiting_ && now_s_ - wait_start_s_ > params_.max_wait_s) {
+  if (phase_ == Phase::kWait && clear_count_ >= params_.clear_confirm_frames) go(PhaseEvent::kClearAgain);
+  if (phase_ == Phase::kWait && now_s_ - wait_start_s_ > params_.max_wait_s) {
     startRelocate(fmt("waited %.0f s for the zone to clear: ", now_s_ - wait_start_s_) + verdict.reason, decision);
     return;
   }
@@ -415,14 +399,14 @@ void MissionController::stepApproachOrWait(const ZoneList& zones, Decision& deci
   const double error_m = distanceM(spot, drone_m_);
   const double speed_mps = std::hypot(drone_velocity_mps_.x, drone_velocity_mps_.y);
   const bool above = error_m <= params_.arrive_tolerance_m && speed_mps <= params_.arrive_speed_mps;
-  if (!waiting_ && above && clear_count_ >= params_.clear_confirm_frames) {
-    phase_ = Phase::kDescend;
+  if (phase_ == Phase::kApproach && above && clear_count_ >= params_.clear_confirm_frames) {
+    go(PhaseEvent::kArrivedClear);
     below_count_ = 0;
     setDescend(decision, spot);
     decision.reason = "descend: above zone " + std::to_string(target_.id) + ", " + verdict.reason;
     return;
   }
-  if (waiting_) {
+  if (phase_ == Phase::kWait) {
     if (above)
       setHover(decision, spot, altitude_m_ < cruise_altitude_m_ ? altitude_m_ : cruise_altitude_m_);
     else
@@ -447,7 +431,7 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
   const Vec2 spot = landingSpotM();
   if (altitude_m_ <= params_.touchdown_altitude_m) {
     final_position_m_ = drone_m_;
-    finish(Phase::kLanded, "", decision);
+    finish(PhaseEvent::kTouchdown, "", decision);
     return;
   }
   if (altitude_m_ >= params_.zone_check_min_altitude_m) {
@@ -479,22 +463,21 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
   last_verdict_ = verdict.reason;
   if (verdict.give_up) {
     if (params_.give_up_aborts)
-      finish(Phase::kAbort, verdict.reason, decision);
+      finish(PhaseEvent::kAbort, verdict.reason, decision);
     else
       startRelocate(verdict.reason, decision);
     return;
   }
   if (!verdict.clear) {
     clear_count_ = 0;
-    waiting_ = true;
     wait_start_s_ = now_s_;
     if (verdict.climb && altitude_m_ < params_.conflict_climb_altitude_m) {
-      phase_ = Phase::kClimbBack;
+      go(PhaseEvent::kConflictLow);
       setMove(decision, spot, std::max(params_.conflict_climb_altitude_m, altitude_m_), params_.slow_speed_mps);
       decision.setpoint.velocity_mps.z = params_.climb_speed_mps;
       decision.reason = "climb: conflict during descent, " + verdict.reason;
     } else {
-      phase_ = Phase::kWait;
+      go(PhaseEvent::kDescentPaused);
       setHover(decision, spot, altitude_m_);
       decision.reason = "wait: descent paused, " + verdict.reason;
     }
@@ -542,7 +525,7 @@ void MissionController::stepDescend(const DecisionInputs& inputs, const ZoneList
 void MissionController::stepClimbBack(Decision& decision) {
   const Vec2 spot = landingSpotM();
   if (altitude_m_ >= params_.conflict_climb_altitude_m - 0.2) {
-    phase_ = Phase::kWait;
+    go(PhaseEvent::kClimbedBack);
     setHover(decision, spot, altitude_m_);
     decision.reason = fmt("wait: climbed back to %.1f m, ", altitude_m_) + last_verdict_;
     return;
@@ -555,13 +538,12 @@ void MissionController::stepClimbBack(Decision& decision) {
 void MissionController::startRelocate(const std::string& why, Decision& decision) {
   if (has_target_) zone_selector_.blacklist(target_.center_ground_m);
   has_target_ = false;
-  waiting_ = false;
   steer_offset_m_ = lane_offset_m_ = {};
   if (++relocations_ > params_.max_relocations) {
-    finish(Phase::kAbort, "too many relocations, last: " + why, decision);
+    finish(PhaseEvent::kAbort, "too many relocations, last: " + why, decision);
     return;
   }
-  phase_ = Phase::kRelocate;
+  go(PhaseEvent::kSpotFailed);
   setClimb(decision);
   decision.reason = "relocate " + std::to_string(relocations_) + ": " + why;
 }
@@ -569,7 +551,7 @@ void MissionController::startRelocate(const std::string& why, Decision& decision
 void MissionController::stepRelocate(Decision& decision) {
   const double goal_m = std::max(relocate_altitude_m_, params_.safe_altitude_m);
   if (altitude_m_ >= goal_m - 0.5) {
-    phase_ = Phase::kSearch;
+    go(PhaseEvent::kHighEnough);
     search_origin_set_ = false;
     cruise_altitude_m_ = altitude_m_;
     setHover(decision, drone_m_, altitude_m_);
@@ -580,10 +562,10 @@ void MissionController::stepRelocate(Decision& decision) {
   decision.reason = fmt("relocate: climbing to %.1f m to look for another zone", goal_m);
 }
 
-void MissionController::finish(Phase phase, const std::string& why, Decision& decision) {
-  phase_ = phase;
+void MissionController::finish(PhaseEvent event, const std::string& why, Decision& decision) {
+  go(event);
   state_override_ = true;
-  if (phase == Phase::kLanded) {
+  if (phase_ == Phase::kLanded) {
     final_reason_ = resultLine(true, why);
     decision.state = MissionState::kLanded;
     setHover(decision, final_position_m_, 0.0);

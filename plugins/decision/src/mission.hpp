@@ -8,8 +8,8 @@
 ///   descend -> wait (hold altitude) or climb (back above the danger height) when the rule objects
 ///   descend/approach -> relocate (below occupied, zone lost, waited too long) -> search
 ///   any -> hold / climb on a stale or invalid input (never a landing state), abort on timeouts.
-/// The controller's parts: TrackMemory (track_memory.hpp), LaneMap (lane_map.hpp), ZoneSelector
-/// (zone_selection.hpp).
+/// Every phase change goes through the one table in mission_phases.cpp. The controller's parts:
+/// TrackMemory (track_memory.hpp), LaneMap (lane_map.hpp), ZoneSelector (zone_selection.hpp).
 #include <limits>
 #include <memory>
 #include <string>
@@ -21,6 +21,7 @@
 #include "clearance_rules.hpp"
 #include "lane_map.hpp"
 #include "mission_params.hpp"
+#include "mission_phases.hpp"
 #include "track_memory.hpp"
 #include "zone_selection.hpp"
 
@@ -34,16 +35,16 @@ class MissionController {
   void reset();
 
  private:
-  enum class Phase { kSearch, kSelect, kApproach, kWait, kDescend, kClimbBack, kRelocate, kLanded, kAbort };
-
   std::string checkInputs(const DecisionInputs& inputs) const;
   void handleFault(const DecisionInputs& inputs, const std::string& fault, Decision& decision);
   double landingRadiusM() const;
   Vec2 landingSpotM() const;  ///< zone centre + lane offset + occupancy steering
   void chooseLaneOffset();
   ClearanceQuery makeQuery(bool descending) const;
+  void go(PhaseEvent event) { phase_ = nextPhase(phase_, event); }
   void startRelocate(const std::string& why, Decision& decision);
-  void finish(Phase phase, const std::string& why, Decision& decision);
+  /// Ends the mission on kTouchdown (landed) or kAbort.
+  void finish(PhaseEvent event, const std::string& why, Decision& decision);
   std::string resultLine(bool landed, const std::string& why) const;
   void trackClosestApproach();
 
@@ -87,7 +88,7 @@ class MissionController {
   bool have_hold_point_ = false;
   Vec3 hold_point_m_;
 
-  // The chosen zone and how the mission stands on it.
+  // The chosen zone and how the mission stands on it. Waiting is the phase (wait, climb back).
   bool has_target_ = false;
   LandingZone target_;
   double target_area_m2_ = 0.0;
@@ -99,7 +100,6 @@ class MissionController {
   bool look_done_ = false;
   double look_start_s_ = -1.0;
   double wait_start_s_ = 0.0;
-  bool waiting_ = false;
   std::string last_verdict_;
   int relocations_ = 0;
   double closest_track_m_ = kInf;

@@ -5,6 +5,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 
@@ -589,6 +590,21 @@ TEST(FailSafe, RangeFinderLostBelowAHeightItAnsweredAtIsAFaultOutOfItsRangeIsNot
       EXPECT_GT(dropped, 0);
     }
   }
+}
+
+// The phase table: landed and abort are final, every other phase can abort, and a pair the table
+// does not hold is a bug that throws rather than leaving the phase as it was.
+TEST(MissionPhases, FinalPhasesHaveNoTransitionAndEveryActivePhaseCanAbort) {
+  const Phase active[] = {Phase::kSearch,  Phase::kSelect,    Phase::kApproach, Phase::kWait,
+                          Phase::kDescend, Phase::kClimbBack, Phase::kRelocate};
+  for (Phase phase : active) EXPECT_EQ(nextPhase(phase, PhaseEvent::kAbort), Phase::kAbort);
+  for (int e = 0; e <= static_cast<int>(PhaseEvent::kAbort); ++e) {
+    EXPECT_FALSE(hasTransition(Phase::kLanded, static_cast<PhaseEvent>(e)));
+    EXPECT_FALSE(hasTransition(Phase::kAbort, static_cast<PhaseEvent>(e)));
+  }
+  EXPECT_EQ(nextPhase(Phase::kDescend, PhaseEvent::kTouchdown), Phase::kLanded);
+  EXPECT_FALSE(hasTransition(Phase::kSearch, PhaseEvent::kTouchdown));
+  EXPECT_THROW(nextPhase(Phase::kSearch, PhaseEvent::kTouchdown), std::logic_error);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 # It knows no particular plugin.
 add_library(safeland_framework SHARED
   src/core_types.cpp
+  src/camera_model.cpp
   src/params.cpp
   src/config_error.cpp
   src/plugin_loader.cpp
@@ -20,7 +21,7 @@ target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS
   SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
 target_link_libraries(safeland_framework
   PUBLIC opencv_core nlohmann_json::nlohmann_json safeland_build_flags
-  PRIVATE yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS})
+  PRIVATE opencv_calib3d yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS})
 set_target_properties(safeland_framework PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
   EXPORT_NAME framework)

@@ -1,5 +1,7 @@
 #include "safeland/json.hpp"
 
+#include "safeland/camera_model.hpp"
+
 #include <cmath>
 
 #include <opencv2/core.hpp>
@@ -114,17 +116,25 @@ json toJson(const Frame& f) {
     vehicle = {{"position_m", toJson(f.vehicle.position_m)},
                {"velocity_mps", toJson(f.vehicle.velocity_mps)},
                {"yaw_rad", number(f.vehicle.yaw_rad)}};
+  json intrinsics = {{"fx_px", number(f.intrinsics.fx_px)},
+                     {"fy_px", number(f.intrinsics.fy_px)},
+                     {"cx_px", number(f.intrinsics.cx_px)},
+                     {"cy_px", number(f.intrinsics.cy_px)}};
+  // Only a lens model adds keys: pinhole logs stay byte-identical to those of safeland 0.4.
+  if (f.intrinsics.isDistorted()) {
+    intrinsics["distortion_model"] = toString(f.intrinsics.distortion);
+    json c = json::array();
+    const size_t n = f.intrinsics.distortion == DistortionModel::kFisheye ? 4 : 5;
+    for (size_t i = 0; i < n; ++i) c.push_back(number(f.intrinsics.distortion_coeffs[i]));
+    intrinsics["distortion_coeffs"] = c;
+  }
   return {{"sequence", f.sequence},
           {"time_s", number(f.time_s)},
           {"width_px", f.image_bgr.cols},
           {"height_px", f.image_bgr.rows},
           {"has_depth", f.hasDepth()},
           {"rangefinder_altitude_m", f.rangefinder_altitude_m ? number(*f.rangefinder_altitude_m) : json(nullptr)},
-          {"intrinsics",
-           {{"fx_px", number(f.intrinsics.fx_px)},
-            {"fy_px", number(f.intrinsics.fy_px)},
-            {"cx_px", number(f.intrinsics.cx_px)},
-            {"cy_px", number(f.intrinsics.cy_px)}}},
+          {"intrinsics", intrinsics},
           {"vehicle", vehicle}};
 }
 

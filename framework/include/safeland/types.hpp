@@ -10,6 +10,7 @@
 ///
 /// These types carry no plugin code; plain structs with std:: and cv::Mat members only, so they are
 /// safe on the plugin boundary (no fixed-size Eigen types, see docs/writing-a-plugin.md).
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -40,7 +41,14 @@ struct BoxPx {
   double height_px = 0.0;
 };
 
-/// Pinhole intrinsics of the downward camera.
+/// Lens model of the camera (see docs/cameras.md).
+enum class DistortionModel : int {
+  kNone = 0,     ///< ideal pinhole (the default; exactly the maths of safeland <= 0.4)
+  kRadTan = 1,   ///< OpenCV's radial-tangential model: coefficients k1, k2, p1, p2, k3
+  kFisheye = 2,  ///< Kannala-Brandt as cv::fisheye: theta_d = theta (1 + k1 theta^2 + ... + k4 theta^8)
+};
+
+/// Intrinsics of the downward camera: pinhole matrix plus an optional lens distortion.
 struct CameraIntrinsics {
   double fx_px = 0.0;
   double fy_px = 0.0;
@@ -48,11 +56,17 @@ struct CameraIntrinsics {
   double cy_px = 0.0;
   int width_px = 0;
   int height_px = 0;
+  DistortionModel distortion = DistortionModel::kNone;
+  /// kRadTan: k1, k2, p1, p2, k3 (OpenCV's order); kFisheye: k1, k2, k3, k4 and the 5th unused.
+  std::array<double, 5> distortion_coeffs{};
 
   bool isValid() const {
+    for (double c : distortion_coeffs)
+      if (!std::isfinite(c)) return false;
     return fx_px > 0.0 && fy_px > 0.0 && width_px > 0 && height_px > 0 && std::isfinite(cx_px) &&
            std::isfinite(cy_px);
   }
+  bool isDistorted() const { return distortion != DistortionModel::kNone; }
 };
 
 /// Vehicle state in the ground frame. position_m.z is the height above ground (up positive).

@@ -40,6 +40,9 @@ class ReplaySource final : public SourceStage {
         {ParamSpec::path("input", "", "image folder (sorted by name) or video file (required)"),
          ParamSpec::real("fps", 10.0, "Hz", "frame rate for image folders without a telemetry time column").range(0.01, 1000),
          ParamSpec::real("fx_px", -1.0, "px", "focal length; -1 = from the telemetry column fx_column"),
+         ParamSpec::text("distortion_model", "", "lens model: none, radtan or fisheye (docs/cameras.md); empty = none").oneOf({"", "none", "radtan", "fisheye"}),
+         ParamSpec::text("distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4"),
+         ParamSpec::path("calibration_file", "", "OpenCV (%YAML:1.0) or ROS camera_info YAML calibration: fx, fy, cx, cy and the lens (scaled to the image size); replaces fx_px"),
          ParamSpec::real("altitude_m", -1.0, "m", "fixed height above ground; -1 = from telemetry, or none"),
          ParamSpec::path("telemetry_csv", "", "CSV with a header row; one row per frame, matched by file name or order"),
          ParamSpec::text("file_column", "file", "CSV column with the image file name (matched by name when present)"),
@@ -83,7 +86,19 @@ class ReplaySource final : public SourceStage {
       std::sort(depth_files_.begin(), depth_files_.end());
       if (depth_files_.empty()) return Status::invalidInput(fmt::format("depth {}: no depth images", depth));
     }
-    if (params.getDouble("fx_px") <= 0 && telemetry_.empty() && by_file_.empty())
+    lens_ = CameraIntrinsics{};
+    if (Status s = applyCameraParams("replay", params.getString("distortion_model"), params.getString("distortion_coeffs"),
+                                     "", lens_);
+        !s.isOk())
+      return s;
+    calibration_file_ = params.getString("calibration_file");
+    if (!calibration_file_.empty()) {
+      if (lens_.isDistorted() || !params.getString("distortion_coeffs").empty())
+        return Status::invalidInput("replay: give either 'calibration_file' or 'distortion_model'/'distortion_coeffs', not both");
+      if (Status s = loadCameraCalibration(calibration_file_, calibration_); !s.isOk())
+        return Status::invalidInput("replay: parameter 'calibration_file': " + s.message());
+    }
+    if (params.getDouble("fx_px") <= 0 && telemetry_.empty() && by_file_.empty() && calibration_file_.empty())
       return Status::invalidInput("no focal length: set fx_px or give a telemetry_csv with an fx column");
     reset();
     return Status::ok();
@@ -131,10 +146,19 @@ class ReplaySource final : public SourceStage {
     frame.sequence = emitted_;
     frame.time_s = row && std::isfinite(row->time_s) ? row->time_s : target / fps;
     frame.image_bgr = image;
-    double fx = params_.getDouble("fx_px");
-    if (fx <= 0 && row) fx = row->fx_px;
-    if (!(fx > 0)) return Status::invalidInput(fmt::format("{}: no focal length for frame {}", name, target));
-    frame.intrinsics = makeIntrinsics(image.cols, image.rows, fx);
+    if (!calibration_file_.empty()) {
+      if (Status s = scaleCalibration("replay: calibration_file " + calibration_file_ + " for " + name, calibration_, image.cols,
+                                      image.rows, frame.intrinsics);
+          !s.isOk())
+        return s;
+    } else {
+      double fx = params_.getDouble("fx_px");
+      if (fx <= 0 && row) fx = row->fx_px;
+      if (!(fx > 0)) return Status::invalidInput(fmt::format("{}: no focal length for frame {}", name, target));
+      frame.intrinsics = makeIntrinsics(image.cols, image.rows, fx);
+      frame.intrinsics.distortion = lens_.distortion;
+      frame.intrinsics.distortion_coeffs = lens_.distortion_coeffs;
+    }
     double altitude = params_.getDouble("altitude_m");
     if (altitude <= 0 && row) altitude = row->altitude_m;
     frame.rangefinder_altitude_m.reset();
@@ -194,6 +218,9 @@ class ReplaySource final : public SourceStage {
 
   Params params_;
   std::string input_;
+  CameraIntrinsics lens_;         // distortion_model / distortion_coeffs (fx, cx, cy unused)
+  CameraIntrinsics calibration_;  // calibration_file, at its own image size
+  std::string calibration_file_;
   std::vector<std::string> images_;
   std::vector<std::uint8_t> bytes_;  // the encoded image file, reused across frames
   cv::VideoCapture video_;

@@ -357,7 +357,27 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
     if (!(seed >= 0 && seed <= 4294967295.0)) fail("seed", "must be in 0..2^32-1");
     s.seed = static_cast<std::uint32_t>(seed);
     if (const YAML::Node c = root["camera"]) {
-      checkKeys(c, "camera.", {"width_px", "height_px", "fx_px", "fps"});
+      checkKeys(c, "camera.", {"width_px", "height_px", "fx_px", "fps", "model", "distortion", "calibration_file", "hfov_deg",
+                               "max_render_angle_deg", "max_render_mpx"});
+      s.camera_model = text(c, "model", s.camera_model, "camera.");
+      if (s.camera_model != "pinhole" && s.camera_model != "radtan" && s.camera_model != "fisheye")
+        fail("camera.model", "expected pinhole, radtan or fisheye, got '" + s.camera_model + "'");
+      if (const YAML::Node d = c["distortion"]; d && !d.IsNull()) {
+        if (!d.IsSequence() || d.size() < 4 || d.size() > 5) fail("camera.distortion", "expected a list of 4 or 5 numbers");
+        s.camera_distortion = numbers(d, "camera.distortion", d.size());
+        if (s.camera_model == "pinhole") fail("camera.distortion", "is set but camera.model is pinhole");
+        if (s.camera_model == "fisheye" && d.size() != 4) fail("camera.distortion", "the fisheye model takes 4 numbers (k1..k4)");
+      }
+      if (const std::string f = text(c, "calibration_file", "", "camera."); !f.empty()) {
+        s.camera_calibration_file = resolvePath(f, base_dir, data_dir, "camera.calibration_file");
+        if (c["model"] || c["distortion"]) fail("camera.calibration_file", "give either calibration_file or model/distortion");
+      }
+      s.camera_hfov_deg = real(c, "hfov_deg", s.camera_hfov_deg, "camera.");
+      if (c["hfov_deg"] && !(s.camera_hfov_deg > 0 && s.camera_hfov_deg < 360)) fail("camera.hfov_deg", "must be in (0, 360)");
+      s.max_render_angle_deg = real(c, "max_render_angle_deg", s.max_render_angle_deg, "camera.");
+      if (!(s.max_render_angle_deg > 1 && s.max_render_angle_deg < 89)) fail("camera.max_render_angle_deg", "must be in (1, 89)");
+      s.max_render_mpx = real(c, "max_render_mpx", s.max_render_mpx, "camera.");
+      if (!(s.max_render_mpx >= 1 && s.max_render_mpx <= 200)) fail("camera.max_render_mpx", "must be in 1..200");
       s.width_px = static_cast<int>(real(c, "width_px", s.width_px, "camera."));
       s.height_px = static_cast<int>(real(c, "height_px", s.height_px, "camera."));
       s.fx_px = real(c, "fx_px", s.fx_px, "camera.");

@@ -100,6 +100,19 @@ struct Scenario {
   int height_px = 720;
   double fx_px = 1000.0;
   double fps = 30.0;
+  /// Lens (docs/cameras.md): "pinhole" (ideal, the default), "radtan" or "fisheye", with its
+  /// coefficients (radtan k1 k2 p1 p2 [k3], fisheye k1..k4); or a calibration file (OpenCV or ROS
+  /// YAML) that gives fx, fy, cx, cy and the lens. hfov_deg > 0 sets fx from the horizontal field
+  /// of view through the lens model instead of fx_px.
+  std::string camera_model = "pinhole";
+  std::vector<double> camera_distortion;
+  std::string camera_calibration_file;
+  double camera_hfov_deg = -1.0;
+  /// A lens is rendered through a wider pinhole then remapped; rays farther off the optical axis
+  /// than this are not simulated (black, not free, no depth).
+  double max_render_angle_deg = 80.0;
+  /// Pixel budget of that wider pinhole (megapixels); above it its focal length is reduced.
+  double max_render_mpx = 40.0;
   // run
   double max_duration_s = 300.0;
   double stop_after_landed_s = 1.0;

@@ -60,6 +60,11 @@ std::vector<ParamSpec> simParams() {
       ParamSpec::integer("motion_blur", -1, "", "motion blur: 1 on, 0 off, -1 = scenario (off)").range(-1, 1),
       ParamSpec::real("exposure_s", -1, "s", "exposure for motion blur; -1 = scenario (0.01)").atLeast(-1),
       ParamSpec::real("ground_m_per_px", -1, "m/px", "ground mosaic resolution; -1 = scenario (0.025)").atLeast(-1),
+      ParamSpec::text("camera_model", "", "lens: pinhole, radtan or fisheye (docs/cameras.md); empty = scenario (pinhole)")
+          .oneOf({"", "pinhole", "radtan", "fisheye"}),
+      ParamSpec::text("distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4; empty = scenario"),
+      ParamSpec::path("calibration_file", "", "OpenCV or ROS camera_info calibration YAML (fx, fy, cx, cy, lens); empty = scenario"),
+      ParamSpec::real("hfov_deg", -1, "deg", "horizontal field of view through the lens, sets fx; -1 = scenario (fx_px)").atLeast(-1),
   };
 }
 
@@ -153,6 +158,20 @@ class SimSceneSource final : public safeland::SourceStage {
       start.push_back(p.getDouble("start_height_m"));
       doc["drone"]["start_m"] = start;
     }
+    if (!p.getString("camera_model").empty()) doc["camera"]["model"] = p.getString("camera_model");
+    if (!p.getString("distortion_coeffs").empty()) {
+      safeland::CameraIntrinsics lens;
+      if (Status st = safeland::applyCameraParams("sim_scene", p.getString("camera_model").empty() ? "fisheye" : p.getString("camera_model"),
+                                                  p.getString("distortion_coeffs"), "", lens);
+          !st.isOk())
+        return st;
+      YAML::Node list(YAML::NodeType::Sequence);
+      for (size_t i = 0; i < (lens.distortion == safeland::DistortionModel::kFisheye ? 4u : 5u); ++i)
+        list.push_back(lens.distortion_coeffs[i]);
+      doc["camera"]["distortion"] = list;
+    }
+    if (!p.getString("calibration_file").empty()) doc["camera"]["calibration_file"] = p.getString("calibration_file");
+    setReal("hfov_deg", {"camera", "hfov_deg"});
     if (Status st = sim::applyOverrides(doc, p.getString("set")); !st.isOk()) return st;
 
     const std::string data_dir = p.getString("data_dir").empty() ? safeland::sharedDataDir() : p.getString("data_dir");
@@ -163,6 +182,7 @@ class SimSceneSource final : public safeland::SourceStage {
     width_px_ = std::max(16, static_cast<int>(std::lround(scn_.width_px * scale)));
     height_px_ = std::max(16, static_cast<int>(std::lround(scn_.height_px * scale)));
     intrinsics_ = safeland::makeIntrinsics(width_px_, height_px_, scn_.fx_px * scale);
+    if (Status st = setupLens(); !st.isOk()) return st;
     if (!intrinsics_.isValid()) return Status::invalidInput("sim_scene: invalid intrinsics");
     seed_ = p.getInt("seed") >= 0 ? static_cast<std::uint32_t>(p.getInt("seed")) : scn_.seed;
 
@@ -348,30 +368,123 @@ class SimSceneSource final : public safeland::SourceStage {
     return {x, y, width_px_, height_px_};
   }
 
+  /// The lens of the scenario (camera.model / distortion / calibration_file / hfov_deg): sets the
+  /// frame intrinsics and, for anything but today's ideal pinhole, the wider pinhole the scene is
+  /// rendered into and the maps from it to the output image (computed once, here).
+  Status setupLens() {
+    lens_ = !scn_.camera_calibration_file.empty() || scn_.camera_model != "pinhole" || scn_.camera_hfov_deg > 0;
+    if (!lens_) return Status::ok();
+    if (!scn_.camera_calibration_file.empty()) {
+      safeland::CameraIntrinsics cal;
+      if (Status st = safeland::loadCameraCalibration(scn_.camera_calibration_file, cal); !st.isOk())
+        return Status::invalidInput("sim_scene: camera.calibration_file: " + st.message());
+      if (Status st = safeland::scaleCalibration("sim_scene: camera.calibration_file " + scn_.camera_calibration_file, cal,
+                                                 width_px_, height_px_, intrinsics_);
+          !st.isOk())
+        return st;
+    } else if (scn_.camera_model != "pinhole") {
+      // The scenario parser checked the name and the number of coefficients.
+      safeland::DistortionModel m = safeland::DistortionModel::kNone;
+      safeland::distortionModelFromName(scn_.camera_model, m);
+      intrinsics_.distortion = m;
+      intrinsics_.distortion_coeffs = {};
+      for (size_t i = 0; i < scn_.camera_distortion.size() && i < 5; ++i) intrinsics_.distortion_coeffs[i] = scn_.camera_distortion[i];
+    }
+    if (scn_.camera_hfov_deg > 0) {
+      // fx that puts the ray at hfov/2 off axis on the image's left and right edge pixels.
+      const double half = 0.5 * scn_.camera_hfov_deg * M_PI / 180.0;
+      if (!(half < M_PI / 2 - 1e-6)) return Status::invalidInput("sim_scene: camera.hfov_deg must be below 180");
+      safeland::CameraIntrinsics unit = intrinsics_;
+      unit.fx_px = unit.fy_px = 1.0;
+      unit.cx_px = unit.cy_px = 0.0;
+      const double x_d = safeland::CameraModel(unit).rayToPixel({std::tan(half), 0.0}).x;
+      if (!(x_d > 0)) return Status::invalidInput("sim_scene: camera.hfov_deg: the lens model does not reach that angle");
+      intrinsics_.fx_px = intrinsics_.fy_px = intrinsics_.cx_px / x_d;
+    }
+    if (!intrinsics_.isValid()) return Status::invalidInput("sim_scene: invalid intrinsics");
+
+    // Every output pixel's ray, then the wider pinhole (focal = the lens's centre focal, so no
+    // resolution is lost at the centre) that holds every ray within max_render_angle_deg.
+    const safeland::CameraModel model(intrinsics_);
+    std::vector<Vec2> pixels;
+    pixels.reserve(static_cast<size_t>(width_px_) * height_px_);
+    for (int v = 0; v < height_px_; ++v)
+      for (int u = 0; u < width_px_; ++u) pixels.push_back({static_cast<double>(u), static_cast<double>(v)});
+    const std::vector<Vec2> rays = model.pixelsToRays(pixels);
+    const double tan_max = std::tan(scn_.max_render_angle_deg * M_PI / 180.0);
+    double x0 = 0, x1 = 0, y0 = 0, y1 = 0;
+    auto usable = [&](const Vec2& r) { return std::isfinite(r.x) && std::hypot(r.x, r.y) <= tan_max; };
+    for (const Vec2& r : rays)
+      if (usable(r)) x0 = std::min(x0, r.x), x1 = std::max(x1, r.x), y0 = std::min(y0, r.y), y1 = std::max(y1, r.y);
+    double f = std::max(intrinsics_.fx_px, intrinsics_.fy_px);
+    const double budget = scn_.max_render_mpx * 1e6;
+    if ((x1 - x0) * (y1 - y0) * f * f > budget) f = std::sqrt(budget / ((x1 - x0) * (y1 - y0)));
+    render_fx_px_ = f;
+    render_cx_px_ = -x0 * f + 2.0;  // two pixels of margin for the bilinear remap
+    render_cy_px_ = -y0 * f + 2.0;
+    render_width_px_ = static_cast<int>(std::ceil((x1 - x0) * f)) + 5;
+    render_height_px_ = static_cast<int>(std::ceil((y1 - y0) * f)) + 5;
+    map_x_.create(height_px_, width_px_, CV_32FC1);
+    map_y_.create(height_px_, width_px_, CV_32FC1);
+    for (int v = 0, i = 0; v < height_px_; ++v)
+      for (int u = 0; u < width_px_; ++u, ++i) {
+        const Vec2& r = rays[static_cast<size_t>(i)];
+        const bool ok = usable(r);
+        map_x_.at<float>(v, u) = ok ? static_cast<float>(r.x * f + render_cx_px_) : -10.0f;
+        map_y_.at<float>(v, u) = ok ? static_cast<float>(r.y * f + render_cy_px_) : -10.0f;
+      }
+    return Status::ok();
+  }
+
+  /// The output-image box of a box drawn in the wider pinhole (its outline through the lens).
+  cv::Rect lensBox(const cv::Rect& b) const {
+    if (b.empty()) return {};
+    const safeland::CameraModel model(intrinsics_);
+    std::vector<Vec2> rays;
+    const int n = 16;
+    for (int i = 0; i <= n; ++i) {
+      const double a = b.x + b.width * static_cast<double>(i) / n, c = b.y + b.height * static_cast<double>(i) / n;
+      for (Vec2 p : {Vec2{a, static_cast<double>(b.y)}, Vec2{a, static_cast<double>(b.y + b.height)},
+                     Vec2{static_cast<double>(b.x), c}, Vec2{static_cast<double>(b.x + b.width), c}})
+        rays.push_back({(p.x - render_cx_px_) / render_fx_px_, (p.y - render_cy_px_) / render_fx_px_});
+    }
+    double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+    for (const Vec2& p : model.raysToPixels(rays))
+      if (std::isfinite(p.x) && std::isfinite(p.y))
+        u0 = std::min(u0, p.x), v0 = std::min(v0, p.y), u1 = std::max(u1, p.x), v1 = std::max(v1, p.y);
+    if (!(u0 <= u1)) return {};
+    const cv::Rect r(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0)),
+                     static_cast<int>(std::ceil(u1) - std::floor(u0)) + 1, static_cast<int>(std::ceil(v1) - std::floor(v0)) + 1);
+    return r & cv::Rect(0, 0, width_px_, height_px_);
+  }
+
   void render(double t, safeland::Frame& frame, safeland::GroundTruth& truth) {
     sim::CameraPose cam;
-    cam.fx_px = intrinsics_.fx_px;
-    cam.cx_px = intrinsics_.cx_px;
-    cam.cy_px = intrinsics_.cy_px;
-    cam.width_px = width_px_;
-    cam.height_px = height_px_;
+    cam.fx_px = lens_ ? render_fx_px_ : intrinsics_.fx_px;
+    cam.cx_px = lens_ ? render_cx_px_ : intrinsics_.cx_px;
+    cam.cy_px = lens_ ? render_cy_px_ : intrinsics_.cy_px;
+    cam.width_px = lens_ ? render_width_px_ : width_px_;
+    cam.height_px = lens_ ? render_height_px_ : height_px_;
     cam.position_m = {position_.x, position_.y};
     cam.height_m = std::max(position_.z, 1e-3);
     cam.yaw_rad = scn_.start_yaw_rad;
     const double H = cam.height_m;
 
-    cv::Mat& image = frame.image_bgr;
+    // With a lens the scene is drawn into the wider pinhole, then remapped to the output below.
+    cv::Mat& image = lens_ ? render_image_ : frame.image_bgr;
+    cv::Mat& depth_img = lens_ ? render_depth_ : frame.depth_m;
+    cv::Mat& free_mask = lens_ ? render_free_ : truth.free_mask;
     mosaic_.render(cam, image);
     cv::Mat* depth = nullptr;
     if (scn_.depth_enabled) {
-      frame.depth_m.create(height_px_, width_px_, CV_32FC1);
-      frame.depth_m.setTo(cv::Scalar(H));
-      depth = &frame.depth_m;
+      depth_img.create(cam.height_px, cam.width_px, CV_32FC1);
+      depth_img.setTo(cv::Scalar(H));
+      depth = &depth_img;
     } else {
       frame.depth_m.release();
     }
-    truth.free_mask.create(height_px_, width_px_, CV_8UC1);
-    truth.free_mask.setTo(cv::Scalar(255));
+    free_mask.create(cam.height_px, cam.width_px, CV_8UC1);
+    free_mask.setTo(cv::Scalar(255));
 
     // Moving objects at time t.
     moving_.clear();
@@ -390,7 +503,8 @@ class SimSceneSource final : public safeland::SourceStage {
     }
     // Visible prisms, far (low) to near (high).
     order_.clear();
-    const double view_r = 0.5 * std::hypot(width_px_, height_px_) / cam.fx_px;  // metres per metre of range
+    const double view_r = lens_ ? std::hypot(std::max(cam.cx_px, cam.width_px - cam.cx_px), std::max(cam.cy_px, cam.height_px - cam.cy_px)) / cam.fx_px
+                                : 0.5 * std::hypot(width_px_, height_px_) / cam.fx_px;  // metres per metre of range
     auto visible = [&](const sim::PrismInstance& s) {
       double cx = 0, cy = 0, r = 0;
       for (const auto& v : s.footprint) cx += v.x / s.footprint.size(), cy += v.y / s.footprint.size();
@@ -410,15 +524,28 @@ class SimSceneSource final : public safeland::SourceStage {
                      [](const sim::PrismInstance* a, const sim::PrismInstance* b) { return a->height_m < b->height_m; });
     boxes_.assign(scn_.objects.size(), cv::Rect());
     for (const auto* inst : order_) {
-      const cv::Rect box = painter_.draw(cam, *inst, image, depth, truth.free_mask);
-      if (inst->object_index >= 0) boxes_[inst->object_index] = box;
+      const cv::Rect box = painter_.draw(cam, *inst, image, depth, free_mask);
+      if (inst->object_index >= 0) boxes_[inst->object_index] = lens_ ? lensBox(box) : box;
+    }
+    if (lens_) {
+      // Each output pixel takes the wider pinhole's value along its own ray: bilinear for the image,
+      // nearest for the free mask (stays 0/255) and the depth (no blend across a roof edge); rays
+      // past max_render_angle_deg read the border: black, not free, no depth.
+      cv::remap(render_image_, frame.image_bgr, map_x_, map_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+      cv::remap(render_free_, truth.free_mask, map_x_, map_y_, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+      if (depth) {
+        cv::remap(render_depth_, frame.depth_m, map_x_, map_y_, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                  cv::Scalar(std::numeric_limits<double>::quiet_NaN()));
+        depth = &frame.depth_m;
+      }
     }
 
     // Sensor effects.
-    if (scn_.motion_blur && scn_.exposure_s > 0) applyMotionBlur(cam, image);
+    cv::Mat& out = frame.image_bgr;
+    if (scn_.motion_blur && scn_.exposure_s > 0) applyMotionBlur(cam, out);
     if (!noise_pos_.empty()) {
-      cv::add(image, noise_pos_(noiseWindow()), image);
-      cv::subtract(image, noise_neg_(noiseWindow()), image);
+      cv::add(out, noise_pos_(noiseWindow()), out);
+      cv::subtract(out, noise_neg_(noiseWindow()), out);
     }
     if (depth) applyDepthNoise(*depth);
 
@@ -440,7 +567,7 @@ class SimSceneSource final : public safeland::SourceStage {
     // Ground truth.
     truth.valid = true;
     truth.height_m = position_.z;
-    truth.metres_per_px = position_.z / cam.fx_px;
+    truth.metres_per_px = position_.z / intrinsics_.fx_px;  // at the image centre
     truth.objects.clear();
     truth.nearest_object_m = std::numeric_limits<double>::quiet_NaN();
     const Vec2 me{position_.x, position_.y};
@@ -453,10 +580,23 @@ class SimSceneSource final : public safeland::SourceStage {
       g.kind = o.shape.kind;
       g.position_m = pose.position_m;
       g.velocity_mps = pose.velocity_mps;
-      const cv::Point2d c = cam.project(pose.position_m, 0.0);
-      g.center_px = {c.x, c.y};
-      const Vec2 vc = rotate(pose.velocity_mps, -cam.yaw_rad);
-      g.velocity_px_per_s = {vc.x * cam.fx_px / H, vc.y * cam.fx_px / H};
+      if (lens_) {
+        // Through the lens: the pixel of the footprint centre, and its image motion over 1 ms.
+        const safeland::CameraModel model(intrinsics_);
+        safeland::VehicleState me_state;
+        me_state.position_m = position_;
+        me_state.yaw_rad = cam.yaw_rad;
+        const double dt_s = 1e-3;
+        g.center_px = model.groundToPixel(pose.position_m, H, me_state);
+        const Vec2 later = model.groundToPixel(
+            {pose.position_m.x + pose.velocity_mps.x * dt_s, pose.position_m.y + pose.velocity_mps.y * dt_s}, H, me_state);
+        g.velocity_px_per_s = {(later.x - g.center_px.x) / dt_s, (later.y - g.center_px.y) / dt_s};
+      } else {
+        const cv::Point2d c = cam.project(pose.position_m, 0.0);
+        g.center_px = {c.x, c.y};
+        const Vec2 vc = rotate(pose.velocity_mps, -cam.yaw_rad);
+        g.velocity_px_per_s = {vc.x * cam.fx_px / H, vc.y * cam.fx_px / H};
+      }
       const cv::Rect& b = boxes_[i];
       g.box_px = {static_cast<double>(b.x), static_cast<double>(b.y), static_cast<double>(b.width),
                   static_cast<double>(b.height)};
@@ -505,6 +645,11 @@ class SimSceneSource final : public safeland::SourceStage {
 
   sim::Scenario scn_;
   safeland::CameraIntrinsics intrinsics_;
+  bool lens_ = false;  ///< a lens model or calibration: render wider, then remap (setupLens)
+  double render_fx_px_ = 0.0, render_cx_px_ = 0.0, render_cy_px_ = 0.0;
+  int render_width_px_ = 0, render_height_px_ = 0;
+  cv::Mat map_x_, map_y_;  ///< output pixel -> wider-pinhole pixel (CV_32FC1)
+  cv::Mat render_image_, render_depth_, render_free_;
   int width_px_ = 1280;
   int height_px_ = 720;
   std::uint32_t seed_ = 0;

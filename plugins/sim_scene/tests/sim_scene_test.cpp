@@ -779,3 +779,143 @@ TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
         << e.what();
   }
 }
+
+// --- lens models (docs/cameras.md) ---------------------------------------------------------
+
+namespace {
+
+/// Intensity-weighted centroid of the bright pixels (> 170) within `radius_px` of `near`.
+bool brightCentroid(const cv::Mat& bgr, safeland::Vec2 near, int radius_px, safeland::Vec2& out) {
+  cv::Mat gray;
+  cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+  const cv::Rect win = cv::Rect(static_cast<int>(near.x) - radius_px, static_cast<int>(near.y) - radius_px, 2 * radius_px + 1,
+                                2 * radius_px + 1) &
+                       cv::Rect(0, 0, gray.cols, gray.rows);
+  cv::Mat mask, grown, weights;
+  cv::threshold(gray(win), mask, 170, 255, cv::THRESH_BINARY);
+  cv::dilate(mask, grown, cv::Mat(), cv::Point(-1, -1), 2);
+  gray(win).convertTo(weights, CV_64F);
+  weights -= 84.0;  // asphalt
+  weights.setTo(0, weights < 0);
+  weights.setTo(0, grown == 0);
+  const cv::Moments m = cv::moments(weights);
+  if (!(m.m00 > 0)) return false;
+  out = {win.x + m.m10 / m.m00, win.y + m.m01 / m.m00};
+  return true;
+}
+
+struct LensCase {
+  std::string name;
+  std::string camera_set;  ///< scenario camera.* overrides
+  double box_off_axis_deg;  ///< where the flat box goes (inside this lens's image)
+};
+
+class SimSceneLens : public ::testing::TestWithParam<LensCase> {};
+
+}  // namespace
+
+TEST_P(SimSceneLens, GroundMarkersAndFreeMaskLandWhereTheCameraModelSays) {
+  const double H = 20.0;
+  // White discs on plain asphalt at 0-65 degrees off the optical axis, various azimuths; a flat
+  // 1.5 m box (1 cm high) at 50 degrees that shows in the free mask.
+  struct Marker {
+    double off_axis_deg, azimuth_deg, diameter_m;
+  };
+  const std::vector<Marker> markers{{0, 0, 0.6}, {30, 20, 0.8}, {50, 160, 1.2}, {50, -35, 1.2}, {65, 0, 2.0}, {60, 200, 2.0}};
+  std::string patches = "ground.patches=[";
+  std::vector<safeland::Vec2> where;
+  for (const Marker& m : markers) {
+    const double r = H * std::tan(m.off_axis_deg * M_PI / 180), a = m.azimuth_deg * M_PI / 180;
+    where.push_back({r * std::cos(a), r * std::sin(a)});
+    patches += "{color_bgr: [255, 255, 255], diameter_m: " + std::to_string(m.diameter_m) + ", center_m: [" +
+               std::to_string(where.back().x) + "," + std::to_string(where.back().y) + "]},";
+  }
+  patches.back() = ']';
+  const double box_r = H * std::tan(GetParam().box_off_axis_deg * M_PI / 180);
+  const safeland::Vec2 box{box_r * std::cos(10 * M_PI / 180), box_r * std::sin(10 * M_PI / 180)};
+  const std::string set = GetParam().camera_set + ";ground.texture=asphalt;ground.contrast=0;ground.m_per_px=0.05;" +
+                          "ground.extent_m=[-60,-60,60,60];sun.shadow_strength=0;" + patches +
+                          ";obstacles=[{kind: box, center_m: [" + std::to_string(box.x) + "," + std::to_string(box.y) +
+                          "], size_m: [1.5, 1.5], height_m: 0.01, color_bgr: [40, 40, 40]}]";
+  auto src = make({{"width_px", 640LL}, {"height_px", 360LL}, {"start_height_m", H}, {"image_noise_sigma", 0.0}, {"set", set}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  ASSERT_EQ(f.intrinsics.isDistorted(), GetParam().name != "pinhole");
+  const safeland::CameraModel model(f.intrinsics);
+  for (size_t i = 0; i < markers.size(); ++i) {
+    const safeland::Vec2 expect = model.groundToPixel(where[i], H, f.vehicle);
+    if (expect.x < 10 || expect.y < 10 || expect.x > 629 || expect.y > 349) continue;  // outside this lens's image
+    safeland::Vec2 got;
+    ASSERT_TRUE(brightCentroid(f.image_bgr, expect, 20, got)) << GetParam().name << " marker " << i;
+    std::printf("%s marker at %.0f deg: error %.3f, %.3f px\n", GetParam().name.c_str(), markers[i].off_axis_deg,
+                got.x - expect.x, got.y - expect.y);
+    EXPECT_NEAR(got.x, expect.x, 0.5) << GetParam().name << " marker " << i;
+    EXPECT_NEAR(got.y, expect.y, 0.5) << GetParam().name << " marker " << i;
+  }
+  // The free mask's hole for the flat box is centred where the model puts the box.
+  const safeland::Vec2 expect = model.groundToPixel(box, H, f.vehicle);
+  const cv::Rect win = cv::Rect(static_cast<int>(expect.x) - 25, static_cast<int>(expect.y) - 25, 51, 51) & cv::Rect(0, 0, 640, 360);
+  cv::Mat hole = g.free_mask(win) == 0;
+  const cv::Moments m = cv::moments(hole, true);
+  ASSERT_GT(m.m00, 10.0) << GetParam().name << ": the box is not in the free mask";
+  ASSERT_GT(g.free_mask.at<std::uint8_t>(cv::Point(static_cast<int>(expect.x), static_cast<int>(expect.y)) + cv::Point(0, 20)), 0)
+      << "free ground next to the box";
+  // Pixel centres of the nearest-neighbour mask: its centroid carries up to a few tenths of a pixel
+  // of quantisation over a hole some 8 x 15 px across.
+  std::printf("%s free-mask hole at %.0f deg: error %.3f, %.3f px\n", GetParam().name.c_str(), GetParam().box_off_axis_deg, win.x + m.m10 / m.m00 - expect.x,
+              win.y + m.m01 / m.m00 - expect.y);
+  // Against the model: cv::fillConvexPoly's rasterisation puts a filled polygon's pixels up to
+  // a few tenths of a pixel up-left of the exact polygon; today's pinhole renderer shows -0.33 px
+  // here too (the "pinhole" case), so the bound is 0.75 px, not the markers' 0.5 px.
+  EXPECT_NEAR(win.x + m.m10 / m.m00, expect.x, 0.75);
+  EXPECT_NEAR(win.y + m.m01 / m.m00, expect.y, 0.75);
+  // Against the image: the dark box in the image and the hole in the mask are the same pixels.
+  cv::Mat gray;
+  cv::cvtColor(f.image_bgr(win), gray, cv::COLOR_BGR2GRAY);
+  const cv::Moments dark = cv::moments(gray < 62, true);  // box 40, asphalt 84
+  ASSERT_GT(dark.m00, 10.0);
+  std::printf("%s free-mask hole vs dark box in the image: %.3f, %.3f px\n", GetParam().name.c_str(),
+              m.m10 / m.m00 - dark.m10 / dark.m00, m.m01 / m.m00 - dark.m01 / dark.m00);
+  EXPECT_NEAR(m.m10 / m.m00, dark.m10 / dark.m00, 0.25);
+  EXPECT_NEAR(m.m01 / m.m00, dark.m01 / dark.m00, 0.25);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Lenses, SimSceneLens,
+    ::testing::Values(LensCase{"fisheye150", "camera.model=fisheye;camera.hfov_deg=150;camera.distortion=[0.02,-0.005,0.001,-0.0002]", 50.0},
+                      LensCase{"radtan", "camera.model=radtan;camera.fx_px=400;camera.distortion=[-0.2,0.05,0.001,-0.001,0]", 35.0},
+                      LensCase{"pinhole", "camera.fx_px=400", 35.0}),
+    [](const ::testing::TestParamInfo<LensCase>& i) { return i.param.name; });
+
+TEST(SimSceneLens, FisheyeHfovPutsTheEdgePixelsAt75Degrees) {
+  auto src = make({{"width_px", 640LL}, {"height_px", 360LL}, {"camera_model", std::string("fisheye")}, {"hfov_deg", 150.0},
+                   {"image_noise_sigma", 0.0},
+                   {"set", std::string("ground.extent_m=[-20,-20,20,20];ground.m_per_px=0.1")}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  EXPECT_EQ(f.intrinsics.distortion, safeland::DistortionModel::kFisheye);
+  const safeland::CameraModel model(f.intrinsics);
+  for (double u : {0.0, 639.0}) {
+    const safeland::Vec2 ray = model.pixelToRay({u, f.intrinsics.cy_px});
+    EXPECT_NEAR(std::atan(std::hypot(ray.x, ray.y)) * 180 / M_PI, 75.0, 1e-6);
+  }
+  // The corners look past max_render_angle_deg (80): not simulated, so black and not free.
+  EXPECT_EQ(g.free_mask.at<std::uint8_t>(0, 0), 0);
+  EXPECT_EQ(f.image_bgr.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 0));
+  EXPECT_TRUE(std::isnan(f.depth_m.at<float>(0, 0)));
+  EXPECT_EQ(g.free_mask.at<std::uint8_t>(180, 320), 255);
+}
+
+TEST(SimSceneLens, BadCalibrationFileIsNamed) {
+  const std::string path = (std::filesystem::temp_directory_path() / "safeland_sim_badcal.yaml").string();
+  std::ofstream(path) << "%YAML:1.0\nimage_width: 640\nimage_height: 360\n";
+  try {
+    safeland::testing::StageHarness::create<safeland::SourceStage>(kType, {{"calibration_file", path}});
+    FAIL() << "a calibration file without camera_matrix was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": missing field 'camera_matrix'"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
+}

@@ -220,9 +220,11 @@ std::vector<Vec2> CameraModel::pixelsToRays(const std::vector<Vec2>& pixels) con
   for (size_t i = 0; i < pixels.size(); ++i) {
     // OpenCV marks a fisheye point it cannot undistort with -1e6; a ray that came out pointing away
     // from its pixel's direction is past 90 degrees (behind the image plane): neither is a ray.
+    // cv::fisheye::undistortPoints also clamps theta_d to pi/2, so a pixel beyond it has no exact ray.
     const double du = (src[i].x - k_.cx_px) / k_.fx_px, dv = (src[i].y - k_.cy_px) / k_.fy_px;
     const bool flipped = dst[i].x * du + dst[i].y * dv < 0.0;
-    const bool ok = std::isfinite(dst[i].x) && std::isfinite(dst[i].y) && dst[i].x > -1e5 && !flipped;
+    const bool clamped = k_.distortion == DistortionModel::kFisheye && std::hypot(du, dv) >= M_PI / 2;
+    const bool ok = std::isfinite(dst[i].x) && std::isfinite(dst[i].y) && dst[i].x > -1e5 && !flipped && !clamped;
     out[i] = ok ? Vec2{dst[i].x, dst[i].y} : Vec2{kNaN, kNaN};
   }
   return out;

@@ -3,9 +3,11 @@
 /// See README.md for the parameters, the scenario format and the sensor models.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <sstream>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -160,14 +162,19 @@ class SimSceneSource final : public safeland::SourceStage {
     }
     if (!p.getString("camera_model").empty()) doc["camera"]["model"] = p.getString("camera_model");
     if (!p.getString("distortion_coeffs").empty()) {
-      safeland::CameraIntrinsics lens;
-      if (Status st = safeland::applyCameraParams("sim_scene", p.getString("camera_model").empty() ? "fisheye" : p.getString("camera_model"),
-                                                  p.getString("distortion_coeffs"), "", lens);
-          !st.isOk())
-        return st;
+      // The numbers as given; the scenario parser checks them against camera.model.
+      std::string t = p.getString("distortion_coeffs");
+      for (char& ch : t)
+        if (ch == ',' || ch == '[' || ch == ']') ch = ' ';
+      std::istringstream in(t);
       YAML::Node list(YAML::NodeType::Sequence);
-      for (size_t i = 0; i < (lens.distortion == safeland::DistortionModel::kFisheye ? 4u : 5u); ++i)
-        list.push_back(lens.distortion_coeffs[i]);
+      for (std::string word; in >> word;) {
+        char* end = nullptr;
+        const double v = std::strtod(word.c_str(), &end);
+        if (end == word.c_str() || *end != '\0' || !std::isfinite(v))
+          return Status::invalidInput("sim_scene: parameter 'distortion_coeffs': '" + word + "' is not a number");
+        list.push_back(v);
+      }
       doc["camera"]["distortion"] = list;
     }
     if (!p.getString("calibration_file").empty()) doc["camera"]["calibration_file"] = p.getString("calibration_file");

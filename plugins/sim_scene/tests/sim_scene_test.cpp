@@ -890,12 +890,14 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(SimSceneLens, FisheyeHfovPutsTheEdgePixelsAt75Degrees) {
   auto src = make({{"width_px", 640LL}, {"height_px", 360LL}, {"camera_model", std::string("fisheye")}, {"hfov_deg", 150.0},
+                   {"distortion_coeffs", std::string("0.01, 0, 0, 0")},
                    {"image_noise_sigma", 0.0},
                    {"set", std::string("ground.extent_m=[-20,-20,20,20];ground.m_per_px=0.1")}});
   safeland::Frame f;
   safeland::GroundTruth g;
   ASSERT_TRUE(src->read(f, g).isOk());
   EXPECT_EQ(f.intrinsics.distortion, safeland::DistortionModel::kFisheye);
+  EXPECT_EQ(f.intrinsics.distortion_coeffs[0], 0.01);  // the distortion_coeffs param reached the lens
   const safeland::CameraModel model(f.intrinsics);
   for (double u : {0.0, 639.0}) {
     const safeland::Vec2 ray = model.pixelToRay({u, f.intrinsics.cy_px});

@@ -154,6 +154,8 @@ int cmdRun(const std::string& file, const LoadOptions& options, const std::strin
   run.not_ready_limit_s = not_ready_limit_s;
   run.stop_requested = &g_stop;
   const bool tty = isatty(fileno(stderr));
+  // Failing stages (the watchdog among them): once per kFailureReportEveryFrames frames, not per frame.
+  run.on_log = [tty](const std::string& message) { std::cerr << (tty ? "\r\033[K" : "") << "warning: " << message << "\n"; };
   const auto start = std::chrono::steady_clock::now();
   auto last_print = start - std::chrono::seconds(10);
   long long frames = 0;
@@ -452,6 +454,11 @@ int main(int argc, char** argv) {
   run->add_option("--threads", threads,
                   "threads the graph runs on: 1 = serial; default the pipeline's threads:, else the number of cores")
       ->check(CLI::Range(1, kMaxGraphThreads));
+  std::string watchdog = "on";
+  run->add_option("--watchdog", watchdog,
+                  "stage deadlines (deadline_ms: per stage, else per kind): a stage that does not answer in time makes the "
+                  "frame's decision hold; off = wait for every stage (as evaluations do)")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
 
   auto* validate = app.add_subcommand("validate", "check a pipeline as `run` would, run nothing");
   validate->add_option("pipeline", file, "pipeline YAML file")->required();
@@ -497,6 +504,7 @@ int main(int argc, char** argv) {
   options.allowed_plugin_paths = allowed_plugin_paths;
   options.overrides = sets;
   options.threads = threads;
+  options.watchdog = *run && watchdog == "on";  // only `run` flies; validate and detect run no frame loop
   try {
     if (*version) {
       std::cout << fmt::format("safeland {} (plugin ABI {})\n", kVersion, kAbiVersion);

@@ -185,16 +185,107 @@ class OutputLock {
 struct Slot {
   std::string name;
   StreamType type;
-  StreamValue value;
+  /// Shared so that a watched stage's late call can keep the value it reads or writes: the slot
+  /// then takes a fresh value before its producer writes again (see `Watch`).
+  std::shared_ptr<StreamValue> value;
   bool valid = false;
   std::string error;
+  /// A deep copy of a Frame whose pixels someone else also holds, made once per frame for the
+  /// watched stages that read it (`lend`); null when none was needed.
+  std::shared_ptr<StreamValue> lent;
+  std::uint64_t lent_frame = 0;
 };
+
+/// What one stage call reads and writes: null inputs are unwired or invalid this frame. Holding
+/// the values (shared) keeps them alive for a call that outlives its frame.
+struct CallArgs {
+  std::vector<std::shared_ptr<StreamValue>> in;
+  std::vector<std::shared_ptr<StreamValue>> out;
+  std::string input_fault;
+};
+
+Status callStage(StageKind kind, Stage& stage, CallArgs& args);
+
+/// A plugin exception becomes an error status naming the stage instance.
+Status guardedCall(const std::string& name, const std::string& type_id, StageKind kind, Stage& stage, CallArgs& args) {
+  try {
+    return callStage(kind, stage, args);
+  } catch (const std::exception& e) {
+    return Status::error(fmt::format("stage '{}' ({}) threw: {}", name, type_id, e.what()));
+  } catch (...) {
+    return Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", name, type_id));
+  }
+}
+
+double msBetween(std::chrono::steady_clock::time_point from, std::chrono::steady_clock::time_point to) {
+  return std::chrono::duration<double, std::milli>(to - from).count();
+}
+
+/// The stage watchdog's thread for one watched stage, started on its first call. The stage's
+/// calls run here while the runner waits at most the deadline. A late call runs on here, holding
+/// its inputs and outputs (the slots take fresh values), its result is dropped when it returns,
+/// and until then the runner skips the stage: a stage that cannot be interrupted is never called
+/// twice at once. Everything the thread touches is owned here (shared with the thread), so a
+/// call still running when the pipeline is destroyed can be left behind on a detached thread.
+struct Watch {
+  enum class State { kIdle, kQueued, kDone };  ///< kQueued: handed over and not yet returned
+  std::string name, type_id;
+  StageKind kind = StageKind::kDetector;
+  std::shared_ptr<Stage> stage;
+  double deadline_ms = 0.0;
+
+  std::mutex mutex;
+  std::condition_variable changed;
+  std::thread thread;
+  State state = State::kIdle;
+  bool abandoned = false;  ///< the runner stopped waiting: the result is dropped when the call returns
+  bool stop = false;
+  CallArgs args;  ///< the watch thread's while kQueued
+  std::int64_t frame_sequence = 0;
+  std::chrono::steady_clock::time_point handed_over, returned;
+  Status status;
+  double duration_ms = 0.0, cpu_ms = 0.0;
+};
+
+void watchLoop(const std::shared_ptr<Watch>& w) {
+  std::unique_lock<std::mutex> lock(w->mutex);
+  for (;;) {
+    w->changed.wait(lock, [&] { return w->stop || w->state == Watch::State::kQueued; });
+    if (w->state != Watch::State::kQueued) return;  // stopping, nothing to run
+    lock.unlock();
+    const auto start = std::chrono::steady_clock::now();
+    const double cpu_start_ms = threadCpuMs();
+    Status status = guardedCall(w->name, w->type_id, w->kind, *w->stage, w->args);
+    const double cpu_ms = threadCpuMs() - cpu_start_ms;
+    const auto end = std::chrono::steady_clock::now();
+    lock.lock();
+    w->status = std::move(status);
+    w->duration_ms = msBetween(start, end);
+    w->cpu_ms = cpu_ms;
+    w->returned = end;
+    if (w->abandoned) {  // nobody waits for it: drop the late result and the values it held
+      w->args = CallArgs{};
+      w->abandoned = false;
+      w->state = Watch::State::kIdle;
+    } else {
+      w->state = Watch::State::kDone;
+    }
+    w->changed.notify_all();
+  }
+}
+
+/// A Mat whose pixels another holder may write while a late call still reads them.
+bool sharedPixels(const cv::Mat& m) {
+  if (m.empty()) return false;
+  return !m.u || CV_XADD(&m.u->refcount, 0) > 1;  // no u: user memory, owned elsewhere
+}
 
 struct Node {
   std::string name;
   std::string type_id;
   StageKind kind;
   std::shared_ptr<Stage> stage;
+  std::shared_ptr<Watch> watch;  ///< null: not watched (the watchdog off, deadline_ms: off, source, sink)
   std::vector<int> inputs;   // slot per descriptor input port, -1 = not wired
   std::vector<bool> delayed;
   std::vector<std::string> input_names;
@@ -231,7 +322,14 @@ struct Pipeline::Impl {
   std::exception_ptr escaped;  ///< first exception a stage's bookkeeping let out (rethrown on the caller)
   std::vector<std::thread> workers;
 
-  ~Impl() { stopWorkers(); }
+  // The stage watchdog (LoadOptions::watchdog).
+  std::mutex lend_mutex;          ///< guards Slot::lent
+  std::uint64_t frame_counter = 0;  ///< frames run, for Slot::lent_frame
+
+  ~Impl() {
+    stopWorkers();
+    stopWatches();
+  }
 
   void buildSchedule();
   Status runFrame(const Frame* given);  ///< given = null: the source reads the frame
@@ -246,7 +344,13 @@ struct Pipeline::Impl {
   void stopWorkers();
   Status runNode(Node& node, StageTiming& timing);
   std::string outputFault(Node& node);
-  Status callStage(Node& node, std::string& input_fault);
+  CallArgs bindArgs(const Node& node, std::string input_fault);
+  std::shared_ptr<StreamValue> lend(int slot);
+  Status callWatched(Node& node, CallArgs args, StageTiming& timing);
+  void waitForWatches();  ///< until no late call runs (before reset)
+  void stopWatches();
+  /// A slot about to be written: a fresh value when a late call still holds the current one.
+  void prepareForWrite(Slot& slot);
   void failSafeDecision(Node& node, const std::string& why);
   void rejectFaultyFrame(const Node& source, StageTiming& timing);
 };
@@ -308,7 +412,13 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
   auto impl = std::make_unique<Impl>();
   if (!detail::buildGraph(yaml_text, display_name, options, *impl->loader, impl->graph, errors)) return nullptr;
 
-  for (const auto& st : impl->graph.streams) impl->slots.push_back({st.name, st.type, makeValue(st.type), false, {}});
+  for (const auto& st : impl->graph.streams) {
+    Slot slot;
+    slot.name = st.name;
+    slot.type = st.type;
+    slot.value = std::make_shared<StreamValue>(makeValue(st.type));
+    impl->slots.push_back(std::move(slot));
+  }
   const std::size_t errors_before = errors.size();
   for (const auto& g : impl->graph.stages) {
     Node node;
@@ -334,6 +444,16 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
         errors.push_back({g.where, fmt::format("stage '{}' ({}): configuration threw: {}", g.name, g.type_id, e.what())});
       }
     }
+    const bool processing = node.kind != StageKind::kSource && node.kind != StageKind::kSink;
+    const double deadline_ms = g.deadline_ms >= 0.0 ? g.deadline_ms : defaultDeadlineMs(node.kind);
+    if (options.watchdog && processing && deadline_ms > 0.0 && node.stage) {
+      node.watch = std::make_shared<Watch>();
+      node.watch->name = node.name;
+      node.watch->type_id = node.type_id;
+      node.watch->kind = node.kind;
+      node.watch->stage = node.stage;
+      node.watch->deadline_ms = deadline_ms;
+    }
     impl->nodes.push_back(std::move(node));
   }
   if (errors.size() != errors_before) return nullptr;
@@ -351,10 +471,10 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
 // come off again); ground truth stays valid for evaluation.
 void Pipeline::Impl::rejectFaultyFrame(const Node& source, StageTiming& timing) {
   Slot& frame = slots[source.outputs[0]];
-  const std::string fault = inputFault(std::get<Frame>(frame.value));
+  const std::string fault = inputFault(std::get<Frame>(*frame.value));
   if (fault.empty()) return;
   frame.valid = false;
-  frame.error = fmt::format("input fault in frame {} from '{}': {}", std::get<Frame>(frame.value).sequence, source.name, fault);
+  frame.error = fmt::format("input fault in frame {} from '{}': {}", std::get<Frame>(*frame.value).sequence, source.name, fault);
   timing.status = Status::invalidInput(frame.error);
 }
 
@@ -363,32 +483,31 @@ void Pipeline::Impl::failSafeDecision(Node& node, const std::string& why) {
   Decision decision;
   decision.state = MissionState::kHold;
   decision.reason = why;
-  out.value = decision;
+  *out.value = decision;
   out.valid = true;
 }
 
-Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
-  auto in = [&](std::size_t port) -> const StreamValue* {
-    const int slot = node.inputs[port];
-    return slot >= 0 && slots[slot].valid ? &slots[slot].value : nullptr;
-  };
-  auto out = [&](std::size_t port) -> StreamValue& { return slots[node.outputs[port]].value; };
-  switch (node.kind) {
+namespace {
+Status callStage(StageKind kind, Stage& stage, CallArgs& args) {
+  auto in = [&](std::size_t port) -> const StreamValue* { return args.in[port].get(); };
+  auto out = [&](std::size_t port) -> StreamValue& { return *args.out[port]; };
+  const std::string& input_fault = args.input_fault;
+  switch (kind) {
     case StageKind::kSource:
-      return static_cast<SourceStage&>(*node.stage).read(std::get<Frame>(out(0)), std::get<GroundTruth>(out(1)));
+      return static_cast<SourceStage&>(stage).read(std::get<Frame>(out(0)), std::get<GroundTruth>(out(1)));
     case StageKind::kFrameFilter:
-      return static_cast<FrameFilterStage&>(*node.stage).filter(std::get<Frame>(*in(0)), std::get<Frame>(out(0)));
+      return static_cast<FrameFilterStage&>(stage).filter(std::get<Frame>(*in(0)), std::get<Frame>(out(0)));
     case StageKind::kDetector:
-      return static_cast<DetectorStage&>(*node.stage).detect(std::get<Frame>(*in(0)), std::get<ZoneList>(out(0)));
+      return static_cast<DetectorStage&>(stage).detect(std::get<Frame>(*in(0)), std::get<ZoneList>(out(0)));
     case StageKind::kZoneFilter:
-      return static_cast<ZoneFilterStage&>(*node.stage)
+      return static_cast<ZoneFilterStage&>(stage)
           .filter(std::get<Frame>(*in(0)), std::get<ZoneList>(*in(1)), std::get<ZoneList>(out(0)),
                   std::get<ZoneList>(out(1)));
     case StageKind::kTracker:
-      return static_cast<TrackerStage&>(*node.stage).track(std::get<Frame>(*in(0)), std::get<TrackList>(out(0)));
+      return static_cast<TrackerStage&>(stage).track(std::get<Frame>(*in(0)), std::get<TrackList>(out(0)));
     case StageKind::kOccupancy: {
       const StreamValue* zones = in(1);
-      return static_cast<OccupancyStage&>(*node.stage)
+      return static_cast<OccupancyStage&>(stage)
           .evaluate(std::get<Frame>(*in(0)), zones ? &std::get<ZoneList>(*zones) : nullptr,
                     std::get<OccupancyResult>(out(0)));
     }
@@ -400,7 +519,7 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
       if (const auto* v = in(3)) inputs.occupancy = &std::get<OccupancyResult>(*v);
       inputs.input_fault = input_fault;
       Decision& decision = std::get<Decision>(out(0));
-      const Status status = static_cast<DecisionStage&>(*node.stage).decide(inputs, decision);
+      const Status status = static_cast<DecisionStage&>(stage).decide(inputs, decision);
       // Never descend or report a landing on missing or invalid input, whatever the plugin said.
       if (status.isOk() && !input_fault.empty() && isLandingState(decision.state)) {
         decision.state = MissionState::kHold;
@@ -415,6 +534,7 @@ Status Pipeline::Impl::callStage(Node& node, std::string& input_fault) {
   }
   return Status::error("not a processing stage");
 }
+}  // namespace
 
 // A stage's output must be usable as its type promises (input_checks.hpp): a zone, track or
 // occupancy result that is NaN, infinite, outside the image, absurdly fast or inconsistent makes
@@ -426,11 +546,11 @@ std::string Pipeline::Impl::outputFault(Node& node) {
     cols = rows = 0;
     const int slot = node.inputs.size() > port ? node.inputs[port] : -1;
     if (slot < 0 || !slots[slot].valid) return;
-    const Frame& frame = std::get<Frame>(slots[slot].value);
+    const Frame& frame = std::get<Frame>(*slots[slot].value);
     cols = frame.image_bgr.empty() ? frame.intrinsics.width_px : frame.image_bgr.cols;
     rows = frame.image_bgr.empty() ? frame.intrinsics.height_px : frame.image_bgr.rows;
   };
-  auto out = [&](std::size_t port) -> StreamValue& { return slots[node.outputs[port]].value; };
+  auto out = [&](std::size_t port) -> StreamValue& { return *slots[node.outputs[port]].value; };
   int cols = 0, rows = 0;
   switch (node.kind) {
     case StageKind::kDetector:
@@ -457,11 +577,139 @@ std::string Pipeline::Impl::outputFault(Node& node) {
   }
 }
 
+double defaultDeadlineMs(StageKind kind) {
+  // Per kind, some 50 to 100 times the longest time measured for that kind on the shared 2-core
+  // machine at a load average of 5-11 (docs/reliability.md, "Stage watchdog"): a stage this late
+  // is stuck, not slow, and a false alarm costs one held frame.
+  switch (kind) {
+    case StageKind::kFrameFilter: return 2000.0;  // motion depth: up to 66 ms per keyframe
+    case StageKind::kDetector: return 1000.0;
+    case StageKind::kZoneFilter: return 1000.0;
+    case StageKind::kTracker: return 1000.0;
+    case StageKind::kOccupancy: return 1000.0;
+    case StageKind::kDecision: return 500.0;
+    case StageKind::kSource:
+    case StageKind::kSink: return 0.0;
+  }
+  return 0.0;
+}
+
+void Pipeline::Impl::prepareForWrite(Slot& slot) {
+  // Only a late call holds a slot's value besides the slot (use_count never rises behind our back:
+  // copies are made on this thread or under the scheduler, before the producer runs).
+  if (slot.value.use_count() > 1) slot.value = std::make_shared<StreamValue>(makeValue(slot.type));
+  else clearForReuse(*slot.value);
+}
+
+// A watched stage's Frame input whose pixels someone else also holds (a source's own buffer, a
+// frame filter's `out = in`) could be written by that holder while a late call still reads it, so
+// such a frame is deep-copied for the watched stages, once per frame; a frame whose pixels only its
+// slot holds is lent as it is (the slot takes a fresh value if a late call keeps it).
+std::shared_ptr<StreamValue> Pipeline::Impl::lend(int index) {
+  Slot& slot = slots[index];
+  if (slot.type != StreamType::kFrame && slot.type != StreamType::kGroundTruth) return slot.value;
+  std::lock_guard<std::mutex> lock(lend_mutex);
+  if (slot.lent && slot.lent_frame == frame_counter) return slot.lent;
+  if (slot.type == StreamType::kFrame) {
+    const Frame& frame = std::get<Frame>(*slot.value);
+    if (!sharedPixels(frame.image_bgr) && !sharedPixels(frame.depth_m)) return slot.value;
+    slot.lent = std::make_shared<StreamValue>(keepCopy(frame));
+  } else {
+    GroundTruth copy = std::get<GroundTruth>(*slot.value);
+    copy.free_mask = copy.free_mask.clone();
+    slot.lent = std::make_shared<StreamValue>(std::move(copy));
+  }
+  slot.lent_frame = frame_counter;
+  return slot.lent;
+}
+
+CallArgs Pipeline::Impl::bindArgs(const Node& node, std::string input_fault) {
+  CallArgs args;
+  args.input_fault = std::move(input_fault);
+  args.in.reserve(node.inputs.size());
+  for (int slot : node.inputs)
+    args.in.push_back(slot < 0 || !slots[slot].valid ? nullptr : node.watch ? lend(slot) : slots[slot].value);
+  args.out.reserve(node.outputs.size());
+  for (int slot : node.outputs) args.out.push_back(slots[slot].value);
+  return args;
+}
+
+// The watchdog: hand the call to the stage's own thread and wait at most its deadline. In time:
+// the call's status and timings, as if it had run here. Late: the stage's outputs are refused this
+// frame (the slots take fresh values: the late call still writes into the old ones), its result is
+// dropped when it returns, and the stage is skipped until then. Lateness is the time from the hand
+// over to the return, as stamped by the stage's thread, so a call that took longer than its
+// deadline is late even when this thread was not scheduled in time to see it still running.
+Status Pipeline::Impl::callWatched(Node& node, CallArgs args, StageTiming& timing) {
+  const std::shared_ptr<Watch>& w = node.watch;
+  std::unique_lock<std::mutex> lock(w->mutex);
+  if (!w->thread.joinable()) w->thread = std::thread([w] { watchLoop(w); });
+  const auto now = std::chrono::steady_clock::now();
+  if (w->state == Watch::State::kQueued)
+    return Status::error(fmt::format("stage '{}' ({}): watchdog: skipped, still running its late call of frame {} "
+                                     "({:.0f} ms so far, deadline {:g} ms)",
+                                     node.name, node.type_id, w->frame_sequence, msBetween(w->handed_over, now), w->deadline_ms));
+  w->args = std::move(args);
+  w->state = Watch::State::kQueued;
+  w->abandoned = false;
+  w->frame_sequence = record.sequence;
+  w->handed_over = now;
+  w->changed.notify_all();
+  const auto deadline = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                  std::chrono::duration<double, std::milli>(w->deadline_ms));
+  w->changed.wait_until(lock, deadline, [&] { return w->state == Watch::State::kDone; });
+  if (w->state == Watch::State::kDone) {
+    w->state = Watch::State::kIdle;
+    w->args = CallArgs{};
+    timing.duration_ms = w->duration_ms;
+    timing.cpu_ms = w->cpu_ms;
+    const double answered_ms = msBetween(w->handed_over, w->returned);
+    if (answered_ms <= w->deadline_ms) return std::move(w->status);
+    return Status::error(fmt::format("stage '{}' ({}): watchdog: answered after {:.1f} ms, deadline {:g} ms; late result dropped",
+                                     node.name, node.type_id, answered_ms, w->deadline_ms));
+  }
+  w->abandoned = true;
+  const double waited_ms = msBetween(w->handed_over, std::chrono::steady_clock::now());
+  timing.duration_ms = waited_ms;
+  timing.cpu_ms = 0.0;  // the call's CPU time is not known until it returns
+  for (int slot : node.outputs) slots[slot].value = std::make_shared<StreamValue>(makeValue(slots[slot].type));
+  return Status::error(fmt::format("stage '{}' ({}): watchdog: no answer after {:.1f} ms, deadline {:g} ms; its late result "
+                                   "will be dropped and the stage skipped until the call returns",
+                                   node.name, node.type_id, waited_ms, w->deadline_ms));
+}
+
+void Pipeline::Impl::waitForWatches() {
+  for (Node& node : nodes) {
+    if (!node.watch) continue;
+    std::unique_lock<std::mutex> lock(node.watch->mutex);
+    node.watch->changed.wait(lock, [&] { return node.watch->state != Watch::State::kQueued; });
+  }
+}
+
+// A late call still running when the pipeline goes is waited for up to kWatchShutdownWait; after
+// that its thread is detached and left to finish (it owns the stage, its library stays mapped:
+// RTLD_NODELETE), so that a stuck stage cannot keep the process from ending.
+void Pipeline::Impl::stopWatches() {
+  constexpr auto kWatchShutdownWait = std::chrono::seconds(10);
+  for (Node& node : nodes) {
+    const std::shared_ptr<Watch>& w = node.watch;
+    if (!w) continue;
+    std::unique_lock<std::mutex> lock(w->mutex);
+    if (!w->thread.joinable()) continue;
+    w->stop = true;
+    w->changed.notify_all();
+    const bool idle = w->changed.wait_for(lock, kWatchShutdownWait, [&] { return w->state != Watch::State::kQueued; });
+    lock.unlock();
+    if (idle) w->thread.join();
+    else w->thread.detach();
+  }
+}
+
 Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
   timing.stage = node.name;
   timing.duration_ms = timing.cpu_ms = 0.0;  // a skipped stage took no time (not last frame's)
   for (int slot : node.outputs) {
-    clearForReuse(slots[slot].value);
+    prepareForWrite(slots[slot]);
     slots[slot].valid = false;
     slots[slot].error.clear();
   }
@@ -478,18 +726,17 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
     for (int slot : node.outputs) slots[slot].error = timing.status.message();
     return timing.status;
   }
-  const auto start = std::chrono::steady_clock::now();
-  const double cpu_start_ms = threadCpuMs();
   Status status;
-  try {
-    status = callStage(node, input_fault);
-  } catch (const std::exception& e) {
-    status = Status::error(fmt::format("stage '{}' ({}) threw: {}", node.name, node.type_id, e.what()));
-  } catch (...) {
-    status = Status::error(fmt::format("stage '{}' ({}) threw a non-standard exception", node.name, node.type_id));
+  if (node.watch) {
+    status = callWatched(node, bindArgs(node, std::move(input_fault)), timing);
+  } else {
+    CallArgs args = bindArgs(node, std::move(input_fault));
+    const auto start = std::chrono::steady_clock::now();
+    const double cpu_start_ms = threadCpuMs();
+    status = guardedCall(node.name, node.type_id, node.kind, *node.stage, args);
+    timing.duration_ms = msBetween(start, std::chrono::steady_clock::now());
+    timing.cpu_ms = threadCpuMs() - cpu_start_ms;
   }
-  timing.duration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  timing.cpu_ms = threadCpuMs() - cpu_start_ms;
   if (status.isOk()) {
     if (const std::string fault = outputFault(node); !fault.empty())
       status = Status::error(fmt::format("stage '{}' ({}): output refused: {}", node.name, node.type_id, fault));
@@ -498,7 +745,7 @@ Status Pipeline::Impl::runNode(Node& node, StageTiming& timing) {
   if (status.isOk()) {
     for (int slot : node.outputs) slots[slot].valid = true;
     // A source without ground truth leaves truth.valid false: the stream is then invalid.
-    if (node.kind == StageKind::kSource && !std::get<GroundTruth>(slots[node.outputs[1]].value).valid) {
+    if (node.kind == StageKind::kSource && !std::get<GroundTruth>(*slots[node.outputs[1]].value).valid) {
       slots[node.outputs[1]].valid = false;
       slots[node.outputs[1]].error = "source provides no ground truth";
     }
@@ -523,7 +770,8 @@ bool Pipeline::Impl::runSource(Node& node, StageTiming& timing, const Frame* giv
   if (given) {
     for (Slot& slot : slots) slot.valid = false;
     timing = StageTiming{node.name, 0.0, Status::ok()};
-    slots[node.outputs[0]].value = *given;
+    prepareForWrite(slots[node.outputs[0]]);
+    *slots[node.outputs[0]].value = *given;
     slots[node.outputs[0]].valid = true;
     slots[node.outputs[1]].error = "no source ran: the frame was given";
     record.sequence = given->sequence;
@@ -540,7 +788,7 @@ bool Pipeline::Impl::runSource(Node& node, StageTiming& timing, const Frame* giv
   const int feedback = node.inputs.empty() ? -1 : node.inputs[0];
   if (feedback >= 0 && slots[feedback].valid) {
     try {
-      static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(slots[feedback].value));
+      static_cast<SourceStage&>(*node.stage).applyFeedback(std::get<Decision>(*slots[feedback].value));
     } catch (const std::exception& e) {
       stop = Status::error(fmt::format("stage '{}' ({}) threw on feedback: {}", node.name, node.type_id, e.what()));
       return false;
@@ -561,7 +809,7 @@ bool Pipeline::Impl::runSource(Node& node, StageTiming& timing, const Frame* giv
     }
   } else {
     consecutive_source_failures = 0;
-    const Frame& frame = std::get<Frame>(slots[node.outputs[0]].value);
+    const Frame& frame = std::get<Frame>(*slots[node.outputs[0]].value);
     record.sequence = frame.sequence;
     record.time_s = frame.time_s;
     record.capture_steady_s = frame.capture_steady_s;
@@ -659,6 +907,7 @@ void Pipeline::Impl::runProcessingParallel() {
 }
 
 Status Pipeline::Impl::runFrame(const Frame* given) {
+  ++frame_counter;
   record.streams.clear();
   record.timings.resize(nodes.size() - std::count_if(nodes.begin(), nodes.end(), [](const Node& n) { return n.kind == StageKind::kSink; }));
   for (std::size_t i = 0; i < nodes.size(); ++i) {  // the source comes first in execution order
@@ -671,8 +920,12 @@ Status Pipeline::Impl::runFrame(const Frame* given) {
   } else {
     for (int node : processing) runProcessing(nodes[node], record.timings[timing_index[node]]);
   }
+  {
+    std::lock_guard<std::mutex> lock(lend_mutex);
+    for (Slot& slot : slots) slot.lent.reset();  // a late call holds its own reference
+  }
   for (const Slot& slot : slots)
-    record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(slot.value)});
+    record.streams.push_back({slot.name, slot.type, slot.valid, slot.error, valuePointer(*slot.value)});
   for (Node& node : nodes) {
     if (node.kind != StageKind::kSink || !sinks_open) continue;
     Status status;
@@ -730,6 +983,10 @@ std::string Pipeline::outputStream(const std::string& stage, const std::string& 
 
 const std::string& Pipeline::file() const { return impl_->graph.file; }
 int Pipeline::threads() const { return impl_->threads; }
+double Pipeline::deadlineMs(const std::string& stage) const {
+  const Node& node = findNode(impl_->nodes, stage);
+  return node.watch ? node.watch->deadline_ms : 0.0;
+}
 const PluginLoader& Pipeline::loader() const { return *impl_->loader; }
 
 Status Pipeline::openSinks(const std::string& output_dir) {
@@ -774,6 +1031,7 @@ Status Pipeline::closeSinks(const RunSummary& summary) {
 }
 
 void Pipeline::reset() {
+  impl_->waitForWatches();  // a stage must not be reset while a late call still runs in it
   for (Node& node : impl_->nodes)
     if (node.stage) node.stage->reset();
   for (Slot& slot : impl_->slots) slot.valid = false;

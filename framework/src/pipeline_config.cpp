@@ -1,5 +1,6 @@
 // Parsing and validation of pipeline YAML files. Every problem is collected (never the first one
 // only) with file:line:col, and unknown keys are errors with a "did you mean" hint.
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -66,6 +67,8 @@ struct RawStage {
   std::vector<Wire> outputs;
   std::vector<RawParam> params;
   bool has_inputs_key = false;
+  double deadline_ms = -1.0;  ///< -1 = not given, 0 = off
+  SourceLocation deadline_where;
 };
 
 class Parser {
@@ -175,7 +178,7 @@ class Parser {
       error(at(node), "stages must be a mapping from stage instance names to stage blocks");
       return;
     }
-    const std::vector<std::string> stage_keys = {"plugin", "inputs", "outputs", "params"};
+    const std::vector<std::string> stage_keys = {"plugin", "inputs", "outputs", "params", "deadline_ms"};
     for (auto it = node.begin(); it != node.end(); ++it) {
       RawStage stage;
       stage.name = it->first.Scalar();
@@ -201,6 +204,18 @@ class Parser {
           parseWires(value, "input", stage.name, stage.inputs);
         } else if (key == "outputs") {
           parseWires(value, "output", stage.name, stage.outputs);
+        } else if (key == "deadline_ms") {
+          stage.deadline_where = at(value);
+          double ms = 0.0;
+          if (value.IsScalar() && value.Scalar() == "off") {
+            stage.deadline_ms = 0.0;
+          } else if (!decode(value, ms) || !std::isfinite(ms) || ms < 1.0 || ms > kMaxDeadlineMs) {
+            error(at(value), fmt::format("stage '{}': deadline_ms must be a time in milliseconds from 1 to {:g}, or 'off' "
+                                         "(no watchdog for this stage), not '{}'", stage.name, kMaxDeadlineMs,
+                                         value.IsScalar() ? value.Scalar() : "a " + std::string(value.IsMap() ? "mapping" : "list")));
+          } else {
+            stage.deadline_ms = ms;
+          }
         } else if (key == "params") {
           if (value.IsNull()) continue;
           if (!value.IsMap()) {
@@ -394,6 +409,7 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     g.name = r.name;
     g.type_id = r.plugin;
     g.where = r.where;
+    g.deadline_ms = r.deadline_ms;
     if (!seen_names.insert(r.name).second) errors.push_back({r.where, fmt::format("stage '{}' is defined twice", r.name)});
     if (!r.plugin.empty()) {
       g.type = loader.find(r.plugin);
@@ -409,6 +425,11 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
         errors.push_back({r.plugin_where, message});
       }
     }
+    if (g.type && r.deadline_ms >= 0.0 &&
+        (g.type->descriptor.kind == StageKind::kSource || g.type->descriptor.kind == StageKind::kSink))
+      errors.push_back({r.deadline_where, fmt::format("stage '{}' is a {}: deadline_ms applies to processing stages only (the "
+                                                      "source and the sinks run on the runner's own thread, unwatched)",
+                                                      r.name, toString(g.type->descriptor.kind))});
     if (g.type) {
       const auto& schema = g.type->descriptor.params;
       Params params = Params::defaults(schema, r.name);

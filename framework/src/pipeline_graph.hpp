@@ -24,6 +24,8 @@ struct GraphStage {
   Params params;
   std::vector<int> input_streams;   ///< per descriptor input port, -1 = not wired
   std::vector<int> output_streams;  ///< per descriptor output port
+  /// `deadline_ms:` as given: -1 = not given (the kind's default applies), 0 = `off`, else ms.
+  double deadline_ms = -1.0;
 };
 
 struct Graph {

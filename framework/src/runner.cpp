@@ -21,6 +21,63 @@ double percentile(std::vector<double> values, double p) {
 double steadySeconds(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(t.time_since_epoch()).count();
 }
+
+// Stages that fail, reported to RunOptions::on_log without flooding it: the first failed frame at
+// once, then a count every kFailureReportEveryFrames failed frames, and the recovery. A stage
+// skipped because its input was invalid is not failing itself (its producer is reported).
+class FailureReporter {
+ public:
+  explicit FailureReporter(std::function<void(const std::string&)> log) : log_(std::move(log)) {}
+
+  void frame(const FrameRecord& record) {
+    if (!log_) return;
+    if (streaks_.size() < record.timings.size()) streaks_.resize(record.timings.size());
+    for (std::size_t i = 0; i < record.timings.size(); ++i) {
+      const StageTiming& t = record.timings[i];
+      Streak& s = streaks_[i];
+      if (t.status.isOk()) {
+        if (s.failed > 0)
+          log_(fmt::format("stage '{}' works again on frame {}, after {} failed frame{} from frame {}", t.stage, record.sequence,
+                           s.failed, s.failed == 1 ? "" : "s", s.first_sequence));
+        s = Streak{};
+        continue;
+      }
+      if (t.status.message().rfind("skipped: ", 0) == 0) continue;
+      if (s.failed++ == 0) {
+        s.first_sequence = record.sequence;
+        log_(fmt::format("stage '{}' failed on frame {}: {}", t.stage, record.sequence, t.status.message()));
+        continue;
+      }
+      s.last_message = t.status.message();
+      if (++s.unreported >= kFailureReportEveryFrames) {
+        log_(fmt::format("stage '{}' failed {} more frames, {} since frame {}, the last on frame {}: {}", t.stage, s.unreported,
+                         s.failed, s.first_sequence, record.sequence, s.last_message));
+        s.unreported = 0;
+      }
+    }
+    last_sequence_ = record.sequence;
+  }
+
+  void end(const std::vector<std::string>& stage_names) {
+    if (!log_) return;
+    for (std::size_t i = 0; i < streaks_.size() && i < stage_names.size(); ++i)
+      if (streaks_[i].unreported > 0)
+        log_(fmt::format("stage '{}' failed {} more frames up to the end of the run (frame {}), {} since frame {}: {}",
+                         stage_names[i], streaks_[i].unreported, last_sequence_, streaks_[i].failed,
+                         streaks_[i].first_sequence, streaks_[i].last_message));
+  }
+
+ private:
+  struct Streak {
+    long long failed = 0;      ///< failed frames since the last frame it worked
+    long long unreported = 0;  ///< of those, not yet in a report
+    std::int64_t first_sequence = 0;
+    std::string last_message;
+  };
+  std::function<void(const std::string&)> log_;
+  std::vector<Streak> streaks_;
+  std::int64_t last_sequence_ = 0;
+};
 }  // namespace
 
 RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
@@ -35,6 +92,7 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
   std::vector<double> total_ms, total_cpu_ms;
   std::vector<double> latency_ms, processing_ms;  // frames with a capture time only
   std::string last_decision_state, last_decision_reason;
+  FailureReporter failures(options.on_log);
   // "No frame yet" from a live source: since when (the start of the run, or the last frame).
   auto waiting_since = std::chrono::steady_clock::now();
   const auto not_ready_sleep = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -97,8 +155,10 @@ RunSummary runPipeline(Pipeline& pipeline, const RunOptions& options) {
       last_decision_reason = d.reason;
       if (d.state == MissionState::kLanded || d.state == MissionState::kAbort) summary.result_line = d.reason;
     }
+    failures.frame(record);
     if (options.on_frame) options.on_frame(record);
   }
+  failures.end(summary.stage_names);
   if (summary.stop_reason.empty()) summary.stop_reason = "max frames reached";
   if (summary.result_line.empty() && !last_decision_state.empty())
     summary.result_line = fmt::format("not landed: last state {} after {} frames ({})", last_decision_state,

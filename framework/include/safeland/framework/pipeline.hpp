@@ -28,10 +28,24 @@ struct LoadOptions {
   /// OpenCV's own parallel loops set to one thread meanwhile. 0 = the pipeline file's `threads:`,
   /// else the number of cores this process may use.
   int threads = 0;
+  /// Stage watchdog (--watchdog on|off): each processing stage with a deadline (its `deadline_ms:`
+  /// in the pipeline file, else defaultDeadlineMs of its kind) runs on a thread of its own, and a
+  /// call that has not answered within the deadline makes the stage's outputs invalid for that
+  /// frame (so the decision holds, naming the stage and its time); the late call's result is
+  /// dropped and the stage is skipped until it returns (docs/reliability.md, "Stage watchdog").
+  /// Off by default here, so that the evaluation tools, benchmarks and tests that load pipelines
+  /// stay deterministic whatever the machine's load; `safeland run` turns it on.
+  bool watchdog = false;
 };
 
 /// The most threads a graph may run on (`threads:`, --threads).
 inline constexpr int kMaxGraphThreads = 64;
+/// A stage's `deadline_ms:` may be from 1 ms to this (or `off`).
+inline constexpr double kMaxDeadlineMs = 60000.0;
+/// The watchdog's deadline for a processing stage of `kind` without `deadline_ms:` (0 for sources
+/// and sinks, which are never watched): far above any time measured for that kind on the shared
+/// 2-core machine under load, so that it fires on a stuck stage and not on a slow frame.
+double defaultDeadlineMs(StageKind kind);
 /// Cores this process may run on (sched_getaffinity), at least 1.
 int availableCores();
 
@@ -85,6 +99,9 @@ class Pipeline {
   /// Threads the graph runs on (LoadOptions::threads resolved: at least 1; 1 when no two
   /// processing stages can ever run at once, e.g. a detector and the zone filter reading it).
   int threads() const;
+  /// The deadline the watchdog applies to `stage` in milliseconds; 0 when it is not watched (the
+  /// watchdog off, a source or sink, or `deadline_ms: off`).
+  double deadlineMs(const std::string& stage) const;
 
   /// Open sinks (creating `output_dir`), then nothing else; called by run(). Takes the folder's
   /// run lock first (kOutputLockFile in safeland/output_paths.hpp, an exclusive flock held until closeSinks or destruction), so a
@@ -111,7 +128,15 @@ struct RunOptions {
   /// naming it (0 = wait for ever). A stop request is honoured between reads.
   double not_ready_sleep_s = 0.002;
   double not_ready_limit_s = 10.0;
+  /// Where the runner reports stages that fail (an error, a thrown exception, a refused output, an
+  /// input fault, the watchdog): the first failed frame of a stage at once, then once every
+  /// kFailureReportEveryFrames failed frames while it keeps failing, and once when it works again;
+  /// never once per frame. Null: not reported (frames.jsonl has every frame's status anyway).
+  std::function<void(const std::string&)> on_log;
 };
+
+/// While a stage keeps failing, the runner reports it once per this many failed frames.
+inline constexpr long long kFailureReportEveryFrames = 100;
 
 /// Open sinks, process frames until the source ends, max_frames, or a stop request, then close
 /// sinks (always, so outputs are flushed). Fills per-stage timing statistics.

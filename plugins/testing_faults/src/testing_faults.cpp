@@ -3,6 +3,7 @@
 // [fault_from, fault_from + fault_frames) (counted in frames the stage has seen since configure or
 // reset, so a test can place the window from a clean run of the same pipeline) it misbehaves in the
 // one way its `fault` parameter names.
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -44,7 +45,25 @@ struct FaultWindow {
   }
   bool active(long long frame) const { return fault != "none" && from >= 0 && frame >= from && frame < from + count; }
   void stall() const { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(stall_ms)); }
+  /// Calls in progress: the stage contract (and the watchdog, which leaves a late call running)
+  /// promise that a stage is never called twice at once; these stages check it.
+  std::atomic<int> in_call{0};
 };
+
+/// Counts a call in progress; `concurrent()` when another call of the same stage was still running.
+class CallGuard {
+ public:
+  explicit CallGuard(std::atomic<int>& calls) : calls_(calls), before_(calls.fetch_add(1)) {}
+  ~CallGuard() { calls_.fetch_sub(1); }
+  CallGuard(const CallGuard&) = delete;
+  CallGuard& operator=(const CallGuard&) = delete;
+  bool concurrent() const { return before_ > 0; }
+
+ private:
+  std::atomic<int>& calls_;
+  int before_;
+};
+constexpr const char* kCalledTwiceAtOnce = "testing stage called while its previous call was still running (two calls at once)";
 
 // -------------------------------------------------------------------------------------------------
 /// A tiny closed-loop drone over textured flat ground: the vehicle follows the fed-back decision's
@@ -202,6 +221,8 @@ class FaultDetector final : public DetectorStage {
   }
   void reset() override { seen_ = 0; }
   Status detect(const Frame& frame, ZoneList& zones) override {
+    const CallGuard guard(window_.in_call);
+    if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the detector throws");
     if (fault && window_.fault == "error") return Status::error("testing fault: the detector fails");
@@ -267,6 +288,8 @@ class FaultTracker final : public TrackerStage {
   }
   void reset() override { seen_ = 0; }
   Status track(const Frame& frame, TrackList& tracks) override {
+    const CallGuard guard(window_.in_call);
+    if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (!fault) return Status::ok();
     if (window_.fault == "throw") throw std::runtime_error("testing fault: the tracker throws");
@@ -323,6 +346,8 @@ class FaultOccupancy final : public OccupancyStage {
   }
   void reset() override { seen_ = 0; }
   Status evaluate(const Frame& frame, const ZoneList*, OccupancyResult& result) override {
+    const CallGuard guard(window_.in_call);
+    if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the occupancy stage throws");
     if (fault && window_.fault == "error") return Status::error("testing fault: the occupancy stage fails");

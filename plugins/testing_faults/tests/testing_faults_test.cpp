@@ -7,12 +7,16 @@
 // the mission goes on and lands.
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <thread>
 #include <unistd.h>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <safeland/framework/pipeline.hpp>
 #include <safeland/testing/stage_harness.hpp>
@@ -59,12 +63,25 @@ struct Flight {
   }
 };
 
-Flight fly(const std::string& decision, const std::vector<std::string>& overrides) {
+/// How a flight is run beyond the pipeline and its overrides (the watchdog tests).
+struct FlightSetup {
+  bool watchdog = false;
+  int threads = 0;            ///< 0: the machine's cores
+  std::string yaml;           ///< empty: pipelineYaml(decision)
+  /// Called after each frame with the decision's reason (e.g. to let a late call return).
+  std::function<void(const std::string&)> after_frame;
+  std::vector<std::string>* log = nullptr;  ///< RunOptions::on_log lines
+  std::string keep_output_dir;              ///< non-empty: write here and leave it
+};
+
+Flight fly(const std::string& decision, const std::vector<std::string>& overrides, const FlightSetup& setup = {}) {
   LoadOptions options;
   options.plugin_paths = {SAFELAND_TESTING_FAULTS_DIR};
   options.overrides = overrides;
+  options.watchdog = setup.watchdog;
+  options.threads = setup.threads;
   std::vector<ConfigError> errors;
-  auto pipeline = Pipeline::loadFromString(pipelineYaml(decision), "faults.yaml", options, errors);
+  auto pipeline = Pipeline::loadFromString(setup.yaml.empty() ? pipelineYaml(decision) : setup.yaml, "faults.yaml", options, errors);
   Flight flight;
   if (!pipeline) {
     for (const auto& e : errors) ADD_FAILURE() << e.format();
@@ -72,8 +89,10 @@ Flight fly(const std::string& decision, const std::vector<std::string>& override
   }
   static std::atomic<int> counter{0};
   RunOptions run;
-  run.output_dir = (std::filesystem::temp_directory_path() /
-                    ("safeland_faults_" + std::to_string(::getpid()) + "_" + std::to_string(counter++))).string();
+  run.output_dir = !setup.keep_output_dir.empty() ? setup.keep_output_dir
+                   : (std::filesystem::temp_directory_path() /
+                      ("safeland_faults_" + std::to_string(::getpid()) + "_" + std::to_string(counter++))).string();
+  if (setup.log) run.on_log = [&](const std::string& line) { setup.log->push_back(line); };
   run.on_frame = [&](const FrameRecord& record) {
     FrameLog log;
     log.reason = "(no valid decision stream)";
@@ -83,10 +102,11 @@ Flight fly(const std::string& decision, const std::vector<std::string>& override
         log.reason = view.as<Decision>().reason;
       }
     flight.frames.push_back(log);
+    if (setup.after_frame) setup.after_frame(log.reason);
   };
   flight.summary = runPipeline(*pipeline, run);
   std::error_code ec;
-  std::filesystem::remove_all(run.output_dir, ec);
+  if (setup.keep_output_dir.empty()) std::filesystem::remove_all(run.output_dir, ec);
   return flight;
 }
 
@@ -158,10 +178,10 @@ INSTANTIATE_TEST_SUITE_P(
         Fault{"camera", "nan_rangefinder", "range finder altitude is NaN"}),
     [](const ::testing::TestParamInfo<Fault>& info) { return info.param.stage + "_" + info.param.fault; });
 
-// A stage that stalls (a bounded sleep, then a normal answer) is timed but is no fault today: the
-// stage watchdog (issue 16 item 5) is what will turn a late stage into a hold. The decisions are
-// those of the clean run, and the stall is in the run's timings.
-TEST(FaultInjectionStall, AStallIsTimedAndChangesNoDecisionWithoutAWatchdog) {
+// With the watchdog off (LoadOptions' default, as in every evaluation tool) a stage that stalls (a
+// bounded sleep, then a normal answer) is timed but is no fault: the decisions are those of the
+// clean run, and the stall is in the run's timings.
+TEST(FaultInjectionStall, AStallIsTimedAndChangesNoDecisionWithTheWatchdogOff) {
   const std::string decision = kDecisions[0];
   if (!available(decision)) GTEST_SKIP() << decision << " not in this build";
   const Flight clean = fly(decision, {});
@@ -177,6 +197,205 @@ TEST(FaultInjectionStall, AStallIsTimedAndChangesNoDecisionWithoutAWatchdog) {
     const auto it = std::find(names.begin(), names.end(), stage);
     ASSERT_NE(it, names.end());
     EXPECT_GE(stalled.summary.stage_max_ms[it - names.begin()], 60.0);
+  }
+}
+
+// ---- the stage watchdog (LoadOptions::watchdog, deadline_ms:) -----------------------------------
+
+/// The test pipeline with `deadline_ms: <ms>` on one of its one-line stages, and a JSONL sink.
+std::string watchedYaml(const std::string& decision, const std::string& stage, const std::string& deadline, bool sink) {
+  std::string yaml = pipelineYaml(decision);
+  const std::string key = "  " + stage + ": {";
+  const auto at = yaml.find(key);
+  if (at != std::string::npos) yaml.insert(at + key.size(), "deadline_ms: " + deadline + ", ");
+  if (sink) yaml += "  log: {plugin: safeland.sink.jsonl}\n";
+  return yaml;
+}
+
+std::size_t countContaining(const std::vector<std::string>& lines, const std::string& part) {
+  return static_cast<std::size_t>(std::count_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(part) != std::string::npos; }));
+}
+
+constexpr double kStallMs = 600.0;    // how long the stalled call sleeps
+constexpr int kStallDeadlineMs = 50;  // the stalled stage's deadline: the stall exceeds it whatever the load
+
+struct StallCase {
+  std::string stage;
+  int threads;
+};
+
+void PrintTo(const StallCase& c, std::ostream* os) { *os << c.stage << " on " << c.threads << " thread(s)"; }
+
+class WatchdogStall : public ::testing::TestWithParam<StallCase> {};
+
+// A stage stalls once, during the descent, for 12 times its deadline. The frame it stalls on holds
+// (never descend or landed) naming the stage, the watchdog and its times; so does every frame the
+// stage is skipped on while the late call runs on; the stage is never called twice at once; the run
+// goes on to the end of the stream (it does not wait for the stage), the mission lands after the
+// stall, and frames.jsonl and summary.json are complete. No timing is asserted: the stall frame is
+// late by construction (a 600 ms sleep against a 50 ms deadline, measured from the hand-over to the
+// return), and how many frames are skipped depends on the load, so only what holds for any number
+// is checked. While the stage is skipped the test sleeps 10 ms per frame, so the stream of 1000
+// frames is not used up before the late call returns (at most 600 / 10 + 1 skipped frames).
+TEST_P(WatchdogStall, LateStageMakesTheFrameHoldNamingItAndTheRunGoesOnWithoutIt) {
+  const StallCase& c = GetParam();
+  const std::string decision = kDecisions[0];
+  if (!available(decision)) GTEST_SKIP() << decision << " not in this build";
+  const bool sink = available("safeland.sink.jsonl");
+  FlightSetup clean_setup;
+  clean_setup.watchdog = true;
+  clean_setup.threads = c.threads;
+  const Flight clean = fly(decision, {}, clean_setup);
+  const int from = clean.firstDescend() + kFaultOffsetFrames;
+  ASSERT_GE(from, kFaultOffsetFrames) << clean.summary.result_line;
+  ASSERT_TRUE(clean.landed()) << clean.summary.result_line;
+
+  const std::string out = (std::filesystem::temp_directory_path() /
+                           ("safeland_watchdog_" + std::to_string(::getpid()) + "_" + c.stage + std::to_string(c.threads))).string();
+  std::error_code ec;
+  std::filesystem::remove_all(out, ec);
+  std::vector<std::string> log;
+  FlightSetup setup;
+  setup.watchdog = true;
+  setup.threads = c.threads;
+  setup.yaml = watchedYaml(decision, c.stage, std::to_string(kStallDeadlineMs), sink);
+  setup.log = &log;
+  setup.keep_output_dir = out;
+  setup.after_frame = [](const std::string& reason) {
+    if (reason.find("still running its late call") != std::string::npos) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  };
+  const Flight stalled = fly(decision, {c.stage + ".fault=stall", c.stage + ".fault_from=" + std::to_string(from),
+                                        c.stage + ".fault_frames=1", c.stage + ".stall_ms=" + std::to_string(kStallMs)}, setup);
+  ASSERT_GT(static_cast<int>(stalled.frames.size()), from) << stalled.summary.stop_reason;
+
+  const std::string named = "stage '" + c.stage + "' (safeland.testing.";
+  const FrameLog& late = stalled.frames[from];
+  EXPECT_FALSE(isLandingState(late.state)) << toString(late.state) << " (" << late.reason << ")";
+  EXPECT_NE(late.reason.find(named), std::string::npos) << late.reason;
+  EXPECT_NE(late.reason.find("watchdog:"), std::string::npos) << late.reason;
+  EXPECT_NE(late.reason.find("deadline " + std::to_string(kStallDeadlineMs) + " ms"), std::string::npos) << late.reason;
+  int watchdog_frames = 0;
+  for (std::size_t k = 0; k < stalled.frames.size(); ++k) {
+    const FrameLog& f = stalled.frames[k];
+    EXPECT_EQ(f.reason.find("two calls at once"), std::string::npos) << "frame " << k << ": " << f.reason;
+    if (f.reason.find("watchdog:") == std::string::npos) continue;
+    ++watchdog_frames;
+    EXPECT_FALSE(isLandingState(f.state)) << "frame " << k << ": " << toString(f.state) << " (" << f.reason << ")";
+    EXPECT_NE(f.reason.find(named), std::string::npos) << "frame " << k << ": " << f.reason;
+    EXPECT_GE(static_cast<int>(k), from) << "frame " << k << ": " << f.reason;
+  }
+  EXPECT_GE(watchdog_frames, 1);
+  EXPECT_LE(watchdog_frames, static_cast<int>(kStallMs / 10) + 1);
+  EXPECT_EQ(stalled.summary.stop_reason, "end of stream");
+  EXPECT_TRUE(stalled.landed()) << stalled.summary.result_line;
+  // Reported once when it starts failing and once when it works again, not once per frame.
+  EXPECT_EQ(countContaining(log, "stage '" + c.stage + "' failed on frame"), 1u) << ::testing::PrintToString(log);
+  EXPECT_EQ(countContaining(log, "stage '" + c.stage + "' works again"), 1u) << ::testing::PrintToString(log);
+
+  if (sink) {  // the output files are complete: a JSON line per frame, and the summary
+    std::ifstream frames(out + "/frames.jsonl");
+    std::string line;
+    std::int64_t lines = 0;
+    while (std::getline(frames, line)) {
+      ++lines;
+      EXPECT_TRUE(nlohmann::json::accept(line)) << "line " << lines;
+    }
+    EXPECT_EQ(lines, stalled.summary.frames);
+    std::ifstream summary_file(out + "/summary.json");
+    ASSERT_TRUE(summary_file.good());
+    const nlohmann::json summary = nlohmann::json::parse(summary_file);
+    EXPECT_EQ(summary.at("frames").get<std::int64_t>(), stalled.summary.frames);
+  }
+  std::filesystem::remove_all(out, ec);
+}
+
+INSTANTIATE_TEST_SUITE_P(Stages, WatchdogStall,
+                         ::testing::Values(StallCase{"zones", 1}, StallCase{"tracks", 1}, StallCase{"below", 1},
+                                           StallCase{"zones", 2}, StallCase{"tracks", 2}, StallCase{"below", 2}),
+                         [](const ::testing::TestParamInfo<StallCase>& info) {
+                           return info.param.stage + "_threads" + std::to_string(info.param.threads);
+                         });
+
+// With the watchdog on but not firing (no stall; default deadlines far above these stages' times),
+// every decision is that of the run with the watchdog off.
+TEST(Watchdog, NotFiringChangesNoDecision) {
+  const std::string decision = kDecisions[0];
+  if (!available(decision)) GTEST_SKIP() << decision << " not in this build";
+  const Flight off = fly(decision, {});
+  FlightSetup on;
+  on.watchdog = true;
+  const Flight watched = fly(decision, {}, on);
+  ASSERT_EQ(watched.frames.size(), off.frames.size());
+  for (std::size_t k = 0; k < off.frames.size(); ++k) {
+    ASSERT_EQ(watched.frames[k].state, off.frames[k].state) << k;
+    ASSERT_EQ(watched.frames[k].reason, off.frames[k].reason) << k;
+  }
+}
+
+// A stage that keeps failing (here for 250 frames, an error each frame: no timing involved) is
+// reported when it starts, once per kFailureReportEveryFrames failed frames, and when it works again:
+// 4 lines for 250 failed frames, not 250.
+TEST(Watchdog, AStageThatKeepsFailingIsReportedOncePerHundredFrames) {
+  const std::string decision = kDecisions[0];
+  if (!available(decision)) GTEST_SKIP() << decision << " not in this build";
+  std::vector<std::string> log;
+  FlightSetup setup;
+  setup.log = &log;
+  const Flight flight = fly(decision, {"zones.fault=error", "zones.fault_from=5", "zones.fault_frames=250"}, setup);
+  ASSERT_GE(flight.frames.size(), 256u);
+  ASSERT_EQ(kFailureReportEveryFrames, 100);
+  EXPECT_EQ(countContaining(log, "stage 'zones' failed on frame 5: "), 1u) << ::testing::PrintToString(log);
+  EXPECT_EQ(countContaining(log, "stage 'zones' failed 100 more frames"), 2u) << ::testing::PrintToString(log);
+  EXPECT_EQ(countContaining(log, "stage 'zones' works again on frame 255, after 250 failed frames from frame 5"), 1u)
+      << ::testing::PrintToString(log);
+  EXPECT_EQ(countContaining(log, "stage 'zones'"), 4u) << ::testing::PrintToString(log);
+}
+
+// Deadlines: per kind by default, `deadline_ms:` per stage, `off`; none with the watchdog off and
+// none for the source and the sinks. Bad values are configuration errors naming the file, line and
+// stage.
+TEST(Watchdog, DeadlinesComeFromTheKindTheStageOrOff) {
+  if (!available(kDecisions[0])) GTEST_SKIP() << kDecisions[0] << " not in this build";
+  std::string yaml = pipelineYaml(kDecisions[0]);
+  yaml.replace(yaml.find("  zones: {"), 10, "  zones: {deadline_ms: 250, ");
+  yaml.replace(yaml.find("  tracks: {"), 11, "  tracks: {deadline_ms: off, ");
+  for (bool watchdog : {false, true}) {
+    LoadOptions options;
+    options.plugin_paths = {SAFELAND_TESTING_FAULTS_DIR};
+    options.watchdog = watchdog;
+    std::vector<ConfigError> errors;
+    auto pipeline = Pipeline::loadFromString(yaml, "deadlines.yaml", options, errors);
+    ASSERT_TRUE(pipeline) << (errors.empty() ? "" : errors[0].format());
+    EXPECT_EQ(pipeline->deadlineMs("camera"), 0.0);
+    EXPECT_EQ(pipeline->deadlineMs("zones"), watchdog ? 250.0 : 0.0);
+    EXPECT_EQ(pipeline->deadlineMs("tracks"), 0.0);
+    EXPECT_EQ(pipeline->deadlineMs("below"), watchdog ? defaultDeadlineMs(StageKind::kOccupancy) : 0.0);
+    EXPECT_EQ(pipeline->deadlineMs("mission"), watchdog ? defaultDeadlineMs(StageKind::kDecision) : 0.0);
+  }
+  EXPECT_GT(defaultDeadlineMs(StageKind::kDetector), 0.0);
+  EXPECT_EQ(defaultDeadlineMs(StageKind::kSource), 0.0);
+  EXPECT_EQ(defaultDeadlineMs(StageKind::kSink), 0.0);
+
+  struct Bad {
+    std::string stage, value, expected;
+  };
+  for (const Bad& bad : {Bad{"zones", "0", "deadline_ms must be a time in milliseconds from 1 to 60000, or 'off'"},
+                         Bad{"zones", "-5", "not '-5'"}, Bad{"zones", "soon", "not 'soon'"}, Bad{"zones", "1e9", "not '1e9'"},
+                         Bad{"zones", "[1, 2]", "not 'a list'"}, Bad{"zones", ".nan", "from 1 to 60000"},
+                         Bad{"camera", "100", "stage 'camera' is a source: deadline_ms applies to processing stages only"}}) {
+    SCOPED_TRACE(bad.stage + " " + bad.value);
+    std::string text = pipelineYaml(kDecisions[0]);
+    const std::string key = "  " + bad.stage + ": {";
+    text.insert(text.find(key) + key.size(), "deadline_ms: " + bad.value + ", ");
+    LoadOptions options;
+    options.plugin_paths = {SAFELAND_TESTING_FAULTS_DIR};
+    std::vector<ConfigError> errors;
+    EXPECT_FALSE(Pipeline::loadFromString(text, "bad_deadline.yaml", options, errors));
+    ASSERT_EQ(errors.size(), 1u);
+    const std::string message = errors[0].format();
+    EXPECT_NE(message.find("bad_deadline.yaml:"), std::string::npos) << message;
+    EXPECT_NE(message.find("stage '" + bad.stage + "'"), std::string::npos) << message;
+    EXPECT_NE(message.find(bad.expected), std::string::npos) << message;
   }
 }
 

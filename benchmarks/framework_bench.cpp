@@ -26,10 +26,11 @@ stages:
 )";
 constexpr int kStages = 6;
 
-std::unique_ptr<Pipeline> makePipeline(int threads = 1) {
+std::unique_ptr<Pipeline> makePipeline(int threads = 1, bool watchdog = false) {
   LoadOptions options;
   options.plugin_paths = {SAFELAND_TEST_PLUGIN_DIR};
   options.threads = threads;
+  options.watchdog = watchdog;
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::loadFromString(kYaml, "bench.yaml", options, errors);
   if (!pipeline) throw std::runtime_error(errors.empty() ? "load failed" : errors[0].format());
@@ -44,6 +45,16 @@ void BM_PipelineDispatch(benchmark::State& state) {
   state.counters["stages"] = kStages;
 }
 BENCHMARK(BM_PipelineDispatch)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
+
+// The stage watchdog on (default deadlines, never reached): each of the five processing stages is
+// handed to its own thread and waited for, so this is the watchdog's hand-over cost per frame
+// (wall time: the caller waits for the stage's thread to be scheduled).
+void BM_PipelineDispatchWatchdog(benchmark::State& state) {
+  auto pipeline = makePipeline(static_cast<int>(state.range(0)), true);
+  for (auto _ : state) benchmark::DoNotOptimize(pipeline->processFrame());
+  state.counters["stages"] = kStages;
+}
+BENCHMARK(BM_PipelineDispatchWatchdog)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
 
 void BM_DirectCalls(benchmark::State& state) {
   auto pipeline = makePipeline();  // the same stage objects, called by hand

@@ -136,6 +136,28 @@ TEST(Cli, RunThreadsOption) {
   EXPECT_THAT(zero.output, HasSubstr("--threads"));
 }
 
+// --watchdog on (the default) and off both run; another value, or a bad deadline_ms: in the file, is
+// refused with exit 2 naming the option or the file, line and stage.
+TEST(Cli, RunWatchdogOption) {
+  std::string text = kGood;
+  text.replace(text.find("    inputs: {frame: camera.frame}"), 0, "    deadline_ms: 5000\n");
+  const std::string yaml = writeFile("watchdog.yaml", text);
+  const std::string out = ::testing::TempDir() + "/cli_watchdog";
+  for (const char* mode : {"", " --watchdog on", " --watchdog off"}) {
+    fs::remove_all(out);
+    const Result r = runCli("run " + yaml + " --out " + out + mode);
+    ASSERT_EQ(r.exit_code, 0) << mode << ": " << r.output;
+    EXPECT_THAT(r.output, HasSubstr("4 frames in"));
+  }
+  const Result bad = runCli("run " + yaml + " --out " + out + " --watchdog maybe");
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_THAT(bad.output, HasSubstr("--watchdog: maybe not in {on,off}"));
+  text.replace(text.find("deadline_ms: 5000"), 17, "deadline_ms: soon");
+  const Result soon = runCli("validate " + writeFile("watchdog_bad.yaml", text));
+  EXPECT_EQ(soon.exit_code, 2) << soon.output;
+  EXPECT_THAT(soon.output, HasSubstr("watchdog_bad.yaml:8:18: stage 'zones': deadline_ms must be a time in milliseconds"));
+}
+
 TEST(Cli, BadOverrideExits2) {
   const Result r = runCli("run " + writeFile("override.yaml", kGood) + " --set camera.frames=lots");
   EXPECT_EQ(r.exit_code, 2);

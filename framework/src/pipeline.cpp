@@ -578,9 +578,10 @@ std::string Pipeline::Impl::outputFault(Node& node) {
 }
 
 double defaultDeadlineMs(StageKind kind) {
-  // Per kind, some 50 to 100 times the longest time measured for that kind on the shared 2-core
-  // machine at a load average of 5-11 (docs/reliability.md, "Stage watchdog"): a stage this late
-  // is stuck, not slow, and a false alarm costs one held frame.
+  // Per kind, above the longest wall times measured for that kind on the shared 2-core machine
+  // (docs/reliability.md, "Stage watchdog": 412 ms for canny_plz, 419 ms for the motion tracker at
+  // a load average of 11, for 5-8 ms of CPU each): a stage this late is stuck or starved of a core,
+  // and a false alarm costs a held frame, never a landing.
   switch (kind) {
     case StageKind::kFrameFilter: return 2000.0;  // motion depth: up to 66 ms per keyframe
     case StageKind::kDetector: return 1000.0;

@@ -43,8 +43,8 @@ inline constexpr int kMaxGraphThreads = 64;
 /// A stage's `deadline_ms:` may be from 1 ms to this (or `off`).
 inline constexpr double kMaxDeadlineMs = 60000.0;
 /// The watchdog's deadline for a processing stage of `kind` without `deadline_ms:` (0 for sources
-/// and sinks, which are never watched): far above any time measured for that kind on the shared
-/// 2-core machine under load, so that it fires on a stuck stage and not on a slow frame.
+/// and sinks, which are never watched): above the longest times measured for that kind on the
+/// shared 2-core machine under load, so that it fires on a stuck stage and not on a slow frame.
 double defaultDeadlineMs(StageKind kind);
 /// Cores this process may run on (sched_getaffinity), at least 1.
 int availableCores();

@@ -259,7 +259,7 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   // 4. The ground's smooth residual (what the plane cannot explain) is subtracted.
   fitGroundResidual(w.residual, w.measurable, params.ground_residual_degree, w.ground);
   if (!w.ground.coeffs_x.empty()) {
-    const int degree = params.ground_residual_degree;
+    const int degree = w.ground.degree;
     const double half = 0.5 * size.width, mid_y = 0.5 * size.height;
     for (int y = 0; y < size.height; ++y) {
       // Along a row the field is a polynomial in X, sum_i a_i X^i with a_i = sum_j c_ij Y^j.

@@ -86,6 +86,12 @@ std::string describe(const Score& s) {
 
 double share(long long part, long long whole) { return whole > 0 ? static_cast<double>(part) / whole : 0.0; }
 
+// The urban flight at 30 m with the defaults, which three tests compare against: flown once.
+const Score& urbanDefaults() {
+  static const Score score = fly("urban", 30.0, 40);
+  return score;
+}
+
 }  // namespace
 
 
@@ -221,7 +227,7 @@ TEST(MotionDepthFill, SensorDepthIsKeptWhereValidAndFilledElsewhere) {
 // without texture, so most of them stay unknown; the figures are in README.md, and the test guards
 // that what is measured stays mostly right.
 TEST(MotionDepthSim, UrbanFlightAt30m) {
-  const Score s = fly("urban", 30.0, 40);
+  const Score& s = urbanDefaults();
   std::cout << "urban 30 m: " << describe(s) << "\n";
   ASSERT_GT(s.flat_known, 100000);
   EXPECT_LE(share(s.flat_elevated, s.flat_known), 0.05) << describe(s);
@@ -233,7 +239,7 @@ TEST(MotionDepthSim, UrbanFlightAt30m) {
 // pixels on objects within 10 % + 0.3 m of their height 12,337 -> 27,101 (2.2x), detected share of
 // the known 0.179; bounds a little below.
 TEST(MotionDepthSim, UrbanFlightAt30mOverTexturedRoofs) {
-  const Score flat_roofs = fly("urban", 30.0, 40);
+  const Score& flat_roofs = urbanDefaults();
   const Score s = fly("urban", 30.0, 40, ";render.roof_texture_per_m2=0.5");
   std::cout << "urban 30 m, textured roofs: " << describe(s) << "\n";
   ASSERT_GT(s.flat_known, 100000);
@@ -248,7 +254,7 @@ TEST(MotionDepthSim, UrbanFlightAt30mOverTexturedRoofs) {
 // flat ground known (21.6 % with the default 6), 0.77 % of it raised (2.1 %), 23,488 object pixels
 // within 10 % + 0.3 m (11,063).
 TEST(MotionDepthSim, UrbanFlightAt30mMeasuringWeakTexture) {
-  const Score strict = fly("urban", 30.0, 40);
+  const Score& strict = urbanDefaults();
   const Score s = fly("urban", 30.0, 40, "", 2.0);
   std::cout << "urban 30 m, min_gradient 2: " << describe(s) << "\n";
   EXPECT_GE(share(s.flat_known, s.flat), 0.6) << describe(s);

@@ -1,4 +1,5 @@
 // The paper's pipelines (configs/paper.yaml, and the paper's method alone, paper_as_published.yaml)
+// and the camera-only pipeline (camera_only.yaml: motion depth and the terrain filter, no depth camera)
 // on simulator frames at 1280x720, run by safeland::Pipeline with 1 and with 2 graph threads in one
 // process, so that the 2-thread / 1-thread ratio is measured under the same machine load.
 //
@@ -41,7 +42,7 @@ namespace {
 
 using namespace safeland;
 
-const char* kConfigs[] = {"paper.yaml", "paper_as_published.yaml"};
+const char* kConfigs[] = {"paper.yaml", "paper_as_published.yaml", "camera_only.yaml"};
 
 std::string configPath(int config) { return std::string(SAFELAND_SOURCE_DIR) + "/configs/" + kConfigs[config]; }
 
@@ -183,7 +184,7 @@ void BM_PaperPipelineThreads(benchmark::State& state) {
 }
 
 void threadVariants(benchmark::internal::Benchmark* b) {
-  for (int config = 0; config < 2; ++config) {
+  for (int config = 0; config < 3; ++config) {
     b->Args({config, 1, 1});
     b->Args({config, 2, 1});
     b->Args({config, 1, 0});

@@ -387,6 +387,47 @@ class FaultOccupancy final : public OccupancyStage {
   long long seen_ = 0;
 };
 
+// -------------------------------------------------------------------------------------------------
+/// A careless decision: straight down at `descent_mps` whatever it is given, "landed" below 0.3 m.
+/// Faults: throws, fails, or stalls on chosen frames, so that a test sees what the runner and the
+/// source do when the decision itself is missing or late.
+class FaultDecision final : public DecisionStage {
+ public:
+  static StageDescriptor describe() {
+    std::vector<ParamSpec> params = {ParamSpec::real("descent_mps", 1.0, "m/s", "vertical speed commanded").range(0.01, 20)};
+    FaultWindow::addParams(params, {"throw", "error", "stall"});
+    return StageDescriptor::forKind(StageKind::kDecision, "safeland.testing.decision",
+                                    "TEST ONLY: always descends straight down; throws, fails or stalls on chosen frames",
+                                    std::move(params));
+  }
+  Status configure(const Params& p) override {
+    descent_mps_ = p.getDouble("descent_mps");
+    window_.configure(p);
+    seen_ = 0;
+    return Status::ok();
+  }
+  void reset() override { seen_ = 0; }
+  Status decide(const DecisionInputs& in, Decision& decision) override {
+    const CallGuard guard(window_.in_call);
+    if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
+    const bool fault = window_.active(seen_++);
+    if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the decision throws");
+    if (fault && window_.fault == "error") return Status::error("testing fault: the decision fails");
+    if (fault && window_.fault == "stall") window_.stall();
+    const double height_m = in.frame ? in.frame->altitudeM() : kNaN;
+    decision.setpoint.mode = SetpointMode::kVelocity;
+    decision.setpoint.velocity_mps = {0.0, 0.0, -descent_mps_};
+    decision.state = std::isfinite(height_m) && height_m < 0.3 ? MissionState::kLanded : MissionState::kDescend;
+    decision.reason = "testing: straight down";
+    return Status::ok();
+  }
+
+ private:
+  double descent_mps_ = 1.0;
+  FaultWindow window_;
+  long long seen_ = 0;
+};
+
 }  // namespace
 
-SAFELAND_PLUGIN(FaultSource, FaultDetector, FaultTracker, FaultOccupancy)
+SAFELAND_PLUGIN(FaultSource, FaultDetector, FaultTracker, FaultOccupancy, FaultDecision)

@@ -48,7 +48,9 @@ std::string pipelineYaml(const std::string& decision) {
 struct FrameLog {
   MissionState state = MissionState::kHold;
   std::string reason;
+  double height_m = -1.0;  ///< the toy drone's true height (camera.truth)
 };
+
 
 struct Flight {
   std::vector<FrameLog> frames;  ///< one per frame, in order (the fault window counts these)
@@ -96,11 +98,13 @@ Flight fly(const std::string& decision, const std::vector<std::string>& override
   run.on_frame = [&](const FrameRecord& record) {
     FrameLog log;
     log.reason = "(no valid decision stream)";
-    for (const auto& view : record.streams)
+    for (const auto& view : record.streams) {
       if (view.name == "mission.decision" && view.valid) {
         log.state = view.as<Decision>().state;
         log.reason = view.as<Decision>().reason;
       }
+      if (view.name == "camera.truth" && view.valid) log.height_m = view.as<GroundTruth>().height_m;
+    }
     flight.frames.push_back(log);
     if (setup.after_frame) setup.after_frame(log.reason);
   };
@@ -396,6 +400,85 @@ TEST(Watchdog, DeadlinesComeFromTheKindTheStageOrOff) {
     EXPECT_NE(message.find("bad_deadline.yaml:"), std::string::npos) << message;
     EXPECT_NE(message.find("stage '" + bad.stage + "'"), std::string::npos) << message;
     EXPECT_NE(message.find(bad.expected), std::string::npos) << message;
+  }
+}
+
+// ---- a missing or late decision -------------------------------------------------------------------
+
+/// The toy drone flown by safeland.testing.decision (straight down at 1 m/s, 0.1 m per frame).
+std::string straightDownYaml(const std::string& mission_params) {
+  return "schema_version: 1\n"
+         "stages:\n"
+         "  camera: {plugin: safeland.testing.source, inputs: {feedback: mission.decision}}\n"
+         "  zones: {plugin: safeland.testing.detector, inputs: {frame: camera.frame}}\n"
+         "  mission: {plugin: safeland.testing.decision, " + mission_params + "inputs: {frame: camera.frame, zones: zones.zones}}\n";
+}
+
+constexpr int kDecisionFaultFrom = 10;
+
+// The decision stage fails or throws on frames 10-14 of a descent. The runner puts its fail-safe
+// hold in the decision's place (state hold, no setpoint, naming the stage), and that is what the
+// source is fed back: the vehicle stays at its height of frame 10 on frames 11-15 (feedback is the
+// previous frame's decision) instead of going on with the last descent command (0.5 m lower at
+// 1 m/s), and descends again once the stage answers.
+TEST(DecisionFault, AFailingDecisionStageHoldsTheVehicleWhereItIs) {
+  FlightSetup setup;
+  setup.yaml = straightDownYaml("");
+  const Flight clean = fly("", {}, setup);
+  ASSERT_GT(clean.frames.size(), 30u) << clean.summary.result_line;
+  ASSERT_LT(clean.frames[kDecisionFaultFrom + 1].height_m, clean.frames[kDecisionFaultFrom].height_m - 0.05);
+  for (const std::string fault : {"error", "throw"}) {
+    SCOPED_TRACE(fault);
+    const Flight faulty = fly("", {"mission.fault=" + fault, "mission.fault_from=" + std::to_string(kDecisionFaultFrom),
+                                   "mission.fault_frames=5"}, setup);
+    ASSERT_GT(faulty.frames.size(), 30u) << faulty.summary.result_line;
+    const double held_m = faulty.frames[kDecisionFaultFrom].height_m;
+    EXPECT_NEAR(held_m, clean.frames[kDecisionFaultFrom].height_m, 1e-12);
+    for (int k = kDecisionFaultFrom; k < kDecisionFaultFrom + 5; ++k) {
+      EXPECT_EQ(faulty.frames[k].state, MissionState::kHold) << k;
+      EXPECT_NE(faulty.frames[k].reason.find("hold: decision stage failed: stage 'mission' (safeland.testing.decision)"),
+                std::string::npos) << "frame " << k << ": " << faulty.frames[k].reason;
+    }
+    for (int k = kDecisionFaultFrom + 1; k <= kDecisionFaultFrom + 5; ++k)
+      EXPECT_NEAR(faulty.frames[k].height_m, held_m, 1e-12) << "frame " << k << ": the vehicle moved while nothing decided";
+    EXPECT_LT(faulty.frames[kDecisionFaultFrom + 6].height_m, held_m - 0.05) << "descends again once a decision is back";
+    EXPECT_TRUE(faulty.landed()) << faulty.summary.result_line;
+  }
+}
+
+// With the watchdog, a decision stage that stalls once for 12 times its deadline: its frame and every
+// frame it is skipped on while the late call runs on get the runner's hold, naming the stage and the
+// watchdog, and on all of them the vehicle holds; once the stage answers in time again the descent
+// goes on and the drone lands. No timing is asserted (how many frames are skipped depends on the
+// load; the test sleeps 10 ms per held frame so that the late call returns before the stream ends).
+TEST(DecisionFault, ALateDecisionStageHoldsTheVehicleUntilItAnswersAgain) {
+  const auto watchdogHold = [](const FrameLog& f) {
+    return f.state == MissionState::kHold && f.reason.find("hold: decision stage failed: stage 'mission'") != std::string::npos &&
+           f.reason.find("watchdog:") != std::string::npos;
+  };
+  for (int threads : {1, 2}) {
+    SCOPED_TRACE(threads);
+    FlightSetup setup;
+    setup.watchdog = true;
+    setup.threads = threads;
+    setup.yaml = straightDownYaml("deadline_ms: " + std::to_string(kStallDeadlineMs) + ", ");
+    setup.after_frame = [](const std::string& reason) {
+      if (reason.find("watchdog:") != std::string::npos) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    };
+    const Flight stalled = fly("", {"mission.fault=stall", "mission.fault_from=" + std::to_string(kDecisionFaultFrom),
+                                    "mission.fault_frames=1", "mission.stall_ms=" + std::to_string(kStallMs)}, setup);
+    ASSERT_GT(stalled.frames.size(), static_cast<std::size_t>(kDecisionFaultFrom + 2)) << stalled.summary.result_line;
+    for (int k = 0; k < kDecisionFaultFrom; ++k) ASSERT_EQ(stalled.frames[k].state, MissionState::kDescend) << k;
+    ASSERT_TRUE(watchdogHold(stalled.frames[kDecisionFaultFrom])) << stalled.frames[kDecisionFaultFrom].reason;
+    int back = kDecisionFaultFrom + 1;  // first frame with the stage's own decision again
+    while (back < static_cast<int>(stalled.frames.size()) && watchdogHold(stalled.frames[back])) ++back;
+    ASSERT_LT(back + 1, static_cast<int>(stalled.frames.size())) << "the decision never came back";
+    EXPECT_EQ(stalled.frames[back].reason, "testing: straight down");
+    const double held_m = stalled.frames[kDecisionFaultFrom].height_m;
+    for (int k = kDecisionFaultFrom + 1; k <= back; ++k)
+      EXPECT_NEAR(stalled.frames[k].height_m, held_m, 1e-12) << "frame " << k << ": the vehicle moved while nothing decided";
+    EXPECT_LT(stalled.frames[back + 1].height_m, held_m - 0.05) << "descends again once the decision answers";
+    EXPECT_TRUE(stalled.landed()) << stalled.summary.result_line;
   }
 }
 

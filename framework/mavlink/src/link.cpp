@@ -1,10 +1,12 @@
-// The MAVLink link: transports (UDP in/out, serial), the process-wide registry, the receive thread.
+// The MAVLink link: transports (UDP in/out, TCP client, serial), the process-wide registry, the
+// receive thread.
 #include "safeland/mavlink/link.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netdb.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
@@ -22,7 +24,8 @@ namespace safeland::mavlink {
 namespace {
 
 constexpr std::uint8_t kAutopilotInvalid = 8;  // MAV_AUTOPILOT_INVALID (minimal.xml)
-constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT or serial:DEVICE:BAUD";
+constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD";
+constexpr int kTcpConnectTimeoutMs = 1000;
 
 std::string errnoText(int err) { return std::strerror(err); }
 
@@ -91,17 +94,18 @@ Endpoint parseEndpoint(const std::string& text) {
   const std::string scheme = text.substr(0, colon);
   const std::string rest = text.substr(colon + 1);
   const auto last = rest.rfind(':');
-  if (scheme == "udpin" || scheme == "udpout") {
-    e.kind = scheme == "udpin" ? Endpoint::Kind::kUdpIn : Endpoint::Kind::kUdpOut;
+  if (scheme == "udpin" || scheme == "udpout" || scheme == "tcp") {
+    e.kind = scheme == "udpin" ? Endpoint::Kind::kUdpIn : scheme == "udpout" ? Endpoint::Kind::kUdpOut : Endpoint::Kind::kTcp;
+    const char* example = scheme == "udpin" ? ":0.0.0.0:14540)" : scheme == "udpout" ? ":127.0.0.1:14550)" : ":127.0.0.1:5760)";
     if (last == std::string::npos)
       throw LinkError("MAVLink endpoint '" + text + "': host or port missing (expected " + scheme + ":HOST:PORT, e.g. " +
-                      scheme + (scheme == "udpin" ? ":0.0.0.0:14540)" : ":127.0.0.1:14550)"));
+                      scheme + example);
     e.host = rest.substr(0, last);
     if (e.host.empty())
       throw LinkError("MAVLink endpoint '" + text + "': the host is missing (expected " + scheme + ":HOST:PORT)");
     e.port = parseNumber(rest.substr(last + 1), "port", text, 65535);
-    if (e.port == 0 && e.kind == Endpoint::Kind::kUdpOut)
-      throw LinkError("MAVLink endpoint '" + text + "': udpout needs a destination port above 0");
+    if (e.port == 0 && e.kind != Endpoint::Kind::kUdpIn)
+      throw LinkError("MAVLink endpoint '" + text + "': " + scheme + " needs a destination port above 0");
     return e;
   }
   if (scheme == "serial") {
@@ -198,6 +202,10 @@ void Link::openTransport() {
     return;
   }
 
+  if (endpoint_.kind == Endpoint::Kind::kTcp) {
+    openTcp();
+    return;
+  }
   addrinfo hints{};
   hints.ai_family = AF_INET;
   hints.ai_socktype = SOCK_DGRAM;
@@ -240,6 +248,46 @@ void Link::openTransport() {
   fd_ = fd;
 }
 
+// A TCP client: connect within kTcpConnectTimeoutMs (non-blocking connect, then poll), no Nagle
+// delay (small telemetry frames go out at once), non-blocking reads and writes as for serial.
+void Link::openTcp() {
+  const std::string& name = endpoint_.text;
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_STREAM;
+  addrinfo* found = nullptr;
+  const int rc = ::getaddrinfo(endpoint_.host.c_str(), nullptr, &hints, &found);
+  if (rc != 0 || !found)
+    throw LinkError("MAVLink endpoint '" + name + "': cannot resolve host '" + endpoint_.host + "' (IPv4): " + ::gai_strerror(rc));
+  sockaddr_in address{};
+  std::memcpy(&address, found->ai_addr, sizeof address);
+  ::freeaddrinfo(found);
+  address.sin_port = htons(static_cast<std::uint16_t>(endpoint_.port));
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a TCP socket: " + errnoText(errno));
+  const auto fail = [&](const std::string& what, int err) {
+    ::close(fd);
+    throw LinkError("MAVLink endpoint '" + name + "': " + what + ": " + errnoText(err));
+  };
+  const std::string peer = endpoint_.host + ":" + std::to_string(endpoint_.port);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) != 0) {
+    if (errno != EINPROGRESS) fail("cannot connect to " + peer, errno);
+    pollfd out{fd, POLLOUT, 0};
+    const int ready = ::poll(&out, 1, kTcpConnectTimeoutMs);
+    if (ready == 0) fail("cannot connect to " + peer + " within " + std::to_string(kTcpConnectTimeoutMs) + " ms", ETIMEDOUT);
+    int err = 0;
+    socklen_t length = sizeof err;
+    if (ready < 0) err = errno;
+    else if (::getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &length) != 0) err = errno;
+    if (err != 0) fail("cannot connect to " + peer, err);
+  }
+  const int on = 1;
+  ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  fd_ = fd;
+  have_peer_ = true;
+}
+
 void Link::closeTransport() {
   std::lock_guard<std::mutex> lock(send_mutex_);
   if (fd_ >= 0) ::close(fd_);
@@ -254,9 +302,10 @@ void Link::noteError(const std::string& what, bool receive) {
 
 void Link::run() {
   std::vector<std::uint8_t> buffer(65536);
-  const bool serial = endpoint_.kind == Endpoint::Kind::kSerial;
+  // Serial devices and TCP connections are byte streams, read alike; UDP comes in datagrams.
+  const bool stream = endpoint_.kind == Endpoint::Kind::kSerial || endpoint_.kind == Endpoint::Kind::kTcp;
   while (!stop_) {
-    if (fd_ < 0) {  // a serial device that failed: try again every second
+    if (fd_ < 0) {  // a serial device or a TCP connection that failed: try again every second
       pollfd wake{wake_[0], POLLIN, 0};
       if (::poll(&wake, 1, 1000) > 0 || stop_) break;
       try {
@@ -289,16 +338,17 @@ void Link::run() {
     }
     if (fds[1].revents != 0 || stop_) break;
     if (ready == 0) continue;
-    if (serial) {
+    if (stream) {
       const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
       const ReceiveTime time = now();
       if (n > 0) {
         handleBytes(buffer.data(), static_cast<std::size_t>(n), time);
       } else if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
         continue;
-      } else {  // 0 bytes although readable (hang-up), or an error (EIO: unplugged)
-        noteError(endpoint_.device + (n == 0 ? std::string(" hung up") : ": " + errnoText(errno)) +
-                      "; reopening every second",
+      } else {  // 0 bytes although readable (hang-up, connection closed), or an error (EIO: unplugged)
+        const bool tcp = endpoint_.kind == Endpoint::Kind::kTcp;
+        noteError(transportName() + (n == 0 ? std::string(tcp ? " closed the connection" : " hung up") : ": " + errnoText(errno)) +
+                      (tcp ? "; reconnecting every second" : "; reopening every second"),
                   true);
         closeTransport();
       }
@@ -433,9 +483,14 @@ std::uint8_t Link::systemId() const {
   return autopilot_ ? autopilot_->sysid : 1;
 }
 
+std::string Link::transportName() const {
+  return endpoint_.kind == Endpoint::Kind::kSerial ? endpoint_.device : endpoint_.host + ":" + std::to_string(endpoint_.port);
+}
+
 bool Link::writeAll(const std::uint8_t* data, std::size_t n) {
   // Called with send_mutex_ held.
-  if (endpoint_.kind != Endpoint::Kind::kSerial) {
+  const bool tcp = endpoint_.kind == Endpoint::Kind::kTcp;
+  if (endpoint_.kind != Endpoint::Kind::kSerial && !tcp) {
     const ssize_t sent = ::sendto(fd_, data, n, MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in));
     if (sent == static_cast<ssize_t>(n)) return true;
     noteError(std::string("send failed: ") + (sent < 0 ? errnoText(errno) : "short write"), false);
@@ -444,18 +499,19 @@ bool Link::writeAll(const std::uint8_t* data, std::size_t n) {
   std::size_t done = 0;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
   while (done < n) {
-    const ssize_t w = ::write(fd_, data + done, n - done);
+    // send() with MSG_NOSIGNAL on a socket: a peer that has gone gives EPIPE, not a SIGPIPE.
+    const ssize_t w = tcp ? ::send(fd_, data + done, n - done, MSG_NOSIGNAL) : ::write(fd_, data + done, n - done);
     if (w > 0) {
       done += static_cast<std::size_t>(w);
       continue;
     }
     if (w < 0 && errno != EAGAIN && errno != EINTR) {
-      noteError(endpoint_.device + ": write failed: " + errnoText(errno), false);
+      noteError(transportName() + ": write failed: " + errnoText(errno), false);
       return false;
     }
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0) {
-      noteError(endpoint_.device + ": write timed out (device not draining)", false);
+      noteError(transportName() + (tcp ? ": write timed out (peer not reading)" : ": write timed out (device not draining)"), false);
       return false;
     }
     pollfd out{fd_, POLLOUT, 0};

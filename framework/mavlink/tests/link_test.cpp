@@ -1,5 +1,11 @@
-// The MAVLink link over UDP loopback (ports chosen free at run time), the registry, endpoint
+// The MAVLink link over UDP and TCP loopback (ports chosen free at run time), the registry, endpoint
 // errors, and the NED-to-ground transform.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <string>
@@ -8,6 +14,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "safeland/mavlink/codec.hpp"
 #include "safeland/mavlink/ground_frame.hpp"
 #include "safeland/mavlink/link.hpp"
 
@@ -46,6 +53,61 @@ struct Pair {
   }
 };
 
+// A TCP server on a free loopback port, as ArduPilot SITL or mavlink-router serve one: accepts one
+// client at a time, sends and receives raw bytes.
+class TcpServer {
+ public:
+  TcpServer() {
+    listen_fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t length = sizeof address;
+    if (listen_fd_ < 0 || ::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) != 0 ||
+        ::listen(listen_fd_, 4) != 0 || ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length) != 0)
+      throw std::runtime_error("test TCP server: cannot listen on 127.0.0.1");
+    port_ = ntohs(address.sin_port);
+  }
+  ~TcpServer() {
+    dropClient();
+    ::close(listen_fd_);
+  }
+  int port() const { return port_; }
+  std::string endpoint() const { return "tcp:127.0.0.1:" + std::to_string(port_); }
+  bool accept(std::chrono::milliseconds timeout = 3000ms) {
+    pollfd in{listen_fd_, POLLIN, 0};
+    if (::poll(&in, 1, static_cast<int>(timeout.count())) <= 0) return false;
+    client_fd_ = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC);
+    return client_fd_ >= 0;
+  }
+  void dropClient() {
+    if (client_fd_ >= 0) ::close(client_fd_);
+    client_fd_ = -1;
+  }
+  bool send(const ml::Message& message, std::uint8_t seq) {
+    const auto bytes = ml::encode(message, seq, 1, 1);  // sysid 1, compid 1: an autopilot
+    return ::send(client_fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size());
+  }
+  /// Messages the client sent within `timeout`, parsed by the project's own stream parser.
+  std::vector<ml::Received> receive(std::chrono::milliseconds timeout = 3000ms) {
+    std::vector<ml::Received> got;
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    std::uint8_t buffer[4096];
+    while (got.empty() && std::chrono::steady_clock::now() < deadline) {
+      pollfd in{client_fd_, POLLIN, 0};
+      if (::poll(&in, 1, 50) <= 0) continue;
+      const ssize_t n = ::read(client_fd_, buffer, sizeof buffer);
+      if (n <= 0) break;
+      for (auto& r : parser_.feed(buffer, static_cast<std::size_t>(n))) got.push_back(std::move(r));
+    }
+    return got;
+  }
+
+ private:
+  int listen_fd_ = -1, client_fd_ = -1, port_ = 0;
+  ml::Parser parser_;
+};
+
 }  // namespace
 
 TEST(MavlinkEndpoint, ParsesTheThreeForms) {
@@ -60,10 +122,16 @@ TEST(MavlinkEndpoint, ParsesTheThreeForms) {
   EXPECT_EQ(c.kind, ml::Endpoint::Kind::kSerial);
   EXPECT_EQ(c.device, "/dev/ttyACM0");
   EXPECT_EQ(c.baud, 921600);
+  const auto d = ml::parseEndpoint("tcp:127.0.0.1:5760");
+  EXPECT_EQ(d.kind, ml::Endpoint::Kind::kTcp);
+  EXPECT_EQ(d.host, "127.0.0.1");
+  EXPECT_EQ(d.port, 5760);
 }
 
 TEST(MavlinkEndpoint, BadStringsGiveErrorsNamingTheEndpoint) {
-  EXPECT_THAT(errorOf("tcp:127.0.0.1:5760"), HasSubstr("'tcp:127.0.0.1:5760': unknown kind 'tcp'"));
+  EXPECT_THAT(errorOf("tcpin:127.0.0.1:5760"), HasSubstr("'tcpin:127.0.0.1:5760': unknown kind 'tcpin'"));
+  EXPECT_THAT(errorOf("tcp:127.0.0.1"), HasSubstr("host or port missing (expected tcp:HOST:PORT, e.g. tcp:127.0.0.1:5760)"));
+  EXPECT_THAT(errorOf("tcp:127.0.0.1:0"), HasSubstr("tcp needs a destination port above 0"));
   EXPECT_THAT(errorOf("14550"), HasSubstr("'14550': expected udpin:HOST:PORT"));
   EXPECT_THAT(errorOf("udpin:14540"), HasSubstr("'udpin:14540': host or port missing (expected udpin:HOST:PORT, e.g. udpin:0.0.0.0:14540)"));
   EXPECT_THAT(errorOf("udpout:127.0.0.1"), HasSubstr("'udpout:127.0.0.1': host or port missing"));
@@ -357,4 +425,59 @@ TEST(MavlinkLink, TimeSyncBetweenTwoLinksInOneProcess) {
   const auto mapped = companion->autopilotToSteady(std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count());
   ASSERT_TRUE(mapped);
   EXPECT_LT(std::abs(std::chrono::duration<double>(*mapped - now).count()), 0.01);
+}
+
+TEST(MavlinkTcp, RefusedConnectionNamesTheEndpointAndTheServer) {
+  int port = 0;
+  {
+    TcpServer closed;  // a port that was free a moment ago and has no listener now
+    port = closed.port();
+  }
+  const std::string endpoint = "tcp:127.0.0.1:" + std::to_string(port);
+  EXPECT_THAT(errorOf(endpoint), HasSubstr("'" + endpoint + "': cannot connect to 127.0.0.1:" + std::to_string(port) + ": Connection refused"));
+}
+
+// The link as a TCP client: telemetry from the server is parsed and kept, what the link sends
+// reaches the server whole, and when the server drops the connection the link says so and
+// reconnects by itself within about a second, after which telemetry flows again.
+TEST(MavlinkTcp, ExchangesFramesWithAServerAndReconnectsWhenItDropsTheConnection) {
+  TcpServer server;
+  auto link = ml::Link::open(server.endpoint());
+  ASSERT_TRUE(server.accept());
+  ml::Heartbeat hb;
+  hb.type = 2;        // MAV_TYPE_QUADROTOR
+  hb.autopilot = 3;   // MAV_AUTOPILOT_ARDUPILOTMEGA
+  ml::LocalPositionNed pos;
+  pos.time_boot_ms = 1000;
+  pos.z = -20.0f;
+  ASSERT_TRUE(server.send(hb, 0));
+  ASSERT_TRUE(server.send(pos, 1));
+  ASSERT_TRUE(waitFor([&] { return link->latest<ml::LocalPositionNed>().has_value(); }));
+  ASSERT_TRUE(link->autopilot());
+  EXPECT_EQ(link->autopilot()->sysid, 1);
+  EXPECT_EQ(link->latest<ml::LocalPositionNed>()->message.z, -20.0f);
+
+  ml::StatusText text;
+  text.text = ml::toFixedString<50>("over tcp");
+  ASSERT_TRUE(link->send(text));
+  const auto got = server.receive();
+  ASSERT_EQ(got.size(), 1u);
+  ASSERT_TRUE(std::holds_alternative<ml::StatusText>(got[0].message));
+  EXPECT_EQ(ml::fixedString(std::get<ml::StatusText>(got[0].message).text), "over tcp");
+  EXPECT_EQ(got[0].header.sysid, 1);  // follows the autopilot's system id
+
+  server.dropClient();
+  ASSERT_TRUE(waitFor([&] { return link->stats().last_error.find("closed the connection") != std::string::npos; }))
+      << link->stats().last_error;
+  EXPECT_THAT(link->stats().last_error, HasSubstr("'" + server.endpoint() + "': 127.0.0.1:" + std::to_string(server.port()) +
+                                                   " closed the connection; reconnecting every second"));
+  ASSERT_TRUE(server.accept(4000ms)) << "the link did not reconnect";
+  ASSERT_TRUE(waitFor([&] { return link->stats().reopens == 1u; }));
+  ml::Attitude att;
+  att.yaw = 0.5f;
+  ASSERT_TRUE(server.send(att, 2));
+  ASSERT_TRUE(waitFor([&] { return link->latest<ml::Attitude>().has_value(); }));
+  EXPECT_EQ(link->latest<ml::Attitude>()->message.yaw, 0.5f);
+  EXPECT_EQ(link->stats().parser.messages, 3u);
+  EXPECT_EQ(link->stats().parser.bytes_discarded, 0u);
 }

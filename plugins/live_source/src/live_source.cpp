@@ -113,7 +113,7 @@ class LiveSource final : public SourceStage {
          ParamSpec::real("reopen_after_s", 2.0, "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0),
          ParamSpec::real("reopen_backoff_s", 0.5, "s", "first wait before reopening; doubles per failed attempt").range(0.01, 60.0),
          ParamSpec::real("reopen_backoff_max_s", 5.0, "s", "longest wait between reopening attempts").range(0.01, 600.0),
-         ParamSpec::text("endpoint", "udpin:0.0.0.0:14540", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry"),
+         ParamSpec::text("endpoint", "udpin:0.0.0.0:14540", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry"),
          ParamSpec::real("telemetry_max_age_s", 0.5, "s", "telemetry farther than this from a frame's capture time is stale: the frame gets no vehicle state / height").range(0.01, 60.0),
          ParamSpec::text("height_source", "auto", "height above ground: auto (DISTANCE_SENSOR, else ALTITUDE), distance_sensor, altitude (bottom_clearance, else altitude_terrain); never NED z")
              .oneOf({"auto", "distance_sensor", "altitude"}),

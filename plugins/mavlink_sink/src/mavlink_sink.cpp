@@ -38,7 +38,7 @@ class MavlinkSink final : public SinkStage {
     return StageDescriptor::forKind(
         StageKind::kSink, "safeland.sink.mavlink",
         "sends the decision to an autopilot: HEARTBEAT, LANDING_TARGET, STATUSTEXT and, when guided, SET_POSITION_TARGET_LOCAL_NED",
-        {ParamSpec::text("endpoint", "udpout:127.0.0.1:14550", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)"),
+        {ParamSpec::text("endpoint", "udpout:127.0.0.1:14550", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)"),
          ParamSpec::boolean("guided", false, "stream the decision's setpoints (PX4 offboard / ArduPilot guided); never silent while open"),
          ParamSpec::real("heartbeat_hz", 1.0, "Hz", "HEARTBEAT rate").range(0.2, 50.0),
          ParamSpec::real("setpoint_hz", 10.0, "Hz", "SET_POSITION_TARGET_LOCAL_NED rate when guided (PX4 needs more than 2 Hz)").range(2.5, 100.0),

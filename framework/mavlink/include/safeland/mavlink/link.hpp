@@ -1,5 +1,5 @@
 #pragma once
-/// A MAVLink link: one connection (UDP or serial) per endpoint in the process, shared by every
+/// A MAVLink link: one connection (UDP, TCP or serial) per endpoint in the process, shared by every
 /// plugin that opens the same endpoint (the live source reads its telemetry, the MAVLink sink sends
 /// on it). POSIX sockets and termios only. See framework/mavlink/README.md ("The link").
 ///
@@ -14,6 +14,9 @@
 ///                      PORT 0 lets the system choose a free port (localPort() tells which).
 ///   udpout:HOST:PORT   send to HOST:PORT from an ephemeral local port; datagrams from anyone
 ///                      arriving on that port are read (the autopilot's replies).
+///   tcp:HOST:PORT      a TCP client (ArduPilot SITL and mavlink-router serve tcp:127.0.0.1:5760):
+///                      connected within 1 s at open (a refused or silent server is a LinkError); a
+///                      connection the server closes or that fails is reconnected every second.
 ///   serial:DEVICE:BAUD termios raw 8N1, no flow control, opened exclusively (TIOCEXCL); a device
 ///                      that fails (unplugged) is closed and reopened every second.
 #include <array>
@@ -47,16 +50,17 @@ class LinkError : public std::runtime_error {
 
 /// A parsed endpoint string.
 struct Endpoint {
-  enum class Kind { kUdpIn, kUdpOut, kSerial };
+  enum class Kind { kUdpIn, kUdpOut, kSerial, kTcp };
   Kind kind = Kind::kUdpOut;
   std::string text;    ///< as given
-  std::string host;    ///< udp: host name or dotted IPv4 address
-  int port = 0;        ///< udp: 0..65535 (0 only for udpin)
+  std::string host;    ///< udp, tcp: host name or dotted IPv4 address
+  int port = 0;        ///< udp, tcp: 0..65535 (0 only for udpin)
   std::string device;  ///< serial: device path
   int baud = 0;        ///< serial
 };
-/// Parses "udpin:HOST:PORT", "udpout:HOST:PORT" or "serial:DEVICE:BAUD"; throws LinkError naming
-/// the string and what is wrong with it.
+/// Parses "udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT" (a client, e.g. ArduPilot SITL's
+/// tcp:127.0.0.1:5760) or "serial:DEVICE:BAUD"; throws LinkError naming the string and what is wrong
+/// with it.
 Endpoint parseEndpoint(const std::string& text);
 
 /// When a message arrived: both clocks, read right after the bytes came out of the socket/device.
@@ -85,13 +89,13 @@ struct AutopilotInfo {
 
 struct LinkStats {
   ParserStats parser;              ///< everything received, see codec.hpp
-  std::uint64_t reads = 0;         ///< datagrams or serial reads
+  std::uint64_t reads = 0;         ///< datagrams, or reads of a serial device or TCP connection
   std::uint64_t receive_errors = 0;
   std::uint64_t frames_sent = 0;
   std::uint64_t bytes_sent = 0;
   std::uint64_t send_errors = 0;   ///< a frame that could not be written whole
   std::uint64_t send_no_peer = 0;  ///< udpin: frames not sent since nobody has sent to us yet
-  std::uint64_t reopens = 0;       ///< serial: device reopened after a failure
+  std::uint64_t reopens = 0;       ///< serial, tcp: device reopened or server reconnected after a failure
   std::string last_error;          ///< the latest transport error, with the endpoint; empty if none
 };
 
@@ -207,7 +211,9 @@ class Link {
     ReceiveTime time;
   };
   void openTransport();  // throws LinkError
+  void openTcp();        // throws LinkError
   void closeTransport();
+  std::string transportName() const;  ///< the serial device or HOST:PORT, for messages
   void run();
   void handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time);
   void noteError(const std::string& what, bool receive);

@@ -67,6 +67,22 @@ speed_t baudConstant(int baud) {
 
 ReceiveTime now() { return {std::chrono::steady_clock::now(), std::chrono::system_clock::now()}; }
 
+// The endpoint's host and port as an IPv4 address for sockets of `socket_type`.
+sockaddr_in resolveIpv4(const Endpoint& e, int socket_type) {
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = socket_type;
+  addrinfo* found = nullptr;
+  const int rc = ::getaddrinfo(e.host.c_str(), nullptr, &hints, &found);
+  if (rc != 0 || !found)
+    throw LinkError("MAVLink endpoint '" + e.text + "': cannot resolve host '" + e.host + "' (IPv4): " + ::gai_strerror(rc));
+  sockaddr_in address{};
+  std::memcpy(&address, found->ai_addr, sizeof address);
+  ::freeaddrinfo(found);
+  address.sin_port = htons(static_cast<std::uint16_t>(e.port));
+  return address;
+}
+
 // Registry key: the endpoint string for UDP; the device (canonical path when it exists) for serial.
 std::string registryKey(const Endpoint& e) {
   if (e.kind != Endpoint::Kind::kSerial) return e.text;
@@ -206,17 +222,7 @@ void Link::openTransport() {
     openTcp();
     return;
   }
-  addrinfo hints{};
-  hints.ai_family = AF_INET;
-  hints.ai_socktype = SOCK_DGRAM;
-  addrinfo* found = nullptr;
-  const int rc = ::getaddrinfo(endpoint_.host.c_str(), nullptr, &hints, &found);
-  if (rc != 0 || !found)
-    throw LinkError("MAVLink endpoint '" + name + "': cannot resolve host '" + endpoint_.host + "' (IPv4): " + ::gai_strerror(rc));
-  sockaddr_in address{};
-  std::memcpy(&address, found->ai_addr, sizeof address);
-  ::freeaddrinfo(found);
-  address.sin_port = htons(static_cast<std::uint16_t>(endpoint_.port));
+  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_DGRAM);
 
   const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a UDP socket: " + errnoText(errno));
@@ -252,17 +258,7 @@ void Link::openTransport() {
 // delay (small telemetry frames go out at once), non-blocking reads and writes as for serial.
 void Link::openTcp() {
   const std::string& name = endpoint_.text;
-  addrinfo hints{};
-  hints.ai_family = AF_INET;
-  hints.ai_socktype = SOCK_STREAM;
-  addrinfo* found = nullptr;
-  const int rc = ::getaddrinfo(endpoint_.host.c_str(), nullptr, &hints, &found);
-  if (rc != 0 || !found)
-    throw LinkError("MAVLink endpoint '" + name + "': cannot resolve host '" + endpoint_.host + "' (IPv4): " + ::gai_strerror(rc));
-  sockaddr_in address{};
-  std::memcpy(&address, found->ai_addr, sizeof address);
-  ::freeaddrinfo(found);
-  address.sin_port = htons(static_cast<std::uint16_t>(endpoint_.port));
+  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_STREAM);
   const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a TCP socket: " + errnoText(errno));
   const auto fail = [&](const std::string& what, int err) {

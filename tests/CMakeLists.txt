@@ -18,6 +18,7 @@ add_executable(framework_test
   runner_test.cpp
   parallel_test.cpp
   input_checks_test.cpp
+  param_table_test.cpp
   cli_test.cpp)
 target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs opencv_calib3d yaml-cpp GTest::gmock GTest::gtest_main)
 add_dependencies(framework_test safeland safeland_manifest safeland_plugin_test_stages safeland_plugin_test_marker

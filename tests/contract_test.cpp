@@ -310,6 +310,10 @@ TEST_P(TypeContract, ParameterDefaultsPassTheirOwnChecks) {
     SCOPED_TRACE("parameter '" + p.name + "'");
     EXPECT_TRUE(names.insert(p.name).second) << "declared twice";
     EXPECT_FALSE(p.doc.empty()) << "no doc";
+    if (!p.hasDefault()) {  // an optional parameter: no default to check, only its range
+      if (p.min && p.max) { EXPECT_LE(*p.min, *p.max); }
+      continue;
+    }
     const bool type_ok = (p.type == safeland::ParamType::kBool && std::holds_alternative<bool>(p.default_value)) ||
                          (p.type == safeland::ParamType::kInt && std::holds_alternative<long long>(p.default_value)) ||
                          (p.type == safeland::ParamType::kDouble && std::holds_alternative<double>(p.default_value)) ||
@@ -325,6 +329,7 @@ TEST_P(TypeContract, ParameterDefaultsPassTheirOwnChecks) {
 TEST_P(TypeContract, ValidatorAcceptsTheDefaults) {
   std::vector<std::pair<std::string, std::string>> values;
   for (const auto& p : d_.params) {
+    if (!p.hasDefault()) continue;  // optional: nothing to write back
     const std::string text = safeland::formatParamValue(p.default_value);
     if (p.type == safeland::ParamType::kString || p.type == safeland::ParamType::kPath) {
       // Only texts that YAML reads back as the same plain scalar.

@@ -64,7 +64,7 @@ nlohmann::json describeJson(const StageDescriptor& d, const std::string& library
     ports_in.push_back({{"name", p.name}, {"type", toString(p.type)}, {"optional", p.optional}, {"delayed", p.delayed}, {"doc", p.doc}});
   for (const auto& p : d.outputs) ports_out.push_back({{"name", p.name}, {"type", toString(p.type)}, {"doc", p.doc}});
   for (const auto& p : d.params) {
-    json entry = {{"name", p.name}, {"type", toString(p.type)}, {"default", formatParamValue(p.default_value)},
+    json entry = {{"name", p.name}, {"type", toString(p.type)}, {"default", p.hasDefault() ? json(formatParamValue(p.default_value)) : json(nullptr)},
                   {"unit", p.unit}, {"doc", p.doc}};
     entry["min"] = p.min ? json(*p.min) : json(nullptr);
     entry["max"] = p.max ? json(*p.max) : json(nullptr);
@@ -122,7 +122,8 @@ int cmdPlugins(const std::vector<std::string>& plugin_paths, bool as_json) {
       std::string range;
       if (p.min || p.max) range = fmt::format(" [{} .. {}]", p.min ? fmt::format("{}", *p.min) : "", p.max ? fmt::format("{}", *p.max) : "");
       if (!p.choices.empty()) range = fmt::format(" {{{}}}", fmt::join(p.choices, "|"));
-      std::cout << fmt::format("  par  {:<22} {:<6} = {}{}{}  {}\n", p.name, toString(p.type), formatParamValue(p.default_value),
+      std::cout << fmt::format("  par  {:<22} {:<6} = {}{}{}  {}\n", p.name, toString(p.type),
+                               p.hasDefault() ? formatParamValue(p.default_value) : "(unset)",
                                p.unit.empty() ? "" : " " + p.unit, range, p.doc);
     }
   }

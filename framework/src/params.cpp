@@ -106,7 +106,8 @@ std::string checkParamValue(const ParamSpec& spec, const ParamValue& value) {
 
 Params Params::defaults(const std::vector<ParamSpec>& schema, std::string stage_name) {
   std::map<std::string, ParamValue> values;
-  for (const auto& spec : schema) values[spec.name] = spec.default_value;
+  for (const auto& spec : schema)
+    if (spec.hasDefault()) values[spec.name] = spec.default_value;
   return Params(std::move(stage_name), std::move(values));
 }
 

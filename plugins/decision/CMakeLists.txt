@@ -12,7 +12,7 @@ safeland_add_plugin(NAME decision SOURCES src/decision_plugins.cpp ${SAFELAND_DE
 if(SAFELAND_BUILD_TESTS)
   # Rule and state-machine tests compile the core directly (constructed inputs, no other plugin).
   safeland_add_plugin_test(NAME decision_test
-    SOURCES tests/clearance_rules_test.cpp tests/mission_test.cpp ${SAFELAND_DECISION_CORE})
+    SOURCES tests/clearance_rules_test.cpp tests/mission_test.cpp tests/decision_params_test.cpp ${SAFELAND_DECISION_CORE})
   target_include_directories(decision_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   # Through the real loader, and closed loop with the simulator (skips when a plugin is missing).
   safeland_add_plugin_test(NAME decision_plugin_test SOURCES tests/decision_plugin_test.cpp)

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <random>
 #include <sstream>
 
@@ -32,42 +33,59 @@ namespace sim = safeland::sim;
 constexpr double kTouchdownHeightM = 0.05;
 constexpr int kNoisePadPx = 32;
 
-std::vector<ParamSpec> simParams() {
-  return {
-      ParamSpec::path("scenario", "", "scenario YAML; empty = built-in default scene; 'random' = random scene"),
-      ParamSpec::integer("random_seed", -1, "", ">= 0: generate a random dynamic scene from this seed").atLeast(-1),
-      ParamSpec::integer("seed", -1, "", "noise/texture seed; -1 = scenario's seed").atLeast(-1),
-      ParamSpec::text("set", "", "';'-separated scenario overrides key.path=yaml_value"),
-      ParamSpec::path("data_dir", "", "substituted for ${data_dir}; empty = $SAFELAND_DATA_DIR or ../shared/data"),
-      ParamSpec::integer("width_px", -1, "px", "image width; -1 = scenario (1280)").range(-1, 8192),
-      ParamSpec::integer("height_px", -1, "px", "image height; -1 = scenario (720)").range(-1, 8192),
-      ParamSpec::real("fx_px", -1, "px", "focal length fx = fy; -1 = scenario (1000)").atLeast(-1),
-      ParamSpec::real("fps", -1, "Hz", "frame and simulation rate; -1 = scenario (30)").range(-1, 1000),
-      ParamSpec::real("render_scale", 1.0, "", "scales width, height and fx").range(0.05, 4.0),
-      ParamSpec::real("start_height_m", -1, "m", "start height; -1 = scenario").atLeast(-1),
-      ParamSpec::real("max_duration_s", -1, "s", "end of stream after this time; -1 = scenario (300)").atLeast(-1),
-      ParamSpec::real("stop_after_landed_s", -1, "s", "end of stream this long after touchdown; -1 = scenario (1)").atLeast(-1),
-      ParamSpec::text("control", "", "auto | feedback | script; empty = scenario (auto)").oneOf({"", "auto", "feedback", "script"}),
-      ParamSpec::real("max_horizontal_speed_mps", -1, "m/s", "horizontal speed limit; -1 = scenario (5)").atLeast(-1),
-      ParamSpec::real("max_vertical_speed_mps", -1, "m/s", "vertical speed limit; -1 = scenario (2)").atLeast(-1),
-      ParamSpec::real("max_accel_mps2", -1, "m/s^2", "acceleration limit; -1 = scenario (3)").atLeast(-1),
-      ParamSpec::real("drone_radius_m", -1, "m", "touchdown footprint radius; -1 = scenario (0.5)").atLeast(-1),
-      ParamSpec::integer("depth", -1, "", "depth image: 1 on, 0 off, -1 = scenario (on)").range(-1, 1),
-      ParamSpec::real("depth_noise_k", -1, "1/m", "depth noise sigma = k z^2; -1 = scenario (0.001)").atLeast(-1),
-      ParamSpec::real("depth_invalid_fraction", -1, "", "fraction of NaN depth pixels; -1 = scenario (0)").range(-1, 1),
-      ParamSpec::real("depth_max_range_m", -1, "m", "depth beyond is NaN; -1 = scenario (40)").atLeast(-1),
-      ParamSpec::real("rangefinder_noise_m", -1, "m", "range finder noise sigma; -1 = scenario (0.02)").atLeast(-1),
-      ParamSpec::real("rangefinder_dropout_probability", -1, "", "probability of no reading; -1 = scenario (0)").range(-1, 1),
-      ParamSpec::real("image_noise_sigma", -1, "DN", "image noise sigma; -1 = scenario (2)").atLeast(-1),
-      ParamSpec::integer("motion_blur", -1, "", "motion blur: 1 on, 0 off, -1 = scenario (off)").range(-1, 1),
-      ParamSpec::real("exposure_s", -1, "s", "exposure for motion blur; -1 = scenario (0.01)").atLeast(-1),
-      ParamSpec::real("ground_m_per_px", -1, "m/px", "ground mosaic resolution; -1 = scenario (0.025)").atLeast(-1),
-      ParamSpec::text("camera_model", "", "lens: pinhole, radtan or fisheye (docs/cameras.md); empty = scenario (pinhole)")
-          .oneOf({"", "pinhole", "radtan", "fisheye"}),
-      ParamSpec::text("distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4; empty = scenario"),
-      ParamSpec::path("calibration_file", "", "OpenCV or ROS camera_info calibration YAML (fx, fy, cx, cy, lens); empty = scenario"),
-      ParamSpec::real("hfov_deg", -1, "deg", "horizontal field of view through the lens, sets fx; -1 = scenario (fx_px)").atLeast(-1),
-  };
+/// The parameters, one line each. Unset = the scenario file's value; the old spelling -1 still
+/// means unset, with a deprecation warning.
+struct SimConfig {
+  std::string scenario, set, data_dir, control, camera_model, distortion_coeffs, calibration_file;
+  std::optional<long long> random_seed, seed;
+  std::optional<int> width_px, height_px, depth, motion_blur;
+  std::optional<double> fx_px, fps, start_height_m, max_duration_s, stop_after_landed_s;
+  std::optional<double> max_horizontal_speed_mps, max_vertical_speed_mps, max_accel_mps2, drone_radius_m;
+  std::optional<double> depth_noise_k, depth_invalid_fraction, depth_max_range_m, rangefinder_noise_m;
+  std::optional<double> rangefinder_dropout_probability, image_noise_sigma, exposure_s, ground_m_per_px, hfov_deg;
+  double render_scale = 1.0;
+};
+
+const safeland::ParamTable<SimConfig>& simParams() {
+  using C = SimConfig;
+  static const safeland::ParamTable<C> table = [] {
+    safeland::ParamTable<C> t;
+    t.path(&C::scenario, "scenario", "scenario YAML; empty = built-in default scene; 'random' = random scene");
+    t.optional(&C::random_seed, "random_seed", -1, "", ">= 0: generate a random dynamic scene from this seed").atLeast(-1);
+    t.optional(&C::seed, "seed", -1, "", "noise/texture seed; unset = scenario's seed").atLeast(-1);
+    t.add(&C::set, "set", "", "';'-separated scenario overrides key.path=yaml_value");
+    t.path(&C::data_dir, "data_dir", "substituted for ${data_dir}; empty = $SAFELAND_DATA_DIR or ../shared/data");
+    t.optional(&C::width_px, "width_px", -1, "px", "image width; unset = scenario (1280)").range(-1, 8192);
+    t.optional(&C::height_px, "height_px", -1, "px", "image height; unset = scenario (720)").range(-1, 8192);
+    t.optional(&C::fx_px, "fx_px", -1, "px", "focal length fx = fy; unset = scenario (1000)").atLeast(-1);
+    t.optional(&C::fps, "fps", -1, "Hz", "frame and simulation rate; unset = scenario (30)").range(-1, 1000);
+    t.add(&C::render_scale, "render_scale", "", "scales width, height and fx").range(0.05, 4.0);
+    t.optional(&C::start_height_m, "start_height_m", -1, "m", "start height; unset = scenario").atLeast(-1);
+    t.optional(&C::max_duration_s, "max_duration_s", -1, "s", "end of stream after this time; unset = scenario (300)").atLeast(-1);
+    t.optional(&C::stop_after_landed_s, "stop_after_landed_s", -1, "s", "end of stream this long after touchdown; unset = scenario (1)").atLeast(-1);
+    t.add(&C::control, "control", "", "auto | feedback | script; empty = scenario (auto)").oneOf({"", "auto", "feedback", "script"});
+    t.optional(&C::max_horizontal_speed_mps, "max_horizontal_speed_mps", -1, "m/s", "horizontal speed limit; unset = scenario (5)").atLeast(-1);
+    t.optional(&C::max_vertical_speed_mps, "max_vertical_speed_mps", -1, "m/s", "vertical speed limit; unset = scenario (2)").atLeast(-1);
+    t.optional(&C::max_accel_mps2, "max_accel_mps2", -1, "m/s^2", "acceleration limit; unset = scenario (3)").atLeast(-1);
+    t.optional(&C::drone_radius_m, "drone_radius_m", -1, "m", "touchdown footprint radius; unset = scenario (0.5)").atLeast(-1);
+    t.optional(&C::depth, "depth", -1, "", "depth image: 1 on, 0 off; unset = scenario (on)").range(-1, 1);
+    t.optional(&C::depth_noise_k, "depth_noise_k", -1, "1/m", "depth noise sigma = k z^2; unset = scenario (0.001)").atLeast(-1);
+    t.optional(&C::depth_invalid_fraction, "depth_invalid_fraction", -1, "", "fraction of NaN depth pixels; unset = scenario (0)").range(-1, 1);
+    t.optional(&C::depth_max_range_m, "depth_max_range_m", -1, "m", "depth beyond is NaN; unset = scenario (40)").atLeast(-1);
+    t.optional(&C::rangefinder_noise_m, "rangefinder_noise_m", -1, "m", "range finder noise sigma; unset = scenario (0.02)").atLeast(-1);
+    t.optional(&C::rangefinder_dropout_probability, "rangefinder_dropout_probability", -1, "", "probability of no reading; unset = scenario (0)").range(-1, 1);
+    t.optional(&C::image_noise_sigma, "image_noise_sigma", -1, "DN", "image noise sigma; unset = scenario (2)").atLeast(-1);
+    t.optional(&C::motion_blur, "motion_blur", -1, "", "motion blur: 1 on, 0 off; unset = scenario (off)").range(-1, 1);
+    t.optional(&C::exposure_s, "exposure_s", -1, "s", "exposure for motion blur; unset = scenario (0.01)").atLeast(-1);
+    t.optional(&C::ground_m_per_px, "ground_m_per_px", -1, "m/px", "ground mosaic resolution; unset = scenario (0.025)").atLeast(-1);
+    t.add(&C::camera_model, "camera_model", "", "lens: pinhole, radtan or fisheye (docs/cameras.md); empty = scenario (pinhole)")
+        .oneOf({"", "pinhole", "radtan", "fisheye"});
+    t.add(&C::distortion_coeffs, "distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4; empty = scenario");
+    t.path(&C::calibration_file, "calibration_file", "OpenCV or ROS camera_info calibration YAML (fx, fy, cx, cy, lens); empty = scenario");
+    t.optional(&C::hfov_deg, "hfov_deg", -1, "deg", "horizontal field of view through the lens, sets fx; unset = scenario (fx_px)").atLeast(-1);
+    return t;
+  }();
+  return table;
 }
 
 Vec2 rotate(Vec2 v, double yaw) {
@@ -93,17 +111,17 @@ class SimSceneSource final : public safeland::SourceStage {
   static safeland::StageDescriptor describe() {
     return safeland::StageDescriptor::forKind(
         safeland::StageKind::kSource, "safeland.source.sim_scene",
-        "scene simulator: nadir camera, depth, range finder, closed-loop drone, exact ground truth", simParams());
+        "scene simulator: nadir camera, depth, range finder, closed-loop drone, exact ground truth", simParams().specs());
   }
 
   Status configure(const safeland::Params& p) override {
+    const SimConfig c = simParams().read(p);
     YAML::Node doc;
     std::string base_dir;
-    const std::string scenario = p.getString("scenario");
-    const long long random_seed = p.getInt("random_seed");
-    const bool random = random_seed >= 0 || std::filesystem::path(scenario).filename() == "random";
+    const std::string& scenario = c.scenario;
+    const bool random = c.random_seed || std::filesystem::path(scenario).filename() == "random";
     if (random) {
-      const long long rs = random_seed >= 0 ? random_seed : std::max(0LL, p.getInt("seed"));
+      const long long rs = c.random_seed ? *c.random_seed : std::max(0LL, c.seed.value_or(0));
       if (Status st = sim::randomScenarioDocument(static_cast<std::uint32_t>(rs), YAML::Node(), doc); !st.isOk()) return st;
     } else if (!scenario.empty()) {
       if (!std::filesystem::exists(scenario)) return Status::invalidInput("sim_scene: scenario file not found: " + scenario);
@@ -117,10 +135,10 @@ class SimSceneSource final : public safeland::SourceStage {
     if (!doc || doc.IsNull()) doc = YAML::Node(YAML::NodeType::Map);
     if (!doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
 
-    // Explicit params override the scenario (sentinel -1 / empty = keep the scenario's value).
-    auto setReal = [&](const char* param, std::initializer_list<const char*> keys) {
-      const double v = p.getDouble(param);
-      if (v < 0) return;
+    // Explicit params override the scenario (unset / empty = keep the scenario's value).
+    auto setReal = [&](auto value, std::initializer_list<const char*> keys) {
+      if (!value) return;
+      const double v = static_cast<double>(*value);
       std::vector<YAML::Node> chain{doc};
       auto it = keys.begin();
       for (size_t i = 0; i + 1 < keys.size(); ++i, ++it) {
@@ -130,40 +148,40 @@ class SimSceneSource final : public safeland::SourceStage {
       }
       chain.back()[*it] = v;
     };
-    setReal("width_px", {"camera", "width_px"});
-    setReal("height_px", {"camera", "height_px"});
-    setReal("fx_px", {"camera", "fx_px"});
-    setReal("fps", {"camera", "fps"});
-    setReal("max_duration_s", {"run", "max_duration_s"});
-    setReal("stop_after_landed_s", {"run", "stop_after_landed_s"});
-    setReal("max_horizontal_speed_mps", {"drone", "max_horizontal_speed_mps"});
-    setReal("max_vertical_speed_mps", {"drone", "max_vertical_speed_mps"});
-    setReal("max_accel_mps2", {"drone", "max_accel_mps2"});
-    setReal("drone_radius_m", {"drone", "radius_m"});
-    setReal("depth_noise_k", {"sensors", "depth", "noise_k"});
-    setReal("depth_invalid_fraction", {"sensors", "depth", "invalid_fraction"});
-    setReal("depth_max_range_m", {"sensors", "depth", "max_range_m"});
-    setReal("rangefinder_noise_m", {"sensors", "rangefinder", "noise_m"});
-    setReal("rangefinder_dropout_probability", {"sensors", "rangefinder", "dropout_probability"});
-    setReal("image_noise_sigma", {"sensors", "image", "noise_sigma"});
-    setReal("exposure_s", {"sensors", "image", "exposure_s"});
-    setReal("ground_m_per_px", {"ground", "m_per_px"});
-    if (p.getInt("depth") >= 0) doc["sensors"]["depth"]["enabled"] = p.getInt("depth") == 1;
-    if (p.getInt("motion_blur") >= 0) doc["sensors"]["image"]["motion_blur"] = p.getInt("motion_blur") == 1;
-    if (!p.getString("control").empty()) doc["drone"]["control"] = p.getString("control");
-    if (p.getDouble("start_height_m") >= 0) {
+    setReal(c.width_px, {"camera", "width_px"});
+    setReal(c.height_px, {"camera", "height_px"});
+    setReal(c.fx_px, {"camera", "fx_px"});
+    setReal(c.fps, {"camera", "fps"});
+    setReal(c.max_duration_s, {"run", "max_duration_s"});
+    setReal(c.stop_after_landed_s, {"run", "stop_after_landed_s"});
+    setReal(c.max_horizontal_speed_mps, {"drone", "max_horizontal_speed_mps"});
+    setReal(c.max_vertical_speed_mps, {"drone", "max_vertical_speed_mps"});
+    setReal(c.max_accel_mps2, {"drone", "max_accel_mps2"});
+    setReal(c.drone_radius_m, {"drone", "radius_m"});
+    setReal(c.depth_noise_k, {"sensors", "depth", "noise_k"});
+    setReal(c.depth_invalid_fraction, {"sensors", "depth", "invalid_fraction"});
+    setReal(c.depth_max_range_m, {"sensors", "depth", "max_range_m"});
+    setReal(c.rangefinder_noise_m, {"sensors", "rangefinder", "noise_m"});
+    setReal(c.rangefinder_dropout_probability, {"sensors", "rangefinder", "dropout_probability"});
+    setReal(c.image_noise_sigma, {"sensors", "image", "noise_sigma"});
+    setReal(c.exposure_s, {"sensors", "image", "exposure_s"});
+    setReal(c.ground_m_per_px, {"ground", "m_per_px"});
+    if (c.depth) doc["sensors"]["depth"]["enabled"] = *c.depth == 1;
+    if (c.motion_blur) doc["sensors"]["image"]["motion_blur"] = *c.motion_blur == 1;
+    if (!c.control.empty()) doc["drone"]["control"] = c.control;
+    if (c.start_height_m) {
       YAML::Node start(YAML::NodeType::Sequence);
       const YAML::Node old = doc["drone"] ? doc["drone"]["start_m"] : YAML::Node();
       const bool has = old && old.IsSequence() && old.size() == 3;
       start.push_back(has ? old[0].as<double>(0.0) : 0.0);
       start.push_back(has ? old[1].as<double>(0.0) : 0.0);
-      start.push_back(p.getDouble("start_height_m"));
+      start.push_back(*c.start_height_m);
       doc["drone"]["start_m"] = start;
     }
-    if (!p.getString("camera_model").empty()) doc["camera"]["model"] = p.getString("camera_model");
-    if (!p.getString("distortion_coeffs").empty()) {
+    if (!c.camera_model.empty()) doc["camera"]["model"] = c.camera_model;
+    if (!c.distortion_coeffs.empty()) {
       // The numbers as given; the scenario parser checks them against camera.model.
-      std::string t = p.getString("distortion_coeffs");
+      std::string t = c.distortion_coeffs;
       for (char& ch : t)
         if (ch == ',' || ch == '[' || ch == ']') ch = ' ';
       std::istringstream in(t);
@@ -177,26 +195,26 @@ class SimSceneSource final : public safeland::SourceStage {
       }
       doc["camera"]["distortion"] = list;
     }
-    if (!p.getString("calibration_file").empty()) doc["camera"]["calibration_file"] = p.getString("calibration_file");
-    setReal("hfov_deg", {"camera", "hfov_deg"});
-    if (Status st = sim::applyOverrides(doc, p.getString("set")); !st.isOk()) return st;
+    if (!c.calibration_file.empty()) doc["camera"]["calibration_file"] = c.calibration_file;
+    setReal(c.hfov_deg, {"camera", "hfov_deg"});
+    if (Status st = sim::applyOverrides(doc, c.set); !st.isOk()) return st;
 
-    const std::string data_dir = p.getString("data_dir").empty() ? safeland::sharedDataDir() : p.getString("data_dir");
+    const std::string data_dir = c.data_dir.empty() ? safeland::sharedDataDir() : c.data_dir;
     if (Status st = sim::parseScenario(doc, base_dir, data_dir, scn_); !st.isOk()) {
       return Status::invalidInput(st.message() + (scenario.empty() ? "" : " (in " + scenario + ")"));
     }
-    const double scale = p.getDouble("render_scale");
+    const double scale = c.render_scale;
     width_px_ = std::max(16, static_cast<int>(std::lround(scn_.width_px * scale)));
     height_px_ = std::max(16, static_cast<int>(std::lround(scn_.height_px * scale)));
     intrinsics_ = safeland::makeIntrinsics(width_px_, height_px_, scn_.fx_px * scale);
     if (Status st = setupLens(); !st.isOk()) return st;
     if (!intrinsics_.isValid()) return Status::invalidInput("sim_scene: invalid intrinsics");
-    seed_ = p.getInt("seed") >= 0 ? static_cast<std::uint32_t>(p.getInt("seed")) : scn_.seed;
+    seed_ = c.seed ? static_cast<std::uint32_t>(*c.seed) : scn_.seed;
 
     // A smaller render keeps the mosaic's texel-to-pixel ratio (and saves build time and memory),
     // unless the resolution was set explicitly.
     const double mosaic_m_per_px =
-        scn_.ground_m_per_px / (p.getDouble("ground_m_per_px") > 0 ? 1.0 : std::min(scale, 1.0));
+        scn_.ground_m_per_px / (c.ground_m_per_px.value_or(0.0) > 0 ? 1.0 : std::min(scale, 1.0));
     if (Status st = mosaic_.build(scn_, seed_, mosaic_m_per_px, scn_.start_yaw_rad); !st.isOk()) return st;
     painter_.setSun(scn_.sun_azimuth_rad, scn_.sun_elevation_rad, scn_.shadow_strength);
     painter_.setRoofTexture(scn_.roof_texture_per_m2);

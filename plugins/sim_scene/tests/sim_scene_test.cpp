@@ -1,6 +1,8 @@
 /// Tests of safeland.source.sim_scene through the real plugin loader. Small images and small
 /// ground mosaics keep each test well under a second.
+#include <algorithm>
 #include <fstream>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -920,4 +922,47 @@ TEST(SimSceneLens, BadCalibrationFileIsNamed) {
     EXPECT_NE(std::string(e.what()).find(path + ": missing field 'camera_matrix'"), std::string::npos) << e.what();
   }
   std::filesystem::remove(path);
+}
+
+// --- optional parameters ----------------------------------------------------------------------
+
+// Unset = the scenario's value; the old spelling -1 still means that, with a deprecation warning
+// naming the stage and the parameter; 0 and 1 override the scenario.
+TEST(SimSceneParams, DepthUnsetSentinelAndExplicitValues) {
+  auto depthOf = [](std::optional<long long> depth, std::string* warning) {
+    Params p{{"width_px", 64LL}, {"height_px", 48LL}};
+    if (depth) p["depth"] = *depth;
+    ::testing::internal::CaptureStderr();
+    auto src = make(p);
+    *warning = ::testing::internal::GetCapturedStderr();
+    safeland::Frame f;
+    safeland::GroundTruth g;
+    EXPECT_TRUE(src->read(f, g).isOk());
+    return !f.depth_m.empty();
+  };
+  std::string warning;
+  EXPECT_TRUE(depthOf(std::nullopt, &warning));  // the built-in scene has depth on
+  EXPECT_EQ(warning.find("deprecated"), std::string::npos) << warning;
+  EXPECT_TRUE(depthOf(-1, &warning));
+  EXPECT_NE(warning.find("stage 'safeland.source.sim_scene': parameter 'depth': -1 is deprecated"), std::string::npos) << warning;
+  EXPECT_FALSE(depthOf(0, &warning));
+  EXPECT_EQ(warning.find("deprecated"), std::string::npos) << warning;
+  EXPECT_TRUE(depthOf(1, &warning));
+}
+
+TEST(SimSceneParams, OptionalParametersHaveNoDefaultAndAnExplicitValueOverridesTheScenario) {
+  const auto d = safeland::testing::StageHarness::describe(kType);
+  for (const char* name : {"depth", "fps", "width_px", "seed", "random_seed"}) {
+    auto it = std::find_if(d.params.begin(), d.params.end(), [&](const safeland::ParamSpec& s) { return s.name == name; });
+    ASSERT_NE(it, d.params.end()) << name;
+    EXPECT_FALSE(it->hasDefault()) << name;
+  }
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  auto src = make({{"width_px", 100LL}, {"height_px", 60LL}, {"fps", 5.0}});
+  ASSERT_TRUE(src->read(f, g).isOk());
+  ASSERT_TRUE(src->read(f, g).isOk());
+  EXPECT_EQ(f.image_bgr.cols, 100);  // the scenario's 1280 x 720 overridden
+  EXPECT_EQ(f.image_bgr.rows, 60);
+  EXPECT_NEAR(f.time_s, 0.2, 1e-9);  // frame 1 at 5 Hz, not the scenario's 30
 }

@@ -29,54 +29,54 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMaxCellsPerSide = 4000;
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct DepthGridConfig {
+  double cell_size_m = 0.25, max_cell_std_m = 0.2, max_slope_deg = 15.0, max_height_m = 0.0, max_depth_gap_m = 0.5;
+  double min_area_m2 = 3.0;
+  int min_points_per_cell = 4, neighbourhood_cells = 11, min_landable_neighbours = 71, pixel_stride = 1, max_zones = 32;
+};
+
+const ParamTable<DepthGridConfig>& depthGridParams() {
+  using C = DepthGridConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::cell_size_m, "cell_size_m", "m", "side of a grid cell").range(0.01, 10);
+    t.add(&C::max_cell_std_m, "max_cell_std_m", "m", "a cell is landable when the std-dev of its heights is at most this").range(0, 10);
+    t.add(&C::min_points_per_cell, "min_points_per_cell", "", "fewer depth points make a cell unknown (not landable)").range(1, 1000000);
+    t.add(&C::max_slope_deg, "max_slope_deg", "deg", "mean heights of 4-neighbour cells may differ by at most cell_size*tan(this); 90 = off").range(0, 90);
+    t.add(&C::neighbourhood_cells, "neighbourhood_cells", "cells", "side of the spot neighbourhood (odd)").range(1, 101);
+    t.add(&C::min_landable_neighbours, "min_landable_neighbours", "cells", "landable cells needed in the neighbourhood (PX4: more than 70 of 11x11)").range(0, 10201);
+    t.add(&C::max_height_m, "max_height_m", "m",
+          "if > 0: cells whose mean height above the ground plane below the range finder exceeds "
+          "this are not landable (needs the altitude; 0 = off, PX4 has no such test)")
+        .range(0, 1000);
+    t.add(&C::max_depth_gap_m, "max_depth_gap_m", "m",
+          "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
+          "ground) is an obstacle: every cell it reaches is not landable")
+        .range(0.01, 1000);
+    t.add(&C::pixel_stride, "pixel_stride", "px", "use every n-th depth pixel in u and v").range(1, 64);
+    t.add(&C::min_area_m2, "min_area_m2", "m^2", "smallest zone area reported").range(0, 1e6);
+    t.add(&C::max_zones, "max_zones", "", "most zones reported, largest first (0 = all)").range(0, 100000);
+    return t;
+  }();
+  return table;
+}
+
 class DepthGrid final : public DetectorStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kDetector, "safeland.detector.depth_grid",
         "PX4-like: 0.25 m height grid from depth, landable cells by height std-dev, spots by landable neighbours",
-        {
-            ParamSpec::real("cell_size_m", 0.25, "m", "side of a grid cell").range(0.01, 10),
-            ParamSpec::real("max_cell_std_m", 0.2, "m", "a cell is landable when the std-dev of its heights is at most this")
-                .range(0, 10),
-            ParamSpec::integer("min_points_per_cell", 4, "", "fewer depth points make a cell unknown (not landable)")
-                .range(1, 1000000),
-            ParamSpec::real("max_slope_deg", 15.0, "deg",
-                            "mean heights of 4-neighbour cells may differ by at most cell_size*tan(this); 90 = off")
-                .range(0, 90),
-            ParamSpec::integer("neighbourhood_cells", 11, "cells", "side of the spot neighbourhood (odd)").range(1, 101),
-            ParamSpec::integer("min_landable_neighbours", 71, "cells",
-                               "landable cells needed in the neighbourhood (PX4: more than 70 of 11x11)")
-                .range(0, 10201),
-            ParamSpec::real("max_height_m", 0.0, "m",
-                            "if > 0: cells whose mean height above the ground plane below the range finder exceeds "
-                            "this are not landable (needs the altitude; 0 = off, PX4 has no such test)")
-                .range(0, 1000),
-            ParamSpec::real("max_depth_gap_m", 0.5, "m",
-                            "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
-                            "ground) is an obstacle: every cell it reaches is not landable")
-                .range(0.01, 1000),
-            ParamSpec::integer("pixel_stride", 1, "px", "use every n-th depth pixel in u and v").range(1, 64),
-            ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area reported").range(0, 1e6),
-            ParamSpec::integer("max_zones", 32, "", "most zones reported, largest first (0 = all)").range(0, 100000),
-        });
+        depthGridParams().specs());
   }
 
   Status configure(const Params& p) override {
-    cell_m_ = p.getDouble("cell_size_m");
-    max_std_m_ = p.getDouble("max_cell_std_m");
-    min_points_ = static_cast<int>(p.getInt("min_points_per_cell"));
-    max_step_m_ = p.getDouble("max_slope_deg") >= 90.0 ? 1e300 : cell_m_ * std::tan(p.getDouble("max_slope_deg") * kPi / 180.0);
-    window_ = static_cast<int>(p.getInt("neighbourhood_cells"));
-    min_neighbours_ = static_cast<int>(p.getInt("min_landable_neighbours"));
-    max_height_m_ = p.getDouble("max_height_m");
-    max_gap_m_ = p.getDouble("max_depth_gap_m");
-    stride_ = static_cast<int>(p.getInt("pixel_stride"));
-    min_area_m2_ = p.getDouble("min_area_m2");
-    max_zones_ = static_cast<int>(p.getInt("max_zones"));
-    if (window_ % 2 == 0)
-      return Status::invalidInput("depth_grid: neighbourhood_cells must be odd, got " + std::to_string(window_));
-    if (min_neighbours_ > window_ * window_)
+    c_ = depthGridParams().read(p);
+    max_step_m_ = c_.max_slope_deg >= 90.0 ? 1e300 : c_.cell_size_m * std::tan(c_.max_slope_deg * kPi / 180.0);
+    if (c_.neighbourhood_cells % 2 == 0)
+      return Status::invalidInput("depth_grid: neighbourhood_cells must be odd, got " + std::to_string(c_.neighbourhood_cells));
+    if (c_.min_landable_neighbours > c_.neighbourhood_cells * c_.neighbourhood_cells)
       return Status::invalidInput("depth_grid: min_landable_neighbours exceeds neighbourhood_cells^2");
     return Status::ok();
   }
@@ -99,9 +99,9 @@ class DepthGrid final : public DetectorStage {
     xs_.clear();
     ys_.clear();
     zs_.clear();
-    for (int v = 0; v < frame.depth_m.rows; v += stride_) {
+    for (int v = 0; v < frame.depth_m.rows; v += c_.pixel_stride) {
       const float* row = frame.depth_m.ptr<float>(v);
-      for (int u = 0; u < frame.depth_m.cols; u += stride_) {
+      for (int u = 0; u < frame.depth_m.cols; u += c_.pixel_stride) {
         const float z = row[u];
         if (!(z > 0.0f) || !std::isfinite(z)) continue;
         xs_.push_back(static_cast<float>((u - cx) * z / fx));
@@ -121,8 +121,8 @@ class DepthGrid final : public DetectorStage {
     const auto [xmin_it, xmax_it] = std::minmax_element(xs_.begin(), xs_.end());
     const auto [ymin_it, ymax_it] = std::minmax_element(ys_.begin(), ys_.end());
     const double x0 = *xmin_it, y0 = *ymin_it;
-    const int nx = static_cast<int>(std::floor((*xmax_it - x0) / cell_m_)) + 1;
-    const int ny = static_cast<int>(std::floor((*ymax_it - y0) / cell_m_)) + 1;
+    const int nx = static_cast<int>(std::floor((*xmax_it - x0) / c_.cell_size_m)) + 1;
+    const int ny = static_cast<int>(std::floor((*ymax_it - y0) / c_.cell_size_m)) + 1;
     if (nx > kMaxCellsPerSide || ny > kMaxCellsPerSide)
       return Status::invalidInput("depth_grid: depth footprint too large for the grid (" + std::to_string(nx) + "x" +
                                   std::to_string(ny) + " cells); depth outliers?");
@@ -130,8 +130,8 @@ class DepthGrid final : public DetectorStage {
     sum_.assign(count_.size(), 0.0);
     sum2_.assign(count_.size(), 0.0);
     for (size_t i = 0; i < xs_.size(); ++i) {
-      const int ix = std::min(nx - 1, static_cast<int>((xs_[i] - x0) / cell_m_));
-      const int iy = std::min(ny - 1, static_cast<int>((ys_[i] - y0) / cell_m_));
+      const int ix = std::min(nx - 1, static_cast<int>((xs_[i] - x0) / c_.cell_size_m));
+      const int iy = std::min(ny - 1, static_cast<int>((ys_[i] - y0) / c_.cell_size_m));
       const size_t c = static_cast<size_t>(iy) * nx + ix;
       const double h = height_m - zs_[i];
       ++count_[c];
@@ -144,12 +144,12 @@ class DepthGrid final : public DetectorStage {
     for (int iy = 0; iy < ny; ++iy)
       for (int ix = 0; ix < nx; ++ix) {
         const size_t c = static_cast<size_t>(iy) * nx + ix;
-        bool ok = count_[c] >= min_points_;
+        bool ok = count_[c] >= c_.min_points_per_cell;
         if (ok) {
           mean_[c] = sum_[c] / count_[c];
           const double var = std::max(0.0, sum2_[c] / count_[c] - mean_[c] * mean_[c]);
-          ok = std::sqrt(var) <= max_std_m_;
-          if (ok && max_height_m_ > 0.0 && have_altitude) ok = std::abs(mean_[c]) <= max_height_m_;
+          ok = std::sqrt(var) <= c_.max_cell_std_m;
+          if (ok && c_.max_height_m > 0.0 && have_altitude) ok = std::abs(mean_[c]) <= c_.max_height_m;
         }
         landable_.at<std::uint8_t>(iy, ix) = ok ? 255 : 0;
       }
@@ -159,12 +159,12 @@ class DepthGrid final : public DetectorStage {
     for (int iy = 0; iy < ny; ++iy)
       for (int ix = 0; ix < nx; ++ix) {
         const size_t c = static_cast<size_t>(iy) * nx + ix;
-        if (count_[c] < min_points_) continue;
-        if (ix + 1 < nx && count_[c + 1] >= min_points_ && std::abs(mean_[c] - mean_[c + 1]) > max_step_m_) {
+        if (count_[c] < c_.min_points_per_cell) continue;
+        if (ix + 1 < nx && count_[c + 1] >= c_.min_points_per_cell && std::abs(mean_[c] - mean_[c + 1]) > max_step_m_) {
           step_.at<std::uint8_t>(iy, ix) = 1;
           step_.at<std::uint8_t>(iy, ix + 1) = 1;
         }
-        if (iy + 1 < ny && count_[c + nx] >= min_points_ && std::abs(mean_[c] - mean_[c + nx]) > max_step_m_) {
+        if (iy + 1 < ny && count_[c + nx] >= c_.min_points_per_cell && std::abs(mean_[c] - mean_[c + nx]) > max_step_m_) {
           step_.at<std::uint8_t>(iy, ix) = 1;
           step_.at<std::uint8_t>(iy + 1, ix) = 1;
         }
@@ -173,11 +173,11 @@ class DepthGrid final : public DetectorStage {
     // Unobserved ground wider than max_depth_gap_m is an obstacle (an object may stand in it unseen):
     // every cell a pixel of such a gap projects into (on the ground plane, at height_m) is not
     // landable, even when the gap's rim left points in it.
-    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, max_gap_m_) > 0) {
+    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, c_.max_depth_gap_m) > 0) {
       cv::findNonZero(gaps_.mask(), gap_points_);
       for (const cv::Point& q : gap_points_) {
-        const int ix = static_cast<int>(std::floor(((q.x - cx) * height_m / fx - x0) / cell_m_));
-        const int iy = static_cast<int>(std::floor(((q.y - cy) * height_m / fy - y0) / cell_m_));
+        const int ix = static_cast<int>(std::floor(((q.x - cx) * height_m / fx - x0) / c_.cell_size_m));
+        const int iy = static_cast<int>(std::floor(((q.y - cy) * height_m / fy - y0) / c_.cell_size_m));
         if (ix >= 0 && iy >= 0 && ix < nx && iy < ny) landable_.at<std::uint8_t>(iy, ix) = 0;
       }
     }
@@ -186,13 +186,13 @@ class DepthGrid final : public DetectorStage {
     cv::compare(landable_, 0, binary_, cv::CMP_GT);
     binary_.convertTo(binary_, CV_8U, 1.0 / 255.0);
     cv::integral(binary_, integral_, CV_32S);
-    const int half = window_ / 2;
+    const int half = c_.neighbourhood_cells / 2;
     // Clearance of every cell to the nearest not-landable cell or the grid edge.
     cv::copyMakeBorder(landable_, padded_, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
     cv::distanceTransform(padded_, dist_pad_, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
     const cv::Mat dist = dist_pad_(cv::Rect(1, 1, nx, ny));
     candidates_.clear();
-    const double min_r_m = std::sqrt(min_area_m2_ / kPi);
+    const double min_r_m = std::sqrt(c_.min_area_m2 / kPi);
     for (int iy = 0; iy < ny; ++iy)
       for (int ix = 0; ix < nx; ++ix) {
         if (!landable_.at<std::uint8_t>(iy, ix)) continue;
@@ -200,9 +200,9 @@ class DepthGrid final : public DetectorStage {
         const int ya = std::max(0, iy - half), yb = std::min(ny, iy + half + 1);
         const int n = integral_.at<int>(yb, xb) - integral_.at<int>(ya, xb) - integral_.at<int>(yb, xa) +
                       integral_.at<int>(ya, xa);
-        if (n < min_neighbours_) continue;
+        if (n < c_.min_landable_neighbours) continue;
         const float d = dist.at<float>(iy, ix);
-        const double r_m = (d - 0.5) * cell_m_;
+        const double r_m = (d - 0.5) * c_.cell_size_m;
         if (r_m <= 0.0 || r_m < min_r_m) continue;
         bool is_max = true;
         for (int j = std::max(0, iy - 1); j <= std::min(ny - 1, iy + 1) && is_max; ++j)
@@ -217,7 +217,7 @@ class DepthGrid final : public DetectorStage {
                      [](const Candidate& a, const Candidate& b) { return a.r_m > b.r_m; });
     selected_.clear();
     for (const Candidate& c : candidates_) {
-      const double gx = x0 + (c.ix + 0.5) * cell_m_, gy = y0 + (c.iy + 0.5) * cell_m_;
+      const double gx = x0 + (c.ix + 0.5) * c_.cell_size_m, gy = y0 + (c.iy + 0.5) * c_.cell_size_m;
       bool overlap = false;
       for (const auto& s : selected_)
         if (std::hypot(gx - s[0], gy - s[1]) < c.r_m + s[2]) {
@@ -226,7 +226,7 @@ class DepthGrid final : public DetectorStage {
         }
       if (overlap) continue;
       selected_.push_back({gx, gy, c.r_m, static_cast<double>(c.iy * nx + c.ix)});
-      if (max_zones_ > 0 && static_cast<int>(selected_.size()) >= max_zones_) break;
+      if (c_.max_zones > 0 && static_cast<int>(selected_.size()) >= c_.max_zones) break;
     }
     for (const auto& s : selected_) {
       const size_t c = static_cast<size_t>(s[3]);
@@ -251,10 +251,10 @@ class DepthGrid final : public DetectorStage {
     double r_m;
     int ix, iy;
   };
-  double cell_m_ = 0.25, max_std_m_ = 0.2, max_step_m_ = 0.067, max_height_m_ = 0.0, min_area_m2_ = 3.0, max_gap_m_ = 0.5;
+  DepthGridConfig c_;
+  double max_step_m_ = 0.067;  // cell_size_m * tan(max_slope_deg)
   DepthGapFinder gaps_;
   std::vector<cv::Point> gap_points_;
-  int min_points_ = 4, window_ = 11, min_neighbours_ = 71, stride_ = 1, max_zones_ = 32;
   std::vector<float> xs_, ys_, zs_;
   std::vector<int> count_;
   std::vector<double> sum_, sum2_, mean_;

@@ -29,7 +29,6 @@ using safeland::Frame;
 using safeland::OccupancyCell;
 using safeland::OccupancyResult;
 using safeland::Params;
-using safeland::ParamSpec;
 using safeland::StageDescriptor;
 using safeland::StageKind;
 using safeland::Status;
@@ -168,6 +167,50 @@ __attribute__((target("avx2"))) void accumulateSpanZAvx2(const float* d, int n, 
 }
 #endif
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct QuadrantGridConfig {
+  int rows = 2, cols = 2;
+  double min_valid_fraction = 0.5, obstacle_threshold_m = 0.5, depth_noise_k = 0.001, noise_sigmas = 3.0;
+  double occupied_fraction = 0.05, below_radius_m = 1.0, rangefinder_threshold_m = 0.5;
+  bool depth_is_ray_length = false;
+  bool prefer_rangefinder = false;  ///< flat_ground_altitude: rangefinder (true) or vehicle (false)
+  bool require_rangefinder = true;
+  safeland::occupancy::SteerMode steer_mode = safeland::occupancy::SteerMode::kAwayFromObstacles;
+};
+
+const safeland::ParamTable<QuadrantGridConfig>& quadrantGridParams() {
+  using C = QuadrantGridConfig;
+  static const safeland::ParamTable<C> table = [] {
+    safeland::ParamTable<C> t;
+    t.add(&C::rows, "rows", "", "grid rows over the depth image (2 x 2 = the paper's quadrants)").range(1, 32);
+    t.add(&C::cols, "cols", "", "grid columns over the depth image").range(1, 32);
+    t.add(&C::min_valid_fraction, "min_valid_fraction", "", "share of a cell's pixels that must hold valid depth; fewer makes the cell unknown").range(0.0, 1.0);
+    t.add(&C::obstacle_threshold_m, "obstacle_threshold_m", "m", "a pixel is obstacle evidence when it stands more than this above flat ground").range(0.01, 100.0);
+    t.add(&C::depth_noise_k, "depth_noise_k", "1/m",
+          "depth noise model sigma = k * z^2 (stereo-like; 0.1 m at 10 m); the obstacle threshold "
+          "is raised to noise_sigmas * sigma(H) when that is larger; 0 = noise-free depth")
+        .range(0.0, 1.0);
+    t.add(&C::noise_sigmas, "noise_sigmas", "", "how many noise sigmas a pixel must stand above flat ground").range(0.0, 10.0);
+    t.add(&C::occupied_fraction, "occupied_fraction", "",
+          "a cell (or the window below) is occupied when at least this share of its valid pixels is obstacle evidence")
+        .range(0.001, 1.0);
+    t.add(&C::depth_is_ray_length, "depth_is_ray_length", "",
+          "the depth image stores ray length (flat ground = H / cos(theta), the paper's Eq. 5) "
+          "instead of distance along the optical axis (flat ground = H)");
+    t.choice(&C::prefer_rangefinder, "flat_ground_altitude", {{"vehicle", false}, {"rangefinder", true}},
+             "height used for the flat-ground expectation: vehicle (vehicle state, else range finder) "
+             "or rangefinder (range finder, else vehicle state)");
+    t.add(&C::below_radius_m, "below_radius_m", "m", "half-width on the ground of the square window right below the drone (descent column)").range(0.05, 50.0);
+    t.add(&C::rangefinder_threshold_m, "rangefinder_threshold_m", "m", "range finder vs mean camera depth below: a larger difference means something is below").range(0.01, 100.0);
+    safeland::occupancy::addRequireRangefinder(t, &C::require_rangefinder);
+    safeland::occupancy::addSteerMode(t, &C::steer_mode,
+                                      "away_from_obstacles: free cell best aligned with the clearance gradient; freest_cell: "
+                                      "the paper's deepest free cell");
+    return t;
+  }();
+  return table;
+}
+
 class QuadrantGrid final : public safeland::OccupancyStage {
  public:
   static StageDescriptor describe() {
@@ -175,65 +218,17 @@ class QuadrantGrid final : public safeland::OccupancyStage {
         StageKind::kOccupancy, "safeland.occupancy.quadrant_grid",
         "the paper's depth quadrants: mean depth per cell, obstacle evidence against flat ground, range-finder "
         "cross-check, steer towards the freest cell",
-        {
-            ParamSpec::integer("rows", 2, "", "grid rows over the depth image (2 x 2 = the paper's quadrants)").range(1, 32),
-            ParamSpec::integer("cols", 2, "", "grid columns over the depth image").range(1, 32),
-            ParamSpec::real("min_valid_fraction", 0.5, "",
-                            "share of a cell's pixels that must hold valid depth; fewer makes the cell unknown")
-                .range(0.0, 1.0),
-            ParamSpec::real("obstacle_threshold_m", 0.5, "m",
-                            "a pixel is obstacle evidence when it stands more than this above flat ground")
-                .range(0.01, 100.0),
-            ParamSpec::real("depth_noise_k", 0.001, "1/m",
-                            "depth noise model sigma = k * z^2 (stereo-like; 0.1 m at 10 m); the obstacle threshold "
-                            "is raised to noise_sigmas * sigma(H) when that is larger; 0 = noise-free depth")
-                .range(0.0, 1.0),
-            ParamSpec::real("noise_sigmas", 3.0, "", "how many noise sigmas a pixel must stand above flat ground")
-                .range(0.0, 10.0),
-            ParamSpec::real("occupied_fraction", 0.05, "",
-                            "a cell (or the window below) is occupied when at least this share of its valid pixels is "
-                            "obstacle evidence")
-                .range(0.001, 1.0),
-            ParamSpec::boolean("depth_is_ray_length", false,
-                               "the depth image stores ray length (flat ground = H / cos(theta), the paper's Eq. 5) "
-                               "instead of distance along the optical axis (flat ground = H)"),
-            ParamSpec::text("flat_ground_altitude", "vehicle",
-                            "height used for the flat-ground expectation: vehicle (vehicle state, else range finder) "
-                            "or rangefinder (range finder, else vehicle state)")
-                .oneOf({"vehicle", "rangefinder"}),
-            ParamSpec::real("below_radius_m", 1.0, "m",
-                            "half-width on the ground of the square window right below the drone (descent column)")
-                .range(0.05, 50.0),
-            ParamSpec::real("rangefinder_threshold_m", 0.5, "m",
-                            "range finder vs mean camera depth below: a larger difference means something is below")
-                .range(0.01, 100.0),
-            safeland::occupancy::requireRangefinderParam(),
-            safeland::occupancy::steerModeParam(
-                "away_from_obstacles: free cell best aligned with the clearance gradient; freest_cell: "
-                "the paper's deepest free cell"),
-        });
+        quadrantGridParams().specs());
   }
 
   Status configure(const Params& p) override {
-    rows_ = static_cast<int>(p.getInt("rows"));
-    cols_ = static_cast<int>(p.getInt("cols"));
-    min_valid_fraction_ = p.getDouble("min_valid_fraction");
-    obstacle_threshold_m_ = p.getDouble("obstacle_threshold_m");
-    occupied_fraction_ = p.getDouble("occupied_fraction");
-    depth_noise_k_ = p.getDouble("depth_noise_k");
-    noise_sigmas_ = p.getDouble("noise_sigmas");
-    ray_length_ = p.getBool("depth_is_ray_length");
-    prefer_rangefinder_ = p.getString("flat_ground_altitude") == "rangefinder";
-    below_radius_m_ = p.getDouble("below_radius_m");
-    rangefinder_threshold_m_ = p.getDouble("rangefinder_threshold_m");
-    require_rangefinder_ = p.getBool("require_rangefinder");
-    if (Status s = safeland::occupancy::readSteerMode(p, steer_mode_); !s.isOk()) return s;
+    c_ = quadrantGridParams().read(p);
     cached_k_ = safeland::CameraIntrinsics{};
     return Status::ok();
   }
 
   Status evaluate(const Frame& frame, const safeland::ZoneList* /*zones*/, OccupancyResult& result) override {
-    safeland::occupancy::resetResult(result, rows_, cols_);
+    safeland::occupancy::resetResult(result, c_.rows, c_.cols);
     if (Status s = checkFrame(frame); !s.isOk()) {
       result.reason = s.message();
       return s;
@@ -247,7 +242,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
                             frame.vehicle.position_m.z > 0.0;
     double height_m = std::numeric_limits<double>::quiet_NaN();
     bool height_from_vehicle = false;
-    if (vehicle_ok && (!prefer_rangefinder_ || !rangefinder)) {
+    if (vehicle_ok && (!c_.prefer_rangefinder || !rangefinder)) {
       height_m = frame.vehicle.position_m.z;
       height_from_vehicle = true;
     } else if (rangefinder) {
@@ -263,17 +258,17 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     const float h = static_cast<float>(height_m);
     // Noisy depth far away must not look like obstacles: the threshold grows with the noise at H.
     const double threshold_m =
-        std::max(obstacle_threshold_m_, noise_sigmas_ * depth_noise_k_ * height_m * height_m);
+        std::max(c_.obstacle_threshold_m, c_.noise_sigmas * c_.depth_noise_k * height_m * height_m);
     const float limit_z = static_cast<float>(height_m - threshold_m);
     for (RegionStats& s : acc_) s.clear();
-    for (int r = 0; r < rows_; ++r) {
+    for (int r = 0; r < c_.rows; ++r) {
       for (int v = row_start_[static_cast<size_t>(r)]; v < row_start_[static_cast<size_t>(r) + 1]; ++v) {
         const float* row = frame.depth_m.ptr<float>(v);
         const float one_plus_b = static_cast<float>(1.0 + ray_b_v_[static_cast<size_t>(v)]);
-        for (int c = 0; c < cols_; ++c) {
+        for (int c = 0; c < c_.cols; ++c) {
           const int u0 = col_start_[static_cast<size_t>(c)], u1 = col_start_[static_cast<size_t>(c) + 1];
-          RegionStats& s = acc_[static_cast<size_t>(r * cols_ + c)];
-          if (ray_length_)
+          RegionStats& s = acc_[static_cast<size_t>(r * c_.cols + c)];
+          if (c_.depth_is_ray_length)
             accumulateSpan<true>(row + u0, ray_a_u_.data() + u0, u1 - u0, one_plus_b, h, limit_z, s);
 #ifdef SAFELAND_QG_HAVE_AVX2
           else if (use_avx2_)
@@ -289,9 +284,9 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     double highest_m = 0.0;
     int occupied = 0, unknown = 0;
     result.cells.resize(acc_.size());
-    for (int r = 0; r < rows_; ++r) {
-      for (int c = 0; c < cols_; ++c) {
-        const size_t i = static_cast<size_t>(r * cols_ + c);
+    for (int r = 0; r < c_.rows; ++r) {
+      for (int c = 0; c < c_.cols; ++c) {
+        const size_t i = static_cast<size_t>(r * c_.cols + c);
         const RegionStats& s = acc_[i];
         OccupancyCell& cell = result.cells[i];
         cell.row = r;
@@ -313,15 +308,15 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
     // The window right below the drone: a square of below_radius_m on flat ground, at least 3 px.
     below_.clear();
-    const int half_u = std::max(1, static_cast<int>(std::lround(below_radius_m_ * k.fx_px / height_m)));
-    const int half_v = std::max(1, static_cast<int>(std::lround(below_radius_m_ * k.fy_px / height_m)));
+    const int half_u = std::max(1, static_cast<int>(std::lround(c_.below_radius_m * k.fx_px / height_m)));
+    const int half_v = std::max(1, static_cast<int>(std::lround(c_.below_radius_m * k.fy_px / height_m)));
     const int cu = static_cast<int>(std::lround(k.cx_px)), cv_ = static_cast<int>(std::lround(k.cy_px));
     const int wu0 = std::clamp(cu - half_u, 0, k.width_px - 1), wu1 = std::clamp(cu + half_u, 0, k.width_px - 1);
     const int wv0 = std::clamp(cv_ - half_v, 0, k.height_px - 1), wv1 = std::clamp(cv_ + half_v, 0, k.height_px - 1);
     for (int v = wv0; v <= wv1; ++v) {
       const float one_plus_b = static_cast<float>(1.0 + ray_b_v_[static_cast<size_t>(v)]);
       const float* row = frame.depth_m.ptr<float>(v) + wu0;
-      if (ray_length_)
+      if (c_.depth_is_ray_length)
         accumulateSpan<true>(row, ray_a_u_.data() + wu0, wu1 - wu0 + 1, one_plus_b, h, limit_z, below_);
       else
         accumulateSpan<false>(row, nullptr, wu1 - wu0 + 1, one_plus_b, h, limit_z, below_);
@@ -330,7 +325,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     // Mean depth below along the optical axis: what a vertical range finder should read.
     double camera_below_m = std::numeric_limits<double>::quiet_NaN();
     if (below_.valid > 0) {
-      camera_below_m = ray_length_ ? meanZBelow(frame, wu0, wu1, wv0, wv1)
+      camera_below_m = c_.depth_is_ray_length ? meanZBelow(frame, wu0, wu1, wv0, wv1)
                                    : below_.sum_depth / static_cast<double>(below_.valid);
     }
 
@@ -346,21 +341,21 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     }
     if (rangefinder && window_state != CellState::kUnknown && std::isfinite(camera_below_m)) {
       result.rangefinder_disagreement_m = std::fabs(*rangefinder - camera_below_m);
-      if (result.rangefinder_disagreement_m > rangefinder_threshold_m_) {
+      if (result.rangefinder_disagreement_m > c_.rangefinder_threshold_m) {
         below_occupied = true;
         safeland::occupancy::appendRangefinderDisagrees(below_why, *rangefinder, "camera", camera_below_m);
         highest_m = std::max(highest_m, height_m - std::min(*rangefinder, camera_below_m));
       }
     }
     // The beam itself is one more depth sample when the flat-ground height does not come from it.
-    if (rangefinder && height_from_vehicle && height_m - *rangefinder > obstacle_threshold_m_) {
+    if (rangefinder && height_from_vehicle && height_m - *rangefinder > c_.obstacle_threshold_m) {
       below_occupied = true;
       safeland::occupancy::appendRangefinderShort(below_why, *rangefinder, height_m);
       highest_m = std::max(highest_m, height_m - *rangefinder);
     }
     if (below_occupied) {
       result.below = CellState::kOccupied;
-    } else if (!rangefinder && require_rangefinder_) {
+    } else if (!rangefinder && c_.require_rangefinder) {
       result.below = CellState::kUnknown;
       below_why = "no range-finder reading";
     } else if (window_state == CellState::kUnknown) {
@@ -373,11 +368,11 @@ class QuadrantGrid final : public safeland::OccupancyStage {
     }
 
     std::snprintf(text, sizeof(text), "H %.2f m (%s), obstacle above %.2f m; %d occupied, %d unknown of %d cells; below %s: ", height_m,
-                  height_from_vehicle ? "vehicle" : "range finder", threshold_m, occupied, unknown, rows_ * cols_,
+                  height_from_vehicle ? "vehicle" : "range finder", threshold_m, occupied, unknown, c_.rows * c_.cols,
                   safeland::toString(result.below));
     why_ = text;
     why_ += below_why;
-    safeland::occupancy::computeGuidance(result, dirs_cam_, yaw_rad, steer_mode_, why_);
+    safeland::occupancy::computeGuidance(result, dirs_cam_, yaw_rad, c_.steer_mode, why_);
     result.highest_obstacle_m = std::max(0.0, highest_m);
     result.valid = true;
     result.reason = why_;
@@ -386,7 +381,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (Status s = safeland::occupancy::checkDepthFrame(frame, rows_, cols_); !s.isOk()) return s;
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols); !s.isOk()) return s;
     if (frame.vehicle.valid && !std::isfinite(frame.vehicle.yaw_rad))
       return Status::invalidInput("vehicle yaw is not finite");
     return Status::ok();
@@ -396,10 +391,10 @@ class QuadrantGrid final : public safeland::OccupancyStage {
   void prepareGeometry(const safeland::CameraIntrinsics& k) {
     if (safeland::occupancy::sameIntrinsics(k, cached_k_)) return;
     cached_k_ = k;
-    col_start_.resize(static_cast<size_t>(cols_) + 1);
-    row_start_.resize(static_cast<size_t>(rows_) + 1);
-    for (int c = 0; c <= cols_; ++c) col_start_[static_cast<size_t>(c)] = c * k.width_px / cols_;
-    for (int r = 0; r <= rows_; ++r) row_start_[static_cast<size_t>(r)] = r * k.height_px / rows_;
+    col_start_.resize(static_cast<size_t>(c_.cols) + 1);
+    row_start_.resize(static_cast<size_t>(c_.rows) + 1);
+    for (int c = 0; c <= c_.cols; ++c) col_start_[static_cast<size_t>(c)] = c * k.width_px / c_.cols;
+    for (int r = 0; r <= c_.rows; ++r) row_start_[static_cast<size_t>(r)] = r * k.height_px / c_.rows;
     ray_a_u_.resize(static_cast<size_t>(k.width_px));
     ray_b_v_.resize(static_cast<size_t>(k.height_px));
     for (int u = 0; u < k.width_px; ++u) {
@@ -410,14 +405,14 @@ class QuadrantGrid final : public safeland::OccupancyStage {
       const double y = (v - k.cy_px) / k.fy_px;
       ray_b_v_[static_cast<size_t>(v)] = y * y;
     }
-    acc_.assign(static_cast<size_t>(rows_ * cols_), RegionStats{});
-    safeland::occupancy::cellDirectionsCamera(k, rows_, cols_, dirs_cam_);
+    acc_.assign(static_cast<size_t>(c_.rows * c_.cols), RegionStats{});
+    safeland::occupancy::cellDirectionsCamera(k, c_.rows, c_.cols, dirs_cam_);
   }
 
   CellState classify(const RegionStats& s) const {
-    if (s.valid == 0 || static_cast<double>(s.valid) < min_valid_fraction_ * static_cast<double>(s.pixels))
+    if (s.valid == 0 || static_cast<double>(s.valid) < c_.min_valid_fraction * static_cast<double>(s.pixels))
       return CellState::kUnknown;
-    if (static_cast<double>(s.obstacles) >= occupied_fraction_ * static_cast<double>(s.valid))
+    if (static_cast<double>(s.obstacles) >= c_.occupied_fraction * static_cast<double>(s.valid))
       return CellState::kOccupied;
     return CellState::kFree;
   }
@@ -425,9 +420,9 @@ class QuadrantGrid final : public safeland::OccupancyStage {
   /// Flat-ground expectation in the image's units: H for z depth; for ray length the mean of
   /// H / cos(theta) over the valid pixels (the cell centre's value when none is valid).
   double expectedDepth(const RegionStats& s, int r, int c, double height_m, const safeland::CameraIntrinsics& k) const {
-    if (!ray_length_) return height_m;
+    if (!c_.depth_is_ray_length) return height_m;
     if (s.valid > 0) return s.sum_expected / static_cast<double>(s.valid);
-    const safeland::Vec2 centre{(c + 0.5) * k.width_px / cols_ - 0.5, (r + 0.5) * k.height_px / rows_ - 0.5};
+    const safeland::Vec2 centre{(c + 0.5) * k.width_px / c_.cols - 0.5, (r + 0.5) * k.height_px / c_.rows - 0.5};
     return safeland::CameraModel(k).flatGroundRayLengthM(centre, height_m);
   }
 
@@ -450,19 +445,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 #ifdef SAFELAND_QG_HAVE_AVX2
   const bool use_avx2_ = __builtin_cpu_supports("avx2");
 #endif
-  int rows_ = 2;
-  int cols_ = 2;
-  double min_valid_fraction_ = 0.5;
-  double obstacle_threshold_m_ = 0.5;
-  double occupied_fraction_ = 0.05;
-  double depth_noise_k_ = 0.001;
-  double noise_sigmas_ = 3.0;
-  bool ray_length_ = false;
-  bool prefer_rangefinder_ = false;
-  double below_radius_m_ = 1.0;
-  double rangefinder_threshold_m_ = 0.5;
-  bool require_rangefinder_ = true;
-  safeland::occupancy::SteerMode steer_mode_ = safeland::occupancy::SteerMode::kAwayFromObstacles;
+  QuadrantGridConfig c_;
 
   safeland::CameraIntrinsics cached_k_;
   std::vector<int> col_start_, row_start_;

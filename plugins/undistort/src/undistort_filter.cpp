@@ -20,6 +20,24 @@ bool sameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
          a.height_px == b.height_px && a.distortion == b.distortion && a.distortion_coeffs == b.distortion_coeffs;
 }
 
+struct UndistortConfig {
+  double hfov_deg = 90.0;
+  int width_px = 0, height_px = 0;  ///< 0 = the input's
+};
+
+/// The parameters, one line each (defaults: the members' initial values).
+const ParamTable<UndistortConfig>& undistortParams() {
+  using C = UndistortConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::hfov_deg, "hfov_deg", "deg", "horizontal field of view of the virtual pinhole").range(1.0, 170.0);
+    t.add(&C::width_px, "width_px", "px", "output width; 0 = the input's").range(0, 16384);
+    t.add(&C::height_px, "height_px", "px", "output height; 0 = the input's").range(0, 16384);
+    return t;
+  }();
+  return table;
+}
+
 class UndistortFilter final : public FrameFilterStage {
  public:
   static StageDescriptor describe() {
@@ -27,17 +45,12 @@ class UndistortFilter final : public FrameFilterStage {
         kKind, "safeland.filter.undistort",
         "lens frame (radtan or fisheye) to a virtual nadir pinhole of a chosen horizontal field of view (image bilinear, "
         "depth nearest); a pinhole frame passes unchanged",
-        {
-            ParamSpec::real("hfov_deg", 90.0, "deg", "horizontal field of view of the virtual pinhole").range(1.0, 170.0),
-            ParamSpec::integer("width_px", 0, "px", "output width; 0 = the input's").range(0, 16384),
-            ParamSpec::integer("height_px", 0, "px", "output height; 0 = the input's").range(0, 16384),
-        });
+        undistortParams().specs());
   }
 
   Status configure(const Params& p) override {
-    hfov_rad_ = p.getDouble("hfov_deg") * M_PI / 180.0;
-    width_px_ = static_cast<int>(p.getInt("width_px"));
-    height_px_ = static_cast<int>(p.getInt("height_px"));
+    c_ = undistortParams().read(p);
+    hfov_rad_ = c_.hfov_deg * M_PI / 180.0;
     reset();
     return Status::ok();
   }
@@ -73,7 +86,7 @@ class UndistortFilter final : public FrameFilterStage {
  private:
   void buildMaps(const CameraIntrinsics& k) {
     lens_ = k;
-    const int w = width_px_ > 0 ? width_px_ : k.width_px, h = height_px_ > 0 ? height_px_ : k.height_px;
+    const int w = c_.width_px > 0 ? c_.width_px : k.width_px, h = c_.height_px > 0 ? c_.height_px : k.height_px;
     pinhole_ = makeIntrinsics(w, h, 0.5 * (w - 1) / std::tan(0.5 * hfov_rad_));
     const cv::Matx33d K(k.fx_px, 0, k.cx_px, 0, k.fy_px, k.cy_px, 0, 0, 1);
     const cv::Matx33d P(pinhole_.fx_px, 0, pinhole_.cx_px, 0, pinhole_.fy_px, pinhole_.cy_px, 0, 0, 1);
@@ -89,7 +102,7 @@ class UndistortFilter final : public FrameFilterStage {
   }
 
   double hfov_rad_ = M_PI / 2;
-  int width_px_ = 0, height_px_ = 0;
+  UndistortConfig c_;
   bool have_maps_ = false;
   CameraIntrinsics lens_, pinhole_;
   cv::Mat map1_, map2_;

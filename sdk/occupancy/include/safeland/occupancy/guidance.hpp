@@ -57,6 +57,19 @@ inline ParamSpec requireRangefinderParam() {
                             "without a range-finder reading the area below is at best unknown, never free");
 }
 
+/// The same two parameters as lines of a stage's ParamTable: steer_mode as a SteerMode member
+/// (default: the member's initial value), require_rangefinder as a bool member.
+template <class C, class Member>
+ParamSpec& addSteerMode(ParamTable<C>& table, Member member, std::string description) {
+  return table.choice(member, "steer_mode",
+                      {{"away_from_obstacles", SteerMode::kAwayFromObstacles}, {"freest_cell", SteerMode::kFreestCell}},
+                      std::move(description));
+}
+template <class C, class Member>
+ParamSpec& addRequireRangefinder(ParamTable<C>& table, Member member) {
+  return table.add(member, "require_rangefinder", "", "without a range-finder reading the area below is at best unknown, never free");
+}
+
 /// Clears `result` for a new frame, keeping the capacity of its cells and reason.
 inline void resetResult(OccupancyResult& result, int rows, int cols) {
   result.valid = false;

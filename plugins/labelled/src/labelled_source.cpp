@@ -87,36 +87,49 @@ Status loadClassTable(const std::string& path, ClassTable& table) {
   return Status::ok();
 }
 
+struct LabelledConfig {
+  std::string images, image_suffix, labels, label_suffix, classes;
+  double metres_per_px = 0.1, fx_px = 1000.0;
+};
+
+/// The parameters, one line each (defaults: the members' initial values).
+const ParamTable<LabelledConfig>& labelledParams() {
+  using C = LabelledConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.path(&C::images, "images", "folder of images (${data_dir} = $SAFELAND_DATA_DIR or ../shared/data)");
+    t.add(&C::image_suffix, "image_suffix", "", "only files whose name (without extension) ends with this are images; it is "
+                                                "replaced by label_suffix to find the label file");
+    t.path(&C::labels, "labels", "folder of label images; empty = the images folder");
+    t.add(&C::label_suffix, "label_suffix", "", "see image_suffix; the label file may have any image extension");
+    t.path(&C::classes, "classes", "class table YAML: encoding (id or rgb) and classes [{name, role, value | rgb}]");
+    t.add(&C::metres_per_px, "metres_per_px", "m/px", "ground resolution of the images").range(1e-4, 100);
+    t.add(&C::fx_px, "fx_px", "px", "focal length given to the frames; the height is metres_per_px * fx_px").range(1, 1e6);
+    return t;
+  }();
+  return table;
+}
+
 class LabelledSource final : public SourceStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         kKind, "safeland.source.labelled",
         "real nadir images with per-pixel class labels: frames and the ground truth (free mask, moving objects) they imply",
-        {
-            ParamSpec::path("images", "", "folder of images (${data_dir} = $SAFELAND_DATA_DIR or ../shared/data)"),
-            ParamSpec::text("image_suffix", "", "only files whose name (without extension) ends with this are images; it is "
-                                                "replaced by label_suffix to find the label file"),
-            ParamSpec::path("labels", "", "folder of label images; empty = the images folder"),
-            ParamSpec::text("label_suffix", "", "see image_suffix; the label file may have any image extension"),
-            ParamSpec::path("classes", "", "class table YAML: encoding (id or rgb) and classes [{name, role, value | rgb}]"),
-            ParamSpec::real("metres_per_px", 0.1, "m/px", "ground resolution of the images").range(1e-4, 100),
-            ParamSpec::real("fx_px", 1000.0, "px", "focal length given to the frames; the height is metres_per_px * fx_px").range(1, 1e6),
-        });
+        labelledParams().specs());
   }
 
   Status configure(const Params& p) override {
     const std::string data_dir = sharedDataDir();
-    const fs::path images = withDataDir(p.getString("images"), data_dir);
-    const fs::path labels = p.getString("labels").empty() ? images : fs::path(withDataDir(p.getString("labels"), data_dir));
-    const std::string classes = withDataDir(p.getString("classes"), data_dir);
+    c_ = labelledParams().read(p);
+    const fs::path images = withDataDir(c_.images, data_dir);
+    const fs::path labels = c_.labels.empty() ? images : fs::path(withDataDir(c_.labels, data_dir));
+    const std::string classes = withDataDir(c_.classes, data_dir);
     if (images.empty() || !fs::is_directory(images)) return Status::invalidInput(fmt::format("labelled: parameter 'images': folder not found: '{}'", images.string()));
     if (!fs::is_directory(labels)) return Status::invalidInput(fmt::format("labelled: parameter 'labels': folder not found: '{}'", labels.string()));
     if (classes.empty()) return Status::invalidInput("labelled: parameter 'classes': no class table given");
     if (Status s = loadClassTable(classes, table_); !s.isOk()) return s;
-    metres_per_px_ = p.getDouble("metres_per_px");
-    fx_px_ = p.getDouble("fx_px");
-    const std::string image_suffix = p.getString("image_suffix"), label_suffix = p.getString("label_suffix");
+    const std::string &image_suffix = c_.image_suffix, &label_suffix = c_.label_suffix;
     static const std::vector<std::string> kExtensions = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"};
     const auto isImage = [&](const fs::path& f) {
       std::string ext = f.extension().string();
@@ -160,8 +173,8 @@ class LabelledSource final : public SourceStage {
     if (labels.size() != frame.image_bgr.size())
       return Status::invalidInput(fmt::format("{}: labels are {}x{} but the image is {}x{}", label_path, labels.cols, labels.rows,
                                               frame.image_bgr.cols, frame.image_bgr.rows));
-    const double height_m = metres_per_px_ * fx_px_;
-    frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, fx_px_);
+    const double height_m = c_.metres_per_px * c_.fx_px;
+    frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, c_.fx_px);
     frame.rangefinder_altitude_m = height_m;
     frame.depth_m.release();
     frame.vehicle = VehicleState{};
@@ -170,7 +183,7 @@ class LabelledSource final : public SourceStage {
 
     truth.valid = true;
     truth.height_m = height_m;
-    truth.metres_per_px = metres_per_px_;
+    truth.metres_per_px = c_.metres_per_px;
     truth.touched_down = false;
     truth.objects.clear();
     truth.obstacles.clear();
@@ -197,7 +210,7 @@ class LabelledSource final : public SourceStage {
       o.box_px = {static_cast<double>(stats.at<int>(i, cv::CC_STAT_LEFT)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_TOP)),
                   static_cast<double>(stats.at<int>(i, cv::CC_STAT_WIDTH)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_HEIGHT))};
       o.position_m = CameraModel(frame.intrinsics).pixelToGround(o.center_px, height_m, frame.vehicle);
-      o.radius_m = 0.5 * std::max(o.box_px.width_px, o.box_px.height_px) * metres_per_px_;
+      o.radius_m = 0.5 * std::max(o.box_px.width_px, o.box_px.height_px) * c_.metres_per_px;
       o.moving = true;
       truth.objects.push_back(o);
     }
@@ -208,7 +221,7 @@ class LabelledSource final : public SourceStage {
   ClassTable table_;
   std::vector<std::pair<std::string, std::string>> pairs_;
   std::size_t next_ = 0;
-  double metres_per_px_ = 0.1, fx_px_ = 1000.0;
+  LabelledConfig c_;
 };
 
 }  // namespace

@@ -22,6 +22,50 @@ using motion_depth::View;
 
 constexpr float kUnknown = std::numeric_limits<float>::quiet_NaN();
 
+struct MotionDepthConfig {
+  bool replace = false;  ///< mode: replace (true) or fill (false)
+  int working_width_px = 640;
+  double baseline_ratio = 0.06, max_baseline_ratio = 0.5;
+  ParallaxParams parallax;  ///< its defaults are the parameters' defaults
+  double map_cell_m = 0.25, map_extent_m = 400.0;
+};
+
+/// The parameters, one line each (defaults: the members' initial values).
+const ParamTable<MotionDepthConfig>& motionDepthParams() {
+  using C = MotionDepthConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.choice(&C::replace, "mode", {{"fill", false}, {"replace", true}},
+             "fill: keep the frame's own valid depth and fill the rest; replace: motion depth only");
+    t.add(&C::working_width_px, "working_width_px", "px", "images are measured at this width (never upscaled)").range(64, 4096);
+    t.add(&C::baseline_ratio, "baseline_ratio", "", "a keyframe pair is measured once baseline / height reaches this").range(0.005, 1);
+    t.add(&C::max_baseline_ratio, "max_baseline_ratio", "", "beyond this the keyframe is replaced without measuring (too little overlap)")
+        .range(0.01, 10);
+    t.add([](C& c) -> double& { return c.parallax.max_orthogonal_px; }, "max_orthogonal_px", "px",
+          "residual flow across the baseline above this: moving object or mismatch (unknown)")
+        .range(0, 100);
+    t.add([](C& c) -> double& { return c.parallax.max_round_trip_px; }, "max_round_trip_px", "px",
+          "forward-backward flow disagreement above this: occlusion (unknown)")
+        .range(0, 100);
+    t.add([](C& c) -> double& { return c.parallax.min_gradient; }, "min_gradient", "grey levels/px",
+          "pixels with less image gradient are unknown (no texture)")
+        .range(0, 255);
+    t.add([](C& c) -> int& { return c.parallax.ground_residual_degree; }, "ground_residual_degree", "",
+          "degree of the smooth ground residual (lens distortion, terrain, homography error) subtracted after the homography; 0: none")
+        .range(0, 3);
+    t.choice([](C& c) -> int& { return c.parallax.flow_preset; }, "flow_preset",
+             {{"ultrafast", cv::DISOpticalFlow::PRESET_ULTRAFAST}, {"fast", cv::DISOpticalFlow::PRESET_FAST},
+              {"medium", cv::DISOpticalFlow::PRESET_MEDIUM}},
+             "dense residual flow (cv::DISOpticalFlow preset): medium is the most accurate, "
+             "fast and ultrafast 2-3 times faster (README.md has the trade)");
+    t.add(&C::map_cell_m, "map_cell_m", "m", "cell of the ground-frame height map").range(0.01, 10);
+    t.add(&C::map_extent_m, "map_extent_m", "m", "side of the square height map, centred where the filter first saw the drone")
+        .range(1, 10000);
+    return t;
+  }();
+  return table;
+}
+
 class MotionDepthFilter final : public FrameFilterStage {
  public:
   static StageDescriptor describe() {
@@ -29,45 +73,14 @@ class MotionDepthFilter final : public FrameFilterStage {
         kKind, "safeland.filter.motion_depth",
         "depth from motion parallax for one downward camera: ground homography (vehicle state + RANSAC), DIS residual "
         "flow, heights kept in a ground map; NaN where unknown (hover, no texture, moving objects)",
-        {
-            ParamSpec::text("mode", "fill", "fill: keep the frame's own valid depth and fill the rest; replace: motion depth only")
-                .oneOf({"fill", "replace"}),
-            ParamSpec::integer("working_width_px", 640, "px", "images are measured at this width (never upscaled)").range(64, 4096),
-            ParamSpec::real("baseline_ratio", 0.06, "", "a keyframe pair is measured once baseline / height reaches this").range(0.005, 1),
-            ParamSpec::real("max_baseline_ratio", 0.5, "", "beyond this the keyframe is replaced without measuring (too little overlap)")
-                .range(0.01, 10),
-            ParamSpec::real("max_orthogonal_px", 1.0, "px", "residual flow across the baseline above this: moving object or mismatch (unknown)")
-                .range(0, 100),
-            ParamSpec::real("max_round_trip_px", 1.0, "px", "forward-backward flow disagreement above this: occlusion (unknown)").range(0, 100),
-            ParamSpec::real("min_gradient", 6.0, "grey levels/px", "pixels with less image gradient are unknown (no texture)").range(0, 255),
-            ParamSpec::integer("ground_residual_degree", 2, "", "degree of the smooth ground residual (lens distortion, terrain, homography error) "
-                                                          "subtracted after the homography; 0: none").range(0, 3),
-            ParamSpec::text("flow_preset", "medium", "dense residual flow (cv::DISOpticalFlow preset): medium is the most accurate, "
-                                                     "fast and ultrafast 2-3 times faster (README.md has the trade)")
-                .oneOf({"ultrafast", "fast", "medium"}),
-            ParamSpec::real("map_cell_m", 0.25, "m", "cell of the ground-frame height map").range(0.01, 10),
-            ParamSpec::real("map_extent_m", 400.0, "m", "side of the square height map, centred where the filter first saw the drone")
-                .range(1, 10000),
-        });
+        motionDepthParams().specs());
   }
 
   Status configure(const Params& p) override {
-    replace_ = p.getString("mode") == "replace";
-    working_width_px_ = static_cast<int>(p.getInt("working_width_px"));
-    baseline_ratio_ = p.getDouble("baseline_ratio");
-    max_baseline_ratio_ = p.getDouble("max_baseline_ratio");
-    parallax_.max_orthogonal_px = p.getDouble("max_orthogonal_px");
-    parallax_.max_round_trip_px = p.getDouble("max_round_trip_px");
-    parallax_.min_gradient = p.getDouble("min_gradient");
-    parallax_.ground_residual_degree = static_cast<int>(p.getInt("ground_residual_degree"));
-    const std::string& preset = p.getString("flow_preset");
-    parallax_.flow_preset = preset == "ultrafast" ? cv::DISOpticalFlow::PRESET_ULTRAFAST
-                            : preset == "fast"    ? cv::DISOpticalFlow::PRESET_FAST
-                                                  : cv::DISOpticalFlow::PRESET_MEDIUM;
-    cell_m_ = p.getDouble("map_cell_m");
-    const int cells = static_cast<int>(std::ceil(p.getDouble("map_extent_m") / cell_m_));
+    c_ = motionDepthParams().read(p);
+    const int cells = static_cast<int>(std::ceil(c_.map_extent_m / c_.map_cell_m));
     if (cells > 16384) return Status::invalidInput("motion_depth: map_extent_m / map_cell_m must be at most 16384 cells");
-    if (max_baseline_ratio_ <= baseline_ratio_) return Status::invalidInput("motion_depth: max_baseline_ratio must exceed baseline_ratio");
+    if (c_.max_baseline_ratio <= c_.baseline_ratio) return Status::invalidInput("motion_depth: max_baseline_ratio must exceed baseline_ratio");
     map_cells_ = cells;
     reset();
     return Status::ok();
@@ -111,7 +124,7 @@ class MotionDepthFilter final : public FrameFilterStage {
     working_depth_.setTo(kUnknown);
     if (have_map_ && !current.gray.empty()) renderFromMap(current, working_depth_);
     cv::resize(working_depth_, own_depth, in.image_bgr.size(), 0, 0, cv::INTER_NEAREST);
-    if (!replace_ && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
+    if (!c_.replace && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
       // Finite and positive (NaN compares false), into buffers kept across frames.
       cv::compare(in.depth_m, 0.0, sensor_valid_, cv::CMP_GT);
       cv::compare(in.depth_m, std::numeric_limits<float>::infinity(), finite_, cv::CMP_LT);
@@ -124,7 +137,7 @@ class MotionDepthFilter final : public FrameFilterStage {
 
  private:
   void makeView(const Frame& in, double height_m, View& view) {
-    const double scale = std::min(1.0, static_cast<double>(working_width_px_) / in.image_bgr.cols);
+    const double scale = std::min(1.0, static_cast<double>(c_.working_width_px) / in.image_bgr.cols);
     cv::cvtColor(in.image_bgr, gray_full_, cv::COLOR_BGR2GRAY);
     const cv::Size size(std::max(8, static_cast<int>(std::lround(in.image_bgr.cols * scale))),
                         std::max(8, static_cast<int>(std::lround(in.image_bgr.rows * scale))));
@@ -141,7 +154,7 @@ class MotionDepthFilter final : public FrameFilterStage {
 
   std::string measure(const View& current) {
     if (!have_map_) {  // the map is centred where the drone is first seen
-      map_origin_m_ = {current.vehicle.position_m.x - 0.5 * map_cells_ * cell_m_, current.vehicle.position_m.y - 0.5 * map_cells_ * cell_m_};
+      map_origin_m_ = {current.vehicle.position_m.x - 0.5 * map_cells_ * c_.map_cell_m, current.vehicle.position_m.y - 0.5 * map_cells_ * c_.map_cell_m};
     }
     if (!have_key_) {
       keepKey(current);
@@ -150,12 +163,12 @@ class MotionDepthFilter final : public FrameFilterStage {
     const double baseline_m = std::hypot(current.vehicle.position_m.x - key_.vehicle.position_m.x,
                                          current.vehicle.position_m.y - key_.vehicle.position_m.y);
     const double ratio = baseline_m / current.height_m;
-    if (ratio > max_baseline_ratio_) {
+    if (ratio > c_.max_baseline_ratio) {
       keepKey(current);
-      return fmt::format("keyframe replaced: baseline / height {:.3f} beyond {:.3f}", ratio, max_baseline_ratio_);
+      return fmt::format("keyframe replaced: baseline / height {:.3f} beyond {:.3f}", ratio, c_.max_baseline_ratio);
     }
-    if (ratio < baseline_ratio_) return fmt::format("waiting for a baseline: baseline / height {:.3f} < {:.3f}", ratio, baseline_ratio_);
-    motion_depth::depthFromParallax(key_, current, parallax_, result_);
+    if (ratio < c_.baseline_ratio) return fmt::format("waiting for a baseline: baseline / height {:.3f} < {:.3f}", ratio, c_.baseline_ratio);
+    motion_depth::depthFromParallax(key_, current, c_.parallax, result_);
     keepKey(current);
     if (!result_.ok) return "pair not measured: " + result_.reason;
     updateMap(current, result_.depth_m);
@@ -170,8 +183,8 @@ class MotionDepthFilter final : public FrameFilterStage {
   }
 
   bool cellOf(double x_m, double y_m, int& col, int& row) const {
-    col = static_cast<int>(std::floor((x_m - map_origin_m_.x) / cell_m_));
-    row = static_cast<int>(std::floor((y_m - map_origin_m_.y) / cell_m_));
+    col = static_cast<int>(std::floor((x_m - map_origin_m_.x) / c_.map_cell_m));
+    row = static_cast<int>(std::floor((y_m - map_origin_m_.y) / c_.map_cell_m));
     return col >= 0 && row >= 0 && col < map_cells_ && row < map_cells_;
   }
 
@@ -250,8 +263,8 @@ class MotionDepthFilter final : public FrameFilterStage {
         // The cell's corners at its height, in working pixels; fill their bounding box.
         double u_min = 1e300, u_max = -1e300, v_min = 1e300, v_max = -1e300;
         for (int corner = 0; corner < 4; ++corner) {
-          const double gx = map_origin_m_.x + (col + ((corner & 1) ? x_hi : x_lo)) * cell_m_ - x0;
-          const double gy = map_origin_m_.y + (row + ((corner >> 1) ? y_hi : y_lo)) * cell_m_ - y0;
+          const double gx = map_origin_m_.x + (col + ((corner & 1) ? x_hi : x_lo)) * c_.map_cell_m - x0;
+          const double gy = map_origin_m_.y + (row + ((corner >> 1) ? y_hi : y_lo)) * c_.map_cell_m - y0;
           const double ox = c * gx + s * gy, oy = -s * gx + c * gy;  // camera axes (inverse of Projector)
           const double u = view.cx_px + ox * view.fx_px / z, v = view.cy_px + oy * view.fy_px / z;
           u_min = std::min(u_min, u), u_max = std::max(u_max, u), v_min = std::min(v_min, v), v_max = std::max(v_max, v);
@@ -270,11 +283,7 @@ class MotionDepthFilter final : public FrameFilterStage {
     }
   }
 
-  bool replace_ = false;
-  int working_width_px_ = 640;
-  double baseline_ratio_ = 0.06, max_baseline_ratio_ = 0.5;
-  ParallaxParams parallax_;
-  double cell_m_ = 0.25;
+  MotionDepthConfig c_;
   int map_cells_ = 1600;
   Vec2 map_origin_m_;
   cv::Mat height_map_;  ///< CV_32FC1 surface height above ground per cell, NaN = never measured

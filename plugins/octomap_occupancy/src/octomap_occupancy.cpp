@@ -35,7 +35,6 @@ using safeland::Frame;
 using safeland::OccupancyCell;
 using safeland::OccupancyResult;
 using safeland::Params;
-using safeland::ParamSpec;
 using safeland::StageDescriptor;
 using safeland::StageKind;
 using safeland::Status;
@@ -58,6 +57,81 @@ struct ColumnRaster {
   bool obstacle(size_t i) const { return top_m[i] > -kInf; }
 };
 
+enum class Downsample { kMean, kNearest, kMin };
+
+/// The parameters, one line each (defaults: the members' initial values).
+struct OctomapConfig {
+  double resolution_m = 0.25, max_insert_height_m = 12.0, voxel_leaf_m = 0.0, max_range_m = 0.0;
+  long long insert_every_n_frames = 3, save_every_n_frames = 0;
+  int cloud_max_width_px = 160, cloud_max_height_px = 90, rows = 2, cols = 2;
+  Downsample downsample = Downsample::kMean;
+  double prob_hit = 0.7, prob_miss = 0.4;
+  bool depth_is_ray_length = false, require_rangefinder = true;
+  double obstacle_threshold_m = 0.5, depth_noise_k = 0.001, noise_sigmas = 4.0, occupied_fraction = 0.05;
+  double min_valid_fraction = 0.5, below_radius_m = 1.0, column_min_known_fraction = 0.9, rangefinder_threshold_m = 0.5;
+  safeland::occupancy::SteerMode steer_mode = safeland::occupancy::SteerMode::kAwayFromObstacles;
+  std::string save_path;
+};
+
+const safeland::ParamTable<OctomapConfig>& octomapParams() {
+  using C = OctomapConfig;
+  static const safeland::ParamTable<C> table = [] {
+    safeland::ParamTable<C> t;
+    t.add(&C::resolution_m, "resolution_m", "m", "octree voxel size").range(0.02, 5.0);
+    t.add(&C::insert_every_n_frames, "insert_every_n_frames", "frames",
+          "insert the depth of every n-th frame (the first after a reset always); queries run every frame")
+        .range(1, 100000);
+    t.add(&C::max_insert_height_m, "max_insert_height_m", "m",
+          "no insertion above this height (the work of one insertion grows with H^3: ~11 ms at 10 m, "
+          "~100 ms at 20 m); queries still run; 0 = always insert")
+        .range(0.0, 10000.0);
+    t.add(&C::cloud_max_width_px, "cloud_max_width_px", "px", "depth is down-sampled by one integer stride so that it fits this width...")
+        .range(4, 8192);
+    t.add(&C::cloud_max_height_px, "cloud_max_height_px", "px", "...and this height before projection").range(4, 8192);
+    t.choice(&C::downsample, "downsample", {{"mean", Downsample::kMean}, {"nearest", Downsample::kNearest}, {"min", Downsample::kMin}},
+             "mean: mean valid depth of each stride x stride block (unbiased, noise / stride); "
+             "nearest: the block's centre pixel; min: the block's nearest valid depth (keeps thin "
+             "obstacles, biased towards the camera by noise: for noise-free depth)");
+    t.add(&C::voxel_leaf_m, "voxel_leaf_m", "m", "PCL voxel-grid leaf size; 0 = resolution_m").range(0.0, 10.0);
+    t.add(&C::max_range_m, "max_range_m", "m", "rays longer than this are cut (free space only, no endpoint); 0 = unlimited")
+        .range(0.0, 10000.0);
+    t.add(&C::prob_hit, "prob_hit", "", "OctoMap hit probability of an endpoint").range(0.5, 1.0);
+    t.add(&C::prob_miss, "prob_miss", "", "OctoMap hit probability of a voxel a ray passes").range(0.0, 0.5);
+    t.add(&C::depth_is_ray_length, "depth_is_ray_length", "", "the depth image stores ray length instead of distance along the optical axis");
+    t.add(&C::rows, "rows", "", "rows of ground sectors over the camera footprint (as quadrant_grid)").range(1, 32);
+    t.add(&C::cols, "cols", "", "columns of ground sectors over the camera footprint").range(1, 32);
+    t.add(&C::obstacle_threshold_m, "obstacle_threshold_m", "m",
+          "an occupied voxel whose centre is at least this high above ground is an obstacle; lower ones are ground")
+        .range(0.01, 100.0);
+    t.add(&C::depth_noise_k, "depth_noise_k", "1/m",
+          "depth noise model sigma = k * z^2; the obstacle threshold is raised to noise_sigmas * "
+          "the noise of one map point at the current height when that is larger; 0 = noise-free")
+        .range(0.0, 1.0);
+    t.add(&C::noise_sigmas, "noise_sigmas", "",
+          "how many noise sigmas a voxel must stand above the ground (4: about one false voxel per 30000 points)")
+        .range(0.0, 10.0);
+    t.add(&C::occupied_fraction, "occupied_fraction", "",
+          "a sector is occupied when at least this share of its known map columns holds an obstacle")
+        .range(0.001, 1.0);
+    t.add(&C::min_valid_fraction, "min_valid_fraction", "",
+          "share of a sector's map columns that must be known (ground or obstacle seen), else unknown")
+        .range(0.0, 1.0);
+    t.add(&C::below_radius_m, "below_radius_m", "m", "radius of the descent column below the drone").range(0.05, 50.0);
+    t.add(&C::column_min_known_fraction, "column_min_known_fraction", "",
+          "share of the descent column's map columns that must be known for it to be free")
+        .range(0.0, 1.0);
+    t.add(&C::rangefinder_threshold_m, "rangefinder_threshold_m", "m",
+          "range finder vs the map's depth right below: a larger difference means something is below")
+        .range(0.01, 100.0);
+    safeland::occupancy::addRequireRangefinder(t, &C::require_rangefinder);
+    safeland::occupancy::addSteerMode(t, &C::steer_mode, "away_from_obstacles or freest_cell (as quadrant_grid)");
+    t.path(&C::save_path, "save_path", "write the map as an OctoMap .bt file here (empty = never)");
+    t.add(&C::save_every_n_frames, "save_every_n_frames", "frames", "also save every n frames; 0 = only on reset and destruction").atLeast(0);
+    return t;
+  }();
+  return table;
+}
+
 class OctomapOccupancy final : public safeland::OccupancyStage {
  public:
   static StageDescriptor describe() {
@@ -65,107 +139,24 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         StageKind::kOccupancy, "safeland.occupancy.octomap",
         "OctoMap of the depth seen so far (PCL voxel filter, ray-cast insertion): descent column, highest obstacle "
         "in the zones, quadrant-compatible cells and steer guidance",
-        {
-            ParamSpec::real("resolution_m", 0.25, "m", "octree voxel size").range(0.02, 5.0),
-            ParamSpec::integer("insert_every_n_frames", 3, "frames",
-                               "insert the depth of every n-th frame (the first after a reset always); queries run "
-                               "every frame")
-                .range(1, 100000),
-            ParamSpec::real("max_insert_height_m", 12.0, "m",
-                            "no insertion above this height (the work of one insertion grows with H^3: ~11 ms at 10 m, "
-                            "~100 ms at 20 m); queries still run; 0 = always insert")
-                .range(0.0, 10000.0),
-            ParamSpec::integer("cloud_max_width_px", 160, "px",
-                               "depth is down-sampled by one integer stride so that it fits this width...")
-                .range(4, 8192),
-            ParamSpec::integer("cloud_max_height_px", 90, "px", "...and this height before projection").range(4, 8192),
-            ParamSpec::text("downsample", "mean",
-                            "mean: mean valid depth of each stride x stride block (unbiased, noise / stride); "
-                            "nearest: the block's centre pixel; min: the block's nearest valid depth (keeps thin "
-                            "obstacles, biased towards the camera by noise: for noise-free depth)")
-                .oneOf({"mean", "nearest", "min"}),
-            ParamSpec::real("voxel_leaf_m", 0.0, "m", "PCL voxel-grid leaf size; 0 = resolution_m").range(0.0, 10.0),
-            ParamSpec::real("max_range_m", 0.0, "m",
-                            "rays longer than this are cut (free space only, no endpoint); 0 = unlimited")
-                .range(0.0, 10000.0),
-            ParamSpec::real("prob_hit", 0.7, "", "OctoMap hit probability of an endpoint").range(0.5, 1.0),
-            ParamSpec::real("prob_miss", 0.4, "", "OctoMap hit probability of a voxel a ray passes").range(0.0, 0.5),
-            ParamSpec::boolean("depth_is_ray_length", false,
-                               "the depth image stores ray length instead of distance along the optical axis"),
-            ParamSpec::integer("rows", 2, "", "rows of ground sectors over the camera footprint (as quadrant_grid)")
-                .range(1, 32),
-            ParamSpec::integer("cols", 2, "", "columns of ground sectors over the camera footprint").range(1, 32),
-            ParamSpec::real("obstacle_threshold_m", 0.5, "m",
-                            "an occupied voxel whose centre is at least this high above ground is an obstacle; lower "
-                            "ones are ground")
-                .range(0.01, 100.0),
-            ParamSpec::real("depth_noise_k", 0.001, "1/m",
-                            "depth noise model sigma = k * z^2; the obstacle threshold is raised to noise_sigmas * "
-                            "the noise of one map point at the current height when that is larger; 0 = noise-free")
-                .range(0.0, 1.0),
-            ParamSpec::real("noise_sigmas", 4.0, "",
-                            "how many noise sigmas a voxel must stand above the ground (4: about one false voxel per "
-                            "30000 points)")
-                .range(0.0, 10.0),
-            ParamSpec::real("occupied_fraction", 0.05, "",
-                            "a sector is occupied when at least this share of its known map columns holds an obstacle")
-                .range(0.001, 1.0),
-            ParamSpec::real("min_valid_fraction", 0.5, "",
-                            "share of a sector's map columns that must be known (ground or obstacle seen), else unknown")
-                .range(0.0, 1.0),
-            ParamSpec::real("below_radius_m", 1.0, "m", "radius of the descent column below the drone").range(0.05, 50.0),
-            ParamSpec::real("column_min_known_fraction", 0.9, "",
-                            "share of the descent column's map columns that must be known for it to be free")
-                .range(0.0, 1.0),
-            ParamSpec::real("rangefinder_threshold_m", 0.5, "m",
-                            "range finder vs the map's depth right below: a larger difference means something is below")
-                .range(0.01, 100.0),
-            safeland::occupancy::requireRangefinderParam(),
-            safeland::occupancy::steerModeParam("away_from_obstacles or freest_cell (as quadrant_grid)"),
-            ParamSpec::path("save_path", "", "write the map as an OctoMap .bt file here (empty = never)"),
-            ParamSpec::integer("save_every_n_frames", 0, "frames",
-                               "also save every n frames; 0 = only on reset and destruction")
-                .atLeast(0),
-        });
+        octomapParams().specs());
   }
 
   ~OctomapOccupancy() override { saveQuietly(); }
 
   Status configure(const Params& p) override {
-    resolution_m_ = p.getDouble("resolution_m");
-    insert_every_ = p.getInt("insert_every_n_frames");
-    max_insert_height_m_ = p.getDouble("max_insert_height_m");
-    cloud_max_w_ = static_cast<int>(p.getInt("cloud_max_width_px"));
-    cloud_max_h_ = static_cast<int>(p.getInt("cloud_max_height_px"));
-    downsample_ = p.getString("downsample") == "min"       ? Downsample::kMin
-                  : p.getString("downsample") == "nearest" ? Downsample::kNearest
-                                                           : Downsample::kMean;
-    depth_noise_k_ = p.getDouble("depth_noise_k");
-    noise_sigmas_ = p.getDouble("noise_sigmas");
-    voxel_leaf_m_ = p.getDouble("voxel_leaf_m") > 0.0 ? p.getDouble("voxel_leaf_m") : resolution_m_;
-    max_range_m_ = p.getDouble("max_range_m") > 0.0 ? p.getDouble("max_range_m") : -1.0;
-    ray_length_ = p.getBool("depth_is_ray_length");
-    rows_ = static_cast<int>(p.getInt("rows"));
-    cols_ = static_cast<int>(p.getInt("cols"));
-    obstacle_threshold_m_ = p.getDouble("obstacle_threshold_m");
-    occupied_fraction_ = p.getDouble("occupied_fraction");
-    min_valid_fraction_ = p.getDouble("min_valid_fraction");
-    below_radius_m_ = p.getDouble("below_radius_m");
-    column_min_known_ = p.getDouble("column_min_known_fraction");
-    rangefinder_threshold_m_ = p.getDouble("rangefinder_threshold_m");
-    require_rangefinder_ = p.getBool("require_rangefinder");
-    if (Status s = safeland::occupancy::readSteerMode(p, steer_mode_); !s.isOk()) return s;
-    save_path_ = p.getString("save_path");
-    save_every_ = p.getInt("save_every_n_frames");
-    if (!save_path_.empty()) {
-      const std::filesystem::path parent = std::filesystem::path(save_path_).parent_path();
+    c_ = octomapParams().read(p);
+    voxel_leaf_m_ = c_.voxel_leaf_m > 0.0 ? c_.voxel_leaf_m : c_.resolution_m;
+    max_range_m_ = c_.max_range_m > 0.0 ? c_.max_range_m : -1.0;
+    if (!c_.save_path.empty()) {
+      const std::filesystem::path parent = std::filesystem::path(c_.save_path).parent_path();
       std::error_code ec;
       if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
         return Status::error("save_path: folder " + parent.string() + " does not exist");
     }
-    tree_ = std::make_unique<octomap::OcTree>(resolution_m_);
-    tree_->setProbHit(p.getDouble("prob_hit"));
-    tree_->setProbMiss(p.getDouble("prob_miss"));
+    tree_ = std::make_unique<octomap::OcTree>(c_.resolution_m);
+    tree_->setProbHit(c_.prob_hit);
+    tree_->setProbMiss(c_.prob_miss);
     cloud_ = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
     frame_index_ = 0;
     last_time_s_ = kNaN;
@@ -181,7 +172,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   }
 
   Status evaluate(const Frame& frame, const safeland::ZoneList* zones, OccupancyResult& result) override {
-    safeland::occupancy::resetResult(result, rows_, cols_);
+    safeland::occupancy::resetResult(result, c_.rows, c_.cols);
     if (Status s = checkFrame(frame); !s.isOk()) {
       result.reason = s.message();
       return s;
@@ -195,14 +186,14 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     const std::optional<double> rangefinder = safeland::occupancy::rangefinderReading(frame);
 
     // One map point's noise at this height: sigma(H) = k H^2, divided by the stride for block means.
-    const double point_sigma_m = depth_noise_k_ * height_m * height_m / (downsample_ == Downsample::kMean ? stride_ : 1);
-    threshold_m_ = std::max(obstacle_threshold_m_, noise_sigmas_ * point_sigma_m);
+    const double point_sigma_m = c_.depth_noise_k * height_m * height_m / (c_.downsample == Downsample::kMean ? stride_ : 1);
+    threshold_m_ = std::max(c_.obstacle_threshold_m, c_.noise_sigmas * point_sigma_m);
     char text[256];
     why_.clear();
-    if (frame_index_ % insert_every_ == 0) {
-      if (max_insert_height_m_ > 0.0 && height_m > max_insert_height_m_) {
+    if (frame_index_ % c_.insert_every_n_frames == 0) {
+      if (c_.max_insert_height_m > 0.0 && height_m > c_.max_insert_height_m) {
         std::snprintf(text, sizeof(text), "not inserted: %.1f m is above max_insert_height_m %.1f m; ", height_m,
-                      max_insert_height_m_);
+                      c_.max_insert_height_m);
       } else {
         insertDepth(frame);
         std::snprintf(text, sizeof(text), "inserted %zu points (%zu after voxel filter); ", cloud_->size(),
@@ -225,7 +216,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         y1 = std::max(y1, py + g.y);
       }
     rasterize(x0, y0, x1, y1, height_m, footprint_);
-    const size_t n_cells = static_cast<size_t>(rows_ * cols_);
+    const size_t n_cells = static_cast<size_t>(c_.rows * c_.cols);
     cell_total_.assign(n_cells, 0);
     cell_known_.assign(n_cells, 0);
     cell_obstacle_.assign(n_cells, 0);
@@ -238,7 +229,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         const long iu = std::lround(std::floor(k.cx_px + off.x * k.fx_px / height_m + 0.5));
         const long iv = std::lround(std::floor(k.cy_px + off.y * k.fy_px / height_m + 0.5));
         if (iu < 0 || iv < 0 || iu >= k.width_px || iv >= k.height_px) continue;
-        const size_t c = static_cast<size_t>(row_of_v_[static_cast<size_t>(iv)] * cols_ + col_of_u_[static_cast<size_t>(iu)]);
+        const size_t c = static_cast<size_t>(row_of_v_[static_cast<size_t>(iv)] * c_.cols + col_of_u_[static_cast<size_t>(iu)]);
         const size_t i = footprint_.index(ix, iy);
         ++cell_total_[c];
         if (!footprint_.known(i)) continue;
@@ -253,9 +244,9 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     }
     int occupied = 0, unknown = 0;
     result.cells.resize(n_cells);
-    for (int r = 0; r < rows_; ++r) {
-      for (int c = 0; c < cols_; ++c) {
-        const size_t i = static_cast<size_t>(r * cols_ + c);
+    for (int r = 0; r < c_.rows; ++r) {
+      for (int c = 0; c < c_.cols; ++c) {
+        const size_t i = static_cast<size_t>(r * c_.cols + c);
         OccupancyCell& cell = result.cells[i];
         cell.row = r;
         cell.col = c;
@@ -264,10 +255,10 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         cell.mean_depth_m = cell_known_[i] > 0 ? cell_depth_sum_[i] / cell_known_[i] : kNaN;
         cell.expected_depth_m = height_m;
         cell.obstacle_fraction = cell_known_[i] > 0 ? static_cast<double>(cell_obstacle_[i]) / cell_known_[i] : 0.0;
-        if (cell_known_[i] == 0 || cell_known_[i] < min_valid_fraction_ * cell_total_[i]) {
+        if (cell_known_[i] == 0 || cell_known_[i] < c_.min_valid_fraction * cell_total_[i]) {
           cell.state = CellState::kUnknown;
           ++unknown;
-        } else if (cell_obstacle_[i] >= occupied_fraction_ * cell_known_[i]) {
+        } else if (cell_obstacle_[i] >= c_.occupied_fraction * cell_known_[i]) {
           cell.state = CellState::kOccupied;
           ++occupied;
         } else {
@@ -277,7 +268,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     }
 
     // The descent column: map columns whose centre lies within below_radius_m (+ half a voxel).
-    const double reach = below_radius_m_ + 0.5 * resolution_m_;
+    const double reach = c_.below_radius_m + 0.5 * c_.resolution_m;
     rasterize(px - reach, py - reach, px + reach, py + reach, height_m, column_);
     int col_total = 0, col_known = 0, col_obstacle = 0;
     double column_top = 0.0;
@@ -310,22 +301,22 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     }
     if (rangefinder && std::isfinite(map_below_m)) {
       result.rangefinder_disagreement_m = std::fabs(*rangefinder - map_below_m);
-      if (result.rangefinder_disagreement_m > rangefinder_threshold_m_) {
+      if (result.rangefinder_disagreement_m > c_.rangefinder_threshold_m) {
         below_occupied = true;
         safeland::occupancy::appendRangefinderDisagrees(below_why, *rangefinder, "map", map_below_m);
       }
     }
-    if (rangefinder && height_m - *rangefinder > obstacle_threshold_m_) {
+    if (rangefinder && height_m - *rangefinder > c_.obstacle_threshold_m) {
       below_occupied = true;
       safeland::occupancy::appendRangefinderShort(below_why, *rangefinder, height_m);
       column_top = std::max(column_top, height_m - *rangefinder);
     }
     if (below_occupied) {
       result.below = CellState::kOccupied;
-    } else if (!rangefinder && require_rangefinder_) {
+    } else if (!rangefinder && c_.require_rangefinder) {
       result.below = CellState::kUnknown;
       below_why = "no range-finder reading";
-    } else if (col_total == 0 || col_known < column_min_known_ * col_total) {
+    } else if (col_total == 0 || col_known < c_.column_min_known_fraction * col_total) {
       result.below = CellState::kUnknown;
       std::snprintf(text, sizeof(text), "only %d of %d map columns below observed", col_known, col_total);
       below_why = text;
@@ -346,7 +337,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         // Zones larger than 200 m across are clipped (they would only make the raster huge).
         const double radius = std::min(0.5 * z.diameter_m, 100.0);
         if (!(radius > 0.0) || !std::isfinite(z.center_ground_m.x) || !std::isfinite(z.center_ground_m.y)) continue;
-        const double zr = radius + 0.5 * resolution_m_;
+        const double zr = radius + 0.5 * c_.resolution_m;
         rasterize(z.center_ground_m.x - zr, z.center_ground_m.y - zr, z.center_ground_m.x + zr,
                   z.center_ground_m.y + zr, height_m, zone_);
         double zone_top = 0.0;
@@ -366,17 +357,17 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     }
 
     std::snprintf(text, sizeof(text), "map %zu nodes, obstacle above %.2f m; %d occupied, %d unknown of %d sectors; below %s: ",
-                  tree_->size(), threshold_m_, occupied, unknown, rows_ * cols_, safeland::toString(result.below));
+                  tree_->size(), threshold_m_, occupied, unknown, c_.rows * c_.cols, safeland::toString(result.below));
     why_ += text;
     why_ += below_why;
-    safeland::occupancy::computeGuidance(result, dirs_cam_, yaw, steer_mode_, why_);
+    safeland::occupancy::computeGuidance(result, dirs_cam_, yaw, c_.steer_mode, why_);
     result.highest_obstacle_m = std::max(0.0, highest);
     result.valid = true;
 
-    if (save_every_ > 0 && frame_index_ % save_every_ == 0) {
+    if (c_.save_every_n_frames > 0 && frame_index_ % c_.save_every_n_frames == 0) {
       if (!save()) {
-        result.reason = why_ + "; cannot write map to " + save_path_;
-        return Status::error("cannot write map to " + save_path_);
+        result.reason = why_ + "; cannot write map to " + c_.save_path;
+        return Status::error("cannot write map to " + c_.save_path);
       }
     }
     result.reason = why_;
@@ -385,7 +376,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (Status s = safeland::occupancy::checkDepthFrame(frame, rows_, cols_); !s.isOk()) return s;
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols); !s.isOk()) return s;
     const auto& veh = frame.vehicle;
     if (!veh.valid) return Status::invalidInput("vehicle state invalid: the map needs the vehicle pose");
     if (!std::isfinite(veh.position_m.x) || !std::isfinite(veh.position_m.y) || !std::isfinite(veh.position_m.z) ||
@@ -393,7 +384,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       return Status::invalidInput("vehicle pose is not finite");
     if (!(veh.position_m.z > 0.0)) return Status::invalidInput("vehicle height above ground is not positive");
     // OctoMap keys cover +-32768 voxels around the origin; keep the footprint well inside.
-    const double reach_m = 0.5 * 32768.0 * resolution_m_;
+    const double reach_m = 0.5 * 32768.0 * c_.resolution_m;
     if (std::fabs(veh.position_m.x) > reach_m || std::fabs(veh.position_m.y) > reach_m ||
         veh.position_m.z > 0.25 * reach_m)
       return Status::invalidInput("vehicle position is outside the map's range (+-" + std::to_string(reach_m) + " m)");
@@ -410,12 +401,12 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     col_of_u_.resize(static_cast<size_t>(k.width_px));
     row_of_v_.resize(static_cast<size_t>(k.height_px));
     // Same split as quadrant_grid: cell c spans pixels [c*W/cols, (c+1)*W/cols).
-    for (int c = 0; c < cols_; ++c)
-      for (int u = c * k.width_px / cols_; u < (c + 1) * k.width_px / cols_; ++u) col_of_u_[static_cast<size_t>(u)] = c;
-    for (int r = 0; r < rows_; ++r)
-      for (int v = r * k.height_px / rows_; v < (r + 1) * k.height_px / rows_; ++v) row_of_v_[static_cast<size_t>(v)] = r;
-    safeland::occupancy::cellDirectionsCamera(k, rows_, cols_, dirs_cam_);
-    stride_ = std::max({1, (k.width_px + cloud_max_w_ - 1) / cloud_max_w_, (k.height_px + cloud_max_h_ - 1) / cloud_max_h_});
+    for (int c = 0; c < c_.cols; ++c)
+      for (int u = c * k.width_px / c_.cols; u < (c + 1) * k.width_px / c_.cols; ++u) col_of_u_[static_cast<size_t>(u)] = c;
+    for (int r = 0; r < c_.rows; ++r)
+      for (int v = r * k.height_px / c_.rows; v < (r + 1) * k.height_px / c_.rows; ++v) row_of_v_[static_cast<size_t>(v)] = r;
+    safeland::occupancy::cellDirectionsCamera(k, c_.rows, c_.cols, dirs_cam_);
+    stride_ = std::max({1, (k.width_px + c_.cloud_max_width_px - 1) / c_.cloud_max_width_px, (k.height_px + c_.cloud_max_height_px - 1) / c_.cloud_max_height_px});
     block_min_.resize(static_cast<size_t>(k.width_px / stride_));
     block_sum_.resize(block_min_.size());
     block_count_.resize(block_min_.size());
@@ -436,13 +427,13 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     cloud_->reserve(static_cast<size_t>(bw) * static_cast<size_t>(bh));
     auto zOf = [&](float d, int u, int v) -> float {
       if (!(d > 0.0f && d < kInf)) return kInf;
-      if (!ray_length_) return d;
+      if (!c_.depth_is_ray_length) return d;
       const double xn = (u - k.cx_px) / k.fx_px, yn = (v - k.cy_px) / k.fy_px;
       return static_cast<float>(d / std::sqrt(1.0 + xn * xn + yn * yn));
     };
     for (int by = 0; by < bh; ++by) {
       std::fill(block_min_.begin(), block_min_.end(), kInf);
-      if (downsample_ == Downsample::kMean) {
+      if (c_.downsample == Downsample::kMean) {
         std::fill(block_sum_.begin(), block_sum_.end(), 0.0f);
         std::fill(block_count_.begin(), block_count_.end(), 0);
         for (int v = by * s; v < (by + 1) * s; ++v) {
@@ -464,7 +455,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         for (int bx = 0; bx < bw; ++bx)
           if (block_count_[static_cast<size_t>(bx)] > 0)
             block_min_[static_cast<size_t>(bx)] = block_sum_[static_cast<size_t>(bx)] / block_count_[static_cast<size_t>(bx)];
-      } else if (downsample_ == Downsample::kMin) {
+      } else if (c_.downsample == Downsample::kMin) {
         for (int v = by * s; v < (by + 1) * s; ++v) {
           const float* row = frame.depth_m.ptr<float>(v);
           for (int bx = 0; bx < bw; ++bx) {
@@ -479,7 +470,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         for (int bx = 0; bx < bw; ++bx) block_min_[static_cast<size_t>(bx)] = zOf(row[bx * s + s / 2], bx * s + s / 2, v);
       }
       // The block's centre pixel carries its depth (at most half a stride of lateral error).
-      const bool centred = downsample_ != Downsample::kNearest;
+      const bool centred = c_.downsample != Downsample::kNearest;
       const double vc = centred ? by * s + 0.5 * (s - 1) : by * s + s / 2;
       const double yn = (vc - k.cy_px) / k.fy_px;
       for (int bx = 0; bx < bw; ++bx) {
@@ -515,7 +506,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   /// to z_top: per column, the highest obstacle voxel top and whether the ground or an obstacle
   /// was observed. Pruned leaves are spread over every column they cover.
   void rasterize(double x0, double y0, double x1, double y1, double z_top, ColumnRaster& out) const {
-    const double res = resolution_m_;
+    const double res = c_.resolution_m;
     out.kx0 = tree_->coordToKey(x0);
     out.ky0 = tree_->coordToKey(y0);
     const octomap::key_type kx1 = tree_->coordToKey(x1), ky1 = tree_->coordToKey(y1);
@@ -550,45 +541,26 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
   }
 
   bool save() const {
-    if (save_path_.empty() || !tree_) return true;
-    const std::string tmp = save_path_ + ".tmp";
+    if (c_.save_path.empty() || !tree_) return true;
+    const std::string tmp = c_.save_path + ".tmp";
     if (!tree_->writeBinaryConst(tmp)) return false;
     std::error_code ec;
-    std::filesystem::rename(tmp, save_path_, ec);
+    std::filesystem::rename(tmp, c_.save_path, ec);
     return !ec;
   }
 
   void saveQuietly() const {
     try {
-      if (!save()) std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s\n", save_path_.c_str());
+      if (!save()) std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s\n", c_.save_path.c_str());
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s: %s\n", save_path_.c_str(), e.what());
+      std::fprintf(stderr, "safeland.occupancy.octomap: cannot write map to %s: %s\n", c_.save_path.c_str(), e.what());
     }
   }
 
-  double resolution_m_ = 0.25;
-  long long insert_every_ = 3;
-  double max_insert_height_m_ = 12.0;
-  int cloud_max_w_ = 160, cloud_max_h_ = 90;
-  enum class Downsample { kMean, kNearest, kMin };
-  Downsample downsample_ = Downsample::kMean;
-  double depth_noise_k_ = 0.001;
-  double noise_sigmas_ = 4.0;
+  OctomapConfig c_;
   double threshold_m_ = 0.5;  ///< obstacle threshold of this frame (noise-adjusted)
-  double voxel_leaf_m_ = 0.25;
-  double max_range_m_ = -1.0;
-  bool ray_length_ = false;
-  int rows_ = 2, cols_ = 2;
-  double obstacle_threshold_m_ = 0.5;
-  double occupied_fraction_ = 0.05;
-  double min_valid_fraction_ = 0.5;
-  double below_radius_m_ = 1.0;
-  double column_min_known_ = 0.9;
-  double rangefinder_threshold_m_ = 0.5;
-  bool require_rangefinder_ = true;
-  safeland::occupancy::SteerMode steer_mode_ = safeland::occupancy::SteerMode::kAwayFromObstacles;
-  std::string save_path_;
-  long long save_every_ = 0;
+  double voxel_leaf_m_ = 0.25;  ///< voxel_leaf_m, or resolution_m when that is 0
+  double max_range_m_ = -1.0;   ///< max_range_m, or -1 (unlimited) when that is 0
 
   std::unique_ptr<octomap::OcTree> tree_;
   long long frame_index_ = 0;

@@ -9,23 +9,37 @@
 
 namespace {
 
-using safeland::ParamSpec;
 using safeland::Status;
+
+/// The stage's configuration; each member's initial value is its parameter's default.
+struct MyConfig {
+  double diameter_m = 5.0;
+};
+
+/// Each parameter declared once: name, unit, doc and range, bound to its member (type and default
+/// come from the member). describe() returns the schema, configure() reads the struct.
+const safeland::ParamTable<MyConfig>& myParams() {
+  static const safeland::ParamTable<MyConfig> table = [] {
+    safeland::ParamTable<MyConfig> t;
+    t.add(&MyConfig::diameter_m, "diameter_m", "m", "ground diameter of the reported zone").range(0.1, 100);
+    return t;
+  }();
+  return table;
+}
 
 class MyDetector final : public safeland::DetectorStage {
  public:
   /// Type id, one-line summary, the standard detector ports (in `frame`, out `zones`) and the
   /// parameter schema: the validator checks YAML values against it before configure() is called.
   static safeland::StageDescriptor describe() {
-    return safeland::StageDescriptor::forKind(
-        safeland::StageKind::kDetector, "safeland.detector.my_detector",
-        "starter detector: a fixed-size zone right below the camera",
-        {ParamSpec::real("diameter_m", 5.0, "m", "ground diameter of the reported zone").range(0.1, 100)});
+    return safeland::StageDescriptor::forKind(safeland::StageKind::kDetector, "safeland.detector.my_detector",
+                                              "starter detector: a fixed-size zone right below the camera",
+                                              myParams().specs());
   }
 
   /// Parameters arrive validated, with defaults filled in.
   Status configure(const safeland::Params& params) override {
-    diameter_m_ = params.getDouble("diameter_m");
+    config_ = myParams().read(params);
     return Status::ok();
   }
 
@@ -39,7 +53,8 @@ class MyDetector final : public safeland::DetectorStage {
 
     const safeland::CameraModel camera(frame.intrinsics);
     // d_px = D * f_px / H (the paper's Eq. 2, D = d_px * H / f_px, solved for d_px).
-    const double radius_px = 0.5 * diameter_m_ / camera.metresPerPixel(height_m);
+    const double diameter_m = config_.diameter_m;
+    const double radius_px = 0.5 * diameter_m / camera.metresPerPixel(height_m);
     const safeland::Vec2 centre{frame.intrinsics.cx_px, frame.intrinsics.cy_px};
     const bool fits = centre.x - radius_px >= 0 && centre.y - radius_px >= 0 &&
                       centre.x + radius_px <= frame.intrinsics.width_px - 1 &&
@@ -50,8 +65,8 @@ class MyDetector final : public safeland::DetectorStage {
     zone.id = 1;
     zone.center_px = centre;
     zone.radius_px = radius_px;
-    zone.diameter_m = diameter_m_;
-    zone.area_m2 = M_PI * 0.25 * diameter_m_ * diameter_m_;
+    zone.diameter_m = diameter_m;
+    zone.area_m2 = M_PI * 0.25 * diameter_m * diameter_m;
     zone.center_ground_m = frame.vehicle.valid ? camera.pixelToGround(centre, height_m, frame.vehicle)
                                                : camera.pixelToCameraGround(centre, height_m);
     zone.score = 1.0;
@@ -60,7 +75,7 @@ class MyDetector final : public safeland::DetectorStage {
   }
 
  private:
-  double diameter_m_ = 5.0;
+  MyConfig config_;
 };
 
 }  // namespace

@@ -37,56 +37,60 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMaxCellsPerSide = 2000;
 
+struct PlaneFitConfig {
+  double window_size_m = 2.0, max_slope_deg = 10.0, max_deviation_m = 0.3, max_spread_m = 0.1, ransac_threshold_m = 0.05;
+  double max_depth_gap_m = 0.5, min_area_m2 = 3.0;
+  int scales = 3, ransac_iterations = 100, max_points_per_window = 400, min_points_per_cell = 3, pixel_stride = 2, max_zones = 32;
+  bool check_surroundings = true;
+};
+
+/// The parameters, one line each (defaults: the members' initial values).
+const ParamTable<PlaneFitConfig>& planeFitParams() {
+  using C = PlaneFitConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::window_size_m, "window_size_m", "m", "side of the smallest square window").range(0.1, 100);
+    t.add(&C::scales, "scales", "", "window sizes tried: window_size_m * 2^k, k < scales").range(1, 8);
+    t.add(&C::max_slope_deg, "max_slope_deg", "deg", "largest plane inclination").range(0, 90);
+    t.add(&C::max_deviation_m, "max_deviation_m", "m", "every point within this distance of the plane").range(0, 100);
+    t.add(&C::max_spread_m, "max_spread_m", "m", "largest standard deviation of the residuals").range(0, 100);
+    t.add(&C::ransac_threshold_m, "ransac_threshold_m", "m", "RANSAC inlier distance").range(0.001, 10);
+    t.add(&C::ransac_iterations, "ransac_iterations", "", "RANSAC iterations per window").range(1, 100000);
+    t.add(&C::max_points_per_window, "max_points_per_window", "", "points per window after uniform subsampling").range(10, 1000000);
+    t.add(&C::min_points_per_cell, "min_points_per_cell", "", "every half-window cell of a window needs this many points (else unobserved)")
+        .range(1, 1000000);
+    t.add(&C::check_surroundings, "check_surroundings", "",
+          "the plane must also fit (within max_deviation_m) the ring of half-window cells "
+          "around the window, so that raised flat tops (boxes, roofs) do not pass");
+    t.add(&C::max_depth_gap_m, "max_depth_gap_m", "m",
+          "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
+          "ground) is an obstacle: no window that it reaches passes")
+        .range(0.01, 1000);
+    t.add(&C::pixel_stride, "pixel_stride", "px", "use every n-th depth pixel in u and v").range(1, 64);
+    t.add(&C::min_area_m2, "min_area_m2", "m^2", "smallest zone area reported").range(0, 1e6);
+    t.add(&C::max_zones, "max_zones", "", "most zones reported, largest first (0 = all)").range(0, 100000);
+    return t;
+  }();
+  return table;
+}
+
 class PlaneFit final : public DetectorStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kDetector, "safeland.detector.plane_fit",
         "Auterion-like: PCL RANSAC ground plane per 2 m window; slope, deviation and spread tests",
-        {
-            ParamSpec::real("window_size_m", 2.0, "m", "side of the smallest square window").range(0.1, 100),
-            ParamSpec::integer("scales", 3, "", "window sizes tried: window_size_m * 2^k, k < scales").range(1, 8),
-            ParamSpec::real("max_slope_deg", 10.0, "deg", "largest plane inclination").range(0, 90),
-            ParamSpec::real("max_deviation_m", 0.3, "m", "every point within this distance of the plane").range(0, 100),
-            ParamSpec::real("max_spread_m", 0.1, "m", "largest standard deviation of the residuals").range(0, 100),
-            ParamSpec::real("ransac_threshold_m", 0.05, "m", "RANSAC inlier distance").range(0.001, 10),
-            ParamSpec::integer("ransac_iterations", 100, "", "RANSAC iterations per window").range(1, 100000),
-            ParamSpec::integer("max_points_per_window", 400, "", "points per window after uniform subsampling")
-                .range(10, 1000000),
-            ParamSpec::integer("min_points_per_cell", 3, "",
-                               "every half-window cell of a window needs this many points (else unobserved)")
-                .range(1, 1000000),
-            ParamSpec::boolean("check_surroundings", true,
-                               "the plane must also fit (within max_deviation_m) the ring of half-window cells "
-                               "around the window, so that raised flat tops (boxes, roofs) do not pass"),
-            ParamSpec::real("max_depth_gap_m", 0.5, "m",
-                            "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
-                            "ground) is an obstacle: no window that it reaches passes")
-                .range(0.01, 1000),
-            ParamSpec::integer("pixel_stride", 2, "px", "use every n-th depth pixel in u and v").range(1, 64),
-            ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area reported").range(0, 1e6),
-            ParamSpec::integer("max_zones", 32, "", "most zones reported, largest first (0 = all)").range(0, 100000),
-        });
+        planeFitParams().specs());
   }
 
   Status configure(const Params& p) override {
-    window_m_ = p.getDouble("window_size_m");
-    scales_ = static_cast<int>(p.getInt("scales"));
-    max_slope_rad_ = p.getDouble("max_slope_deg") * kPi / 180.0;
-    max_dev_m_ = p.getDouble("max_deviation_m");
-    max_spread_m_ = p.getDouble("max_spread_m");
-    max_points_ = static_cast<int>(p.getInt("max_points_per_window"));
-    min_cell_points_ = static_cast<int>(p.getInt("min_points_per_cell"));
-    stride_ = static_cast<int>(p.getInt("pixel_stride"));
-    check_surroundings_ = p.getBool("check_surroundings");
-    max_gap_m_ = p.getDouble("max_depth_gap_m");
-    min_area_m2_ = p.getDouble("min_area_m2");
-    max_zones_ = static_cast<int>(p.getInt("max_zones"));
+    c_ = planeFitParams().read(p);
+    max_slope_rad_ = c_.max_slope_deg * kPi / 180.0;
     seg_.setOptimizeCoefficients(true);
     seg_.setModelType(pcl::SACMODEL_PLANE);
     seg_.setMethodType(pcl::SAC_RANSAC);
-    seg_.setDistanceThreshold(p.getDouble("ransac_threshold_m"));
-    seg_.setMaxIterations(static_cast<int>(p.getInt("ransac_iterations")));
+    seg_.setDistanceThreshold(c_.ransac_threshold_m);
+    seg_.setMaxIterations(c_.ransac_iterations);
     return Status::ok();
   }
 
@@ -103,9 +107,9 @@ class PlaneFit final : public DetectorStage {
     const double cx = (frame.intrinsics.cx_px + 0.5) * sx - 0.5, cy = (frame.intrinsics.cy_px + 0.5) * sy - 0.5;
 
     pts_.clear();
-    for (int v = 0; v < frame.depth_m.rows; v += stride_) {
+    for (int v = 0; v < frame.depth_m.rows; v += c_.pixel_stride) {
       const float* row = frame.depth_m.ptr<float>(v);
-      for (int u = 0; u < frame.depth_m.cols; u += stride_) {
+      for (int u = 0; u < frame.depth_m.cols; u += c_.pixel_stride) {
         const float z = row[u];
         if (!(z > 0.0f) || !std::isfinite(z)) continue;
         pts_.push_back({static_cast<float>((u - cx) * z / fx), static_cast<float>((v - cy) * z / fy), z});
@@ -122,7 +126,7 @@ class PlaneFit final : public DetectorStage {
     for (auto& p : pts_) p[2] = static_cast<float>(height_m - p[2]);  // height above the reference plane
 
     // Half-window cells, CSR-indexed.
-    const double cell = 0.5 * window_m_;
+    const double cell = 0.5 * c_.window_size_m;
     float xmin = pts_[0][0], xmax = xmin, ymin = pts_[0][1], ymax = ymin;
     for (const auto& p : pts_) {
       xmin = std::min(xmin, p[0]), xmax = std::max(xmax, p[0]);
@@ -147,7 +151,7 @@ class PlaneFit final : public DetectorStage {
     // Unobserved ground wider than max_depth_gap_m is an obstacle: a window is never judged flat over
     // a hole of missing depth, even when the hole's rim leaves points in each of its cells.
     gap_cell_.assign(static_cast<size_t>(nx) * ny, 0);
-    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, max_gap_m_) > 0) {
+    if (gaps_.find(frame.depth_m, std::min(fx, fy), height_m, c_.max_depth_gap_m) > 0) {
       cv::findNonZero(gaps_.mask(), gap_points_);
       for (const cv::Point& q : gap_points_) {
         const int ix = static_cast<int>(std::floor(((q.x - cx) * height_m / fx - xmin) / cell));
@@ -160,7 +164,7 @@ class PlaneFit final : public DetectorStage {
     const int full_y = static_cast<int>(std::floor((ymax - ymin) / cell));
 
     candidates_.clear();
-    for (int s = 0; s < scales_; ++s) {
+    for (int s = 0; s < c_.scales; ++s) {
       const int span = 2 << s;  // cells per window side
       const int step = span / 2;
       for (int wy = 0; wy + span <= full_y; wy += step)
@@ -169,7 +173,7 @@ class PlaneFit final : public DetectorStage {
     std::stable_sort(candidates_.begin(), candidates_.end(), [](const Candidate& a, const Candidate& b) {
       return a.radius_m != b.radius_m ? a.radius_m > b.radius_m : a.spread_m < b.spread_m;
     });
-    const double min_r = std::sqrt(min_area_m2_ / kPi);
+    const double min_r = std::sqrt(c_.min_area_m2 / kPi);
     for (const Candidate& c : candidates_) {
       if (c.radius_m < min_r) continue;
       bool overlap = false;
@@ -199,7 +203,7 @@ class PlaneFit final : public DetectorStage {
       z_x_[zones.size()] = c.x_m;
       z_y_[zones.size()] = c.y_m;
       zones.push_back(zone);
-      if (max_zones_ > 0 && static_cast<int>(zones.size()) >= max_zones_) break;
+      if (c_.max_zones > 0 && static_cast<int>(zones.size()) >= c_.max_zones) break;
     }
     return Status::ok();
   }
@@ -215,10 +219,10 @@ class PlaneFit final : public DetectorStage {
       for (int i = wx; i < wx + span; ++i) {
         const int c = j * nx + i;
         const int n = start_[c + 1] - start_[c];
-        if (n < min_cell_points_ || gap_cell_[c]) return;  // unobserved part: not judged
+        if (n < c_.min_points_per_cell || gap_cell_[c]) return;  // unobserved part: not judged
         total += n;
       }
-    const size_t keep_every = std::max<size_t>(1, (total + max_points_ - 1) / max_points_);
+    const size_t keep_every = std::max<size_t>(1, (total + c_.max_points_per_window - 1) / c_.max_points_per_window);
     cloud_->points.clear();
     size_t k = 0;
     for (int j = wy; j < wy + span; ++j)
@@ -249,8 +253,8 @@ class PlaneFit final : public DetectorStage {
     }
     const double n = static_cast<double>(cloud_->points.size());
     const double spread = std::sqrt(std::max(0.0, sum2 / n - (sum / n) * (sum / n)));
-    if (worst > max_dev_m_ || spread > max_spread_m_) return;
-    if (check_surroundings_) {
+    if (worst > c_.max_deviation_m || spread > c_.max_spread_m) return;
+    if (c_.check_surroundings) {
       // The plane must continue into the ring of cells around the window: a flat box top or roof
       // is a perfect plane but stands above its surroundings.
       const int ny = static_cast<int>((start_.size() - 1) / nx);
@@ -263,7 +267,7 @@ class PlaneFit final : public DetectorStage {
           const int every = std::max(1, count / 32);
           for (int q = start_[cidx]; q < start_[cidx + 1]; q += every) {
             const auto& p = pts_[order_[q]];
-            if (std::abs(a * p[0] + b * p[1] + c * p[2] + d) > max_dev_m_) return;
+            if (std::abs(a * p[0] + b * p[1] + c * p[2] + d) > c_.max_deviation_m) return;
           }
         }
     }
@@ -272,13 +276,11 @@ class PlaneFit final : public DetectorStage {
     candidates_.push_back({x, y, 0.5 * span * cell, h, spread});
   }
 
-  double window_m_ = 2.0, max_slope_rad_ = 0.1745, max_dev_m_ = 0.3, max_spread_m_ = 0.1, min_area_m2_ = 3.0;
-  double max_gap_m_ = 0.5;
-  bool check_surroundings_ = true;
+  PlaneFitConfig c_;
+  double max_slope_rad_ = 0.1745;  // max_slope_deg in radians
   DepthGapFinder gaps_;
   std::vector<cv::Point> gap_points_;
   std::vector<std::uint8_t> gap_cell_;
-  int scales_ = 3, max_points_ = 400, min_cell_points_ = 3, stride_ = 2, max_zones_ = 32;
   std::vector<std::array<float, 3>> pts_;
   std::vector<int> start_, cell_of_, order_, fill_;
   std::vector<Candidate> candidates_;

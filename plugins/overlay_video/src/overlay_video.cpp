@@ -94,56 +94,65 @@ const char* upperName(MissionState state) {
   return "?";
 }
 
+struct OverlayConfig {
+  std::string file = "overlay.mp4", codec = "auto", snapshot_dir = "snapshots", frame_stream;
+  std::string zones_streams = "all", tracks_streams = "all", occupancy_streams = "all", decision_streams = "all";
+  bool video = true, draw_truth = false;
+  bool kmh = false;  ///< speed_unit: kmh (true) or mps (false)
+  double fps = 0.0, scale = 1.0, arrow_s = 1.0, grid_alpha = 0.25;
+  long long snapshot_every = 0, zone_labels = 10;
+};
+
+/// The parameters, one line each (defaults: the members' initial values); the units
+/// kOutputFileUnit / kOutputFolderUnit mark what the sink writes.
+const ParamTable<OverlayConfig>& overlayParams() {
+  using C = OverlayConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::file, "file", kOutputFileUnit, "video file, relative to the run's output directory (.mp4 or .avi)");
+    t.add(&C::codec, "codec", "", "auto (mp4v for .mp4, MJPG for .avi), mp4v, avc1 or mjpg; falls back to <name>.avi with MJPG when the codec cannot be opened")
+        .oneOf({"auto", "mp4v", "avc1", "mjpg"});
+    t.add(&C::video, "video", "", "write the video (false: snapshots only)");
+    t.add(&C::fps, "fps", "Hz", "video frame rate; 0 = from the first two frame times (30 if they do not tell)").range(0.0, 1000.0);
+    t.add(&C::scale, "scale", "", "output size relative to the camera image").range(0.05, 4.0);
+    t.add(&C::snapshot_every, "snapshot_every", "frames", "also write a PNG every N frames (0 = never)").atLeast(0);
+    t.add(&C::snapshot_dir, "snapshot_dir", kOutputFolderUnit, "folder of the PNG snapshots, relative to the output directory");
+    t.add(&C::frame_stream, "frame_stream", "", "frame stream to draw on (empty = the first frame stream)");
+    t.add(&C::zones_streams, "zones_streams", "", "zone streams to draw: all, none, or a comma-separated list of names");
+    t.add(&C::tracks_streams, "tracks_streams", "", "track streams to draw: all, none, or a list");
+    t.add(&C::occupancy_streams, "occupancy_streams", "", "occupancy streams to draw: all, none, or a list");
+    t.add(&C::decision_streams, "decision_streams", "", "decision streams to draw: all, none, or a list");
+    t.add(&C::zone_labels, "zone_labels", "", "label the first N zones of each stream (detectors list the best first); -1 = all").atLeast(-1);
+    t.add(&C::draw_truth, "draw_truth", "", "tint ground-truth obstacle pixels red (from the ground-truth stream, when there is one)");
+    t.choice(&C::kmh, "speed_unit", {{"mps", false}, {"kmh", true}}, "unit of the track speed labels");
+    t.add(&C::arrow_s, "arrow_s", "s", "velocity arrows show the motion over this time").range(0.0, 60.0);
+    t.add(&C::grid_alpha, "grid_alpha", "", "opacity of the occupancy cell fill").range(0.0, 1.0);
+    return t;
+  }();
+  return table;
+}
+
 class OverlayVideo final : public SinkStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kSink, "safeland.sink.overlay_video",
         "video of every frame with zones, tracks, occupancy grid, guidance, decision, height and time",
-        {outputFileParam("file", "overlay.mp4", "video file, relative to the run's output directory (.mp4 or .avi)"),
-         ParamSpec::text("codec", "auto", "auto (mp4v for .mp4, MJPG for .avi), mp4v, avc1 or mjpg; falls back to <name>.avi with MJPG when the codec cannot be opened")
-             .oneOf({"auto", "mp4v", "avc1", "mjpg"}),
-         ParamSpec::boolean("video", true, "write the video (false: snapshots only)"),
-         ParamSpec::real("fps", 0.0, "Hz", "video frame rate; 0 = from the first two frame times (30 if they do not tell)").range(0.0, 1000.0),
-         ParamSpec::real("scale", 1.0, "", "output size relative to the camera image").range(0.05, 4.0),
-         ParamSpec::integer("snapshot_every", 0, "frames", "also write a PNG every N frames (0 = never)").atLeast(0),
-         outputFolderParam("snapshot_dir", "snapshots", "folder of the PNG snapshots, relative to the output directory"),
-         ParamSpec::text("frame_stream", "", "frame stream to draw on (empty = the first frame stream)"),
-         ParamSpec::text("zones_streams", "all", "zone streams to draw: all, none, or a comma-separated list of names"),
-         ParamSpec::text("tracks_streams", "all", "track streams to draw: all, none, or a list"),
-         ParamSpec::text("occupancy_streams", "all", "occupancy streams to draw: all, none, or a list"),
-         ParamSpec::text("decision_streams", "all", "decision streams to draw: all, none, or a list"),
-         ParamSpec::integer("zone_labels", 10, "", "label the first N zones of each stream (detectors list the best first); -1 = all").atLeast(-1),
-         ParamSpec::boolean("draw_truth", false, "tint ground-truth obstacle pixels red (from the ground-truth stream, when there is one)"),
-         ParamSpec::text("speed_unit", "mps", "unit of the track speed labels").oneOf({"mps", "kmh"}),
-         ParamSpec::real("arrow_s", 1.0, "s", "velocity arrows show the motion over this time").range(0.0, 60.0),
-         ParamSpec::real("grid_alpha", 0.25, "", "opacity of the occupancy cell fill").range(0.0, 1.0)});
+        overlayParams().specs());
   }
 
   Status configure(const Params& p) override {
-    file_ = p.getString("file");
-    codec_ = p.getString("codec");
-    video_enabled_ = p.getBool("video");
-    fps_param_ = p.getDouble("fps");
-    scale_ = p.getDouble("scale");
-    snapshot_every_ = p.getInt("snapshot_every");
-    snapshot_dir_name_ = p.getString("snapshot_dir");
-    frame_stream_ = p.getString("frame_stream");
-    zones_sel_ = StreamSelection::parse(p.getString("zones_streams"));
-    tracks_sel_ = StreamSelection::parse(p.getString("tracks_streams"));
-    occupancy_sel_ = StreamSelection::parse(p.getString("occupancy_streams"));
-    decision_sel_ = StreamSelection::parse(p.getString("decision_streams"));
-    zone_labels_ = p.getInt("zone_labels");
-    draw_truth_ = p.getBool("draw_truth");
-    kmh_ = p.getString("speed_unit") == "kmh";
-    arrow_s_ = p.getDouble("arrow_s");
-    grid_alpha_ = p.getDouble("grid_alpha");
-    if (video_enabled_)
-      if (const std::string problem = outputNameProblem("file", file_); !problem.empty()) return Status::invalidInput(problem);
-    if (snapshot_every_ > 0)
-      if (const std::string problem = outputNameProblem("snapshot_dir", snapshot_dir_name_); !problem.empty())
+    c_ = overlayParams().read(p);
+    zones_sel_ = StreamSelection::parse(c_.zones_streams);
+    tracks_sel_ = StreamSelection::parse(c_.tracks_streams);
+    occupancy_sel_ = StreamSelection::parse(c_.occupancy_streams);
+    decision_sel_ = StreamSelection::parse(c_.decision_streams);
+    if (c_.video)
+      if (const std::string problem = outputNameProblem("file", c_.file); !problem.empty()) return Status::invalidInput(problem);
+    if (c_.snapshot_every > 0)
+      if (const std::string problem = outputNameProblem("snapshot_dir", c_.snapshot_dir); !problem.empty())
         return Status::invalidInput(problem);
-    if (!video_enabled_ && snapshot_every_ == 0) return Status::invalidInput("video is off and snapshot_every is 0: nothing to write");
+    if (!c_.video && c_.snapshot_every == 0) return Status::invalidInput("video is off and snapshot_every is 0: nothing to write");
     return Status::ok();
   }
 
@@ -155,8 +164,8 @@ class OverlayVideo final : public SinkStage {
     frames_seen_ = 0;
     video_path_.clear();
     out_size_ = cv::Size();
-    if (snapshot_every_ > 0) {
-      snapshot_dir_ = output_dir_ / snapshot_dir_name_;
+    if (c_.snapshot_every > 0) {
+      snapshot_dir_ = output_dir_ / c_.snapshot_dir;
       std::error_code ec;
       fs::create_directories(snapshot_dir_, ec);
       if (ec) return Status::error("cannot create snapshot folder " + snapshot_dir_.string() + ": " + ec.message());
@@ -180,20 +189,20 @@ class OverlayVideo final : public SinkStage {
       drawWrapped(why, {text_margin_, out_size_.height / 2}, kCellOccupied, 1.0, 3);
     }
     ++frames_seen_;
-    if (snapshot_every_ > 0 && (frames_seen_ - 1) % snapshot_every_ == 0) {
+    if (c_.snapshot_every > 0 && (frames_seen_ - 1) % c_.snapshot_every == 0) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%06lld.png", static_cast<long long>(record.sequence));
       if (!cv::imwrite((snapshot_dir_ / name).string(), canvas_))
         return Status::error("cannot write snapshot " + (snapshot_dir_ / name).string());
     }
-    if (!video_enabled_) return Status::ok();
+    if (!c_.video) return Status::ok();
     return writeVideoFrame(record.time_s);
   }
 
   Status close(const RunSummary& /*summary*/) override {
     Status result;
     if (pending_) {  // only one frame arrived: its time alone gives no rate
-      result = openWriter(fps_param_ > 0 ? fps_param_ : 30.0);
+      result = openWriter(c_.fps > 0 ? c_.fps : 30.0);
       if (result.isOk()) writer_.write(pending_canvas_);
       pending_ = false;
     }
@@ -205,7 +214,7 @@ class OverlayVideo final : public SinkStage {
   const StreamView* findFrame(const FrameRecord& record) const {
     for (const auto& s : record.streams) {
       if (s.type != StreamType::kFrame) continue;
-      if (frame_stream_.empty() || s.name == frame_stream_) return &s;
+      if (c_.frame_stream.empty() || s.name == c_.frame_stream) return &s;
     }
     return nullptr;
   }
@@ -215,8 +224,8 @@ class OverlayVideo final : public SinkStage {
   void render(const FrameRecord& record, const Frame& frame) {
     const cv::Size image_size = frame.image_bgr.size();
     if (out_size_.area() == 0)
-      out_size_ = cv::Size(std::max(2, static_cast<int>(std::lround(image_size.width * scale_))) & ~1,
-                           std::max(2, static_cast<int>(std::lround(image_size.height * scale_))) & ~1);
+      out_size_ = cv::Size(std::max(2, static_cast<int>(std::lround(image_size.width * c_.scale))) & ~1,
+                           std::max(2, static_cast<int>(std::lround(image_size.height * c_.scale))) & ~1);
     // The writer's size is fixed; a later frame of another size is fitted into it.
     sx_ = static_cast<double>(out_size_.width) / image_size.width;
     sy_ = static_cast<double>(out_size_.height) / image_size.height;
@@ -230,7 +239,7 @@ class OverlayVideo final : public SinkStage {
     const GroundTruth* truth = nullptr;
     for (const auto& s : record.streams)
       if (s.type == StreamType::kGroundTruth && s.valid) truth = &s.as<GroundTruth>();
-    if (draw_truth_ && truth) drawTruth(*truth);
+    if (c_.draw_truth && truth) drawTruth(*truth);
 
     const Decision* decision = nullptr;
     for (const auto& s : record.streams)
@@ -310,7 +319,7 @@ class OverlayVideo final : public SinkStage {
     char text[96];
     long long index = 0;
     for (const auto& z : zones) {
-      const bool label = zone_labels_ < 0 || index++ < zone_labels_;
+      const bool label = c_.zone_labels < 0 || index++ < c_.zone_labels;
       const cv::Point c = toCanvas(z.center_px);
       const int r = std::max(1, static_cast<int>(std::lround(z.radius_px * sx_)));
       cv::circle(canvas_, c, r, colour, thick_ + 1, cv::LINE_AA);
@@ -331,9 +340,9 @@ class OverlayVideo final : public SinkStage {
                          toCanvas({t.box_px.x_px + t.box_px.width_px, t.box_px.y_px + t.box_px.height_px}));
       cv::rectangle(canvas_, box, colour, thick_, cv::LINE_AA);
       const cv::Point c = toCanvas(t.center_px);
-      const cv::Point tip = toCanvas({t.center_px.x + t.velocity_px_per_s.x * arrow_s_, t.center_px.y + t.velocity_px_per_s.y * arrow_s_});
+      const cv::Point tip = toCanvas({t.center_px.x + t.velocity_px_per_s.x * c_.arrow_s, t.center_px.y + t.velocity_px_per_s.y * c_.arrow_s});
       if (tip != c) cv::arrowedLine(canvas_, c, tip, colour, thick_ + 1, cv::LINE_AA, 0, 0.25);
-      std::snprintf(text, sizeof text, "#%d %.1f %s", t.id, kmh_ ? t.speed_mps * 3.6 : t.speed_mps, kmh_ ? "km/h" : "m/s");
+      std::snprintf(text, sizeof text, "#%d %.1f %s", t.id, c_.kmh ? t.speed_mps * 3.6 : t.speed_mps, c_.kmh ? "km/h" : "m/s");
       drawLabel(text, {box.x, box.y - 4}, colour, 0.8);
     }
   }
@@ -348,7 +357,7 @@ class OverlayVideo final : public SinkStage {
       const int x1 = static_cast<int>(std::lround((cell.col + 1) * cw)), y1 = static_cast<int>(std::lround((cell.row + 1) * ch));
       return cv::Rect(x0, y0, x1 - x0, y1 - y0);
     };
-    if (grid_alpha_ > 0) {
+    if (c_.grid_alpha > 0) {
       // Blend each cell in place (no copy of the whole canvas): out = (1 - a) * image + a * colour.
       const cv::Rect bounds(0, 0, canvas_.cols, canvas_.rows);
       for (const auto& cell : occ.cells) {
@@ -356,8 +365,8 @@ class OverlayVideo final : public SinkStage {
         if (rect.area() == 0) continue;
         const cv::Scalar& colour = cell.state == CellState::kFree ? kCellFree : cell.state == CellState::kOccupied ? kCellOccupied : kCellUnknown;
         cv::Mat roi = canvas_(rect);
-        roi.convertTo(roi, -1, 1.0 - grid_alpha_, 0.0);
-        roi += colour * grid_alpha_;
+        roi.convertTo(roi, -1, 1.0 - c_.grid_alpha, 0.0);
+        roi += colour * c_.grid_alpha;
       }
     }
     char text[96];
@@ -421,10 +430,10 @@ class OverlayVideo final : public SinkStage {
   // ---- video ----
 
   Status openWriter(double fps) {
-    fs::path path = output_dir_ / file_;
+    fs::path path = output_dir_ / c_.file;
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
-    std::string codec = codec_;
+    std::string codec = c_.codec;
     if (codec == "auto") codec = ext == ".avi" ? "mjpg" : "mp4v";
     auto fourcc = [](const std::string& c) {
       if (c == "avc1") return cv::VideoWriter::fourcc('a', 'v', 'c', '1');
@@ -452,8 +461,8 @@ class OverlayVideo final : public SinkStage {
 
   Status writeVideoFrame(double time_s) {
     if (!writer_.isOpened()) {
-      if (fps_param_ > 0) {
-        const Status s = openWriter(fps_param_);
+      if (c_.fps > 0) {
+        const Status s = openWriter(c_.fps);
         if (!s.isOk()) return s;
       } else if (!pending_) {  // wait for the second frame to learn the rate
         canvas_.copyTo(pending_canvas_);
@@ -476,10 +485,7 @@ class OverlayVideo final : public SinkStage {
   }
 
   // parameters
-  std::string file_, codec_, snapshot_dir_name_, frame_stream_;
-  bool video_enabled_ = true, draw_truth_ = false, kmh_ = false;
-  double fps_param_ = 0.0, scale_ = 1.0, arrow_s_ = 1.0, grid_alpha_ = 0.25;
-  long long snapshot_every_ = 0, zone_labels_ = 10;
+  OverlayConfig c_;
   StreamSelection zones_sel_, tracks_sel_, occupancy_sel_, decision_sel_;
 
   // run state

@@ -22,6 +22,9 @@ if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME motion_tracker_test SOURCES tests/motion_tracker_test.cpp
     LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)
   add_dependencies(motion_tracker_test safeland_plugin_motion_tracker)
+  # Issue 18: speed far off axis through a lens, on the simulator (with and without the undistort filter).
+  safeland_add_plugin_test(NAME motion_tracker_lens_test SOURCES tests/motion_tracker_lens_test.cpp)
+  add_dependencies(motion_tracker_lens_test safeland_plugin_motion_tracker safeland_plugin_sim_scene safeland_plugin_undistort)
 endif()
 
 safeland_add_benchmark(NAME motion_tracker_bench SOURCES bench/motion_tracker_bench.cpp

@@ -98,6 +98,61 @@ void MotionTrackerCore::resetState() {
   diag_ = FrameDiagnostics();
 }
 
+namespace {
+bool sameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
+  return a.fx_px == b.fx_px && a.fy_px == b.fy_px && a.cx_px == b.cx_px && a.cy_px == b.cy_px &&
+         a.width_px == b.width_px && a.height_px == b.height_px && a.distortion == b.distortion &&
+         a.distortion_coeffs == b.distortion_coeffs;
+}
+}  // namespace
+
+void MotionTrackerCore::prepareLens(const CameraIntrinsics& k) {
+  lens_ = k.isDistorted();
+  if (!lens_) return;
+  const cv::Size work = small_bgr_.size();
+  if (sameCamera(k, lens_k_) && plane_x_.size() == work) return;
+  lens_k_ = k;
+  lens_cam_ = CameraModel(k);
+  // Once per camera: the ray of every working pixel (one OpenCV call), as plane pixels.
+  std::vector<Vec2> px(static_cast<size_t>(work.area()));
+  for (int y = 0; y < work.height; ++y)
+    for (int x = 0; x < work.width; ++x)
+      px[static_cast<size_t>(y) * work.width + x] = {(x + 0.5) / scale_x_ - 0.5, (y + 0.5) / scale_y_ - 0.5};
+  const std::vector<Vec2> rays = lens_cam_.pixelsToRays(px);
+  plane_x_.create(work, CV_32FC1);
+  plane_y_.create(work, CV_32FC1);
+  for (int y = 0; y < work.height; ++y) {
+    float* ox = plane_x_.ptr<float>(y);
+    float* oy = plane_y_.ptr<float>(y);
+    for (int x = 0; x < work.width; ++x) {
+      const Vec2& r = rays[static_cast<size_t>(y) * work.width + x];
+      ox[x] = static_cast<float>(k.cx_px + k.fx_px * r.x);  // NaN stays NaN
+      oy[x] = static_cast<float>(k.cy_px + k.fy_px * r.y);
+    }
+  }
+}
+
+Eigen::Vector2d MotionTrackerCore::imageToPlane(const Vec2& image_px) const {
+  const Vec2 r = lens_cam_.pixelToRay(image_px);
+  return {lens_k_.cx_px + lens_k_.fx_px * r.x, lens_k_.cy_px + lens_k_.fy_px * r.y};
+}
+
+Vec2 MotionTrackerCore::planeToImage(const Eigen::Vector2d& p) const {
+  return lens_cam_.rayToPixel({(p.x() - lens_k_.cx_px) / lens_k_.fx_px, (p.y() - lens_k_.cy_px) / lens_k_.fy_px});
+}
+
+bool MotionTrackerCore::planeToImageJacobian(const Eigen::Vector2d& p, Eigen::Matrix2d& j) const {
+  constexpr double d = 0.5;  // plane px: the lens is smooth at this scale, rounding is not
+  for (int axis = 0; axis < 2; ++axis) {
+    Eigen::Vector2d e = Eigen::Vector2d::Zero();
+    e(axis) = d;
+    const Vec2 a = planeToImage(p + e), b = planeToImage(p - e);
+    j(0, axis) = (a.x - b.x) / (2 * d);
+    j(1, axis) = (a.y - b.y) / (2 * d);
+  }
+  return j.allFinite();
+}
+
 bool MotionTrackerCore::usableDepth(const Frame& frame) const {
   return cfg_.use_depth && frame.hasDepth() && frame.depth_m.type() == CV_32FC1 &&
          frame.depth_m.size() == frame.image_bgr.size();
@@ -191,7 +246,11 @@ bool MotionTrackerCore::priorHomography(const Frame& frame, double altitude_m, c
   const CameraModel cur_cam(frame.intrinsics);
   const double w = frame.intrinsics.width_px - 1.0;
   const double h = frame.intrinsics.height_px - 1.0;
-  const Vec2 corners[4] = {{0, 0}, {w, 0}, {w, h}, {0, h}};
+  Vec2 corners[4] = {{0, 0}, {w, 0}, {w, h}, {0, h}};
+  if (lens_) {
+    // Through a lens the ground's image motion is a homography near the centre only: fit it there.
+    for (Vec2& c : corners) c = {0.5 * (c.x + 0.5 * w), 0.5 * (c.y + 0.5 * h)};
+  }
   std::vector<cv::Point2f> src(4), dst(4);
   for (int i = 0; i < 4; ++i) {
     const Vec2 g = prev_cam.pixelToGround(corners[i], prev_altitude_m_, prev_vehicle_);
@@ -332,6 +391,28 @@ void MotionTrackerCore::detectChanges(const cv::Matx33d& h_work) {
   if (cfg_.close_radius_px > 0) cv::morphologyEx(fg_, fg_, cv::MORPH_CLOSE, close_kernel_);
 }
 
+void MotionTrackerCore::dropForegroundFeatures() {
+  // The kept inliers are next frame's features. A corner on a walker moves less than the RANSAC
+  // threshold per frame (1.4 m/s at 20 m is 0.4 working px), so it passes as ground and pulls the
+  // fit towards the walker's own motion, which the compensation then partly removes from its track.
+  // Drop the corners on (or within 2 px of) this frame's foreground.
+  size_t kept = 0;
+  for (const cv::Point2f& p : prev_pts_) {
+    const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
+    bool on_fg = false;
+    for (int yy = std::max(0, y - 2); yy <= std::min(fg_.rows - 1, y + 2) && !on_fg; ++yy) {
+      const unsigned char* m = fg_.ptr<unsigned char>(yy);
+      for (int xx = std::max(0, x - 2); xx <= std::min(fg_.cols - 1, x + 2); ++xx)
+        if (m[xx]) {
+          on_fg = true;
+          break;
+        }
+    }
+    if (!on_fg) prev_pts_[kept++] = p;
+  }
+  prev_pts_.resize(kept);
+}
+
 void MotionTrackerCore::updateBackground() {
   const float a_bg = static_cast<float>(cfg_.bg_learning_rate);
   const float a_fg = static_cast<float>(cfg_.fg_learning_rate);
@@ -401,6 +482,33 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
     cy = roi.y + sy / sw;
   }
   blob.center_px = Eigen::Vector2d((cx + 0.5) / scale_x_ - 0.5, (cy + 0.5) / scale_y_ - 0.5);
+  if (lens_) {
+    // The same weighted centre, of the pixels' plane positions (a lens bends the blob).
+    double pw = 0.0, px = 0.0, py = 0.0;
+    for (int y = 0; y < roi.height; ++y) {
+      const unsigned char* m = roi_band_.ptr<unsigned char>(y);
+      const float* d = diff_.ptr<float>(roi.y + y) + roi.x;
+      const float* plx = plane_x_.ptr<float>(roi.y + y) + roi.x;
+      const float* ply = plane_y_.ptr<float>(roi.y + y) + roi.x;
+      for (int x = 0; x < roi.width; ++x) {
+        if (!m[x] || !std::isfinite(plx[x])) continue;
+        const double w = std::clamp((d[x] - lo) / (hi - lo), 0.0, 1.0);
+        pw += w;
+        px += w * plx[x];
+        py += w * ply[x];
+      }
+    }
+    blob.center_px = pw > 0.0 ? Eigen::Vector2d(px / pw, py / pw) : imageToPlane({blob.center_px.x(), blob.center_px.y()});
+    // Noise shape: the local plane/image Jacobian from the maps (central differences, working px).
+    const int xi = std::clamp(static_cast<int>(std::lround(cx)), 1, fg_.cols - 2);
+    const int yi = std::clamp(static_cast<int>(std::lround(cy)), 1, fg_.rows - 2);
+    Eigen::Matrix2d j;
+    j << (plane_x_.at<float>(yi, xi + 1) - plane_x_.at<float>(yi, xi - 1)) * 0.5 * scale_x_,
+        (plane_x_.at<float>(yi + 1, xi) - plane_x_.at<float>(yi - 1, xi)) * 0.5 * scale_y_,
+        (plane_y_.at<float>(yi, xi + 1) - plane_y_.at<float>(yi, xi - 1)) * 0.5 * scale_x_,
+        (plane_y_.at<float>(yi + 1, xi) - plane_y_.at<float>(yi - 1, xi)) * 0.5 * scale_y_;
+    if (j.allFinite()) blob.meas_cov = j * j.transpose();
+  }
   blob.range_m = kNaN;
   if (!depth.empty() && std::isfinite(altitude_m)) {
     // Objects stand up from the ground: their visible surface is nearer than the ground, so their
@@ -461,13 +569,22 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
         const unsigned char* m = roi_band_.ptr<unsigned char>(y);
         const float* d = diff_.ptr<float>(roi.y + y) + roi.x;
         const float* zr = roi_depth_.ptr<float>(y);
+        const float* plx = lens_ ? plane_x_.ptr<float>(roi.y + y) + roi.x : nullptr;
+        const float* ply = lens_ ? plane_y_.ptr<float>(roi.y + y) + roi.x : nullptr;
         for (int x = 0; x < roi.width; ++x) {
           if (!m[x] || zr[x] > z_cut) continue;
           const double w = std::clamp((d[x] - lo) / (hi - lo), 0.0, 1.0);
           if (w <= 0.0) continue;
           const double sc = std::min(1.0, zr[x] / altitude_m);
-          gx += w * (cxw + (roi.x + x - cxw) * sc);
-          gy += w * (cyw + (roi.y + y - cyw) * sc);
+          if (plx) {
+            // Lens: the same projection along the pixel's own ray (plane px, full resolution).
+            if (!std::isfinite(plx[x])) continue;
+            gx += w * (k.cx_px + (plx[x] - k.cx_px) * sc);
+            gy += w * (k.cy_px + (ply[x] - k.cy_px) * sc);
+          } else {
+            gx += w * (cxw + (roi.x + x - cxw) * sc);
+            gy += w * (cyw + (roi.y + y - cyw) * sc);
+          }
           gw += w;
           inv_sum += 1.0 / zr[x];
           ++used;
@@ -475,7 +592,8 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
       }
       if (gw > 0.0 && used > 0) {
         blob.range_m = used / inv_sum;
-        blob.center_px = Eigen::Vector2d((gx / gw + 0.5) / scale_x_ - 0.5, (gy / gw + 0.5) / scale_y_ - 0.5);
+        blob.center_px = lens_ ? Eigen::Vector2d(gx / gw, gy / gw)
+                               : Eigen::Vector2d((gx / gw + 0.5) / scale_x_ - 0.5, (gy / gw + 0.5) / scale_y_ - 0.5);
       }
     }
   }
@@ -538,11 +656,36 @@ void MotionTrackerCore::propagateTracks(const cv::Matx33d& h, double dt_s, doubl
     // Ego-motion: carry the state into the current image with the homography and its Jacobian.
     const double u = t.x(0), v = t.x(1);
     const double w = h(2, 0) * u + h(2, 1) * v + h(2, 2);
-    const double u2 = (h(0, 0) * u + h(0, 1) * v + h(0, 2)) / w;
-    const double v2 = (h(1, 0) * u + h(1, 1) * v + h(1, 2)) / w;
+    double u2 = (h(0, 0) * u + h(0, 1) * v + h(0, 2)) / w;
+    double v2 = (h(1, 0) * u + h(1, 1) * v + h(1, 2)) / w;
     Eigen::Matrix2d j;
     j << (h(0, 0) - u2 * h(2, 0)) / w, (h(0, 1) - u2 * h(2, 1)) / w, (h(1, 0) - v2 * h(2, 0)) / w,
         (h(1, 1) - v2 * h(2, 1)) / w;
+    if (lens_) {
+      // h maps image pixels: carry the plane-pixel state plane -> image -> h -> plane, Jacobian by
+      // central differences (d = 0.5 plane px).
+      auto warp = [&](const Eigen::Vector2d& p) {
+        const Vec2 q = planeToImage(p);
+        const double wq = h(2, 0) * q.x + h(2, 1) * q.y + h(2, 2);
+        return imageToPlane({(h(0, 0) * q.x + h(0, 1) * q.y + h(0, 2)) / wq, (h(1, 0) * q.x + h(1, 1) * q.y + h(1, 2)) / wq});
+      };
+      const Eigen::Vector2d p0(u, v), p2 = warp(p0);
+      Eigen::Matrix2d jl;
+      for (int axis = 0; axis < 2; ++axis) {
+        Eigen::Vector2d e = Eigen::Vector2d::Zero();
+        e(axis) = 0.5;
+        jl.col(axis) = warp(p0 + e) - warp(p0 - e);
+      }
+      if (p2.allFinite() && jl.allFinite()) {
+        u2 = p2.x();
+        v2 = p2.y();
+        j = jl;
+      } else {
+        u2 = u;
+        v2 = v;
+        j.setIdentity();
+      }
+    }
     Eigen::Matrix4d a = Eigen::Matrix4d::Zero();
     a.topLeftCorner<2, 2>() = j;
     a.bottomRightCorner<2, 2>() = j;
@@ -576,7 +719,9 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
       const Eigen::Matrix2d s_inv = s.inverse();
       for (int k = 0; k < nb; ++k) {
         const Eigen::Vector2d y = blobs_[k].center_px - tracks_[i].x.head<2>();
-        const double d2 = y.dot(s_inv * y);
+        // With a lens each blob has its own noise shape (Blob::meas_cov).
+        const double d2 = lens_ ? y.dot((tracks_[i].p.topLeftCorner<2, 2>() + r * blobs_[k].meas_cov).inverse() * y)
+                                : y.dot(s_inv * y);
         if (d2 <= cfg_.gate_chi2) cost_[static_cast<size_t>(i) * nb + k] = d2;
       }
     }
@@ -610,12 +755,18 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
       hm(0, 0) = 1.0;
       hm(1, 1) = 1.0;
       Eigen::Matrix2d s = t.p.topLeftCorner<2, 2>();
-      s(0, 0) += rk;
-      s(1, 1) += rk;
+      Eigen::Matrix2d rm = rk * Eigen::Matrix2d::Identity();
+      if (lens_) {
+        rm = rk * b.meas_cov;
+        s += rm;
+      } else {
+        s(0, 0) += rk;
+        s(1, 1) += rk;
+      }
       const Eigen::Matrix<double, 4, 2> gain = t.p * hm.transpose() * s.inverse();
       t.x += gain * (b.center_px - t.x.head<2>());
       const Eigen::Matrix4d ikh = Eigen::Matrix4d::Identity() - gain * hm;
-      t.p = ikh * t.p * ikh.transpose() + gain * (rk * Eigen::Matrix2d::Identity()) * gain.transpose();
+      t.p = ikh * t.p * ikh.transpose() + gain * rm * gain.transpose();
       t.area_px = t.area_px > 0.0 ? 0.9 * t.area_px + 0.1 * b.area_px : b.area_px;  // slow: a merge grows gradually
       t.width_px = 0.5 * t.width_px + 0.5 * blobs_[k].box_px.width_px;
       t.height_px = 0.5 * t.height_px + 0.5 * blobs_[k].box_px.height_px;
@@ -633,8 +784,10 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
   kept.reserve(tracks_.size() + blobs_.size());
   for (KfTrack& t : tracks_) {
     if (!t.matched_now) ++t.misses;
-    const bool outside = t.x(0) < -margin_x || t.x(1) < -margin_y || t.x(0) > width_px_ + margin_x ||
-                         t.x(1) > height_px_ + margin_y;
+    Vec2 at{t.x(0), t.x(1)};
+    if (lens_) at = planeToImage(t.x.head<2>());  // the border is in the image
+    const bool outside = !(at.x >= -margin_x && at.y >= -margin_y && at.x <= width_px_ + margin_x &&
+                           at.y <= height_px_ + margin_y);
     const int allowed = t.confirmed ? cfg_.max_misses : cfg_.tentative_max_misses;
     if (outside || t.misses > allowed) continue;
     if (!t.confirmed && t.hits >= cfg_.confirm_hits) {
@@ -650,6 +803,7 @@ void MotionTrackerCore::associateAndUpdate(double px_per_m) {
     t.id = next_id_++;
     t.x << blobs_[k].center_px, 0.0, 0.0;
     t.p = Eigen::Vector4d(r, r, v0 * v0, v0 * v0).asDiagonal();
+    if (lens_) t.p.topLeftCorner<2, 2>() = r * blobs_[k].meas_cov;
     t.width_px = blobs_[k].box_px.width_px;
     t.height_px = blobs_[k].box_px.height_px;
     t.last_box_px = blobs_[k].box_px;
@@ -672,17 +826,29 @@ void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList
     Track out;
     out.id = t.id;
     out.center_px = {t.x(0), t.x(1)};
+    out.velocity_px_per_s = {t.x(2), t.x(3)};
+    if (lens_) {
+      // Image pixels out (boxes, overlays); the state is in plane pixels.
+      out.center_px = planeToImage(t.x.head<2>());
+      Eigen::Matrix2d j;
+      if (planeToImageJacobian(t.x.head<2>(), j)) {
+        const Eigen::Vector2d vi = j * t.x.tail<2>();
+        out.velocity_px_per_s = {vi.x(), vi.y()};
+      } else {
+        out.velocity_px_per_s = {kNaN, kNaN};
+      }
+    }
     if (t.matched_now) {
       out.box_px = t.last_box_px;
     } else {
-      out.box_px = {t.x(0) - 0.5 * t.width_px, t.x(1) - 0.5 * t.height_px, t.width_px, t.height_px};
+      out.box_px = {out.center_px.x - 0.5 * t.width_px, out.center_px.y - 0.5 * t.height_px, t.width_px, t.height_px};
     }
-    out.velocity_px_per_s = {t.x(2), t.x(3)};
     out.age_frames = t.age_frames;
     out.confirmed = t.confirmed;
     const double sigma_px = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
     if (metric) {
-      // The track lives on the ground plane (see extractBlobs): metres from H / f (Eq. 2).
+      // The track lives on the ground plane (see extractBlobs): metres from H / f (Eq. 2), which
+      // with a lens holds in plane pixels across the whole image.
       const double mx = altitude_m / frame.intrinsics.fx_px, my = altitude_m / frame.intrinsics.fy_px;
       out.center_ground_m = cam.pixelToGround(out.center_px, altitude_m, frame.vehicle);
       out.velocity_mps = CameraModel::cameraToGroundAxes({t.x(2) * mx, t.x(3) * my}, yaw);
@@ -692,6 +858,17 @@ void MotionTrackerCore::publish(const Frame& frame, double altitude_m, TrackList
       const double z = std::isfinite(t.range_m) ? t.range_m : altitude_m - cfg_.object_height_m;
       const double zx = z / frame.intrinsics.fx_px, zy = z / frame.intrinsics.fy_px;
       out.radius_m = 0.5 * std::max(out.box_px.width_px * zx, out.box_px.height_px * zy);
+      if (lens_) {
+        // The box's corners along their own rays, at the object's range.
+        const BoxPx& b = out.box_px;
+        double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+        for (const Vec2 c : {Vec2{b.x_px, b.y_px}, Vec2{b.x_px + b.width_px, b.y_px}, Vec2{b.x_px, b.y_px + b.height_px},
+                             Vec2{b.x_px + b.width_px, b.y_px + b.height_px}}) {
+          const Vec2 g = cam.pixelToCameraGround(c, z);
+          x0 = std::min(x0, g.x), x1 = std::max(x1, g.x), y0 = std::min(y0, g.y), y1 = std::max(y1, g.y);
+        }
+        out.radius_m = 0.5 * std::max(x1 - x0, y1 - y0);  // NaN if a corner has no ray
+      }
     } else {
       // Pixel mode: no height, so no metric claim.
       out.center_ground_m = {kNaN, kNaN};
@@ -724,6 +901,7 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
     t0 = t;
   };
   prepareImage(frame);
+  prepareLens(frame.intrinsics);
   lap(diag_.prepare_ms);
   const double px_per_m = std::isfinite(altitude_m) ? frame.intrinsics.fx_px / altitude_m : kNaN;
 
@@ -741,6 +919,7 @@ Status MotionTrackerCore::process(const Frame& frame, TrackList& tracks) {
       diag_.homography_px = h_full;
       propagateTracks(h_full, dt_s, px_per_m);
       detectChanges(h_work);
+      if (cfg_.drop_foreground_features) dropForegroundFeatures();
       lap(diag_.change_ms);
       const bool depth_ok = usableDepth(frame);
       extractBlobs(h_work, depth_ok ? frame.depth_m : cv::Mat(), frame.intrinsics, altitude_m);

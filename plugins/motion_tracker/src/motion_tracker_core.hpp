@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include <safeland/camera_model.hpp>
 #include <safeland/status.hpp>
 #include <safeland/types.hpp>
 
@@ -27,6 +28,7 @@ struct TrackerConfig {
   int min_inliers = 25;
   double ransac_threshold_px = 1.0;        ///< at working resolution
   double max_prior_disagreement_px = 20.0; ///< working px; beyond it the prior is ignored
+  bool drop_foreground_features = true;    ///< corners on moving objects are not kept for the next registration
   // Change detection.
   double diff_threshold = 18.0;     ///< grey levels
   double gradient_weight = 0.6;     ///< extra threshold per grey level of local gradient
@@ -59,7 +61,8 @@ struct TrackerConfig {
   bool publish_tentative = false;
 };
 
-/// One change-detection blob, full-resolution pixels.
+/// One change-detection blob, full-resolution pixels. With a lens (CameraIntrinsics::distortion)
+/// center_px is in plane pixels (see MotionTrackerCore); box_px is always in image pixels.
 struct Blob {
   Eigen::Vector2d center_px;
   BoxPx box_px;
@@ -68,6 +71,9 @@ struct Blob {
   /// 1 / mean(1/depth) over the object's top; NaN = no depth. When finite, center_px is the
   /// ground-plane projection of that top.
   double range_m = std::numeric_limits<double>::quiet_NaN();
+  /// Shape of the centre's noise in plane pixels per meas_sigma_px^2: identity for a pinhole, J J^T
+  /// with a lens (J = d plane px / d image px at the blob: off axis one image pixel spans more ground).
+  Eigen::Matrix2d meas_cov = Eigen::Matrix2d::Identity();
 };
 
 /// Per-frame diagnostics for tests and tools.
@@ -85,6 +91,11 @@ struct FrameDiagnostics {
   double prepare_ms = 0.0, ego_motion_ms = 0.0, change_ms = 0.0, blobs_ms = 0.0, background_ms = 0.0, tracking_ms = 0.0;
 };
 
+/// Tracks live in image pixels for a pinhole camera. With a lens they live in *plane pixels*: the
+/// pixels of the pinhole with the same fx, fy, cx, cy (p = c + f * ray(image pixel), through
+/// CameraModel), in which flat ground is a similarity of the ground plane, so constant ground
+/// velocity is constant velocity and H / f converts it to metres everywhere in the image, not only
+/// at the centre. Change detection and ego-motion stay in image pixels.
 class MotionTrackerCore {
  public:
   MotionTrackerCore() = default;
@@ -129,6 +140,7 @@ class MotionTrackerCore {
   void detectFeatures();
   void detectChanges(const cv::Matx33d& h_work);
   void updateBackground();
+  void dropForegroundFeatures();
   void resetBackground();
   void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k, double altitude_m);
   bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth,
@@ -136,6 +148,12 @@ class MotionTrackerCore {
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);
   void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;
+  /// Lens handling: (re)computes the plane-pixel maps when the camera changes; lens_ = distorted.
+  void prepareLens(const CameraIntrinsics& k);
+  Eigen::Vector2d imageToPlane(const Vec2& image_px) const;
+  Vec2 planeToImage(const Eigen::Vector2d& plane_px) const;
+  /// d image px / d plane px at a plane point (central differences); false where it has no image.
+  bool planeToImageJacobian(const Eigen::Vector2d& plane_px, Eigen::Matrix2d& j) const;
 
   TrackerConfig cfg_;
   bool configured_ = false;
@@ -151,6 +169,10 @@ class MotionTrackerCore {
   VehicleState prev_vehicle_;
   double prev_altitude_m_ = 0.0;
   CameraIntrinsics prev_intrinsics_;
+  bool lens_ = false;
+  CameraIntrinsics lens_k_;  ///< camera of plane_x_, plane_y_
+  CameraModel lens_cam_;
+  cv::Mat plane_x_, plane_y_;  ///< CV_32FC1, working resolution: plane px (full-res) of each working pixel; NaN = no ray
   int next_id_ = 1;
   std::vector<KfTrack> tracks_;
   std::vector<Blob> blobs_;

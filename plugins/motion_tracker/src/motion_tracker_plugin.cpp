@@ -26,6 +26,7 @@ class MotionTracker final : public TrackerStage {
             ParamSpec::integer("min_inliers", d.min_inliers, "", "RANSAC inliers needed to accept the registration").range(4, 5000),
             ParamSpec::real("ransac_threshold_px", d.ransac_threshold_px, "px", "RANSAC reprojection threshold at working resolution").range(0.1, 20),
             ParamSpec::real("max_prior_disagreement_px", d.max_prior_disagreement_px, "px", "image vs vehicle-state motion difference that is reported (working px)").range(0, 1000),
+            ParamSpec::boolean("drop_foreground_features", d.drop_foreground_features, "drop ego-motion corners that lie on this frame's moving objects (a slow walker's corners pass the RANSAC test and bias the registration towards its motion; false = safeland 0.5 behaviour)"),
             ParamSpec::real("diff_threshold", d.diff_threshold, "grey levels", "change threshold against the compensated background").range(1, 255),
             ParamSpec::real("gradient_weight", d.gradient_weight, "", "threshold increase per grey level of local gradient (absorbs sub-pixel misregistration)").range(0, 10),
             ParamSpec::real("bg_learning_rate", d.bg_learning_rate, "1/frame", "background update rate on background pixels").range(0.001, 1),
@@ -68,6 +69,7 @@ class MotionTracker final : public TrackerStage {
     c.min_inliers = static_cast<int>(p.getInt("min_inliers"));
     c.ransac_threshold_px = p.getDouble("ransac_threshold_px");
     c.max_prior_disagreement_px = p.getDouble("max_prior_disagreement_px");
+    c.drop_foreground_features = p.getBool("drop_foreground_features");
     c.diff_threshold = p.getDouble("diff_threshold");
     c.gradient_weight = p.getDouble("gradient_weight");
     c.bg_learning_rate = p.getDouble("bg_learning_rate");

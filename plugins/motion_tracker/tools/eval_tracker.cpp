@@ -10,6 +10,9 @@
 //   safeland eval-tracker pets [--frames 795]
 //       PETS 2009 S2.L1 (fixed oblique camera, no altitude: pixel mode): detection recall and
 //       precision at IoU 0.3 against the ground-truth boxes, identity switches.
+//   safeland eval-tracker reach [--heights 10,20,40,60] [--cameras default,radtan,fisheye150] [--undistort-hfov 0]
+//       How far from the image centre a walking person stays tracked (simulator, hovering drone):
+//       walkers every 5 degrees off axis, the limit in degrees and ground metres per camera and height.
 //
 // Every command prints a markdown table; --set passes tracker parameters (tracker.<name>=value).
 #include <algorithm>
@@ -515,6 +518,158 @@ int commandPets(const std::vector<std::string>& sets, int max_frames, double iou
   return 0;
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Reach: how far off axis a walking person stays detected and tracked (docs/cameras.md)
+struct ReachCamera {
+  std::string name;
+  std::string set;  ///< sim_scene scenario overrides of the camera
+};
+
+const std::vector<ReachCamera>& reachCameras() {
+  static const std::vector<ReachCamera> cams = {
+      {"default", "camera.fx_px=1000"},
+      {"radtan", "camera.model=radtan;camera.fx_px=400;camera.distortion=[-0.2,0.05,0.001,-0.001,0]"},
+      {"fisheye150", "camera.model=fisheye;camera.hfov_deg=150;camera.distortion=[0.02,-0.005,0.001,-0.0002]"}};
+  return cams;
+}
+
+int commandReach(const std::vector<std::string>& sets, const std::string& heights_text, const std::string& cameras_text,
+                 double undistort_hfov_deg, double min_tracked_fraction, const std::string& csv) {
+  std::vector<double> heights;
+  {
+    std::stringstream ss(heights_text);
+    std::string item;
+    while (std::getline(ss, item, ',')) heights.push_back(std::stod(item));
+  }
+  std::vector<ReachCamera> cams;
+  {
+    std::stringstream ss(cameras_text);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      bool found = false;
+      for (const ReachCamera& c : reachCameras())
+        if (c.name == item) cams.push_back(c), found = true;
+      if (!found) {
+        std::fprintf(stderr, "reach: --cameras: unknown camera '%s' (default, radtan, fisheye150)\n", item.c_str());
+        return 2;
+      }
+    }
+  }
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "camera,height_m,off_axis_deg,ground_m,scored_frames,tracked_frames,mean_speed_mps\n";
+  }
+  constexpr double kWalk = 1.4, kSeconds = 3.0, kScoreFrom = 1.0;  // s: confirmation and 15 settle frames first
+  std::printf("\nReach of the tracker (hovering, 1280x720, 30 fps, persons walking at %.1f m/s at right angles to the "
+              "radial line; tracked = a confirmed track within 1.5 m + radius in >= %.0f %% of the frames after %.1f s)%s\n\n",
+              kWalk, 100 * min_tracked_fraction, kScoreFrom,
+              undistort_hfov_deg > 0 ? (" behind safeland.filter.undistort, hfov " + std::to_string(undistort_hfov_deg)).c_str() : "");
+  std::printf("| camera | height (m) | tracked out to (deg off axis) | ground distance (m) | first walker not tracked (deg) | "
+              "speed error at the limit (%%) | farthest walker tracked (deg, m) |\n|---|---|---|---|---|---|---|\n");
+  for (const ReachCamera& cam : cams)
+    for (double h : heights) {
+      // Walkers every 5 degrees along the image's u axis, alternately right and left of the centre
+      // (so that neighbours are 10 degrees apart), each crossing the axis at mid-run.
+      std::vector<double> angles;
+      for (double a = 5; a <= 80; a += 5) angles.push_back(a);
+      std::ostringstream objs;
+      objs << "[";
+      double max_x = 0.0;
+      for (size_t i = 0; i < angles.size(); ++i) {
+        const double x = (i % 2 == 0 ? 1.0 : -1.0) * h * std::tan(angles[i] * kPi / 180.0);
+        max_x = std::max(max_x, std::abs(x));
+        const double y0 = -0.5 * kWalk * kSeconds - 0.5, y1 = 0.5 * kWalk * kSeconds + 2.0;
+        objs << (i ? "," : "") << "{id: " << (i + 1) << ", kind: person, path_m: [[" << x << "," << y0 << "],[" << x << "," << y1
+             << "]], speed_mps: " << kWalk << ", mode: once}";
+      }
+      objs << "]";
+      std::ostringstream set;
+      set << cam.set << ";obstacles=[];ground.texture=grass;ground.m_per_px=0.025;ground.extent_m=[" << -(max_x + 10) << ",-"
+          << (h + 15) << "," << (max_x + 10) << "," << (h + 15) << "];objects=" << objs.str();
+      std::ostringstream py;
+      py << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n    params: {control: script, "
+            "start_height_m: "
+         << h << ", max_duration_s: " << kSeconds << ", set: \"" << set.str() << "\"}\n";
+      std::string tracker_input = "camera.frame";
+      if (undistort_hfov_deg > 0) {
+        py << "  rectify:\n    plugin: safeland.filter.undistort\n    params: {hfov_deg: " << undistort_hfov_deg
+           << "}\n    inputs: {frame: camera.frame}\n";
+        tracker_input = "rectify.frame";
+      }
+      py << "  tracker:\n    plugin: safeland.tracker.motion\n    params: " << trackerParamsYaml(sets, {})
+         << "\n    inputs: {frame: " << tracker_input << "}\n";
+      auto pipeline = loadPipeline(py.str(), tempDir() + "/reach_pipeline.yaml");
+      if (!pipeline) return 2;
+      std::map<int, int> scored, tracked;
+      std::map<int, double> speed_sum;
+      for (int frame = 0;; ++frame) {
+        const safeland::Status st = pipeline->processFrame();
+        if (st.isEndOfStream()) break;
+        if (!st.isOk()) {
+          std::fprintf(stderr, "reach: %s\n", st.message().c_str());
+          return 1;
+        }
+        const auto* truth = pipeline->stream<safeland::GroundTruth>("camera.truth");
+        const auto* tracks = pipeline->stream<safeland::TrackList>("tracker.tracks");
+        if (!truth || frame < kScoreFrom * 30) continue;
+        std::vector<const safeland::GroundTruthObject*> gts;
+        for (const auto& o : truth->objects)
+          if (o.moving) gts.push_back(&o);
+        std::vector<const safeland::Track*> trs;
+        if (tracks)
+          for (const auto& t : *tracks)
+            if (t.confirmed) trs.push_back(&t);
+        const int n = static_cast<int>(gts.size()), m = static_cast<int>(trs.size());
+        for (const auto* o : gts) ++scored[o->id];
+        if (n == 0 || m == 0) continue;
+        std::vector<double> cost(static_cast<size_t>(n) * m, 1e9);
+        for (int i = 0; i < n; ++i)
+          for (int j = 0; j < m; ++j) {
+            const double d = std::hypot(trs[j]->center_ground_m.x - gts[i]->position_m.x, trs[j]->center_ground_m.y - gts[i]->position_m.y);
+            if (d <= 1.5 + gts[i]->radius_m) cost[static_cast<size_t>(i) * m + j] = d;
+          }
+        const std::vector<int> a = safeland::motion::solveAssignment(cost, n, m);
+        for (int i = 0; i < n; ++i) {
+          if (a[i] < 0 || cost[static_cast<size_t>(i) * m + a[i]] >= 1e9) continue;
+          ++tracked[gts[i]->id];
+          speed_sum[gts[i]->id] += trs[a[i]]->speed_mps;
+        }
+      }
+      double limit = 0.0, first_missed = NAN, limit_speed_err = NAN, farthest = 0.0;
+      bool contiguous = true;
+      for (size_t i = 0; i < angles.size(); ++i) {
+        const int id = static_cast<int>(i + 1);
+        const int sc = scored[id], tr = tracked[id];
+        const double mean_speed = tr > 0 ? speed_sum[id] / tr : NAN;
+        if (out.is_open())
+          out << cam.name << "," << h << "," << angles[i] << "," << h * std::tan(angles[i] * kPi / 180.0) << "," << sc << "," << tr
+              << "," << mean_speed << "\n";
+        const bool ok = sc > 0 && tr >= min_tracked_fraction * sc;
+        if (ok) farthest = angles[i];
+        if (contiguous && ok) {
+          limit = angles[i];
+          limit_speed_err = 100.0 * (mean_speed / kWalk - 1.0);
+        } else if (contiguous) {
+          contiguous = false;
+          first_missed = angles[i];
+        }
+        std::fprintf(stderr, "  %s %.0f m: walker at %.0f deg: tracked %d of %d frames, mean speed %.3f m/s\n", cam.name.c_str(), h,
+                     angles[i], tr, sc, mean_speed);
+      }
+      const std::string far_text =
+          farthest > 0 ? std::to_string(static_cast<int>(farthest)) + ", " + std::to_string(static_cast<int>(std::lround(h * std::tan(farthest * kPi / 180.0)))) : "-";
+      if (limit > 0)
+        std::printf("| %s | %.0f | %.0f | %.1f | %s | %+.1f | %s |\n", cam.name.c_str(), h, limit, h * std::tan(limit * kPi / 180.0),
+                    std::isfinite(first_missed) ? std::to_string(static_cast<int>(first_missed)).c_str() : "none (to 80)",
+                    limit_speed_err, far_text.c_str());
+      else
+        std::printf("| %s | %.0f | not tracked at 5 deg | - | 5 | - | %s |\n", cam.name.c_str(), h, far_text.c_str());
+    }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -542,6 +697,13 @@ int main(int argc, char** argv) {
   pets->add_option("--iou", iou_thr, "IoU threshold of a true positive")->capture_default_str();
   std::string dump_dir;
   pets->add_option("--dump-dir", dump_dir, "write every 50th frame with GT (green) and track (red) boxes here");
+  auto* reach = app.add_subcommand("reach", "how far off axis a walking person stays tracked, per camera and height");
+  std::string heights = "10,20,40,60", cameras = "default,radtan,fisheye150";
+  double undistort_hfov = 0.0, min_fraction = 0.5;
+  reach->add_option("--heights", heights, "comma-separated heights in m")->capture_default_str();
+  reach->add_option("--cameras", cameras, "comma-separated cameras: default, radtan, fisheye150")->capture_default_str();
+  reach->add_option("--undistort-hfov", undistort_hfov, "> 0: track behind safeland.filter.undistort with this field of view (deg)")->capture_default_str();
+  reach->add_option("--min-tracked", min_fraction, "share of a walker's scored frames it must be tracked in")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   cv::setNumThreads(1);
   if (*t2) {
@@ -550,5 +712,6 @@ int main(int argc, char** argv) {
   }
   if (*dut) return commandDut(sets, scenario, seconds, settle, csv);
   if (*pets) return commandPets(sets, frames, iou_thr, csv, dump_dir);
+  if (*reach) return commandReach(sets, heights, cameras, undistort_hfov, min_fraction, csv);
   return 1;
 }

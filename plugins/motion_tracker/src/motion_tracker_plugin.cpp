@@ -21,6 +21,7 @@ const ParamTable<motion::TrackerConfig>& motionTrackerParams() {
     t.add(&C::min_inliers, "min_inliers", "", "RANSAC inliers needed to accept the registration").range(4, 5000);
     t.add(&C::ransac_threshold_px, "ransac_threshold_px", "px", "RANSAC reprojection threshold at working resolution").range(0.1, 20);
     t.add(&C::max_prior_disagreement_px, "max_prior_disagreement_px", "px", "image vs vehicle-state motion difference that is reported (working px)").range(0, 1000);
+    t.add(&C::drop_foreground_features, "drop_foreground_features", "", "drop ego-motion corners that lie on this frame's moving objects (a slow walker's corners pass the RANSAC test and bias the registration towards its motion; false = safeland 0.5 behaviour)");
     t.add(&C::diff_threshold, "diff_threshold", "grey levels", "change threshold against the compensated background").range(1, 255);
     t.add(&C::gradient_weight, "gradient_weight", "", "threshold increase per grey level of local gradient (absorbs sub-pixel misregistration)").range(0, 10);
     t.add(&C::bg_learning_rate, "bg_learning_rate", "1/frame", "background update rate on background pixels").range(0.001, 1);

@@ -29,6 +29,13 @@ target_include_directories(safeland_telemetry INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/telemetry/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(safeland_telemetry INTERFACE safeland_sdk safeland_mavlink)
 set_target_properties(safeland_telemetry PROPERTIES EXPORT_NAME telemetry)
+# safeland::study, shards, resume and the settings file of the evaluation tools (header-only).
+add_library(safeland_study INTERFACE)
+add_library(safeland::study ALIAS safeland_study)
+target_include_directories(safeland_study INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/study/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_study INTERFACE safeland_sdk fmt::fmt)
+set_target_properties(safeland_study PROPERTIES EXPORT_NAME study)
 add_library(safeland_depth_gaps INTERFACE)
 add_library(safeland::depth_gaps ALIAS safeland_depth_gaps)
 target_include_directories(safeland_depth_gaps INTERFACE
@@ -36,13 +43,14 @@ target_include_directories(safeland_depth_gaps INTERFACE
 target_link_libraries(safeland_depth_gaps INTERFACE safeland_sdk)
 set_target_properties(safeland_depth_gaps PROPERTIES EXPORT_NAME depth_gaps)
 install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland telemetry/include/safeland depth_gaps/include/safeland
+  study/include/safeland
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 # ---- CMake package: find_package(safeland) after `cmake --install build --prefix P` ----------------
 include(CMakePackageConfigHelpers)
 set(SAFELAND_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/safeland)
 
-install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes safeland_telemetry safeland_depth_gaps EXPORT safelandTargets)
+install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes safeland_telemetry safeland_depth_gaps safeland_study EXPORT safelandTargets)
 install(EXPORT safelandTargets NAMESPACE safeland:: DESTINATION ${SAFELAND_CMAKE_INSTALL_DIR}
   FILE safelandTargets.cmake)
 

@@ -39,6 +39,7 @@
 
 #include <safeland/framework/pipeline.hpp>
 #include <safeland/output_paths.hpp>
+#include <safeland/study.hpp>
 
 #include "mission_rows.hpp"
 
@@ -432,22 +433,11 @@ int main(int argc, char** argv) {
   std::ofstream csv;
   if (!opt.csv_path.empty()) {
     const std::string settings_path = eval::settingsPathFor(opt.csv_path);
-    const bool exists = std::filesystem::exists(opt.csv_path);
-    if (exists && !opt.resume) {
-      std::cerr << fmt::format("error: {} exists: pass --resume to continue that study, or remove it\n", opt.csv_path);
-      return 2;
-    }
+    bool exists = false;
     try {
-      if (exists) {
-        std::ifstream in(settings_path);
-        if (!in) throw std::runtime_error(settings_path + ": cannot be read (it says which study the CSV holds)");
-        const auto before = eval::StudySettings::fromJson(nlohmann::json::parse(in));
-        std::string why;
-        if (!study.sameStudy(before, why) || before.shard_index != study.shard_index || before.shard_count != study.shard_count)
-          throw std::runtime_error(fmt::format("{} holds another study ({}); resume it with the same settings", opt.csv_path,
-                                               why.empty() ? "another shard" : why));
-        rows = eval::readMissionCsv(opt.csv_path);
-      }
+      // Shared with the other evaluation tools: refused unless --resume names the same study and shard.
+      exists = safeland::study::mayContinue(opt.csv_path, study.toJson(), opt.resume);
+      if (exists) rows = eval::readMissionCsv(opt.csv_path);
     } catch (const std::exception& e) {
       std::cerr << "error: " << e.what() << "\n";
       return 2;

@@ -5,6 +5,7 @@
 //   safeland eval-mission configs/paper.yaml -n 200 --shard 1/2 --csv a.csv
 //   safeland eval-mission configs/paper.yaml -n 200 --shard 2/2 --csv b.csv
 //   safeland eval merge a.csv b.csv --csv all.csv --markdown all.md
+// Shards of eval-zones and eval-tracker are merged by their tool (their settings file names it).
 //
 // `safeland eval sweep`: a grid of --set values (sweep.hpp), each combination flown by eval-mission,
 // and a report of each parameter against safety and time to land.
@@ -38,7 +39,15 @@ namespace {
 
 using namespace safeland;
 
+int mergeOtherTool(const nlohmann::json& settings, const std::vector<std::string>& inputs, const std::string& csv_path,
+                   const std::string& markdown_path);
+
 int merge(const std::vector<std::string>& inputs, const std::string& csv_path, const std::string& markdown_path) {
+  // eval-mission's settings name no tool (they predate the others); the others' shards go to their tool.
+  if (std::ifstream first(eval::settingsPathFor(inputs.front())); first) {
+    const nlohmann::json settings = nlohmann::json::parse(first, nullptr, false);
+    if (settings.is_object() && settings.contains("tool")) return mergeOtherTool(settings, inputs, csv_path, markdown_path);
+  }
   std::optional<eval::StudySettings> study;
   std::set<int> shards_seen;
   std::vector<eval::MissionRow> rows;
@@ -95,18 +104,18 @@ int merge(const std::vector<std::string>& inputs, const std::string& csv_path, c
   return 0;
 }
 
-// Run eval-mission (beside this binary) with `args`; its exit code, or 128 + signal.
-int runEvalMission(const std::vector<std::string>& args) {
-  const std::filesystem::path tool = std::filesystem::canonical("/proc/self/exe").parent_path() / "safeland-eval-mission";
+// Run the tool `name` (a safeland-* binary beside this one) with `args`, its stdout into
+// `stdout_path` ("/dev/null" to drop it, empty to keep it); its exit code, or 128 + signal.
+int runTool(const std::string& name, const std::vector<std::string>& args, const std::string& stdout_path) {
+  const std::filesystem::path tool = std::filesystem::canonical("/proc/self/exe").parent_path() / name;
   std::vector<std::string> all{tool.string()};
   all.insert(all.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (auto& a : all) argv.push_back(a.data());
   argv.push_back(nullptr);
-  // Its table goes to the point's Markdown file; only its messages (stderr) reach the terminal.
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  if (!stdout_path.empty()) posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   pid_t pid = 0;
   const int err = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
@@ -115,6 +124,25 @@ int runEvalMission(const std::vector<std::string>& args) {
   while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// Shards of another tool's study (their settings name it: "tool", "merge_command"): that tool
+// merges them, since only it knows its rows and tables; this command only dispatches.
+int mergeOtherTool(const nlohmann::json& settings, const std::vector<std::string>& inputs, const std::string& csv_path,
+                   const std::string& markdown_path) {
+  const std::string tool = settings.value("tool", std::string("?"));
+  const nlohmann::json command = settings.value("merge_command", nlohmann::json());
+  if (!command.is_array() || command.empty() || !command[0].is_string() ||
+      command[0].get<std::string>().find_first_not_of("abcdefghijklmnopqrstuvwxyz-") != std::string::npos ||
+      command[0].get<std::string>().rfind("safeland-", 0) != 0)
+    throw std::runtime_error(fmt::format("{}: no merge_command [\"safeland-<tool>\", ...] for the {} study", eval::settingsPathFor(inputs.front()), tool));
+  std::vector<std::string> args;
+  for (std::size_t i = 1; i < command.size(); ++i) args.push_back(command[i].get<std::string>());
+  args.insert(args.end(), inputs.begin(), inputs.end());
+  if (!csv_path.empty()) args.insert(args.end(), {"--csv", csv_path});
+  const int code = runTool(command[0].get<std::string>(), args, markdown_path);
+  if (!markdown_path.empty()) std::cout << std::ifstream(markdown_path).rdbuf();
+  return code;
 }
 
 std::string shellQuoted(const std::string& s) {
@@ -144,7 +172,7 @@ int sweep(const std::string& study_path, const std::string& out_dir, int jobs, b
     std::string values;
     for (const auto& [name, value] : points[i]) values += fmt::format(" {}={}", name, value);
     std::cerr << fmt::format("[point {}/{}]{}\n", i + 1, points.size(), values);
-    const int code = runEvalMission(args);
+    const int code = runTool("safeland-eval-mission", args, "/dev/null");  // its table goes to the point's Markdown file
     if (code > 1 || g_interrupted) {  // 1: some mission ended in "error", still a result
       std::cerr << fmt::format("error: point {} ({}) stopped with exit {}; run the sweep again to continue it\n", i, values, code);
       return code > 1 ? code : 130;
@@ -163,8 +191,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::vector<std::string> inputs;
   std::string csv_path, markdown_path;
-  CLI::App* merge_cmd = app.add_subcommand("merge", "combine eval-mission shard CSVs into the study's CSV and table");
-  merge_cmd->add_option("shards", inputs, "CSV files written by `safeland eval-mission --shard K/N --csv`")->required()->check(CLI::ExistingFile);
+  CLI::App* merge_cmd = app.add_subcommand("merge", "combine the shard CSVs of a study (eval-mission, eval-zones, eval-tracker table2) into the CSV and tables of one run");
+  merge_cmd->add_option("shards", inputs, "CSV files written by `safeland eval-mission|eval-zones|eval-tracker table2 --shard K/N --csv`")->required()->check(CLI::ExistingFile);
   merge_cmd->add_option("--csv", csv_path, "write the merged rows (and <csv>.settings.json)");
   merge_cmd->add_option("--markdown", markdown_path, "write the table as Markdown");
   std::string study_path, out_dir = "sweep_out";

@@ -11,6 +11,8 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <safeland/study.hpp>
+
 namespace safeland::eval {
 
 const char* const kMissionCsvHeader =
@@ -125,11 +127,7 @@ std::vector<MissionRow> readMissionCsv(const std::string& path) {
   return rows;
 }
 
-std::vector<int> StudySettings::shardSeeds() const {
-  std::vector<int> out;
-  for (std::size_t i = static_cast<std::size_t>(shard_index - 1); i < seeds.size(); i += shard_count) out.push_back(seeds[i]);
-  return out;
-}
+std::vector<int> StudySettings::shardSeeds() const { return study::shardOf(seeds, shard_index, shard_count); }
 
 nlohmann::json StudySettings::toJson() const {
   return {{"pipelines", pipelines},           {"seeds", seedListText(seeds)},
@@ -157,65 +155,22 @@ StudySettings StudySettings::fromJson(const nlohmann::json& j) {
 }
 
 bool StudySettings::sameStudy(const StudySettings& o, std::string& why) const {
-  nlohmann::json a = toJson(), b = o.toJson();
-  a.erase("shard");
-  b.erase("shard");
-  for (auto it = a.begin(); it != a.end(); ++it) {
-    if (b[it.key()] != it.value()) {
-      why = fmt::format("'{}' is {} in one and {} in the other", it.key(), it.value().dump(), b[it.key()].dump());
-      return false;
-    }
-  }
-  return true;
+  why = study::differingSetting(toJson(), o.toJson());
+  return why.empty();
 }
 
-std::string settingsPathFor(const std::string& csv_path) { return csv_path + ".settings.json"; }
+std::string settingsPathFor(const std::string& csv_path) { return study::settingsPathFor(csv_path); }
 
-std::vector<int> parseSeedList(const std::string& text) {
-  std::vector<int> seeds;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    const std::size_t dash = item.find('-', 1);  // a leading '-' is a sign
-    long long first = 0, last = 0;
-    const bool ok = dash == std::string::npos ? parseNumber(item, first) && parseNumber(item, last)
-                                              : parseNumber(item.substr(0, dash), first) && parseNumber(item.substr(dash + 1), last);
-    if (!ok || last < first || first < std::numeric_limits<int>::min() || last > std::numeric_limits<int>::max())
-      throw std::invalid_argument(fmt::format("seed list '{}': '{}' is not a seed or a range first-last", text, item));
-    if (last - first >= 10'000'000) throw std::invalid_argument(fmt::format("seed list '{}': range '{}' has more than 10 million seeds", text, item));
-    for (long long s = first; s <= last; ++s) seeds.push_back(static_cast<int>(s));
-  }
-  if (seeds.empty()) throw std::invalid_argument(fmt::format("seed list '{}' is empty", text));
-  std::sort(seeds.begin(), seeds.end());
-  if (std::adjacent_find(seeds.begin(), seeds.end()) != seeds.end())
-    throw std::invalid_argument(fmt::format("seed list '{}' names a seed twice", text));
-  return seeds;
-}
+std::vector<int> parseSeedList(const std::string& text) { return study::parseUnitList(text, "seed list"); }
 
-std::string seedListText(const std::vector<int>& seeds) {
-  std::vector<std::string> parts;
-  for (std::size_t i = 0; i < seeds.size();) {
-    std::size_t j = i;
-    while (j + 1 < seeds.size() && seeds[j + 1] == seeds[j] + 1) ++j;
-    parts.push_back(j == i ? std::to_string(seeds[i]) : fmt::format("{}-{}", seeds[i], seeds[j]));
-    i = j + 1;
-  }
-  return fmt::format("{}", fmt::join(parts, ","));
-}
+std::string seedListText(const std::vector<int>& seeds) { return study::unitListText(seeds); }
 
 std::string describeSeeds(const std::vector<int>& seeds) {
   const bool one_range = !seeds.empty() && seeds.back() - seeds.front() + 1 == static_cast<long long>(seeds.size());
   return one_range ? fmt::format("{}..{}", seeds.front(), seeds.back()) : seedListText(seeds);
 }
 
-std::pair<int, int> parseShard(const std::string& text) {
-  const std::size_t slash = text.find('/');
-  int k = 0, n = 0;
-  if (slash == std::string::npos || !parseNumber(text.substr(0, slash), k) || !parseNumber(text.substr(slash + 1), n) ||
-      n < 1 || k < 1 || k > n)
-    throw std::invalid_argument(fmt::format("shard '{}' is not K/N with 1 <= K <= N", text));
-  return {k, n};
-}
+std::pair<int, int> parseShard(const std::string& text) { return study::parseShard(text); }
 
 void sortRows(std::vector<MissionRow>& rows, const StudySettings& settings) {
   std::map<std::string, std::size_t> order;

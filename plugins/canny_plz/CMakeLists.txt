@@ -13,7 +13,7 @@ if(SAFELAND_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/canny_
   endif()
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/eval_zones.cpp)
-  safeland_add_tool(NAME safeland-eval-zones SOURCES tools/eval_zones.cpp LIBRARIES safeland::testing ${OpenCV_LIBS})
+  safeland_add_tool(NAME safeland-eval-zones SOURCES tools/eval_zones.cpp LIBRARIES safeland::testing safeland::study ${OpenCV_LIBS})
   target_include_directories(safeland-eval-zones PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tools)
   add_dependencies(safeland-eval-zones safeland_plugin_canny_plz)
 endif()

@@ -3,7 +3,9 @@
 //   safeland eval-tracker table2 [--set name=value ...] [--csv FILE]
 //       The paper's Table II with the simulator (safeland.source.sim_scene): a person at 5 km/h, a
 //       cyclist at 10.2 km/h and a car at 16 km/h, each crossing the view in three directions, with
-//       the drone hovering and flying at 2 m/s (20 m up, 1280x720, fx 1000, 30 fps).
+//       the drone hovering and flying at 2 m/s (20 m up, 1280x720, fx 1000, 30 fps). The 18
+//       crossings are the units of a study: --cases 0-5,9, --shard K/N, --resume with --csv
+//       (safeland::study; merged by `safeland eval merge`, docs/tracker-accuracy.md).
 //   safeland eval-tracker dut [--clip intersection_01] [--seconds 11]
 //       The DUT composite (real background, people and cars moved along the real trajectories, sim
 //       scenario configs/scenarios/dut_composite.yaml): velocity RMSE against vx_est, vy_est.
@@ -19,12 +21,14 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -32,6 +36,7 @@
 
 #include <safeland/camera_model.hpp>
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/study.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include "hungarian.hpp"
@@ -211,35 +216,83 @@ Table2Result runTable2Case(const Table2Case& c, int index, const std::vector<std
   return r;
 }
 
-int commandTable2(const std::vector<std::string>& sets, const std::string& csv, int settle_frames, int only_case) {
+using nlohmann::json;
+
+/// The 18 crossings in the table's order: hovering then flying, person / cyclist / car, 3 headings.
+std::vector<Table2Case> table2Cases() {
   const struct {
     const char* kind;
     double kmh;
   } objects[] = {{"person", 5.0}, {"cyclist", 10.2}, {"car", 16.0}};
   const double headings[] = {20.0, 135.0, 250.0};
-  std::vector<Table2Result> results;
-  int index = 0;
+  std::vector<Table2Case> cases;
   for (bool flying : {false, true})
     for (const auto& ob : objects)
-      for (double h : headings) {
-        Table2Case c{ob.kind, ob.kmh, h, flying};
-        if (only_case >= 0 && index != only_case) {
-          ++index;
-          continue;
-        }
-        results.push_back(runTable2Case(c, index++, sets, settle_frames));
-        const auto& r = results.back();
-        std::fprintf(stderr, "  %s %s %.1f km/h heading %.0f: %d frames, %.3f km/h, heading err %.2f deg\n",
-                     flying ? "flying" : "hover", ob.kind, ob.kmh, h, r.frames, r.mean_speed_mps / kKmh, r.heading_err_deg);
-      }
+      for (double h : headings) cases.push_back({ob.kind, ob.kmh, h, flying});
+  return cases;
+}
+
+/// What decides Table II's rows (the settings file of a --csv output); the units are the crossings.
+struct Table2Study {
+  std::vector<std::string> sets;
+  int settle_frames = 15;
+  std::vector<int> cases;  ///< crossings of the study, ascending
+  int shard_index = 1, shard_count = 1;
+
+  json toJson() const {
+    return {{"tool", "eval-tracker table2"}, {"merge_command", {"safeland-eval-tracker", "table2", "--merge-shards"}},
+            {"sets", sets}, {"settle_frames", settle_frames}, {"cases", safeland::study::unitListText(cases)},
+            {"shard", fmt::format("{}/{}", shard_index, shard_count)}};
+  }
+  static Table2Study fromJson(const json& j) {
+    Table2Study s;
+    j.at("sets").get_to(s.sets);
+    j.at("settle_frames").get_to(s.settle_frames);
+    s.cases = safeland::study::parseUnitList(j.at("cases").get<std::string>(), "cases");
+    std::tie(s.shard_index, s.shard_count) = safeland::study::parseShard(j.at("shard").get<std::string>());
+    return s;
+  }
+  static std::string unitName(int index) { return "case:" + std::to_string(index); }
+  std::vector<std::string> units() const {
+    std::vector<std::string> out;
+    for (int i : cases) out.push_back(unitName(i));
+    return out;
+  }
+  std::vector<std::string> shardUnits() const { return safeland::study::shardOf(units(), shard_index, shard_count); }
+};
+
+// JSON has no NaN (a crossing never tracked has no mean): null stands for it.
+json number(double v) { return std::isfinite(v) ? json(v) : json(); }
+double number(const json& j) { return j.is_null() ? NAN : j.get<double>(); }
+
+json toRecord(const Table2Result& r) {
+  return {{"frames", r.frames}, {"visible", r.visible}, {"ids", r.ids}, {"mean_speed_mps", number(r.mean_speed_mps)},
+          {"heading_err_deg", number(r.heading_err_deg)}, {"rms_speed_err_mps", number(r.rms_speed_err_mps)}};
+}
+
+Table2Result fromRecord(const Table2Case& c, const json& j) {
+  Table2Result r;
+  r.c = c;
+  j.at("frames").get_to(r.frames);
+  j.at("visible").get_to(r.visible);
+  j.at("ids").get_to(r.ids);
+  r.mean_speed_mps = number(j.at("mean_speed_mps"));
+  r.heading_err_deg = number(j.at("heading_err_deg"));
+  r.rms_speed_err_mps = number(j.at("rms_speed_err_mps"));
+  return r;
+}
+
+/// Table II (stdout) and the CSV text from the crossings' results, in the table's order.
+std::string renderTable2(const std::vector<Table2Result>& results, std::size_t missing_units) {
+  const struct {
+    const char* kind;
+    double kmh;
+  } objects[] = {{"person", 5.0}, {"cyclist", 10.2}, {"car", 16.0}};
   std::printf("\nTable II (simulated; 20 m, 1280x720, fx 1000 px, 30 fps; each row: 3 crossings at headings 20/135/250 deg)\n\n");
   std::printf("| drone | object | true speed (km/h) | estimated speed (km/h) | speed error (%%) | heading error (deg) | frames | track ids |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
-  std::ofstream out;
-  if (!csv.empty()) {
-    out.open(csv);
-    out << "drone,object,heading_deg,true_kmh,estimated_kmh,speed_error_pct,heading_error_deg,rms_speed_error_mps,frames,visible,ids\n";
-  }
+  std::ostringstream out;
+  out << "drone,object,heading_deg,true_kmh,estimated_kmh,speed_error_pct,heading_error_deg,rms_speed_error_mps,frames,visible,ids\n";
   double all_err = 0.0, all_head = 0.0;
   int all_n = 0;
   bool complete = true;
@@ -251,10 +304,9 @@ int commandTable2(const std::vector<std::string>& sets, const std::string& csv, 
       int n = 0, frames = 0, ids = 0;
       for (const auto& r : results) {
         if (r.c.flying != flying || r.c.kind != ob.kind) continue;
-        if (out.is_open())
-          out << (flying ? "flying_2mps" : "hover") << "," << r.c.kind << "," << r.c.heading_deg << "," << r.c.speed_kmh << ","
-              << r.mean_speed_mps / kKmh << "," << 100.0 * std::abs(r.mean_speed_mps / kKmh - r.c.speed_kmh) / r.c.speed_kmh << ","
-              << r.heading_err_deg << "," << r.rms_speed_err_mps << "," << r.frames << "," << r.visible << "," << r.ids << "\n";
+        out << (flying ? "flying_2mps" : "hover") << "," << r.c.kind << "," << r.c.heading_deg << "," << r.c.speed_kmh << ","
+            << r.mean_speed_mps / kKmh << "," << 100.0 * std::abs(r.mean_speed_mps / kKmh - r.c.speed_kmh) / r.c.speed_kmh << ","
+            << r.heading_err_deg << "," << r.rms_speed_err_mps << "," << r.frames << "," << r.visible << "," << r.ids << "\n";
         if (r.frames == 0) {
           complete = false;
           continue;
@@ -286,6 +338,46 @@ int commandTable2(const std::vector<std::string>& sets, const std::string& csv, 
   if (all_n > 0)
     std::printf("\nmean speed error %.2f %% (target <= 1.5 %%), mean heading error %.2f deg (target <= 3 deg)%s\n", all_err / all_n,
                 all_head / all_n, complete ? "" : "; some crossings were never tracked (see the rows)");
+  if (missing_units > 0) std::printf("\nIncomplete: %zu of the study's crossings are missing (an interrupted run or shard).\n", missing_units);
+  return out.str();
+}
+
+std::vector<Table2Result> resultsInOrder(const Table2Study& study, const safeland::study::Records& records) {
+  const std::vector<Table2Case> cases = table2Cases();
+  std::vector<Table2Result> results;
+  for (int i : study.cases)
+    if (auto it = records.find(Table2Study::unitName(i)); it != records.end()) results.push_back(fromRecord(cases[i], it->second));
+  return results;
+}
+
+int commandTable2(const Table2Study& study, const std::string& csv, bool resume) {
+  std::optional<safeland::study::Journal> journal;
+  if (!csv.empty()) journal.emplace(csv, study.toJson(), resume);  // throws (a message) on an output of another study
+  safeland::study::Records records = journal ? journal->done() : safeland::study::Records{};
+  if (resume && !records.empty()) std::fprintf(stderr, "resuming %s: %zu crossings done\n", csv.c_str(), records.size());
+  const std::vector<Table2Case> cases = table2Cases();
+  for (const auto& unit : study.shardUnits()) {
+    if (records.count(unit)) continue;
+    const int index = std::stoi(unit.substr(5));
+    const Table2Result r = runTable2Case(cases[index], index, study.sets, study.settle_frames);
+    std::fprintf(stderr, "  %s %s %.1f km/h heading %.0f: %d frames, %.3f km/h, heading err %.2f deg\n", r.c.flying ? "flying" : "hover",
+                 r.c.kind.c_str(), r.c.speed_kmh, r.c.heading_deg, r.frames, r.mean_speed_mps / kKmh, r.heading_err_deg);
+    if (journal) journal->append(unit, toRecord(r));  // at once: a killed run keeps every finished crossing
+    records.emplace(unit, toRecord(r));
+  }
+  // A run without --csv renders the results as they round-trip through the journal too, so that its
+  // table is the one a resumed or merged run prints.
+  const std::string csv_text = renderTable2(resultsInOrder(study, records), 0);
+  if (journal) safeland::study::writeFinished(csv, study.toJson(), records, study.units(), csv_text);
+  return 0;
+}
+
+int mergeTable2(const std::vector<std::string>& inputs, const std::string& csv) {
+  const auto merged =
+      safeland::study::mergeShards(inputs, [](const json& settings) { return Table2Study::fromJson(settings).shardUnits(); });
+  const Table2Study study = Table2Study::fromJson(merged.settings);
+  const std::string csv_text = renderTable2(resultsInOrder(study, merged.records), merged.missing_units);
+  if (!csv.empty()) safeland::study::writeFinished(csv, merged.settings, merged.records, study.units(), csv_text);
   return 0;
 }
 
@@ -529,7 +621,16 @@ int main(int argc, char** argv) {
   app.add_option("--settle-frames", settle, "frames a track must have been matched before it is scored")->capture_default_str();
   auto* t2 = app.add_subcommand("table2", "speed and heading error, objects at 5 / 10.2 / 16 km/h, drone hovering and flying 2 m/s");
   int only_case = -1;
+  std::string case_list = "0-17", shard = "1/1";
+  bool resume = false;
+  std::vector<std::string> merge_inputs;
   t2->add_option("--case", only_case, "run only this crossing (0..17) and print every frame");
+  t2->add_option("--cases", case_list, "the crossings of the study, e.g. 0-5,9 (0..17: hovering then flying; person, cyclist, car; headings 20/135/250 deg)")
+      ->capture_default_str();
+  t2->add_option("--shard", shard, "K/N: only every N-th crossing of the study starting at the K-th (merge with `safeland eval merge`)");
+  t2->add_flag("--resume", resume, "continue the --csv output of an interrupted run of the same study: run only the crossings it lacks");
+  t2->add_option("--merge-shards", merge_inputs, "combine the --csv outputs of shards of one study (what `safeland eval merge` runs)")
+      ->check(CLI::ExistingFile);
   auto* dut = app.add_subcommand("dut", "velocity RMSE on the DUT composite scene");
   std::string scenario = repoRoot() + "/configs/scenarios/dut_composite.yaml";
   double seconds = 11.0;
@@ -545,8 +646,21 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   cv::setNumThreads(1);
   if (*t2) {
-    g_verbose = only_case >= 0;
-    return commandTable2(sets, csv, settle, only_case);
+    try {
+      if (!merge_inputs.empty()) return mergeTable2(merge_inputs, csv);
+      Table2Study study;
+      study.sets = sets;
+      study.settle_frames = settle;
+      study.cases = only_case >= 0 ? std::vector<int>{only_case} : safeland::study::parseUnitList(case_list, "--cases");
+      if (study.cases.front() < 0 || study.cases.back() > 17) throw std::invalid_argument(fmt::format("--cases {}: crossings are 0..17", case_list));
+      std::tie(study.shard_index, study.shard_count) = safeland::study::parseShard(shard);
+      if ((resume || study.shard_count > 1) && csv.empty()) throw std::invalid_argument("--shard and --resume need --csv");
+      g_verbose = only_case >= 0;
+      return commandTable2(study, csv, resume);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "eval-tracker table2: %s\n", e.what());
+      return 2;
+    }
   }
   if (*dut) return commandDut(sets, scenario, seconds, settle, csv);
   if (*pets) return commandPets(sets, frames, iou_thr, csv, dump_dir);

@@ -77,6 +77,27 @@ if(SAFELAND_PYTHON3 AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/sim_scene AND EXIST
     COMMAND sh -c "rm -rf '${log_dir}' && '$<TARGET_FILE:safeland>' run '${CMAKE_CURRENT_SOURCE_DIR}/data/log_schema_pipeline.yaml' --out '${log_dir}' --max-frames 45 --quiet && '${SAFELAND_PYTHON3}' '${CMAKE_CURRENT_SOURCE_DIR}/check_log_schema.py' '${log_dir}' '${PROJECT_SOURCE_DIR}/docs' --expect-type frame ground_truth zones occupancy decision tracks")
 endif()
 
+# safeland::study and the studies of eval-zones and eval-tracker table2 (shards, merge, kill and
+# resume) through the tools themselves; a tool that is not built skips its test.
+add_executable(study_tools_test study_tools_test.cpp)
+target_link_libraries(study_tools_test PRIVATE safeland::study GTest::gtest_main)
+if(TARGET safeland-eval)
+  target_compile_definitions(study_tools_test PRIVATE SAFELAND_EVAL_TOOL="$<TARGET_FILE:safeland-eval>")
+  foreach(tool zones tracker)
+    if(TARGET safeland-eval-${tool})
+      string(TOUPPER ${tool} upper)
+      add_dependencies(study_tools_test safeland-eval safeland-eval-${tool})
+      target_compile_definitions(study_tools_test PRIVATE SAFELAND_EVAL_${upper}_TOOL="$<TARGET_FILE:safeland-eval-${tool}>")
+    endif()
+  endforeach()
+  foreach(plugin canny_plz sim_scene motion_tracker)  # what the tools' studies load
+    if(TARGET safeland_plugin_${plugin})
+      add_dependencies(study_tools_test safeland_plugin_${plugin})
+    endif()
+  endforeach()
+endif()
+gtest_discover_tests(study_tools_test DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "SAFELAND_PLUGIN_PATH=${SAFELAND_PLUGIN_OUTPUT_DIR}")
+
 # A mission study on a real Dask cluster on 127.0.0.1 (Debian's python3-distributed): two workers,
 # one killed mid-unit; the merged study must equal the single-machine run. Skipped (77) without
 # distributed. Not in the sanitizer build: it tests the orchestration, and the tools it runs are

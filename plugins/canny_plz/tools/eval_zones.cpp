@@ -444,7 +444,11 @@ int main(int argc, char** argv) {
   app.add_flag("--resume", resume, "continue the --csv output of an interrupted run of the same study: run only the units it lacks");
   app.add_option("--merge-shards", merge_inputs, "combine the --csv outputs of shards of one study (what `safeland eval merge` runs)")
       ->check(CLI::ExistingFile);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // exit 2 on a bad command line, as before CLI11
+  }
 
   try {
     if (!merge_inputs.empty()) return mergeShards(merge_inputs, csv_path);

@@ -45,6 +45,15 @@ struct FaultWindow {
   }
   bool active(long long frame) const { return fault != "none" && from >= 0 && frame >= from && frame < from + count; }
   void stall() const { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(stall_ms)); }
+  /// The faults every processing stage shares, on a faulty frame: `throw`, `error` (a failed
+  /// Status), `stall` (sleep, then go on normally). `who` names the stage in the message.
+  Status sharedFault(bool active, const std::string& who) const {
+    if (!active) return Status::ok();
+    if (fault == "throw") throw std::runtime_error("testing fault: " + who + " throws");
+    if (fault == "error") return Status::error("testing fault: " + who + " fails");
+    if (fault == "stall") stall();
+    return Status::ok();
+  }
   /// Calls in progress: the stage contract (and the watchdog, which leaves a late call running)
   /// promise that a stage is never called twice at once; these stages check it.
   std::atomic<int> in_call{0};
@@ -224,9 +233,7 @@ class FaultDetector final : public DetectorStage {
     const CallGuard guard(window_.in_call);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
-    if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the detector throws");
-    if (fault && window_.fault == "error") return Status::error("testing fault: the detector fails");
-    if (fault && window_.fault == "stall") window_.stall();
+    if (const Status shared = window_.sharedFault(fault, "the detector"); !shared.isOk()) return shared;
     const double height_m = frame.altitudeM();
     if (!frame.vehicle.valid || !std::isfinite(height_m) || height_m <= 0.0) return Status::ok();  // cannot place the zone
     const CameraModel camera(frame.intrinsics);
@@ -291,13 +298,8 @@ class FaultTracker final : public TrackerStage {
     const CallGuard guard(window_.in_call);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
-    if (!fault) return Status::ok();
-    if (window_.fault == "throw") throw std::runtime_error("testing fault: the tracker throws");
-    if (window_.fault == "error") return Status::error("testing fault: the tracker fails");
-    if (window_.fault == "stall") {
-      window_.stall();
-      return Status::ok();
-    }
+    if (const Status shared = window_.sharedFault(fault, "the tracker"); !shared.isOk()) return shared;
+    if (!fault || window_.fault == "stall") return Status::ok();
     Track t;
     t.id = 7;
     t.confirmed = true;
@@ -349,9 +351,7 @@ class FaultOccupancy final : public OccupancyStage {
     const CallGuard guard(window_.in_call);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
-    if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the occupancy stage throws");
-    if (fault && window_.fault == "error") return Status::error("testing fault: the occupancy stage fails");
-    if (fault && window_.fault == "stall") window_.stall();
+    if (const Status shared = window_.sharedFault(fault, "the occupancy stage"); !shared.isOk()) return shared;
     result.valid = true;
     result.rows = 2;
     result.cols = 2;
@@ -411,9 +411,7 @@ class FaultDecision final : public DecisionStage {
     const CallGuard guard(window_.in_call);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
-    if (fault && window_.fault == "throw") throw std::runtime_error("testing fault: the decision throws");
-    if (fault && window_.fault == "error") return Status::error("testing fault: the decision fails");
-    if (fault && window_.fault == "stall") window_.stall();
+    if (const Status shared = window_.sharedFault(fault, "the decision"); !shared.isOk()) return shared;
     const double height_m = in.frame ? in.frame->altitudeM() : kNaN;
     decision.setpoint.mode = SetpointMode::kVelocity;
     decision.setpoint.velocity_mps = {0.0, 0.0, -descent_mps_};

@@ -10,6 +10,7 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   libopencv-dev libeigen3-dev libpcl-dev liboctomap-dev libyaml-cpp-dev
   libboost-dev libboost-filesystem-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
+  libssl-dev  # SHA-256 for MAVLink message signing
   ffmpeg chromium python3-jsonschema
   python3-distributed procps  # scripts/study-dask.py and its test: a Dask scheduler and workers
   gstreamer1.0-plugins-base gstreamer1.0-plugins-good)  # the live source's camera test: videotestsrc, appsink

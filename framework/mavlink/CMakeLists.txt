@@ -1,18 +1,20 @@
 # safeland_mavlink: a MAVLink 2 (and 1) codec written from the published message definitions.
-# Standard library and POSIX only (the link: sockets, termios, a thread), so any plugin (or tool)
-# can link it; see README.md.
+# Standard library, POSIX (the link: sockets, termios, a thread) and OpenSSL's SHA-256 (message
+# signing, linked privately), so any plugin (or tool) can link it; see README.md.
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(safeland_mavlink SHARED
   src/crc.cpp
   src/messages.cpp
   src/codec.cpp
   src/link.cpp
+  src/signing.cpp
   src/timesync.cpp)
 add_library(safeland::mavlink ALIAS safeland_mavlink)
 target_include_directories(safeland_mavlink PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(safeland_mavlink PUBLIC safeland_build_flags Threads::Threads)
+target_link_libraries(safeland_mavlink PUBLIC safeland_build_flags Threads::Threads PRIVATE OpenSSL::Crypto)
 set_target_properties(safeland_mavlink PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
   EXPORT_NAME mavlink)

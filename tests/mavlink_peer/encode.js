@@ -5,12 +5,25 @@
 //   {"name":"LANDING_TARGET","sysid":1,"compid":1,"seq":0,"fields":{"<xml field name>":value,...}}
 // (sysid/compid/seq optional: 1, 1, position in the array; fields not given stay 0).
 // Output: `encode.js IN OUT` writes the frames, concatenated, to OUT ("-" for stdout).
+// `encode.js --key HEX --link-id N --timestamp-ms T IN OUT` signs them with node-mavlink
+// (frame i at T + i ms, so every frame of a stream is newer than the one before).
 const fs = require('node:fs')
 const { mavlink, BY_NAME, fromJsonValue } = require('./common')
 
-const [inFile, outFile] = process.argv.slice(2)
-if (!inFile || !outFile) {
-  process.stderr.write('usage: encode.js IN.json OUT.bin\n')
+const args = process.argv.slice(2)
+const option = name => {
+  const at = args.indexOf(name)
+  if (at < 0) return null
+  const value = args[at + 1]
+  args.splice(at, 2)
+  return value
+}
+const keyHex = option('--key')
+const linkId = Number(option('--link-id') ?? 0)
+const timestampMs = Number(option('--timestamp-ms') ?? Date.now())
+const [inFile, outFile] = args
+if (!inFile || !outFile || (keyHex && Buffer.from(keyHex, 'hex').length !== 32)) {
+  process.stderr.write('usage: encode.js [--key HEX --link-id N --timestamp-ms T] IN.json OUT.bin\n')
   process.exit(2)
 }
 const messages = JSON.parse(fs.readFileSync(inFile === '-' ? 0 : inFile, 'utf8'))
@@ -23,8 +36,13 @@ const frames = messages.map((m, index) => {
     if (!field) throw new Error(`encode.js: ${m.name} has no field ${source}`)
     data[field.name] = fromJsonValue(value, field)
   }
-  const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1)
-  return protocol.serialize(data, (m.seq ?? index) & 0xFF)
+  if (!keyHex) {
+    const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1)
+    return protocol.serialize(data, (m.seq ?? index) & 0xFF)
+  }
+  const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1, mavlink.MavLinkProtocolV2.IFLAG_SIGNED)
+  const frame = protocol.serialize(data, (m.seq ?? index) & 0xFF)
+  return protocol.sign(frame, linkId, Buffer.from(keyHex, 'hex'), timestampMs + index)
 })
 const out = Buffer.concat(frames)
 if (outFile === '-') process.stdout.write(out)

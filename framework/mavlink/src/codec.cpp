@@ -44,11 +44,17 @@ Payload payloadOf(const Message& message) {
 std::size_t encodeFrameV2(std::uint32_t msgid, std::uint8_t crc_extra, const std::uint8_t* payload,
                           std::size_t length, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
                           std::uint8_t* out) {
+  return encodeFrameV2(msgid, crc_extra, payload, length, seq, sysid, compid, out, 0);
+}
+
+std::size_t encodeFrameV2(std::uint32_t msgid, std::uint8_t crc_extra, const std::uint8_t* payload,
+                          std::size_t length, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
+                          std::uint8_t* out, std::uint8_t incompat_flags) {
   std::size_t len = std::min<std::size_t>(length, 255);
   while (len > 1 && payload[len - 1] == 0) --len;  // trailing-zero truncation, at least one byte kept
   out[0] = kMagicV2;
   out[1] = static_cast<std::uint8_t>(len);
-  out[2] = 0;  // incompatibility flags
+  out[2] = incompat_flags;
   out[3] = 0;  // compatibility flags
   out[4] = seq;
   out[5] = sysid;
@@ -85,6 +91,21 @@ std::vector<std::uint8_t> encode(const Message& message, std::uint8_t seq, std::
   const Payload p = payloadOf(message);
   std::vector<std::uint8_t> out(kMaxFrameLength);
   out.resize(encodeFrameV2(p.id, p.crc_extra, p.bytes.data(), p.length, seq, sysid, compid, out.data()));
+  return out;
+}
+
+std::vector<std::uint8_t> encodeSigned(const Message& message, std::uint8_t seq, std::uint8_t sysid,
+                                       std::uint8_t compid, const SigningOptions& signing,
+                                       std::uint64_t timestamp) {
+  const Payload p = payloadOf(message);
+  std::vector<std::uint8_t> out(kMaxFrameLength);
+  std::size_t n =
+      encodeFrameV2(p.id, p.crc_extra, p.bytes.data(), p.length, seq, sysid, compid, out.data(), kIncompatSigned);
+  out[n++] = signing.link_id;
+  for (int i = 0; i < 6; ++i) out[n++] = static_cast<std::uint8_t>((timestamp >> (8 * i)) & 0xFF);
+  const auto signature = frameSignature(signing.key, out.data(), n);
+  std::copy(signature.begin(), signature.end(), out.begin() + static_cast<std::ptrdiff_t>(n));
+  out.resize(n + signature.size());
   return out;
 }
 
@@ -214,7 +235,12 @@ Parser::Step Parser::tryFrame(const std::function<void(const Received&)>& on_mes
     return Step::kRejected;
   }
   const FrameHeader& h = c.h;
-  if (h.incompat_flags & kIncompatSigned) {
+  if (options_.signing) {
+    if (!signatureAccepted(p, c.total, h)) {
+      discard(c.total);  // a real frame (its checksum is good), just not one we may act on
+      return Step::kConsumed;
+    }
+  } else if (h.incompat_flags & kIncompatSigned) {
     ++stats_.signed_not_verified;
     if (!options_.accept_unverified_signed) {
       discard(c.total);
@@ -233,6 +259,28 @@ Parser::Step Parser::tryFrame(const std::function<void(const Received&)>& on_mes
   countSequence(h);
   if (on_message) on_message(r);
   return Step::kConsumed;
+}
+
+bool Parser::signatureAccepted(const std::uint8_t* frame, std::size_t total, const FrameHeader& h) {
+  if (!(h.incompat_flags & kIncompatSigned)) {
+    if (options_.signing->accept_unsigned) return true;
+    ++stats_.unsigned_rejected;
+    return false;
+  }
+  const std::uint8_t* signature = frame + total - kSignatureLength;  // link id, timestamp, signature
+  const auto expected = frameSignature(options_.signing->key, frame, total - 6);
+  if (!std::equal(expected.begin(), expected.end(), signature + 7)) {
+    ++stats_.bad_signature;
+    return false;
+  }
+  std::uint64_t timestamp = 0;
+  for (int i = 5; i >= 0; --i) timestamp = (timestamp << 8) | signature[1 + i];
+  if (!replay_guard_.accept(h.sysid, h.compid, signature[0], timestamp, std::chrono::system_clock::now())) {
+    ++stats_.signature_replayed;
+    return false;
+  }
+  ++stats_.signed_verified;
+  return true;
 }
 
 void Parser::parse(const std::function<void(const Received&)>& on_message, bool at_end) {

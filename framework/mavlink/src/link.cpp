@@ -152,7 +152,11 @@ std::shared_ptr<Link> Link::open(const std::string& text, const LinkOptions& opt
       throw LinkError("MAVLink endpoint '" + text + "' is already open with other link options (system id " +
                       std::to_string(existing->options_.system_id) + ", component id " +
                       std::to_string(existing->options_.component_id) + ", history " +
-                      std::to_string(existing->options_.history_length) + ")");
+                      std::to_string(existing->options_.history_length) + ", signing " +
+                      (existing->options_.signing ? "on, link id " + std::to_string(existing->options_.signing->link_id) +
+                                                        (existing->options_.signing->accept_unsigned ? ", unsigned accepted" : "")
+                                                  : std::string("off")) +
+                      "; a shared link needs the same options, signing key included)");
     return existing;
   }
   auto link = std::make_shared<Link>(Private{}, endpoint, options);
@@ -160,7 +164,9 @@ std::shared_ptr<Link> Link::open(const std::string& text, const LinkOptions& opt
   return link;
 }
 
-Link::Link(Private, Endpoint endpoint, LinkOptions options) : endpoint_(std::move(endpoint)), options_(options) {
+Link::Link(Private, Endpoint endpoint, LinkOptions options)
+    : endpoint_(std::move(endpoint)), options_(options), parser_(ParserOptions{false, options.signing}) {
+  if (options_.signing) signer_.emplace(*options_.signing);
   if (::pipe2(wake_, O_CLOEXEC | O_NONBLOCK) != 0)
     throw LinkError("MAVLink endpoint '" + endpoint_.text + "': cannot create a pipe: " + errnoText(errno));
   try {
@@ -536,7 +542,8 @@ bool Link::send(const Message& message) {
     return count(false, 0, false);
   }
   if (!have_peer_) return count(false, 0, true);
-  const std::vector<std::uint8_t> frame = encode(message, seq_++, sysid, options_.component_id);
+  const std::vector<std::uint8_t> frame = signer_ ? signer_->encode(message, seq_++, sysid, options_.component_id)
+                                                 : encode(message, seq_++, sysid, options_.component_id);
   return count(writeAll(frame.data(), frame.size()), frame.size(), false);
 }
 

@@ -13,3 +13,8 @@ gtest_discover_tests(mavlink_peer_test DISCOVERY_TIMEOUT 60)
 add_executable(mavlink_link_test link_test.cpp)
 target_link_libraries(mavlink_link_test PRIVATE safeland_mavlink GTest::gmock GTest::gtest_main)
 gtest_discover_tests(mavlink_link_test DISCOVERY_TIMEOUT 60)
+
+# Message signing (OpenSSL's SHA-256 inside the codec; node-mavlink checks it in mavlink_peer_test).
+add_executable(mavlink_signing_test signing_test.cpp)
+target_link_libraries(mavlink_signing_test PRIVATE safeland_mavlink GTest::gtest_main)
+gtest_discover_tests(mavlink_signing_test DISCOVERY_TIMEOUT 60)

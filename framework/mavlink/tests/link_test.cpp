@@ -227,7 +227,9 @@ TEST(MavlinkLink, TwoLinksExchangeFramesAndKeepTelemetry) {
 }
 
 TEST(MavlinkLink, HistoryIsBoundedAndFiltersByTime) {
-  auto in = ml::Link::open("udpin:127.0.0.1:0", {0, 191, 5});
+  ml::LinkOptions short_history;
+  short_history.history_length = 5;
+  auto in = ml::Link::open("udpin:127.0.0.1:0", short_history);
   auto out = ml::Link::open("udpout:127.0.0.1:" + std::to_string(in->localPort()));
   for (int i = 0; i < 8; ++i) {
     ml::DistanceSensor d;
@@ -404,7 +406,11 @@ TEST(MavlinkTimeSync, NoiseIsAveraged) {
 // steady clock, so the offset is about zero and the round trip that of UDP loopback.
 TEST(MavlinkLink, TimeSyncBetweenTwoLinksInOneProcess) {
   auto companion = ml::Link::open("udpin:127.0.0.1:0");
-  auto autopilot = ml::Link::open("udpout:127.0.0.1:" + std::to_string(companion->localPort()), ml::LinkOptions{1, 1, 16});
+  ml::LinkOptions as_autopilot;
+  as_autopilot.system_id = 1;
+  as_autopilot.component_id = 1;
+  as_autopilot.history_length = 16;
+  auto autopilot = ml::Link::open("udpout:127.0.0.1:" + std::to_string(companion->localPort()), as_autopilot);
   EXPECT_THAT(companion->timeSync().reason, HasSubstr("not enabled"));
   companion->enableTimeSync(50.0);
   ml::Heartbeat hb;
@@ -480,4 +486,50 @@ TEST(MavlinkTcp, ExchangesFramesWithAServerAndReconnectsWhenItDropsTheConnection
   EXPECT_EQ(link->latest<ml::Attitude>()->message.yaw, 0.5f);
   EXPECT_EQ(link->stats().parser.messages, 3u);
   EXPECT_EQ(link->stats().parser.bytes_discarded, 0u);
+}
+
+// Signing on a link: what a signed link sends verifies at a peer with the key, a peer with another
+// key or none is ignored (counted), and a link shared by two plugins must agree on the key.
+TEST(MavlinkLink, SignedLinksTalkAndIgnoreOthers) {
+  ml::LinkOptions signed_options;
+  signed_options.signing = ml::SigningOptions{ml::signingKeyFromPassphrase("safeland"), 1, false};
+  auto in = ml::Link::open("udpin:127.0.0.1:0", signed_options);
+  const std::string to_in = "udpout:127.0.0.1:" + std::to_string(in->localPort());
+
+  ml::LinkOptions peer_options;
+  peer_options.signing = ml::SigningOptions{ml::signingKeyFromPassphrase("safeland"), 9, false};
+  auto peer = ml::Link::open(to_in, peer_options);
+  ml::Attitude att;
+  att.yaw = 0.25f;
+  ASSERT_TRUE(peer->send(att));
+  ASSERT_TRUE(waitFor([&] { return in->latest<ml::Attitude>().has_value(); }));
+  EXPECT_EQ(in->latest<ml::Attitude>()->message.yaw, 0.25f);
+  // The reply is signed too: the peer, holding the key, takes it.
+  ASSERT_TRUE(in->send(ml::Heartbeat{}));
+  ASSERT_TRUE(waitFor([&] { return peer->latest<ml::Heartbeat>().has_value(); }));
+  EXPECT_EQ(peer->stats().parser.signed_verified, 1u);
+
+  // An unsigned sender, then one with another key: nothing delivered, each counted.
+  const std::string other_sender = "udpout:localhost:" + std::to_string(in->localPort());
+  ml::LocalPositionNed pos;
+  pos.z = -5.0f;
+  auto unsigned_peer = ml::Link::open(other_sender);
+  ASSERT_TRUE(unsigned_peer->send(pos));
+  ASSERT_TRUE(waitFor([&] { return in->stats().parser.unsigned_rejected >= 1; }));
+  unsigned_peer.reset();  // the endpoint's link closes with its last holder
+  ml::LinkOptions other_key;
+  other_key.signing = ml::SigningOptions{ml::signingKeyFromPassphrase("another"), 9, false};
+  auto impostor = ml::Link::open(other_sender, other_key);
+  ASSERT_TRUE(impostor->send(pos));
+  ASSERT_TRUE(waitFor([&] { return in->stats().parser.bad_signature >= 1; }));
+  EXPECT_FALSE(in->latest<ml::LocalPositionNed>());
+  EXPECT_EQ(in->stats().parser.signed_verified, 1u);
+
+  // A second holder of the same endpoint with another signing setting is refused, naming why.
+  try {
+    ml::Link::open(to_in);
+    ADD_FAILURE() << "a shared link opened with other signing options";
+  } catch (const ml::LinkError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("signing on, link id 9"));
+  }
 }

@@ -4,6 +4,7 @@
 // installed package is missing (scripts/setup.sh installs it with npm ci).
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -128,14 +129,14 @@ class MavlinkPeer : public ::testing::Test {
   std::string script(const char* name) const {
     return "'" + node_ + "' '" + (kPeerDir / name).string() + "'";
   }
-  std::vector<json> decodeInNode(const std::vector<std::uint8_t>& bytes) {
+  std::vector<json> decodeInNode(const std::vector<std::uint8_t>& bytes, const std::string& options = "") {
     const fs::path file = dir_ / "frames.hex";
     std::ofstream hex(file);
     static const char* digits = "0123456789abcdef";
     for (std::uint8_t b : bytes) hex << digits[b >> 4] << digits[b & 15];
     hex.close();
     std::vector<json> out;
-    std::stringstream lines(run(script("decode.js") + " '" + file.string() + "'"));
+    std::stringstream lines(run(script("decode.js") + options + " '" + file.string() + "'"));
     std::string line;
     while (std::getline(lines, line)) {
       if (!line.empty()) out.push_back(json::parse(line));
@@ -236,4 +237,83 @@ TEST_F(MavlinkPeer, NodeMavlinkFramesDecodeHere) {
               ours);
     at += ours.size();
   }
+}
+
+namespace {
+
+std::string hexOf(const ml::SigningKey& key) {
+  static const char* digits = "0123456789abcdef";
+  std::string out;
+  for (std::uint8_t b : key) out += {digits[b >> 4], digits[b & 15]};
+  return out;
+}
+
+}  // namespace
+
+// Signing against node-mavlink's own SHA-256 signatures (MavLinkPacketSignature): ours verify there
+// with the key (and fail with another), and its signed frames verify here, byte-identical to ours.
+TEST_F(MavlinkPeer, OurSignedFramesVerifyInNodeMavlink) {
+  const ml::SigningOptions signing{ml::signingKeyFromPassphrase("safeland peer"), 5, false};
+  ml::Signer signer(signing);
+  const auto messages = peerMessages();
+  std::vector<std::uint8_t> stream;
+  std::vector<std::uint64_t> timestamps;
+  for (std::size_t i = 0; i < messages.size(); ++i) {
+    const auto f = signer.encode(messages[i], static_cast<std::uint8_t>(i), 42, 191);
+    timestamps.push_back(signer.lastTimestamp());
+    stream.insert(stream.end(), f.begin(), f.end());
+  }
+  const auto decoded = decodeInNode(stream, " --key " + hexOf(signing.key));
+  ASSERT_EQ(decoded.size(), messages.size());
+  for (std::size_t i = 0; i < messages.size(); ++i) {
+    SCOPED_TRACE(ml::messageName(messages[i]));
+    ASSERT_TRUE(decoded[i].contains("signature"));
+    EXPECT_EQ(decoded[i]["signature"]["matches"], true);
+    EXPECT_EQ(decoded[i]["signature"]["link_id"], 5);
+    EXPECT_EQ(decoded[i]["signature"]["timestamp"], timestamps[i]);
+    EXPECT_EQ(decoded[i]["fields"], fieldsJson(messages[i]));
+  }
+  const auto wrong = decodeInNode(stream, " --key " + hexOf(ml::signingKeyFromPassphrase("not it")));
+  ASSERT_EQ(wrong.size(), messages.size());
+  for (const json& d : wrong) EXPECT_EQ(d["signature"]["matches"], false);
+}
+
+TEST_F(MavlinkPeer, NodeMavlinkSignedFramesVerifyHere) {
+  const ml::SigningOptions signing{ml::signingKeyFromPassphrase("safeland peer"), 3, false};
+  const auto messages = peerMessages();
+  json input = json::array();
+  for (std::size_t i = 0; i < messages.size(); ++i)
+    input.push_back({{"name", ml::messageName(messages[i])}, {"sysid", 1}, {"compid", 1}, {"fields", fieldsJson(messages[i])}});
+  const fs::path in = dir_ / "messages.json";
+  const fs::path out = dir_ / "signed.bin";
+  std::ofstream(in) << input.dump();
+  const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                          std::chrono::system_clock::now().time_since_epoch()).count();
+  run(script("encode.js") + " --key " + hexOf(signing.key) + " --link-id 3 --timestamp-ms " + std::to_string(now_ms) +
+      " '" + in.string() + "' '" + out.string() + "'");
+  std::ifstream file(out, std::ios::binary);
+  const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+
+  ml::Parser parser(ml::ParserOptions{false, signing});
+  const auto got = parser.feed(bytes);
+  EXPECT_EQ(parser.stats().signed_verified, messages.size());
+  EXPECT_EQ(parser.stats().bytes_discarded, 0u);
+  ASSERT_EQ(got.size(), messages.size());
+  std::size_t at = 0;
+  for (std::size_t i = 0; i < messages.size(); ++i) {
+    SCOPED_TRACE(ml::messageName(messages[i]));
+    EXPECT_EQ(fieldsJson(got[i].message), fieldsJson(messages[i]));
+    // Frame i was signed at now_ms + i ms: our encoder gives the same bytes, signature included.
+    const std::uint64_t timestamp = ml::signingTimestamp(std::chrono::system_clock::time_point(
+        std::chrono::milliseconds(now_ms + static_cast<std::int64_t>(i))));
+    const auto ours = ml::encodeSigned(messages[i], got[i].header.seq, 1, 1, signing, timestamp);
+    ASSERT_LE(at + ours.size(), bytes.size());
+    EXPECT_EQ(std::vector<std::uint8_t>(bytes.begin() + static_cast<std::ptrdiff_t>(at),
+                                        bytes.begin() + static_cast<std::ptrdiff_t>(at + ours.size())),
+              ours);
+    at += ours.size();
+  }
+  ml::Parser other_key(ml::ParserOptions{false, ml::SigningOptions{ml::signingKeyFromPassphrase("not it"), 0, false}});
+  EXPECT_TRUE(other_key.feed(bytes).empty());
+  EXPECT_EQ(other_key.stats().bad_signature, messages.size());
 }

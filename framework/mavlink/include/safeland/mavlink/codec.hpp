@@ -6,10 +6,12 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <optional>
 #include <utility>
 #include <vector>
 
 #include "safeland/mavlink/messages.hpp"
+#include "safeland/mavlink/signing.hpp"
 
 namespace safeland::mavlink {
 
@@ -44,6 +46,11 @@ struct FrameHeader {
 std::size_t encodeFrameV2(std::uint32_t msgid, std::uint8_t crc_extra, const std::uint8_t* payload,
                           std::size_t length, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
                           std::uint8_t* out);
+/// The same with these incompatibility flags in the header (kIncompatSigned for a frame that a
+/// signature will follow: the flags are under the checksum).
+std::size_t encodeFrameV2(std::uint32_t msgid, std::uint8_t crc_extra, const std::uint8_t* payload,
+                          std::size_t length, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
+                          std::uint8_t* out, std::uint8_t incompat_flags);
 /// A MAVLink 1 frame (msgid below 256, payload not truncated: the non-extension part only).
 std::size_t encodeFrameV1(std::uint8_t msgid, std::uint8_t crc_extra, const std::uint8_t* payload,
                           std::size_t length, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
@@ -98,7 +105,11 @@ struct ParserStats {
   std::uint64_t bad_crc = 0;          ///< known id, checksum wrong
   std::uint64_t unknown_msgid = 0;    ///< id this codec does not know (checksum cannot be checked)
   std::uint64_t unknown_incompat_flags = 0;  ///< v2 frame with a flag other than signed: not parsed
-  std::uint64_t signed_not_verified = 0;     ///< signed v2 frames: checksum good, signature not checked
+  std::uint64_t signed_not_verified = 0;     ///< signed v2 frames, no key given: checksum good, signature not checked
+  std::uint64_t signed_verified = 0;         ///< signed frames whose signature matched our key (delivered)
+  std::uint64_t bad_signature = 0;           ///< signed frames whose signature did not match our key (dropped)
+  std::uint64_t signature_replayed = 0;      ///< good signature, but a timestamp not newer than its stream's last, or a new stream's more than a minute old (dropped)
+  std::uint64_t unsigned_rejected = 0;       ///< unsigned (or MAVLink 1) frames while signing is on without accept_unsigned (dropped)
   std::uint64_t oversized = 0;   ///< payload longer than the known message (delivered, extra bytes ignored)
   std::uint64_t truncated = 0;   ///< frame cut off by the end of the stream (finish())
   std::uint64_t sequence_gaps = 0;        ///< sum over senders of SourceStats::gaps
@@ -109,8 +120,12 @@ struct ParserStats {
 };
 
 struct ParserOptions {
-  /// Deliver signed frames (checksum checked, signature not). Off: they are counted and dropped.
+  /// Without `signing`: deliver signed frames (checksum checked, signature not). Off: they are
+  /// counted and dropped.
   bool accept_unverified_signed = false;
+  /// Verify signatures with this key (signing.hpp): frames signed with another key, replayed
+  /// frames and (unless accept_unsigned) unsigned frames are counted and dropped.
+  std::optional<SigningOptions> signing;
 };
 
 /// Stream parser. feed() any chunk of bytes; complete, verified frames of known messages come out.
@@ -143,8 +158,11 @@ class Parser {
   void countSequence(const FrameHeader& header);
   void discard(std::size_t n);
 
+  bool signatureAccepted(const std::uint8_t* frame, std::size_t total, const FrameHeader& header);
+
   ParserOptions options_;
   ParserStats stats_;
+  SignatureReplayGuard replay_guard_;
   std::vector<std::uint8_t> buffer_;
   std::size_t start_ = 0;  ///< first unparsed byte in buffer_
 };

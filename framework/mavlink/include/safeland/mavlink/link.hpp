@@ -38,6 +38,7 @@
 
 #include "safeland/mavlink/codec.hpp"
 #include "safeland/mavlink/messages.hpp"
+#include "safeland/mavlink/signing.hpp"
 #include "safeland/mavlink/timesync.hpp"
 
 namespace safeland::mavlink {
@@ -107,8 +108,13 @@ struct LinkOptions {
   std::uint8_t component_id = 191;
   /// Entries kept per history message type (LOCAL_POSITION_NED, ATTITUDE, DISTANCE_SENSOR, ALTITUDE).
   std::size_t history_length = 512;
+  /// MAVLink 2 message signing (signing.hpp): every frame sent is signed with this key and link id,
+  /// and received frames are verified (unsigned ones dropped unless accept_unsigned). Unset: frames
+  /// go out unsigned and signed ones received are dropped (their signature cannot be checked).
+  std::optional<SigningOptions> signing;
   bool operator==(const LinkOptions& o) const {
-    return system_id == o.system_id && component_id == o.component_id && history_length == o.history_length;
+    return system_id == o.system_id && component_id == o.component_id && history_length == o.history_length &&
+           signing == o.signing;
   }
   bool operator!=(const LinkOptions& o) const { return !(*this == o); }
 };
@@ -230,6 +236,7 @@ class Link {
   std::array<std::uint8_t, 16> peer_{};  // udp: sockaddr_in of the destination
   bool have_peer_ = false;
   std::uint8_t seq_ = 0;
+  std::optional<Signer> signer_;  // with LinkOptions::signing
 
   mutable std::mutex state_mutex_;
   std::array<std::optional<Entry>, std::variant_size_v<Message>> latest_;

@@ -1,0 +1,87 @@
+#pragma once
+/// MAVLink 2 message signing (https://mavlink.io/en/guide/message_signing.html): a signed frame
+/// has incompatibility flag 0x01 and 13 more bytes after its checksum: the link id (1 byte), a
+/// timestamp (6 bytes, little-endian, 10 us units since 2015-01-01 00:00 UTC) and the first 6 bytes
+/// of SHA-256(secret key + the frame from its magic byte to the timestamp). SHA-256 is OpenSSL's.
+/// See framework/mavlink/README.md ("Signing").
+#include <array>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <string_view>
+#include <tuple>
+#include <vector>
+
+#include "safeland/mavlink/messages.hpp"
+
+namespace safeland::mavlink {
+
+/// The 32-byte secret both ends hold.
+using SigningKey = std::array<std::uint8_t, 32>;
+
+struct SigningOptions {
+  SigningKey key{};
+  /// Our link id in the signatures we send (the spec: normally the channel number).
+  std::uint8_t link_id = 0;
+  /// Deliver unsigned frames too (and MAVLink 1 frames, which cannot be signed). Off: they are
+  /// counted (ParserStats::unsigned_rejected) and dropped, as an autopilot with signing on does.
+  bool accept_unsigned = false;
+  bool operator==(const SigningOptions& o) const {
+    return key == o.key && link_id == o.link_id && accept_unsigned == o.accept_unsigned;
+  }
+  bool operator!=(const SigningOptions& o) const { return !(*this == o); }
+};
+
+/// The key from a passphrase: SHA-256 of its bytes, as Mission Planner, MAVProxy (`signing setup`)
+/// and node-mavlink (`MavLinkPacketSignature.key`) derive it.
+SigningKey signingKeyFromPassphrase(std::string_view passphrase);
+/// The key from a file holding 64 hexadecimal digits (surrounding whitespace ignored; make one with
+/// `printf %s PASSPHRASE | sha256sum | cut -c1-64 > key.hex`). Throws std::runtime_error naming the
+/// file: missing or unreadable, readable by users other than its owner (a secret: chmod 600), or
+/// not 64 hex digits (the message never prints the content).
+SigningKey readSigningKeyFile(const std::string& path);
+
+/// `t` as a signing timestamp: 10 us units since 2015-01-01 00:00:00 UTC (0 before it).
+std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t);
+
+/// The 6 signature bytes of a signed frame whose first `length` bytes (magic to timestamp, i.e.
+/// the whole frame but its last 6 bytes) are `frame`.
+std::array<std::uint8_t, 6> frameSignature(const SigningKey& key, const std::uint8_t* frame, std::size_t length);
+
+/// `message` as a signed MAVLink 2 frame with this link id and timestamp.
+std::vector<std::uint8_t> encodeSigned(const Message& message, std::uint8_t seq, std::uint8_t sysid,
+                                       std::uint8_t compid, const SigningOptions& signing,
+                                       std::uint64_t timestamp);
+
+/// Signs what one link sends: each frame's timestamp is the clock's, or one more than the previous
+/// frame's when the clock has not moved on (or went back), as the spec requires.
+class Signer {
+ public:
+  explicit Signer(SigningOptions options) : options_(options) {}
+  std::vector<std::uint8_t> encode(const Message& message, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
+                                   std::chrono::system_clock::time_point now = std::chrono::system_clock::now());
+  std::uint64_t lastTimestamp() const { return last_timestamp_; }
+
+ private:
+  SigningOptions options_;
+  std::uint64_t last_timestamp_ = 0;
+};
+
+/// The receiving side's timestamp rules, per stream (sysid, compid, link id): a frame must be newer
+/// than the stream's last accepted one; a stream's first frame may be at most one minute older
+/// than the local time (the larger of the clock and the newest timestamp accepted).
+class SignatureReplayGuard {
+ public:
+  /// Accepts (and remembers) `timestamp` for the stream, or refuses it.
+  bool accept(std::uint8_t sysid, std::uint8_t compid, std::uint8_t link_id, std::uint64_t timestamp,
+              std::chrono::system_clock::time_point now);
+
+ private:
+  static constexpr std::uint64_t kNewStreamWindow = 60ull * 100000ull;  // one minute in 10 us units
+  std::map<std::tuple<std::uint8_t, std::uint8_t, std::uint8_t>, std::uint64_t> last_;
+  std::uint64_t local_ = 0;
+};
+
+}  // namespace safeland::mavlink

@@ -14,6 +14,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size < 1) return 0;
   ParserOptions options;
   options.accept_unverified_signed = data[0] & 1;
+  // Bit 1: signing on (a fixed key; bit 0 then accepts unsigned frames), so the verification
+  // path is fuzzed too.
+  const bool signing = data[0] & 2;
+  if (signing) options.signing = SigningOptions{signingKeyFromPassphrase("fuzz"), 0, (data[0] & 1) != 0};
   // The first byte also picks the chunk size (1..64 bytes) the stream is fed in.
   const std::size_t chunk = 1 + (data[0] >> 2);
   Parser parser(options);
@@ -29,6 +33,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   SAFELAND_FUZZ_CHECK(s.bytes_received == s.bytes_accepted + s.bytes_discarded + parser.pending(), "byte accounting");
   SAFELAND_FUZZ_CHECK(s.messages == messages.size(), "message count");
   for (const Received& r : messages) {
+    SAFELAND_FUZZ_CHECK(!signing || (data[0] & 1) || (r.header.incompat_flags & kIncompatSigned),
+                        "with signing on, only signed frames are delivered");
     // A delivered message, encoded again, parses back to the same bytes.
     const std::vector<std::uint8_t> frame = encode(r.message, r.header.seq, r.header.sysid, r.header.compid);
     Parser again;

@@ -49,8 +49,9 @@ function packetJson(packet) {
   return out
 }
 
-// A message of the encode.js JSON form ({"name","sysid","compid","fields"}) as a MAVLink 2 frame.
-function encodeJson(m, seq) {
+// A message of the encode.js JSON form ({"name","sysid","compid","fields"}) as a MAVLink 2 frame
+// (with IFLAG_SIGNED in `incompatibilityFlags` for a frame to be signed next).
+function encodeJson(m, seq, incompatibilityFlags = 0) {
   const clazz = BY_NAME[m.name]
   if (!clazz) throw new Error(`unknown message ${m.name}`)
   const data = new clazz()
@@ -59,7 +60,7 @@ function encodeJson(m, seq) {
     if (!field) throw new Error(`${m.name} has no field ${source}`)
     data[field.name] = fromJsonValue(value, field)
   }
-  const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1)
+  const protocol = new mavlink.MavLinkProtocolV2(m.sysid ?? 1, m.compid ?? 1, incompatibilityFlags)
   return protocol.serialize(data, seq & 0xFF)
 }
 

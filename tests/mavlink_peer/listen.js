@@ -7,6 +7,8 @@
 // `--reply FILE` (encode.js's JSON form): those messages are sent, as MAVLink 2 frames, to each
 // new sender when its first datagram arrives (e.g. a HEARTBEAT and LOCAL_POSITION_NED of a
 // pretend autopilot), and again every `--reply-every MS` milliseconds if given.
+// `--key HEX` (64 hex digits): the replies are signed with that key (link id 0), and each signed
+// message printed carries "signature":{"link_id","timestamp","matches"} as node-mavlink checks it.
 // Frames node-mavlink rejects (bad CRC) are counted: {"crc_errors":N} is printed at the end.
 const dgram = require('node:dgram')
 const fs = require('node:fs')
@@ -17,12 +19,14 @@ const args = process.argv.slice(2)
 let port = 0
 let replies = []
 let replyEvery = 0
+let key = null
 for (let i = 0; i < args.length; i++) {
   if (args[i] === '--port') port = Number(args[++i])
   else if (args[i] === '--reply') replies = JSON.parse(fs.readFileSync(args[++i], 'utf8'))
   else if (args[i] === '--reply-every') replyEvery = Number(args[++i])
+  else if (args[i] === '--key') key = Buffer.from(args[++i], 'hex')
   else {
-    process.stderr.write('usage: listen.js [--port N] [--reply FILE.json] [--reply-every MS]\n')
+    process.stderr.write('usage: listen.js [--port N] [--reply FILE.json] [--reply-every MS] [--key HEX]\n')
     process.exit(2)
   }
 }
@@ -36,12 +40,24 @@ const stream = mavlink.createMavLinkStream(input, { onCrcError: () => { crcError
 stream.on('data', packet => {
   const out = packetJson(packet)
   out.t_ms = Date.now() - started
+  if (key && packet.signature) {
+    out.signature = { link_id: packet.signature.linkId, timestamp: packet.signature.timestamp, matches: packet.signature.matches(key) }
+  }
   process.stdout.write(JSON.stringify(out) + '\n')
 })
 
 const socket = dgram.createSocket('udp4')
+let lastSignedMs = 0
 function reply(address, port) {
-  for (const m of replies) socket.send(encodeJson(m, replySeq++), port, address)
+  for (const m of replies) {
+    let frame = encodeJson(m, replySeq++, key ? mavlink.MavLinkProtocolV2.IFLAG_SIGNED : 0)
+    if (key) {
+      // Every signed frame of a stream must be newer than the one before: at least 1 ms apart here.
+      lastSignedMs = Math.max(Date.now(), lastSignedMs + 1)
+      frame = new mavlink.MavLinkProtocolV2().sign(frame, 0, key, lastSignedMs)
+    }
+    socket.send(frame, port, address)
+  }
 }
 socket.on('message', (msg, rinfo) => {
   const key = `${rinfo.address}:${rinfo.port}`

@@ -73,6 +73,11 @@ SigningKey readSigningKeyFile(const std::string& path) {
   return key;
 }
 
+std::optional<SigningOptions> signingOptions(const std::string& key_file, int link_id, bool accept_unsigned) {
+  if (key_file.empty()) return std::nullopt;
+  return SigningOptions{readSigningKeyFile(key_file), static_cast<std::uint8_t>(link_id), accept_unsigned};
+}
+
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t) {
   constexpr std::int64_t kEpoch2015UnixS = 1420070400;  // 2015-01-01 00:00:00 UTC
   const std::int64_t us = std::chrono::duration_cast<std::chrono::microseconds>(t.time_since_epoch()).count();

@@ -25,6 +25,7 @@
 #include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
+#include <safeland/mavlink/signing_json.hpp>
 #include <safeland/telemetry/at_time.hpp>
 
 namespace {
@@ -122,6 +123,9 @@ class LiveSource final : public SourceStage {
          ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0),
          ParamSpec::integer("source_system", 0, "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255),
          ParamSpec::integer("source_component", 191, "", "the link's component id (as the MAVLink sink's)").range(1, 255),
+         ParamSpec::path("signing_key_file", "", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing"),
+         ParamSpec::integer("signing_link_id", 0, "", "with signing: the link id in our signatures").range(0, 255),
+         ParamSpec::boolean("accept_unsigned", false, "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted"),
          ParamSpec::real("timesync_hz", 10.0, "Hz", "TIMESYNC requests to the autopilot per second, to put its sample times on our clock; 0 = none").range(0.0, 50.0),
          ParamSpec::text("sample_time", "auto", "telemetry sample times: auto (the autopilot's time_boot_ms / time_usec through TIMESYNC when the estimate is valid, else arrival), arrival (always the arrival on this computer)")
              .oneOf({"auto", "arrival"}),
@@ -172,6 +176,12 @@ class LiveSource final : public SourceStage {
     telemetry_.camera_yaw_rad = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
     link_options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
     link_options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    try {
+      link_options_.signing = mavlink::signingOptions(p.getString("signing_key_file"), static_cast<int>(p.getInt("signing_link_id")),
+                                                 p.getBool("accept_unsigned"));
+    } catch (const std::exception& e) {
+      return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
+    }
     timesync_hz_ = p.getDouble("timesync_hz");
     sample_time_ = p.getString("sample_time");
     stats_file_ = p.getString("stats_file");
@@ -531,7 +541,8 @@ class LiveSource final : public SourceStage {
     if (link_) {
       const mavlink::LinkStats s = link_->stats();
       j["link"] = {{"endpoint", endpoint_}, {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
-                   {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error}};
+                   {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error},
+                   {"signing", mavlink::signingStatsJson(link_options_.signing.has_value(), s.parser)}};
       const mavlink::TimeSyncStatus ts = link_->timeSync();
       j["link"]["timesync"] = {{"valid", ts.valid}, {"reason", ts.reason}, {"offset_ms", ts.offset_ns * 1e-6}, {"requests_sent", ts.requests_sent},
                        {"answers", ts.samples}, {"accepted", ts.accepted}, {"rejected_rtt", ts.rejected_rtt},

@@ -276,6 +276,62 @@ TEST(LiveSource, TelemetryFromASecondLinkAndStaleTelemetryLeavesNoVehicleState) 
   EXPECT_GE(without_after_stop, 5) << "stale telemetry must leave frames without vehicle state";
 }
 
+// With signing_key_file only the signed autopilot's telemetry reaches the frames: an unsigned
+// sender on the same port (another vehicle, or someone spoofing one) is dropped and counted.
+TEST(LiveSource, WithSigningOnlySignedTelemetryIsUsed) {
+  const std::string dir = tempDir("signed");
+  const std::string video = writeVideo(dir, 40, 30.0);
+  const std::string key_file = dir + "/key.hex";
+  std::ofstream(key_file) << "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad\n";  // sha256("abc")
+  std::filesystem::permissions(key_file, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  ml::LinkOptions signed_options;  // the source's: the test shares its link
+  signed_options.signing = ml::SigningOptions{ml::signingKeyFromPassphrase("abc"), 0, false};
+  auto listen = ml::Link::open("udpin:127.0.0.1:0", signed_options);
+  auto source = safeland::testing::StageHarness::create<SourceStage>(
+      "safeland.source.live", {{"video_file", video}, {"fx_px", 200.0}, {"endpoint", std::string("udpin:127.0.0.1:0")},
+                               {"signing_key_file", key_file}});
+  ml::LinkOptions autopilot_options;
+  autopilot_options.signing = ml::SigningOptions{ml::signingKeyFromPassphrase("abc"), 1, false};
+  auto autopilot = ml::Link::open("udpout:127.0.0.1:" + std::to_string(listen->localPort()), autopilot_options);
+  auto spoofer = ml::Link::open("udpout:localhost:" + std::to_string(listen->localPort()));
+  std::atomic<bool> stop{false};
+  std::thread sender([&] {
+    for (int i = 0; i < 100 && !stop; ++i) {
+      autopilot->send(position(3.0f, -4.0f, -20.0f, 0, 0, 0));
+      autopilot->send(attitude(0, 0, 0.25f));
+      autopilot->send(range(2000));
+      spoofer->send(position(99.0f, 99.0f, -5.0f, 0, 0, 0));
+      spoofer->send(attitude(0, 0, 1.0f));
+      spoofer->send(range(500));
+      std::this_thread::sleep_for(20ms);
+    }
+  });
+  Frame frame;
+  int with_state = 0;
+  for (int i = 0; i < 30; ++i) {
+    const Status s = readFrame(*source, frame, 3000ms);
+    ASSERT_TRUE(s.isOk()) << s.message();
+    if (!frame.vehicle.valid) continue;
+    ++with_state;
+    EXPECT_NEAR(frame.vehicle.position_m.x, 3.0, 1e-5);
+    ASSERT_TRUE(frame.rangefinder_altitude_m);
+    EXPECT_NEAR(*frame.rangefinder_altitude_m, 20.0, 1e-6);
+  }
+  stop = true;
+  sender.join();
+  EXPECT_GE(with_state, 10);
+  const ml::ParserStats heard = listen->stats().parser;
+  EXPECT_GE(heard.unsigned_rejected, 30u);
+  EXPECT_GE(heard.signed_verified, 30u);
+  try {
+    safeland::testing::StageHarness::create<SourceStage>(
+        "safeland.source.live", {{"video_file", video}, {"fx_px", 200.0}, {"signing_key_file", dir + "/none.hex"}});
+    ADD_FAILURE() << "a missing key file accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("parameter 'signing_key_file'"));
+  }
+}
+
 // node-mavlink (an independent implementation) plays the autopilot: a scripted descent.
 TEST(LiveSource, TelemetryFromNodeMavlinkMatchesTheScript) {
   if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;

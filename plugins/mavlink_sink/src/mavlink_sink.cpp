@@ -21,6 +21,7 @@
 
 #include <safeland/json.hpp>
 #include <safeland/mavlink/link.hpp>
+#include <safeland/mavlink/signing_json.hpp>
 #include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
@@ -49,6 +50,9 @@ class MavlinkSink final : public SinkStage {
          ParamSpec::integer("target_component", -1, "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255),
          ParamSpec::integer("source_system", 0, "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255),
          ParamSpec::integer("source_component", 191, "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255),
+         ParamSpec::path("signing_key_file", "", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing"),
+         ParamSpec::integer("signing_link_id", 0, "", "with signing: the link id in our signatures").range(0, 255),
+         ParamSpec::boolean("accept_unsigned", false, "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted"),
          ParamSpec::real("decision_timeout_s", 0.5, "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0),
          ParamSpec::real("telemetry_max_age_s", 1.0, "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0),
          ParamSpec::text("decision_stream", "", "decision stream to send (empty = the first one in the record)"),
@@ -77,6 +81,12 @@ class MavlinkSink final : public SinkStage {
     target_component_ = static_cast<int>(p.getInt("target_component"));
     options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
     options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    try {
+      options_.signing = mavlink::signingOptions(p.getString("signing_key_file"), static_cast<int>(p.getInt("signing_link_id")),
+                                                 p.getBool("accept_unsigned"));
+    } catch (const std::exception& e) {
+      return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
+    }
     decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("decision_timeout_s")));
     telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("telemetry_max_age_s")));
     decision_stream_ = p.getString("decision_stream");
@@ -193,7 +203,8 @@ class MavlinkSink final : public SinkStage {
                  {"reopens", s.reopens}, {"last_error", s.last_error},
                  {"parser", {{"bytes_received", s.parser.bytes_received}, {"bytes_discarded", s.parser.bytes_discarded},
                              {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
-                             {"unknown_msgid", s.parser.unknown_msgid}, {"sequence_lost", s.parser.sequence_lost}}}};
+                             {"unknown_msgid", s.parser.unknown_msgid}, {"sequence_lost", s.parser.sequence_lost}}},
+                 {"signing", mavlink::signingStatsJson(options_.signing.has_value(), s.parser)}};
     const auto ap = link_->autopilot();
     j["autopilot"] = ap ? nlohmann::json{{"sysid", ap->sysid}, {"compid", ap->compid}, {"type", ap->heartbeat.type},
                                          {"autopilot", ap->heartbeat.autopilot}}

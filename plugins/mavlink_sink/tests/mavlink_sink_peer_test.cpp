@@ -306,3 +306,58 @@ TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
   EXPECT_GT(stats["link"]["parser"]["messages"].get<int>(), 10);  // the peer's replies every 100 ms
   fs::remove_all(dir);
 }
+
+// With signing_key_file the sink signs every frame (node-mavlink checks each signature with the key)
+// and acts only on the autopilot's signed frames.
+TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
+  if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
+  const std::string node = findInPath("node");
+  const fs::path dir = fs::path(::testing::TempDir()) / ("mavlink_sink_signed_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string key_hex = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad";  // sha256("abc")
+  const fs::path key_file = dir / "key.hex";
+  std::ofstream(key_file) << key_hex << "\n";
+  fs::permissions(key_file, fs::perms::owner_read | fs::perms::owner_write);
+  const fs::path reply = dir / "reply.json";
+  std::ofstream(reply) << R"([{"name":"HEARTBEAT","sysid":7,"compid":1,"fields":{"type":2,"autopilot":12,"mavlink_version":3}}])";
+
+  NodePeer peer;
+  ASSERT_TRUE(peer.start(node, {"--reply", reply.string(), "--reply-every", "100", "--key", key_hex}));
+  const std::string first = peer.readLine(20s);
+  ASSERT_FALSE(first.empty()) << "listen.js printed nothing";
+  const std::string endpoint = "udpout:127.0.0.1:" + std::to_string(json::parse(first).at("listening").get<int>());
+
+  auto sink = safeland::testing::StageHarness::create<SinkStage>(
+      "safeland.sink.mavlink", {{"endpoint", endpoint}, {"guided", true}, {"heartbeat_hz", 5.0},
+                                {"signing_key_file", key_file.string()}, {"signing_link_id", 4}});
+  ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
+  mavlink::LinkOptions same;  // the sink's options: a shared link must be opened with them
+  same.signing = mavlink::SigningOptions{mavlink::signingKeyFromPassphrase("abc"), 4, false};
+  auto link = mavlink::Link::open(endpoint, same);
+  const auto deadline = std::chrono::steady_clock::now() + 10s;
+  while (!link->autopilot() && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(5ms);
+  ASSERT_TRUE(link->autopilot()) << "the signed HEARTBEAT of the node peer was not accepted";
+  std::this_thread::sleep_for(400ms);
+  ASSERT_TRUE(sink->close({}).isOk());
+  const mavlink::ParserStats heard = link->stats().parser;
+  link.reset();
+
+  int signed_ok = 0, other = 0;
+  for (const std::string& line : peer.finish()) {
+    if (line.empty()) continue;
+    const json j = json::parse(line);
+    if (j.contains("crc_errors")) continue;
+    if (j.contains("signature") && j["signature"]["matches"] == true && j["signature"]["link_id"] == 4) ++signed_ok;
+    else ++other;
+  }
+  EXPECT_GE(signed_ok, 3);  // heartbeats at 5 Hz and the setpoint stream for about half a second
+  EXPECT_EQ(other, 0) << "frames the sink sent unsigned or with a signature node-mavlink rejects";
+  EXPECT_GE(heard.signed_verified, 3u);
+  EXPECT_EQ(heard.bad_signature, 0u);
+
+  std::ifstream in(dir / "mavlink_sink.json");
+  const json stats = json::parse(in);
+  EXPECT_EQ(stats["link"]["signing"]["on"], true);
+  EXPECT_GE(stats["link"]["signing"]["verified"].get<int>(), 3);
+  fs::remove_all(dir);
+}

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <tuple>
@@ -42,6 +43,11 @@ SigningKey signingKeyFromPassphrase(std::string_view passphrase);
 /// file: missing or unreadable, readable by users other than its owner (a secret: chmod 600), or
 /// not 64 hex digits (the message never prints the content).
 SigningKey readSigningKeyFile(const std::string& path);
+
+/// What the stages' parameters `signing_key_file`, `signing_link_id` and `accept_unsigned` give:
+/// nothing when key_file is empty (no signing), else the key read by readSigningKeyFile (which
+/// throws std::runtime_error naming the file).
+std::optional<SigningOptions> signingOptions(const std::string& key_file, int link_id, bool accept_unsigned);
 
 /// `t` as a signing timestamp: 10 us units since 2015-01-01 00:00:00 UTC (0 before it).
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t);

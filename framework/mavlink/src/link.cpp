@@ -24,7 +24,7 @@ namespace safeland::mavlink {
 namespace {
 
 constexpr std::uint8_t kAutopilotInvalid = 8;  // MAV_AUTOPILOT_INVALID (minimal.xml)
-constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD";
+constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or serial:DEVICE:BAUD";
 constexpr int kTcpConnectTimeoutMs = 1000;
 
 std::string errnoText(int err) { return std::strerror(err); }
@@ -110,9 +110,15 @@ Endpoint parseEndpoint(const std::string& text) {
   const std::string scheme = text.substr(0, colon);
   const std::string rest = text.substr(colon + 1);
   const auto last = rest.rfind(':');
-  if (scheme == "udpin" || scheme == "udpout" || scheme == "tcp") {
-    e.kind = scheme == "udpin" ? Endpoint::Kind::kUdpIn : scheme == "udpout" ? Endpoint::Kind::kUdpOut : Endpoint::Kind::kTcp;
-    const char* example = scheme == "udpin" ? ":0.0.0.0:14540)" : scheme == "udpout" ? ":127.0.0.1:14550)" : ":127.0.0.1:5760)";
+  if (scheme == "udpin" || scheme == "udpout" || scheme == "tcp" || scheme == "tcpin") {
+    e.kind = scheme == "udpin"    ? Endpoint::Kind::kUdpIn
+             : scheme == "udpout" ? Endpoint::Kind::kUdpOut
+             : scheme == "tcp"    ? Endpoint::Kind::kTcp
+                                  : Endpoint::Kind::kTcpIn;
+    const char* example = scheme == "udpin"    ? ":0.0.0.0:14540)"
+                          : scheme == "udpout" ? ":127.0.0.1:14550)"
+                          : scheme == "tcp"    ? ":127.0.0.1:5760)"
+                                               : ":0.0.0.0:5760)";
     if (last == std::string::npos)
       throw LinkError("MAVLink endpoint '" + text + "': host or port missing (expected " + scheme + ":HOST:PORT, e.g. " +
                       scheme + example);
@@ -120,7 +126,7 @@ Endpoint parseEndpoint(const std::string& text) {
     if (e.host.empty())
       throw LinkError("MAVLink endpoint '" + text + "': the host is missing (expected " + scheme + ":HOST:PORT)");
     e.port = parseNumber(rest.substr(last + 1), "port", text, 65535);
-    if (e.port == 0 && e.kind != Endpoint::Kind::kUdpIn)
+    if (e.port == 0 && e.kind != Endpoint::Kind::kUdpIn && e.kind != Endpoint::Kind::kTcpIn)
       throw LinkError("MAVLink endpoint '" + text + "': " + scheme + " needs a destination port above 0");
     return e;
   }
@@ -185,6 +191,7 @@ Link::~Link() {
   [[maybe_unused]] const auto written = ::write(wake_[1], &byte, 1);
   if (thread_.joinable()) thread_.join();
   closeTransport();
+  if (listen_fd_ >= 0) ::close(listen_fd_);
   ::close(wake_[0]);
   ::close(wake_[1]);
 }
@@ -226,6 +233,10 @@ void Link::openTransport() {
 
   if (endpoint_.kind == Endpoint::Kind::kTcp) {
     openTcp();
+    return;
+  }
+  if (endpoint_.kind == Endpoint::Kind::kTcpIn) {
+    openTcpServer();
     return;
   }
   const sockaddr_in address = resolveIpv4(endpoint_, SOCK_DGRAM);
@@ -290,10 +301,59 @@ void Link::openTcp() {
   have_peer_ = true;
 }
 
+// A TCP server: listens at open (a port in use is a LinkError); clients are accepted on the receive
+// thread, one at a time (a new client replaces the one before: a ground station that reconnects
+// after a dropped Wi-Fi link must not wait for the old connection to time out).
+void Link::openTcpServer() {
+  const std::string& name = endpoint_.text;
+  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_STREAM);
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a TCP socket: " + errnoText(errno));
+  const int on = 1;
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &on, sizeof on);  // restart at once after a stop
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) != 0 || ::listen(fd, 4) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw LinkError("MAVLink endpoint '" + name + "': cannot listen on " + endpoint_.host + ":" +
+                    std::to_string(endpoint_.port) + ": " + errnoText(err));
+  }
+  sockaddr_in bound{};
+  socklen_t length = sizeof bound;
+  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = ntohs(bound.sin_port);
+  listen_fd_ = fd;
+}
+
+void Link::acceptClient() {
+  sockaddr_in from{};
+  socklen_t length = sizeof from;
+  const int client = ::accept4(listen_fd_, reinterpret_cast<sockaddr*>(&from), &length, SOCK_CLOEXEC | SOCK_NONBLOCK);
+  if (client < 0) {
+    if (errno != EAGAIN && errno != EINTR) noteError(std::string("accept failed: ") + errnoText(errno), true);
+    return;
+  }
+  const int on = 1;
+  ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
+  char host[INET_ADDRSTRLEN] = "?";
+  ::inet_ntop(AF_INET, &from.sin_addr, host, sizeof host);
+  bool replaced = false;
+  {
+    std::lock_guard<std::mutex> lock(send_mutex_);
+    replaced = fd_ >= 0;
+    if (replaced) ::close(fd_);
+    fd_ = client;
+    have_peer_ = true;
+  }
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  ++stats_.clients_accepted;
+  stats_.client = std::string(host) + ":" + std::to_string(ntohs(from.sin_port));
+  if (replaced) stats_.last_error = "MAVLink endpoint '" + endpoint_.text + "': a new client replaced the connected one";
+}
+
 void Link::closeTransport() {
   std::lock_guard<std::mutex> lock(send_mutex_);
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
+  if (endpoint_.kind == Endpoint::Kind::kTcpIn) have_peer_ = false;  // until the next client
 }
 
 void Link::noteError(const std::string& what, bool receive) {
@@ -305,8 +365,14 @@ void Link::noteError(const std::string& what, bool receive) {
 void Link::run() {
   std::vector<std::uint8_t> buffer(65536);
   // Serial devices and TCP connections are byte streams, read alike; UDP comes in datagrams.
-  const bool stream = endpoint_.kind == Endpoint::Kind::kSerial || endpoint_.kind == Endpoint::Kind::kTcp;
+  const bool server = endpoint_.kind == Endpoint::Kind::kTcpIn;
+  const bool stream = endpoint_.kind == Endpoint::Kind::kSerial || endpoint_.kind == Endpoint::Kind::kTcp || server;
   while (!stop_) {
+    if (server && fd_ < 0) {  // no client: wait for one
+      pollfd fds[2] = {{listen_fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
+      if (::poll(fds, 2, 200) > 0 && fds[1].revents == 0 && !stop_) acceptClient();
+      continue;
+    }
     if (fd_ < 0) {  // a serial device or a TCP connection that failed: try again every second
       pollfd wake{wake_[0], POLLIN, 0};
       if (::poll(&wake, 1, 1000) > 0 || stop_) break;
@@ -332,14 +398,18 @@ void Link::run() {
       timeout_ms = static_cast<int>(std::clamp<long long>(
           std::chrono::duration_cast<std::chrono::milliseconds>(next_timesync_ - now_steady).count() + 1, 1, 200));
     }
-    pollfd fds[2] = {{fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
-    const int ready = ::poll(fds, 2, timeout_ms);
+    pollfd fds[3] = {{fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}, {listen_fd_, POLLIN, 0}};
+    const int ready = ::poll(fds, server ? 3 : 2, timeout_ms);
     if (ready < 0) {
       if (errno != EINTR) noteError(std::string("poll failed: ") + errnoText(errno), true);
       continue;
     }
     if (fds[1].revents != 0 || stop_) break;
     if (ready == 0) continue;
+    if (server && fds[2].revents != 0) {
+      acceptClient();
+      if (fds[0].revents == 0) continue;
+    }
     if (stream) {
       const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
       const ReceiveTime time = now();
@@ -349,8 +419,9 @@ void Link::run() {
         continue;
       } else {  // 0 bytes although readable (hang-up, connection closed), or an error (EIO: unplugged)
         const bool tcp = endpoint_.kind == Endpoint::Kind::kTcp;
-        noteError(transportName() + (n == 0 ? std::string(tcp ? " closed the connection" : " hung up") : ": " + errnoText(errno)) +
-                      (tcp ? "; reconnecting every second" : "; reopening every second"),
+        const std::string what = n == 0 ? std::string(tcp || server ? " closed the connection" : " hung up") : ": " + errnoText(errno);
+        noteError((server ? "client " + stats().client : transportName()) + what +
+                      (server ? "; waiting for the next client" : tcp ? "; reconnecting every second" : "; reopening every second"),
                   true);
         closeTransport();
       }
@@ -537,6 +608,7 @@ bool Link::send(const Message& message) {
     }
     return ok;
   };
+  if (fd_ < 0 && endpoint_.kind == Endpoint::Kind::kTcpIn) return count(false, 0, true);  // no client yet
   if (fd_ < 0) {
     noteError("not sent: the transport is closed (reopening)", false);
     return count(false, 0, false);

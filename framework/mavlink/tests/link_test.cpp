@@ -110,7 +110,7 @@ class TcpServer {
 
 }  // namespace
 
-TEST(MavlinkEndpoint, ParsesTheThreeForms) {
+TEST(MavlinkEndpoint, ParsesEveryForm) {
   const auto a = ml::parseEndpoint("udpin:0.0.0.0:14540");
   EXPECT_EQ(a.kind, ml::Endpoint::Kind::kUdpIn);
   EXPECT_EQ(a.host, "0.0.0.0");
@@ -126,10 +126,14 @@ TEST(MavlinkEndpoint, ParsesTheThreeForms) {
   EXPECT_EQ(d.kind, ml::Endpoint::Kind::kTcp);
   EXPECT_EQ(d.host, "127.0.0.1");
   EXPECT_EQ(d.port, 5760);
+  const auto e = ml::parseEndpoint("tcpin:0.0.0.0:0");  // a server; port 0: the system picks
+  EXPECT_EQ(e.kind, ml::Endpoint::Kind::kTcpIn);
+  EXPECT_EQ(e.port, 0);
 }
 
 TEST(MavlinkEndpoint, BadStringsGiveErrorsNamingTheEndpoint) {
-  EXPECT_THAT(errorOf("tcpin:127.0.0.1:5760"), HasSubstr("'tcpin:127.0.0.1:5760': unknown kind 'tcpin'"));
+  EXPECT_THAT(errorOf("tcpout:127.0.0.1:5760"), HasSubstr("'tcpout:127.0.0.1:5760': unknown kind 'tcpout'"));
+  EXPECT_THAT(errorOf("tcpin:5760"), HasSubstr("host or port missing (expected tcpin:HOST:PORT, e.g. tcpin:0.0.0.0:5760)"));
   EXPECT_THAT(errorOf("tcp:127.0.0.1"), HasSubstr("host or port missing (expected tcp:HOST:PORT, e.g. tcp:127.0.0.1:5760)"));
   EXPECT_THAT(errorOf("tcp:127.0.0.1:0"), HasSubstr("tcp needs a destination port above 0"));
   EXPECT_THAT(errorOf("14550"), HasSubstr("'14550': expected udpin:HOST:PORT"));
@@ -532,4 +536,52 @@ TEST(MavlinkLink, SignedLinksTalkAndIgnoreOthers) {
   } catch (const ml::LinkError& e) {
     EXPECT_THAT(e.what(), HasSubstr("signing on, link id 9"));
   }
+}
+
+// tcpin: a TCP server (what a ground station or MAVProxy connects to). Here the client is this
+// project's own tcp: link in the same process; a raw socket test of the framing is above.
+TEST(MavlinkTcp, ServerTakesOneClientAtATimeAndWaitsForTheNextWhenItLeaves) {
+  auto server = ml::Link::open("tcpin:127.0.0.1:0");
+  ASSERT_GT(server->localPort(), 0);
+  EXPECT_FALSE(server->send(ml::Heartbeat{}));  // nobody connected yet: not sent, counted
+  EXPECT_EQ(server->stats().send_no_peer, 1u);
+  const std::string to_server = "tcp:127.0.0.1:" + std::to_string(server->localPort());
+  {
+    ml::LinkOptions as_autopilot;
+    as_autopilot.system_id = 1;
+    as_autopilot.component_id = 1;
+    auto client = ml::Link::open(to_server, as_autopilot);
+    ml::LocalPositionNed pos;
+    pos.z = -12.0f;
+    ASSERT_TRUE(waitFor([&] { return server->stats().clients_accepted == 1u; }));
+    ASSERT_TRUE(client->send(pos));
+    ASSERT_TRUE(waitFor([&] { return server->latest<ml::LocalPositionNed>().has_value(); }));
+    EXPECT_EQ(server->latest<ml::LocalPositionNed>()->message.z, -12.0f);
+    ml::StatusText text;
+    text.text = ml::toFixedString<50>("to the client");
+    ASSERT_TRUE(server->send(text));
+    ASSERT_TRUE(waitFor([&] { return client->latest<ml::StatusText>().has_value(); }));
+    EXPECT_EQ(ml::fixedString(client->latest<ml::StatusText>()->message.text), "to the client");
+  }  // the client goes away
+  ASSERT_TRUE(waitFor([&] { return server->stats().last_error.find("waiting for the next client") != std::string::npos; }))
+      << server->stats().last_error;
+  EXPECT_THAT(server->stats().last_error, HasSubstr("client 127.0.0.1:"));
+  EXPECT_FALSE(server->send(ml::Heartbeat{}));
+  EXPECT_EQ(server->stats().send_no_peer, 2u);
+
+  auto next = ml::Link::open(to_server);
+  ASSERT_TRUE(waitFor([&] { return server->stats().clients_accepted == 2u; }));
+  ml::Attitude att;
+  att.yaw = -0.5f;
+  ASSERT_TRUE(next->send(att));
+  ASSERT_TRUE(waitFor([&] { return server->latest<ml::Attitude>().has_value(); }));
+  EXPECT_EQ(server->latest<ml::Attitude>()->message.yaw, -0.5f);
+  EXPECT_EQ(server->stats().parser.bytes_discarded, 0u);
+  EXPECT_EQ(server->stats().send_errors, 0u);
+}
+
+TEST(MavlinkTcp, ServerOnAPortInUseNamesIt) {
+  auto first = ml::Link::open("tcpin:127.0.0.1:0");
+  const std::string taken = "tcpin:localhost:" + std::to_string(first->localPort());
+  EXPECT_THAT(errorOf(taken), HasSubstr("'" + taken + "': cannot listen on localhost:" + std::to_string(first->localPort())));
 }

@@ -17,6 +17,10 @@
 ///   tcp:HOST:PORT      a TCP client (ArduPilot SITL and mavlink-router serve tcp:127.0.0.1:5760):
 ///                      connected within 1 s at open (a refused or silent server is a LinkError); a
 ///                      connection the server closes or that fails is reconnected every second.
+///   tcpin:HOST:PORT    a TCP server (e.g. for a ground station or MAVProxy to connect to): listens
+///                      at open, one client at a time (a new client replaces the connected one);
+///                      nothing is sent while no client is connected (send() false, counted).
+///                      PORT 0 lets the system choose (localPort()).
 ///   serial:DEVICE:BAUD termios raw 8N1, no flow control, opened exclusively (TIOCEXCL); a device
 ///                      that fails (unplugged) is closed and reopened every second.
 #include <array>
@@ -51,16 +55,16 @@ class LinkError : public std::runtime_error {
 
 /// A parsed endpoint string.
 struct Endpoint {
-  enum class Kind { kUdpIn, kUdpOut, kSerial, kTcp };
+  enum class Kind { kUdpIn, kUdpOut, kSerial, kTcp, kTcpIn };
   Kind kind = Kind::kUdpOut;
   std::string text;    ///< as given
   std::string host;    ///< udp, tcp: host name or dotted IPv4 address
-  int port = 0;        ///< udp, tcp: 0..65535 (0 only for udpin)
+  int port = 0;        ///< udp, tcp: 0..65535 (0 only for udpin and tcpin)
   std::string device;  ///< serial: device path
   int baud = 0;        ///< serial
 };
 /// Parses "udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT" (a client, e.g. ArduPilot SITL's
-/// tcp:127.0.0.1:5760) or "serial:DEVICE:BAUD"; throws LinkError naming the string and what is wrong
+/// tcp:127.0.0.1:5760), "tcpin:HOST:PORT" (a server) or "serial:DEVICE:BAUD"; throws LinkError naming the string and what is wrong
 /// with it.
 Endpoint parseEndpoint(const std::string& text);
 
@@ -95,8 +99,10 @@ struct LinkStats {
   std::uint64_t frames_sent = 0;
   std::uint64_t bytes_sent = 0;
   std::uint64_t send_errors = 0;   ///< a frame that could not be written whole
-  std::uint64_t send_no_peer = 0;  ///< udpin: frames not sent since nobody has sent to us yet
+  std::uint64_t send_no_peer = 0;  ///< udpin: frames not sent since nobody has sent to us yet; tcpin: no client connected
   std::uint64_t reopens = 0;       ///< serial, tcp: device reopened or server reconnected after a failure
+  std::uint64_t clients_accepted = 0;  ///< tcpin: connections accepted
+  std::string client;              ///< tcpin: the latest client's HOST:PORT
   std::string last_error;          ///< the latest transport error, with the endpoint; empty if none
 };
 
@@ -158,7 +164,7 @@ class Link {
 
   const Endpoint& endpoint() const { return endpoint_; }
   const LinkOptions& options() const { return options_; }
-  /// udp: the local port bound (useful with udpin:...:0); serial: 0.
+  /// udp, tcpin: the local port bound (useful with udpin:...:0 and tcpin:...:0); serial, tcp: 0.
   int localPort() const { return local_port_; }
 
   /// Encodes `message` (MAVLink 2, our sysid/compid, our sequence) and writes it. Thread-safe.
@@ -218,6 +224,8 @@ class Link {
   };
   void openTransport();  // throws LinkError
   void openTcp();        // throws LinkError
+  void openTcpServer();  // throws LinkError
+  void acceptClient();   // receive thread
   void closeTransport();
   std::string transportName() const;  ///< the serial device or HOST:PORT, for messages
   void run();
@@ -227,7 +235,8 @@ class Link {
 
   Endpoint endpoint_;
   LinkOptions options_;
-  int fd_ = -1;
+  int fd_ = -1;         // the socket, device or (tcpin) connected client
+  int listen_fd_ = -1;  // tcpin
   int wake_[2] = {-1, -1};
   int local_port_ = 0;
   std::atomic<bool> stop_{false};

@@ -8,7 +8,9 @@
 //       (safeland::study; merged by `safeland eval merge`, docs/tracker-accuracy.md).
 //   safeland eval-tracker dut [--clip intersection_01] [--seconds 11]
 //       The DUT composite (real background, people and cars moved along the real trajectories, sim
-//       scenario configs/scenarios/dut_composite.yaml): velocity RMSE against vx_est, vy_est.
+//       scenario configs/scenarios/dut_composite.yaml): velocity RMSE against vx_est, vy_est, and recall;
+//       people within 1.5 m of another scored apart from isolated ones. --fly-mps 2: the drone
+//       flies across the scene. --scenario configs/scenarios/dut_roundabout.yaml: the crowded clip.
 //   safeland eval-tracker pets [--frames 795]
 //       PETS 2009 S2.L1 (fixed oblique camera, no altitude: pixel mode): detection recall and
 //       precision at IoU 0.3 against the ground-truth boxes, identity switches.
@@ -386,21 +388,37 @@ int mergeTable2(const std::vector<std::string>& inputs, const std::string& csv) 
 
 // ---------------------------------------------------------------------------------------------
 // DUT composite
+// Per-class tally of the DUT command: people within kCrowdDistanceM of another person are scored
+// apart from isolated ones (groups walking together are where a change-detection tracker fails).
+constexpr double kCrowdDistanceM = 1.5;
+struct DutTally {
+  int visible = 0;   ///< GT object-frames in view
+  int matched = 0;   ///< of them matched to a confirmed track (any age)
+  int scored = 0;    ///< matched and settled: the velocity error is counted
+  double sq = 0.0;   ///< sum of squared vector velocity errors over `scored`
+};
+
 int commandDut(const std::vector<std::string>& sets, const std::string& scenario, double seconds, int settle_frames,
-               const std::string& csv) {
+               const std::string& csv, double fly_mps, const std::vector<double>& fly_start) {
   std::ostringstream py;
   py << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n    params: {scenario: " << scenario
-     << ", control: script, max_duration_s: " << seconds << "}\n  tracker:\n    plugin: safeland.tracker.motion\n    params: "
+     << ", control: script, max_duration_s: " << seconds;
+  if (fly_mps > 0.0) {
+    // Flying: the drone crosses the scene along +x at fly_mps (from rest, the simulator's 3 m/s^2),
+    // starting at --fly-start so that it passes over the middle of the scene.
+    py << ", set: \"drone.start_m=[" << fly_start.at(0) << "," << fly_start.at(1) << ",20];drone.script=[{mode: velocity, velocity_mps: ["
+       << fly_mps << ",0,0]}]\"";
+  }
+  py << "}\n  tracker:\n    plugin: safeland.tracker.motion\n    params: "
      << trackerParamsYaml(sets, {}) << "\n    inputs: {frame: camera.frame}\n";
   auto pipeline = loadPipeline(py.str(), tempDir() + "/dut_pipeline.yaml");
   if (!pipeline) return 2;
-  std::map<std::string, std::pair<double, int>> sq;  // kind -> (sum squared vector error, count)
-  std::map<std::string, int> visible;
+  std::map<std::string, DutTally> tally;  // kind, and "person, within 1.5 m" / "person, isolated"
   std::map<int, int> first_seen;
   std::ofstream out;
   if (!csv.empty()) {
     out.open(csv);
-    out << "frame,kind,gt_id,track_id,gt_vx,gt_vy,est_vx,est_vy\n";
+    out << "frame,kind,gt_id,track_id,gt_vx,gt_vy,est_vx,est_vy,crowded\n";
   }
   int frame = 0;
   int unmatched_tracks = 0, total_tracks = 0;
@@ -411,13 +429,24 @@ int commandDut(const std::vector<std::string>& sets, const std::string& scenario
     const auto* tracks = pipeline->stream<safeland::TrackList>("tracker.tracks");
     if (!truth) continue;
     std::vector<const safeland::GroundTruthObject*> gts;
+    std::vector<std::string> group;  // per gt: "person, within 1.5 m", "person, isolated" or ""
     for (const auto& o : truth->objects) {
       const bool inside = o.box_px.width_px > 0 && o.box_px.x_px > 2 && o.box_px.y_px > 2 &&
                           o.box_px.x_px + o.box_px.width_px < 1278 && o.box_px.y_px + o.box_px.height_px < 718;
-      if (inside && o.moving) {
-        gts.push_back(&o);
-        ++visible[o.kind];
+      if (!(inside && o.moving)) continue;
+      gts.push_back(&o);
+      ++tally[o.kind].visible;
+      std::string g;
+      if (o.kind == "person") {
+        // Crowded: another present person (in view or not, moving or standing) within 1.5 m.
+        bool near = false;
+        for (const auto& q : truth->objects)
+          if (&q != &o && q.kind == "person" && std::hypot(q.position_m.x - o.position_m.x, q.position_m.y - o.position_m.y) <= kCrowdDistanceM)
+            near = true;
+        g = near ? "person, within 1.5 m" : "person, isolated";
+        ++tally[g].visible;
       }
+      group.push_back(g);
     }
     if (!tracks) continue;
     std::vector<const safeland::Track*> trs;
@@ -441,29 +470,36 @@ int commandDut(const std::vector<std::string>& sets, const std::string& scenario
     for (int i = 0; i < n; ++i) {
       if (a[i] < 0 || cost[static_cast<size_t>(i) * m + a[i]] >= 1e6) continue;
       ++matched;
+      ++tally[gts[i]->kind].matched;
+      if (!group[i].empty()) ++tally[group[i]].matched;
       const safeland::Track& t = *trs[a[i]];
       if (!first_seen.count(t.id)) first_seen[t.id] = frame;
       if (frame - first_seen[t.id] < settle_frames) continue;
       const double ex = t.velocity_mps.x - gts[i]->velocity_mps.x, ey = t.velocity_mps.y - gts[i]->velocity_mps.y;
-      auto& acc = sq[gts[i]->kind];
-      acc.first += ex * ex + ey * ey;
-      ++acc.second;
+      for (const std::string& key : {gts[i]->kind, group[i]}) {
+        if (key.empty()) continue;
+        tally[key].sq += ex * ex + ey * ey;
+        ++tally[key].scored;
+      }
       if (out.is_open())
         out << frame << "," << gts[i]->kind << "," << gts[i]->id << "," << t.id << "," << gts[i]->velocity_mps.x << ","
-            << gts[i]->velocity_mps.y << "," << t.velocity_mps.x << "," << t.velocity_mps.y << "\n";
+            << gts[i]->velocity_mps.y << "," << t.velocity_mps.x << "," << t.velocity_mps.y << ","
+            << (group[i] == "person, within 1.5 m" ? 1 : 0) << "\n";
     }
     unmatched_tracks += m - matched;
   }
-  std::printf("\nDUT composite (%s, %d frames; velocity error of confirmed tracks matched one-to-one within radius + 0.5 m, "
-              "after %d frames of track age)\n\n",
-              scenario.c_str(), frame, settle_frames);
-  std::printf("| objects | GT object-frames in view | matched (settled) | velocity RMSE (m/s) | RMSE per axis (m/s) |\n|---|---|---|---|---|\n");
-  for (const auto& [kind, acc] : sq) {
-    const double rmse = std::sqrt(acc.first / std::max(1, acc.second));
-    std::printf("| %s | %d | %d | %.3f | %.3f |\n", kind.c_str(), visible[kind], acc.second, rmse, rmse / std::sqrt(2.0));
+  std::printf("\nDUT composite (%s, %d frames, drone %s; velocity error of confirmed tracks matched one-to-one within radius + 0.5 m, "
+              "after %d frames of track age; recall = matched / in view, any track age)\n\n",
+              scenario.c_str(), frame, fly_mps > 0.0 ? fmt::format("flying {:g} m/s", fly_mps).c_str() : "hovering", settle_frames);
+  std::printf("| objects | GT object-frames in view | matched | recall | matched (settled) | velocity RMSE (m/s) | RMSE per axis (m/s) |\n"
+              "|---|---|---|---|---|---|---|\n");
+  for (const auto& [kind, acc] : tally) {
+    const double rmse = std::sqrt(acc.sq / std::max(1, acc.scored));
+    std::printf("| %s | %d | %d | %.3f | %d | %.3f | %.3f |\n", kind.c_str(), acc.visible, acc.matched,
+                static_cast<double>(acc.matched) / std::max(1, acc.visible), acc.scored, rmse, rmse / std::sqrt(2.0));
   }
   std::printf("\nconfirmed track-frames: %d, not matched to any moving object: %d\n", total_tracks, unmatched_tracks);
-  std::printf("target: velocity RMSE <= 0.15 m/s against vx_est, vy_est\n");
+  std::printf("target (issue 18): person velocity RMSE <= 0.12 m/s and recall >= 0.7, also within 1.5 m of another person\n");
   return 0;
 }
 
@@ -791,6 +827,11 @@ int main(int argc, char** argv) {
   double seconds = 11.0;
   dut->add_option("--scenario", scenario, "sim scenario")->capture_default_str();
   dut->add_option("--seconds", seconds, "simulated seconds (one DUT loop is 11 s)")->capture_default_str();
+  double fly_mps = 0.0;
+  std::vector<double> fly_start{2.5, 12.0};
+  dut->add_option("--fly-mps", fly_mps, "> 0: the drone flies along +x at this speed (m/s) instead of hovering")->capture_default_str();
+  dut->add_option("--fly-start", fly_start, "X Y: ground start of the flight (m); default: 11 m before the DUT composite's centre")
+      ->expected(2)->capture_default_str();
   auto* pets = app.add_subcommand("pets", "recall / precision / identity switches on PETS 2009 S2.L1");
   int frames = 795;
   double iou_thr = 0.3;
@@ -824,7 +865,8 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (*dut) return commandDut(sets, scenario, seconds, settle, csv);
+  // The pipeline file is written to a temporary folder: a relative scenario is relative to here.
+  if (*dut) return commandDut(sets, std::filesystem::absolute(scenario).string(), seconds, settle, csv, fly_mps, fly_start);
   if (*pets) return commandPets(sets, frames, iou_thr, csv, dump_dir);
   if (*reach) return commandReach(sets, heights, cameras, undistort_hfov, min_fraction, csv);
   return 1;

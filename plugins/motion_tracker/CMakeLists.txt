@@ -25,6 +25,9 @@ if(SAFELAND_BUILD_TESTS)
   # Issue 18: speed far off axis through a lens, on the simulator (with and without the undistort filter).
   safeland_add_plugin_test(NAME motion_tracker_lens_test SOURCES tests/motion_tracker_lens_test.cpp)
   add_dependencies(motion_tracker_lens_test safeland_plugin_motion_tracker safeland_plugin_sim_scene safeland_plugin_undistort)
+  # Issue 18 step 4: two walkers side by side get a track each with split_people; a car stays one.
+  safeland_add_plugin_test(NAME motion_tracker_crowd_test SOURCES tests/motion_tracker_crowd_test.cpp)
+  add_dependencies(motion_tracker_crowd_test safeland_plugin_motion_tracker safeland_plugin_sim_scene)
 endif()
 
 safeland_add_benchmark(NAME motion_tracker_bench SOURCES bench/motion_tracker_bench.cpp

@@ -459,9 +459,61 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
       return false;
     }
   }
+  const double* c = centroids_.ptr<double>(label);
+  prepareRoiDepth(roi, depth, altitude_m);
+  measureRegion(roi, cv::Mat(), Eigen::Vector2d(c[0], c[1]), k, altitude_m, blob);
+  return true;
+}
+
+void MotionTrackerCore::prepareRoiDepth(const cv::Rect& roi, const cv::Mat& depth, double altitude_m) {
+  roi_depth_ok_ = false;
+  if (depth.empty() || !std::isfinite(altitude_m)) return;
+  // Depth of each working pixel (mean of its full-resolution block, noise averaged), then 3x3.
+  roi_depth_.create(roi.size(), CV_32FC1);
+  const int bx = std::max(1, static_cast<int>(std::lround(1.0 / scale_x_)));
+  const int by = std::max(1, static_cast<int>(std::lround(1.0 / scale_y_)));
+  double zsum = 0.0;
+  int zn = 0;
+  for (int y = 0; y < roi.height; ++y) {
+    float* zr = roi_depth_.ptr<float>(y);
+    const int fy0 = std::min(depth.rows - by, static_cast<int>((roi.y + y) / scale_y_));
+    for (int x = 0; x < roi.width; ++x) {
+      const int fx0 = std::min(depth.cols - bx, static_cast<int>((roi.x + x) / scale_x_));
+      double acc = 0.0;
+      int n = 0;
+      for (int yy = 0; yy < by; ++yy) {
+        const float* drow = depth.ptr<float>(fy0 + yy) + fx0;
+        for (int xx = 0; xx < bx; ++xx)
+          if (drow[xx] > 0.0f && std::isfinite(drow[xx])) {
+            acc += drow[xx];
+            ++n;
+          }
+      }
+      zr[x] = n > 0 ? static_cast<float>(acc / n) : -1.0f;
+      if (n > 0) {
+        zsum += zr[x];
+        ++zn;
+      }
+    }
+  }
+  if (zn < 0.3 * roi.area()) return;
+  const float zfill = static_cast<float>(zsum / zn);
+  for (int y = 0; y < roi.height; ++y) {
+    float* zr = roi_depth_.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x)
+      if (zr[x] < 0.0f) zr[x] = zfill;
+  }
+  cv::blur(roi_depth_, roi_depth_, cv::Size(3, 3));
+  roi_depth_ok_ = true;
+}
+
+void MotionTrackerCore::measureRegion(const cv::Rect& roi, const cv::Mat& exclude, const Eigen::Vector2d& fallback_work,
+                                      const CameraIntrinsics& k, double altitude_m, Blob& blob) {
   // Centre weighted by the background difference over the blob and a one-pixel band around it:
-  // partly covered boundary pixels count partly, which makes the centre sub-pixel accurate.
+  // partly covered boundary pixels count partly, which makes the centre sub-pixel accurate. A part
+  // of a split blob does not reach into its neighbours (`exclude`).
   cv::dilate(roi_mask_, roi_band_, cv::Mat());
+  if (!exclude.empty()) roi_band_.setTo(0, exclude);
   const double lo = 0.5 * cfg_.diff_threshold, hi = 2.0 * cfg_.diff_threshold;
   double sw = 0.0, sx = 0.0, sy = 0.0;
   for (int y = 0; y < roi.height; ++y) {
@@ -475,8 +527,7 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
       sy += w * y;
     }
   }
-  const double* c = centroids_.ptr<double>(label);
-  double cx = c[0], cy = c[1];
+  double cx = fallback_work.x(), cy = fallback_work.y();
   if (sw > 0.0) {
     cx = roi.x + sx / sw;
     cy = roi.y + sy / sw;
@@ -510,7 +561,7 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
     if (j.allFinite()) blob.meas_cov = j * j.transpose();
   }
   blob.range_m = kNaN;
-  if (!depth.empty() && std::isfinite(altitude_m)) {
+  if (roi_depth_ok_) {
     // Objects stand up from the ground: their visible surface is nearer than the ground, so their
     // image is larger, leans away from the principal point and moves faster by H / z (and shows
     // parallax from a flying drone). Use the object's top (the pixels within top_band_m of its
@@ -518,42 +569,7 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
     // its footprint: side walls come into view and disappear as the object crosses the image and
     // would drag the centre, shadows lie on the ground beside it.
     const double cxw = (k.cx_px + 0.5) * scale_x_ - 0.5, cyw = (k.cy_px + 0.5) * scale_y_ - 0.5;
-    // Depth of each working pixel (mean of its full-resolution block, noise averaged), then 3x3.
-    roi_depth_.create(roi.size(), CV_32FC1);
-    const int bx = std::max(1, static_cast<int>(std::lround(1.0 / scale_x_)));
-    const int by = std::max(1, static_cast<int>(std::lround(1.0 / scale_y_)));
-    double zsum = 0.0;
-    int zn = 0;
-    for (int y = 0; y < roi.height; ++y) {
-      float* zr = roi_depth_.ptr<float>(y);
-      const int fy0 = std::min(depth.rows - by, static_cast<int>((roi.y + y) / scale_y_));
-      for (int x = 0; x < roi.width; ++x) {
-        const int fx0 = std::min(depth.cols - bx, static_cast<int>((roi.x + x) / scale_x_));
-        double acc = 0.0;
-        int n = 0;
-        for (int yy = 0; yy < by; ++yy) {
-          const float* drow = depth.ptr<float>(fy0 + yy) + fx0;
-          for (int xx = 0; xx < bx; ++xx)
-            if (drow[xx] > 0.0f && std::isfinite(drow[xx])) {
-              acc += drow[xx];
-              ++n;
-            }
-        }
-        zr[x] = n > 0 ? static_cast<float>(acc / n) : -1.0f;
-        if (n > 0) {
-          zsum += zr[x];
-          ++zn;
-        }
-      }
-    }
-    if (zn >= 0.3 * roi.area()) {
-      const float zfill = static_cast<float>(zsum / zn);
-      for (int y = 0; y < roi.height; ++y) {
-        float* zr = roi_depth_.ptr<float>(y);
-        for (int x = 0; x < roi.width; ++x)
-          if (zr[x] < 0.0f) zr[x] = zfill;
-      }
-      cv::blur(roi_depth_, roi_depth_, cv::Size(3, 3));
+    {
       double z_top = 1e30;
       for (int y = 0; y < roi.height; ++y) {
         const unsigned char* m = roi_mask_.ptr<unsigned char>(y);
@@ -597,6 +613,92 @@ bool MotionTrackerCore::measureBlob(int label, const cv::Rect& box, const cv::Ma
       }
     }
   }
+}
+
+bool MotionTrackerCore::splitBlob(const cv::Rect& box, const CameraIntrinsics& k, double altitude_m) {
+  // People who walk together touch in the change mask (bodies leaning away from the image centre,
+  // shadows, the closing) but their upper bodies stay apart: the blob pixels higher than
+  // split_min_height_m above the ground form one component per person, and one per vehicle roof.
+  // Each component of at least a quarter of a person's area (person_area_m2, measured at its own
+  // range) becomes a part; every blob pixel goes to the nearest part. A car's roof is one
+  // component, so a car alone is never cut; a person beside a car is split off it.
+  if (!roi_depth_ok_ || lens_ || !std::isfinite(altitude_m)) return false;
+  const cv::Rect roi = (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, fg_.cols, fg_.rows);
+  cv::compare(roi_depth_, altitude_m - cfg_.split_min_height_m, roi_high_, cv::CMP_LT);
+  cv::bitwise_and(roi_high_, roi_mask_, roi_high_);
+  const int n = cv::connectedComponents(roi_high_, roi_labels_, 8, CV_32S);
+  if (n < 3) return false;  // background + fewer than two upper bodies
+  // Area of each component in m^2 at its own range: full-res px * (z / fx) * (z / fy).
+  std::vector<double> z_sum(n, 0.0);
+  std::vector<int> count(n, 0);
+  for (int y = 0; y < roi.height; ++y) {
+    const int* l = roi_labels_.ptr<int>(y);
+    const float* zr = roi_depth_.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x)
+      if (l[x] > 0) {
+        z_sum[l[x]] += zr[x];
+        ++count[l[x]];
+      }
+  }
+  std::vector<int> part_of(n, -1);
+  int parts = 0;
+  for (int c = 1; c < n; ++c) {
+    if (count[c] == 0) continue;
+    const double z = z_sum[c] / count[c];
+    const double area_m2 = count[c] / (scale_x_ * scale_y_) * (z / k.fx_px) * (z / k.fy_px);
+    if (area_m2 >= 0.25 * cfg_.person_area_m2) part_of[c] = parts++;
+  }
+  if (parts < 2) return false;
+  // Up to 48 pixels of each part's upper body as its "seeds" (nearest-seed assignment = Voronoi
+  // regions of the upper bodies, which follows their shapes, unlike the regions of their centres).
+  std::vector<std::vector<cv::Point>> seeds(parts);
+  for (int y = 0; y < roi.height; ++y) {
+    const int* l = roi_labels_.ptr<int>(y);
+    for (int x = 0; x < roi.width; ++x)
+      if (l[x] > 0 && part_of[l[x]] >= 0) seeds[part_of[l[x]]].emplace_back(x, y);
+  }
+  for (auto& sd : seeds)
+    if (sd.size() > 48) {
+      std::vector<cv::Point> sub;
+      const double step = static_cast<double>(sd.size()) / 48.0;
+      for (int j = 0; j < 48; ++j) sub.push_back(sd[static_cast<size_t>(j * step)]);
+      sd.swap(sub);
+    }
+  roi_blob_ = roi_mask_.clone();
+  roi_assign_.create(roi.size(), CV_8UC1);
+  roi_assign_.setTo(255);
+  for (int y = 0; y < roi.height; ++y) {
+    const unsigned char* m = roi_blob_.ptr<unsigned char>(y);
+    unsigned char* a = roi_assign_.ptr<unsigned char>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (!m[x]) continue;
+      int best = 0;
+      long best_d2 = std::numeric_limits<long>::max();
+      for (int p = 0; p < parts; ++p)
+        for (const cv::Point& q : seeds[p]) {
+          const long d2 = static_cast<long>(q.x - x) * (q.x - x) + static_cast<long>(q.y - y) * (q.y - y);
+          if (d2 < best_d2) best_d2 = d2, best = p;
+        }
+      a[x] = static_cast<unsigned char>(std::min(best, 254));
+    }
+  }
+  const double area_to_full = 1.0 / (scale_x_ * scale_y_);
+  for (int p = 0; p < parts && p < 255; ++p) {
+    cv::compare(roi_assign_, p, roi_mask_, cv::CMP_EQ);
+    const int area_work = cv::countNonZero(roi_mask_);
+    if (area_work == 0) continue;
+    cv::bitwise_xor(roi_blob_, roi_mask_, roi_exclude_);  // the other parts
+    const cv::Rect pb = cv::boundingRect(roi_mask_) + roi.tl();
+    const cv::Moments mo = cv::moments(roi_mask_, true);
+    Blob b;
+    measureRegion(roi, roi_exclude_, Eigen::Vector2d(roi.x + mo.m10 / mo.m00, roi.y + mo.m01 / mo.m00), k, altitude_m, b);
+    b.box_px = {pb.x / scale_x_ - 0.5, pb.y / scale_y_ - 0.5, pb.width / scale_x_, pb.height / scale_y_};
+    b.area_px = area_work * area_to_full;
+    b.touches_border = pb.x <= 0 || pb.y <= 0 || pb.x + pb.width >= fg_.cols || pb.y + pb.height >= fg_.rows;
+    b.split = true;
+    blobs_.push_back(b);
+  }
+  ++diag_.split_blobs;
   return true;
 }
 
@@ -619,6 +721,7 @@ void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& d
       ++diag_.ghosts;
       continue;
     }
+    if (cfg_.split_people && splitBlob(box, k, altitude_m)) continue;  // its parts are in blobs_
     b.box_px.x_px = box.x / scale_x_ - 0.5;
     b.box_px.y_px = box.y / scale_y_ - 0.5;
     b.box_px.width_px = box.width / scale_x_;

@@ -57,6 +57,10 @@ struct TrackerConfig {
   bool use_depth = true;          ///< object range from the depth image when the frame has one
   double top_band_m = 0.3;        ///< with depth: pixels this close to an object's nearest part are its top
   double object_height_m = 0.0;   ///< without depth: height of the tracked surface above ground
+  // Crowds (issue 18): split blobs that hold several people.
+  bool split_people = false;        ///< with depth: one part per upper body (see splitBlob)
+  double split_min_height_m = 1.2;  ///< upper body: blob pixels this high above the ground
+  double person_area_m2 = 0.2;      ///< one person's upper body seen from above; parts need a quarter of it
   std::string altitude_mode = "required";  ///< required | optional
   bool publish_tentative = false;
 };
@@ -74,6 +78,7 @@ struct Blob {
   /// Shape of the centre's noise in plane pixels per meas_sigma_px^2: identity for a pinhole, J J^T
   /// with a lens (J = d plane px / d image px at the blob: off axis one image pixel spans more ground).
   Eigen::Matrix2d meas_cov = Eigen::Matrix2d::Identity();
+  bool split = false;  ///< a part of a connected blob that held several upper bodies (split_people)
 };
 
 /// Per-frame diagnostics for tests and tools.
@@ -85,6 +90,7 @@ struct FrameDiagnostics {
   cv::Matx33d homography_px = cv::Matx33d::eye();  ///< previous -> current, full-resolution px
   int blobs = 0;
   int ghosts = 0;  ///< blobs without frame-to-frame change, absorbed into the background
+  int split_blobs = 0;  ///< blobs split into one part per upper body (split_people)
   bool metric = false;
   std::string note;
   // Thread CPU time of the parts of this frame.
@@ -145,6 +151,15 @@ class MotionTrackerCore {
   void extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k, double altitude_m);
   bool measureBlob(int label, const cv::Rect& box, const cv::Matx33d& h_work, const cv::Mat& depth,
                    const CameraIntrinsics& k, double altitude_m, Blob& blob);
+  /// Smoothed depth of the working pixels of roi into roi_depth_ (roi_depth_ok_).
+  void prepareRoiDepth(const cv::Rect& roi, const cv::Mat& depth, double altitude_m);
+  /// Centre (and with depth the top's ground point) of the pixels roi_mask_ of roi; `exclude`
+  /// (optional) are pixels of other parts the boundary band must not reach.
+  void measureRegion(const cv::Rect& roi, const cv::Mat& exclude, const Eigen::Vector2d& fallback_work,
+                     const CameraIntrinsics& k, double altitude_m, Blob& blob);
+  /// After measureBlob of the same blob: split it into one part per upper body, appended to
+  /// blobs_; false (nothing appended) when it holds fewer than two.
+  bool splitBlob(const cv::Rect& box, const CameraIntrinsics& k, double altitude_m);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);
   void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;
@@ -181,6 +196,8 @@ class MotionTrackerCore {
   // Reused buffers (working resolution).
   cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, half_gray_, half_mask_, roi_f_;
   cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_, roi_depth_;
+  bool roi_depth_ok_ = false;
+  cv::Mat roi_high_, roi_labels_, roi_blob_, roi_assign_, roi_exclude_;
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;
   cv::Mat bg_, bg_warped_, diff_, grad_, fg_, fg_tmp_;  // bg_: CV_32FC3 in current-image coordinates
   cv::Mat labels_, stats_, centroids_;

@@ -48,6 +48,9 @@ const ParamTable<motion::TrackerConfig>& motionTrackerParams() {
     t.add(&C::use_depth, "use_depth", "", "when the frame has depth: each object is placed on the ground plane from the depth of its top, and the ground height is the median depth (corrects the perspective and parallax of people and vehicles standing above the ground)");
     t.add(&C::top_band_m, "top_band_m", "m", "with depth: an object's position is that of its top, the pixels within this distance of its nearest part (side walls and shadows excluded)").range(0.05, 5);
     t.add(&C::object_height_m, "object_height_m", "m", "without depth: height above ground of the tracked surface (0 = flat-ground Eq. 2)").range(0, 10);
+    t.add(&C::split_people, "split_people", "", "with depth: split a blob that holds several upper bodies (pixels above split_min_height_m) into one part per body, so that people walking together get a track each; a vehicle roof is one part");
+    t.add(&C::split_min_height_m, "split_min_height_m", "m", "split_people: height above the ground of the pixels that form an upper body").range(0.3, 3);
+    t.add(&C::person_area_m2, "person_area_m2", "m^2", "split_people: area of one person's upper body seen from above; a part needs a quarter of it").range(0.01, 2);
     t.add(&C::altitude_mode, "altitude_mode", "", "required: unknown altitude is invalid input; optional: pixel-only tracks (metres NaN) without altitude").oneOf({"required", "optional"});
     t.add(&C::publish_tentative, "publish_tentative", "", "also output unconfirmed tracks (confirmed = false)");
     return t;

@@ -40,9 +40,9 @@ objects:
   # alone
   - {kind: person, path_m: [[-13, -5.5], [13, -5.5]], speed_mps: 1.4, mode: once}
   - {kind: person, path_m: [[10, 9], [10, -9]], speed_mps: 1.2, mode: once}
-  - {kind: person, path_m: [[1, -9], [-3, 9]], speed_mps: 1.4, mode: once}
-  # a car on the road
-  - {kind: car, path_m: [[-30, -1.5], [30, -1.5]], speed_kmh: 16, mode: once, start_s: 1}
+  - {kind: person, path_m: [[-1, 9], [3, -9]], speed_mps: 1.4, mode: once}
+  # a car on the road (its lane passes 1 m beside the first pair)
+  - {kind: car, path_m: [[-30, 1.2], [30, 1.2]], speed_kmh: 16, mode: once, start_s: 1}
 drone:
   start_m: [0, 0, 20]
 sensors:

@@ -1,5 +1,7 @@
 // Per-frame cost of safeland.tracker.motion at 1280x720 on one core, ego-motion compensation
-// included: a drone flying at 2 m/s over textured ground with three moving objects.
+// included: a drone flying at 2 m/s over textured ground with three moving objects. The Depth
+// benchmarks add a depth image, give the objects their heights and add two walkers side by side
+// (one blob), with split_people off (0) and on (1): the cost of splitting.
 #include <benchmark/benchmark.h>
 
 #include <opencv2/core.hpp>
@@ -11,7 +13,7 @@ namespace {
 
 using namespace safeland::motion;
 
-void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px) {
+void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px, bool depth = false, bool split = false) {
   cv::setNumThreads(1);
   synth::SceneConfig c;
   c.width_px = 1280;
@@ -22,11 +24,22 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
   c.ground_min_m = {-30.0, -20.0};
   c.ground_max_m = {40.0, 20.0};
   c.drone_velocity_mps = {drone_speed_mps, 0.0};
+  c.render_depth = depth;
   synth::Scene scene(c);
   synth::MovingObject o;
   o.start_m = {-6.0, -3.0};
   o.velocity_mps = {1.39, 0.3};
+  o.height_m = depth ? 1.7 : 0.0;
   scene.addObject(o);
+  if (depth) {
+    // Two walkers abreast, 0.65 m apart: their 0.6 m discs almost touch.
+    o.start_m = {-4.0, 5.0};
+    o.velocity_mps = {1.3, 0.0};
+    scene.addObject(o);
+    o.start_m = {-4.0, 5.65};
+    scene.addObject(o);
+  }
+  o.height_m = depth ? 1.5 : 0.0;
   o.start_m = {8.0, 2.0};
   o.velocity_mps = {-2.83, 0.0};
   o.disc = false;
@@ -44,6 +57,7 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
   for (int i = 0; i < kFrames; ++i) scene.render(i, frames[i], gt);
   TrackerConfig cfg;
   cfg.work_width_px = work_width_px;
+  cfg.split_people = split;
   MotionTrackerCore tracker;
   if (!tracker.configure(cfg).isOk()) {
     state.SkipWithError("configure failed");
@@ -51,7 +65,7 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
   }
   safeland::TrackList tracks;
   double parts[6] = {0, 0, 0, 0, 0, 0};
-  long long n = 0;
+  long long n = 0, splits = 0;
   int i = 0;
   double loop = 0.0;
   for (auto _ : state) {
@@ -69,6 +83,7 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
     parts[3] += d.blobs_ms;
     parts[4] += d.background_ms;
     parts[5] += d.tracking_ms;
+    splits += d.split_blobs;
     ++n;
     if (++i % kFrames == 0) {
       tracker.reset();  // the replay starts over: a new run
@@ -76,6 +91,7 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
     }
   }
   state.counters["tracks"] = static_cast<double>(tracks.size());
+  state.counters["split_blobs"] = n > 0 ? static_cast<double>(splits) / n : 0.0;  // per frame
   // Thread CPU time per part (ms per frame): where the time goes.
   const char* names[6] = {"prep_ms", "ego_ms", "change_ms", "blobs_ms", "bg_ms", "track_ms"};
   for (int k = 0; k < 6; ++k) state.counters[names[k]] = n > 0 ? parts[k] / n : 0.0;
@@ -85,7 +101,12 @@ void BM_Track1280x720_Flying(benchmark::State& s) { runBench(s, 2.0, static_cast
 void BM_Track1280x720_Hover(benchmark::State& s) { runBench(s, 0.0, static_cast<int>(s.range(0))); }
 
 BENCHMARK(BM_Track1280x720_Flying)->Arg(640)->Arg(480)->Unit(benchmark::kMillisecond);
+void BM_Track1280x720_HoverDepth(benchmark::State& s) { runBench(s, 0.0, 640, true, s.range(0) != 0); }
+void BM_Track1280x720_FlyingDepth(benchmark::State& s) { runBench(s, 2.0, 640, true, s.range(0) != 0); }
+
 BENCHMARK(BM_Track1280x720_Hover)->Arg(640)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Track1280x720_HoverDepth)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Track1280x720_FlyingDepth)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

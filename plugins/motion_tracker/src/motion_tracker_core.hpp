@@ -58,7 +58,7 @@ struct TrackerConfig {
   double top_band_m = 0.3;        ///< with depth: pixels this close to an object's nearest part are its top
   double object_height_m = 0.0;   ///< without depth: height of the tracked surface above ground
   // Crowds (issue 18): split blobs that hold several people.
-  bool split_people = false;        ///< with depth: one part per upper body (see splitBlob)
+  bool split_people = true;         ///< with depth: one part per upper body (see splitBlob)
   double split_min_height_m = 1.2;  ///< upper body: blob pixels this high above the ground
   double person_area_m2 = 0.2;      ///< one person's upper body seen from above; parts need a quarter of it
   std::string altitude_mode = "required";  ///< required | optional

@@ -12,7 +12,8 @@ add_library(safeland_framework SHARED
   src/json.cpp
   src/input_checks.cpp
   src/data_dir.cpp
-  src/input_files.cpp)
+  src/input_files.cpp
+  src/image_io.cpp)
 add_library(safeland::framework ALIAS safeland_framework)
 target_include_directories(safeland_framework PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -21,10 +22,19 @@ target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS
   SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
 target_link_libraries(safeland_framework
   PUBLIC opencv_core nlohmann_json::nlohmann_json safeland_build_flags
-  PRIVATE opencv_calib3d yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS})
+  PRIVATE opencv_calib3d yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS}
+    JPEG::JPEG PNG::PNG PkgConfig::LIBEXIF)
 set_target_properties(safeland_framework PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
   EXPORT_NAME framework)
+
+# OpenCV's imgcodecs behind a C interface, opened by image_io.cpp on first use from the framework
+# library's own folder: formats other than JPEG and PNG, and writing images and video.
+add_library(safeland_opencv_codecs MODULE codecs/opencv_codecs.cpp)
+target_link_libraries(safeland_opencv_codecs PRIVATE opencv_imgcodecs opencv_videoio safeland_build_flags)
+set_target_properties(safeland_opencv_codecs PROPERTIES PREFIX "lib" CXX_VISIBILITY_PRESET hidden)
+add_dependencies(safeland_framework safeland_opencv_codecs)
+install(TARGETS safeland_opencv_codecs LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 
 # Test support for plugin authors: the single-stage harness and the data folder helper.
 add_library(safeland_testing STATIC src/stage_harness.cpp)
@@ -55,5 +65,6 @@ set_target_properties(safeland_manifest PROPERTIES OUTPUT_NAME safeland-manifest
 install(TARGETS safeland_manifest EXPORT safelandTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 add_executable(safeland cli/main.cpp)
-target_link_libraries(safeland PRIVATE safeland_tools opencv_imgcodecs)
+# No OpenCV codec: images go through image_io.hpp (Debian's linker drops unused libraries, --as-needed).
+target_link_libraries(safeland PRIVATE safeland_tools)
 install(TARGETS safeland RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,6 +11,7 @@ PACKAGES=(build-essential cmake ninja-build ccache pkg-config
   libboost-dev libboost-filesystem-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libssl-dev  # SHA-256 for MAVLink message signing
+  libjpeg62-turbo-dev libpng-dev libexif-dev  # framework/src/image_io.cpp decodes JPEG and PNG itself
   ffmpeg chromium python3-jsonschema
   python3-distributed procps  # scripts/study-dask.py and its test: a Dask scheduler and workers
   gstreamer1.0-plugins-base gstreamer1.0-plugins-good)  # the live source's camera test: videotestsrc, appsink

@@ -18,9 +18,10 @@ add_executable(framework_test
   runner_test.cpp
   parallel_test.cpp
   input_checks_test.cpp
+  image_io_test.cpp
   param_table_test.cpp
   cli_test.cpp)
-target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs opencv_calib3d yaml-cpp GTest::gmock GTest::gtest_main)
+target_link_libraries(framework_test PRIVATE safeland_tools opencv_imgcodecs opencv_imgproc opencv_calib3d yaml-cpp PNG::PNG GTest::gmock GTest::gtest_main)
 add_dependencies(framework_test safeland safeland_manifest safeland_plugin_test_stages safeland_plugin_test_marker
   safeland_plugin_test_wrong_abi safeland_plugin_jsonl_sink)
 target_compile_definitions(framework_test PRIVATE

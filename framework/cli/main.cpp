@@ -16,13 +16,13 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
 #include "safeland/camera_model.hpp"
 #include "safeland/framework/pipeline.hpp"
 #include "safeland/framework/plugin_loader.hpp"
+#include "safeland/image_io.hpp"
 #include "safeland/json.hpp"
 #include "safeland/version.hpp"
 
@@ -284,7 +284,7 @@ std::string writeDepth(const Pipeline& pipeline, const std::string& path) {
         out.at<std::uint16_t>(r, c) = valid ? static_cast<std::uint16_t>(std::lround(z * 1000.0f)) : 0;
       }
     }
-  if (!cv::imwrite(path, out)) return path + ": cannot write";
+  if (const Status written = writeImage(path, out); !written.isOk()) return written.message();
   std::cerr << fmt::format("wrote {} ({:.1f} % of pixels with depth)\n", path, 100.0 * known / std::max(1, depth.rows * depth.cols));
   return "";
 }
@@ -297,15 +297,19 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
   auto pipeline = Pipeline::load(file, options, errors);
   if (!pipeline) return reportErrors(errors);
   Frame frame;
-  frame.image_bgr = cv::imread(image_path, cv::IMREAD_COLOR);
-  if (frame.image_bgr.empty()) {
-    std::cerr << fmt::format("{}: cannot read image\n", image_path);
+  if (const Status read = readImage(image_path, ImageReadMode::kColor, frame.image_bgr); !read.isOk()) {
+    std::cerr << fmt::format("{}\n", read.message());
     return kExitConfig;
   }
   if (!depth_path.empty()) {
-    cv::Mat depth = cv::imread(depth_path, cv::IMREAD_ANYDEPTH);
-    if (depth.empty() || depth.size() != frame.image_bgr.size()) {
-      std::cerr << fmt::format("{}: cannot read depth, or its size differs from the image\n", depth_path);
+    cv::Mat depth;
+    if (const Status read = readImage(depth_path, ImageReadMode::kAnyDepth, depth); !read.isOk()) {
+      std::cerr << fmt::format("{}\n", read.message());
+      return kExitConfig;
+    }
+    if (depth.size() != frame.image_bgr.size()) {
+      std::cerr << fmt::format("{}: depth is {}x{} but the image is {}x{}\n", depth_path, depth.cols, depth.rows,
+                               frame.image_bgr.cols, frame.image_bgr.rows);
       return kExitConfig;
     }
     if (depth.type() == CV_16UC1) depth.convertTo(frame.depth_m, CV_32F, 0.001);  // millimetres
@@ -328,7 +332,10 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
       return kExitConfig;
     }
     Frame before = frame;
-    before.image_bgr = cv::imread(previous.image_path, cv::IMREAD_COLOR);
+    if (const Status read = readImage(previous.image_path, ImageReadMode::kColor, before.image_bgr); !read.isOk()) {
+      std::cerr << read.message() << "\n";
+      return kExitConfig;
+    }
     if (before.image_bgr.size() != frame.image_bgr.size()) {
       std::cerr << fmt::format("{}: cannot read image, or its size differs from {}\n", previous.image_path, image_path);
       return kExitConfig;

@@ -1,4 +1,4 @@
-safeland_add_plugin(NAME replay SOURCES src/replay_source.cpp src/replay_io.cpp LIBRARIES opencv_imgcodecs opencv_videoio fmt::fmt)
+safeland_add_plugin(NAME replay SOURCES src/replay_source.cpp src/replay_io.cpp LIBRARIES opencv_videoio fmt::fmt)
 
 # `safeland tlog-to-csv`: a recorded flight (.tlog + video or frames) into this source's telemetry CSV,
 # with the live source's telemetry code (safeland::telemetry).

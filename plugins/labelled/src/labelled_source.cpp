@@ -5,12 +5,12 @@
 #include <filesystem>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/camera_model.hpp>
 #include <safeland/data_dir.hpp>
+#include <safeland/image_io.hpp>
 #include <safeland/plugin.hpp>
 #include <safeland/yaml_checks.hpp>
 
@@ -166,10 +166,10 @@ class LabelledSource final : public SourceStage {
     frame.sequence = static_cast<std::int64_t>(next_);
     frame.time_s = static_cast<double>(next_);  // one image per second: the images are unrelated
     ++next_;
-    frame.image_bgr = cv::imread(image_path, cv::IMREAD_COLOR);
-    if (frame.image_bgr.empty()) return Status::invalidInput(fmt::format("{}: cannot read image", image_path));
-    const cv::Mat labels = cv::imread(label_path, table_.rgb ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
-    if (labels.empty()) return Status::invalidInput(fmt::format("{}: cannot read labels", label_path));
+    if (Status s = readImage(image_path, ImageReadMode::kColor, frame.image_bgr); !s.isOk()) return s;
+    cv::Mat labels;
+    if (Status s = readImage(label_path, table_.rgb ? ImageReadMode::kColor : ImageReadMode::kGrayscale, labels); !s.isOk())
+      return Status::invalidInput(fmt::format("labels: {}", s.message()));
     if (labels.size() != frame.image_bgr.size())
       return Status::invalidInput(fmt::format("{}: labels are {}x{} but the image is {}x{}", label_path, labels.cols, labels.rows,
                                               frame.image_bgr.cols, frame.image_bgr.rows));

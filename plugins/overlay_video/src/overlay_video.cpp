@@ -10,11 +10,10 @@
 #include <string>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/image_io.hpp>
 #include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
@@ -192,8 +191,8 @@ class OverlayVideo final : public SinkStage {
     if (c_.snapshot_every > 0 && (frames_seen_ - 1) % c_.snapshot_every == 0) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%06lld.png", static_cast<long long>(record.sequence));
-      if (!cv::imwrite((snapshot_dir_ / name).string(), canvas_))
-        return Status::error("cannot write snapshot " + (snapshot_dir_ / name).string());
+      if (const Status written = writeImage((snapshot_dir_ / name).string(), canvas_); !written.isOk())
+        return Status::error("cannot write snapshot " + written.message());
     }
     if (!c_.video) return Status::ok();
     return writeVideoFrame(record.time_s);
@@ -436,14 +435,14 @@ class OverlayVideo final : public SinkStage {
     std::string codec = c_.codec;
     if (codec == "auto") codec = ext == ".avi" ? "mjpg" : "mp4v";
     auto fourcc = [](const std::string& c) {
-      if (c == "avc1") return cv::VideoWriter::fourcc('a', 'v', 'c', '1');
-      if (c == "mjpg") return cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
-      return cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+      if (c == "avc1") return VideoFileWriter::fourcc('a', 'v', 'c', '1');
+      if (c == "mjpg") return VideoFileWriter::fourcc('M', 'J', 'P', 'G');
+      return VideoFileWriter::fourcc('m', 'p', '4', 'v');
     };
     std::error_code ec;
     if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
     if (const std::string problem = symlinkProblem(path); !problem.empty()) return Status::error(problem);
-    if (writer_.open(path.string(), cv::CAP_FFMPEG, fourcc(codec), fps, out_size_, true) && writer_.isOpened()) {
+    if (writer_.open(path.string(), VideoFileWriter::kApiFfmpeg, fourcc(codec), fps, out_size_, true) && writer_.isOpened()) {
       video_path_ = path.string();
       return Status::ok();
     }
@@ -452,7 +451,7 @@ class OverlayVideo final : public SinkStage {
     fallback.replace_extension(".avi");
     std::cerr << "overlay_video: cannot open " << path.string() << " with codec " << codec << "; writing "
               << fallback.string() << " (MJPG) instead\n";
-    if (writer_.open(fallback.string(), cv::CAP_ANY, fourcc("mjpg"), fps, out_size_, true) && writer_.isOpened()) {
+    if (writer_.open(fallback.string(), VideoFileWriter::kApiAny, fourcc("mjpg"), fps, out_size_, true) && writer_.isOpened()) {
       video_path_ = fallback.string();
       return Status::ok();
     }
@@ -491,7 +490,7 @@ class OverlayVideo final : public SinkStage {
   // run state
   fs::path output_dir_, snapshot_dir_;
   std::string video_path_;
-  cv::VideoWriter writer_;
+  VideoFileWriter writer_;  // cv::VideoWriter, through the codec library opened on first use
   cv::Size out_size_;
   double sx_ = 1.0, sy_ = 1.0, font_ = 0.5;
   int thick_ = 1, text_margin_ = 4;

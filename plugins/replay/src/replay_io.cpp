@@ -8,8 +8,7 @@
 
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-
+#include <safeland/image_io.hpp>
 #include <safeland/input_checks.hpp>
 
 namespace safeland::replay {
@@ -30,8 +29,7 @@ std::vector<std::string> splitCsvLine(const std::string& line) {
 }
 
 /// Refuse a frame before it is decoded when its header declares more than `max_pixels`; otherwise
-/// decode, turning a decoder exception (OpenCV asserts on sizes beyond its own limits) into an error
-/// that names the file.
+/// decode, with an error that names the file.
 /// The formats the replay source reads, by their signature (its file extensions: PNG, JPEG, BMP,
 /// TIFF, OpenEXR). cv::imdecode picks a decoder by content, whatever the extension, among every
 /// format OpenCV was built with (JPEG 2000, Radiance HDR, PFM, Sun raster, ...); some of them it
@@ -45,19 +43,16 @@ bool knownSignature(const std::vector<std::uint8_t>& b) {
 }
 
 Status decodeLimited(const std::vector<std::uint8_t>& bytes, const std::string& name, const char* what, double max_pixels,
-                     int flags, cv::Mat& out) {
+                     ImageReadMode mode, cv::Mat& out) {
   if (!knownSignature(bytes))
     return Status::invalidInput(fmt::format("{}: {} is not a PNG, JPEG, BMP, TIFF or OpenEXR file (by its first bytes)", name, what));
   std::int64_t width = 0, height = 0;
   if (encodedImageSize(bytes, width, height) && static_cast<double>(width) * static_cast<double>(height) > max_pixels)
     return Status::invalidInput(fmt::format("{}: {} is {}x{} pixels, more than the limit of {:.0f} (max_image_pixels); not decoded",
                                             name, what, width, height, max_pixels));
-  try {
-    out = cv::imdecode(bytes, flags);
-  } catch (const cv::Exception& e) {
-    return Status::invalidInput(fmt::format("{}: cannot decode {}: {}", name, what, e.err));
-  }
-  if (out.empty()) return Status::invalidInput(fmt::format("{}: cannot read {}", name, what));
+  // JPEG and PNG through libjpeg / libpng directly (a libjpeg warning is a damaged frame), the
+  // rest through OpenCV's codecs (image_io.hpp).
+  if (Status s = safeland::decodeImage(bytes, fmt::format("{}: {}", name, what), mode, max_pixels, out); !s.isOk()) return s;
   if (static_cast<double>(out.total()) > max_pixels)  // formats whose header is not read above
     return Status::invalidInput(fmt::format("{}: {} is {}x{} pixels, more than the limit of {:.0f} (max_image_pixels)", name,
                                             what, out.cols, out.rows, max_pixels));
@@ -139,7 +134,7 @@ Status decodeImage(const std::vector<std::uint8_t>& bytes, const std::string& na
   // A truncated JPEG decodes without error, its missing part grey: refuse it by its structure.
   if (const std::string truncated = encodedImageTruncation(bytes); !truncated.empty())
     return Status::invalidInput(fmt::format("{}: {}", name, truncated));
-  return decodeLimited(bytes, name, "image", max_pixels, cv::IMREAD_COLOR, image_bgr);
+  return decodeLimited(bytes, name, "image", max_pixels, ImageReadMode::kColor, image_bgr);
 }
 
 Status decodeDepth(const std::vector<std::uint8_t>& bytes, const std::string& name, cv::Size size, double depth_scale_m,
@@ -147,7 +142,7 @@ Status decodeDepth(const std::vector<std::uint8_t>& bytes, const std::string& na
   if (const std::string truncated = encodedImageTruncation(bytes); !truncated.empty())
     return Status::invalidInput(fmt::format("{}: {}", name, truncated));
   cv::Mat raw;
-  if (Status s = decodeLimited(bytes, name, "depth image", max_pixels, cv::IMREAD_ANYDEPTH, raw); !s.isOk()) return s;
+  if (Status s = decodeLimited(bytes, name, "depth image", max_pixels, ImageReadMode::kAnyDepth, raw); !s.isOk()) return s;
   if (raw.size() != size)
     return Status::invalidInput(fmt::format("{}: depth is {}x{} but the image is {}x{}", name, raw.cols, raw.rows, size.width,
                                             size.height));

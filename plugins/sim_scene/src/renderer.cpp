@@ -10,8 +10,8 @@
 #define SAFELAND_SIM_HAVE_AVX2_PATH 1
 #endif
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <safeland/image_io.hpp>
 
 namespace safeland::sim {
 namespace {
@@ -365,8 +365,9 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
   }
 
   if (!s.orthophoto.path.empty()) {
-    const cv::Mat photo = cv::imread(s.orthophoto.path, cv::IMREAD_COLOR);
-    if (photo.empty()) return Status::invalidInput("sim_scene: cannot read orthophoto " + s.orthophoto.path);
+    cv::Mat photo;
+    if (const Status read = readImage(s.orthophoto.path, ImageReadMode::kColor, photo); !read.isOk())
+      return Status::invalidInput("sim_scene: cannot read orthophoto: " + read.message());
     // Mosaic pixel (i, j) -> ground p = R(yaw) (a0 + i r, b0 + j r) -> photo (p - origin) / photo_m_per_px.
     const double c = std::cos(yaw_rad), sn = std::sin(yaw_rad), k = 1.0 / s.orthophoto.m_per_px, r = m_per_px_;
     cv::Mat M = (cv::Mat_<double>(2, 3) << c * r * k, -sn * r * k, (c * a0_ - sn * b0_ - s.orthophoto.origin_m.x) * k,

@@ -196,6 +196,28 @@ stages:
   EXPECT_EQ(r.output.find("\"detector\""), std::string::npos) << "a zone was reported on a black image";
 }
 
+// A JPEG with a marker planted in its entropy-coded data (its end-of-image marker intact):
+// cv::imread decoded it with a warning only; detect refuses it with libjpeg's reason.
+TEST(Cli, DetectRefusesADamagedJpegNamingTheFile) {
+  const std::string image = ::testing::TempDir() + "/detect_damaged.jpg";
+  std::vector<std::uint8_t> jpeg;
+  cv::Mat textured(240, 320, CV_8UC3);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 256);
+  ASSERT_TRUE(cv::imencode(".jpg", textured, jpeg));
+  jpeg[jpeg.size() / 2] = 0xFF;
+  jpeg[jpeg.size() / 2 + 1] = 0xD5;
+  std::ofstream(image, std::ios::binary).write(reinterpret_cast<const char*>(jpeg.data()), static_cast<std::streamsize>(jpeg.size()));
+  const std::string yaml = writeFile("detect_damaged.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter}
+  a: {plugin: safeland.detector.test_constant, inputs: {frame: camera.frame}}
+)");
+  const Result r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --json");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr(image + ": damaged JPEG (libjpeg: Corrupt JPEG data"));
+  EXPECT_EQ(r.output.find("\"detector\""), std::string::npos) << "a zone was reported on a damaged image";
+}
+
 TEST(Cli, DetectRunsOnlyTheDetectorsOnOneImageAndPrintsJson) {
   const std::string image = ::testing::TempDir() + "/detect_input.png";
   ASSERT_TRUE(cv::imwrite(image, texturedImage()));

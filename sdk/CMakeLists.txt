@@ -9,11 +9,19 @@ set_target_properties(safeland_sdk PROPERTIES EXPORT_NAME sdk)
 # safeland::occupancy, the input checks and descent guidance both occupancy stages use;
 # safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks;
 # safeland::depth_gaps, the gaps of missing depth wide enough to hide an obstacle (the depth detectors).
+# safeland::depth, what every depth consumer needs: valid samples, the one depth size rule and its
+# checks, the depth image's pinhole, back-projection, medians of valid samples (safeland/depth.hpp).
+add_library(safeland_depth INTERFACE)
+add_library(safeland::depth ALIAS safeland_depth)
+target_include_directories(safeland_depth INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/depth/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(safeland_depth INTERFACE safeland_sdk)
+set_target_properties(safeland_depth PROPERTIES EXPORT_NAME depth)
 add_library(safeland_occupancy INTERFACE)
 add_library(safeland::occupancy ALIAS safeland_occupancy)
 target_include_directories(safeland_occupancy INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/occupancy/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(safeland_occupancy INTERFACE safeland_sdk)
+target_link_libraries(safeland_occupancy INTERFACE safeland_sdk safeland_depth)
 set_target_properties(safeland_occupancy PROPERTIES EXPORT_NAME occupancy)
 add_library(safeland_test_scenes INTERFACE)
 add_library(safeland::test_scenes ALIAS safeland_test_scenes)
@@ -42,7 +50,7 @@ target_include_directories(safeland_depth_gaps INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/depth_gaps/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(safeland_depth_gaps INTERFACE safeland_sdk)
 set_target_properties(safeland_depth_gaps PROPERTIES EXPORT_NAME depth_gaps)
-install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland telemetry/include/safeland depth_gaps/include/safeland
+install(DIRECTORY depth/include/safeland occupancy/include/safeland test_scenes/include/safeland telemetry/include/safeland depth_gaps/include/safeland
   study/include/safeland
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
@@ -50,7 +58,7 @@ install(DIRECTORY occupancy/include/safeland test_scenes/include/safeland teleme
 include(CMakePackageConfigHelpers)
 set(SAFELAND_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/safeland)
 
-install(TARGETS safeland_sdk safeland_build_flags safeland_occupancy safeland_test_scenes safeland_telemetry safeland_depth_gaps safeland_study EXPORT safelandTargets)
+install(TARGETS safeland_sdk safeland_build_flags safeland_depth safeland_occupancy safeland_test_scenes safeland_telemetry safeland_depth_gaps safeland_study EXPORT safelandTargets)
 install(EXPORT safelandTargets NAMESPACE safeland:: DESTINATION ${SAFELAND_CMAKE_INSTALL_DIR}
   FILE safelandTargets.cmake)
 

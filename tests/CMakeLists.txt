@@ -45,6 +45,11 @@ if(have_paper_plugins)
 endif()
 gtest_discover_tests(framework_test DISCOVERY_TIMEOUT 60)
 
+# The public depth helper (sdk/depth): header-only, tested on its own.
+add_executable(depth_helper_test depth_helper_test.cpp)
+target_link_libraries(depth_helper_test PRIVATE safeland::depth GTest::gtest_main)
+gtest_discover_tests(depth_helper_test DISCOVERY_TIMEOUT 60)
+
 # Contract suite over every plugin type of this build (see docs/writing-a-plugin.md). The type
 # list is only known once the plugins are built, so the suites are filtered by name, one process
 # per kind: a plugin that crashes hides only its own kind's results.

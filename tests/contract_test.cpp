@@ -464,8 +464,8 @@ TEST_P(FrameStageContract, RejectsAnEmptyFrame) {
 
 // Malformed depth (an aspect ratio no scaling maps onto the image, or not CV_32FC1): a stage that
 // reads depth rejects it; a stage that does not read depth may ignore it, which shows as the same
-// output as for the frame without depth. (A lower-resolution depth with the image's aspect ratio
-// is well formed: depth_grid and plane_fit scale the intrinsics to it.)
+// output as for the frame without depth. (A lower-resolution depth of the image's field of view is
+// well formed: the one size rule of safeland/depth.hpp, which every depth stage uses.)
 TEST_P(FrameStageContract, MalformedDepthIsRejectedOrIgnored) {
   auto reference_stage = fresh();
   ASSERT_TRUE(reference_stage);

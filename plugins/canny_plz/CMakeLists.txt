@@ -1,5 +1,5 @@
 # safeland.detector.canny_plz: the paper's Stage 1 (issue 4).
-safeland_add_plugin(NAME canny_plz SOURCES src/canny_plz.cpp LIBRARIES safeland::depth_gaps ${OpenCV_LIBS})
+safeland_add_plugin(NAME canny_plz SOURCES src/canny_plz.cpp LIBRARIES safeland::depth safeland::depth_gaps ${OpenCV_LIBS})
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME canny_plz_test SOURCES tests/canny_plz_test.cpp LIBRARIES ${OpenCV_LIBS})
   target_include_directories(canny_plz_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tools)

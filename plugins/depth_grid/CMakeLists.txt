@@ -1,5 +1,5 @@
 # safeland.detector.depth_grid: PX4-like landing-zone detector on depth (issue 4).
-safeland_add_plugin(NAME depth_grid SOURCES src/depth_grid.cpp LIBRARIES safeland::depth_gaps ${OpenCV_LIBS})
+safeland_add_plugin(NAME depth_grid SOURCES src/depth_grid.cpp LIBRARIES safeland::depth safeland::depth_gaps ${OpenCV_LIBS})
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME depth_grid_test SOURCES tests/depth_grid_test.cpp LIBRARIES safeland::test_scenes safeland::depth_gaps ${OpenCV_LIBS})
   add_dependencies(depth_grid_test safeland_plugin_depth_grid)

@@ -1,6 +1,6 @@
 # safeland.filter.motion_depth: depth from the drone's own motion (issue 14).
 safeland_add_plugin(NAME motion_depth SOURCES src/motion_depth_filter.cpp src/parallax.cpp
-                    LIBRARIES ${OpenCV_LIBS} spdlog::spdlog fmt::fmt)
+                    LIBRARIES safeland::depth ${OpenCV_LIBS} spdlog::spdlog fmt::fmt)
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME motion_depth_test SOURCES tests/motion_depth_test.cpp LIBRARIES ${OpenCV_LIBS})
   target_include_directories(motion_depth_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)

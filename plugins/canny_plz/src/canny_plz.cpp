@@ -28,6 +28,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <string>
 #include <vector>
@@ -35,6 +36,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth.hpp>
 #include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
@@ -597,9 +599,11 @@ class CannyPlz final : public DetectorStage {
     // Working-image pixel centre -> input-image pixel centre.
     auto toInput = [sx, sy](double u_w, double v_w) { return Vec2{(u_w + 0.5) / sx - 0.5, (v_w + 0.5) / sy - 0.5}; };
     std::function<bool(double, double, double)> accept;
-    const bool depth_ok = frame.hasDepth() && frame.depth_m.type() == CV_32FC1;
-    if (depth_check_m_ > 0.0 && depth_ok) {
-      const double dsx = static_cast<double>(frame.depth_m.cols) / w, dsy = static_cast<double>(frame.depth_m.rows) / h;
+    if (depth_check_m_ > 0.0 && frame.hasDepth()) {
+      // Depth the check cannot trust (not metres, another field of view) is refused, not ignored.
+      if (Status st = depth::checkFrame(frame, "canny_plz"); !st.isOk()) return st;
+      const depth::DepthCamera depth_camera = depth::DepthCamera::of(frame);
+      const double dsx = depth_camera.sx, dsy = depth_camera.sy;
       // Gaps of missing depth wider than max_depth_gap_m, found once per frame (most frames have
       // none: the finder's quick exit), with an integral image for a quick test per zone.
       const double f_depth = std::min(fx * dsx, frame.intrinsics.fy_px * dsy);
@@ -611,24 +615,13 @@ class CannyPlz final : public DetectorStage {
         const double u = (p.x + 0.5) * dsx - 0.5, v = (p.y + 0.5) * dsy - 0.5;
         const double r = r_w / s * dsx;
         if (gaps && circleTouchesGap(u, v, r)) return false;  // unobserved ground wide enough to hide an obstacle
-        const double step = std::max(1.0, r / 10.0);
-        depth_samples_.clear();
-        for (double y = v - r; y <= v + r; y += step)
-          for (double x = u - r; x <= u + r; x += step) {
-            if ((x - u) * (x - u) + (y - v) * (y - v) > r * r) continue;
-            const int ix = static_cast<int>(std::lround(x)), iy = static_cast<int>(std::lround(y));
-            if (ix < 0 || iy < 0 || ix >= frame.depth_m.cols || iy >= frame.depth_m.rows) continue;
-            const float z = frame.depth_m.at<float>(iy, ix);
-            if (z > 0.0f && std::isfinite(z)) depth_samples_.push_back(z);
-          }
-        if (depth_samples_.size() < 10) return true;  // no depth there: the image decides alone
+        const std::optional<float> median = depth::medianInDisc(frame.depth_m, u, v, r, depth_samples_, 10);
+        if (!median) return true;  // no depth there: the image decides alone
         // The median surface must lie within depth_check_m of the ground plane. The median is
         // robust to stereo-like depth noise (sigma grows with z^2); it catches zones lying mostly
         // on a roof or a crown, not a zone that only grazes one (a lower quantile would, but
         // rejects flat ground once the noise exceeds the threshold, e.g. at 40 m in the simulator).
-        auto mid = depth_samples_.begin() + depth_samples_.size() / 2;
-        std::nth_element(depth_samples_.begin(), mid, depth_samples_.end());
-        return height_m - *mid <= depth_check_m_;
+        return height_m - *median <= depth_check_m_;
       };
     }
     engine_.run(*work, config, work_zones_, accept);

@@ -170,6 +170,41 @@ TEST(CannyPlz, DepthCheckDropsRaisedZones) {
   EXPECT_FALSE(zones.empty());
 }
 
+// The depth check reads depth by the one size rule (safeland/depth.hpp): a half-size depth
+// decides as the full-size one does (the roof 5 m up is dropped, flat ground keeps the same zone);
+// depth the check cannot trust (another aspect ratio, not CV_32FC1 metres) is refused naming the
+// problem, where before it was used with per-axis scales or silently ignored; with the check off
+// (depth_check_m 0) the depth is not read at all.
+TEST(CannyPlz, DepthCheckFollowsTheDepthSizeRule) {
+  const Scene scene = clearingScene(480, 320, 500.0, 20.0, 0.0, 0.0, 8.0);
+  Frame f = scene.frame();
+  auto det = makeDetector({{"edge_guard", false}});
+  ZoneList full, half;
+  f.depth_m = cv::Mat(f.image_bgr.size(), CV_32FC1, cv::Scalar(20.0));
+  ASSERT_TRUE(det->detect(f, full).isOk());
+  f.depth_m = cv::Mat(160, 240, CV_32FC1, cv::Scalar(20.0));
+  const safeland::Status st = det->detect(f, half);
+  ASSERT_TRUE(st.isOk()) << st.message();
+  ASSERT_FALSE(full.empty());
+  ASSERT_EQ(half.size(), full.size());
+  EXPECT_EQ(half.front().diameter_m, full.front().diameter_m);
+  f.depth_m.setTo(15.0);  // the roof, at half size
+  ASSERT_TRUE(det->detect(f, half).isOk());
+  EXPECT_TRUE(half.empty());
+
+  for (const cv::Mat& bad : {cv::Mat(100, 240, CV_32FC1, cv::Scalar(20.0)), cv::Mat(320, 480, CV_8UC1, cv::Scalar(20))}) {
+    f.depth_m = bad;
+    ZoneList zones;
+    const safeland::Status refused = det->detect(f, zones);
+    EXPECT_EQ(refused.code(), safeland::Status::Code::kInvalidInput);
+    EXPECT_EQ(refused.message().rfind("canny_plz: depth image ", 0), 0u) << refused.message();
+    EXPECT_TRUE(zones.empty());
+    auto image_only = makeDetector({{"depth_check_m", 0.0}, {"edge_guard", false}});
+    ASSERT_TRUE(image_only->detect(f, zones).isOk());
+    EXPECT_EQ(zones.size(), full.size());
+  }
+}
+
 /// Distance in pixels from p to the rectangle [x0, x1] x [y0, y1] (0 inside).
 double rectDistancePx(double u, double v, double x0, double y0, double x1, double y1) {
   return std::hypot(std::max({x0 - u, 0.0, u - x1}), std::max({y0 - v, 0.0, v - y1}));

@@ -20,6 +20,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth.hpp>
 #include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
@@ -50,13 +51,8 @@ const ParamTable<DepthGridConfig>& depthGridParams() {
           "if > 0: cells whose mean height above the ground plane below the range finder exceeds "
           "this are not landable (needs the altitude; 0 = off, PX4 has no such test)")
         .range(0, 1000);
-    t.add(&C::max_depth_gap_m, "max_depth_gap_m", "m",
-          "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
-          "ground) is an obstacle: every cell it reaches is not landable")
-        .range(0.01, 1000);
-    t.add(&C::pixel_stride, "pixel_stride", "px", "use every n-th depth pixel in u and v").range(1, 64);
-    t.add(&C::min_area_m2, "min_area_m2", "m^2", "smallest zone area reported").range(0, 1e6);
-    t.add(&C::max_zones, "max_zones", "", "most zones reported, largest first (0 = all)").range(0, 100000);
+    depth::addDetectorTail(t, &C::max_depth_gap_m, &C::pixel_stride, &C::min_area_m2, &C::max_zones,
+                           "every cell it reaches is not landable");
     return t;
   }();
   return table;
@@ -83,40 +79,27 @@ class DepthGrid final : public DetectorStage {
 
   Status detect(const Frame& frame, ZoneList& zones) override {
     zones.clear();
-    if (!frame.hasDepth()) return Status::invalidInput("depth_grid: frame has no depth image");
-    if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth_grid: depth image must be CV_32FC1 metres");
-    if (!frame.intrinsics.isValid()) return Status::invalidInput("depth_grid: invalid camera intrinsics");
-    // Depth may be a scaled copy of the image (same field of view): scale the intrinsics with it.
-    const double sx = static_cast<double>(frame.depth_m.cols) / frame.intrinsics.width_px;
-    const double sy = static_cast<double>(frame.depth_m.rows) / frame.intrinsics.height_px;
-    if (std::abs(sx - sy) > 0.02 * sx)
-      return Status::invalidInput("depth_grid: depth image " + std::to_string(frame.depth_m.cols) + "x" +
-                                  std::to_string(frame.depth_m.rows) + " does not have the image's aspect ratio");
-    const double fx = frame.intrinsics.fx_px * sx, fy = frame.intrinsics.fy_px * sy;
-    const double cx = (frame.intrinsics.cx_px + 0.5) * sx - 0.5, cy = (frame.intrinsics.cy_px + 0.5) * sy - 0.5;
+    if (Status s = depth::checkFrame(frame, "depth_grid"); !s.isOk()) return s;
+    // Depth may be a scaled copy of the image (same field of view): its own pinhole.
+    const depth::DepthCamera cam = depth::DepthCamera::of(frame);
+    const double fx = cam.fx_px, fy = cam.fy_px, cx = cam.cx_px, cy = cam.cy_px;
 
     // Points: camera-axes ground offsets and heights relative to the reference plane.
     xs_.clear();
     ys_.clear();
     zs_.clear();
-    for (int v = 0; v < frame.depth_m.rows; v += c_.pixel_stride) {
-      const float* row = frame.depth_m.ptr<float>(v);
-      for (int u = 0; u < frame.depth_m.cols; u += c_.pixel_stride) {
-        const float z = row[u];
-        if (!(z > 0.0f) || !std::isfinite(z)) continue;
-        xs_.push_back(static_cast<float>((u - cx) * z / fx));
-        ys_.push_back(static_cast<float>((v - cy) * z / fy));
-        zs_.push_back(z);
-      }
-    }
+    depth::forEachPoint(frame.depth_m, cam, c_.pixel_stride, [&](float x, float y, float z) {
+      xs_.push_back(x);
+      ys_.push_back(y);
+      zs_.push_back(z);
+    });
     if (xs_.empty()) return Status::invalidInput("depth_grid: depth image has no valid pixel");
     double height_m = frame.altitudeM();
     const bool have_altitude = std::isfinite(height_m) && height_m > 0.0;
     if (!have_altitude) {
       // The ground plane is then the median depth (documented): zones keep a metric size.
-      std::vector<float> tmp(zs_);
-      std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());
-      height_m = tmp[tmp.size() / 2];
+      median_scratch_ = zs_;
+      height_m = *depth::medianInPlace(median_scratch_);
     }
     const auto [xmin_it, xmax_it] = std::minmax_element(xs_.begin(), xs_.end());
     const auto [ymin_it, ymax_it] = std::minmax_element(ys_.begin(), ys_.end());
@@ -232,8 +215,7 @@ class DepthGrid final : public DetectorStage {
       const size_t c = static_cast<size_t>(s[3]);
       const double z = height_m - mean_[c];  // depth of the zone's surface
       LandingZone zone;
-      zone.center_px = {cx + s[0] * fx / z, cy + s[1] * fy / z};
-      zone.center_px = {(zone.center_px.x + 0.5) / sx - 0.5, (zone.center_px.y + 0.5) / sy - 0.5};  // image pixels
+      zone.center_px = cam.toImage(cam.project(s[0], s[1], z));  // image pixels
       zone.radius_px = s[2] * frame.intrinsics.fx_px / z;
       const Vec2 g = CameraModel::cameraToGroundAxes({s[0], s[1]}, frame.vehicle.yaw_rad);
       zone.center_ground_m = {frame.vehicle.position_m.x + g.x, frame.vehicle.position_m.y + g.y};
@@ -255,7 +237,7 @@ class DepthGrid final : public DetectorStage {
   double max_step_m_ = 0.067;  // cell_size_m * tan(max_slope_deg)
   DepthGapFinder gaps_;
   std::vector<cv::Point> gap_points_;
-  std::vector<float> xs_, ys_, zs_;
+  std::vector<float> xs_, ys_, zs_, median_scratch_;
   std::vector<int> count_;
   std::vector<double> sum_, sum2_, mean_;
   cv::Mat landable_, step_, binary_, integral_, padded_, dist_pad_;

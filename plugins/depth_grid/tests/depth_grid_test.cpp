@@ -85,6 +85,9 @@ TEST(DepthGrid, GentleSlopeLandableSteepSlopeNot) {
 
 TEST(DepthGrid, NoisyDepthWithHoles) { safeland::synth::expectNoisyDepthWithHolesGivesZonesOffTheBox("safeland.detector.depth_grid"); }
 
+// Half-size depth accepted, another aspect ratio refused (the one size rule, safeland/depth.hpp).
+TEST(DepthGrid, DepthSizeRule) { safeland::synth::expectDepthSizeRule("safeland.detector.depth_grid"); }
+
 TEST(DepthGrid, RejectsInvalidInput) {
   safeland::synth::expectBadInputIsRejected("safeland.detector.depth_grid");
   EXPECT_THROW(makeDetector({{"neighbourhood_cells", 10LL}}), std::runtime_error);

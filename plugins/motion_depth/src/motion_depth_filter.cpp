@@ -9,6 +9,7 @@
 #include <opencv2/video/tracking.hpp>
 #include <spdlog/spdlog.h>
 
+#include <safeland/depth.hpp>
 #include <safeland/plugin.hpp>
 
 #include "parallax.hpp"
@@ -125,10 +126,8 @@ class MotionDepthFilter final : public FrameFilterStage {
     if (have_map_ && !current.gray.empty()) renderFromMap(current, working_depth_);
     cv::resize(working_depth_, own_depth, in.image_bgr.size(), 0, 0, cv::INTER_NEAREST);
     if (!c_.replace && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
-      // Finite and positive (NaN compares false), into buffers kept across frames.
-      cv::compare(in.depth_m, 0.0, sensor_valid_, cv::CMP_GT);
-      cv::compare(in.depth_m, std::numeric_limits<float>::infinity(), finite_, cv::CMP_LT);
-      sensor_valid_ &= finite_;
+      // The sensor's valid samples (finite, > 0), into buffers kept across frames.
+      depth::validMask(in.depth_m, sensor_valid_, finite_);
       in.depth_m.copyTo(own_depth, sensor_valid_);
     }
     out.depth_m = own_depth;

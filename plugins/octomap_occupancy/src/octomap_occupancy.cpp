@@ -178,7 +178,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
       return s;
     }
     last_time_s_ = frame.time_s;
-    const safeland::CameraIntrinsics& k = frame.intrinsics;
+    // The depth image's own pinhole (the image's intrinsics when the sizes are equal).
+    const safeland::CameraIntrinsics k = safeland::depth::DepthCamera::of(frame).intrinsics;
     prepareGeometry(k);
     const double height_m = frame.vehicle.position_m.z;
     const double px = frame.vehicle.position_m.x, py = frame.vehicle.position_m.y;
@@ -195,7 +196,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
         std::snprintf(text, sizeof(text), "not inserted: %.1f m is above max_insert_height_m %.1f m; ", height_m,
                       c_.max_insert_height_m);
       } else {
-        insertDepth(frame);
+        insertDepth(frame, k);
         std::snprintf(text, sizeof(text), "inserted %zu points (%zu after voxel filter); ", cloud_->size(),
                       filtered_.size());
       }
@@ -376,7 +377,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols); !s.isOk()) return s;
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols, "octomap"); !s.isOk()) return s;
     const auto& veh = frame.vehicle;
     if (!veh.valid) return Status::invalidInput("vehicle state invalid: the map needs the vehicle pose");
     if (!std::isfinite(veh.position_m.x) || !std::isfinite(veh.position_m.y) || !std::isfinite(veh.position_m.z) ||
@@ -414,9 +415,9 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
   double keyCentre(octomap::key_type k0, int i) const { return tree_->keyToCoord(static_cast<octomap::key_type>(k0 + i)); }
 
-  /// Down-sample, project, voxel-filter and ray-cast one depth frame into the map.
-  void insertDepth(const Frame& frame) {
-    const safeland::CameraIntrinsics& k = frame.intrinsics;
+  /// Down-sample, project, voxel-filter and ray-cast one depth frame into the map (`k`: the depth
+  /// image's pinhole).
+  void insertDepth(const Frame& frame, const safeland::CameraIntrinsics& k) {
     const int s = stride_, bw = k.width_px / s, bh = k.height_px / s;
     const double height_m = frame.vehicle.position_m.z;
     const double px = frame.vehicle.position_m.x, py = frame.vehicle.position_m.y;
@@ -426,7 +427,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     cloud_->clear();
     cloud_->reserve(static_cast<size_t>(bw) * static_cast<size_t>(bh));
     auto zOf = [&](float d, int u, int v) -> float {
-      if (!(d > 0.0f && d < kInf)) return kInf;
+      if (!safeland::depth::isValid(d)) return kInf;
       if (!c_.depth_is_ray_length) return d;
       const double xn = (u - k.cx_px) / k.fx_px, yn = (v - k.cy_px) / k.fy_px;
       return static_cast<float>(d / std::sqrt(1.0 + xn * xn + yn * yn));

@@ -358,6 +358,9 @@ TEST(OctomapOccupancy, SavesABtFileOctomapCanRead) {
   std::filesystem::remove(path);
 }
 
+// Half-size depth gives the full-size result (the one size rule, safeland/depth.hpp).
+TEST(OctomapOccupancy, DepthSizeRule) { safeland::testing::expectHalfSizeDepthLikeFullSize("safeland.occupancy.octomap"); }
+
 TEST(OctomapOccupancy, BadInputIsRejected) {
   const auto k = smallCamera();
   auto stage = makeStage();
@@ -373,8 +376,9 @@ TEST(OctomapOccupancy, BadInputIsRejected) {
   EXPECT_NE(r.reason.find("vehicle"), std::string::npos);
   f = makeFrame(k, renderDepth(k, kH, {}), kH, kH, std::nan(""));
   EXPECT_EQ(code(f), kInvalid);
-  f = makeFrame(k, cv::Mat(90, 160, CV_32FC1, cv::Scalar(10.0)), kH, kH);
+  f = makeFrame(k, cv::Mat(100, 160, CV_32FC1, cv::Scalar(10.0)), kH, kH);  // not the image at one scale
   EXPECT_EQ(code(f), kInvalid);
+  EXPECT_NE(r.reason.find("octomap: depth image is 160x100"), std::string::npos) << r.reason;
   f = makeFrame(k, renderDepth(k, kH, {}), kH, kH);
   f.intrinsics.fy_px = -1.0;
   EXPECT_EQ(code(f), kInvalid);

@@ -28,6 +28,7 @@
 #include <pcl/segmentation/sac_segmentation.h>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/depth.hpp>
 #include <safeland/depth_gaps.hpp>
 #include <safeland/plugin.hpp>
 
@@ -62,13 +63,8 @@ const ParamTable<PlaneFitConfig>& planeFitParams() {
     t.add(&C::check_surroundings, "check_surroundings", "",
           "the plane must also fit (within max_deviation_m) the ring of half-window cells "
           "around the window, so that raised flat tops (boxes, roofs) do not pass");
-    t.add(&C::max_depth_gap_m, "max_depth_gap_m", "m",
-          "a gap of missing depth wider than this (the largest circle without a depth sample, on the "
-          "ground) is an obstacle: no window that it reaches passes")
-        .range(0.01, 1000);
-    t.add(&C::pixel_stride, "pixel_stride", "px", "use every n-th depth pixel in u and v").range(1, 64);
-    t.add(&C::min_area_m2, "min_area_m2", "m^2", "smallest zone area reported").range(0, 1e6);
-    t.add(&C::max_zones, "max_zones", "", "most zones reported, largest first (0 = all)").range(0, 100000);
+    depth::addDetectorTail(t, &C::max_depth_gap_m, &C::pixel_stride, &C::min_area_m2, &C::max_zones,
+                           "no window that it reaches passes");
     return t;
   }();
   return table;
@@ -96,32 +92,18 @@ class PlaneFit final : public DetectorStage {
 
   Status detect(const Frame& frame, ZoneList& zones) override {
     zones.clear();
-    if (!frame.hasDepth()) return Status::invalidInput("plane_fit: frame has no depth image");
-    if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("plane_fit: depth image must be CV_32FC1 metres");
-    if (!frame.intrinsics.isValid()) return Status::invalidInput("plane_fit: invalid camera intrinsics");
-    const double sx = static_cast<double>(frame.depth_m.cols) / frame.intrinsics.width_px;
-    const double sy = static_cast<double>(frame.depth_m.rows) / frame.intrinsics.height_px;
-    if (std::abs(sx - sy) > 0.02 * sx)
-      return Status::invalidInput("plane_fit: depth image does not have the image's aspect ratio");
-    const double fx = frame.intrinsics.fx_px * sx, fy = frame.intrinsics.fy_px * sy;
-    const double cx = (frame.intrinsics.cx_px + 0.5) * sx - 0.5, cy = (frame.intrinsics.cy_px + 0.5) * sy - 0.5;
+    if (Status s = depth::checkFrame(frame, "plane_fit"); !s.isOk()) return s;
+    const depth::DepthCamera cam = depth::DepthCamera::of(frame);  // scaled depth: its own pinhole
+    const double fx = cam.fx_px, fy = cam.fy_px, cx = cam.cx_px, cy = cam.cy_px;
 
     pts_.clear();
-    for (int v = 0; v < frame.depth_m.rows; v += c_.pixel_stride) {
-      const float* row = frame.depth_m.ptr<float>(v);
-      for (int u = 0; u < frame.depth_m.cols; u += c_.pixel_stride) {
-        const float z = row[u];
-        if (!(z > 0.0f) || !std::isfinite(z)) continue;
-        pts_.push_back({static_cast<float>((u - cx) * z / fx), static_cast<float>((v - cy) * z / fy), z});
-      }
-    }
+    depth::forEachPoint(frame.depth_m, cam, c_.pixel_stride, [&](float x, float y, float z) { pts_.push_back({x, y, z}); });
     if (pts_.empty()) return Status::invalidInput("plane_fit: depth image has no valid pixel");
     double height_m = frame.altitudeM();
     if (!std::isfinite(height_m) || height_m <= 0.0) {
-      std::vector<float> tmp(pts_.size());
-      for (size_t i = 0; i < pts_.size(); ++i) tmp[i] = pts_[i][2];
-      std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());
-      height_m = tmp[tmp.size() / 2];
+      median_scratch_.resize(pts_.size());
+      for (size_t i = 0; i < pts_.size(); ++i) median_scratch_[i] = pts_[i][2];
+      height_m = *depth::medianInPlace(median_scratch_);
     }
     for (auto& p : pts_) p[2] = static_cast<float>(height_m - p[2]);  // height above the reference plane
 
@@ -188,8 +170,7 @@ class PlaneFit final : public DetectorStage {
       const double z_depth = height_m - c.h_m;
       LandingZone zone;
       zone.id = static_cast<int>(zones.size()) + 1;
-      zone.center_px = {cx + c.x_m * fx / z_depth, cy + c.y_m * fy / z_depth};
-      zone.center_px = {(zone.center_px.x + 0.5) / sx - 0.5, (zone.center_px.y + 0.5) / sy - 0.5};
+      zone.center_px = cam.toImage(cam.project(c.x_m, c.y_m, z_depth));
       zone.radius_px = c.radius_m * frame.intrinsics.fx_px / z_depth;
       const Vec2 g = CameraModel::cameraToGroundAxes({c.x_m, c.y_m}, frame.vehicle.yaw_rad);
       zone.center_ground_m = {frame.vehicle.position_m.x + g.x, frame.vehicle.position_m.y + g.y};
@@ -282,6 +263,7 @@ class PlaneFit final : public DetectorStage {
   std::vector<cv::Point> gap_points_;
   std::vector<std::uint8_t> gap_cell_;
   std::vector<std::array<float, 3>> pts_;
+  std::vector<float> median_scratch_;
   std::vector<int> start_, cell_of_, order_, fill_;
   std::vector<Candidate> candidates_;
   std::vector<double> z_x_, z_y_;

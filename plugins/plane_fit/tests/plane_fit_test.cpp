@@ -80,6 +80,9 @@ TEST(PlaneFit, SlopeLimit) {
 
 TEST(PlaneFit, NoisyDepthWithHoles) { safeland::synth::expectNoisyDepthWithHolesGivesZonesOffTheBox("safeland.detector.plane_fit"); }
 
+// Half-size depth accepted, another aspect ratio refused (the one size rule, safeland/depth.hpp).
+TEST(PlaneFit, DepthSizeRule) { safeland::synth::expectDepthSizeRule("safeland.detector.plane_fit"); }
+
 TEST(PlaneFit, RejectsInvalidInput) {
   safeland::synth::expectBadInputIsRejected("safeland.detector.plane_fit");
 }

@@ -90,7 +90,7 @@ void accumulateSpan(const float* d, const float* a_u, int n, float one_plus_b_v,
 #endif
   for (; u < n; ++u) {
     const float x = d[u];
-    if (!(x > 0.0f && x < kInf)) continue;
+    if (!safeland::depth::isValid(x)) continue;
     float z = x;
     if constexpr (kRayLength) {
       const float k = std::sqrt(one_plus_b_v + a_u[u]);
@@ -153,7 +153,7 @@ __attribute__((target("avx2"))) void accumulateSpanZAvx2(const float* d, int n, 
   }
   for (; u < n; ++u) {
     const float x = d[u];
-    if (!(x > 0.0f && x < kInf)) continue;
+    if (!safeland::depth::isValid(x)) continue;
     sum_d += x;
     ++valid;
     if (x < limit_z) ++obstacles;
@@ -233,7 +233,9 @@ class QuadrantGrid final : public safeland::OccupancyStage {
       result.reason = s.message();
       return s;
     }
-    const safeland::CameraIntrinsics& k = frame.intrinsics;
+    // The depth image's own pinhole (the image's intrinsics when the sizes are equal): cells,
+    // rays and the window below are all in depth pixels.
+    const safeland::CameraIntrinsics k = safeland::depth::DepthCamera::of(frame).intrinsics;
     prepareGeometry(k);
 
     // Heights: the range finder (a drop-out, NaN or <= 0 reading is "no reading") and the vehicle.
@@ -381,7 +383,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
 
  private:
   Status checkFrame(const Frame& frame) const {
-    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols); !s.isOk()) return s;
+    if (Status s = safeland::occupancy::checkDepthFrame(frame, c_.rows, c_.cols, "quadrant_grid"); !s.isOk()) return s;
     if (frame.vehicle.valid && !std::isfinite(frame.vehicle.yaw_rad))
       return Status::invalidInput("vehicle yaw is not finite");
     return Status::ok();
@@ -434,7 +436,7 @@ class QuadrantGrid final : public safeland::OccupancyStage {
       const float* row = frame.depth_m.ptr<float>(v);
       for (int u = u0; u <= u1; ++u) {
         const float x = row[u];
-        if (!(x > 0.0f && x < kInf)) continue;
+        if (!safeland::depth::isValid(x)) continue;
         sum += x / std::sqrt(1.0 + ray_a_u_[static_cast<size_t>(u)] + ray_b_v_[static_cast<size_t>(v)]);
         ++n;
       }

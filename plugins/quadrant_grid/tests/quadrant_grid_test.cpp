@@ -317,6 +317,9 @@ TEST(QuadrantGrid, GridSizeAndCentreCell) {
   EXPECT_GT(dot(r.steer_direction_ground, groundDirection({1.0, 0.5625}, 0.0)), 0.99);
 }
 
+// Half-size depth gives the full-size result (the one size rule, safeland/depth.hpp).
+TEST(QuadrantGrid, DepthSizeRule) { safeland::testing::expectHalfSizeDepthLikeFullSize(kType); }
+
 TEST(QuadrantGrid, BadInputIsRejected) {
   const auto k = smallCamera();
   auto stage = makeStage();
@@ -329,10 +332,11 @@ TEST(QuadrantGrid, BadInputIsRejected) {
 
   f = makeFrame(k, cv::Mat(180, 320, CV_64FC1, cv::Scalar(10.0)), kH, kH);
   EXPECT_EQ(stage->evaluate(f, nullptr, r).code(), safeland::Status::Code::kInvalidInput);
-  f = makeFrame(k, cv::Mat(90, 160, CV_32FC1, cv::Scalar(10.0)), kH, kH);
+  // Another aspect ratio than the image's (a half-size depth is well formed: DepthSizeRule).
+  f = makeFrame(k, cv::Mat(100, 160, CV_32FC1, cv::Scalar(10.0)), kH, kH);
   s = stage->evaluate(f, nullptr, r);
   EXPECT_EQ(s.code(), safeland::Status::Code::kInvalidInput);
-  EXPECT_NE(s.message().find("but the camera intrinsics are for"), std::string::npos);
+  EXPECT_NE(s.message().find("quadrant_grid: depth image is 160x100, not the 320x180 image"), std::string::npos) << s.message();
   f = makeFrame(k, renderDepth(k, kH, {}), kH, kH);
   f.intrinsics.fx_px = 0.0;
   EXPECT_EQ(stage->evaluate(f, nullptr, r).code(), safeland::Status::Code::kInvalidInput);

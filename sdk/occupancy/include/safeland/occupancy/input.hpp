@@ -1,6 +1,7 @@
 #pragma once
 /// Input checks shared by the occupancy stages (quadrant_grid and octomap): both read the same depth
-/// frame over the same rows x cols grid, so they reject bad input with the same messages. Header-only,
+/// frame over the same rows x cols grid, so they reject bad input with the same messages (the
+/// depth checks themselves are safeland::depth's, shared with every depth consumer). Header-only,
 /// in the SDK (target safeland::occupancy) so that no plugin reads another's folder.
 #include <cmath>
 #include <optional>
@@ -8,22 +9,20 @@
 
 #include <opencv2/core.hpp>
 
+#include <safeland/depth.hpp>
 #include <safeland/status.hpp>
 #include <safeland/types.hpp>
 
 namespace safeland::occupancy {
 
-/// Checks what both stages need of the depth image: present, CV_32FC1, valid intrinsics of the same
-/// size, and at least one pixel per grid cell. Vehicle checks differ per stage and stay there.
-inline Status checkDepthFrame(const Frame& frame, int rows, int cols) {
-  if (!frame.hasDepth()) return Status::invalidInput("frame has no depth image");
-  if (frame.depth_m.type() != CV_32FC1) return Status::invalidInput("depth image is not CV_32FC1 metres");
-  if (!frame.intrinsics.isValid()) return Status::invalidInput("invalid camera intrinsics");
-  const std::string mismatch =
-      intrinsicsSizeMismatch(frame.intrinsics, frame.depth_m.cols, frame.depth_m.rows, "depth image");
-  if (!mismatch.empty()) return Status::invalidInput(mismatch);
+/// Checks what both stages need of the depth image: present, CV_32FC1, valid intrinsics, the one
+/// size rule of safeland/depth.hpp (the image's size or a scaled copy of it; the stages then work
+/// in the depth's own pinhole, depth::DepthCamera), and at least one pixel per grid cell.
+/// Messages are "<stage>: <problem>". Vehicle checks differ per stage and stay there.
+inline Status checkDepthFrame(const Frame& frame, int rows, int cols, const std::string& stage) {
+  if (Status s = depth::checkFrame(frame, stage); !s.isOk()) return s;
   if (frame.depth_m.cols < cols || frame.depth_m.rows < rows)
-    return Status::invalidInput("depth image is smaller than the grid");
+    return Status::invalidInput(stage + ": depth image is smaller than the grid");
   return Status::ok();
 }
 

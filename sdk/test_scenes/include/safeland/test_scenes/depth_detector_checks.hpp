@@ -2,6 +2,7 @@
 /// Checks every depth detector must pass (depth_grid's and plane_fit's tests run them on the same
 /// DepthScene): noisy depth with holes, bad input, and issue 16 item 7 (unobserved ground is never
 /// landable). Needs GoogleTest.
+#include <cmath>
 #include <limits>
 #include <map>
 #include <string>
@@ -61,6 +62,43 @@ inline void expectBadInputIsRejected(const std::string& plugin) {
   bad = good;
   bad.intrinsics.width_px = 0;
   EXPECT_EQ(det->detect(bad, zones).code(), Status::Code::kInvalidInput) << plugin << ": width 0";
+}
+
+/// The one depth size rule (safeland/depth.hpp). A half-size depth of the same field of view (the
+/// scene rendered at 160x120 for a 320x240 image) is accepted and gives the full-size depth's
+/// largest zone: diameter within one 0.5 m step, centre within 0.5 m on the ground and within
+/// 10 image pixels (0.5 m at 20 px/m). A depth 4 rows short (320x236: within the 2 %
+/// aspect tolerance the depth detectors had before, but no scale of 320x240) is refused, the
+/// message naming both sizes.
+inline void expectDepthSizeRule(const std::string& plugin) {
+  DepthScene full;  // 320x240 px, fx 200 px, 10 m: 20 px per metre on the ground
+  full.boxes.push_back({-8.0, -6.0, -3.0, -1.0, 1.5});
+  DepthScene half = full;
+  half.width_px /= 2, half.height_px /= 2, half.fx_px /= 2;
+  const Frame frame_full = full.frame();
+  Frame frame_half = frame_full;
+  frame_half.depth_m = half.frame().depth_m;
+  ZoneList zones_full, zones_half;
+  auto det = testing::StageHarness::create<DetectorStage>(plugin, {});
+  ASSERT_TRUE(det->detect(frame_full, zones_full).isOk()) << plugin;
+  const Status st = det->detect(frame_half, zones_half);
+  ASSERT_TRUE(st.isOk()) << plugin << ": " << st.message();
+  ASSERT_FALSE(zones_full.empty()) << plugin;
+  ASSERT_FALSE(zones_half.empty()) << plugin;
+  const LandingZone& a = zones_full.front();
+  const LandingZone& b = zones_half.front();
+  EXPECT_NEAR(b.diameter_m, a.diameter_m, 0.5) << plugin;
+  EXPECT_LE(std::hypot(b.center_ground_m.x - a.center_ground_m.x, b.center_ground_m.y - a.center_ground_m.y), 0.5) << plugin;
+  EXPECT_LE(std::hypot(b.center_px.x - a.center_px.x, b.center_px.y - a.center_px.y), 10.0) << plugin;
+
+  Frame short_rows = frame_full;
+  short_rows.depth_m = frame_full.depth_m(cv::Rect(0, 0, 320, 236)).clone();
+  ZoneList zones;
+  const Status refused = det->detect(short_rows, zones);
+  EXPECT_EQ(refused.code(), Status::Code::kInvalidInput) << plugin;
+  EXPECT_NE(refused.message().find("320x236"), std::string::npos) << refused.message();
+  EXPECT_NE(refused.message().find("320x240"), std::string::npos) << refused.message();
+  EXPECT_TRUE(zones.empty()) << plugin;
 }
 
 /// From PX4-Avoidance's safe landing planner tests: a 1.2 m square of no return at the footprint's

@@ -19,8 +19,35 @@
 
 namespace {
 
-using safeland::ParamSpec;
 using safeland::Status;
+
+/// The parameters, one line each (defaults: the members' initial values; docs/writing-a-plugin.md).
+struct TextureZonesConfig {
+  int window_px = 9;
+  double max_stddev = 8.0;
+  std::string surface = "green_or_grey";
+  double grey_max_saturation = 40, green_min_saturation = 40, green_hue_min_deg = 60, green_hue_max_deg = 170;
+  double min_diameter_m = 2.0;
+  int max_zones = 8;
+};
+
+const safeland::ParamTable<TextureZonesConfig>& textureZonesParams() {
+  using C = TextureZonesConfig;
+  static const safeland::ParamTable<C> table = [] {
+    safeland::ParamTable<C> t;
+    t.add(&C::window_px, "window_px", "px", "side of the local variance window (even values are rounded up)").range(3, 63);
+    t.add(&C::max_stddev, "max_stddev", "grey levels", "largest local grey-level standard deviation of smooth ground").range(0, 128);
+    t.add(&C::surface, "surface", "", "colour rule: green, grey, green_or_grey, or any").oneOf({"green", "grey", "green_or_grey", "any"});
+    t.add(&C::grey_max_saturation, "grey_max_saturation", "", "HSV saturation (0..255) below which a pixel is grey-ish").range(0, 255);
+    t.add(&C::green_min_saturation, "green_min_saturation", "", "HSV saturation (0..255) a green-ish pixel needs").range(0, 255);
+    t.add(&C::green_hue_min_deg, "green_hue_min_deg", "deg", "lowest hue of green-ish pixels").range(0, 360);
+    t.add(&C::green_hue_max_deg, "green_hue_max_deg", "deg", "highest hue of green-ish pixels").range(0, 360);
+    t.add(&C::min_diameter_m, "min_diameter_m", "m", "smallest zone diameter reported").range(0.01, 1000);
+    t.add(&C::max_zones, "max_zones", "", "most zones reported per frame, largest first").range(1, 100);
+    return t;
+  }();
+  return table;
+}
 
 class TextureZones final : public safeland::DetectorStage {
  public:
@@ -28,28 +55,20 @@ class TextureZones final : public safeland::DetectorStage {
     return safeland::StageDescriptor::forKind(
         safeland::StageKind::kDetector, "safeland.detector.texture_zones",
         "zones of smooth green-ish or grey-ish ground (local variance + colour rule, distance transform)",
-        {ParamSpec::integer("window_px", 9, "px", "side of the local variance window (even values are rounded up)").range(3, 63),
-         ParamSpec::real("max_stddev", 8.0, "grey levels", "largest local grey-level standard deviation of smooth ground").range(0, 128),
-         ParamSpec::text("surface", "green_or_grey", "colour rule: green, grey, green_or_grey, or any")
-             .oneOf({"green", "grey", "green_or_grey", "any"}),
-         ParamSpec::real("grey_max_saturation", 40, "", "HSV saturation (0..255) below which a pixel is grey-ish").range(0, 255),
-         ParamSpec::real("green_min_saturation", 40, "", "HSV saturation (0..255) a green-ish pixel needs").range(0, 255),
-         ParamSpec::real("green_hue_min_deg", 60, "deg", "lowest hue of green-ish pixels").range(0, 360),
-         ParamSpec::real("green_hue_max_deg", 170, "deg", "highest hue of green-ish pixels").range(0, 360),
-         ParamSpec::real("min_diameter_m", 2.0, "m", "smallest zone diameter reported").range(0.01, 1000),
-         ParamSpec::integer("max_zones", 8, "", "most zones reported per frame, largest first").range(1, 100)});
+        textureZonesParams().specs());
   }
 
   Status configure(const safeland::Params& p) override {
-    window_px_ = static_cast<int>(p.getInt("window_px")) | 1;  // boxFilter wants a centred window
-    max_variance_ = p.getDouble("max_stddev") * p.getDouble("max_stddev");
-    surface_ = p.getString("surface");
-    grey_max_saturation_ = p.getDouble("grey_max_saturation");
-    green_min_saturation_ = p.getDouble("green_min_saturation");
-    green_hue_min_deg_ = p.getDouble("green_hue_min_deg");
-    green_hue_max_deg_ = p.getDouble("green_hue_max_deg");
-    min_diameter_m_ = p.getDouble("min_diameter_m");
-    max_zones_ = static_cast<int>(p.getInt("max_zones"));
+    const TextureZonesConfig c = textureZonesParams().read(p);
+    window_px_ = c.window_px | 1;  // boxFilter wants a centred window
+    max_variance_ = c.max_stddev * c.max_stddev;
+    surface_ = c.surface;
+    grey_max_saturation_ = c.grey_max_saturation;
+    green_min_saturation_ = c.green_min_saturation;
+    green_hue_min_deg_ = c.green_hue_min_deg;
+    green_hue_max_deg_ = c.green_hue_max_deg;
+    min_diameter_m_ = c.min_diameter_m;
+    max_zones_ = c.max_zones;
     if (green_hue_min_deg_ > green_hue_max_deg_)
       return Status::invalidInput("green_hue_min_deg (" + std::to_string(green_hue_min_deg_) +
                                   ") is above green_hue_max_deg (" + std::to_string(green_hue_max_deg_) + ")");

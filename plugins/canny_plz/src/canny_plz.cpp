@@ -483,67 +483,89 @@ void PlzEngine::run(const cv::Mat& gray, const EngineConfig& config, std::vector
       zones[i].radius = std::min(zones[i].radius, std::hypot(zones[i].u - zones[j].u, zones[i].v - zones[j].v) - zones[j].radius);
 }
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct CannyPlzConfig {
+  double canny_low = 50.0, canny_high = 150.0;
+  int canny_aperture = 3;
+  bool canny_l2_gradient = false;
+  double cluster_distance_px = 30.0, min_area_m2 = 3.0, ground_resolution_m = 0.0;
+  int blur_ksize_px = 3;
+  bool subpixel = true;
+  double margin_m = 0.0;
+  bool edge_guard = true;
+  double depth_check_m = 0.5, max_depth_gap_m = 0.5;
+  int max_zones = 64;
+};
+
+const ParamTable<CannyPlzConfig>& cannyPlzParams() {
+  using C = CannyPlzConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::canny_low, "canny_low", "", "Canny hysteresis low threshold").range(0, 1000);
+    t.add(&C::canny_high, "canny_high", "", "Canny hysteresis high threshold").range(0, 1000);
+    t.add(&C::canny_aperture, "canny_aperture", "px", "Sobel aperture of Canny (3, 5 or 7)").range(3, 7);
+    t.add(&C::canny_l2_gradient, "canny_l2_gradient", "", "Canny uses the L2 gradient norm (else L1)");
+    t.add(&C::cluster_distance_px, "cluster_distance_px", "px",
+          "edges closer than this (input-image pixels) form one obstacle; zones are at least this wide")
+        .range(0, 1000);
+    t.add(&C::min_area_m2, "min_area_m2", "m^2", "smallest zone area pi*(D/2)^2 reported").range(0, 1e6);
+    t.add(&C::ground_resolution_m, "ground_resolution_m", "m/px",
+          "working ground resolution: the image is downscaled until one pixel covers this much "
+          "ground (never upscaled); 0 = work at input resolution")
+        .range(0, 100);
+    t.add(&C::blur_ksize_px, "blur_ksize_px", "px",
+          "Gaussian pre-blur kernel at working scale (odd; 0 or 1 = none, OpenCV's bare Canny)")
+        .range(0, 31);
+    t.add(&C::subpixel, "subpixel", "", "refine zone radius and centre to sub-pixel precision");
+    t.add(&C::margin_m, "margin_m", "m",
+          "safety margin: every zone radius is reduced by this much (covers the edge "
+          "localisation error of coarse working resolutions)")
+        .range(0, 1000);
+    t.add(&C::edge_guard, "edge_guard", "",
+          "subtract the edge localisation bound (blur + Sobel half-widths, resampling, "
+          "sub-pixel parabola and averaging clamps; README.md) from every zone radius so that no zone "
+          "overlaps an obstacle; false = unbiased radius (the paper's accuracy)");
+    t.add(&C::depth_check_m, "depth_check_m", "m",
+          "when the frame has depth: a zone whose median depth sample stands more "
+          "than this above the ground plane (altitude below the camera) is dropped - roofs, "
+          "tree crowns and uniform tops are edge-free too; 0 = off (the paper's image-only method)")
+        .range(0, 1000);
+    t.add(&C::max_depth_gap_m, "max_depth_gap_m", "m",
+          "with the depth check: a zone that reaches into a gap of missing depth wider than this "
+          "(the largest circle without a depth sample, on the ground) is dropped - unobserved ground "
+          "may hide an obstacle")
+        .range(0.01, 1000);
+    t.add(&C::max_zones, "max_zones", "", "most zones reported per frame, largest first (0 = all)").range(0, 100000);
+    return t;
+  }();
+  return table;
+}
+
 class CannyPlz final : public DetectorStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kDetector, "safeland.detector.canny_plz",
         "paper Stage 1: Canny edges, 30 px edge clusters, maximal edge-free circles sized by D = d_px*H/f",
-        {
-            ParamSpec::real("canny_low", 50.0, "", "Canny hysteresis low threshold").range(0, 1000),
-            ParamSpec::real("canny_high", 150.0, "", "Canny hysteresis high threshold").range(0, 1000),
-            ParamSpec::integer("canny_aperture", 3, "px", "Sobel aperture of Canny (3, 5 or 7)").range(3, 7),
-            ParamSpec::boolean("canny_l2_gradient", false, "Canny uses the L2 gradient norm (else L1)"),
-            ParamSpec::real("cluster_distance_px", 30.0, "px",
-                            "edges closer than this (input-image pixels) form one obstacle; zones are at least this wide")
-                .range(0, 1000),
-            ParamSpec::real("min_area_m2", 3.0, "m^2", "smallest zone area pi*(D/2)^2 reported").range(0, 1e6),
-            ParamSpec::real("ground_resolution_m", 0.0, "m/px",
-                            "working ground resolution: the image is downscaled until one pixel covers this much "
-                            "ground (never upscaled); 0 = work at input resolution")
-                .range(0, 100),
-            ParamSpec::integer("blur_ksize_px", 3, "px",
-                               "Gaussian pre-blur kernel at working scale (odd; 0 or 1 = none, OpenCV's bare Canny)")
-                .range(0, 31),
-            ParamSpec::boolean("subpixel", true, "refine zone radius and centre to sub-pixel precision"),
-            ParamSpec::real("margin_m", 0.0, "m",
-                            "safety margin: every zone radius is reduced by this much (covers the edge "
-                            "localisation error of coarse working resolutions)")
-                .range(0, 1000),
-            ParamSpec::boolean("edge_guard", true,
-                               "subtract the edge localisation bound (blur + Sobel half-widths, resampling, "
-                               "sub-pixel parabola and averaging clamps; README.md) from every zone radius so that no zone "
-                               "overlaps an obstacle; false = unbiased radius (the paper's accuracy)"),
-            ParamSpec::real("depth_check_m", 0.5, "m",
-                            "when the frame has depth: a zone whose median depth sample stands more "
-                            "than this above the ground plane (altitude below the camera) is dropped - roofs, "
-                            "tree crowns and uniform tops are edge-free too; 0 = off (the paper's image-only method)")
-                .range(0, 1000),
-            ParamSpec::real("max_depth_gap_m", 0.5, "m",
-                            "with the depth check: a zone that reaches into a gap of missing depth wider than this "
-                            "(the largest circle without a depth sample, on the ground) is dropped - unobserved ground "
-                            "may hide an obstacle")
-                .range(0.01, 1000),
-            ParamSpec::integer("max_zones", 64, "", "most zones reported per frame, largest first (0 = all)")
-                .range(0, 100000),
-        });
+        cannyPlzParams().specs());
   }
 
   Status configure(const Params& p) override {
-    config_.canny_low = p.getDouble("canny_low");
-    config_.canny_high = p.getDouble("canny_high");
-    config_.aperture = static_cast<int>(p.getInt("canny_aperture"));
-    config_.l2_gradient = p.getBool("canny_l2_gradient");
-    cluster_px_ = p.getDouble("cluster_distance_px");
-    min_area_m2_ = p.getDouble("min_area_m2");
-    margin_m_ = p.getDouble("margin_m");
-    depth_check_m_ = p.getDouble("depth_check_m");
-    max_gap_m_ = p.getDouble("max_depth_gap_m");
-    ground_resolution_m_ = p.getDouble("ground_resolution_m");
-    config_.blur_ksize = static_cast<int>(p.getInt("blur_ksize_px"));
-    config_.subpixel = p.getBool("subpixel");
-    edge_guard_ = p.getBool("edge_guard");
-    config_.max_zones = static_cast<int>(p.getInt("max_zones"));
+    const CannyPlzConfig c = cannyPlzParams().read(p);
+    config_.canny_low = c.canny_low;
+    config_.canny_high = c.canny_high;
+    config_.aperture = c.canny_aperture;
+    config_.l2_gradient = c.canny_l2_gradient;
+    cluster_px_ = c.cluster_distance_px;
+    min_area_m2_ = c.min_area_m2;
+    margin_m_ = c.margin_m;
+    depth_check_m_ = c.depth_check_m;
+    max_gap_m_ = c.max_depth_gap_m;
+    ground_resolution_m_ = c.ground_resolution_m;
+    config_.blur_ksize = c.blur_ksize_px;
+    config_.subpixel = c.subpixel;
+    edge_guard_ = c.edge_guard;
+    config_.max_zones = c.max_zones;
     if (config_.aperture % 2 == 0)
       return Status::invalidInput("canny_plz: canny_aperture must be 3, 5 or 7, got " + std::to_string(config_.aperture));
     if (config_.blur_ksize > 1 && config_.blur_ksize % 2 == 0)

@@ -33,65 +33,89 @@ using namespace safeland;
 using namespace safeland::mavlink_sink;
 using Clock = std::chrono::steady_clock;
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct MavlinkSinkConfig {
+  std::string endpoint = "udpout:127.0.0.1:14550";
+  bool guided = false;
+  double heartbeat_hz = 1.0, setpoint_hz = 10.0, landing_target_hz = 30.0;
+  std::string landing_target = "both";
+  double camera_yaw_deg = 90.0;
+  int target_system = -1, target_component = -1, source_system = 0, source_component = 191;
+  std::string signing_key_file;
+  int signing_link_id = 0;
+  bool accept_unsigned = false;
+  double decision_timeout_s = 0.5, telemetry_max_age_s = 1.0;
+  std::string decision_stream, frame_stream, stats_file = "mavlink_sink.json";
+};
+
+const ParamTable<MavlinkSinkConfig>& mavlinkSinkParams() {
+  using C = MavlinkSinkConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::endpoint, "endpoint", "", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)");
+    t.add(&C::guided, "guided", "", "stream the decision's setpoints (PX4 offboard / ArduPilot guided); never silent while open");
+    t.add(&C::heartbeat_hz, "heartbeat_hz", "Hz", "HEARTBEAT rate").range(0.2, 50.0);
+    t.add(&C::setpoint_hz, "setpoint_hz", "Hz", "SET_POSITION_TARGET_LOCAL_NED rate when guided (PX4 needs more than 2 Hz)").range(2.5, 100.0);
+    t.add(&C::landing_target_hz, "landing_target_hz", "Hz", "at most this many LANDING_TARGET per second, one per decision with a target; 0 = none").range(0.0, 100.0);
+    t.add(&C::landing_target, "landing_target", "", "LANDING_TARGET form: both (angles + local position, position_valid=1: PX4), angles (position_valid=0: current ArduPilot), position").oneOf({"both", "angles", "position"});
+    t.add(&C::camera_yaw_deg, "camera_yaw_deg", "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose").range(-180.0, 180.0);
+    t.add(&C::target_system, "target_system", "", "system id of the autopilot addressed by setpoints; -1 = the one heard on the link (1 until heard)").range(-1, 255);
+    t.add(&C::target_component, "target_component", "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255);
+    t.add(&C::source_system, "source_system", "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255);
+    t.add(&C::source_component, "source_component", "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255);
+    t.path(&C::signing_key_file, "signing_key_file", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing");
+    t.add(&C::signing_link_id, "signing_link_id", "", "with signing: the link id in our signatures").range(0, 255);
+    t.add(&C::accept_unsigned, "accept_unsigned", "", "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted");
+    t.add(&C::decision_timeout_s, "decision_timeout_s", "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0);
+    t.add(&C::telemetry_max_age_s, "telemetry_max_age_s", "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0);
+    t.add(&C::decision_stream, "decision_stream", "", "decision stream to send (empty = the first one in the record)");
+    t.add(&C::frame_stream, "frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)");
+    t.add(&C::stats_file, "stats_file", kOutputFileUnit, "written at close: messages sent, link counters, autopilot heard; relative to the output directory");
+    return t;
+  }();
+  return table;
+}
+
 class MavlinkSink final : public SinkStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kSink, "safeland.sink.mavlink",
         "sends the decision to an autopilot: HEARTBEAT, LANDING_TARGET, STATUSTEXT and, when guided, SET_POSITION_TARGET_LOCAL_NED",
-        {ParamSpec::text("endpoint", "udpout:127.0.0.1:14550", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)"),
-         ParamSpec::boolean("guided", false, "stream the decision's setpoints (PX4 offboard / ArduPilot guided); never silent while open"),
-         ParamSpec::real("heartbeat_hz", 1.0, "Hz", "HEARTBEAT rate").range(0.2, 50.0),
-         ParamSpec::real("setpoint_hz", 10.0, "Hz", "SET_POSITION_TARGET_LOCAL_NED rate when guided (PX4 needs more than 2 Hz)").range(2.5, 100.0),
-         ParamSpec::real("landing_target_hz", 30.0, "Hz", "at most this many LANDING_TARGET per second, one per decision with a target; 0 = none").range(0.0, 100.0),
-         ParamSpec::text("landing_target", "both", "LANDING_TARGET form: both (angles + local position, position_valid=1: PX4), angles (position_valid=0: current ArduPilot), position").oneOf({"both", "angles", "position"}),
-         ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose").range(-180.0, 180.0),
-         ParamSpec::integer("target_system", -1, "", "system id of the autopilot addressed by setpoints; -1 = the one heard on the link (1 until heard)").range(-1, 255),
-         ParamSpec::integer("target_component", -1, "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255),
-         ParamSpec::integer("source_system", 0, "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255),
-         ParamSpec::integer("source_component", 191, "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255),
-         ParamSpec::path("signing_key_file", "", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing"),
-         ParamSpec::integer("signing_link_id", 0, "", "with signing: the link id in our signatures").range(0, 255),
-         ParamSpec::boolean("accept_unsigned", false, "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted"),
-         ParamSpec::real("decision_timeout_s", 0.5, "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0),
-         ParamSpec::real("telemetry_max_age_s", 1.0, "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0),
-         ParamSpec::text("decision_stream", "", "decision stream to send (empty = the first one in the record)"),
-         ParamSpec::text("frame_stream", "", "frame stream whose intrinsics and height place the target (empty = the first one)"),
-         outputFileParam("stats_file", "mavlink_sink.json", "written at close: messages sent, link counters, autopilot heard; relative to the output directory")});
+        mavlinkSinkParams().specs());
   }
 
   ~MavlinkSink() override { stopThread(); }
 
   Status configure(const Params& p) override {
-    endpoint_ = p.getString("endpoint");
+    const MavlinkSinkConfig c = mavlinkSinkParams().read(p);
+    endpoint_ = c.endpoint;
     try {
       mavlink::parseEndpoint(endpoint_);
     } catch (const mavlink::LinkError& e) {
       return Status::error(e.what());
     }
-    guided_ = p.getBool("guided");
-    heartbeat_period_ = period(p.getDouble("heartbeat_hz"));
-    setpoint_period_ = period(p.getDouble("setpoint_hz"));
-    const double lt_hz = p.getDouble("landing_target_hz");
-    landing_target_period_ = lt_hz > 0 ? period(lt_hz) : Clock::duration::zero();
-    send_landing_target_ = lt_hz > 0;
-    form_ = p.getString("landing_target");
-    camera_yaw_rad_ = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
-    target_system_ = static_cast<int>(p.getInt("target_system"));
-    target_component_ = static_cast<int>(p.getInt("target_component"));
-    options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
-    options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    guided_ = c.guided;
+    heartbeat_period_ = period(c.heartbeat_hz);
+    setpoint_period_ = period(c.setpoint_hz);
+    landing_target_period_ = c.landing_target_hz > 0 ? period(c.landing_target_hz) : Clock::duration::zero();
+    send_landing_target_ = c.landing_target_hz > 0;
+    form_ = c.landing_target;
+    camera_yaw_rad_ = c.camera_yaw_deg * 3.14159265358979323846 / 180.0;
+    target_system_ = c.target_system;
+    target_component_ = c.target_component;
+    options_.system_id = static_cast<std::uint8_t>(c.source_system);
+    options_.component_id = static_cast<std::uint8_t>(c.source_component);
     try {
-      options_.signing = mavlink::signingOptions(p.getString("signing_key_file"), static_cast<int>(p.getInt("signing_link_id")),
-                                                 p.getBool("accept_unsigned"));
+      options_.signing = mavlink::signingOptions(c.signing_key_file, c.signing_link_id, c.accept_unsigned);
     } catch (const std::exception& e) {
       return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
     }
-    decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("decision_timeout_s")));
-    telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(p.getDouble("telemetry_max_age_s")));
-    decision_stream_ = p.getString("decision_stream");
-    frame_stream_ = p.getString("frame_stream");
-    stats_file_ = p.getString("stats_file");
+    decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.decision_timeout_s));
+    telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.telemetry_max_age_s));
+    decision_stream_ = c.decision_stream;
+    frame_stream_ = c.frame_stream;
+    stats_file_ = c.stats_file;
     if (const std::string problem = outputNameProblem("stats_file", stats_file_); !problem.empty()) return Status::error(problem);
     return Status::ok();
   }

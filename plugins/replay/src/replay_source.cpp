@@ -31,38 +31,62 @@ bool isImageFile(const fs::path& p) {
          ext == ".exr";
 }
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct ReplayConfig {
+  std::string input;
+  double fps = 10.0, fx_px = -1.0;
+  std::string distortion_model, distortion_coeffs, calibration_file;
+  double altitude_m = -1.0;
+  std::string telemetry_csv, file_column = "file", time_column = "time_s", altitude_column = "altitude_m",
+                             fx_column = "fx_px", x_column = "x_m", y_column = "y_m", yaw_column = "yaw_rad";
+  std::string depth;
+  double depth_scale_m = 0.001;
+  long long start_frame = 0, frame_step = 1, max_frames = -1;
+  double max_image_pixels = 1e8;
+};
+
+const ParamTable<ReplayConfig>& replayParams() {
+  using C = ReplayConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.path(&C::input, "input", "image folder (sorted by name) or video file (required)");
+    t.add(&C::fps, "fps", "Hz", "frame rate for image folders without a telemetry time column").range(0.01, 1000);
+    t.add(&C::fx_px, "fx_px", "px", "focal length; -1 = from the telemetry column fx_column");
+    t.add(&C::distortion_model, "distortion_model", "", "lens model: none, radtan or fisheye (docs/cameras.md); empty = none").oneOf({"", "none", "radtan", "fisheye"});
+    t.add(&C::distortion_coeffs, "distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4");
+    t.path(&C::calibration_file, "calibration_file", "OpenCV (%YAML:1.0) or ROS camera_info YAML calibration: fx, fy, cx, cy and the lens (scaled to the image size); replaces fx_px");
+    t.add(&C::altitude_m, "altitude_m", "m", "fixed height above ground; -1 = from telemetry, or none");
+    t.path(&C::telemetry_csv, "telemetry_csv", "CSV with a header row; one row per frame, matched by file name or order");
+    t.add(&C::file_column, "file_column", "", "CSV column with the image file name (matched by name when present)");
+    t.add(&C::time_column, "time_column", "", "CSV column: time in seconds (optional)");
+    t.add(&C::altitude_column, "altitude_column", "", "CSV column: height above ground in metres");
+    t.add(&C::fx_column, "fx_column", "", "CSV column: focal length in pixels (optional)");
+    t.add(&C::x_column, "x_column", "", "CSV column: ground x position in metres (optional)");
+    t.add(&C::y_column, "y_column", "", "CSV column: ground y position in metres (optional)");
+    t.add(&C::yaw_column, "yaw_column", "", "CSV column: yaw in radians (optional)");
+    t.path(&C::depth, "depth", "folder of depth frames, matched by file stem or order (optional)");
+    t.add(&C::depth_scale_m, "depth_scale_m", "m", "metres per unit of 16-bit depth PNGs (float images are metres)").range(1e-9, 1e3);
+    t.add(&C::start_frame, "start_frame", "frames", "skip this many frames first").atLeast(0);
+    t.add(&C::frame_step, "frame_step", "frames", "use every n-th frame").atLeast(1);
+    t.add(&C::max_frames, "max_frames", "frames", "stop after this many frames; -1 = all").atLeast(-1);
+    t.add(&C::max_image_pixels, "max_image_pixels", "px", "an image or depth frame with more pixels is refused before it is decoded").range(1, 1e9);
+    return t;
+  }();
+  return table;
+}
+
 class ReplaySource final : public SourceStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kSource, "safeland.source.replay",
         "recorded frames: image folder or video file, optional telemetry CSV and depth frames",
-        {ParamSpec::path("input", "", "image folder (sorted by name) or video file (required)"),
-         ParamSpec::real("fps", 10.0, "Hz", "frame rate for image folders without a telemetry time column").range(0.01, 1000),
-         ParamSpec::real("fx_px", -1.0, "px", "focal length; -1 = from the telemetry column fx_column"),
-         ParamSpec::text("distortion_model", "", "lens model: none, radtan or fisheye (docs/cameras.md); empty = none").oneOf({"", "none", "radtan", "fisheye"}),
-         ParamSpec::text("distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4"),
-         ParamSpec::path("calibration_file", "", "OpenCV (%YAML:1.0) or ROS camera_info YAML calibration: fx, fy, cx, cy and the lens (scaled to the image size); replaces fx_px"),
-         ParamSpec::real("altitude_m", -1.0, "m", "fixed height above ground; -1 = from telemetry, or none"),
-         ParamSpec::path("telemetry_csv", "", "CSV with a header row; one row per frame, matched by file name or order"),
-         ParamSpec::text("file_column", "file", "CSV column with the image file name (matched by name when present)"),
-         ParamSpec::text("time_column", "time_s", "CSV column: time in seconds (optional)"),
-         ParamSpec::text("altitude_column", "altitude_m", "CSV column: height above ground in metres"),
-         ParamSpec::text("fx_column", "fx_px", "CSV column: focal length in pixels (optional)"),
-         ParamSpec::text("x_column", "x_m", "CSV column: ground x position in metres (optional)"),
-         ParamSpec::text("y_column", "y_m", "CSV column: ground y position in metres (optional)"),
-         ParamSpec::text("yaw_column", "yaw_rad", "CSV column: yaw in radians (optional)"),
-         ParamSpec::path("depth", "", "folder of depth frames, matched by file stem or order (optional)"),
-         ParamSpec::real("depth_scale_m", 0.001, "m", "metres per unit of 16-bit depth PNGs (float images are metres)").range(1e-9, 1e3),
-         ParamSpec::integer("start_frame", 0, "frames", "skip this many frames first").atLeast(0),
-         ParamSpec::integer("frame_step", 1, "frames", "use every n-th frame").atLeast(1),
-         ParamSpec::integer("max_frames", -1, "frames", "stop after this many frames; -1 = all").atLeast(-1),
-         ParamSpec::real("max_image_pixels", 1e8, "px", "an image or depth frame with more pixels is refused before it is decoded").range(1, 1e9)});
+        replayParams().specs());
   }
 
   Status configure(const Params& params) override {
-    params_ = params;
-    const std::string input = params.getString("input");
+    c_ = replayParams().read(params);
+    const std::string input = c_.input;
     if (input.empty()) return Status::invalidInput("parameter 'input' is required (an image folder or a video file)");
     std::error_code ec;
     if (fs::is_directory(input, ec)) {
@@ -77,9 +101,9 @@ class ReplaySource final : public SourceStage {
       return Status::invalidInput(fmt::format("input {}: no such file or folder", input));
     }
     input_ = input;
-    if (const std::string csv = params.getString("telemetry_csv"); !csv.empty())
+    if (const std::string csv = c_.telemetry_csv; !csv.empty())
       if (Status s = loadTelemetry(csv); !s.isOk()) return s;
-    if (const std::string depth = params.getString("depth"); !depth.empty()) {
+    if (const std::string depth = c_.depth; !depth.empty()) {
       if (!fs::is_directory(depth, ec)) return Status::invalidInput(fmt::format("depth {}: not a folder", depth));
       for (const auto& entry : fs::directory_iterator(depth, ec))
         if (entry.is_regular_file() && isImageFile(entry.path())) depth_files_.push_back(entry.path().string());
@@ -87,18 +111,18 @@ class ReplaySource final : public SourceStage {
       if (depth_files_.empty()) return Status::invalidInput(fmt::format("depth {}: no depth images", depth));
     }
     lens_ = CameraIntrinsics{};
-    if (Status s = applyCameraParams("replay", params.getString("distortion_model"), params.getString("distortion_coeffs"),
+    if (Status s = applyCameraParams("replay", c_.distortion_model, c_.distortion_coeffs,
                                      "", lens_);
         !s.isOk())
       return s;
-    calibration_file_ = params.getString("calibration_file");
+    calibration_file_ = c_.calibration_file;
     if (!calibration_file_.empty()) {
-      if (lens_.isDistorted() || !params.getString("distortion_coeffs").empty())
+      if (lens_.isDistorted() || !c_.distortion_coeffs.empty())
         return Status::invalidInput("replay: give either 'calibration_file' or 'distortion_model'/'distortion_coeffs', not both");
       if (Status s = loadCameraCalibration(calibration_file_, calibration_); !s.isOk())
         return Status::invalidInput("replay: parameter 'calibration_file': " + s.message());
     }
-    if (params.getDouble("fx_px") <= 0 && telemetry_.empty() && by_file_.empty() && calibration_file_.empty())
+    if (c_.fx_px <= 0 && telemetry_.empty() && by_file_.empty() && calibration_file_.empty())
       return Status::invalidInput("no focal length: set fx_px or give a telemetry_csv with an fx column");
     reset();
     return Status::ok();
@@ -112,9 +136,9 @@ class ReplaySource final : public SourceStage {
 
   Status read(Frame& frame, GroundTruth& truth) override {
     truth.valid = false;
-    const long long max_frames = params_.getInt("max_frames");
+    const long long max_frames = c_.max_frames;
     if (max_frames >= 0 && emitted_ >= max_frames) return Status::endOfStream();
-    const long long target = params_.getInt("start_frame") + emitted_ * params_.getInt("frame_step");
+    const long long target = c_.start_frame + emitted_ * c_.frame_step;
     // A bad frame (unreadable, truncated, without its telemetry row) is skipped with its reason: the
     // next read moves on, and the runner ends the run only after 10 failures in a row.
     const Status status = readFrame(target, frame);
@@ -130,7 +154,7 @@ class ReplaySource final : public SourceStage {
       if (target >= static_cast<long long>(images_.size())) return Status::endOfStream();
       name = images_[target];
       if (Status s = readRegularFile(name, replay::kMaxImageFileBytes, "image", bytes_); !s.isOk()) return s;
-      if (Status s = replay::decodeImage(bytes_, name, params_.getDouble("max_image_pixels"), image); !s.isOk()) return s;
+      if (Status s = replay::decodeImage(bytes_, name, c_.max_image_pixels, image); !s.isOk()) return s;
     } else {
       while (index_ <= target) {
         if (!video_.read(image)) return Status::endOfStream();
@@ -140,9 +164,9 @@ class ReplaySource final : public SourceStage {
     }
     const TelemetryRow* row = telemetryFor(target, name);
     if ((!telemetry_.empty() || !by_file_.empty()) && !row)
-      return Status::invalidInput(fmt::format("{}: no row for frame {} ({}) in {}", params_.getString("telemetry_csv"),
-                                              target, fs::path(name).filename().string(), params_.getString("telemetry_csv")));
-    const double fps = video_.isOpened() && video_fps_ > 0 ? video_fps_ : params_.getDouble("fps");
+      return Status::invalidInput(fmt::format("{}: no row for frame {} ({}) in {}", c_.telemetry_csv,
+                                              target, fs::path(name).filename().string(), c_.telemetry_csv));
+    const double fps = video_.isOpened() && video_fps_ > 0 ? video_fps_ : c_.fps;
     frame.sequence = emitted_;
     frame.time_s = row && std::isfinite(row->time_s) ? row->time_s : target / fps;
     frame.image_bgr = image;
@@ -152,14 +176,14 @@ class ReplaySource final : public SourceStage {
           !s.isOk())
         return s;
     } else {
-      double fx = params_.getDouble("fx_px");
+      double fx = c_.fx_px;
       if (fx <= 0 && row) fx = row->fx_px;
       if (!(fx > 0)) return Status::invalidInput(fmt::format("{}: no focal length for frame {}", name, target));
       frame.intrinsics = makeIntrinsics(image.cols, image.rows, fx);
       frame.intrinsics.distortion = lens_.distortion;
       frame.intrinsics.distortion_coeffs = lens_.distortion_coeffs;
     }
-    double altitude = params_.getDouble("altitude_m");
+    double altitude = c_.altitude_m;
     if (altitude <= 0 && row) altitude = row->altitude_m;
     frame.rangefinder_altitude_m.reset();
     frame.vehicle = VehicleState{};
@@ -182,15 +206,15 @@ class ReplaySource final : public SourceStage {
     if (Status s = readRegularFile(path, replay::kMaxTelemetryBytes, "telemetry_csv", bytes); !s.isOk()) return s;
     std::istringstream in(std::string(bytes.begin(), bytes.end()));
     replay::TelemetryColumns columns;
-    columns.file = params_.getString("file_column");
-    columns.time = params_.getString("time_column");
-    columns.altitude = params_.getString("altitude_column");
-    columns.fx = params_.getString("fx_column");
-    columns.x = params_.getString("x_column");
-    columns.y = params_.getString("y_column");
-    columns.yaw = params_.getString("yaw_column");
+    columns.file = c_.file_column;
+    columns.time = c_.time_column;
+    columns.altitude = c_.altitude_column;
+    columns.fx = c_.fx_column;
+    columns.x = c_.x_column;
+    columns.y = c_.y_column;
+    columns.yaw = c_.yaw_column;
     replay::Telemetry telemetry;
-    if (Status s = replay::parseTelemetryCsv(in, path, columns, params_.getDouble("altitude_m") > 0, telemetry); !s.isOk()) return s;
+    if (Status s = replay::parseTelemetryCsv(in, path, columns, c_.altitude_m > 0, telemetry); !s.isOk()) return s;
     telemetry_ = std::move(telemetry.by_order);
     by_file_ = std::move(telemetry.by_file);
     return Status::ok();
@@ -213,10 +237,10 @@ class ReplaySource final : public SourceStage {
     if (path.empty()) return Status::invalidInput(fmt::format("no depth frame for {} (frame {})", image_name, index));
     std::vector<std::uint8_t> bytes;
     if (Status s = readRegularFile(path, replay::kMaxImageFileBytes, "depth", bytes); !s.isOk()) return s;
-    return replay::decodeDepth(bytes, path, size, params_.getDouble("depth_scale_m"), params_.getDouble("max_image_pixels"), depth_m);
+    return replay::decodeDepth(bytes, path, size, c_.depth_scale_m, c_.max_image_pixels, depth_m);
   }
 
-  Params params_;
+  ReplayConfig c_;
   std::string input_;
   CameraIntrinsics lens_;         // distortion_model / distortion_coeffs (fx, cx, cy unused)
   CameraIntrinsics calibration_;  // calibration_file, at its own image size

@@ -90,78 +90,121 @@ struct CameraStats {
   std::string last_error;
 };
 
+/// The parameters, one line each (defaults: the members' initial values).
+struct LiveSourceConfig {
+  std::string camera;
+  std::string video_file;
+  std::string backend = "auto";
+  long long width_px = 0;
+  long long height_px = 0;
+  double camera_fps = 0.0;
+  double file_fps = 0.0;
+  double fx_px = -1.0;
+  double fy_px = -1.0;
+  double cx_px = -1.0;
+  double cy_px = -1.0;
+  long long calibration_width_px = 0;
+  double camera_latency_s = 0.0;
+  double frame_wait_s = 0.05;
+  double reopen_after_s = 2.0;
+  double reopen_backoff_s = 0.5;
+  double reopen_backoff_max_s = 5.0;
+  std::string endpoint = "udpin:0.0.0.0:14540";
+  double telemetry_max_age_s = 0.5;
+  std::string height_source = "auto";
+  long long rangefinder_orientation = 25;
+  bool tilt_compensation = true;
+  double camera_yaw_deg = 90.0;
+  long long source_system = 0;
+  long long source_component = 191;
+  std::string signing_key_file;
+  long long signing_link_id = 0;
+  bool accept_unsigned = false;
+  double timesync_hz = 10.0;
+  std::string sample_time = "auto";
+  std::string stats_file;
+};
+
+const ParamTable<LiveSourceConfig>& liveSourceParams() {
+  using C = LiveSourceConfig;
+  static const ParamTable<C> table = [] {
+    ParamTable<C> t;
+    t.add(&C::camera, "camera", "", "V4L2 index (0) or device (/dev/video0), GStreamer pipeline ending in appsink, or rtsp:// / http:// URL; or give video_file");
+    t.path(&C::video_file, "video_file", "a video file played in real time at its frame rate (instead of camera)");
+    t.add(&C::backend, "backend", "", "VideoCapture backend: auto (a string with '!' = GStreamer, an index or /dev/video* = V4L2, else any), v4l2, gstreamer, ffmpeg, any").oneOf({"auto", "v4l2", "gstreamer", "ffmpeg", "any"});
+    t.add(&C::width_px, "width_px", "px", "width asked of a V4L2 camera; 0 = its default").range(0, 16384);
+    t.add(&C::height_px, "height_px", "px", "height asked of a V4L2 camera; 0 = its default").range(0, 16384);
+    t.add(&C::camera_fps, "camera_fps", "Hz", "frame rate asked of a V4L2 camera; 0 = its default").range(0.0, 1000.0);
+    t.add(&C::file_fps, "file_fps", "Hz", "video_file: playback rate; 0 = the file's (30 if it has none)").range(0.0, 1000.0);
+    t.add(&C::fx_px, "fx_px", "px", "focal length in x at calibration_width_px (required)");
+    t.add(&C::fy_px, "fy_px", "px", "focal length in y; -1 = fx_px");
+    t.add(&C::cx_px, "cx_px", "px", "principal point x; -1 = image centre");
+    t.add(&C::cy_px, "cy_px", "px", "principal point y; -1 = image centre");
+    t.add(&C::calibration_width_px, "calibration_width_px", "px", "image width the intrinsics were calibrated at (scaled to the delivered width); 0 = the delivered width").range(0, 16384);
+    t.add(&C::camera_latency_s, "camera_latency_s", "s", "exposure-to-arrival delay of the camera, subtracted from each frame's arrival time").range(0.0, 2.0);
+    t.add(&C::frame_wait_s, "frame_wait_s", "s", "how long read() waits for a new frame before answering \"no frame yet\"").range(0.0, 5.0);
+    t.add(&C::reopen_after_s, "reopen_after_s", "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0);
+    t.add(&C::reopen_backoff_s, "reopen_backoff_s", "s", "first wait before reopening; doubles per failed attempt").range(0.01, 60.0);
+    t.add(&C::reopen_backoff_max_s, "reopen_backoff_max_s", "s", "longest wait between reopening attempts").range(0.01, 600.0);
+    t.add(&C::endpoint, "endpoint", "", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry");
+    t.add(&C::telemetry_max_age_s, "telemetry_max_age_s", "s", "telemetry farther than this from a frame's capture time is stale: the frame gets no vehicle state / height").range(0.01, 60.0);
+    t.add(&C::height_source, "height_source", "", "height above ground: auto (DISTANCE_SENSOR, else ALTITUDE), distance_sensor, altitude (bottom_clearance, else altitude_terrain); never NED z").oneOf({"auto", "distance_sensor", "altitude"});
+    t.add(&C::rangefinder_orientation, "rangefinder_orientation", "", "DISTANCE_SENSOR orientation used (25 = MAV_SENSOR_ROTATION_PITCH_270, down); -1 = any").range(-1, 255);
+    t.add(&C::tilt_compensation, "tilt_compensation", "", "DISTANCE_SENSOR height = range x cos(roll) x cos(pitch) (flat ground)");
+    t.add(&C::camera_yaw_deg, "camera_yaw_deg", "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0);
+    t.add(&C::source_system, "source_system", "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255);
+    t.add(&C::source_component, "source_component", "", "the link's component id (as the MAVLink sink's)").range(1, 255);
+    t.path(&C::signing_key_file, "signing_key_file", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing");
+    t.add(&C::signing_link_id, "signing_link_id", "", "with signing: the link id in our signatures").range(0, 255);
+    t.add(&C::accept_unsigned, "accept_unsigned", "", "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted");
+    t.add(&C::timesync_hz, "timesync_hz", "Hz", "TIMESYNC requests to the autopilot per second, to put its sample times on our clock; 0 = none").range(0.0, 50.0);
+    t.add(&C::sample_time, "sample_time", "", "telemetry sample times: auto (the autopilot's time_boot_ms / time_usec through TIMESYNC when the estimate is valid, else arrival), arrival (always the arrival on this computer)").oneOf({"auto", "arrival"});
+    t.path(&C::stats_file, "stats_file", "camera and telemetry counters (JSON), rewritten on every camera event and when the stage ends; empty = none");
+    return t;
+  }();
+  return table;
+}
+
 class LiveSource final : public SourceStage {
  public:
   static StageDescriptor describe() {
     return StageDescriptor::forKind(
         StageKind::kSource, "safeland.source.live",
         "live camera (V4L2, GStreamer, RTSP/HTTP, or a file in real time) with MAVLink telemetry interpolated to each frame",
-        {ParamSpec::text("camera", "", "V4L2 index (0) or device (/dev/video0), GStreamer pipeline ending in appsink, or rtsp:// / http:// URL; or give video_file"),
-         ParamSpec::path("video_file", "", "a video file played in real time at its frame rate (instead of camera)"),
-         ParamSpec::text("backend", "auto", "VideoCapture backend: auto (a string with '!' = GStreamer, an index or /dev/video* = V4L2, else any), v4l2, gstreamer, ffmpeg, any")
-             .oneOf({"auto", "v4l2", "gstreamer", "ffmpeg", "any"}),
-         ParamSpec::integer("width_px", 0, "px", "width asked of a V4L2 camera; 0 = its default").range(0, 16384),
-         ParamSpec::integer("height_px", 0, "px", "height asked of a V4L2 camera; 0 = its default").range(0, 16384),
-         ParamSpec::real("camera_fps", 0.0, "Hz", "frame rate asked of a V4L2 camera; 0 = its default").range(0.0, 1000.0),
-         ParamSpec::real("file_fps", 0.0, "Hz", "video_file: playback rate; 0 = the file's (30 if it has none)").range(0.0, 1000.0),
-         ParamSpec::real("fx_px", -1.0, "px", "focal length in x at calibration_width_px (required)"),
-         ParamSpec::real("fy_px", -1.0, "px", "focal length in y; -1 = fx_px"),
-         ParamSpec::real("cx_px", -1.0, "px", "principal point x; -1 = image centre"),
-         ParamSpec::real("cy_px", -1.0, "px", "principal point y; -1 = image centre"),
-         ParamSpec::integer("calibration_width_px", 0, "px", "image width the intrinsics were calibrated at (scaled to the delivered width); 0 = the delivered width").range(0, 16384),
-         ParamSpec::real("camera_latency_s", 0.0, "s", "exposure-to-arrival delay of the camera, subtracted from each frame's arrival time").range(0.0, 2.0),
-         ParamSpec::real("frame_wait_s", 0.05, "s", "how long read() waits for a new frame before answering \"no frame yet\"").range(0.0, 5.0),
-         ParamSpec::real("reopen_after_s", 2.0, "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0),
-         ParamSpec::real("reopen_backoff_s", 0.5, "s", "first wait before reopening; doubles per failed attempt").range(0.01, 60.0),
-         ParamSpec::real("reopen_backoff_max_s", 5.0, "s", "longest wait between reopening attempts").range(0.01, 600.0),
-         ParamSpec::text("endpoint", "udpin:0.0.0.0:14540", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry"),
-         ParamSpec::real("telemetry_max_age_s", 0.5, "s", "telemetry farther than this from a frame's capture time is stale: the frame gets no vehicle state / height").range(0.01, 60.0),
-         ParamSpec::text("height_source", "auto", "height above ground: auto (DISTANCE_SENSOR, else ALTITUDE), distance_sensor, altitude (bottom_clearance, else altitude_terrain); never NED z")
-             .oneOf({"auto", "distance_sensor", "altitude"}),
-         ParamSpec::integer("rangefinder_orientation", 25, "", "DISTANCE_SENSOR orientation used (25 = MAV_SENSOR_ROTATION_PITCH_270, down); -1 = any").range(-1, 255),
-         ParamSpec::boolean("tilt_compensation", true, "DISTANCE_SENSOR height = range x cos(roll) x cos(pitch) (flat ground)"),
-         ParamSpec::real("camera_yaw_deg", 90.0, "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0),
-         ParamSpec::integer("source_system", 0, "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255),
-         ParamSpec::integer("source_component", 191, "", "the link's component id (as the MAVLink sink's)").range(1, 255),
-         ParamSpec::path("signing_key_file", "", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing"),
-         ParamSpec::integer("signing_link_id", 0, "", "with signing: the link id in our signatures").range(0, 255),
-         ParamSpec::boolean("accept_unsigned", false, "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted"),
-         ParamSpec::real("timesync_hz", 10.0, "Hz", "TIMESYNC requests to the autopilot per second, to put its sample times on our clock; 0 = none").range(0.0, 50.0),
-         ParamSpec::text("sample_time", "auto", "telemetry sample times: auto (the autopilot's time_boot_ms / time_usec through TIMESYNC when the estimate is valid, else arrival), arrival (always the arrival on this computer)")
-             .oneOf({"auto", "arrival"}),
-         ParamSpec::path("stats_file", "", "camera and telemetry counters (JSON), rewritten on every camera event and when the stage ends; empty = none")});
+        liveSourceParams().specs());
   }
 
   ~LiveSource() override { stop(); }
 
   Status configure(const Params& p) override {
     stop();
-    camera_ = p.getString("camera");
-    video_file_ = p.getString("video_file");
+    const LiveSourceConfig c = liveSourceParams().read(p);
+    camera_ = c.camera;
+    video_file_ = c.video_file;
     if (camera_.empty() == video_file_.empty())
       return Status::error(camera_.empty() ? "parameter 'camera' or 'video_file' is required (a camera, pipeline, URL, or a video file)"
                                            : "give 'camera' or 'video_file', not both");
     if (!video_file_.empty() && !std::filesystem::is_regular_file(video_file_))
       return Status::error("parameter 'video_file': no such file: " + video_file_);
-    backend_ = p.getString("backend");
-    width_px_ = static_cast<int>(p.getInt("width_px"));
-    height_px_ = static_cast<int>(p.getInt("height_px"));
-    camera_fps_ = p.getDouble("camera_fps");
-    file_fps_ = p.getDouble("file_fps");
-    fx_px_ = p.getDouble("fx_px");
-    fy_px_ = p.getDouble("fy_px");
-    cx_px_ = p.getDouble("cx_px");
-    cy_px_ = p.getDouble("cy_px");
+    backend_ = c.backend;
+    width_px_ = static_cast<int>(c.width_px);
+    height_px_ = static_cast<int>(c.height_px);
+    camera_fps_ = c.camera_fps;
+    file_fps_ = c.file_fps;
+    fx_px_ = c.fx_px;
+    fy_px_ = c.fy_px;
+    cx_px_ = c.cx_px;
+    cy_px_ = c.cy_px;
     if (!(fx_px_ > 0)) return Status::error("parameter 'fx_px' is required: the camera's focal length in pixels");
     if (fy_px_ != -1.0 && !(fy_px_ > 0)) return Status::error("parameter 'fy_px' must be positive, or -1 (= fx_px)");
-    calibration_width_px_ = static_cast<int>(p.getInt("calibration_width_px"));
-    camera_latency_s_ = p.getDouble("camera_latency_s");
-    frame_wait_ = toDuration(p.getDouble("frame_wait_s"));
-    reopen_after_ = toDuration(p.getDouble("reopen_after_s"));
-    backoff_first_ = toDuration(p.getDouble("reopen_backoff_s"));
-    backoff_max_ = toDuration(p.getDouble("reopen_backoff_max_s"));
+    calibration_width_px_ = static_cast<int>(c.calibration_width_px);
+    camera_latency_s_ = c.camera_latency_s;
+    frame_wait_ = toDuration(c.frame_wait_s);
+    reopen_after_ = toDuration(c.reopen_after_s);
+    backoff_first_ = toDuration(c.reopen_backoff_s);
+    backoff_max_ = toDuration(c.reopen_backoff_max_s);
     if (backoff_max_ < backoff_first_) return Status::error("reopen_backoff_max_s is below reopen_backoff_s");
-    endpoint_ = p.getString("endpoint");
+    endpoint_ = c.endpoint;
     if (!endpoint_.empty()) {
       try {
         mavlink::parseEndpoint(endpoint_);
@@ -169,22 +212,21 @@ class LiveSource final : public SourceStage {
         return Status::error(std::string("parameter 'endpoint': ") + e.what());
       }
     }
-    telemetry_.max_age_s = p.getDouble("telemetry_max_age_s");
-    telemetry_.height_source = p.getString("height_source");
-    telemetry_.rangefinder_orientation = static_cast<int>(p.getInt("rangefinder_orientation"));
-    telemetry_.tilt_compensation = p.getBool("tilt_compensation");
-    telemetry_.camera_yaw_rad = p.getDouble("camera_yaw_deg") * 3.14159265358979323846 / 180.0;
-    link_options_.system_id = static_cast<std::uint8_t>(p.getInt("source_system"));
-    link_options_.component_id = static_cast<std::uint8_t>(p.getInt("source_component"));
+    telemetry_.max_age_s = c.telemetry_max_age_s;
+    telemetry_.height_source = c.height_source;
+    telemetry_.rangefinder_orientation = static_cast<int>(c.rangefinder_orientation);
+    telemetry_.tilt_compensation = c.tilt_compensation;
+    telemetry_.camera_yaw_rad = c.camera_yaw_deg * 3.14159265358979323846 / 180.0;
+    link_options_.system_id = static_cast<std::uint8_t>(c.source_system);
+    link_options_.component_id = static_cast<std::uint8_t>(c.source_component);
     try {
-      link_options_.signing = mavlink::signingOptions(p.getString("signing_key_file"), static_cast<int>(p.getInt("signing_link_id")),
-                                                 p.getBool("accept_unsigned"));
+      link_options_.signing = mavlink::signingOptions(c.signing_key_file, static_cast<int>(c.signing_link_id), c.accept_unsigned);
     } catch (const std::exception& e) {
       return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
     }
-    timesync_hz_ = p.getDouble("timesync_hz");
-    sample_time_ = p.getString("sample_time");
-    stats_file_ = p.getString("stats_file");
+    timesync_hz_ = c.timesync_hz;
+    sample_time_ = c.sample_time;
+    stats_file_ = c.stats_file;
     if (!stats_file_.empty()) {
       // A source is given no output directory (only sinks are opened with one), so stats_file is a
       // path relative to the pipeline file; what output_paths.hpp checks beyond the directory holds.

@@ -18,11 +18,12 @@ namespace safeland::occupancy {
 /// Checks what both stages need of the depth image: present, CV_32FC1, valid intrinsics, the one
 /// size rule of safeland/depth.hpp (the image's size or a scaled copy of it; the stages then work
 /// in the depth's own pinhole, depth::DepthCamera), and at least one pixel per grid cell.
-/// Messages are "<stage>: <problem>". Vehicle checks differ per stage and stay there.
-inline Status checkDepthFrame(const Frame& frame, int rows, int cols, const std::string& stage) {
+/// Messages are "<stage>: <problem>" (`stage` empty, as for callers written before it existed:
+/// "<problem>"). Vehicle checks differ per stage and stay there.
+inline Status checkDepthFrame(const Frame& frame, int rows, int cols, const std::string& stage = "") {
   if (Status s = depth::checkFrame(frame, stage); !s.isOk()) return s;
   if (frame.depth_m.cols < cols || frame.depth_m.rows < rows)
-    return Status::invalidInput(stage + ": depth image is smaller than the grid");
+    return Status::invalidInput((stage.empty() ? std::string() : stage + ": ") + "depth image is smaller than the grid");
   return Status::ok();
 }
 

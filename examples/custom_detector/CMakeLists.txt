@@ -3,14 +3,14 @@
 #   cmake --build build-example && ctest --test-dir build-example
 #   cmake --install build-example --prefix <safeland prefix>   # then `safeland plugins` lists it
 cmake_minimum_required(VERSION 3.20)
-project(safeland_custom_detector VERSION 0.5.0 LANGUAGES CXX)
+project(safeland_custom_detector VERSION 0.6.0 LANGUAGES CXX)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
 # Gives safeland::sdk (framework + the flags this plugin must share with the host),
 # safeland::testing and safeland_add_plugin() / safeland_add_plugin_test().
-find_package(safeland 0.5 REQUIRED)
+find_package(safeland 0.6 REQUIRED)
 
 safeland_add_plugin(NAME texture_zones SOURCES src/texture_zones.cpp LIBRARIES opencv_imgproc)
 target_compile_options(safeland_plugin_texture_zones PRIVATE -Wall -Wextra)

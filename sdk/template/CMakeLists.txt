@@ -4,14 +4,14 @@
 #   cmake --build build && ctest --test-dir build
 #   cmake --install build --prefix <safeland prefix>     # `safeland plugins` now lists it
 cmake_minimum_required(VERSION 3.20)
-project(my_safeland_plugin VERSION 0.5.0 LANGUAGES CXX)
+project(my_safeland_plugin VERSION 0.6.0 LANGUAGES CXX)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
 # safeland::sdk (framework + the compile flags the plugin must share with the host),
 # safeland::testing (StageHarness), safeland_add_plugin(), safeland_add_plugin_test().
-find_package(safeland 0.5 REQUIRED)
+find_package(safeland 0.6 REQUIRED)
 
 # Builds lib/safeland/plugins/libsafeland_plugin_my_detector.so; installs to lib/safeland/plugins.
 safeland_add_plugin(NAME my_detector SOURCES src/my_detector.cpp)

@@ -8,10 +8,12 @@
 
 namespace safeland {
 
-inline constexpr const char* kVersion = "0.5.0";
-inline constexpr std::uint32_t kAbiVersion = 5;  // 2: frame and zone filter kinds, LandingZone::reason;
+inline constexpr const char* kVersion = "0.6.0";
+inline constexpr std::uint32_t kAbiVersion = 6;  // 2: frame and zone filter kinds, LandingZone::reason;
                                                  // 3: Frame/FrameRecord::capture_steady_s, RunSummary latency and not-ready counters;
                                                  // 4: StageTiming::cpu_ms, RunSummary::stage_mean_cpu_ms and threads (parallel graph)
                                                  // 5: CameraIntrinsics::distortion and distortion_coeffs (lens models)
+                                                 // 6: the MAVLink library's Link, LinkOptions, LinkStats, ParserOptions and
+                                                 //    ParserStats (message signing, tcpin); safeland/image_io.hpp
 
 }  // namespace safeland

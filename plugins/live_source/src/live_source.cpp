@@ -25,7 +25,7 @@
 #include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
-#include <safeland/mavlink/signing_json.hpp>
+#include <safeland/mavlink/stage_signing.hpp>
 #include <safeland/telemetry/at_time.hpp>
 
 namespace {
@@ -117,9 +117,7 @@ struct LiveSourceConfig {
   double camera_yaw_deg = 90.0;
   long long source_system = 0;
   long long source_component = 191;
-  std::string signing_key_file;
-  long long signing_link_id = 0;
-  bool accept_unsigned = false;
+  mavlink::SigningParams signing;
   double timesync_hz = 10.0;
   std::string sample_time = "auto";
   std::string stats_file;
@@ -154,9 +152,7 @@ const ParamTable<LiveSourceConfig>& liveSourceParams() {
     t.add(&C::camera_yaw_deg, "camera_yaw_deg", "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose (the MAVLink sink's value)").range(-180.0, 180.0);
     t.add(&C::source_system, "source_system", "", "the link's system id (as the MAVLink sink's); 0 = the autopilot's").range(0, 255);
     t.add(&C::source_component, "source_component", "", "the link's component id (as the MAVLink sink's)").range(1, 255);
-    t.path(&C::signing_key_file, "signing_key_file", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing");
-    t.add(&C::signing_link_id, "signing_link_id", "", "with signing: the link id in our signatures").range(0, 255);
-    t.add(&C::accept_unsigned, "accept_unsigned", "", "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted");
+    t.include(&C::signing, mavlink::signingParamTable());
     t.add(&C::timesync_hz, "timesync_hz", "Hz", "TIMESYNC requests to the autopilot per second, to put its sample times on our clock; 0 = none").range(0.0, 50.0);
     t.add(&C::sample_time, "sample_time", "", "telemetry sample times: auto (the autopilot's time_boot_ms / time_usec through TIMESYNC when the estimate is valid, else arrival), arrival (always the arrival on this computer)").oneOf({"auto", "arrival"});
     t.path(&C::stats_file, "stats_file", "camera and telemetry counters (JSON), rewritten on every camera event and when the stage ends; empty = none");
@@ -219,11 +215,7 @@ class LiveSource final : public SourceStage {
     telemetry_.camera_yaw_rad = c.camera_yaw_deg * 3.14159265358979323846 / 180.0;
     link_options_.system_id = static_cast<std::uint8_t>(c.source_system);
     link_options_.component_id = static_cast<std::uint8_t>(c.source_component);
-    try {
-      link_options_.signing = mavlink::signingOptions(c.signing_key_file, static_cast<int>(c.signing_link_id), c.accept_unsigned);
-    } catch (const std::exception& e) {
-      return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
-    }
+    if (std::string error; !mavlink::signingFromParams(c.signing, link_options_.signing, error)) return Status::error(error);
     timesync_hz_ = c.timesync_hz;
     sample_time_ = c.sample_time;
     stats_file_ = c.stats_file;

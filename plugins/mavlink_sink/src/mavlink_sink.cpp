@@ -21,7 +21,7 @@
 
 #include <safeland/json.hpp>
 #include <safeland/mavlink/link.hpp>
-#include <safeland/mavlink/signing_json.hpp>
+#include <safeland/mavlink/stage_signing.hpp>
 #include <safeland/output_paths.hpp>
 #include <safeland/plugin.hpp>
 
@@ -41,9 +41,7 @@ struct MavlinkSinkConfig {
   std::string landing_target = "both";
   double camera_yaw_deg = 90.0;
   int target_system = -1, target_component = -1, source_system = 0, source_component = 191;
-  std::string signing_key_file;
-  int signing_link_id = 0;
-  bool accept_unsigned = false;
+  mavlink::SigningParams signing;
   double decision_timeout_s = 0.5, telemetry_max_age_s = 1.0;
   std::string decision_stream, frame_stream, stats_file = "mavlink_sink.json";
 };
@@ -63,9 +61,7 @@ const ParamTable<MavlinkSinkConfig>& mavlinkSinkParams() {
     t.add(&C::target_component, "target_component", "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255);
     t.add(&C::source_system, "source_system", "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255);
     t.add(&C::source_component, "source_component", "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255);
-    t.path(&C::signing_key_file, "signing_key_file", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing");
-    t.add(&C::signing_link_id, "signing_link_id", "", "with signing: the link id in our signatures").range(0, 255);
-    t.add(&C::accept_unsigned, "accept_unsigned", "", "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted");
+    t.include(&C::signing, mavlink::signingParamTable());
     t.add(&C::decision_timeout_s, "decision_timeout_s", "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0);
     t.add(&C::telemetry_max_age_s, "telemetry_max_age_s", "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0);
     t.add(&C::decision_stream, "decision_stream", "", "decision stream to send (empty = the first one in the record)");
@@ -106,11 +102,7 @@ class MavlinkSink final : public SinkStage {
     target_component_ = c.target_component;
     options_.system_id = static_cast<std::uint8_t>(c.source_system);
     options_.component_id = static_cast<std::uint8_t>(c.source_component);
-    try {
-      options_.signing = mavlink::signingOptions(c.signing_key_file, c.signing_link_id, c.accept_unsigned);
-    } catch (const std::exception& e) {
-      return Status::error(std::string("parameter 'signing_key_file': ") + e.what());
-    }
+    if (std::string error; !mavlink::signingFromParams(c.signing, options_.signing, error)) return Status::error(error);
     decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.decision_timeout_s));
     telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.telemetry_max_age_s));
     decision_stream_ = c.decision_stream;

@@ -2,7 +2,7 @@
 # Byte-identical `safeland detect --json` between two builds or installs (issue 17, part 3): every
 # image of the shared labelled sets and every ODM photo, through configs/paper.yaml and
 # configs/paper_as_published.yaml, at 30 m with fx 1000 px.
-#   scripts/detect-identity.sh OLD_DIR NEW_DIR      # each holding bin/safeland (a build or an install)
+#   scripts/detect-identity.sh OLD_DIR NEW_DIR      # each holding bin/safeland and lib/ (a build, an install or a copy of one)
 # Prints one line per image and pipeline, "same" or "DIFFERENT", and exits 1 on any difference.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +18,7 @@ for image in "${images[@]}"; do
   for config in configs/paper.yaml configs/paper_as_published.yaml; do
     for side in old new; do
       dir=$1; [ $side = new ] && dir=$2
-      "$dir/bin/safeland" detect "$config" --image "$image" --altitude-m 30 --fx-px 1000 --json > "$out/$side.json" 2> "$out/$side.err" ||
+      LD_LIBRARY_PATH="$dir/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" "$dir/bin/safeland" detect "$config" --image "$image" --altitude-m 30 --fx-px 1000 --json > "$out/$side.json" 2> "$out/$side.err" ||
         echo "exit $? from $side" >> "$out/$side.json"
     done
     n=$((n + 1))

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <opencv2/imgproc.hpp>
 
@@ -208,8 +209,27 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   cv::bitwise_not(maps.any_hazard, maps.free_mask);
   maps.hazard.setTo(0, maps.free_mask);
   maps.paved.setTo(0, maps.any_hazard);
-  cv::distanceTransform(maps.free_mask, maps.hazard_distance_m, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-  maps.hazard_distance_m.convertTo(maps.hazard_distance_m, CV_32FC1, mpp);
+}
+
+double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m) {
+  // Square rings of growing Chebyshev radius k: every pixel on ring k is at least k away, so the
+  // search stops once k * k exceeds the best squared distance found.
+  const int max_px = static_cast<int>(std::ceil(max_m / maps.metres_per_px)) + 1;
+  long long best_d2 = std::numeric_limits<long long>::max();
+  for (long long k = 0; k <= max_px && k * k <= best_d2; ++k) {
+    for (long long y = std::max<long long>(0, v - k); y <= std::min<long long>(maps.hazard.rows - 1, v + k); ++y) {
+      const std::uint8_t* row = maps.hazard.ptr<std::uint8_t>(static_cast<int>(y));
+      const bool full_row = y == v - k || y == v + k;
+      const long long step = full_row || k == 0 ? 1 : 2 * k;  // inner rows: only the ring's two sides
+      for (long long x = u - k; x <= u + k; x += step) {
+        if (x < 0 || x >= maps.hazard.cols || !row[x]) continue;
+        best_d2 = std::min(best_d2, (x - u) * (x - u) + (y - v) * (y - v));
+      }
+    }
+  }
+  if (best_d2 == std::numeric_limits<long long>::max()) return std::numeric_limits<double>::infinity();
+  // Rounded as cv::distanceTransform (float pixels) and its float conversion to metres were.
+  return std::sqrt(static_cast<float>(best_d2)) * static_cast<float>(maps.metres_per_px);
 }
 
 double pavedShare(const CueMaps& maps, double u, double v, double radius_px) {

@@ -44,7 +44,6 @@ struct CueMaps {
   double median_luminance = 0.0;
   double median_texture = 0.0;
   cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel
-  cv::Mat hazard_distance_m; ///< CV_32FC1, distance to the nearest hazard pixel (metres; large where none)
   cv::Mat paved;             ///< CV_8UC1, 1 where the ground is grey pavement (asphalt, concrete), else 0
   // work buffers, reused across frames
   cv::Mat small, gray, vegetation, vegetation_mean, vivid, vivid_mean, paved_mean, patches, patch_stats, patch_centroids, mean1, sq1, texture1, mean3, sq3, crown, any_hazard, free_mask;
@@ -60,6 +59,12 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
 
 /// Share of the disc of `radius_px` around working pixel (u, v) that is paved (0 when it holds no pixel).
 double pavedShare(const CueMaps& maps, double u, double v, double radius_px);
+
+/// Distance in metres from working pixel (u, v) to the nearest hazard pixel centre, searched out to
+/// `max_m`; infinity when none is that close. It is the value a Euclidean distance transform of the
+/// hazard map holds at that pixel, computed only where a zone asks (a few per frame) rather than for
+/// every pixel: the transform was a fifth of the filter's time.
+double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m);
 
 /// The hazard nearest to working pixel (u, v) within `radius_px` (kNone when there is none).
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px);

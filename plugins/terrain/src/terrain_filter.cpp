@@ -98,8 +98,8 @@ class TerrainFilter final : public ZoneFilterStage {
       const double u = (zone.center_px.x + 0.5) * maps_.scale - 0.5, v = (zone.center_px.y + 0.5) * maps_.scale - 0.5;
       const int ui = std::clamp(static_cast<int>(std::lround(u)), 0, maps_.hazard.cols - 1);
       const int vi = std::clamp(static_cast<int>(std::lround(v)), 0, maps_.hazard.rows - 1);
-      const double hazard_m = maps_.hazard_distance_m.at<float>(vi, ui);
       const double radius_m = zone.radius_px * input_mpp;
+      const double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + clearance_m_);
       const double allowed_m = hazard_m - clearance_m_;
       if (allowed_m >= radius_m) {
         lowerOnPavement(zone, u, v, input_mpp);

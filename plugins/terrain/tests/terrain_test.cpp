@@ -78,6 +78,39 @@ TEST(TerrainCues, GroveIsCanopyAndOpenLawnIsNot) {
   EXPECT_EQ(cv::countNonZero(maps.hazard & far), 0);
 }
 
+// The filter asks for the distance to the nearest hazard only at zone centres; it must be the value a
+// Euclidean distance transform of the hazard map holds there, bit for bit (the zones it cuts, and
+// their reasons, used to come from that transform).
+TEST(TerrainCues, HazardDistanceEqualsTheDistanceTransformAtEveryPixel) {
+  cv::Mat image = lawn();
+  grove(image, 6, 6, 3, 3);
+  grove(image, 40, 20, 1, 2);
+  terrain::CueMaps maps;
+  terrain::computeCues(image, kMpp, terrain::Bands::kBgr, terrain::CueParams{}, maps);
+  ASSERT_GT(cv::countNonZero(maps.hazard), 100);
+  cv::Mat distance_px, distance_m;
+  cv::distanceTransform(maps.hazard == 0, distance_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  distance_px.convertTo(distance_m, CV_32FC1, maps.metres_per_px);
+  constexpr double kSearchM = 6.0;
+  int measured = 0, beyond = 0;
+  for (int v = 0; v < maps.hazard.rows; ++v)
+    for (int u = 0; u < maps.hazard.cols; ++u) {
+      const double expected_m = distance_m.at<float>(v, u), got_m = terrain::hazardDistanceM(maps, u, v, kSearchM);
+      if (expected_m <= kSearchM) {
+        ASSERT_EQ(got_m, expected_m) << "at (" << u << ", " << v << ")";
+        ++measured;
+      } else {
+        ASSERT_GT(got_m, kSearchM) << "at (" << u << ", " << v << "): a hazard " << expected_m << " m away must not be nearer";
+        ++beyond;
+      }
+    }
+  EXPECT_GT(measured, 1000);
+  EXPECT_GT(beyond, 1000);
+  // With no hazard at all the distance is infinite, never a fake nearby hazard.
+  maps.hazard.setTo(0);
+  EXPECT_TRUE(std::isinf(terrain::hazardDistanceM(maps, 5, 5, 1e3)));
+}
+
 TEST(TerrainCues, BandOrderIsGuessedFromTheColours) {
   const cv::Mat true_colour = lawn();
   EXPECT_EQ(terrain::guessBands(true_colour), terrain::Bands::kBgr);

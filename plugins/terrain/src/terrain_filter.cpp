@@ -17,6 +17,71 @@ using terrain::Hazard;
 
 constexpr double kPi = 3.14159265358979323846;
 
+/// Band order as the pipeline gives it: auto is guessed per frame (terrain::guessBands).
+enum class BandsSetting { kAuto, kBgr, kNirRedGreen };
+
+/// The parameters, one line each (defaults: the members' initial values, the cues' in CueParams).
+struct TerrainConfig {
+  BandsSetting bands = BandsSetting::kAuto;
+  terrain::CueParams cues;
+  double clearance_m = 1.0, min_area_m2 = 3.0, paved_share_min = 0.5, paved_score_factor = 0.01;
+};
+
+const ParamTable<TerrainConfig>& terrainParams() {
+  using C = TerrainConfig;
+  // The cue parameters live in CueParams; the table binds them through C& -> double& accessors.
+  const auto cue = [](double terrain::CueParams::*field) { return [field](C& c) -> double& { return c.cues.*field; }; };
+  static const ParamTable<C> table = [&] {
+    ParamTable<C> t;
+    t.choice(&C::bands, "bands", {{"auto", BandsSetting::kAuto}, {"bgr", BandsSetting::kBgr}, {"nrg", BandsSetting::kNirRedGreen}},
+             "band order of the image: bgr (true colour), nrg (near-infrared, red, green as OpenCV's channels 2, 1, 0), auto "
+             "(guessed per frame)");
+    t.add(cue(&terrain::CueParams::working_resolution_m), "working_resolution_m", "m/px",
+          "ground resolution the cues are computed at (never finer than the image)")
+        .range(0.01, 10);
+    t.add(&C::clearance_m, "clearance_m", "m",
+          "a zone keeps this far from any hazard: its radius is cut to the distance from its centre to the nearest hazard minus this")
+        .range(0, 100);
+    t.add(&C::min_area_m2, "min_area_m2", "m^2", "a zone cut below this area is vetoed").range(0, 1e6);
+    t.add(cue(&terrain::CueParams::vegetation_min), "vegetation_min", "",
+          "vegetation index (the larger of excess green and (g - r)/(g + r) for bgr, NDVI for nrg) above which ground is vegetation")
+        .range(-1, 2);
+    t.add(cue(&terrain::CueParams::canopy_contrast_min), "canopy_contrast_min", "of the local 3 m mean luminance",
+          "vegetation whose 1 m mean varies by more than this over 3 m (crowns and the gaps between them) is tree canopy")
+        .range(0, 10);
+    t.add(cue(&terrain::CueParams::deep_shadow_ratio), "deep_shadow_ratio", "of median luminance",
+          "ground darker than this is deep shadow (cast by something tall, and too dark to see into)")
+        .range(0, 1);
+    t.add(cue(&terrain::CueParams::dark_ratio), "dark_ratio", "of median luminance", "dark featureless ground: darker than this ...")
+        .range(0, 2);
+    t.add(cue(&terrain::CueParams::featureless_ratio), "featureless_ratio", "of median 1 m texture",
+          "... and smoother than this (water, or shadow)")
+        .range(0, 10);
+    t.add(cue(&terrain::CueParams::bright_ratio), "bright_ratio", "of median luminance",
+          "bright featureless ground: brighter than this and smoother than featureless_ratio (roofs, tarps, glare)")
+        .range(1, 100);
+    t.add(cue(&terrain::CueParams::vivid_saturation_min), "vivid_saturation_min", "HSV saturation",
+          "true colour: blue-to-violet ground with (max - min) / max above this is an artificial surface or water (1 turns the rule off)")
+        .range(0, 1);
+    t.add(cue(&terrain::CueParams::paved_saturation_max), "paved_saturation_max", "HSV saturation",
+          "ground greyer than this that is not vegetation is pavement (asphalt, concrete)")
+        .range(0, 1);
+    t.add(&C::paved_share_min, "paved_share_min", "of the disc", "a zone whose disc is at least this share pavement is on a road or path")
+        .range(0, 1);
+    t.add(&C::paved_score_factor, "paved_score_factor", "",
+          "score factor of a zone on pavement, where people and vehicles move: it ranks after zones on open ground up to 1/factor "
+          "times smaller (1 turns it off)")
+        .range(0, 1);
+    t.add(cue(&terrain::CueParams::object_on_pavement_max_m2), "object_on_pavement_max_m2", "m^2",
+          "a patch of non-paved ground up to this area, ringed by pavement, is an object on it (vehicle, cover, bench); 0 turns the rule off")
+        .range(0, 1e6);
+    t.add(cue(&terrain::CueParams::min_region_m), "min_region_m", "m", "hazard regions narrower than this are ignored (morphological opening)")
+        .range(0, 100);
+    return t;
+  }();
+  return table;
+}
+
 class TerrainFilter final : public ZoneFilterStage {
  public:
   static StageDescriptor describe() {
@@ -24,58 +89,11 @@ class TerrainFilter final : public ZoneFilterStage {
         kKind, "safeland.filter.terrain",
         "what lies under each zone, from colour and texture at a fixed ground resolution: shrinks or vetoes zones "
         "near tree canopy, deep shadow, dark or bright featureless ground (water, roofs, tarps) or vivid blue-violet surfaces",
-        {
-            ParamSpec::text("bands", "auto", "band order of the image: bgr (true colour), nrg (near-infrared, red, green "
-                                             "as OpenCV's channels 2, 1, 0), auto (guessed per frame)")
-                .oneOf({"auto", "bgr", "nrg"}),
-            ParamSpec::real("working_resolution_m", 0.25, "m/px", "ground resolution the cues are computed at (never finer than the image)")
-                .range(0.01, 10),
-            ParamSpec::real("clearance_m", 1.0, "m", "a zone keeps this far from any hazard: its radius is cut to the distance from its centre to the nearest hazard minus this")
-                .range(0, 100),
-            ParamSpec::real("min_area_m2", 3.0, "m^2", "a zone cut below this area is vetoed").range(0, 1e6),
-            ParamSpec::real("vegetation_min", 0.06, "", "vegetation index (the larger of excess green and (g - r)/(g + r) for bgr, NDVI for nrg) above which ground is vegetation")
-                .range(-1, 2),
-            ParamSpec::real("canopy_contrast_min", 0.10, "of the local 3 m mean luminance",
-                            "vegetation whose 1 m mean varies by more than this over 3 m (crowns and the gaps between them) is tree canopy")
-                .range(0, 10),
-            ParamSpec::real("deep_shadow_ratio", 0.45, "of median luminance", "ground darker than this is deep shadow (cast by something tall, and too dark to see into)")
-                .range(0, 1),
-            ParamSpec::real("dark_ratio", 0.80, "of median luminance", "dark featureless ground: darker than this ...").range(0, 2),
-            ParamSpec::real("featureless_ratio", 0.55, "of median 1 m texture", "... and smoother than this (water, or shadow)").range(0, 10),
-            ParamSpec::real("bright_ratio", 1.8, "of median luminance", "bright featureless ground: brighter than this and smoother than featureless_ratio (roofs, tarps, glare)")
-                .range(1, 100),
-            ParamSpec::real("vivid_saturation_min", 0.4, "HSV saturation", "true colour: blue-to-violet ground with (max - min) / max above this is an artificial surface or water (1 turns the rule off)")
-                .range(0, 1),
-            ParamSpec::real("paved_saturation_max", 0.12, "HSV saturation", "ground greyer than this that is not vegetation is pavement (asphalt, concrete)")
-                .range(0, 1),
-            ParamSpec::real("paved_share_min", 0.5, "of the disc", "a zone whose disc is at least this share pavement is on a road or path").range(0, 1),
-            ParamSpec::real("paved_score_factor", 0.01, "", "score factor of a zone on pavement, where people and vehicles move: it ranks after zones on open ground up to 1/factor times smaller (1 turns it off)")
-                .range(0, 1),
-            ParamSpec::real("object_on_pavement_max_m2", 30.0, "m^2", "a patch of non-paved ground up to this area, ringed by pavement, is an object on it (vehicle, cover, bench); 0 turns the rule off")
-                .range(0, 1e6),
-            ParamSpec::real("min_region_m", 1.0, "m", "hazard regions narrower than this are ignored (morphological opening)").range(0, 100),
-        });
+        terrainParams().specs());
   }
 
   Status configure(const Params& p) override {
-    const std::string& bands = p.getString("bands");
-    bands_auto_ = bands == "auto";
-    bands_ = bands == "nrg" ? Bands::kNirRedGreen : Bands::kBgr;
-    cues_.working_resolution_m = p.getDouble("working_resolution_m");
-    clearance_m_ = p.getDouble("clearance_m");
-    min_area_m2_ = p.getDouble("min_area_m2");
-    cues_.vegetation_min = p.getDouble("vegetation_min");
-    cues_.canopy_contrast_min = p.getDouble("canopy_contrast_min");
-    cues_.deep_shadow_ratio = p.getDouble("deep_shadow_ratio");
-    cues_.dark_ratio = p.getDouble("dark_ratio");
-    cues_.featureless_ratio = p.getDouble("featureless_ratio");
-    cues_.bright_ratio = p.getDouble("bright_ratio");
-    cues_.vivid_saturation_min = p.getDouble("vivid_saturation_min");
-    cues_.paved_saturation_max = p.getDouble("paved_saturation_max");
-    paved_share_min_ = p.getDouble("paved_share_min");
-    paved_score_factor_ = p.getDouble("paved_score_factor");
-    cues_.object_on_pavement_max_m2 = p.getDouble("object_on_pavement_max_m2");
-    cues_.min_region_m = p.getDouble("min_region_m");
+    c_ = terrainParams().read(p);
     return Status::ok();
   }
 
@@ -91,16 +109,17 @@ class TerrainFilter final : public ZoneFilterStage {
     if (in.empty()) return Status::ok();
 
     const double input_mpp = height_m / frame.intrinsics.fx_px;
-    const Bands bands = bands_auto_ ? terrain::guessBands(frame.image_bgr) : bands_;
-    terrain::computeCues(frame.image_bgr, input_mpp, bands, cues_, maps_);
+    const Bands bands = c_.bands == BandsSetting::kAuto ? terrain::guessBands(frame.image_bgr)
+                        : c_.bands == BandsSetting::kNirRedGreen ? Bands::kNirRedGreen : Bands::kBgr;
+    terrain::computeCues(frame.image_bgr, input_mpp, bands, c_.cues, maps_);
     for (LandingZone zone : in) {
       // Zone centre in working pixels (pixel centres map as (u + 0.5) * s - 0.5).
       const double u = (zone.center_px.x + 0.5) * maps_.scale - 0.5, v = (zone.center_px.y + 0.5) * maps_.scale - 0.5;
       const int ui = std::clamp(static_cast<int>(std::lround(u)), 0, maps_.hazard.cols - 1);
       const int vi = std::clamp(static_cast<int>(std::lround(v)), 0, maps_.hazard.rows - 1);
       const double radius_m = zone.radius_px * input_mpp;
-      const double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + clearance_m_);
-      const double allowed_m = hazard_m - clearance_m_;
+      const double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m);
+      const double allowed_m = hazard_m - c_.clearance_m;
       if (allowed_m >= radius_m) {
         lowerOnPavement(zone, u, v, input_mpp);
         kept.push_back(zone);
@@ -108,7 +127,7 @@ class TerrainFilter final : public ZoneFilterStage {
       }
       const Hazard what = terrain::nearestHazard(maps_, u, v, (hazard_m + 1.0) / maps_.metres_per_px + 1.0);
       const double area_m2 = allowed_m > 0.0 ? kPi * allowed_m * allowed_m : 0.0;
-      if (area_m2 < min_area_m2_) {
+      if (area_m2 < c_.min_area_m2) {
         zone.reason = fmt::format("terrain: {} {:.1f} m from the centre", terrain::describe(what), hazard_m);
         vetoed.push_back(zone);
         continue;
@@ -133,22 +152,16 @@ class TerrainFilter final : public ZoneFilterStage {
   // Roads and paths are where people and vehicles move: a zone mostly on pavement ranks after zones
   // on open ground (its score falls by paved_score_factor), but stays a zone.
   void lowerOnPavement(LandingZone& zone, double u, double v, double input_mpp) const {
-    if (paved_score_factor_ >= 1.0) return;
+    if (c_.paved_score_factor >= 1.0) return;
     const double share = terrain::pavedShare(maps_, u, v, zone.radius_px * input_mpp / maps_.metres_per_px);
-    if (share < paved_share_min_) return;
-    zone.score *= paved_score_factor_;
-    const std::string note = fmt::format("{:.0f} % paved (road or path), score x {:.2g}", 100.0 * share, paved_score_factor_);
+    if (share < c_.paved_share_min) return;
+    zone.score *= c_.paved_score_factor;
+    const std::string note = fmt::format("{:.0f} % paved (road or path), score x {:.2g}", 100.0 * share, c_.paved_score_factor);
     zone.reason = zone.reason.empty() ? "terrain: " + note : zone.reason + "; " + note;
   }
 
-  terrain::CueParams cues_;
+  TerrainConfig c_;
   terrain::CueMaps maps_;
-  bool bands_auto_ = true;
-  Bands bands_ = Bands::kBgr;
-  double clearance_m_ = 1.0;
-  double min_area_m2_ = 3.0;
-  double paved_share_min_ = 0.5;
-  double paved_score_factor_ = 0.01;
 };
 
 }  // namespace

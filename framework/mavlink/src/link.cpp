@@ -492,6 +492,7 @@ void Link::sendTimesyncRequest() {
 
 void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time) {
   std::vector<Received> received = parser_.feed(data, n);
+  if (signer_ && !received.empty()) advanceSigningTimestamp(parser_.signingLocalTimestamp());
   std::vector<Timesync> answers;  // sent once the state lock is released
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
@@ -617,6 +618,16 @@ bool Link::send(const Message& message) {
   const std::vector<std::uint8_t> frame = signer_ ? signer_->encode(message, seq_++, sysid, options_.component_id)
                                                  : encode(message, seq_++, sysid, options_.component_id);
   return count(writeAll(frame.data(), frame.size()), frame.size(), false);
+}
+
+std::uint64_t Link::signingTimestamp() const {
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  return signer_ ? signer_->lastTimestamp() : 0;
+}
+
+void Link::advanceSigningTimestamp(std::uint64_t timestamp) {
+  std::lock_guard<std::mutex> lock(send_mutex_);
+  if (signer_) signer_->advanceTo(timestamp);
 }
 
 std::optional<AutopilotInfo> Link::autopilot() const {

@@ -1,11 +1,14 @@
 #include "safeland/mavlink/signing.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <openssl/evp.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -76,6 +79,48 @@ SigningKey readSigningKeyFile(const std::string& path) {
 std::optional<SigningOptions> signingOptions(const std::string& key_file, int link_id, bool accept_unsigned) {
   if (key_file.empty()) return std::nullopt;
   return SigningOptions{readSigningKeyFile(key_file), static_cast<std::uint8_t>(link_id), accept_unsigned};
+}
+
+std::optional<std::uint64_t> readSigningTimestampFile(const std::string& path) {
+  const std::string what = "MAVLink signing timestamp file '" + path + "'";
+  std::ifstream in(path);
+  if (!in) {
+    if (errno == ENOENT) return std::nullopt;  // the first run
+    throw std::runtime_error(what + ": " + std::strerror(errno));
+  }
+  std::string text;
+  text.resize(64);  // a 48-bit number has 15 digits; never read a huge file whole
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (in.bad()) throw std::runtime_error(what + " cannot be read");
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
+  constexpr std::uint64_t kMax48 = (std::uint64_t{1} << 48) - 1;
+  std::uint64_t value = 0;
+  bool ok = !text.empty() && text.size() <= 15;
+  for (const char c : text) {
+    ok = ok && c >= '0' && c <= '9';
+    if (ok) value = value * 10 + static_cast<std::uint64_t>(c - '0');
+  }
+  if (!ok || value > kMax48)
+    throw std::runtime_error(what + " must hold one decimal number, the last signing timestamp (10 us units since 2015), "
+                             "at most 2^48 - 1; delete it to start from the clock");
+  return value;
+}
+
+void writeSigningTimestampFile(const std::string& path, std::uint64_t timestamp) {
+  const std::string what = "MAVLink signing timestamp file '" + path + "'";
+  const std::string temporary = path + ".tmp";
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  if (fd < 0) throw std::runtime_error(what + ": cannot create '" + temporary + "': " + std::strerror(errno));
+  const std::string text = std::to_string(timestamp) + "\n";
+  const bool written = ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size()) && ::fsync(fd) == 0;
+  const int error = errno;
+  ::close(fd);
+  if (!written || ::rename(temporary.c_str(), path.c_str()) != 0) {
+    const std::string reason = std::strerror(written ? errno : error);
+    ::unlink(temporary.c_str());
+    throw std::runtime_error(what + ": not written: " + reason);
+  }
 }
 
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t) {

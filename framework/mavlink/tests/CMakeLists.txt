@@ -18,3 +18,10 @@ gtest_discover_tests(mavlink_link_test DISCOVERY_TIMEOUT 60)
 add_executable(mavlink_signing_test signing_test.cpp)
 target_link_libraries(mavlink_signing_test PRIVATE safeland_mavlink GTest::gtest_main)
 gtest_discover_tests(mavlink_signing_test DISCOVERY_TIMEOUT 60)
+
+# The signing timestamp kept across restarts (stage_signing.hpp's keeper needs the framework's
+# parameter header and nlohmann-json, as the stages that use it do).
+add_executable(mavlink_signing_timestamp_test signing_timestamp_test.cpp)
+target_link_libraries(mavlink_signing_timestamp_test PRIVATE safeland_mavlink safeland_framework nlohmann_json::nlohmann_json
+  GTest::gmock GTest::gtest_main)
+gtest_discover_tests(mavlink_signing_timestamp_test DISCOVERY_TIMEOUT 60)

@@ -216,6 +216,7 @@ class LiveSource final : public SourceStage {
     link_options_.system_id = static_cast<std::uint8_t>(c.source_system);
     link_options_.component_id = static_cast<std::uint8_t>(c.source_component);
     if (std::string error; !mavlink::signingFromParams(c.signing, link_options_.signing, error)) return Status::error(error);
+    signing_timestamp_file_ = c.signing.timestamp_file;
     timesync_hz_ = c.timesync_hz;
     sample_time_ = c.sample_time;
     stats_file_ = c.stats_file;
@@ -248,6 +249,7 @@ class LiveSource final : public SourceStage {
       const Status started = start();
       if (!started.isOk()) return started;
     }
+    if (link_ && link_options_.signing) signing_clock_.tick(*link_);
     std::unique_lock<std::mutex> lock(mutex_);
     wake_reader_.wait_for(lock, frame_wait_, [this] { return have_pending_ || end_of_file_; });
     if (!have_pending_) {
@@ -356,6 +358,10 @@ class LiveSource final : public SourceStage {
         return Status::error(e.what());
       }
       if (timesync_hz_ > 0) link_->enableTimeSync(timesync_hz_);
+      if (std::string error; link_options_.signing && !signing_clock_.start(signing_timestamp_file_, *link_, error)) {
+        link_.reset();
+        return Status::error(error);
+      }
     }
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -379,6 +385,7 @@ class LiveSource final : public SourceStage {
     wake_capture_.notify_all();
     if (thread_.joinable()) thread_.join();
     running_ = false;
+    if (link_ && link_options_.signing) signing_clock_.store(*link_);
     writeStats();
     link_.reset();
   }
@@ -577,6 +584,7 @@ class LiveSource final : public SourceStage {
       j["link"] = {{"endpoint", endpoint_}, {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
                    {"sequence_lost", s.parser.sequence_lost}, {"receive_errors", s.receive_errors}, {"last_error", s.last_error},
                    {"signing", mavlink::signingStatsJson(link_options_.signing.has_value(), s.parser)}};
+      if (link_options_.signing) j["link"]["signing"]["timestamp"] = signing_clock_.statsJson();
       const mavlink::TimeSyncStatus ts = link_->timeSync();
       j["link"]["timesync"] = {{"valid", ts.valid}, {"reason", ts.reason}, {"offset_ms", ts.offset_ns * 1e-6}, {"requests_sent", ts.requests_sent},
                        {"answers", ts.samples}, {"accepted", ts.accepted}, {"rejected_rtt", ts.rejected_rtt},
@@ -609,6 +617,8 @@ class LiveSource final : public SourceStage {
   bool have_time_base_ = false;  // under mutex_: a frame's telemetry has been timed (for the change events)
   double last_time_s_ = -1.0;
   std::shared_ptr<mavlink::Link> link_;
+  std::string signing_timestamp_file_;
+  mavlink::SigningTimestampKeeper signing_clock_;
   std::thread thread_;
 
   // Shared with the capture thread.

@@ -103,6 +103,7 @@ class MavlinkSink final : public SinkStage {
     options_.system_id = static_cast<std::uint8_t>(c.source_system);
     options_.component_id = static_cast<std::uint8_t>(c.source_component);
     if (std::string error; !mavlink::signingFromParams(c.signing, options_.signing, error)) return Status::error(error);
+    signing_timestamp_file_ = c.signing.timestamp_file;
     decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.decision_timeout_s));
     telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.telemetry_max_age_s));
     decision_stream_ = c.decision_stream;
@@ -117,6 +118,10 @@ class MavlinkSink final : public SinkStage {
       link_ = mavlink::Link::open(endpoint_, options_);
     } catch (const mavlink::LinkError& e) {
       return Status::error(e.what());
+    }
+    if (std::string error; options_.signing && !signing_clock_.start(signing_timestamp_file_, *link_, error)) {
+      link_.reset();
+      return Status::error(error);
     }
     start_ = Clock::now();
     output_dir_ = info.output_dir;
@@ -177,6 +182,7 @@ class MavlinkSink final : public SinkStage {
       status(kSeverityWarning, "safeland stops (" + (summary.stop_reason.empty() ? std::string("end") : summary.stop_reason) +
                                    "): setpoints end");
     stopThread();
+    if (options_.signing) signing_clock_.store(*link_);
     const mavlink::LinkStats s = link_->stats();
     const Status written = writeStats(s);
     link_.reset();
@@ -221,6 +227,7 @@ class MavlinkSink final : public SinkStage {
                              {"messages", s.parser.messages}, {"bad_crc", s.parser.bad_crc},
                              {"unknown_msgid", s.parser.unknown_msgid}, {"sequence_lost", s.parser.sequence_lost}}},
                  {"signing", mavlink::signingStatsJson(options_.signing.has_value(), s.parser)}};
+    if (options_.signing) j["link"]["signing"]["timestamp"] = signing_clock_.statsJson();
     const auto ap = link_->autopilot();
     j["autopilot"] = ap ? nlohmann::json{{"sysid", ap->sysid}, {"compid", ap->compid}, {"type", ap->heartbeat.type},
                                          {"autopilot", ap->heartbeat.autopilot}}
@@ -335,6 +342,7 @@ class MavlinkSink final : public SinkStage {
         hb.autopilot = kMavAutopilotInvalid;
         hb.system_status = kMavStateActive;
         send(hb);
+        if (options_.signing) signing_clock_.tick(*link_);
         lock.lock();
         next_heartbeat = std::max(next_heartbeat + heartbeat_period_, now);
         continue;
@@ -387,6 +395,8 @@ class MavlinkSink final : public SinkStage {
 
   // Runner thread.
   std::shared_ptr<mavlink::Link> link_;
+  std::string signing_timestamp_file_;
+  mavlink::SigningTimestampKeeper signing_clock_;
   Clock::time_point start_{};
   std::string output_dir_;
   std::array<std::atomic<std::uint64_t>, std::variant_size_v<mavlink::Message>> sent_{};

@@ -308,7 +308,8 @@ TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
 }
 
 // With signing_key_file the sink signs every frame (node-mavlink checks each signature with the key)
-// and acts only on the autopilot's signed frames.
+// and acts only on the autopilot's signed frames. With signing_timestamp_file it starts above the
+// timestamp a previous run stored (here an hour ahead of the clock) and stores its last one.
 TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
   const std::string node = findInPath("node");
@@ -327,9 +328,13 @@ TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   ASSERT_FALSE(first.empty()) << "listen.js printed nothing";
   const std::string endpoint = "udpout:127.0.0.1:" + std::to_string(json::parse(first).at("listening").get<int>());
 
+  const fs::path timestamp_file = dir / "signing_timestamp";
+  const std::uint64_t stored = mavlink::signingTimestamp(std::chrono::system_clock::now()) + 3600ull * 100000ull;
+  mavlink::writeSigningTimestampFile(timestamp_file.string(), stored);
   auto sink = safeland::testing::StageHarness::create<SinkStage>(
       "safeland.sink.mavlink", {{"endpoint", endpoint}, {"guided", true}, {"heartbeat_hz", 5.0},
-                                {"signing_key_file", key_file.string()}, {"signing_link_id", 4}});
+                                {"signing_key_file", key_file.string()}, {"signing_link_id", 4},
+                                {"signing_timestamp_file", timestamp_file.string()}});
   ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
   mavlink::LinkOptions same;  // the sink's options: a shared link must be opened with them
   same.signing = mavlink::SigningOptions{mavlink::signingKeyFromPassphrase("abc"), 4, false};
@@ -342,14 +347,23 @@ TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   const mavlink::ParserStats heard = link->stats().parser;
   link.reset();
 
-  int signed_ok = 0, other = 0;
+  int signed_ok = 0, other = 0, below_stored = 0;
+  std::uint64_t newest_seen = 0;
   for (const std::string& line : peer.finish()) {
     if (line.empty()) continue;
     const json j = json::parse(line);
     if (j.contains("crc_errors")) continue;
-    if (j.contains("signature") && j["signature"]["matches"] == true && j["signature"]["link_id"] == 4) ++signed_ok;
-    else ++other;
+    if (j.contains("signature") && j["signature"]["matches"] == true && j["signature"]["link_id"] == 4) {
+      ++signed_ok;
+      const auto timestamp = j["signature"]["timestamp"].get<std::uint64_t>();
+      below_stored += timestamp <= stored;
+      newest_seen = std::max(newest_seen, timestamp);
+    } else {
+      ++other;
+    }
   }
+  EXPECT_EQ(below_stored, 0) << "frames signed at or below the timestamp the previous run stored";
+  EXPECT_GE(mavlink::readSigningTimestampFile(timestamp_file.string()).value(), newest_seen);
   EXPECT_GE(signed_ok, 3);  // heartbeats at 5 Hz and the setpoint stream for about half a second
   EXPECT_EQ(other, 0) << "frames the sink sent unsigned or with a signature node-mavlink rejects";
   EXPECT_GE(heard.signed_verified, 3u);

@@ -148,6 +148,8 @@ class Parser {
   std::vector<Received> finish();
 
   const ParserStats& stats() const { return stats_; }
+  /// With signing: the local time as the replay guard knows it (SignatureReplayGuard::localTimestamp).
+  std::uint64_t signingLocalTimestamp() const { return replay_guard_.localTimestamp(); }
   /// Bytes buffered, waiting for the rest of a frame.
   std::size_t pending() const { return buffer_.size() - start_; }
 

@@ -199,6 +199,15 @@ class Link {
   std::optional<AutopilotInfo> autopilot() const;
   LinkStats stats() const;
 
+  /// With signing: the timestamp of the last frame signed (0 before the first, or without signing).
+  /// The link signs at least one more than this, and than the newest signed frame it accepted from
+  /// the peer (the specification's rule, which also brings a companion computer whose clock lags
+  /// up to the autopilot's time).
+  std::uint64_t signingTimestamp() const;
+  /// With signing: never sign below `timestamp` (the one a previous run stored; see
+  /// stage_signing.hpp's SigningTimestampKeeper). Without signing: nothing.
+  void advanceSigningTimestamp(std::uint64_t timestamp);
+
   /// TIMESYNC (README, "TIMESYNC"). The link always answers the requests addressed to it (or
   /// broadcast): tc1 = its steady_clock time in ns at the request's arrival. enableTimeSync()
   /// also makes it ask the autopilot, `rate_hz` times a second once one is heard (the highest rate

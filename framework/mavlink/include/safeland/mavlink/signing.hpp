@@ -4,6 +4,7 @@
 /// timestamp (6 bytes, little-endian, 10 us units since 2015-01-01 00:00 UTC) and the first 6 bytes
 /// of SHA-256(secret key + the frame from its magic byte to the timestamp). SHA-256 is OpenSSL's.
 /// See framework/mavlink/README.md ("Signing").
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstddef>
@@ -49,6 +50,16 @@ SigningKey readSigningKeyFile(const std::string& path);
 /// throws std::runtime_error naming the file).
 std::optional<SigningOptions> signingOptions(const std::string& key_file, int link_id, bool accept_unsigned);
 
+/// The signing timestamp a previous run stored in `path` (one decimal number, as
+/// writeSigningTimestampFile writes it); nothing when the file does not exist (the first run).
+/// Throws std::runtime_error naming the file when it cannot be read or holds anything else.
+std::optional<std::uint64_t> readSigningTimestampFile(const std::string& path);
+
+/// Stores `timestamp` in `path` so that a crash or power cut never leaves a half-written file: a
+/// temporary file beside it, flushed to disk, renamed over it. Throws std::runtime_error naming the
+/// file on failure.
+void writeSigningTimestampFile(const std::string& path, std::uint64_t timestamp);
+
 /// `t` as a signing timestamp: 10 us units since 2015-01-01 00:00:00 UTC (0 before it).
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t);
 
@@ -69,6 +80,11 @@ class Signer {
   std::vector<std::uint8_t> encode(const Message& message, std::uint8_t seq, std::uint8_t sysid, std::uint8_t compid,
                                    std::chrono::system_clock::time_point now = std::chrono::system_clock::now());
   std::uint64_t lastTimestamp() const { return last_timestamp_; }
+  /// Never sign below `timestamp` again: the next frame's timestamp is at least one more. For the
+  /// timestamp stored by the previous run (a companion computer without a real-time clock may boot
+  /// with its clock in the past) and for the newest timestamp accepted from the peer, as the
+  /// specification asks.
+  void advanceTo(std::uint64_t timestamp) { last_timestamp_ = std::max(last_timestamp_, timestamp); }
 
  private:
   SigningOptions options_;
@@ -83,6 +99,9 @@ class SignatureReplayGuard {
   /// Accepts (and remembers) `timestamp` for the stream, or refuses it.
   bool accept(std::uint8_t sysid, std::uint8_t compid, std::uint8_t link_id, std::uint64_t timestamp,
               std::chrono::system_clock::time_point now);
+  /// The local time as the guard knows it: the larger of the clock at the last check and the newest
+  /// timestamp accepted (0 before the first signed frame).
+  std::uint64_t localTimestamp() const { return local_; }
 
  private:
   static constexpr std::uint64_t kNewStreamWindow = 60ull * 100000ull;  // one minute in 10 us units

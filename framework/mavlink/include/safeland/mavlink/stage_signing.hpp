@@ -1,9 +1,12 @@
 #pragma once
 /// Message signing as the stages that open a MAVLink link configure and report it (the live source,
-/// the MAVLink sink): their three parameters, declared once, and the counters for their stats
-/// files. Header only: the MAVLink library itself depends on neither the framework's parameter
+/// the MAVLink sink): their parameters, declared once, the signing timestamp kept across runs, and
+/// the counters for their stats files. Header only: the MAVLink library itself depends on neither the framework's parameter
 /// table nor nlohmann-json; the stages using this header do.
+#include <chrono>
+#include <cstdint>
 #include <exception>
+#include <mutex>
 #include <optional>
 #include <string>
 
@@ -11,6 +14,7 @@
 #include <safeland/params.hpp>
 
 #include "safeland/mavlink/codec.hpp"
+#include "safeland/mavlink/link.hpp"
 #include "safeland/mavlink/signing.hpp"
 
 namespace safeland::mavlink {
@@ -19,9 +23,11 @@ struct SigningParams {
   std::string key_file;
   int link_id = 0;
   bool accept_unsigned = false;
+  std::string timestamp_file;
 };
 
-/// `signing_key_file`, `signing_link_id`, `accept_unsigned`: include() it into a stage's table.
+/// `signing_key_file`, `signing_link_id`, `accept_unsigned`, `signing_timestamp_file`: include() it
+/// into a stage's table.
 inline const ParamTable<SigningParams>& signingParamTable() {
   using C = SigningParams;
   static const ParamTable<C> table = [] {
@@ -29,6 +35,9 @@ inline const ParamTable<SigningParams>& signingParamTable() {
     t.path(&C::key_file, "signing_key_file", "MAVLink 2 signing: a file of 64 hex digits, the 32-byte secret key (chmod 600; the same for every stage on this endpoint); empty = no signing");
     t.add(&C::link_id, "signing_link_id", "", "with signing: the link id in our signatures").range(0, 255);
     t.add(&C::accept_unsigned, "accept_unsigned", "", "with signing: also act on unsigned (and MAVLink 1) frames; off = they are dropped and counted");
+    t.path(&C::timestamp_file, "signing_timestamp_file",
+           "with signing: keep the last signing timestamp in this file (written every 10 s and at the end) and never sign below "
+           "it after a restart, as the specification asks of a computer whose clock may start in the past; empty = the clock only");
     return t;
   }();
   return table;
@@ -45,6 +54,74 @@ inline bool signingFromParams(const SigningParams& p, std::optional<SigningOptio
     return false;
   }
 }
+
+/// Keeps a link's signing timestamp across runs in `signing_timestamp_file`. The specification asks
+/// that the timestamp be stored at least once a minute and that a restarted system never sign below
+/// the stored one: a companion computer without a real-time clock boots with its clock in the past,
+/// and its frames would be refused as replays. Thread-safe (the sink stores from its sender thread).
+class SigningTimestampKeeper {
+ public:
+  static constexpr std::chrono::seconds kStoreInterval{10};
+
+  /// The stored timestamp into the link (nothing to do for an empty path or without signing). False,
+  /// with `error` naming the parameter and the file, when the file is there but unreadable or holds
+  /// something else.
+  bool start(const std::string& path, Link& link, std::string& error) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    path_ = path;
+    last_store_ = std::chrono::steady_clock::now();
+    if (path_.empty()) return true;
+    try {
+      if (const auto stored = readSigningTimestampFile(path_)) {
+        link.advanceSigningTimestamp(*stored);
+        loaded_ = *stored;
+      }
+    } catch (const std::exception& e) {
+      error = std::string("parameter 'signing_timestamp_file': ") + e.what();
+      return false;
+    }
+    return true;
+  }
+
+  /// Stores the link's timestamp when kStoreInterval has passed since the last store; call it often.
+  void tick(const Link& link) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!path_.empty() && std::chrono::steady_clock::now() - last_store_ >= kStoreInterval) storeLocked(link);
+  }
+
+  /// Stores it now (at the end of a run). A failure is counted and kept, never thrown: a full disk
+  /// must not stop the link; the stats file says so.
+  void store(const Link& link) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!path_.empty()) storeLocked(link);
+  }
+
+  nlohmann::json statsJson() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return {{"file", path_}, {"loaded", loaded_}, {"stored", stored_}, {"stores", stores_}, {"store_failures", failures_},
+            {"last_error", last_error_}};
+  }
+
+ private:
+  void storeLocked(const Link& link) {
+    last_store_ = std::chrono::steady_clock::now();
+    const std::uint64_t timestamp = link.signingTimestamp();
+    if (timestamp == 0 || timestamp == stored_) return;  // nothing signed yet, or nothing new
+    try {
+      writeSigningTimestampFile(path_, timestamp);
+      stored_ = timestamp;
+      ++stores_;
+    } catch (const std::exception& e) {
+      ++failures_;
+      last_error_ = e.what();
+    }
+  }
+
+  mutable std::mutex mutex_;
+  std::string path_, last_error_;
+  std::chrono::steady_clock::time_point last_store_{};
+  std::uint64_t loaded_ = 0, stored_ = 0, stores_ = 0, failures_ = 0;
+};
 
 inline nlohmann::json signingStatsJson(bool signing_on, const ParserStats& s) {
   return {{"on", signing_on},

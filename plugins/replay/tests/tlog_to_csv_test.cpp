@@ -22,6 +22,7 @@
 #include <safeland/mavlink/codec.hpp>
 #include <safeland/mavlink/ground_frame.hpp>
 #include <safeland/mavlink/node_peer.hpp>
+#include <safeland/mavlink/signing.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include "tlog.hpp"
@@ -266,6 +267,66 @@ TEST(TlogReader, ReadsRecordsSkipsUnknownIdsAndResynchronisesAfterGarbage) {
     ADD_FAILURE();
   } catch (const std::runtime_error& e) {
     EXPECT_THAT(e.what(), HasSubstr("empty.tlog: empty file"));
+  }
+}
+
+// A log of an autopilot that signs (PX4 1.17+ with a key signs every frame): read without the key
+// (signatures unchecked, counted), and with it only frames signed with that key and newer than
+// their stream's last; altered, other-key, replayed and unsigned frames are skipped and counted.
+TEST(TlogReader, SignedLogReadWithoutAKeyAndCheckedWithOne) {
+  const ml::SigningKey key = ml::signingKeyFromPassphrase("safeland");
+  ml::Signer signer(ml::SigningOptions{key, 3, false});
+  std::vector<std::uint8_t> bytes;
+  std::uint8_t seq = 0;
+  std::size_t signed_count = 0;
+  std::vector<std::uint8_t> first_signed;
+  for (const auto& [t, message] : flight()) {
+    const auto frame = signer.encode(message, seq++, 1, 1, std::chrono::system_clock::time_point(std::chrono::microseconds(stampUs(t))));
+    if (first_signed.empty()) first_signed = frame;
+    appendRecord(bytes, stampUs(t), frame);
+    ++signed_count;
+  }
+  const std::size_t good = signed_count;
+  // Four frames it must refuse with the key: the first frame again (a replay), one whose signature
+  // was altered, one signed with another key, and one unsigned.
+  appendRecord(bytes, stampUs(5.01), first_signed);
+  ml::Attitude forged;
+  forged.yaw = 3.0f;
+  auto altered = signer.encode(forged, seq++, 1, 1, std::chrono::system_clock::time_point(std::chrono::microseconds(stampUs(5.02))));
+  altered.back() ^= 0x01;  // the signature follows the checksum: the frame still checks, its signature not
+  appendRecord(bytes, stampUs(5.02), altered);
+  ml::Signer other(ml::SigningOptions{ml::signingKeyFromPassphrase("another"), 3, false});
+  appendRecord(bytes, stampUs(5.03), other.encode(forged, seq++, 1, 1));
+  appendRecord(bytes, stampUs(5.04), ml::encode(forged, seq++, 1, 1));
+
+  safeland::tlog::ReadStats stats;
+  const auto unchecked = safeland::tlog::parseTlog(bytes, "signed.tlog", stats);
+  EXPECT_EQ(unchecked.size(), good + 4) << "without a key every frame is read";
+  EXPECT_EQ(stats.signed_frames, good + 3);
+  EXPECT_EQ(stats.signed_verified, 0u);
+
+  safeland::tlog::SigningCheck check;
+  check.key = key;
+  const auto verified = safeland::tlog::parseTlog(bytes, "signed.tlog", stats, check);
+  EXPECT_EQ(verified.size(), good);
+  EXPECT_EQ(stats.signed_verified, good);
+  EXPECT_EQ(stats.signature_replayed, 1u);
+  EXPECT_EQ(stats.bad_signature, 2u);
+  EXPECT_EQ(stats.unsigned_dropped, 1u);
+  for (const auto& r : verified)
+    if (const auto* a = std::get_if<ml::Attitude>(&r.received.message)) EXPECT_NE(a->yaw, 3.0f) << "a forged attitude was read";
+  EXPECT_EQ(safeland::tlog::telemetryInput(verified, -1).position.size(), static_cast<std::size_t>(kSamples));
+  check.accept_unsigned = true;
+  EXPECT_EQ(safeland::tlog::parseTlog(bytes, "signed.tlog", stats, check).size(), good + 1);
+
+  check.key = ml::signingKeyFromPassphrase("wrong");
+  check.accept_unsigned = false;
+  try {
+    safeland::tlog::parseTlog(bytes, "signed.tlog", stats, check);
+    ADD_FAILURE() << "a log read with the wrong key";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("signed.tlog: no record passes the signing key"));
+    EXPECT_THAT(e.what(), HasSubstr(std::to_string(good + 3) + " signed with another key"));  // the replayed copy too
   }
 }
 

@@ -31,13 +31,47 @@ std::size_t frameLength(const std::uint8_t* p, std::size_t n) {
   return 0;
 }
 
+// Whether a whole, checksum-valid frame of `length` bytes may be read under `signing`; counts why not.
+bool signatureAllows(const std::uint8_t* frame, std::size_t length, const SigningCheck& signing,
+                     std::map<std::tuple<std::uint8_t, std::uint8_t, std::uint8_t>, std::uint64_t>& last, ReadStats& stats) {
+  const bool is_signed = frame[0] == mavlink::kMagicV2 && (frame[2] & mavlink::kIncompatSigned);
+  stats.signed_frames += is_signed;
+  if (!signing.key) return true;
+  if (!is_signed) {
+    if (signing.accept_unsigned) return true;
+    ++stats.unsigned_dropped;
+    return false;
+  }
+  const std::uint8_t* signature = frame + length - mavlink::kSignatureLength;  // link id, timestamp, signature
+  const auto expected = mavlink::frameSignature(*signing.key, frame, length - 6);
+  if (!std::equal(expected.begin(), expected.end(), signature + 7)) {
+    ++stats.bad_signature;
+    return false;
+  }
+  std::uint64_t timestamp = 0;
+  for (int i = 5; i >= 0; --i) timestamp = (timestamp << 8) | signature[1 + i];
+  auto& stream_last = last[std::make_tuple(frame[5], frame[6], signature[0])];  // v2 header: sysid 5, compid 6
+  if (timestamp <= stream_last) {
+    ++stats.signature_replayed;
+    return false;
+  }
+  stream_last = timestamp;
+  ++stats.signed_verified;
+  return true;
+}
+
 }  // namespace
 
-std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std::string& name, ReadStats& stats) {
+std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std::string& name, ReadStats& stats,
+                              const SigningCheck& signing) {
   stats = ReadStats{};
   if (bytes.empty()) throw std::runtime_error(name + ": empty file (a .tlog holds timestamped MAVLink frames)");
   std::vector<Record> out;
-  mavlink::Parser parser;
+  // Signatures are checked here, per record (signatureAllows): the parser reads signed frames as frames.
+  mavlink::ParserOptions parser_options;
+  parser_options.accept_unverified_signed = true;
+  mavlink::Parser parser(parser_options);
+  std::map<std::tuple<std::uint8_t, std::uint8_t, std::uint8_t>, std::uint64_t> last_signed;
   std::size_t p = 0;
   bool have_time = false;
   double last_good_s = 0.0;
@@ -73,6 +107,8 @@ std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std:
       continue;
     }
     skipping = false;
+    p += kStampLength + length;
+    if (!signatureAllows(frame, length, signing, last_signed, stats)) continue;  // a real frame, not one to read
     ++stats.records;
     if (!have_time) stats.first_t_s = t_s;
     stats.last_t_s = t_s;
@@ -83,21 +119,25 @@ std::vector<Record> parseTlog(const std::vector<std::uint8_t>& bytes, const std:
       ++stats.messages;
       out.push_back({t_s, std::move(r)});
     }
-    p += kStampLength + length;
   }
   if (p < n) stats.bytes_skipped += n - p;  // a record cut off by the end of the file
+  const std::uint64_t refused = stats.bad_signature + stats.signature_replayed + stats.unsigned_dropped;
+  if (stats.records == 0 && refused > 0)
+    throw std::runtime_error(name + ": no record passes the signing key: " + std::to_string(stats.bad_signature) +
+                             " signed with another key or altered, " + std::to_string(stats.signature_replayed) + " replayed, " +
+                             std::to_string(stats.unsigned_dropped) + " unsigned (accept them with --accept-unsigned)");
   if (stats.records == 0)
     throw std::runtime_error(name + ": no MAVLink record found in " + std::to_string(n) +
                              " bytes (expected 8-byte big-endian microsecond timestamps, each followed by a MAVLink frame)");
   return out;
 }
 
-std::vector<Record> readTlog(const std::string& path, ReadStats& stats) {
+std::vector<Record> readTlog(const std::string& path, ReadStats& stats, const SigningCheck& signing) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open");
   std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw std::runtime_error(path + ": read error");
-  return parseTlog(bytes, path, stats);
+  return parseTlog(bytes, path, stats, signing);
 }
 
 telemetry::TelemetryInput window(const telemetry::TelemetryInput& in, double from_s, double to_s) {

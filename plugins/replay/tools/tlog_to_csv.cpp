@@ -158,6 +158,12 @@ int main(int argc, char** argv) {
   app.add_option("--camera-yaw-deg", camera_yaw_deg, "heading of the image's u axis relative to the nose, clockwise (the live source's camera_yaw_deg)")->check(CLI::Range(-180.0, 180.0));
   app.add_option("--sysid", sysid, "use telemetry from this system id only; -1 = any")->check(CLI::Range(-1, 255));
   app.add_option("--fx-px", fx_px, "write this focal length (px) into an fx_px column");
+  std::string signing_key_file;
+  bool accept_unsigned = false;
+  app.add_option("--signing-key-file", signing_key_file,
+                 "MAVLink 2 signing: read only frames signed with this key (64 hex digits, chmod 600), each newer than its stream's last; "
+                 "without it signed frames are read unverified");
+  app.add_flag("--accept-unsigned", accept_unsigned, "with --signing-key-file: read unsigned (and MAVLink 1) frames too");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -174,13 +180,23 @@ int main(int argc, char** argv) {
   if (offset_from == "creation_time" && video.empty()) return fail(kExitConfig, "--offset-from creation_time needs --video (frames have no metadata)");
   if (const std::string problem = symlinkProblem(out_path); !problem.empty()) return fail(kExitConfig, "--out: " + problem);
 
+  if (accept_unsigned && signing_key_file.empty()) return fail(kExitConfig, "--accept-unsigned needs --signing-key-file");
+  tlog::SigningCheck signing;
+  signing.accept_unsigned = accept_unsigned;
+  if (!signing_key_file.empty()) {
+    try {
+      signing.key = mavlink::readSigningKeyFile(signing_key_file);
+    } catch (const std::exception& e) {
+      return fail(kExitConfig, std::string("--signing-key-file: ") + e.what());
+    }
+  }
   tlog::ReadStats stats;
   std::vector<tlog::Record> records;
   std::vector<FrameTime> frames;
   double video_start = 0;
   std::string method, method_error;
   try {
-    records = tlog::readTlog(tlog_path, stats);
+    records = tlog::readTlog(tlog_path, stats, signing);
     frames = video.empty() ? folderFrameTimes(frames_dir, fps) : videoFrameTimes(video);
     if (offset_s) {
       video_start = stats.first_t_s + *offset_s;
@@ -256,6 +272,9 @@ int main(int argc, char** argv) {
   report["log"] = {{"first_unix_s", stats.first_t_s}, {"last_unix_s", stats.last_t_s}, {"records", stats.records},
                    {"messages", stats.messages}, {"unknown_msgid", stats.unknown_msgid}, {"bad_frames", stats.bad_frames},
                    {"damaged_places", stats.resyncs}, {"bytes_skipped", stats.bytes_skipped},
+                   {"signing", {{"key", !signing_key_file.empty()}, {"signed_frames", stats.signed_frames},
+                                {"verified", stats.signed_verified}, {"bad_signature", stats.bad_signature},
+                                {"replayed", stats.signature_replayed}, {"unsigned_dropped", stats.unsigned_dropped}}},
                    {"position", all.position.size()}, {"attitude", all.attitude.size()}, {"distance_sensor", all.distance.size()},
                    {"altitude", all.altitude.size()}};
   const std::string report_path = out_path + ".json";

@@ -19,6 +19,7 @@
 #include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
+#include "safeland/exit_codes.hpp"
 #include "safeland/camera_model.hpp"
 #include "safeland/framework/pipeline.hpp"
 #include "safeland/framework/plugin_loader.hpp"
@@ -30,10 +31,6 @@ namespace fs = std::filesystem;
 using namespace safeland;
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitRuntime = 1;
-constexpr int kExitConfig = 2;
 
 std::atomic<bool> g_stop{false};
 // Until a run has opened its sinks nothing has been written, so Ctrl-C, SIGTERM, SIGHUP or SIGQUIT

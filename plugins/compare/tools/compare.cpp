@@ -19,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include <safeland/exit_codes.hpp>
 #include <safeland/framework/pipeline.hpp>
 
 #include "compare_metrics.hpp"
@@ -29,10 +30,6 @@ using namespace safeland;
 using namespace safeland::compare;
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitRuntime = 1;
-constexpr int kExitConfig = 2;
 
 std::atomic<bool> g_stop{false};
 void onSignal(int) { g_stop = true; }

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/videoio.hpp>
 
+#include <safeland/exit_codes.hpp>
 #include <safeland/output_paths.hpp>
 
 #include "tlog.hpp"
@@ -25,10 +26,6 @@ namespace fs = std::filesystem;
 using namespace safeland;
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitRuntime = 1;
-constexpr int kExitConfig = 2;
 
 struct FrameTime {
   std::string file;    ///< image name (frame folders), empty for a video

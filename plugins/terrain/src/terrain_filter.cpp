@@ -25,6 +25,7 @@ struct TerrainConfig {
   BandsSetting bands = BandsSetting::kAuto;
   terrain::CueParams cues;
   double clearance_m = 1.0, min_area_m2 = 3.0, paved_share_min = 0.5, paved_score_factor = 0.01;
+  bool clear_of_border = false;  // on: better single photos, far worse descents (README)
 };
 
 const ParamTable<TerrainConfig>& terrainParams() {
@@ -43,6 +44,9 @@ const ParamTable<TerrainConfig>& terrainParams() {
           "a zone keeps this far from any hazard: its radius is cut to the distance from its centre to the nearest hazard minus this")
         .range(0, 100);
     t.add(&C::min_area_m2, "min_area_m2", "m^2", "a zone cut below this area is vetoed").range(0, 1e6);
+    t.add(&C::clear_of_border, "clear_of_border", "",
+          "the ground beyond the image border is unseen: zones keep clearance_m from the border as from a hazard; for single "
+          "photos, not for descents, whose zones outgrow the shrinking view (README)");
     t.add(cue(&terrain::CueParams::vegetation_min), "vegetation_min", "",
           "vegetation index (the larger of excess green and (g - r)/(g + r) for bgr, NDVI for nrg) above which ground is vegetation")
         .range(-1, 2);
@@ -118,17 +122,24 @@ class TerrainFilter final : public ZoneFilterStage {
       const int ui = std::clamp(static_cast<int>(std::lround(u)), 0, maps_.hazard.cols - 1);
       const int vi = std::clamp(static_cast<int>(std::lround(v)), 0, maps_.hazard.rows - 1);
       const double radius_m = zone.radius_px * input_mpp;
-      const double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m);
+      double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m);
+      // Unseen ground is never landable, so the image border counts as the nearest hazard when it is
+      // nearer (pixel edges at -0.5 and size - 0.5).
+      const double border_m = std::min({zone.center_px.x + 0.5, zone.center_px.y + 0.5, frame.image_bgr.cols - 0.5 - zone.center_px.x,
+                                         frame.image_bgr.rows - 0.5 - zone.center_px.y}) * input_mpp;
+      const bool by_border = c_.clear_of_border && border_m < hazard_m;
+      if (by_border) hazard_m = border_m;
       const double allowed_m = hazard_m - c_.clearance_m;
       if (allowed_m >= radius_m) {
         lowerOnPavement(zone, u, v, input_mpp);
         kept.push_back(zone);
         continue;
       }
-      const Hazard what = terrain::nearestHazard(maps_, u, v, (hazard_m + 1.0) / maps_.metres_per_px + 1.0);
+      const char* what = by_border ? "the image border (unseen ground beyond)"
+                                   : terrain::describe(terrain::nearestHazard(maps_, u, v, (hazard_m + 1.0) / maps_.metres_per_px + 1.0));
       const double area_m2 = allowed_m > 0.0 ? kPi * allowed_m * allowed_m : 0.0;
       if (area_m2 < c_.min_area_m2) {
-        zone.reason = fmt::format("terrain: {} {:.1f} m from the centre", terrain::describe(what), hazard_m);
+        zone.reason = fmt::format("terrain: {} {:.1f} m from the centre", what, hazard_m);
         vetoed.push_back(zone);
         continue;
       }
@@ -139,8 +150,7 @@ class TerrainFilter final : public ZoneFilterStage {
       zone.radius_px = allowed_m / input_mpp;
       zone.diameter_m = 2.0 * allowed_m;
       zone.area_m2 = area_m2;
-      zone.reason = fmt::format("terrain: radius cut to {:.1f} m by {} {:.1f} m from the centre", allowed_m,
-                                terrain::describe(what), hazard_m);
+      zone.reason = fmt::format("terrain: radius cut to {:.1f} m by {} {:.1f} m from the centre", allowed_m, what, hazard_m);
       lowerOnPavement(zone, u, v, input_mpp);
       kept.push_back(zone);
     }

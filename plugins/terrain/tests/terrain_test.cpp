@@ -144,6 +144,30 @@ TEST(TerrainFilter, VetoesAZoneOnCanopyKeepsOneOnLawnAndCutsOneThatReachesTheTre
   EXPECT_NEAR(cut->area_m2, M_PI * cut->diameter_m * cut->diameter_m / 4, 1e-9);
 }
 
+// With clear_of_border the ground beyond the image counts as unseen: a zone keeps clearance_m from
+// the border as from a hazard (cut, or vetoed when too little is left). Off (the default) the border
+// is no hazard.
+TEST(TerrainFilter, TheImageBorderIsKeptClearOfLikeAHazard) {
+  const cv::Mat image = lawn();  // open lawn, no hazard anywhere
+  const ZoneList zones = {zoneAt(4.0, 25, 3.5, 1),    // 4 m from the left border: radius cut to 4 - 1 = 3 m
+                          zoneAt(1.2, 25, 1.0, 2),    // 1.2 m from it: 0.2 m left, vetoed
+                          zoneAt(30, 25, 3.5, 3)};    // far from every border: unchanged
+  const Filtered out = runFilter(frameOf(image), zones, {{"clear_of_border", true}});
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  const LandingZone* cut = byId(out.kept, 1);
+  ASSERT_TRUE(cut);
+  EXPECT_NEAR(cut->diameter_m / 2, 4.0 + 0.5 * kMpp - 1.0, 1e-9);  // the border is the pixel edge, half a pixel out
+  EXPECT_THAT(cut->reason, HasSubstr("image border"));
+  ASSERT_TRUE(byId(out.vetoed, 2));
+  EXPECT_THAT(byId(out.vetoed, 2)->reason, HasSubstr("image border"));
+  ASSERT_TRUE(byId(out.kept, 3));
+  EXPECT_DOUBLE_EQ(byId(out.kept, 3)->radius_px, zones[2].radius_px);
+
+  const Filtered off = runFilter(frameOf(image), zones);
+  ASSERT_EQ(off.kept.size(), 3u);
+  for (const auto& z : off.kept) EXPECT_TRUE(z.reason.empty()) << z.reason;
+}
+
 TEST(TerrainFilter, ACutZoneIsNeverRaisedWhateverTheDetectorPutInItsArea) {
   cv::Mat image = lawn();
   grove(image, 6, 6, 3, 3);

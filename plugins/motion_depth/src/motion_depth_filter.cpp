@@ -1,8 +1,10 @@
 // safeland.filter.motion_depth: depth along the optical axis from the drone's own motion, for a
 // single downward camera. Heights measured on keyframe pairs are kept in a ground-frame map, so a
 // vertical descent (no parallax below the drone) still sees what was measured on the approach.
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
@@ -22,6 +24,36 @@ using motion_depth::ParallaxResult;
 using motion_depth::View;
 
 constexpr float kUnknown = std::numeric_limits<float>::quiet_NaN();
+
+/// cv::resize(src, dst, size, 0, 0, INTER_NEAREST) of a CV_32FC1 image, pixel for pixel (the same
+/// source index, floor(x / (dst / src)), as OpenCV 4's resizeNN), but each distinct source row is
+/// expanded once and copied to the destination rows that repeat it: OpenCV gathers every pixel of
+/// every row, which cost a third of a frame rendered from the map at 1280x720.
+void upscaleNearest(const cv::Mat& src, cv::Mat& dst, cv::Size size) {
+  CV_Assert(src.type() == CV_32FC1);
+  if (src.size() == size) {
+    src.copyTo(dst);
+    return;
+  }
+  dst.create(size, CV_32FC1);
+  thread_local std::vector<int> x_ofs;
+  x_ofs.resize(size.width);
+  // As cv::resize computes them (the inverse of dst / src, not src / dst: they may differ in the last bit).
+  const double ifx = 1.0 / (static_cast<double>(size.width) / src.cols), ify = 1.0 / (static_cast<double>(size.height) / src.rows);
+  for (int x = 0; x < size.width; ++x) x_ofs[x] = std::min(cvFloor(x * ifx), src.cols - 1);
+  int last_sy = -1;
+  for (int y = 0; y < size.height; ++y) {
+    const int sy = std::min(cvFloor(y * ify), src.rows - 1);
+    float* d = dst.ptr<float>(y);
+    if (sy == last_sy) {
+      std::copy_n(dst.ptr<float>(y - 1), size.width, d);
+      continue;
+    }
+    const float* srow = src.ptr<float>(sy);
+    for (int x = 0; x < size.width; ++x) d[x] = srow[x_ofs[x]];
+    last_sy = sy;
+  }
+}
 
 struct MotionDepthConfig {
   bool replace = false;  ///< mode: replace (true) or fill (false)
@@ -108,6 +140,7 @@ class MotionDepthFilter final : public FrameFilterStage {
     const double height_m = in.altitudeM();
     View& current = current_;  // reused: its grey buffer is kept across frames
     current.gray.release();
+    bool have_view = false;
     std::string reason;
     if (!in.vehicle.valid || !std::isfinite(in.vehicle.position_m.x) || !std::isfinite(in.vehicle.position_m.y)) {
       reason = "no vehicle state: depth unknown";
@@ -115,16 +148,17 @@ class MotionDepthFilter final : public FrameFilterStage {
       reason = "no valid altitude: depth unknown";
     } else {
       makeView(in, height_m, current);
-      reason = measure(current);
+      have_view = true;
+      reason = measure(in, current);
     }
     // Why the depth is what it is: at debug level (the frame has no field for it; see README.md).
     if (reason.rfind("waiting", 0) != 0) spdlog::debug("motion_depth: frame {}: {}", in.sequence, reason);
 
     // Depth of every working pixel from the map (NaN where nothing was measured), at the input size.
-    working_depth_.create(current.gray.empty() ? cv::Size(1, 1) : current.gray.size(), CV_32FC1);
+    working_depth_.create(have_view ? view_size_ : cv::Size(1, 1), CV_32FC1);
     working_depth_.setTo(kUnknown);
-    if (have_map_ && !current.gray.empty()) renderFromMap(current, working_depth_);
-    cv::resize(working_depth_, own_depth, in.image_bgr.size(), 0, 0, cv::INTER_NEAREST);
+    if (have_map_ && have_view) renderFromMap(current, working_depth_);
+    upscaleNearest(working_depth_, own_depth, in.image_bgr.size());
     if (!c_.replace && in.hasDepth() && in.depth_m.type() == CV_32FC1 && in.depth_m.size() == own_depth.size()) {
       // The sensor's valid samples (finite, > 0), into buffers kept across frames.
       depth::validMask(in.depth_m, sensor_valid_, finite_);
@@ -135,13 +169,13 @@ class MotionDepthFilter final : public FrameFilterStage {
   }
 
  private:
+  // The view's geometry at the working size; its grey image only when a frame is measured or kept
+  // (grey(): most frames are only rendered from the map and need none).
   void makeView(const Frame& in, double height_m, View& view) {
     const double scale = std::min(1.0, static_cast<double>(c_.working_width_px) / in.image_bgr.cols);
-    cv::cvtColor(in.image_bgr, gray_full_, cv::COLOR_BGR2GRAY);
     const cv::Size size(std::max(8, static_cast<int>(std::lround(in.image_bgr.cols * scale))),
                         std::max(8, static_cast<int>(std::lround(in.image_bgr.rows * scale))));
-    if (size == gray_full_.size()) view.gray = gray_full_;
-    else cv::resize(gray_full_, gray_small_, size, 0, 0, cv::INTER_AREA), view.gray = gray_small_;
+    view_size_ = size;
     const double sx = static_cast<double>(size.width) / in.image_bgr.cols, sy = static_cast<double>(size.height) / in.image_bgr.rows;
     view.fx_px = in.intrinsics.fx_px * sx;
     view.fy_px = in.intrinsics.fy_px * sy;
@@ -151,11 +185,19 @@ class MotionDepthFilter final : public FrameFilterStage {
     view.vehicle = in.vehicle;
   }
 
-  std::string measure(const View& current) {
+  void grey(const Frame& in, View& view) {
+    if (!view.gray.empty()) return;
+    cv::cvtColor(in.image_bgr, gray_full_, cv::COLOR_BGR2GRAY);
+    if (view_size_ == gray_full_.size()) view.gray = gray_full_;
+    else cv::resize(gray_full_, gray_small_, view_size_, 0, 0, cv::INTER_AREA), view.gray = gray_small_;
+  }
+
+  std::string measure(const Frame& in, View& current) {
     if (!have_map_) {  // the map is centred where the drone is first seen
       map_origin_m_ = {current.vehicle.position_m.x - 0.5 * map_cells_ * c_.map_cell_m, current.vehicle.position_m.y - 0.5 * map_cells_ * c_.map_cell_m};
     }
     if (!have_key_) {
+      grey(in, current);
       keepKey(current);
       return "waiting for a baseline (first keyframe)";
     }
@@ -163,10 +205,12 @@ class MotionDepthFilter final : public FrameFilterStage {
                                          current.vehicle.position_m.y - key_.vehicle.position_m.y);
     const double ratio = baseline_m / current.height_m;
     if (ratio > c_.max_baseline_ratio) {
+      grey(in, current);
       keepKey(current);
       return fmt::format("keyframe replaced: baseline / height {:.3f} beyond {:.3f}", ratio, c_.max_baseline_ratio);
     }
     if (ratio < c_.baseline_ratio) return fmt::format("waiting for a baseline: baseline / height {:.3f} < {:.3f}", ratio, c_.baseline_ratio);
+    grey(in, current);
     motion_depth::depthFromParallax(key_, current, c_.parallax, result_);
     keepKey(current);
     if (!result_.ok) return "pair not measured: " + result_.reason;
@@ -290,6 +334,7 @@ class MotionDepthFilter final : public FrameFilterStage {
   int update_ = 0;
   bool have_key_ = false, have_map_ = false;
   View key_, current_;
+  cv::Size view_size_;  ///< the current frame's working size
   cv::Mat key_gray_, gray_full_, gray_small_, working_depth_, sensor_valid_, finite_;
   ParallaxResult result_;
 };

@@ -3,6 +3,7 @@
 #include "parallax.hpp"
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <fmt/format.h>
@@ -14,6 +15,8 @@
 namespace safeland::motion_depth {
 
 namespace {
+
+constexpr float kUnknown = std::numeric_limits<float>::quiet_NaN();
 
 // Pixel -> ground (z = 0) and back, for a nadir pinhole at (x, y, height) with yaw (types.hpp frames).
 cv::Matx33d pixelToGround(const View& v) {
@@ -115,15 +118,19 @@ void fitGroundResidual(const cv::Mat& residual, const cv::Mat& measurable, int d
     for (int x = 0; x < residual.cols; x += 4)
       if (ok[x]) s.push_back({(x - half) / half, (y - mid_y) / half, r[x].x, r[x].y});
   }
-  double terms[kMaxGroundTerms];
-  const int t = groundTerms(degree, 0, 0, terms);
+  double terms0[kMaxGroundTerms];
+  const int t = groundTerms(degree, 0, 0, terms0);
   if (s.size() < static_cast<size_t>(10 * t)) return;  // too little to fit: the homography alone
+  // The monomials of every sample, computed once for the five passes (row k at k * t).
+  auto& all_terms = model.terms;
+  all_terms.resize(s.size() * t);
+  for (size_t k = 0; k < s.size(); ++k) groundTerms(degree, s[k][0], s[k][1], &all_terms[k * t]);
   std::vector<double> cx(t, 0.0), cy(t, 0.0);
   auto& error = model.errors;
   error.resize(s.size());
   for (int pass = 0; pass < 5; ++pass) {
     for (size_t k = 0; k < s.size(); ++k) {
-      groundTerms(degree, s[k][0], s[k][1], terms);
+      const double* terms = &all_terms[k * t];
       double mx = 0, my = 0;
       for (int i = 0; i < t; ++i) mx += cx[i] * terms[i], my += cy[i] * terms[i];
       error[k] = std::hypot(s[k][2] - mx, s[k][3] - my);
@@ -141,13 +148,15 @@ void fitGroundResidual(const cv::Mat& residual, const cv::Mat& measurable, int d
     for (size_t k = 0; k < s.size(); ++k) {
       if (error[k] > threshold_px) continue;
       ++kept;
-      groundTerms(degree, s[k][0], s[k][1], terms);
+      const double* terms = &all_terms[k * t];
       for (int i = 0; i < t; ++i) {
         rhs_x[i] += terms[i] * s[k][2], rhs_y[i] += terms[i] * s[k][3];
-        for (int j = 0; j < t; ++j) normal(i, j) += terms[i] * terms[j];
+        for (int j = i; j < t; ++j) normal(i, j) += terms[i] * terms[j];
       }
     }
     if (kept < 10 * t) break;
+    for (int i = 0; i < t; ++i)  // symmetric: the same products, summed in the same order
+      for (int j = 0; j < i; ++j) normal(i, j) = normal(j, i);
     cv::Mat n = cv::Mat(normal)(cv::Rect(0, 0, t, t)), bx = cv::Mat(rhs_x).rowRange(0, t), by = cv::Mat(rhs_y).rowRange(0, t), sx, sy;
     if (!cv::solve(n, bx, sx, cv::DECOMP_CHOLESKY) || !cv::solve(n, by, sy, cv::DECOMP_CHOLESKY)) break;
     for (int i = 0; i < t; ++i) cx[i] = sx.at<double>(i), cy[i] = sy.at<double>(i);
@@ -232,6 +241,12 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   w.measurable.create(size, CV_8UC1);
   int untextured = 0, outside = 0, round_trip = 0, across_baseline = 0;  // why pixels stay unknown
   w.residual.create(size, CV_32FC2);
+  // std::lround of a float (half away from zero), inline: v + 0.5 is exact in double, and the cast
+  // truncates towards zero. Flows are finite and far below 2^31.
+  const auto round_px = [](float v) { return static_cast<int>(static_cast<double>(v) + std::copysign(0.5, static_cast<double>(v))); };
+  const size_t coverage_step = coverage.step[0], forward_step = forward.step[0];
+  const unsigned char* coverage0 = coverage.ptr<unsigned char>(0);
+  const unsigned char* forward0 = forward.ptr<unsigned char>(0);
   for (int y = 0; y < size.height; ++y) {
     const cv::Point2f* bw = backward.ptr<cv::Point2f>(y);  // current -> aligned keyframe, at current pixels
     const float* gxr = w.gx.ptr<float>(y);
@@ -245,12 +260,12 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
         ++untextured;
         continue;
       }
-      const int ax = static_cast<int>(std::lround(x + bw[x].x)), ay = static_cast<int>(std::lround(y + bw[x].y));
-      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage.at<unsigned char>(ay, ax)) {
+      const int ax = round_px(static_cast<float>(x) + bw[x].x), ay = round_px(static_cast<float>(y) + bw[x].y);
+      if (ax < 0 || ay < 0 || ax >= size.width || ay >= size.height || !coverage0[ay * coverage_step + ax]) {
         ++outside;
         continue;
       }
-      const cv::Point2f fw = forward.at<cv::Point2f>(ay, ax);  // round trip: aligned -> current
+      const cv::Point2f fw = reinterpret_cast<const cv::Point2f*>(forward0 + ay * forward_step)[ax];  // round trip: aligned -> current
       const float tx = fw.x + bw[x].x, ty = fw.y + bw[x].y;
       ok[x] = tx * tx + ty * ty <= max_round_trip_sq ? 255 : 0;
       if (!ok[x]) ++round_trip;
@@ -291,27 +306,30 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   const double ux = axis[0], uy = axis[1];
   const double f = 0.5 * (current.fx_px + current.fy_px);
   const double f_rho = f * rho;
+  // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
+  // noise is clamped to the ground, positive noise is not). Unknown pixels enter it as NaN: until
+  // 0.6 the code meant to set them to 1e3 first, with setTo(1e3, m != m), but OpenCV 4.6's compare
+  // does not flag NaN, so that replaced nothing; kept as it ran (README.md, "The maths", step 3).
+  w.parallax.create(size, CV_32FC1);
   int known = 0;
   for (int y = 0; y < size.height; ++y) {
     const cv::Point2f* r = w.residual.ptr<cv::Point2f>(y);
     const unsigned char* ok = w.measurable.ptr<unsigned char>(y);
     float* out = result.depth_m.ptr<float>(y);
+    float* p = w.parallax.ptr<float>(y);
     for (int x = 0; x < size.width; ++x) {
+      p[x] = kUnknown;
       if (!ok[x]) continue;
       const double along = r[x].x * ux + r[x].y * uy, across = -r[x].x * uy + r[x].y * ux;
       if (std::abs(across) > params.max_orthogonal_px || along < params.min_parallax_px) {
         ++across_baseline;
         continue;
       }
-      out[x] = static_cast<float>(along);  // parallax for now; depth below
+      out[x] = static_cast<float>(along);  // marks the pixel known; its depth below
+      p[x] = out[x];
       ++known;
     }
   }
-  // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
-  // noise is clamped to the ground, positive noise is not). Unknown neighbours count as high, so the
-  // median errs towards "raised", never towards "flat".
-  result.depth_m.copyTo(w.parallax);
-  w.parallax.setTo(1e3f, w.parallax != w.parallax);
   cv::medianBlur(w.parallax, w.smoothed, 5);
   for (int y = 0; y < size.height; ++y) {
     const float* p = w.smoothed.ptr<float>(y);

@@ -30,7 +30,7 @@ struct GroundResidualModel {
   int degree = 0;
   std::vector<double> coeffs_x, coeffs_y;  ///< empty: not fitted (too few measurable pixels)
   std::vector<cv::Vec4d> samples;          ///< work buffers, kept from pair to pair
-  std::vector<double> errors, sorted_errors;
+  std::vector<double> errors, sorted_errors, terms;
 };
 
 /// A view: grey image at the working resolution and the pinhole it was taken with.

@@ -331,19 +331,24 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
     }
   }
   cv::medianBlur(w.parallax, w.smoothed, 5);
+  int nan_median = 0;  // measured pixels whose median is NaN (many unknown neighbours): std::max gives 0, the ground
   for (int y = 0; y < size.height; ++y) {
     const float* p = w.smoothed.ptr<float>(y);
     float* out = result.depth_m.ptr<float>(y);
     for (int x = 0; x < size.width; ++x)
-      if (std::isfinite(out[x])) out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
+      if (std::isfinite(out[x])) {
+        nan_median += std::isnan(p[x]);
+        out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
+      }
   }
   result.ok = true;
   const double percent = 100.0 / std::max(1, size.area());
   result.reason = fmt::format(
       "baseline {:.2f} m, {} ground matches, {:.0f} % of pixels measured; unknown: {:.0f} % no texture, {:.0f} % outside the "
-      "keyframe, {:.0f} % flow round trip, {:.0f} % not along the baseline",
+      "keyframe, {:.0f} % flow round trip, {:.0f} % not along the baseline; {:.1f} % of the measured pixels read as ground "
+      "because their median is NaN",
       result.baseline_m, result.inliers, known * percent, untextured * percent, outside * percent, round_trip * percent,
-      across_baseline * percent);
+      across_baseline * percent, 100.0 * nan_median / std::max(1, known));
 }
 
 }  // namespace safeland::motion_depth

@@ -14,7 +14,7 @@ if(SAFELAND_BUILD_BENCHMARKS)
     add_dependencies(motion_depth_bench safeland_plugin_motion_depth)
   endif()
   # Digests of the depth frames on fixed inputs, to compare two builds bit for bit (README.md).
-  safeland_add_benchmark(NAME motion_depth_digest SOURCES bench/motion_depth_digest.cpp LIBRARIES ${OpenCV_LIBS} fmt::fmt)
+  safeland_add_benchmark(NAME motion_depth_digest SOURCES bench/motion_depth_digest.cpp LIBRARIES ${OpenCV_LIBS} fmt::fmt spdlog::spdlog)
   if(TARGET motion_depth_digest)
     target_include_directories(motion_depth_digest PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
     target_compile_definitions(motion_depth_digest PRIVATE SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

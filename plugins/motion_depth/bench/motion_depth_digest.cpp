@@ -2,7 +2,8 @@
 // frame (case, frame, pixels with depth, FNV-1a hash of the float bytes, NaNs made canonical) for
 // fixed inputs: the textured box pair at 15 and 30 m, through a barrel lens, the benchmark's 18-frame
 // pass at 1280x720 for each DIS preset, and the simulator's urban flight at 30 m (min_gradient 6 and 2).
-// Run it against two plugin builds and diff the outputs (README.md, "Measured"):
+// Run it against two plugin builds and diff the outputs (README.md, "Measured"); the log goes to
+// stderr (SPDLOG_LEVEL=debug prints every pair's reason):
 //   SAFELAND_PLUGIN_PATH=<old build>/plugins build/bin/motion_depth_digest > old.txt
 //   SAFELAND_PLUGIN_PATH=build/plugins     build/bin/motion_depth_digest > new.txt && diff old.txt new.txt
 #include <cmath>
@@ -14,6 +15,7 @@
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <spdlog/cfg/env.h>
 
 #include <safeland/testing/stage_harness.hpp>
 
@@ -64,6 +66,7 @@ Frame barrel(Frame frame, double f, double k1) {  // as motion_depth_test's lens
 }  // namespace
 
 int main() {
+  spdlog::cfg::load_env_levels();  // SPDLOG_LEVEL=debug: each pair's reason (the plugin logs through the same spdlog)
   cv::setNumThreads(1);
   const motion_depth_test::BoxScene scene;
   cv::Mat truth;

@@ -307,8 +307,8 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   const double f = 0.5 * (current.fx_px + current.fy_px);
   const double f_rho = f * rho;
   // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
-  // noise is clamped to the ground, positive noise is not). Unknown pixels enter it as NaN: until
-  // 0.6 the code meant to set them to 1e3 first, with setTo(1e3, m != m), but OpenCV 4.6's compare
+  // noise is clamped to the ground, positive noise is not). Unknown pixels enter it as NaN: the
+  // code was meant to set them to 1e3 first, with setTo(1e3, m != m), but OpenCV 4.6's compare
   // does not flag NaN, so that replaced nothing; kept as it ran (README.md, "The maths", step 3).
   w.parallax.create(size, CV_32FC1);
   int known = 0;

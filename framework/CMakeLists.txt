@@ -22,7 +22,7 @@ target_compile_definitions(safeland_framework PRIVATE BOOST_DLL_USE_STD_FS
   SAFELAND_DEFAULT_DATA_DIR="${SAFELAND_DATA_DIR_DEFAULT}")
 target_link_libraries(safeland_framework
   PUBLIC opencv_core nlohmann_json::nlohmann_json safeland_build_flags
-  PRIVATE opencv_calib3d yaml-cpp fmt::fmt Boost::headers Boost::filesystem ${CMAKE_DL_LIBS}
+  PRIVATE opencv_calib3d yaml-cpp fmt::fmt spdlog::spdlog Boost::headers Boost::filesystem ${CMAKE_DL_LIBS}
     JPEG::JPEG PNG::PNG PkgConfig::LIBEXIF)
 set_target_properties(safeland_framework PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}

@@ -344,6 +344,18 @@ TEST_P(TypeContract, ValidatorAcceptsTheDefaults) {
   }
 }
 
+// An optional parameter's old unset spelling (ParamSpec::deprecatedUnset, e.g. -1) is still accepted.
+TEST_P(TypeContract, ValidatorAcceptsOldUnsetSpellings) {
+  std::vector<std::pair<std::string, std::string>> values;
+  for (const auto& p : d_.params)
+    for (double spelling : p.deprecatedUnsetSpellings()) values.emplace_back(p.name, formatNumber(spelling, p.type));
+  if (values.empty()) return;
+  const auto errors = validate(d_.type_id, values);
+  for (const auto& [name, text] : values) {
+    EXPECT_EQ(errorNaming(errors, name), "") << "the old spelling " << name << "=" << text << " is rejected";
+  }
+}
+
 // Every numeric parameter below its minimum and above its maximum, a non-number, a non-bool, a
 // string outside its choices: each rejected by the validator with a message naming the parameter.
 TEST_P(TypeContract, ValidatorRejectsBadValuesNamingTheParameter) {
@@ -352,8 +364,12 @@ TEST_P(TypeContract, ValidatorRejectsBadValuesNamingTheParameter) {
     std::vector<std::string> bad;
     if (p.type == safeland::ParamType::kInt || p.type == safeland::ParamType::kDouble) {
       const bool is_int = p.type == safeland::ParamType::kInt;
-      if (p.min && std::isfinite(*p.min))
-        bad.push_back(formatNumber(is_int ? std::ceil(*p.min) - 1 : *p.min - 1.0 - 0.1 * std::abs(*p.min), p.type));
+      if (p.min && std::isfinite(*p.min)) {
+        double below = is_int ? std::ceil(*p.min) - 1 : *p.min - 1.0 - 0.1 * std::abs(*p.min);
+        // An old unset spelling (ParamSpec::deprecatedUnset) below the range is accepted, as unset.
+        while (p.isDeprecatedUnset(below)) below -= 1.0;
+        bad.push_back(formatNumber(below, p.type));
+      }
       if (p.max && std::isfinite(*p.max))
         bad.push_back(formatNumber(is_int ? std::floor(*p.max) + 1 : *p.max + 1.0 + 0.1 * std::abs(*p.max), p.type));
       bad.push_back("not_a_number");

@@ -141,21 +141,41 @@ TEST(ParamTable, WriteThenReadIsTheSameStruct) {
   EXPECT_EQ(back.lens.k1, 0.5);
 }
 
-TEST(ParamTable, OldSentinelMeansUnsetWithAWarningNamingStageAndParameter) {
+TEST(ParamTable, OldSentinelIsRecordedInTheSpecAndReadAsUnset) {
+  // The validator drops the old spelling with the warning (config_validation_test); the spec says
+  // which spelling it is, and read() maps it to unset for Params built any other way.
+  const ParamSpec& depth = spec("depth");
+  EXPECT_EQ(depth.deprecatedUnsetSpellings(), std::vector<double>{-1.0});
+  EXPECT_TRUE(depth.isDeprecatedUnset(ParamValue(-1LL)));
+  EXPECT_TRUE(depth.isDeprecatedUnset(ParamValue(-1.0)));
+  EXPECT_FALSE(depth.isDeprecatedUnset(ParamValue(0LL)));
+  EXPECT_FALSE(depth.isDeprecatedUnset(ParamValue(std::string("-1"))));
+  EXPECT_TRUE(spec("fps").deprecatedUnsetSpellings().empty());  // optional without an old spelling
+  EXPECT_TRUE(spec("mode").deprecatedUnsetSpellings().empty());  // choices of a string are no spellings
+  EXPECT_FALSE(spec("mode").isDeprecatedUnset(ParamValue(std::string("fast"))));
   Params p = Params::defaults(table().specs(), "camera");
   p.set("depth", -1LL);
   ::testing::internal::CaptureStderr();
-  const Config c = table().read(p);
-  const std::string warning = ::testing::internal::GetCapturedStderr();
-  EXPECT_FALSE(c.depth.has_value());
-  EXPECT_NE(warning.find("stage 'camera'"), std::string::npos) << warning;
-  EXPECT_NE(warning.find("parameter 'depth'"), std::string::npos) << warning;
-  EXPECT_NE(warning.find("deprecated"), std::string::npos) << warning;
-  // No warning when the parameter is left out or set to a real value.
+  EXPECT_FALSE(table().read(p).depth.has_value());
   p.set("depth", 1LL);
-  ::testing::internal::CaptureStderr();
   EXPECT_EQ(table().read(p).depth, std::optional<int>(1));
-  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");  // the warning is the validator's, with the file and line
+  EXPECT_EQ(deprecatedUnsetMessage("camera", depth, ParamValue(-1LL)),
+            "stage 'camera': parameter 'depth': -1 is deprecated, read as unset; leave 'depth' out instead (1 on, 0 off; unset = scenario)");
+}
+
+TEST(ParamTable, AnOptionalReadsAbsentAsUnsetAndAValueAsThatValue) {
+  Params p = Params::defaults(table().specs(), "camera");
+  EXPECT_FALSE(table().read(p).fps_hz.has_value());
+  p.set("fps", 25.0);
+  EXPECT_EQ(table().read(p).fps_hz, std::optional<double>(25.0));
+  p.set("fps", true);  // a wrong type is a plugin bug: named
+  try {
+    (void)table().read(p);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'fps'"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ParamTable, OutOfRangeAndUnknownChoiceAreRefusedBySpecs) {

@@ -65,7 +65,10 @@ nlohmann::json describeJson(const StageDescriptor& d, const std::string& library
                   {"unit", p.unit}, {"doc", p.doc}};
     entry["min"] = p.min ? json(*p.min) : json(nullptr);
     entry["max"] = p.max ? json(*p.max) : json(nullptr);
-    entry["choices"] = p.choices;
+    const std::vector<double> deprecated = p.deprecatedUnsetSpellings();
+    // Numeric types keep their old unset spellings in `choices` (ParamSpec::deprecatedUnset).
+    entry["choices"] = deprecated.empty() ? p.choices : std::vector<std::string>{};
+    if (!deprecated.empty()) entry["deprecated_unset"] = deprecated;
     params.push_back(entry);
   }
   return {{"type_id", d.type_id}, {"kind", toString(d.kind)}, {"summary", d.summary}, {"library", library},
@@ -118,7 +121,9 @@ int cmdPlugins(const std::vector<std::string>& plugin_paths, bool as_json) {
     for (const auto& p : d.params) {
       std::string range;
       if (p.min || p.max) range = fmt::format(" [{} .. {}]", p.min ? fmt::format("{}", *p.min) : "", p.max ? fmt::format("{}", *p.max) : "");
-      if (!p.choices.empty()) range = fmt::format(" {{{}}}", fmt::join(p.choices, "|"));
+      const std::vector<double> deprecated = p.deprecatedUnsetSpellings();
+      if (!p.choices.empty() && deprecated.empty()) range = fmt::format(" {{{}}}", fmt::join(p.choices, "|"));
+      if (!deprecated.empty()) range += fmt::format(" ({} = unset: deprecated)", fmt::join(deprecated, ", "));
       std::cout << fmt::format("  par  {:<22} {:<6} = {}{}{}  {}\n", p.name, toString(p.type),
                                p.hasDefault() ? formatParamValue(p.default_value) : "(unset)",
                                p.unit.empty() ? "" : " " + p.unit, range, p.doc);

@@ -104,6 +104,11 @@ std::string checkParamValue(const ParamSpec& spec, const ParamValue& value) {
   return {};
 }
 
+std::string deprecatedUnsetMessage(const std::string& stage_name, const ParamSpec& spec, const ParamValue& value) {
+  return fmt::format("stage '{}': parameter '{}': {} is deprecated, read as unset; leave '{}' out instead ({})", stage_name,
+                     spec.name, formatParamValue(value), spec.name, spec.doc);
+}
+
 Params Params::defaults(const std::vector<ParamSpec>& schema, std::string stage_name) {
   std::map<std::string, ParamValue> values;
   for (const auto& spec : schema)

@@ -7,6 +7,7 @@
 #include <set>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
 #include "safeland/output_paths.hpp"
@@ -294,6 +295,7 @@ std::string convertParam(const ParamSpec& spec, const RawParam& raw, ParamValue&
     }
   }
   if (!decoded) return fmt::format("'{}' is not a valid {}", node.Scalar(), toString(spec.type));
+  if (spec.isDeprecatedUnset(out)) return {};  // the old sentinel: the caller drops it, before the range applies
   return checkParamValue(spec, out);
 }
 
@@ -447,6 +449,11 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
         if (const std::string problem = convertParam(*spec, p, value); !problem.empty()) {
           const std::string unit = spec->unit.empty() ? "" : fmt::format(" [{}]", spec->unit);
           errors.push_back({p.where, fmt::format("stage '{}': parameter '{}'{}: {}", r.name, p.name, unit, problem)});
+          continue;
+        }
+        if (spec->isDeprecatedUnset(value)) {
+          // Users' files still spell "unset" the old way: accepted for now, as if left out.
+          spdlog::warn("{}", ConfigError{p.where, deprecatedUnsetMessage(r.name, *spec, value)}.format());
           continue;
         }
         params.set(p.name, value);

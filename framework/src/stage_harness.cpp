@@ -63,6 +63,9 @@ std::shared_ptr<Stage> StageHarness::createStage(const std::string& type_id,
     // Let tests write integers for doubles.
     if (spec->type == ParamType::kDouble)
       if (const long long* i = std::get_if<long long>(&v)) v = static_cast<double>(*i);
+    // An old sentinel spelling of unset is dropped as the pipeline validator drops it (a test's
+    // own value: no deprecation warning here).
+    if (spec->isDeprecatedUnset(v)) continue;
     if (const std::string problem = checkParamValue(*spec, v); !problem.empty())
       throw std::runtime_error(fmt::format("{}: parameter '{}': {}", type_id, name, problem));
     params.set(name, v);

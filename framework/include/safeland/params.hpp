@@ -1,9 +1,12 @@
 #pragma once
 /// Parameter schema and validated parameter values of a stage instance.
+#include <cstdlib>
 #include <functional>
-#include <iostream>
+#include <iomanip>
+#include <iostream>  // kept: plugins may rely on it through this header
 #include <map>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -45,6 +48,37 @@ struct ParamSpec {
   bool hasDefault() const {
     return type == ParamType::kString || type == ParamType::kPath || !std::holds_alternative<std::string>(default_value);
   }
+
+  /// An optional numeric parameter's old sentinel spelling (e.g. -1 = "use the scenario's"): the
+  /// pipeline validator reads that value as unset (the parameter stays absent from Params) and
+  /// logs a deprecation warning naming the file, line, stage and parameter. It is kept, formatted,
+  /// in `choices`, which numeric types do not otherwise use, so that ParamSpec's layout (the plugin
+  /// ABI) is unchanged; a host without this rule passes the value on and ParamTable reads it as unset.
+  /// Inline (no new framework symbol), so that a plugin using it loads into any host of this ABI.
+  ParamSpec& deprecatedUnset(double old_spelling) {
+    std::ostringstream text;
+    text << std::setprecision(17) << old_spelling;  // "-1", "0": read back exactly by strtod
+    choices.push_back(text.str());
+    return *this;
+  }
+  /// The old spellings deprecatedUnset() recorded (none for a non-numeric or non-optional parameter).
+  std::vector<double> deprecatedUnsetSpellings() const {
+    std::vector<double> spellings;
+    if (type != ParamType::kInt && type != ParamType::kDouble) return spellings;
+    if (hasDefault()) return spellings;
+    for (const auto& c : choices) spellings.push_back(std::strtod(c.c_str(), nullptr));
+    return spellings;
+  }
+  /// True when `value` (an integer or a number) is one of deprecatedUnsetSpellings().
+  bool isDeprecatedUnset(const ParamValue& value) const {
+    double number = 0.0;
+    if (const long long* i = std::get_if<long long>(&value)) number = static_cast<double>(*i);
+    else if (const double* d = std::get_if<double>(&value)) number = *d;
+    else return false;
+    for (double spelling : deprecatedUnsetSpellings())
+      if (number == spelling) return true;
+    return false;
+  }
 };
 
 /// Human-readable form of a value ("true", "42", "0.5", "grass").
@@ -81,6 +115,10 @@ class Params {
 /// Check one value against its spec; returns an empty string when valid, else the reason.
 std::string checkParamValue(const ParamSpec& spec, const ParamValue& value);
 
+/// The deprecation warning for a value that is an old spelling of unset (spec.isDeprecatedUnset):
+/// "stage 'S': parameter 'P': -1 is deprecated, read as unset; leave 'P' out instead (DOC)".
+std::string deprecatedUnsetMessage(const std::string& stage_name, const ParamSpec& spec, const ParamValue& value);
+
 /// Each parameter declared once: one line binds a parameter's name, type, default, range or
 /// choices, unit and doc to a member of the plugin's config struct C. The plugin's schema
 /// (describe()) and its filled struct (configure()) both come from the table:
@@ -107,8 +145,10 @@ std::string checkParamValue(const ParamSpec& spec, const ParamValue& value);
 /// - A member is a pointer to member or, for a nested member, a function C& -> T&.
 /// - `include(&C::part, table_of_part)` adds another struct's table for the member `part`.
 /// - `optional(member, name, old_sentinel, ...)`: an optional parameter whose old spelling (e.g.
-///   -1 = "use the scenario's") is still accepted, as unset, with a deprecation warning naming the
-///   stage and the parameter. Keep old_sentinel inside the declared range.
+///   -1 = "use the scenario's") is still accepted, as unset: the pipeline validator drops it with a
+///   deprecation warning (spdlog) naming the file, line, stage and parameter (ParamSpec::
+///   deprecatedUnset). The declared range applies to real values only; the old spelling may lie
+///   outside it.
 /// read() expects values the pipeline validator has checked against specs(); an unknown name or
 /// a wrong type is a plugin bug and throws std::invalid_argument (from Params).
 template <class C>
@@ -247,22 +287,22 @@ class ParamTable {
   ParamSpec& bindOptional(Member member, std::string name, std::optional<T> old_sentinel, std::string unit, std::string doc) {
     static_assert(!std::is_same_v<T, std::string>, "for an optional text bind a std::string and let empty mean unset");
     ParamSpec spec{std::move(name), kindOf<T>(), {}, {}, {}, {}, std::move(unit), std::move(doc)};
-    return bind(
+    ParamSpec& bound = bind(
         member, std::move(spec),
         [old_sentinel](const Params& p, const std::string& n) -> std::optional<T> {
           // Absent; or the unset marker itself, from a host that fills every schema default.
           if (!p.has(n) || std::holds_alternative<std::string>(p.values().at(n)))
             return std::nullopt;
           const T value = getAs<T>(p, n);
-          if (old_sentinel && value == *old_sentinel) {
-            std::cerr << "warning: stage '" << p.stageName() << "': parameter '" << n << "': " << formatParamValue(toValue(value))
-                      << " is deprecated; leave '" << n << "' out to leave it unset\n";
-            return std::nullopt;
-          }
+          // The pipeline validator drops the old spelling (and warns, naming the file and line)
+          // before configure(); this covers Params built another way (tests, an older host).
+          if (old_sentinel && value == *old_sentinel) return std::nullopt;
           return value;
         },
         // Unset is written as the empty-string marker (ParamSpec::hasDefault()).
         [](const std::optional<T>& v) { return v ? ParamValue(toValue(*v)) : ParamValue(std::string()); });
+    if (old_sentinel) bound.deprecatedUnset(static_cast<double>(*old_sentinel));
+    return bound;
   }
 
   std::vector<ParamSpec> specs_;

@@ -2,6 +2,12 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <memory>
+#include <sstream>
+
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+
 #include "test_util.hpp"
 
 using namespace safeland;
@@ -249,4 +255,61 @@ TEST(ConfigValidation, TwoSinksWritingOneFileAreRefusedNamingBothStagesAndParame
   EXPECT_THAT(validate(base + "  log2:\n    plugin: safeland.sink.jsonl\n"
                               "    params: {frames_file: b/frames.jsonl, summary_file: b/summary.json}\n"),
               ::testing::IsEmpty());
+}
+
+namespace {
+
+/// Everything logged through spdlog's default logger while it lives (the framework's warnings).
+class CapturedLog {
+ public:
+  CapturedLog() : previous_(spdlog::default_logger()) {
+    auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(text_);
+    sink->set_pattern("%l: %v");
+    spdlog::set_default_logger(std::make_shared<spdlog::logger>("captured", sink));
+  }
+  ~CapturedLog() { spdlog::set_default_logger(previous_); }
+  std::string text() const { return text_.str(); }
+
+ private:
+  std::shared_ptr<spdlog::logger> previous_;
+  std::ostringstream text_;
+};
+
+std::string counterWith(const std::string& params) {
+  return "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.test_counter\n    params: {" + params + "}\n";
+}
+
+}  // namespace
+
+// Optional parameters (std::optional members of a ParamTable; test_counter's fail_at,
+// not_ready_from, capture_age_s): absent is no error and no value; a present value is checked like
+// any other, naming file, line, stage and parameter.
+TEST(ConfigValidation, OptionalParameterAbsentPresentWrongTypeOutOfRange) {
+  const CapturedLog log;
+  EXPECT_THAT(validate(counterWith("frames: 3")), ::testing::IsEmpty());
+  EXPECT_THAT(validate(counterWith("fail_at: 2, capture_age_s: 0.5")), ::testing::IsEmpty());
+  const auto errors = validate(counterWith("fail_at: soon, capture_age_s: -0.5, not_ready_from: 1.5"));
+  ASSERT_EQ(errors.size(), 3u);
+  EXPECT_EQ(errors[0], "test.yaml:5:14: stage 'camera': parameter 'fail_at' [frames]: 'soon' is not a valid int");
+  EXPECT_EQ(errors[1], "test.yaml:5:29: stage 'camera': parameter 'capture_age_s' [s]: -0.5 s is below the minimum 0 s");
+  EXPECT_EQ(errors[2], "test.yaml:5:50: stage 'camera': parameter 'not_ready_from' [frames]: '1.5' is not a valid int");
+  EXPECT_EQ(log.text(), "");  // none of these is an old spelling
+}
+
+// The old sentinel spelling (-1 = unset) still validates, as unset, with a deprecation warning
+// (spdlog) naming the file, line and column, the stage and the parameter; also from --set, and
+// also where the spelling lies outside the parameter's range (capture_age_s >= 0).
+TEST(ConfigValidation, OldSentinelSpellingIsUnsetWithADeprecationWarning) {
+  const CapturedLog log;
+  EXPECT_THAT(validate(counterWith("fail_at: -1, capture_age_s: -1")), ::testing::IsEmpty());
+  EXPECT_THAT(log.text(), HasSubstr("warning: test.yaml:5:14: stage 'camera': parameter 'fail_at': -1 is deprecated, read as "
+                                    "unset; leave 'fail_at' out instead (frame index that fails; unset = none)\n"));
+  EXPECT_THAT(log.text(), HasSubstr("warning: test.yaml:5:27: stage 'camera': parameter 'capture_age_s': -1 is deprecated"));
+  const CapturedLog from_set;
+  EXPECT_THAT(validate(kGood, {"camera.not_ready_from=-1"}), ::testing::IsEmpty());
+  EXPECT_THAT(from_set.text(), HasSubstr("warning: --set camera.not_ready_from=-1: stage 'camera': parameter 'not_ready_from': -1 is deprecated"));
+  // -2 is no old spelling: refused by the range.
+  const auto errors = validate(counterWith("fail_at: -2"));
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "test.yaml:5:14: stage 'camera': parameter 'fail_at' [frames]: -2 frames is below the minimum 0 frames");
 }

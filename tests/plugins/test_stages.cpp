@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/params.hpp>
 #include <safeland/plugin.hpp>
 
 namespace {
@@ -34,145 +35,183 @@ bool meet(const std::string& group, long long sequence, int parties, int timeout
   return arrived_cv.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] { return arrived[key] >= parties; });
 }
 
-std::vector<ParamSpec> meetingParams(std::vector<ParamSpec> params) {
-  params.push_back(ParamSpec::integer("meet_parties", 0, "stages", "wait for this many stages of meet_group on each frame (0 = off)").range(0, 16));
-  params.push_back(ParamSpec::text("meet_group", "", "name of the meeting"));
-  params.push_back(ParamSpec::integer("meet_timeout_ms", 5000, "ms", "give up waiting after this long").range(1, 60000));
-  return params;
-}
-
 struct Meeting {
   int parties = 0, timeout_ms = 5000;
   std::string group;
-  void configure(const Params& p) {
-    parties = static_cast<int>(p.getInt("meet_parties"));
-    group = p.getString("meet_group");
-    timeout_ms = static_cast<int>(p.getInt("meet_timeout_ms"));
-  }
   Status attend(long long sequence) const {
     if (parties == 0 || meet(group, sequence, parties, timeout_ms)) return Status::ok();
     return Status::error("the other stages of meeting '" + group + "' did not arrive: not run at the same time");
   }
 };
 
+// The meeting's parameters, included in the tables of the stages that can meet.
+const ParamTable<Meeting>& meetingParams() {
+  static const ParamTable<Meeting> table = [] {
+    using C = Meeting;
+    ParamTable<C> t;
+    t.add(&C::parties, "meet_parties", "stages", "wait for this many stages of meet_group on each frame (0 = off)").range(0, 16);
+    t.add(&C::group, "meet_group", "", "name of the meeting");
+    t.add(&C::timeout_ms, "meet_timeout_ms", "ms", "give up waiting after this long").range(1, 60000);
+    return t;
+  }();
+  return table;
+}
+
 /// Emits `frames` small frames at 10 Hz; can fail or throw on chosen frames.
 class CounterSource final : public SourceStage {
+  enum class Pattern { kTextured, kBlack, kWhite };
+  struct Config {
+    long long frames = 5;
+    std::optional<long long> fail_at;
+    double altitude_m = 10.0;
+    Pattern pattern = Pattern::kTextured;
+    bool nan_depth = false;
+    long long not_ready_each = 0;
+    std::optional<long long> not_ready_from;
+    std::optional<double> capture_age_s;
+    double configure_s = 0.0;
+    std::string configure_started_file;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      using C = Config;
+      ParamTable<C> t;
+      t.add(&C::frames, "frames", "frames", "how many frames").range(0, 2000000000);
+      t.optional(&C::fail_at, "fail_at", -1, "frames", "frame index that fails; unset = none").atLeast(0);
+      t.add(&C::altitude_m, "altitude_m", "m", "altitude").range(0.1, 500);
+      t.choice(&C::pattern, "pattern", {{"textured", Pattern::kTextured}, {"black", Pattern::kBlack}, {"white", Pattern::kWhite}},
+               "image content");
+      t.add(&C::nan_depth, "nan_depth", "", "attach a depth image with no usable pixel");
+      t.add(&C::not_ready_each, "not_ready_each", "reads", "say \"no frame yet\" this many times before each frame").range(0, 1000);
+      t.optional(&C::not_ready_from, "not_ready_from", -1, "frames", "from this frame index on, only \"no frame yet\"; unset = never").atLeast(0);
+      t.optional(&C::capture_age_s, "capture_age_s", -1, "s", "stamp capture_steady_s this long before the read; unset = no capture time").atLeast(0);
+      t.add(&C::configure_s, "configure_s", "s", "spend this long in configure (a slow load)").range(0, 60);
+      t.path(&C::configure_started_file, "configure_started_file", "created when configure starts (so a test knows the load is under way)");
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    return StageDescriptor::forKind(StageKind::kSource, "safeland.source.test_counter", "test frames",
-                                    {ParamSpec::integer("frames", 5, "frames", "how many frames").range(0, 2000000000),
-                                     ParamSpec::integer("fail_at", -1, "frames", "frame index that fails"),
-                                     ParamSpec::real("altitude_m", 10.0, "m", "altitude").range(0.1, 500),
-                                     ParamSpec::text("pattern", "textured", "image content").oneOf({"textured", "black", "white"}),
-                                     ParamSpec::boolean("nan_depth", false, "attach a depth image with no usable pixel"),
-                                     ParamSpec::integer("not_ready_each", 0, "reads", "say \"no frame yet\" this many times before each frame").range(0, 1000),
-                                     ParamSpec::integer("not_ready_from", -1, "frames", "from this frame index on, only \"no frame yet\"; -1 = never"),
-                                     ParamSpec::real("capture_age_s", -1.0, "s", "stamp capture_steady_s this long before the read; -1 = no capture time").atLeast(-1),
-                                     ParamSpec::real("configure_s", 0.0, "s", "spend this long in configure (a slow load)").range(0, 60),
-                                     ParamSpec::path("configure_started_file", "", "created when configure starts (so a test knows the load is under way)")});
+    return StageDescriptor::forKind(StageKind::kSource, "safeland.source.test_counter", "test frames", params().specs());
   }
   Status configure(const Params& p) override {
-    if (const std::string started = p.getString("configure_started_file"); !started.empty()) std::ofstream(started) << "configuring\n";
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(p.getDouble("configure_s"));
+    config_ = params().read(p);
+    if (!config_.configure_started_file.empty()) std::ofstream(config_.configure_started_file) << "configuring\n";
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(config_.configure_s);
     while (std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    frames_ = p.getInt("frames");
-    fail_at_ = p.getInt("fail_at");
-    altitude_m_ = p.getDouble("altitude_m");
-    const std::string& pattern = p.getString("pattern");
-    image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(pattern == "white" ? 255 : 0));
-    if (pattern == "textured") cv::RNG(3).fill(image_, cv::RNG::UNIFORM, 40, 200);
-    if (p.getBool("nan_depth")) depth_ = cv::Mat(8, 8, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
-    not_ready_each_ = p.getInt("not_ready_each");
-    not_ready_from_ = p.getInt("not_ready_from");
-    capture_age_s_ = p.getDouble("capture_age_s");
+    image_ = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(config_.pattern == Pattern::kWhite ? 255 : 0));
+    if (config_.pattern == Pattern::kTextured) cv::RNG(3).fill(image_, cv::RNG::UNIFORM, 40, 200);
+    depth_ = config_.nan_depth ? cv::Mat(8, 8, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN())) : cv::Mat();
     return Status::ok();
   }
   void reset() override { next_ = 0; waited_ = 0; }
   Status read(Frame& frame, GroundTruth&) override {
-    if (next_ >= frames_) return Status::endOfStream();
-    if (not_ready_from_ >= 0 && next_ >= not_ready_from_) return Status::notReady("test camera stalled");
-    if (waited_ < not_ready_each_) {
+    if (next_ >= config_.frames) return Status::endOfStream();
+    if (config_.not_ready_from && next_ >= *config_.not_ready_from) return Status::notReady("test camera stalled");
+    if (waited_ < config_.not_ready_each) {
       ++waited_;
       return Status::notReady("test camera: no frame yet");
     }
     waited_ = 0;
     const long long index = next_++;
-    if (capture_age_s_ >= 0)
-      frame.capture_steady_s = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count() - capture_age_s_;
-    if (index == fail_at_) return Status::error("simulated camera failure");
+    if (config_.capture_age_s)
+      frame.capture_steady_s = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count() - *config_.capture_age_s;
+    if (index == config_.fail_at) return Status::error("simulated camera failure");
     frame.sequence = index;
     frame.time_s = 0.1 * index;
     frame.image_bgr = image_;
     frame.depth_m = depth_;
     frame.intrinsics = makeIntrinsics(8, 8, 10.0);
-    frame.rangefinder_altitude_m = altitude_m_;
+    frame.rangefinder_altitude_m = config_.altitude_m;
     return Status::ok();
   }
   void applyFeedback(const Decision& decision) override { last_feedback_ = decision.reason; }
 
  private:
-  long long frames_ = 0, fail_at_ = -1, next_ = 0, not_ready_each_ = 0, not_ready_from_ = -1, waited_ = 0;
-  double altitude_m_ = 10.0, capture_age_s_ = -1.0;
+  Config config_;
+  long long next_ = 0, waited_ = 0;
   cv::Mat image_, depth_;
   std::string last_feedback_;
 };
 
 /// One zone per frame; throws or fails on chosen frames.
 class ConstantDetector final : public DetectorStage {
+  struct Config {
+    std::optional<long long> throw_at, fail_at;
+    double radius_px = 2.0;
+    std::string mode = "fast";
+    Meeting meeting;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      using C = Config;
+      ParamTable<C> t;
+      t.optional(&C::throw_at, "throw_at", -1, "frames", "frame sequence on which detect() throws; unset = none");
+      t.optional(&C::fail_at, "fail_at", -1, "frames", "frame sequence on which detect() returns an error; unset = none");
+      t.add(&C::radius_px, "radius_px", "px", "zone radius").range(0, 1000);
+      t.add(&C::mode, "mode", "", "a choice parameter").oneOf({"fast", "exact"});
+      t.include(&C::meeting, meetingParams());
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    return StageDescriptor::forKind(
-        StageKind::kDetector, "safeland.detector.test_constant", "one fixed zone",
-        meetingParams({ParamSpec::integer("throw_at", -1, "frames", "frame sequence on which detect() throws"),
-                       ParamSpec::integer("fail_at", -1, "frames", "frame sequence on which detect() returns an error"),
-                       ParamSpec::real("radius_px", 2.0, "px", "zone radius").range(0, 1000),
-                       ParamSpec::text("mode", "fast", "a choice parameter").oneOf({"fast", "exact"})}));
+    return StageDescriptor::forKind(StageKind::kDetector, "safeland.detector.test_constant", "one fixed zone", params().specs());
   }
   Status configure(const Params& p) override {
-    meeting_.configure(p);
-    throw_at_ = p.getInt("throw_at");
-    fail_at_ = p.getInt("fail_at");
-    radius_px_ = p.getDouble("radius_px");
+    config_ = params().read(p);
     return Status::ok();
   }
   Status detect(const Frame& frame, ZoneList& zones) override {
-    if (frame.sequence == throw_at_) throw std::runtime_error("detector exploded");
-    if (frame.sequence == fail_at_) return Status::error("detector failed on purpose");
-    if (Status met = meeting_.attend(frame.sequence); !met.isOk()) return met;
+    if (frame.sequence == config_.throw_at) throw std::runtime_error("detector exploded");
+    if (frame.sequence == config_.fail_at) return Status::error("detector failed on purpose");
+    if (Status met = config_.meeting.attend(frame.sequence); !met.isOk()) return met;
     LandingZone zone;
-    zone.radius_px = radius_px_;
-    zone.diameter_m = 2 * radius_px_ * frame.altitudeM() / frame.intrinsics.fx_px;
+    zone.radius_px = config_.radius_px;
+    zone.diameter_m = 2 * config_.radius_px * frame.altitudeM() / frame.intrinsics.fx_px;
     zones.push_back(zone);
     return Status::ok();
   }
 
  private:
-  long long throw_at_ = -1, fail_at_ = -1;
-  double radius_px_ = 2.0;
-  Meeting meeting_;
+  Config config_;
 };
 
 /// No tracks; can be slow (a sleep: wall time without CPU time) or meet other stages.
 class EmptyTracker final : public TrackerStage {
+  struct Config {
+    long long sleep_ms = 0;
+    Meeting meeting;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      ParamTable<Config> t;
+      t.add(&Config::sleep_ms, "sleep_ms", "ms", "sleep this long in every track() call").range(0, 10000);
+      t.include(&Config::meeting, meetingParams());
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    return StageDescriptor::forKind(
-        StageKind::kTracker, "safeland.tracker.test_empty", "no tracks",
-        meetingParams({ParamSpec::integer("sleep_ms", 0, "ms", "sleep this long in every track() call").range(0, 10000)}));
+    return StageDescriptor::forKind(StageKind::kTracker, "safeland.tracker.test_empty", "no tracks", params().specs());
   }
   Status configure(const Params& p) override {
-    meeting_.configure(p);
-    sleep_ms_ = p.getInt("sleep_ms");
+    config_ = params().read(p);
     return Status::ok();
   }
   Status track(const Frame& frame, TrackList&) override {
-    if (sleep_ms_ > 0) std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms_));
-    return meeting_.attend(frame.sequence);
+    if (config_.sleep_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(config_.sleep_ms));
+    return config_.meeting.attend(frame.sequence);
   }
 
  private:
-  long long sleep_ms_ = 0;
-  Meeting meeting_;
+  Config config_;
 };
 
 /// A tracker with an extra input, to build graphs with cycles.
@@ -250,13 +289,24 @@ class PairFilter final : public FrameFilterStage {
 
 /// A zone filter: vetoes zones narrower than min_radius_px, halves the score of the others.
 class MinRadiusFilter final : public ZoneFilterStage {
+  struct Config {
+    double min_radius_px = 3.0;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      ParamTable<Config> t;
+      t.add(&Config::min_radius_px, "min_radius_px", "px", "narrowest zone kept").range(0, 1e6);
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    return StageDescriptor::forKind(StageKind::kZoneFilter, "safeland.filter.test_min_radius", "vetoes narrow zones",
-                                    {ParamSpec::real("min_radius_px", 3.0, "px", "narrowest zone kept").range(0, 1e6)});
+    return StageDescriptor::forKind(StageKind::kZoneFilter, "safeland.filter.test_min_radius", "vetoes narrow zones", params().specs());
   }
   Status configure(const Params& p) override {
-    min_radius_px_ = p.getDouble("min_radius_px");
+    min_radius_px_ = params().read(p).min_radius_px;
     return Status::ok();
   }
   Status filter(const Frame& frame, const ZoneList& in, ZoneList& kept, ZoneList& vetoed) override {

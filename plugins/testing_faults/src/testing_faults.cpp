@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -14,6 +15,7 @@
 #include <opencv2/core.hpp>
 
 #include <safeland/camera_model.hpp>
+#include <safeland/params.hpp>
 #include <safeland/plugin.hpp>
 
 namespace {
@@ -24,26 +26,15 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
 
 /// The fault window every stage shares: `fault` happens on counted frames [from, from + count).
+/// Plain values, read by each stage's ParamTable (include); the stage's call counter (an atomic,
+/// neither copyable nor a parameter) lives beside it in the stage.
 struct FaultWindow {
   std::string fault = "none";
-  long long from = -1;
-  long long count = 0;
-  double stall_ms = 0.0;
+  std::optional<long long> from;  ///< unset: never
+  long long count = 10;
+  double stall_ms = 200.0;
 
-  static void addParams(std::vector<ParamSpec>& params, std::vector<std::string> faults) {
-    faults.insert(faults.begin(), "none");
-    params.push_back(ParamSpec::text("fault", "none", "what goes wrong on the frames of the window").oneOf(faults));
-    params.push_back(ParamSpec::integer("fault_from", -1, "frames", "first faulty frame (frames this stage has seen, from 0); -1 = never").atLeast(-1));
-    params.push_back(ParamSpec::integer("fault_frames", 10, "frames", "how many consecutive frames are faulty").range(0, 1000000));
-    params.push_back(ParamSpec::real("stall_ms", 200.0, "ms", "fault 'stall': the stage sleeps this long, then answers normally (bounded)").range(0, 5000));
-  }
-  void configure(const Params& p) {
-    fault = p.getString("fault");
-    from = p.getInt("fault_from");
-    count = p.getInt("fault_frames");
-    stall_ms = p.getDouble("stall_ms");
-  }
-  bool active(long long frame) const { return fault != "none" && from >= 0 && frame >= from && frame < from + count; }
+  bool active(long long frame) const { return fault != "none" && from && frame >= *from && frame < *from + count; }
   void stall() const { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(stall_ms)); }
   /// The faults every processing stage shares, on a faulty frame: `throw`, `error` (a failed
   /// Status), `stall` (sleep, then go on normally). `who` names the stage in the message.
@@ -54,12 +45,23 @@ struct FaultWindow {
     if (fault == "stall") stall();
     return Status::ok();
   }
-  /// Calls in progress: the stage contract (and the watchdog, which leaves a late call running)
-  /// promise that a stage is never called twice at once; these stages check it.
-  std::atomic<int> in_call{0};
 };
 
+/// The window's parameters for a stage whose faults are `faults` ("none" comes first).
+ParamTable<FaultWindow> faultWindowParams(std::vector<std::string> faults) {
+  faults.insert(faults.begin(), "none");
+  using C = FaultWindow;
+  ParamTable<C> t;
+  t.add(&C::fault, "fault", "", "what goes wrong on the frames of the window").oneOf(faults);
+  t.optional(&C::from, "fault_from", -1, "frames", "first faulty frame (frames this stage has seen, from 0); unset = never").atLeast(0);
+  t.add(&C::count, "fault_frames", "frames", "how many consecutive frames are faulty").range(0, 1000000);
+  t.add(&C::stall_ms, "stall_ms", "ms", "fault 'stall': the stage sleeps this long, then answers normally (bounded)").range(0, 5000);
+  return t;
+}
+
 /// Counts a call in progress; `concurrent()` when another call of the same stage was still running.
+/// The stage contract (and the watchdog, which leaves a late call running) promise that a stage is
+/// never called twice at once; these stages check it.
 class CallGuard {
  public:
   explicit CallGuard(std::atomic<int>& calls) : calls_(calls), before_(calls.fetch_add(1)) {}
@@ -79,37 +81,55 @@ constexpr const char* kCalledTwiceAtOnce = "testing stage called while its previ
 /// setpoint (velocity, or a P-controlled position), so a decision stage flies a whole mission with
 /// it in a few hundred small frames. Faults change what is reported, never the motion itself.
 class FaultSource final : public SourceStage {
+  struct Config {
+    long long frames = 1000;
+    double fps = 10.0;
+    int width_px = 96, height_px = 72;
+    double fx_px = 80.0, start_altitude_m = 20.0, max_speed_mps = 6.0, max_vertical_speed_mps = 3.0, position_gain_per_s = 1.0;
+    long long frames_after_touchdown = 5;
+    double clock_jump_s = 5.0;
+    FaultWindow window;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      using C = Config;
+      ParamTable<C> t;
+      t.add(&C::frames, "frames", "frames", "frames before the stream ends").range(1, 1000000);
+      t.add(&C::fps, "fps", "Hz", "frame rate").range(1, 1000);
+      t.add(&C::width_px, "width_px", "px", "image width").range(16, 4096);
+      t.add(&C::height_px, "height_px", "px", "image height").range(16, 4096);
+      t.add(&C::fx_px, "fx_px", "px", "focal length").range(1, 1e5);
+      t.add(&C::start_altitude_m, "start_altitude_m", "m", "starting height above ground").range(0.5, 500);
+      t.add(&C::max_speed_mps, "max_speed_mps", "m/s", "horizontal speed limit of the vehicle").range(0.1, 100);
+      t.add(&C::max_vertical_speed_mps, "max_vertical_speed_mps", "m/s", "vertical speed limit of the vehicle").range(0.1, 100);
+      t.add(&C::position_gain_per_s, "position_gain_per_s", "1/s", "position setpoints: velocity = gain * error").range(0.01, 100);
+      t.add(&C::frames_after_touchdown, "frames_after_touchdown", "frames", "frames streamed once on the ground").range(0, 100000);
+      t.add(&C::clock_jump_s, "clock_jump_s", "s", "fault 'clock_backwards': the reported time is this much early").range(0, 1e6);
+      t.include(&C::window, faultWindowParams({"clock_backwards", "repeat_frame", "drop_rangefinder", "drop_vehicle_state",
+                                                "drop_rangefinder_and_vehicle_state", "nan_rangefinder"}));
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    std::vector<ParamSpec> params = {
-        ParamSpec::integer("frames", 1000, "frames", "frames before the stream ends").range(1, 1000000),
-        ParamSpec::real("fps", 10.0, "Hz", "frame rate").range(1, 1000),
-        ParamSpec::integer("width_px", 96, "px", "image width").range(16, 4096),
-        ParamSpec::integer("height_px", 72, "px", "image height").range(16, 4096),
-        ParamSpec::real("fx_px", 80.0, "px", "focal length").range(1, 1e5),
-        ParamSpec::real("start_altitude_m", 20.0, "m", "starting height above ground").range(0.5, 500),
-        ParamSpec::real("max_speed_mps", 6.0, "m/s", "horizontal speed limit of the vehicle").range(0.1, 100),
-        ParamSpec::real("max_vertical_speed_mps", 3.0, "m/s", "vertical speed limit of the vehicle").range(0.1, 100),
-        ParamSpec::real("position_gain_per_s", 1.0, "1/s", "position setpoints: velocity = gain * error").range(0.01, 100),
-        ParamSpec::integer("frames_after_touchdown", 5, "frames", "frames streamed once on the ground").range(0, 100000),
-        ParamSpec::real("clock_jump_s", 5.0, "s", "fault 'clock_backwards': the reported time is this much early").range(0, 1e6)};
-    FaultWindow::addParams(params, {"clock_backwards", "repeat_frame", "drop_rangefinder", "drop_vehicle_state",
-                                    "drop_rangefinder_and_vehicle_state", "nan_rangefinder"});
     return StageDescriptor::forKind(StageKind::kSource, "safeland.testing.source",
                                     "TEST ONLY: closed-loop toy drone whose clock, frames or sensors fail on chosen frames",
-                                    std::move(params));
+                                    params().specs());
   }
   Status configure(const Params& p) override {
-    frames_ = p.getInt("frames");
-    dt_s_ = 1.0 / p.getDouble("fps");
-    intrinsics_ = makeIntrinsics(static_cast<int>(p.getInt("width_px")), static_cast<int>(p.getInt("height_px")), p.getDouble("fx_px"));
-    start_altitude_m_ = p.getDouble("start_altitude_m");
-    max_speed_mps_ = p.getDouble("max_speed_mps");
-    max_vertical_mps_ = p.getDouble("max_vertical_speed_mps");
-    gain_per_s_ = p.getDouble("position_gain_per_s");
-    frames_after_touchdown_ = p.getInt("frames_after_touchdown");
-    clock_jump_s_ = p.getDouble("clock_jump_s");
-    window_.configure(p);
+    const Config c = params().read(p);
+    frames_ = c.frames;
+    dt_s_ = 1.0 / c.fps;
+    intrinsics_ = makeIntrinsics(c.width_px, c.height_px, c.fx_px);
+    start_altitude_m_ = c.start_altitude_m;
+    max_speed_mps_ = c.max_speed_mps;
+    max_vertical_mps_ = c.max_vertical_speed_mps;
+    gain_per_s_ = c.position_gain_per_s;
+    frames_after_touchdown_ = c.frames_after_touchdown;
+    clock_jump_s_ = c.clock_jump_s;
+    window_ = c.window;
     image_.create(intrinsics_.height_px, intrinsics_.width_px, CV_8UC3);
     cv::RNG(7).fill(image_, cv::RNG::UNIFORM, 40, 200);  // texture: no input-check fault
     reset();
@@ -210,27 +230,40 @@ class FaultSource final : public SourceStage {
 /// One round landing zone fixed on the ground (zone_x_m, zone_y_m), reported while its centre is in
 /// view (nadir camera, the frame's vehicle position and yaw, height from Frame::altitudeM()).
 class FaultDetector final : public DetectorStage {
+  struct Config {
+    double zone_x_m = 8.0, zone_y_m = 5.0, zone_diameter_m = 12.0;
+    FaultWindow window;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      using C = Config;
+      ParamTable<C> t;
+      t.add(&C::zone_x_m, "zone_x_m", "m", "ground x of the zone centre");
+      t.add(&C::zone_y_m, "zone_y_m", "m", "ground y of the zone centre");
+      t.add(&C::zone_diameter_m, "zone_diameter_m", "m", "zone diameter").range(0.1, 1000);
+      t.include(&C::window, faultWindowParams({"throw", "error", "stall", "nan", "out_of_image"}));
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    std::vector<ParamSpec> params = {
-        ParamSpec::real("zone_x_m", 8.0, "m", "ground x of the zone centre"),
-        ParamSpec::real("zone_y_m", 5.0, "m", "ground y of the zone centre"),
-        ParamSpec::real("zone_diameter_m", 12.0, "m", "zone diameter").range(0.1, 1000)};
-    FaultWindow::addParams(params, {"throw", "error", "stall", "nan", "out_of_image"});
     return StageDescriptor::forKind(StageKind::kDetector, "safeland.testing.detector",
                                     "TEST ONLY: one fixed zone; throws, fails, stalls, or gives NaN or out-of-image zones on chosen frames",
-                                    std::move(params));
+                                    params().specs());
   }
   Status configure(const Params& p) override {
-    zone_m_ = {p.getDouble("zone_x_m"), p.getDouble("zone_y_m")};
-    diameter_m_ = p.getDouble("zone_diameter_m");
-    window_.configure(p);
+    const Config c = params().read(p);
+    zone_m_ = {c.zone_x_m, c.zone_y_m};
+    diameter_m_ = c.zone_diameter_m;
+    window_ = c.window;
     seen_ = 0;
     return Status::ok();
   }
   void reset() override { seen_ = 0; }
   Status detect(const Frame& frame, ZoneList& zones) override {
-    const CallGuard guard(window_.in_call);
+    const CallGuard guard(in_call_);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (const Status shared = window_.sharedFault(fault, "the detector"); !shared.isOk()) return shared;
@@ -267,6 +300,7 @@ class FaultDetector final : public DetectorStage {
   Vec2 zone_m_;
   double diameter_m_ = 12.0;
   FaultWindow window_;
+  std::atomic<int> in_call_{0};  ///< calls in progress (CallGuard)
   long long seen_ = 0;
 };
 
@@ -275,27 +309,40 @@ class FaultDetector final : public DetectorStage {
 /// whose velocity is NaN ("nan"), or a confirmed track 30 m from the zone passing at an absurd speed
 /// ("absurd_velocity").
 class FaultTracker final : public TrackerStage {
+  struct Config {
+    double object_x_m = 8.0, object_y_m = 5.0, absurd_speed_mps = 1e6;
+    FaultWindow window;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      using C = Config;
+      ParamTable<C> t;
+      t.add(&C::object_x_m, "object_x_m", "m", "ground x of the faulty track (nan fault: standing on the zone)");
+      t.add(&C::object_y_m, "object_y_m", "m", "ground y of the faulty track");
+      t.add(&C::absurd_speed_mps, "absurd_speed_mps", "m/s", "speed of the absurd_velocity track").range(0, 1e300);
+      t.include(&C::window, faultWindowParams({"throw", "error", "stall", "nan", "absurd_velocity"}));
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    std::vector<ParamSpec> params = {
-        ParamSpec::real("object_x_m", 8.0, "m", "ground x of the faulty track (nan fault: standing on the zone)"),
-        ParamSpec::real("object_y_m", 5.0, "m", "ground y of the faulty track"),
-        ParamSpec::real("absurd_speed_mps", 1e6, "m/s", "speed of the absurd_velocity track").range(0, 1e300)};
-    FaultWindow::addParams(params, {"throw", "error", "stall", "nan", "absurd_velocity"});
     return StageDescriptor::forKind(StageKind::kTracker, "safeland.testing.tracker",
                                     "TEST ONLY: no tracks; throws, fails, stalls, or gives NaN or absurdly fast tracks on chosen frames",
-                                    std::move(params));
+                                    params().specs());
   }
   Status configure(const Params& p) override {
-    object_m_ = {p.getDouble("object_x_m"), p.getDouble("object_y_m")};
-    absurd_mps_ = p.getDouble("absurd_speed_mps");
-    window_.configure(p);
+    const Config c = params().read(p);
+    object_m_ = {c.object_x_m, c.object_y_m};
+    absurd_mps_ = c.absurd_speed_mps;
+    window_ = c.window;
     seen_ = 0;
     return Status::ok();
   }
   void reset() override { seen_ = 0; }
   Status track(const Frame& frame, TrackList& tracks) override {
-    const CallGuard guard(window_.in_call);
+    const CallGuard guard(in_call_);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (const Status shared = window_.sharedFault(fault, "the tracker"); !shared.isOk()) return shared;
@@ -325,6 +372,7 @@ class FaultTracker final : public TrackerStage {
   Vec2 object_m_;
   double absurd_mps_ = 1e6;
   FaultWindow window_;
+  std::atomic<int> in_call_{0};  ///< calls in progress (CallGuard)
   long long seen_ = 0;
 };
 
@@ -333,22 +381,25 @@ class FaultTracker final : public TrackerStage {
 /// and cells ("nan"), or a result whose grid size and freest cell disagree with its cells
 /// ("bad_index").
 class FaultOccupancy final : public OccupancyStage {
+  static const ParamTable<FaultWindow>& params() {
+    static const ParamTable<FaultWindow> table = faultWindowParams({"throw", "error", "stall", "nan", "bad_index"});
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    std::vector<ParamSpec> params;
-    FaultWindow::addParams(params, {"throw", "error", "stall", "nan", "bad_index"});
     return StageDescriptor::forKind(StageKind::kOccupancy, "safeland.testing.occupancy",
                                     "TEST ONLY: all free; throws, fails, stalls, or gives NaN or inconsistent results on chosen frames",
-                                    std::move(params));
+                                    params().specs());
   }
   Status configure(const Params& p) override {
-    window_.configure(p);
+    window_ = params().read(p);
     seen_ = 0;
     return Status::ok();
   }
   void reset() override { seen_ = 0; }
   Status evaluate(const Frame& frame, const ZoneList*, OccupancyResult& result) override {
-    const CallGuard guard(window_.in_call);
+    const CallGuard guard(in_call_);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (const Status shared = window_.sharedFault(fault, "the occupancy stage"); !shared.isOk()) return shared;
@@ -384,6 +435,7 @@ class FaultOccupancy final : public OccupancyStage {
 
  private:
   FaultWindow window_;
+  std::atomic<int> in_call_{0};  ///< calls in progress (CallGuard)
   long long seen_ = 0;
 };
 
@@ -392,23 +444,36 @@ class FaultOccupancy final : public OccupancyStage {
 /// Faults: throws, fails, or stalls on chosen frames, so that a test sees what the runner and the
 /// source do when the decision itself is missing or late.
 class FaultDecision final : public DecisionStage {
+  struct Config {
+    double descent_mps = 1.0;
+    FaultWindow window;
+  };
+  static const ParamTable<Config>& params() {
+    static const ParamTable<Config> table = [] {
+      ParamTable<Config> t;
+      t.add(&Config::descent_mps, "descent_mps", "m/s", "vertical speed commanded").range(0.01, 20);
+      t.include(&Config::window, faultWindowParams({"throw", "error", "stall"}));
+      return t;
+    }();
+    return table;
+  }
+
  public:
   static StageDescriptor describe() {
-    std::vector<ParamSpec> params = {ParamSpec::real("descent_mps", 1.0, "m/s", "vertical speed commanded").range(0.01, 20)};
-    FaultWindow::addParams(params, {"throw", "error", "stall"});
     return StageDescriptor::forKind(StageKind::kDecision, "safeland.testing.decision",
                                     "TEST ONLY: always descends straight down; throws, fails or stalls on chosen frames",
-                                    std::move(params));
+                                    params().specs());
   }
   Status configure(const Params& p) override {
-    descent_mps_ = p.getDouble("descent_mps");
-    window_.configure(p);
+    const Config c = params().read(p);
+    descent_mps_ = c.descent_mps;
+    window_ = c.window;
     seen_ = 0;
     return Status::ok();
   }
   void reset() override { seen_ = 0; }
   Status decide(const DecisionInputs& in, Decision& decision) override {
-    const CallGuard guard(window_.in_call);
+    const CallGuard guard(in_call_);
     if (guard.concurrent()) return Status::error(kCalledTwiceAtOnce);
     const bool fault = window_.active(seen_++);
     if (const Status shared = window_.sharedFault(fault, "the decision"); !shared.isOk()) return shared;
@@ -423,6 +488,7 @@ class FaultDecision final : public DecisionStage {
  private:
   double descent_mps_ = 1.0;
   FaultWindow window_;
+  std::atomic<int> in_call_{0};  ///< calls in progress (CallGuard)
   long long seen_ = 0;
 };
 

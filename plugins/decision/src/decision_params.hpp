@@ -67,7 +67,7 @@ inline const ParamTable<MissionParams>& missionParamTable() {
     t.add(&MissionParams::safe_altitude_m, "safe_altitude_m", "m", "fault while low or descending: climb to at least this").range(0, 500);
     t.add(&MissionParams::rangefinder_min_range_m, "rangefinder_min_range_m", "m", "a frame without a range-finder reading is a fault from this height up to the highest one the range finder answered at in the run").range(0, 100);
     t.add(&MissionParams::conflict_climb_altitude_m, "conflict_climb_altitude_m", "m", "climb back to this on a conflict low in the descent").range(0, 500);
-    t.add(&MissionParams::relocate_altitude_m, "relocate_altitude_m", "m", "relocation height; 0 = height of the first frame").range(0, 500);
+    t.optional(&MissionParams::relocate_altitude_m, "relocate_altitude_m", 0, "m", "relocation height; unset = height of the first frame").range(0, 500);
     t.add(&MissionParams::steer_gain_mps, "steer_gain_mps", "m/s", "occupancy steering speed at magnitude 1").range(0, 10);
     t.add(&MissionParams::steer_max_offset_m, "steer_max_offset_m", "m", "how far steering may move the touchdown point").range(0, 50);
     t.add(&MissionParams::score_size_weight, "score_size_weight", "", "zone score: weight of the size term").range(0, 100);

@@ -259,7 +259,7 @@ void MissionController::decide(const DecisionInputs& inputs, Decision& decision)
     started_ = true;
     start_time_s_ = frame.time_s;
     cruise_altitude_m_ = params_.approach_altitude_m > 0.0 ? params_.approach_altitude_m : altitude_m_;
-    relocate_altitude_m_ = params_.relocate_altitude_m > 0.0 ? params_.relocate_altitude_m : altitude_m_;
+    relocate_altitude_m_ = params_.relocate_altitude_m && *params_.relocate_altitude_m > 0.0 ? *params_.relocate_altitude_m : altitude_m_;
   }
   track_memory_.update(inputs.tracks, now_s_, params_);
   lane_map_.update(inputs.tracks, now_s_, params_);

@@ -1,6 +1,8 @@
 #pragma once
 /// Every tunable of the landing mission, in one struct that the mission's parts (track memory,
 /// lane map, zone selection, the phases) read; decision_plugins.cpp fills it from the parameters.
+#include <optional>
+
 #include "clearance_rules.hpp"
 
 namespace safeland::decision {
@@ -49,7 +51,7 @@ struct MissionParams {
   /// range); above it, up to the highest height the range finder answered at, it is.
   double rangefinder_min_range_m = 0.5;
   double conflict_climb_altitude_m = 5.0;  ///< conflict low in the descent: climb back to this
-  double relocate_altitude_m = 0.0;     ///< 0: the altitude of the first frame
+  std::optional<double> relocate_altitude_m;  ///< unset: the altitude of the first frame
   double steer_gain_mps = 0.3;          ///< occupancy steering speed at magnitude 1
   double steer_max_offset_m = 1.0;      ///< how far steering may move the touchdown point
   double score_size_weight = 1.0;

@@ -6,8 +6,14 @@
 namespace safeland::decision {
 namespace {
 
-/// A value of `spec`'s type, in range and different from its default.
+/// A value of `spec`'s type, in range and different from its default (for an optional parameter,
+/// which has none: the middle of its range, never an old unset spelling).
 ParamValue otherValue(const ParamSpec& spec) {
+  if (!spec.hasDefault()) {
+    const double lo = spec.min.value_or(0.0), hi = spec.max.value_or(lo + 2.0), mid = (lo + hi) / 2;
+    if (spec.type == ParamType::kInt) return static_cast<long long>(mid);
+    return mid;
+  }
   switch (spec.type) {
     case ParamType::kBool: return !std::get<bool>(spec.default_value);
     case ParamType::kInt: {
@@ -41,6 +47,11 @@ void expectEachParameterReachesOneMember(const ParamTable<C>& table) {
     p.set(spec.name, otherValue(spec));
     const Params back = table.write(table.read(p));
     for (const ParamSpec& other : specs) {
+      if (other.name != spec.name && !defaults.has(other.name)) {  // an optional parameter stays unset
+        EXPECT_FALSE(back.has(other.name)) << "parameter '" << other.name << "'";
+        continue;
+      }
+      ASSERT_TRUE(back.has(other.name)) << "parameter '" << other.name << "'";
       const ParamValue expected = other.name == spec.name ? otherValue(spec) : defaults.values().at(other.name);
       EXPECT_EQ(back.values().at(other.name), expected) << "parameter '" << other.name << "'";
     }

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <fmt/format.h>
@@ -95,15 +96,15 @@ struct LiveSourceConfig {
   std::string camera;
   std::string video_file;
   std::string backend = "auto";
-  long long width_px = 0;
-  long long height_px = 0;
-  double camera_fps = 0.0;
-  double file_fps = 0.0;
-  double fx_px = -1.0;
-  double fy_px = -1.0;
-  double cx_px = -1.0;
-  double cy_px = -1.0;
-  long long calibration_width_px = 0;
+  std::optional<long long> width_px;   // unset: the camera's default
+  std::optional<long long> height_px;
+  std::optional<double> camera_fps;
+  std::optional<double> file_fps;      // unset: the file's
+  std::optional<double> fx_px;         // required
+  std::optional<double> fy_px;         // unset: fx_px
+  std::optional<double> cx_px;         // unset: the image centre
+  std::optional<double> cy_px;
+  std::optional<long long> calibration_width_px;  // unset: the delivered width (no scaling)
   double camera_latency_s = 0.0;
   double frame_wait_s = 0.05;
   double reopen_after_s = 2.0;
@@ -130,15 +131,15 @@ const ParamTable<LiveSourceConfig>& liveSourceParams() {
     t.add(&C::camera, "camera", "", "V4L2 index (0) or device (/dev/video0), GStreamer pipeline ending in appsink, or rtsp:// / http:// URL; or give video_file");
     t.path(&C::video_file, "video_file", "a video file played in real time at its frame rate (instead of camera)");
     t.add(&C::backend, "backend", "", "VideoCapture backend: auto (a string with '!' = GStreamer, an index or /dev/video* = V4L2, else any), v4l2, gstreamer, ffmpeg, any").oneOf({"auto", "v4l2", "gstreamer", "ffmpeg", "any"});
-    t.add(&C::width_px, "width_px", "px", "width asked of a V4L2 camera; 0 = its default").range(0, 16384);
-    t.add(&C::height_px, "height_px", "px", "height asked of a V4L2 camera; 0 = its default").range(0, 16384);
-    t.add(&C::camera_fps, "camera_fps", "Hz", "frame rate asked of a V4L2 camera; 0 = its default").range(0.0, 1000.0);
-    t.add(&C::file_fps, "file_fps", "Hz", "video_file: playback rate; 0 = the file's (30 if it has none)").range(0.0, 1000.0);
-    t.add(&C::fx_px, "fx_px", "px", "focal length in x at calibration_width_px (required)");
-    t.add(&C::fy_px, "fy_px", "px", "focal length in y; -1 = fx_px");
-    t.add(&C::cx_px, "cx_px", "px", "principal point x; -1 = image centre");
-    t.add(&C::cy_px, "cy_px", "px", "principal point y; -1 = image centre");
-    t.add(&C::calibration_width_px, "calibration_width_px", "px", "image width the intrinsics were calibrated at (scaled to the delivered width); 0 = the delivered width").range(0, 16384);
+    t.optional(&C::width_px, "width_px", 0, "px", "width asked of a V4L2 camera; unset = its default").range(1, 16384);
+    t.optional(&C::height_px, "height_px", 0, "px", "height asked of a V4L2 camera; unset = its default").range(1, 16384);
+    t.optional(&C::camera_fps, "camera_fps", 0, "Hz", "frame rate asked of a V4L2 camera; unset = its default").range(0.0, 1000.0);
+    t.optional(&C::file_fps, "file_fps", 0, "Hz", "video_file: playback rate; unset = the file's (30 if it has none)").range(0.0, 1000.0);
+    t.add(&C::fx_px, "fx_px", "px", "focal length in x at calibration_width_px (required, > 0)");
+    t.optional(&C::fy_px, "fy_px", -1, "px", "focal length in y; unset = fx_px");
+    t.optional(&C::cx_px, "cx_px", -1, "px", "principal point x; unset = image centre").atLeast(0.0);
+    t.optional(&C::cy_px, "cy_px", -1, "px", "principal point y; unset = image centre").atLeast(0.0);
+    t.optional(&C::calibration_width_px, "calibration_width_px", 0, "px", "image width the intrinsics were calibrated at (scaled to the delivered width); unset = the delivered width").range(1, 16384);
     t.add(&C::camera_latency_s, "camera_latency_s", "s", "exposure-to-arrival delay of the camera, subtracted from each frame's arrival time").range(0.0, 2.0);
     t.add(&C::frame_wait_s, "frame_wait_s", "s", "how long read() waits for a new frame before answering \"no frame yet\"").range(0.0, 5.0);
     t.add(&C::reopen_after_s, "reopen_after_s", "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0);
@@ -183,17 +184,17 @@ class LiveSource final : public SourceStage {
     if (!video_file_.empty() && !std::filesystem::is_regular_file(video_file_))
       return Status::error("parameter 'video_file': no such file: " + video_file_);
     backend_ = c.backend;
-    width_px_ = static_cast<int>(c.width_px);
-    height_px_ = static_cast<int>(c.height_px);
+    width_px_ = c.width_px;
+    height_px_ = c.height_px;
     camera_fps_ = c.camera_fps;
     file_fps_ = c.file_fps;
-    fx_px_ = c.fx_px;
-    fy_px_ = c.fy_px;
+    if (!c.fx_px || !(*c.fx_px > 0)) return Status::error("parameter 'fx_px' is required: the camera's focal length in pixels (> 0)");
+    if (c.fy_px && !(*c.fy_px > 0)) return Status::error("parameter 'fy_px' must be positive (leave it out for fy = fx_px)");
+    fx_px_ = *c.fx_px;
+    fy_px_ = c.fy_px.value_or(fx_px_);
     cx_px_ = c.cx_px;
     cy_px_ = c.cy_px;
-    if (!(fx_px_ > 0)) return Status::error("parameter 'fx_px' is required: the camera's focal length in pixels");
-    if (fy_px_ != -1.0 && !(fy_px_ > 0)) return Status::error("parameter 'fy_px' must be positive, or -1 (= fx_px)");
-    calibration_width_px_ = static_cast<int>(c.calibration_width_px);
+    calibration_width_px_ = c.calibration_width_px;
     camera_latency_s_ = c.camera_latency_s;
     frame_wait_ = toDuration(c.frame_wait_s);
     reopen_after_ = toDuration(c.reopen_after_s);
@@ -328,11 +329,11 @@ class LiveSource final : public SourceStage {
 
  private:
   CameraIntrinsics intrinsicsFor(int cols, int rows) const {
-    const double scale = calibration_width_px_ > 0 ? static_cast<double>(cols) / calibration_width_px_ : 1.0;
+    const double scale = calibration_width_px_ ? static_cast<double>(cols) / static_cast<double>(*calibration_width_px_) : 1.0;
     CameraIntrinsics k = makeIntrinsics(cols, rows, fx_px_ * scale);
-    k.fy_px = (fy_px_ > 0 ? fy_px_ : fx_px_) * scale;
-    if (cx_px_ >= 0) k.cx_px = cx_px_ * scale;
-    if (cy_px_ >= 0) k.cy_px = cy_px_ * scale;
+    k.fy_px = fy_px_ * scale;
+    if (cx_px_) k.cx_px = *cx_px_ * scale;
+    if (cy_px_) k.cy_px = *cy_px_ * scale;
     return k;
   }
 
@@ -412,9 +413,9 @@ class LiveSource final : public SourceStage {
         return false;
       }
       if (video_file_.empty() && api == cv::CAP_V4L2) {
-        if (width_px_ > 0) cap.set(cv::CAP_PROP_FRAME_WIDTH, width_px_);
-        if (height_px_ > 0) cap.set(cv::CAP_PROP_FRAME_HEIGHT, height_px_);
-        if (camera_fps_ > 0) cap.set(cv::CAP_PROP_FPS, camera_fps_);
+        if (width_px_) cap.set(cv::CAP_PROP_FRAME_WIDTH, static_cast<double>(*width_px_));
+        if (height_px_) cap.set(cv::CAP_PROP_FRAME_HEIGHT, static_cast<double>(*height_px_));
+        if (camera_fps_ && *camera_fps_ > 0) cap.set(cv::CAP_PROP_FPS, *camera_fps_);
       }
     } catch (const cv::Exception& e) {
       error = std::string("VideoCapture threw: ") + e.what();
@@ -465,7 +466,7 @@ class LiveSource final : public SourceStage {
           continue;
         }
         open = true;
-        const double fps = file_fps_ > 0 ? file_fps_ : cap.get(cv::CAP_PROP_FPS);
+        const double fps = file_fps_ && *file_fps_ > 0 ? *file_fps_ : cap.get(cv::CAP_PROP_FPS);
         file_period_s = 1.0 / (std::isfinite(fps) && fps > 0 ? fps : 30.0);
         file_start = Clock::now();
         file_index = 0;
@@ -605,8 +606,9 @@ class LiveSource final : public SourceStage {
   std::mutex stats_file_mutex_;
   double timesync_hz_ = 10.0;
   std::string sample_time_ = "auto";
-  int width_px_ = 0, height_px_ = 0, calibration_width_px_ = 0;
-  double camera_fps_ = 0, file_fps_ = 0, fx_px_ = -1, fy_px_ = -1, cx_px_ = -1, cy_px_ = -1, camera_latency_s_ = 0;
+  std::optional<long long> width_px_, height_px_, calibration_width_px_;  // unset: the camera's, the delivered width
+  std::optional<double> camera_fps_, file_fps_, cx_px_, cy_px_;           // unset: the camera's, the file's, the centre
+  double fx_px_ = 0, fy_px_ = 0, camera_latency_s_ = 0;
   Clock::duration frame_wait_{}, reopen_after_{}, backoff_first_{}, backoff_max_{};
   TelemetryOptions telemetry_;
   mavlink::LinkOptions link_options_;

@@ -17,6 +17,7 @@
 #include <fstream>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <safeland/json.hpp>
@@ -40,7 +41,8 @@ struct MavlinkSinkConfig {
   double heartbeat_hz = 1.0, setpoint_hz = 10.0, landing_target_hz = 30.0;
   std::string landing_target = "both";
   double camera_yaw_deg = 90.0;
-  int target_system = -1, target_component = -1, source_system = 0, source_component = 191;
+  std::optional<int> target_system, target_component;  // unset: the autopilot heard on the link
+  int source_system = 0, source_component = 191;
   mavlink::SigningParams signing;
   double decision_timeout_s = 0.5, telemetry_max_age_s = 1.0;
   std::string decision_stream, frame_stream, stats_file = "mavlink_sink.json";
@@ -57,8 +59,8 @@ const ParamTable<MavlinkSinkConfig>& mavlinkSinkParams() {
     t.add(&C::landing_target_hz, "landing_target_hz", "Hz", "at most this many LANDING_TARGET per second, one per decision with a target; 0 = none").range(0.0, 100.0);
     t.add(&C::landing_target, "landing_target", "", "LANDING_TARGET form: both (angles + local position, position_valid=1: PX4), angles (position_valid=0: current ArduPilot), position").oneOf({"both", "angles", "position"});
     t.add(&C::camera_yaw_deg, "camera_yaw_deg", "deg", "heading of the image's u axis (right) relative to the vehicle's nose, clockwise; 90 = image top at the nose").range(-180.0, 180.0);
-    t.add(&C::target_system, "target_system", "", "system id of the autopilot addressed by setpoints; -1 = the one heard on the link (1 until heard)").range(-1, 255);
-    t.add(&C::target_component, "target_component", "", "component id addressed; -1 = the autopilot's (1 until heard)").range(-1, 255);
+    t.optional(&C::target_system, "target_system", -1, "", "system id of the autopilot addressed by setpoints; unset = the one heard on the link (1 until heard)").range(0, 255);
+    t.optional(&C::target_component, "target_component", -1, "", "component id addressed; unset = the autopilot's (1 until heard)").range(0, 255);
     t.add(&C::source_system, "source_system", "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255);
     t.add(&C::source_component, "source_component", "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255);
     t.include(&C::signing, mavlink::signingParamTable());
@@ -322,8 +324,8 @@ class MavlinkSink final : public SinkStage {
 
   void sendSetpoint(mavlink::SetPositionTargetLocalNed sp) {
     const auto ap = link_->autopilot();
-    sp.target_system = static_cast<std::uint8_t>(target_system_ >= 0 ? target_system_ : ap ? ap->sysid : 1);
-    sp.target_component = static_cast<std::uint8_t>(target_component_ >= 0 ? target_component_ : ap ? ap->compid : 1);
+    sp.target_system = static_cast<std::uint8_t>(target_system_ ? *target_system_ : ap ? ap->sysid : 1);
+    sp.target_component = static_cast<std::uint8_t>(target_component_ ? *target_component_ : ap ? ap->compid : 1);
     sp.time_boot_ms = static_cast<std::uint32_t>(
         std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start_).count());
     send(sp);
@@ -390,7 +392,7 @@ class MavlinkSink final : public SinkStage {
   bool send_landing_target_ = true;
   std::string form_;
   double camera_yaw_rad_ = 0.0;
-  int target_system_ = -1, target_component_ = -1;
+  std::optional<int> target_system_, target_component_;
   std::string decision_stream_, frame_stream_, stats_file_;
 
   // Runner thread.

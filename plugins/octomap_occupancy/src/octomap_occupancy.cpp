@@ -61,8 +61,11 @@ enum class Downsample { kMean, kNearest, kMin };
 
 /// The parameters, one line each (defaults: the members' initial values).
 struct OctomapConfig {
-  double resolution_m = 0.25, max_insert_height_m = 12.0, voxel_leaf_m = 0.0, max_range_m = 0.0;
-  long long insert_every_n_frames = 3, save_every_n_frames = 0;
+  double resolution_m = 0.25, max_insert_height_m = 12.0;
+  std::optional<double> voxel_leaf_m;  // unset: resolution_m
+  std::optional<double> max_range_m;   // unset: unlimited
+  long long insert_every_n_frames = 3;
+  std::optional<long long> save_every_n_frames;  // unset: only on reset and destruction
   int cloud_max_width_px = 160, cloud_max_height_px = 90, rows = 2, cols = 2;
   Downsample downsample = Downsample::kMean;
   double prob_hit = 0.7, prob_miss = 0.4;
@@ -92,8 +95,8 @@ const safeland::ParamTable<OctomapConfig>& octomapParams() {
              "mean: mean valid depth of each stride x stride block (unbiased, noise / stride); "
              "nearest: the block's centre pixel; min: the block's nearest valid depth (keeps thin "
              "obstacles, biased towards the camera by noise: for noise-free depth)");
-    t.add(&C::voxel_leaf_m, "voxel_leaf_m", "m", "PCL voxel-grid leaf size; 0 = resolution_m").range(0.0, 10.0);
-    t.add(&C::max_range_m, "max_range_m", "m", "rays longer than this are cut (free space only, no endpoint); 0 = unlimited")
+    t.optional(&C::voxel_leaf_m, "voxel_leaf_m", 0, "m", "PCL voxel-grid leaf size; unset = resolution_m").range(0.0, 10.0);
+    t.optional(&C::max_range_m, "max_range_m", 0, "m", "rays longer than this are cut (free space only, no endpoint); unset = unlimited")
         .range(0.0, 10000.0);
     t.add(&C::prob_hit, "prob_hit", "", "OctoMap hit probability of an endpoint").range(0.5, 1.0);
     t.add(&C::prob_miss, "prob_miss", "", "OctoMap hit probability of a voxel a ray passes").range(0.0, 0.5);
@@ -126,7 +129,7 @@ const safeland::ParamTable<OctomapConfig>& octomapParams() {
     safeland::occupancy::addRequireRangefinder(t, &C::require_rangefinder);
     safeland::occupancy::addSteerMode(t, &C::steer_mode, "away_from_obstacles or freest_cell (as quadrant_grid)");
     t.path(&C::save_path, "save_path", "write the map as an OctoMap .bt file here (empty = never)");
-    t.add(&C::save_every_n_frames, "save_every_n_frames", "frames", "also save every n frames; 0 = only on reset and destruction").atLeast(0);
+    t.optional(&C::save_every_n_frames, "save_every_n_frames", 0, "frames", "also save every n frames; unset = only on reset and destruction").atLeast(1);
     return t;
   }();
   return table;
@@ -146,8 +149,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
   Status configure(const Params& p) override {
     c_ = octomapParams().read(p);
-    voxel_leaf_m_ = c_.voxel_leaf_m > 0.0 ? c_.voxel_leaf_m : c_.resolution_m;
-    max_range_m_ = c_.max_range_m > 0.0 ? c_.max_range_m : -1.0;
+    voxel_leaf_m_ = c_.voxel_leaf_m && *c_.voxel_leaf_m > 0.0 ? *c_.voxel_leaf_m : c_.resolution_m;
+    max_range_m_ = c_.max_range_m && *c_.max_range_m > 0.0 ? *c_.max_range_m : -1.0;  // OctoMap's "unlimited" is -1
     if (!c_.save_path.empty()) {
       const std::filesystem::path parent = std::filesystem::path(c_.save_path).parent_path();
       std::error_code ec;
@@ -365,7 +368,7 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
     result.highest_obstacle_m = std::max(0.0, highest);
     result.valid = true;
 
-    if (c_.save_every_n_frames > 0 && frame_index_ % c_.save_every_n_frames == 0) {
+    if (c_.save_every_n_frames && frame_index_ % *c_.save_every_n_frames == 0) {
       if (!save()) {
         result.reason = why_ + "; cannot write map to " + c_.save_path;
         return Status::error("cannot write map to " + c_.save_path);
@@ -560,8 +563,8 @@ class OctomapOccupancy final : public safeland::OccupancyStage {
 
   OctomapConfig c_;
   double threshold_m_ = 0.5;  ///< obstacle threshold of this frame (noise-adjusted)
-  double voxel_leaf_m_ = 0.25;  ///< voxel_leaf_m, or resolution_m when that is 0
-  double max_range_m_ = -1.0;   ///< max_range_m, or -1 (unlimited) when that is 0
+  double voxel_leaf_m_ = 0.25;  ///< voxel_leaf_m, or resolution_m when unset
+  double max_range_m_ = -1.0;   ///< max_range_m, or -1 (OctoMap's unlimited) when unset
 
   std::unique_ptr<octomap::OcTree> tree_;
   long long frame_index_ = 0;

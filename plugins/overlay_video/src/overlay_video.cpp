@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -98,8 +99,10 @@ struct OverlayConfig {
   std::string zones_streams = "all", tracks_streams = "all", occupancy_streams = "all", decision_streams = "all";
   bool video = true, draw_truth = false;
   bool kmh = false;  ///< speed_unit: kmh (true) or mps (false)
-  double fps = 0.0, scale = 1.0, arrow_s = 1.0, grid_alpha = 0.25;
-  long long snapshot_every = 0, zone_labels = 10;
+  std::optional<double> fps;              // unset: from the first two frame times
+  double scale = 1.0, arrow_s = 1.0, grid_alpha = 0.25;
+  std::optional<long long> snapshot_every;  // unset: no snapshots
+  long long zone_labels = 10;
 };
 
 /// The parameters, one line each (defaults: the members' initial values); the units
@@ -112,9 +115,9 @@ const ParamTable<OverlayConfig>& overlayParams() {
     t.add(&C::codec, "codec", "", "auto (mp4v for .mp4, MJPG for .avi), mp4v, avc1 or mjpg; falls back to <name>.avi with MJPG when the codec cannot be opened")
         .oneOf({"auto", "mp4v", "avc1", "mjpg"});
     t.add(&C::video, "video", "", "write the video (false: snapshots only)");
-    t.add(&C::fps, "fps", "Hz", "video frame rate; 0 = from the first two frame times (30 if they do not tell)").range(0.0, 1000.0);
+    t.optional(&C::fps, "fps", 0, "Hz", "video frame rate; unset = from the first two frame times (30 if they do not tell)").range(0.0, 1000.0);
     t.add(&C::scale, "scale", "", "output size relative to the camera image").range(0.05, 4.0);
-    t.add(&C::snapshot_every, "snapshot_every", "frames", "also write a PNG every N frames (0 = never)").atLeast(0);
+    t.optional(&C::snapshot_every, "snapshot_every", 0, "frames", "also write a PNG every N frames; unset = never").atLeast(1);
     t.add(&C::snapshot_dir, "snapshot_dir", kOutputFolderUnit, "folder of the PNG snapshots, relative to the output directory");
     t.add(&C::frame_stream, "frame_stream", "", "frame stream to draw on (empty = the first frame stream)");
     t.add(&C::zones_streams, "zones_streams", "", "zone streams to draw: all, none, or a comma-separated list of names");
@@ -148,10 +151,10 @@ class OverlayVideo final : public SinkStage {
     decision_sel_ = StreamSelection::parse(c_.decision_streams);
     if (c_.video)
       if (const std::string problem = outputNameProblem("file", c_.file); !problem.empty()) return Status::invalidInput(problem);
-    if (c_.snapshot_every > 0)
+    if (c_.snapshot_every)
       if (const std::string problem = outputNameProblem("snapshot_dir", c_.snapshot_dir); !problem.empty())
         return Status::invalidInput(problem);
-    if (!c_.video && c_.snapshot_every == 0) return Status::invalidInput("video is off and snapshot_every is 0: nothing to write");
+    if (!c_.video && !c_.snapshot_every) return Status::invalidInput("video is off and snapshot_every is unset: nothing to write");
     return Status::ok();
   }
 
@@ -163,7 +166,7 @@ class OverlayVideo final : public SinkStage {
     frames_seen_ = 0;
     video_path_.clear();
     out_size_ = cv::Size();
-    if (c_.snapshot_every > 0) {
+    if (c_.snapshot_every) {
       snapshot_dir_ = output_dir_ / c_.snapshot_dir;
       std::error_code ec;
       fs::create_directories(snapshot_dir_, ec);
@@ -188,7 +191,7 @@ class OverlayVideo final : public SinkStage {
       drawWrapped(why, {text_margin_, out_size_.height / 2}, kCellOccupied, 1.0, 3);
     }
     ++frames_seen_;
-    if (c_.snapshot_every > 0 && (frames_seen_ - 1) % c_.snapshot_every == 0) {
+    if (c_.snapshot_every && (frames_seen_ - 1) % *c_.snapshot_every == 0) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%06lld.png", static_cast<long long>(record.sequence));
       if (const Status written = writeImage((snapshot_dir_ / name).string(), canvas_); !written.isOk())
@@ -201,7 +204,7 @@ class OverlayVideo final : public SinkStage {
   Status close(const RunSummary& /*summary*/) override {
     Status result;
     if (pending_) {  // only one frame arrived: its time alone gives no rate
-      result = openWriter(c_.fps > 0 ? c_.fps : 30.0);
+      result = openWriter(c_.fps && *c_.fps > 0 ? *c_.fps : 30.0);
       if (result.isOk()) writer_.write(pending_canvas_);
       pending_ = false;
     }
@@ -460,8 +463,8 @@ class OverlayVideo final : public SinkStage {
 
   Status writeVideoFrame(double time_s) {
     if (!writer_.isOpened()) {
-      if (c_.fps > 0) {
-        const Status s = openWriter(c_.fps);
+      if (c_.fps && *c_.fps > 0) {
+        const Status s = openWriter(*c_.fps);
         if (!s.isOk()) return s;
       } else if (!pending_) {  // wait for the second frame to learn the rate
         canvas_.copyTo(pending_canvas_);

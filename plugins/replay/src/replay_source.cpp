@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -33,14 +34,16 @@ bool isImageFile(const fs::path& p) {
 /// The parameters, one line each (defaults: the members' initial values).
 struct ReplayConfig {
   std::string input;
-  double fps = 10.0, fx_px = -1.0;
+  double fps = 10.0;
+  std::optional<double> fx_px;  // unset: from the telemetry column fx_column
   std::string distortion_model, distortion_coeffs, calibration_file;
-  double altitude_m = -1.0;
+  std::optional<double> altitude_m;  // unset: from telemetry, or none
   std::string telemetry_csv, file_column = "file", time_column = "time_s", altitude_column = "altitude_m",
                              fx_column = "fx_px", x_column = "x_m", y_column = "y_m", yaw_column = "yaw_rad";
   std::string depth;
   double depth_scale_m = 0.001;
-  long long start_frame = 0, frame_step = 1, max_frames = -1;
+  long long start_frame = 0, frame_step = 1;
+  std::optional<long long> max_frames;  // unset: all
   double max_image_pixels = 1e8;
 };
 
@@ -50,11 +53,11 @@ const ParamTable<ReplayConfig>& replayParams() {
     ParamTable<C> t;
     t.path(&C::input, "input", "image folder (sorted by name) or video file (required)");
     t.add(&C::fps, "fps", "Hz", "frame rate for image folders without a telemetry time column").range(0.01, 1000);
-    t.add(&C::fx_px, "fx_px", "px", "focal length; -1 = from the telemetry column fx_column");
+    t.optional(&C::fx_px, "fx_px", -1, "px", "focal length (> 0); unset = from the telemetry column fx_column");
     t.add(&C::distortion_model, "distortion_model", "", "lens model: none, radtan or fisheye (docs/cameras.md); empty = none").oneOf({"", "none", "radtan", "fisheye"});
     t.add(&C::distortion_coeffs, "distortion_coeffs", "", "lens coefficients, comma-separated: radtan k1,k2,p1,p2[,k3]; fisheye k1,k2,k3,k4");
     t.path(&C::calibration_file, "calibration_file", "OpenCV (%YAML:1.0) or ROS camera_info YAML calibration: fx, fy, cx, cy and the lens (scaled to the image size); replaces fx_px");
-    t.add(&C::altitude_m, "altitude_m", "m", "fixed height above ground; -1 = from telemetry, or none");
+    t.optional(&C::altitude_m, "altitude_m", -1, "m", "fixed height above ground (> 0); unset = from telemetry, or none");
     t.path(&C::telemetry_csv, "telemetry_csv", "CSV with a header row; one row per frame, matched by file name or order");
     t.add(&C::file_column, "file_column", "", "CSV column with the image file name (matched by name when present)");
     t.add(&C::time_column, "time_column", "", "CSV column: time in seconds (optional)");
@@ -67,7 +70,7 @@ const ParamTable<ReplayConfig>& replayParams() {
     t.add(&C::depth_scale_m, "depth_scale_m", "m", "metres per unit of 16-bit depth PNGs (float images are metres)").range(1e-9, 1e3);
     t.add(&C::start_frame, "start_frame", "frames", "skip this many frames first").atLeast(0);
     t.add(&C::frame_step, "frame_step", "frames", "use every n-th frame").atLeast(1);
-    t.add(&C::max_frames, "max_frames", "frames", "stop after this many frames; -1 = all").atLeast(-1);
+    t.optional(&C::max_frames, "max_frames", -1, "frames", "stop after this many frames; unset = all").atLeast(0);
     t.add(&C::max_image_pixels, "max_image_pixels", "px", "an image or depth frame with more pixels is refused before it is decoded").range(1, 1e9);
     return t;
   }();
@@ -85,6 +88,11 @@ class ReplaySource final : public SourceStage {
 
   Status configure(const Params& params) override {
     c_ = replayParams().read(params);
+    // Any value <= 0 used to mean "from telemetry"; -1 is still read as unset (deprecated), others are refused.
+    if (c_.fx_px && !(*c_.fx_px > 0))
+      return Status::invalidInput("replay: parameter 'fx_px' must be positive (leave it out to read the fx column)");
+    if (c_.altitude_m && !(*c_.altitude_m > 0))
+      return Status::invalidInput("replay: parameter 'altitude_m' must be positive (leave it out to read the altitude column)");
     const std::string input = c_.input;
     if (input.empty()) return Status::invalidInput("parameter 'input' is required (an image folder or a video file)");
     std::error_code ec;
@@ -121,7 +129,7 @@ class ReplaySource final : public SourceStage {
       if (Status s = loadCameraCalibration(calibration_file_, calibration_); !s.isOk())
         return Status::invalidInput("replay: parameter 'calibration_file': " + s.message());
     }
-    if (c_.fx_px <= 0 && telemetry_.empty() && by_file_.empty() && calibration_file_.empty())
+    if (!c_.fx_px && telemetry_.empty() && by_file_.empty() && calibration_file_.empty())
       return Status::invalidInput("no focal length: set fx_px or give a telemetry_csv with an fx column");
     reset();
     return Status::ok();
@@ -135,8 +143,7 @@ class ReplaySource final : public SourceStage {
 
   Status read(Frame& frame, GroundTruth& truth) override {
     truth.valid = false;
-    const long long max_frames = c_.max_frames;
-    if (max_frames >= 0 && emitted_ >= max_frames) return Status::endOfStream();
+    if (c_.max_frames && emitted_ >= *c_.max_frames) return Status::endOfStream();
     const long long target = c_.start_frame + emitted_ * c_.frame_step;
     // A bad frame (unreadable, truncated, without its telemetry row) is skipped with its reason: the
     // next read moves on, and the runner ends the run only after 10 failures in a row.
@@ -175,15 +182,15 @@ class ReplaySource final : public SourceStage {
           !s.isOk())
         return s;
     } else {
-      double fx = c_.fx_px;
-      if (fx <= 0 && row) fx = row->fx_px;
+      double fx = c_.fx_px.value_or(0.0);
+      if (!c_.fx_px && row) fx = row->fx_px;
       if (!(fx > 0)) return Status::invalidInput(fmt::format("{}: no focal length for frame {}", name, target));
       frame.intrinsics = makeIntrinsics(image.cols, image.rows, fx);
       frame.intrinsics.distortion = lens_.distortion;
       frame.intrinsics.distortion_coeffs = lens_.distortion_coeffs;
     }
-    double altitude = c_.altitude_m;
-    if (altitude <= 0 && row) altitude = row->altitude_m;
+    double altitude = c_.altitude_m.value_or(0.0);
+    if (!c_.altitude_m && row) altitude = row->altitude_m;
     frame.rangefinder_altitude_m.reset();
     frame.vehicle = VehicleState{};
     if (altitude > 0) {
@@ -213,7 +220,7 @@ class ReplaySource final : public SourceStage {
     columns.y = c_.y_column;
     columns.yaw = c_.yaw_column;
     replay::Telemetry telemetry;
-    if (Status s = replay::parseTelemetryCsv(in, path, columns, c_.altitude_m > 0, telemetry); !s.isOk()) return s;
+    if (Status s = replay::parseTelemetryCsv(in, path, columns, c_.altitude_m.has_value(), telemetry); !s.isOk()) return s;
     telemetry_ = std::move(telemetry.by_order);
     by_file_ = std::move(telemetry.by_file);
     return Status::ok();

@@ -4,6 +4,7 @@
 // The remap maps are computed once per input camera (cv::initUndistortRectifyMap or
 // cv::fisheye::initUndistortRectifyMap) and reused for every frame.
 #include <cmath>
+#include <optional>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -22,7 +23,7 @@ bool sameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
 
 struct UndistortConfig {
   double hfov_deg = 90.0;
-  int width_px = 0, height_px = 0;  ///< 0 = the input's
+  std::optional<int> width_px, height_px;  ///< unset: the input's
 };
 
 /// The parameters, one line each (defaults: the members' initial values).
@@ -31,8 +32,8 @@ const ParamTable<UndistortConfig>& undistortParams() {
   static const ParamTable<C> table = [] {
     ParamTable<C> t;
     t.add(&C::hfov_deg, "hfov_deg", "deg", "horizontal field of view of the virtual pinhole").range(1.0, 170.0);
-    t.add(&C::width_px, "width_px", "px", "output width; 0 = the input's").range(0, 16384);
-    t.add(&C::height_px, "height_px", "px", "output height; 0 = the input's").range(0, 16384);
+    t.optional(&C::width_px, "width_px", 0, "px", "output width; unset = the input's").range(1, 16384);
+    t.optional(&C::height_px, "height_px", 0, "px", "output height; unset = the input's").range(1, 16384);
     return t;
   }();
   return table;
@@ -86,7 +87,7 @@ class UndistortFilter final : public FrameFilterStage {
  private:
   void buildMaps(const CameraIntrinsics& k) {
     lens_ = k;
-    const int w = c_.width_px > 0 ? c_.width_px : k.width_px, h = c_.height_px > 0 ? c_.height_px : k.height_px;
+    const int w = c_.width_px.value_or(k.width_px), h = c_.height_px.value_or(k.height_px);
     pinhole_ = makeIntrinsics(w, h, 0.5 * (w - 1) / std::tan(0.5 * hfov_rad_));
     const cv::Matx33d K(k.fx_px, 0, k.cx_px, 0, k.fy_px, k.cy_px, 0, 0, 1);
     const cv::Matx33d P(pinhole_.fx_px, 0, pinhole_.cx_px, 0, pinhole_.fy_px, pinhole_.cy_px, 0, 0, 1);

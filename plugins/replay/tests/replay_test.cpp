@@ -266,3 +266,40 @@ TEST_F(ReplayFolder, FrameInAnotherFormatThanItsExtensionsIsNotDecoded) {
   EXPECT_NE(status.message().find("f001.png: image is not a PNG, JPEG, BMP, TIFF or OpenEXR file"), std::string::npos)
       << status.message();
 }
+
+// fx_px, altitude_m and max_frames are optional (unset = telemetry, none, all). The old -1 still
+// means unset; a fixed value wins over the telemetry column; other values <= 0, which used to be
+// read as "from telemetry" too, are refused naming the parameter.
+TEST_F(ReplayFolder, OptionalFocalLengthHeightAndFrameCount) {
+  const std::string images = (dir_ / "images").string(), csv = (dir_ / "telemetry.csv").string();
+  Frame frame;
+  GroundTruth truth;
+  auto old_spelling = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", images}, {"telemetry_csv", csv}, {"fx_px", -1.0}, {"altitude_m", -1.0}, {"max_frames", -1LL}});
+  int frames = 0;
+  while (old_spelling->read(frame, truth).isOk()) {
+    EXPECT_DOUBLE_EQ(frame.intrinsics.fx_px, 500.0);  // the telemetry's
+    ASSERT_TRUE(frame.rangefinder_altitude_m);
+    EXPECT_DOUBLE_EQ(*frame.rangefinder_altitude_m, 20.0 + frames);
+    ++frames;
+  }
+  EXPECT_EQ(frames, 3);  // all
+  auto fixed = StageHarness::create<SourceStage>(
+      "safeland.source.replay", {{"input", images}, {"telemetry_csv", csv}, {"fx_px", 640.0}, {"altitude_m", 7.5}, {"max_frames", 2LL}});
+  frames = 0;
+  while (fixed->read(frame, truth).isOk()) {
+    EXPECT_DOUBLE_EQ(frame.intrinsics.fx_px, 640.0);
+    ASSERT_TRUE(frame.rangefinder_altitude_m);
+    EXPECT_DOUBLE_EQ(*frame.rangefinder_altitude_m, 7.5);
+    ++frames;
+  }
+  EXPECT_EQ(frames, 2);
+  for (const char* name : {"fx_px", "altitude_m"}) {
+    try {
+      StageHarness::create<SourceStage>("safeland.source.replay", {{"input", images}, {"telemetry_csv", csv}, {name, 0.0}});
+      FAIL() << name << " = 0 was accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("parameter '") + name + "' must be positive"), std::string::npos) << e.what();
+    }
+  }
+}

@@ -313,8 +313,11 @@ TEST(TlogReader, SignedLogReadWithoutAKeyAndCheckedWithOne) {
   EXPECT_EQ(stats.signature_replayed, 1u);
   EXPECT_EQ(stats.bad_signature, 2u);
   EXPECT_EQ(stats.unsigned_dropped, 1u);
-  for (const auto& r : verified)
-    if (const auto* a = std::get_if<ml::Attitude>(&r.received.message)) EXPECT_NE(a->yaw, 3.0f) << "a forged attitude was read";
+  for (const auto& r : verified) {
+    if (const auto* a = std::get_if<ml::Attitude>(&r.received.message)) {
+      EXPECT_NE(a->yaw, 3.0f) << "a forged attitude was read";
+    }
+  }
   EXPECT_EQ(safeland::tlog::telemetryInput(verified, -1).position.size(), static_cast<std::size_t>(kSamples));
   check.accept_unsigned = true;
   EXPECT_EQ(safeland::tlog::parseTlog(bytes, "signed.tlog", stats, check).size(), good + 1);

@@ -27,6 +27,7 @@ double threadCpuMs() {
 }
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
 // Large finite cost for gated-out pairs: the assignment solver needs finite costs.
 constexpr double kForbidden = 1e9;
 // Warped background pixels touched by the image border become hugely negative, so that any
@@ -627,7 +628,8 @@ bool MotionTrackerCore::splitBlob(const cv::Rect& box, const CameraIntrinsics& k
   cv::compare(roi_depth_, altitude_m - cfg_.split_min_height_m, roi_high_, cv::CMP_LT);
   cv::bitwise_and(roi_high_, roi_mask_, roi_high_);
   const int n = cv::connectedComponents(roi_high_, roi_labels_, 8, CV_32S);
-  if (n < 3) return false;  // background + fewer than two upper bodies
+  // Background + fewer than two upper bodies; split_touching may cut one upper body.
+  if (n < (cfg_.split_touching ? 2 : 3)) return false;
   // Area of each component in m^2 at its own range: full-res px * (z / fx) * (z / fy).
   std::vector<double> z_sum(n, 0.0);
   std::vector<int> count(n, 0);
@@ -648,14 +650,26 @@ bool MotionTrackerCore::splitBlob(const cv::Rect& box, const CameraIntrinsics& k
     const double area_m2 = count[c] / (scale_x_ * scale_y_) * (z / k.fx_px) * (z / k.fy_px);
     if (area_m2 >= 0.25 * cfg_.person_area_m2) part_of[c] = parts++;
   }
+  // The part of every upper-body pixel (-1: none).
+  roi_part_.create(roi.size(), CV_32SC1);
+  for (int y = 0; y < roi.height; ++y) {
+    const int* l = roi_labels_.ptr<int>(y);
+    int* pp = roi_part_.ptr<int>(y);
+    for (int x = 0; x < roi.width; ++x) pp[x] = l[x] > 0 ? part_of[l[x]] : -1;
+  }
+  if (cfg_.split_touching) {
+    const int whole_parts = parts;
+    for (int c = 1; c < n; ++c)
+      if (part_of[c] >= 0 && part_of[c] < whole_parts) splitTouching(roi, c, part_of[c], parts, k, altitude_m);
+  }
   if (parts < 2) return false;
   // Up to 48 pixels of each part's upper body as its "seeds" (nearest-seed assignment = Voronoi
   // regions of the upper bodies, which follows their shapes, unlike the regions of their centres).
   std::vector<std::vector<cv::Point>> seeds(parts);
   for (int y = 0; y < roi.height; ++y) {
-    const int* l = roi_labels_.ptr<int>(y);
+    const int* pp = roi_part_.ptr<int>(y);
     for (int x = 0; x < roi.width; ++x)
-      if (l[x] > 0 && part_of[l[x]] >= 0) seeds[part_of[l[x]]].emplace_back(x, y);
+      if (pp[x] >= 0) seeds[pp[x]].emplace_back(x, y);
   }
   for (auto& sd : seeds)
     if (sd.size() > 48) {
@@ -702,9 +716,132 @@ bool MotionTrackerCore::splitBlob(const cv::Rect& box, const CameraIntrinsics& k
   return true;
 }
 
+void MotionTrackerCore::splitTouching(const cv::Rect& roi, int label, int part, int& parts, const CameraIntrinsics& k,
+                                      double altitude_m) {
+  // People closer than about a body width (heads touching) form one upper-body component. Each of
+  // its pixels is put on the ground plane with its own depth (as the centre in measureRegion): a
+  // person's head and the side walls seen below it land inside the person's footprint, so one
+  // person is a disc of diameter D = 2 sqrt(person_area_m2 / pi) there whatever the lean, and
+  // people side by side are a row of such discs. Ground metres relative to the principal point.
+  const double cxw = (k.cx_px + 0.5) * scale_x_ - 0.5, cyw = (k.cy_px + 0.5) * scale_y_ - 0.5;
+  const double mx = altitude_m / k.fx_px, my = altitude_m / k.fy_px;
+  std::vector<cv::Point> pix;
+  std::vector<cv::Point2f> g;
+  const double px_area = 1.0 / (scale_x_ * scale_y_);
+  bool at_edge = false;  // cut by the roi (the blob's box) or the image: its shape is not the people's
+  for (int y = 0; y < roi.height; ++y) {
+    const int* l = roi_labels_.ptr<int>(y);
+    const float* zr = roi_depth_.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (l[x] != label) continue;
+      const double sc = std::min(1.0, zr[x] / altitude_m);
+      const double gx = ((cxw + (roi.x + x - cxw) * sc) + 0.5) / scale_x_ - 0.5;
+      const double gy = ((cyw + (roi.y + y - cyw) * sc) + 0.5) / scale_y_ - 0.5;
+      pix.emplace_back(x, y);
+      g.emplace_back(static_cast<float>((gx - k.cx_px) * mx), static_cast<float>((gy - k.cy_px) * my));
+      const int ix = roi.x + x, iy = roi.y + y;
+      if (ix <= 0 || iy <= 0 || ix >= fg_.cols - 1 || iy >= fg_.rows - 1) at_edge = true;
+    }
+  }
+  if (pix.size() < 8 || at_edge) return;
+  // Spread along the component's long and short axes.
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const cv::Point2f& q : g) mean += Eigen::Vector2d(q.x, q.y);
+  mean /= static_cast<double>(g.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const cv::Point2f& q : g) {
+    const Eigen::Vector2d d = Eigen::Vector2d(q.x, q.y) - mean;
+    cov += d * d.transpose();
+  }
+  cov /= static_cast<double>(g.size());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+  const double var_minor = std::max(0.0, eig.eigenvalues()(0)), var_major = std::max(0.0, eig.eigenvalues()(1));
+  const Eigen::Vector2d axis = eig.eigenvectors().col(1);
+  const double diameter_m = 2.0 * std::sqrt(cfg_.person_area_m2 / kPi);
+  // n discs of diameter D in a row, touching: variance D^2 ((n^2 - 1) / 12 + 1 / 16) along the row.
+  // One person gives n about 1.0 (1.3 with its walls on the footprint's rim), a pair 2.
+  const double n_est = std::sqrt(std::max(0.0, 12.0 * (var_major / (diameter_m * diameter_m) - 1.0 / 16.0)) + 1.0);
+  // A row of people is one body wide (one disc: 0.25 D, with its walls up to 0.35 D); a car roof
+  // (1.8 m across, 0.52 m) is not, and is never cut.
+  if (std::sqrt(var_minor) > 0.45 * diameter_m) return;
+  const int n_people = static_cast<int>(std::lround(n_est));
+  if (n_people < 2) return;
+  // The tracks whose predicted ground point lies on this upper body (within a quarter diameter of
+  // one of its points), each claimed by one upper body per frame.
+  struct Seed {
+    Eigen::Vector2d at;
+    bool confirmed;
+    int age;
+  };
+  std::vector<Seed> from_tracks;
+  track_claimed_.resize(tracks_.size(), 0);
+  const double near2 = 0.0625 * diameter_m * diameter_m;
+  for (size_t i = 0; i < tracks_.size(); ++i) {
+    if (track_claimed_[i]) continue;
+    const Eigen::Vector2d p((tracks_[i].x(0) - k.cx_px) * mx, (tracks_[i].x(1) - k.cy_px) * my);
+    if ((p - mean).norm() > std::sqrt(var_major) * 3.0 + diameter_m) continue;
+    bool on = false;
+    for (const cv::Point2f& q : g)
+      if ((q.x - p.x()) * (q.x - p.x()) + (q.y - p.y()) * (q.y - p.y()) <= near2) {
+        on = true;
+        break;
+      }
+    if (!on) continue;
+    from_tracks.push_back({p, tracks_[i].confirmed, tracks_[i].age_frames});
+    track_claimed_[i] = 1;
+  }
+  std::vector<Eigen::Vector2d> seeds;
+  if (from_tracks.size() >= 2) {
+    // Seeded by the tracks (confirmed, then oldest first), as many as the size allows.
+    std::stable_sort(from_tracks.begin(), from_tracks.end(), [](const Seed& a, const Seed& b) {
+      return a.confirmed != b.confirmed ? a.confirmed : a.age > b.age;
+    });
+    const size_t kk = std::min(from_tracks.size(), static_cast<size_t>(n_people));
+    for (size_t i = 0; i < kk; ++i) seeds.push_back(from_tracks[i].at);
+  } else if (n_people <= cfg_.split_max_people) {
+    // By size: n people one diameter apart along the long axis.
+    for (int i = 0; i < n_people; ++i) seeds.push_back(mean + (i - 0.5 * (n_people - 1)) * diameter_m * axis);
+  } else {
+    return;
+  }
+  // k-means (OpenCV) on the ground points from the nearest-seed labels; parts smaller than a
+  // quarter of a person (the rule for a whole upper body) undo the cut.
+  const int kk = static_cast<int>(seeds.size());
+  const int np = static_cast<int>(g.size());
+  km_points_ = cv::Mat(np, 2, CV_32F, g.data()).clone();
+  km_labels_.create(np, 1, CV_32S);
+  std::vector<int> count(kk, 0);
+  for (int i = 0; i < np; ++i) {
+    int best = 0;
+    double best_d2 = 1e300;
+    for (int s = 0; s < kk; ++s) {
+      const double d2 = (Eigen::Vector2d(g[i].x, g[i].y) - seeds[s]).squaredNorm();
+      if (d2 < best_d2) best_d2 = d2, best = s;
+    }
+    km_labels_.at<int>(i) = best;
+    ++count[best];
+  }
+  for (int s = 0; s < kk; ++s)
+    if (count[s] == 0) return;  // a seed with no pixel: the tracks do not describe this body
+  cv::kmeans(km_points_, kk, km_labels_, cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 10, 1e-4), 1,
+             cv::KMEANS_USE_INITIAL_LABELS, km_centers_);
+  std::vector<double> part_area(kk, 0.0);
+  for (int i = 0; i < np; ++i) {
+    const float z = roi_depth_.at<float>(pix[i].y, pix[i].x);
+    part_area[km_labels_.at<int>(i)] += px_area * (z / k.fx_px) * (z / k.fy_px);
+  }
+  for (int s = 0; s < kk; ++s)
+    if (part_area[s] < 0.25 * cfg_.person_area_m2) return;
+  // Cluster 0 keeps the component's part id, the others are new parts.
+  std::vector<int> id(kk, part);
+  for (int s = 1; s < kk; ++s) id[s] = parts++;
+  for (int i = 0; i < np; ++i) roi_part_.at<int>(pix[i].y, pix[i].x) = id[km_labels_.at<int>(i)];
+}
+
 void MotionTrackerCore::extractBlobs(const cv::Matx33d& h_work, const cv::Mat& depth, const CameraIntrinsics& k,
                                      double altitude_m) {
   blobs_.clear();
+  track_claimed_.assign(tracks_.size(), 0);
   // Grana's block-based algorithm: the same labels, statistics and centroids as the default
   // (Spaghetti) in OpenCV 4.6, about 3x faster with statistics (tested in motion_tracker_test).
   const int n = cv::connectedComponentsWithStats(fg_, labels_, stats_, centroids_, 8, CV_32S, cv::CCL_GRANA);

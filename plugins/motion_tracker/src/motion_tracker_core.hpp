@@ -61,6 +61,11 @@ struct TrackerConfig {
   bool split_people = true;         ///< with depth: one part per upper body (see splitBlob)
   double split_min_height_m = 1.2;  ///< upper body: blob pixels this high above the ground
   double person_area_m2 = 0.2;      ///< one person's upper body seen from above; parts need a quarter of it
+  /// With split_people: also split one upper body that holds several people (heads touching), by
+  /// k-means on its pixels' ground points, seeded by the predictions of the tracks inside it or,
+  /// without two of them, by its length measured in person diameters (see splitBlob).
+  bool split_touching = false;
+  int split_max_people = 2;         ///< split_touching without tracks: at most this many people per upper body
   std::string altitude_mode = "required";  ///< required | optional
   bool publish_tentative = false;
 };
@@ -160,6 +165,10 @@ class MotionTrackerCore {
   /// After measureBlob of the same blob: split it into one part per upper body, appended to
   /// blobs_; false (nothing appended) when it holds fewer than two.
   bool splitBlob(const cv::Rect& box, const CameraIntrinsics& k, double altitude_m);
+  /// split_touching: cuts upper-body component `label` of roi_labels_ (its pixels are part `part`
+  /// in roi_part_) into several people when its shape or the tracks inside it say so; new parts
+  /// get the ids parts, parts + 1, ... (parts is advanced).
+  void splitTouching(const cv::Rect& roi, int label, int part, int& parts, const CameraIntrinsics& k, double altitude_m);
   void propagateTracks(const cv::Matx33d& h_full, double dt_s, double px_per_m);
   void associateAndUpdate(double px_per_m);
   void publish(const Frame& frame, double altitude_m, TrackList& tracks) const;
@@ -197,7 +206,9 @@ class MotionTrackerCore {
   cv::Mat bgr_in_, small_bgr_, prev_bgr_, gray_, prev_gray_, half_gray_, half_mask_, roi_f_;
   cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_, roi_depth_;
   bool roi_depth_ok_ = false;
-  cv::Mat roi_high_, roi_labels_, roi_blob_, roi_assign_, roi_exclude_;
+  cv::Mat roi_high_, roi_labels_, roi_blob_, roi_assign_, roi_exclude_, roi_part_;
+  cv::Mat km_points_, km_labels_, km_centers_;  ///< split_touching: one upper body's ground points (m)
+  std::vector<char> track_claimed_;  ///< split_touching: the track already seeded a split this frame
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;
   cv::Mat bg_, bg_warped_, diff_, grad_, fg_, fg_tmp_;  // bg_: CV_32FC3 in current-image coordinates
   cv::Mat labels_, stats_, centroids_;

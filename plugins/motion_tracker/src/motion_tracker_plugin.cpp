@@ -51,6 +51,8 @@ const ParamTable<motion::TrackerConfig>& motionTrackerParams() {
     t.add(&C::split_people, "split_people", "", "with depth: split a blob that holds several upper bodies (pixels above split_min_height_m) into one part per body, so that people walking together get a track each; a vehicle roof is one part");
     t.add(&C::split_min_height_m, "split_min_height_m", "m", "split_people: height above the ground of the pixels that form an upper body").range(0.3, 3);
     t.add(&C::person_area_m2, "person_area_m2", "m^2", "split_people: area of one person's upper body seen from above; a part needs a quarter of it").range(0.01, 2);
+    t.add(&C::split_touching, "split_touching", "", "split_people: also cut one upper body that holds several people (heads touching, about 0.6 m apart or closer) by k-means on its ground points, seeded by the predictions of the tracks on it, or without two such tracks by its length in person diameters; false = the behaviour before this option");
+    t.add(&C::split_max_people, "split_max_people", "", "split_touching without tracks: most people one upper body is cut into by its size (a cyclist's 1.8 m top measures about 3.6 person diameters)").range(2, 8);
     t.add(&C::altitude_mode, "altitude_mode", "", "required: unknown altitude is invalid input; optional: pixel-only tracks (metres NaN) without altitude").oneOf({"required", "optional"});
     t.add(&C::publish_tentative, "publish_tentative", "", "also output unconfirmed tracks (confirmed = false)");
     return t;

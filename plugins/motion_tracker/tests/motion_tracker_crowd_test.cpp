@@ -41,7 +41,8 @@ struct RunResult {
 // Runs the scene; per frame, confirmed tracks are matched one-to-one to the moving objects in view
 // (greedy on ground distance, gated at 0.6 m: closer than the walkers' spacing, so one track
 // cannot stand for both).
-RunResult run(const std::string& objects, double duration_s, bool split, double sun_azimuth_deg) {
+RunResult run(const std::string& objects, double duration_s, bool split, double sun_azimuth_deg, bool touching = false,
+              double gate_m = 0.6) {
   const std::string set = "ground.texture=grass;ground.extent_m=[-40,-30,40,30];ground.m_per_px=0.02;obstacles=[]"
                           ";sun={azimuth_deg: " + std::to_string(sun_azimuth_deg) + ", elevation_deg: 55, shadow_strength: 0.4}"
                           ";sensors.depth.invalid_fraction=0.01;objects=" + objects;
@@ -49,7 +50,7 @@ RunResult run(const std::string& objects, double duration_s, bool split, double 
       "safeland.source.sim_scene", Params{{"width_px", 1280LL}, {"height_px", 720LL}, {"start_height_m", 20.0},
                                           {"max_duration_s", duration_s}, {"control", std::string("script")},
                                           {"set", set}});
-  auto tracker = StageHarness::create<safeland::TrackerStage>("safeland.tracker.motion", Params{{"split_people", split}});
+  auto tracker = StageHarness::create<safeland::TrackerStage>("safeland.tracker.motion", Params{{"split_people", split}, {"split_touching", touching}});
   RunResult res;
   std::map<int, int> first_seen;
   safeland::Frame frame;
@@ -73,7 +74,7 @@ RunResult run(const std::string& objects, double duration_s, bool split, double 
       ++s.in_view;
       s.true_speed_mps = std::hypot(o.velocity_mps.x, o.velocity_mps.y);
       int best = -1;
-      double best_d = o.kind == "car" ? 1.5 + o.radius_m : 0.6;
+      double best_d = o.kind == "car" ? 1.5 + o.radius_m : gate_m;
       for (size_t j = 0; j < tracks.size(); ++j) {
         const double d = std::hypot(tracks[j].center_ground_m.x - o.position_m.x, tracks[j].center_ground_m.y - o.position_m.y);
         if (tracks[j].confirmed && !used[j] && d < best_d) best_d = d, best = static_cast<int>(j);
@@ -137,6 +138,59 @@ TEST(MotionTrackerCrowd, CarStaysOneTrackWithSplitting) {
   EXPECT_EQ(r.confirmed_ids.size(), 1u);  // no part of it became a track of its own
   EXPECT_GE(s.scored, 0.5 * s.in_view);
   EXPECT_NEAR(s.meanSpeed(), s.true_speed_mps, 0.015 * s.true_speed_mps);  // Table II's 1.5 % target
+}
+
+}  // namespace
+
+namespace {
+
+// split_touching: two walkers whose upper bodies touch (the simulator's 0.5 m people, 0.5 m apart
+// centre to centre: their heads are one connected piece of the depth image, so split_people alone
+// sees one upper body). Matching gate 0.2 m, less than half their spacing: a track standing for the
+// pair (at their midpoint, 0.25 m from each) matches neither.
+void printRun(const char* name, const RunResult& r) {
+  for (const auto& [id, s] : r.objects)
+    std::printf("%s object %d: %d frames in view, %d scored, mean speed %.3f m/s (true %.3f), %zu id(s)\n", name, id,
+                s.in_view, s.scored, s.meanSpeed(), s.true_speed_mps, s.ids.size());
+  std::printf("%s: %zu confirmed track id(s)\n", name, r.confirmed_ids.size());
+}
+
+TEST(MotionTrackerCrowd, TwoWalkersWithTouchingHeadsGetATrackEachWithSplitTouching) {
+  // Abreast 0.5 m apart, walking +x at 1.4 m/s (sun at 270 deg: shadows towards +y).
+  const char* const abreast =
+      "[{id: 1, kind: person, path_m: [[-12, 4.0], [12, 4.0]], speed_mps: 1.4, mode: once},"
+      " {id: 2, kind: person, path_m: [[-12, 4.5], [12, 4.5]], speed_mps: 1.4, mode: once}]";
+  const RunResult before = run(abreast, 12.0, true, 270.0, false, 0.2);
+  const RunResult after = run(abreast, 12.0, true, 270.0, true, 0.2);
+  printRun("split_touching off", before);
+  printRun("split_touching on", after);
+  ASSERT_EQ(before.objects.size(), 2u);
+  ASSERT_EQ(after.objects.size(), 2u);
+  // Without the option the pair is one upper body most of the time: each walker has a track of
+  // its own in less than 35 % of its frames in view (measured 23 % and 22 %, where depth noise
+  // happens to part the heads).
+  for (const auto& [id, s] : before.objects) EXPECT_LT(s.scored, 0.35 * s.in_view) << "walker " << id;
+  // With it each walker has its own track in at least 75 % of its frames in view (measured 84 %;
+  // the first 5 + 15 frames of confirmation and settling are 6 %), its speed within 2 % of the
+  // truth (measured 0.4 and 0.7 %; Table II's person error is 0.7 %).
+  for (const auto& [id, s] : after.objects) {
+    EXPECT_GE(s.scored, 0.75 * s.in_view) << "walker " << id;
+    EXPECT_NEAR(s.meanSpeed(), s.true_speed_mps, 0.02 * s.true_speed_mps) << "walker " << id;
+  }
+  EXPECT_LE(after.confirmed_ids.size(), 3u);
+}
+
+TEST(MotionTrackerCrowd, CarStaysOneTrackWithSplitTouching) {
+  // As CarStaysOneTrackWithSplitting, with split_touching on: a car's roof is no row of people.
+  const char* const car = "[{id: 1, kind: car, path_m: [[-25, 2.0], [25, 2.0]], speed_kmh: 16, mode: once}]";
+  const RunResult r = run(car, 9.0, true, 135.0, true);
+  printRun("car, split_touching on", r);
+  ASSERT_EQ(r.objects.size(), 1u);
+  const ObjectScore& s = r.objects.at(1);
+  EXPECT_EQ(s.ids.size(), 1u);
+  EXPECT_EQ(r.confirmed_ids.size(), 1u);
+  EXPECT_GE(s.scored, 0.5 * s.in_view);
+  EXPECT_NEAR(s.meanSpeed(), s.true_speed_mps, 0.015 * s.true_speed_mps);
 }
 
 }  // namespace

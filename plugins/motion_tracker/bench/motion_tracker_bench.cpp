@@ -1,7 +1,8 @@
 // Per-frame cost of safeland.tracker.motion at 1280x720 on one core, ego-motion compensation
 // included: a drone flying at 2 m/s over textured ground with three moving objects. The Depth
 // benchmarks add a depth image, give the objects their heights and add two walkers side by side
-// (one blob), with split_people off (0) and on (1): the cost of splitting.
+// (one blob), with split_people off (0) and on (1): the cost of splitting; the Touching ones move
+// the pair closer (one upper body) and switch split_touching off (0) and on (1).
 #include <benchmark/benchmark.h>
 
 #include <opencv2/core.hpp>
@@ -13,7 +14,8 @@ namespace {
 
 using namespace safeland::motion;
 
-void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px, bool depth = false, bool split = false) {
+void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px, bool depth = false, bool split = false,
+              bool touching = false, double pair_spacing_m = 0.65) {
   cv::setNumThreads(1);
   synth::SceneConfig c;
   c.width_px = 1280;
@@ -32,11 +34,12 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
   o.height_m = depth ? 1.7 : 0.0;
   scene.addObject(o);
   if (depth) {
-    // Two walkers abreast, 0.65 m apart: their 0.6 m discs almost touch.
+    // Two walkers abreast, 0.65 m apart: their 0.6 m discs almost touch (Touching: 0.55 m, one
+    // upper body that only split_touching cuts).
     o.start_m = {-4.0, 5.0};
     o.velocity_mps = {1.3, 0.0};
     scene.addObject(o);
-    o.start_m = {-4.0, 5.65};
+    o.start_m = {-4.0, 5.0 + pair_spacing_m};
     scene.addObject(o);
   }
   o.height_m = depth ? 1.5 : 0.0;
@@ -58,6 +61,7 @@ void runBench(benchmark::State& state, double drone_speed_mps, int work_width_px
   TrackerConfig cfg;
   cfg.work_width_px = work_width_px;
   cfg.split_people = split;
+  cfg.split_touching = touching;
   MotionTrackerCore tracker;
   if (!tracker.configure(cfg).isOk()) {
     state.SkipWithError("configure failed");
@@ -107,6 +111,13 @@ void BM_Track1280x720_FlyingDepth(benchmark::State& s) { runBench(s, 2.0, 640, t
 BENCHMARK(BM_Track1280x720_Hover)->Arg(640)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Track1280x720_HoverDepth)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Track1280x720_FlyingDepth)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The pair 0.55 m apart (their discs overlap: one upper body), split_people on, split_touching off
+// (0) and on (1): the cost of cutting one upper body.
+void BM_Track1280x720_HoverTouching(benchmark::State& s) { runBench(s, 0.0, 640, true, true, s.range(0) != 0, 0.55); }
+void BM_Track1280x720_FlyingTouching(benchmark::State& s) { runBench(s, 2.0, 640, true, true, s.range(0) != 0, 0.55); }
+BENCHMARK(BM_Track1280x720_HoverTouching)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Track1280x720_FlyingTouching)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -28,6 +28,9 @@ double threadCpuMs() {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
+// split_touching: how much too deep the mixed edge pixels of an upper body can be (m): the band
+// between its top (1.7 m) and the upper-body cut (1.2 m) is 0.5 m; most edge pixels are within 0.3 m.
+constexpr double kEdgeDepthErrorM = 0.3;
 // Large finite cost for gated-out pairs: the assignment solver needs finite costs.
 constexpr double kForbidden = 1e9;
 // Warped background pixels touched by the image border become hugely negative, so that any
@@ -657,7 +660,9 @@ bool MotionTrackerCore::splitBlob(const cv::Rect& box, const CameraIntrinsics& k
     int* pp = roi_part_.ptr<int>(y);
     for (int x = 0; x < roi.width; ++x) pp[x] = l[x] > 0 ? part_of[l[x]] : -1;
   }
-  if (cfg_.split_touching) {
+  // A blob cut by the image border does not show its objects' lengths: no cut by size or tracks.
+  const bool blob_at_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg_.cols || box.y + box.height >= fg_.rows;
+  if (cfg_.split_touching && !blob_at_border) {
     const int whole_parts = parts;
     for (int c = 1; c < n; ++c)
       if (part_of[c] >= 0 && part_of[c] < whole_parts) splitTouching(roi, c, part_of[c], parts, k, altitude_m);
@@ -754,6 +759,25 @@ void MotionTrackerCore::splitTouching(const cv::Rect& roi, int label, int part, 
     cov += d * d.transpose();
   }
   cov /= static_cast<double>(g.size());
+  // The depth of an upper body's edge pixels is mixed with the ground behind them (block mean and
+  // 3x3 blur at working resolution, over a head only about 6 working px across): up to about
+  // kEdgeDepthErrorM too deep, which moves their ground point outwards by r / H times that, along
+  // the radial direction. Remove that radial spread (a single walker 50 deg off axis measured 1.5-2.5
+  // people without it).
+  const double r_m = mean.norm();
+  if (r_m > 1e-6) {
+    const Eigen::Vector2d ur = mean / r_m;
+    const double smear2 = std::pow(kEdgeDepthErrorM * r_m / altitude_m, 2.0);
+    const double var_r = ur.dot(cov * ur);
+    const double var_r_fixed = std::max(0.25 * var_r, var_r - smear2);
+    const Eigen::Vector2d ut(-ur.y(), ur.x());
+    const double var_t = ut.dot(cov * ut), cov_rt = ur.dot(cov * ut) * std::sqrt(var_r_fixed / std::max(var_r, 1e-12));
+    Eigen::Matrix2d basis;
+    basis << ur, ut;
+    Eigen::Matrix2d c_rt;
+    c_rt << var_r_fixed, cov_rt, cov_rt, var_t;
+    cov = basis * c_rt * basis.transpose();
+  }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
   const double var_minor = std::max(0.0, eig.eigenvalues()(0)), var_major = std::max(0.0, eig.eigenvalues()(1));
   const Eigen::Vector2d axis = eig.eigenvectors().col(1);
@@ -791,13 +815,15 @@ void MotionTrackerCore::splitTouching(const cv::Rect& roi, int label, int part, 
     track_claimed_[i] = 1;
   }
   std::vector<Eigen::Vector2d> seeds;
-  if (from_tracks.size() >= 2) {
-    // Seeded by the tracks (confirmed, then oldest first), as many as the size allows.
+  const size_t k_tracks = std::min(from_tracks.size(), static_cast<size_t>(n_people));
+  if (k_tracks >= 2 && n_est < k_tracks + 0.75) {
+    // Seeded by the tracks (confirmed, then oldest first), as many as the size allows; not when
+    // the body is much longer than those tracks' people (a cyclist, 3.6 diameters, holding two
+    // tracks is not cut into two).
     std::stable_sort(from_tracks.begin(), from_tracks.end(), [](const Seed& a, const Seed& b) {
       return a.confirmed != b.confirmed ? a.confirmed : a.age > b.age;
     });
-    const size_t kk = std::min(from_tracks.size(), static_cast<size_t>(n_people));
-    for (size_t i = 0; i < kk; ++i) seeds.push_back(from_tracks[i].at);
+    for (size_t i = 0; i < k_tracks; ++i) seeds.push_back(from_tracks[i].at);
   } else if (n_people <= cfg_.split_max_people) {
     // By size: n people one diameter apart along the long axis.
     for (int i = 0; i < n_people; ++i) seeds.push_back(mean + (i - 0.5 * (n_people - 1)) * diameter_m * axis);

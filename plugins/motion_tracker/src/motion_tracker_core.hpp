@@ -64,7 +64,7 @@ struct TrackerConfig {
   /// With split_people: also split one upper body that holds several people (heads touching), by
   /// k-means on its pixels' ground points, seeded by the predictions of the tracks inside it or,
   /// without two of them, by its length measured in person diameters (see splitBlob).
-  bool split_touching = false;
+  bool split_touching = true;
   int split_max_people = 2;         ///< split_touching without tracks: at most this many people per upper body
   std::string altitude_mode = "required";  ///< required | optional
   bool publish_tentative = false;

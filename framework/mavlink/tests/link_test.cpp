@@ -17,6 +17,7 @@
 #include "safeland/mavlink/codec.hpp"
 #include "safeland/mavlink/ground_frame.hpp"
 #include "safeland/mavlink/link.hpp"
+#include "wait_for.hpp"
 
 namespace ml = safeland::mavlink;
 using ::testing::HasSubstr;
@@ -24,15 +25,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-template <class Predicate>
-bool waitFor(Predicate done, std::chrono::milliseconds timeout = 3000ms) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(2ms);
-  }
-  return done();
-}
+using safeland::mavlink::testing::waitFor;
 
 std::string errorOf(const std::string& endpoint) {
   try {

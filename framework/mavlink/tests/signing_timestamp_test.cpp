@@ -15,6 +15,7 @@
 #include "safeland/mavlink/link.hpp"
 #include "safeland/mavlink/signing.hpp"
 #include "safeland/mavlink/stage_signing.hpp"
+#include "wait_for.hpp"
 
 namespace ml = safeland::mavlink;
 namespace fs = std::filesystem;
@@ -23,15 +24,7 @@ using ::testing::HasSubstr;
 
 namespace {
 
-template <class Predicate>
-bool waitFor(Predicate done, std::chrono::milliseconds timeout = 3000ms) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(2ms);
-  }
-  return done();
-}
+using safeland::mavlink::testing::waitFor;
 
 ml::LinkOptions signedOptions(std::uint8_t link_id) {
   ml::LinkOptions o;

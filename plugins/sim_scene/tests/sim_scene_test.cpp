@@ -943,8 +943,16 @@ TEST(SimSceneParams, DepthUnsetSentinelAndExplicitValues) {
   std::string warning;
   EXPECT_TRUE(depthOf(std::nullopt, &warning));  // the built-in scene has depth on
   EXPECT_EQ(warning.find("deprecated"), std::string::npos) << warning;
-  EXPECT_TRUE(depthOf(-1, &warning));
-  EXPECT_NE(warning.find("stage 'safeland.source.sim_scene': parameter 'depth': -1 is deprecated"), std::string::npos) << warning;
+  EXPECT_TRUE(depthOf(-1, &warning));  // the old spelling reads as unset: the scenario's depth
+  // The deprecation warning, naming file, line, stage and parameter, comes from the pipeline
+  // validator (ConfigValidation.OldSentinelSpellingIsUnsetWithADeprecationWarning), which this
+  // harness-built stage does not pass through; the spec must declare the old spelling for it.
+  const auto described = safeland::testing::StageHarness::describe(kType);
+  const auto depth_spec = std::find_if(described.params.begin(), described.params.end(),
+                                       [](const safeland::ParamSpec& s) { return s.name == "depth"; });
+  ASSERT_NE(depth_spec, described.params.end());
+  EXPECT_TRUE(depth_spec->isDeprecatedUnset(safeland::ParamValue(-1LL)));
+  EXPECT_FALSE(depth_spec->isDeprecatedUnset(safeland::ParamValue(0LL)));
   EXPECT_FALSE(depthOf(0, &warning));
   EXPECT_EQ(warning.find("deprecated"), std::string::npos) << warning;
   EXPECT_TRUE(depthOf(1, &warning));

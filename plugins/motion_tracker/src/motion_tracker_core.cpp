@@ -730,8 +730,10 @@ void MotionTrackerCore::splitTouching(const cv::Rect& roi, int label, int part, 
   // people side by side are a row of such discs. Ground metres relative to the principal point.
   const double cxw = (k.cx_px + 0.5) * scale_x_ - 0.5, cyw = (k.cy_px + 0.5) * scale_y_ - 0.5;
   const double mx = altitude_m / k.fx_px, my = altitude_m / k.fy_px;
-  std::vector<cv::Point> pix;
-  std::vector<cv::Point2f> g;
+  std::vector<cv::Point>& pix = split_pixels_;  // reused across blobs and frames
+  std::vector<cv::Point2f>& g = split_ground_m_;
+  pix.clear();
+  g.clear();
   const double px_area = 1.0 / (scale_x_ * scale_y_);
   bool at_edge = false;  // cut by the roi (the blob's box) or the image: its shape is not the people's
   for (int y = 0; y < roi.height; ++y) {

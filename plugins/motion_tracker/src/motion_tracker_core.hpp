@@ -207,6 +207,8 @@ class MotionTrackerCore {
   cv::Mat roi_prev_, roi_diff_, roi_mask_, roi_band_, roi_depth_;
   bool roi_depth_ok_ = false;
   cv::Mat roi_high_, roi_labels_, roi_blob_, roi_assign_, roi_exclude_, roi_part_;
+  std::vector<cv::Point> split_pixels_;     // splitTouching: the upper body's pixels (roi) ...
+  std::vector<cv::Point2f> split_ground_m_; // ... and their ground points (m)
   cv::Mat km_points_, km_labels_, km_centers_;  ///< split_touching: one upper body's ground points (m)
   std::vector<char> track_claimed_;  ///< split_touching: the track already seeded a split this frame
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;

@@ -293,7 +293,7 @@ PrismShape defaultShape(const std::string& kind) {
   return s;
 }
 
-Status applyOverrides(YAML::Node& root, const std::string& overrides) {
+Status applyOverrides(YAML::Node& root, const std::string& overrides) try {
   std::stringstream ss(overrides);
   std::string item;
   while (std::getline(ss, item, ';')) {
@@ -326,6 +326,8 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) {
         if (idx >= cur.size())
           return Status::invalidInput("sim_scene set: '" + key + "': index " + k + " out of range (" +
                                       std::to_string(cur.size()) + " entries)");
+        if (!(cur[idx].IsMap() || cur[idx].IsSequence()))  // a value has no members to walk into
+          return Status::invalidInput("sim_scene set: '" + key + "': entry " + k + " is a value, not a list or map");
         chain.push_back(cur[idx]);
       } else {
         if (!cur[k] || !(cur[k].IsMap() || cur[k].IsSequence())) cur[k] = YAML::Node(YAML::NodeType::Map);
@@ -344,6 +346,8 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) {
     }
   }
   return Status::ok();
+} catch (const YAML::Exception& e) {  // the walk above checks every node kind; this keeps the Status promise if one was missed
+  return Status::invalidInput("sim_scene set: '" + overrides + "': " + e.what());
 }
 
 Status parseScenario(const YAML::Node& root, const std::string& base_dir, const std::string& data_dir, Scenario& s) {

@@ -666,6 +666,8 @@ TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
   expectError({{"set", std::string("objects=[{kind: person, path_m: [[0, 0], [1, 1]], speed_kmh: -2}]")}}, "speed");
   expectError({{"scenario", std::string("/nonexistent/scene.yaml")}}, "not found");
   expectError({{"set", std::string("novalue")}}, "key.path=value");
+  // Found by scenario_fuzz: walking into a list entry that is a plain number threw from yaml-cpp.
+  expectError({{"set", std::string("objects=[1, 2];objects.0.x=1")}}, "entry 0 is a value");
   // Found by scenario_fuzz: `random:` holding a scalar used to throw yaml-cpp's "operator[] call on a scalar".
   const std::string scalar_random = ::testing::TempDir() + "/random_scalar.yaml";
   std::ofstream(scalar_random) << "seed: 11\nrandom: 5\n";

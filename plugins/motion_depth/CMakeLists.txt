@@ -2,7 +2,8 @@
 safeland_add_plugin(NAME motion_depth SOURCES src/motion_depth_filter.cpp src/parallax.cpp
                     LIBRARIES safeland::depth ${OpenCV_LIBS} spdlog::spdlog fmt::fmt)
 if(SAFELAND_BUILD_TESTS)
-  safeland_add_plugin_test(NAME motion_depth_test SOURCES tests/motion_depth_test.cpp LIBRARIES ${OpenCV_LIBS})
+  # parallax.cpp compiled in too: its median is tested directly.
+  safeland_add_plugin_test(NAME motion_depth_test SOURCES tests/motion_depth_test.cpp src/parallax.cpp LIBRARIES ${OpenCV_LIBS} fmt::fmt)
   target_include_directories(motion_depth_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   target_compile_definitions(motion_depth_test PRIVATE SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(motion_depth_test safeland_plugin_motion_depth safeland_plugin_sim_scene)

@@ -86,6 +86,9 @@ const ParamTable<MotionDepthConfig>& motionDepthParams() {
     t.add([](C& c) -> int& { return c.parallax.ground_residual_degree; }, "ground_residual_degree", "",
           "degree of the smooth ground residual (lens distortion, terrain, homography error) subtracted after the homography; 0: none")
         .range(0, 3);
+    t.add([](C& c) -> int& { return c.parallax.median_min_measured; }, "median_min_measured", "pixels",
+          "measured pixels of the 5x5 median window (the pixel included) needed for a depth; fewer: unknown")
+        .range(1, 25);
     t.choice([](C& c) -> int& { return c.parallax.flow_preset; }, "flow_preset",
              {{"ultrafast", cv::DISOpticalFlow::PRESET_ULTRAFAST}, {"fast", cv::DISOpticalFlow::PRESET_FAST},
               {"medium", cv::DISOpticalFlow::PRESET_MEDIUM}},

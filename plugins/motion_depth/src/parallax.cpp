@@ -2,6 +2,8 @@
 // tracked corners, DIS residual flow after it, and depth from the residual along the baseline.
 #include "parallax.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -182,6 +184,32 @@ cv::Mat groundPlane(const std::vector<cv::Point2f>& from, const std::vector<cv::
 
 }  // namespace
 
+void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median) {
+  CV_Assert(values.type() == CV_32FC1);
+  median.create(values.size(), CV_32FC1);
+  const int rows = values.rows, cols = values.cols;
+  std::array<float, 25> window;
+  for (int y = 0; y < rows; ++y) {
+    const float* centre = values.ptr<float>(y);
+    float* out = median.ptr<float>(y);
+    const int y0 = std::max(0, y - 2), y1 = std::min(rows - 1, y + 2);
+    for (int x = 0; x < cols; ++x) {
+      out[x] = kUnknown;
+      if (!std::isfinite(centre[x])) continue;
+      const int x0 = std::max(0, x - 2), x1 = std::min(cols - 1, x + 2);
+      int n = 0;
+      for (int wy = y0; wy <= y1; ++wy) {
+        const float* row = values.ptr<float>(wy);
+        for (int wx = x0; wx <= x1; ++wx)
+          if (std::isfinite(row[wx])) window[n++] = row[wx];
+      }
+      if (n < min_measured) continue;
+      std::nth_element(window.begin(), window.begin() + n / 2, window.begin() + n);
+      out[x] = window[n / 2];  // the upper median of an even count: towards "raised"
+    }
+  }
+}
+
 void depthFromParallax(const View& key, const View& current, const ParallaxParams& params, ParallaxResult& result) {
   result.ok = false;
   result.inliers = 0;
@@ -306,10 +334,8 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
   const double ux = axis[0], uy = axis[1];
   const double f = 0.5 * (current.fx_px + current.fy_px);
   const double f_rho = f * rho;
-  // A 5x5 median of the parallax: single-pixel flow noise would otherwise read as height (negative
-  // noise is clamped to the ground, positive noise is not). Unknown pixels enter it as NaN: the
-  // code was meant to set them to 1e3 first, with setTo(1e3, m != m), but OpenCV 4.6's compare
-  // does not flag NaN, so that replaced nothing; kept as it ran (README.md, "The maths", step 3).
+  // A 5x5 median of the parallax over the measured pixels: single-pixel flow noise would otherwise
+  // read as height (negative noise is clamped to the ground, positive noise is not).
   w.parallax.create(size, CV_32FC1);
   int known = 0;
   for (int y = 0; y < size.height; ++y) {
@@ -330,25 +356,28 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
       ++known;
     }
   }
-  cv::medianBlur(w.parallax, w.smoothed, 5);
-  int nan_median = 0;  // measured pixels whose median is NaN (many unknown neighbours): std::max gives 0, the ground
+  medianOfMeasured(w.parallax, params.median_min_measured, w.smoothed);
+  int sparse = 0;  // measured pixels with too few measured neighbours for a median: unknown
   for (int y = 0; y < size.height; ++y) {
     const float* p = w.smoothed.ptr<float>(y);
     float* out = result.depth_m.ptr<float>(y);
-    for (int x = 0; x < size.width; ++x)
-      if (std::isfinite(out[x])) {
-        nan_median += std::isnan(p[x]);
-        out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
+    for (int x = 0; x < size.width; ++x) {
+      if (!std::isfinite(out[x])) continue;
+      if (!std::isfinite(p[x])) {
+        out[x] = kUnknown;
+        ++sparse;
+        continue;
       }
+      out[x] = static_cast<float>(current.height_m / (1.0 + std::max(0.0f, p[x]) / f_rho));
+    }
   }
   result.ok = true;
   const double percent = 100.0 / std::max(1, size.area());
   result.reason = fmt::format(
       "baseline {:.2f} m, {} ground matches, {:.0f} % of pixels measured; unknown: {:.0f} % no texture, {:.0f} % outside the "
-      "keyframe, {:.0f} % flow round trip, {:.0f} % not along the baseline; {:.1f} % of the measured pixels read as ground "
-      "because their median is NaN",
-      result.baseline_m, result.inliers, known * percent, untextured * percent, outside * percent, round_trip * percent,
-      across_baseline * percent, 100.0 * nan_median / std::max(1, known));
+      "keyframe, {:.0f} % flow round trip, {:.0f} % not along the baseline, {:.1f} % too few measured neighbours for the median",
+      result.baseline_m, result.inliers, (known - sparse) * percent, untextured * percent, outside * percent, round_trip * percent,
+      across_baseline * percent, sparse * percent);
 }
 
 }  // namespace safeland::motion_depth

@@ -21,7 +21,13 @@ struct ParallaxParams {
   int min_inliers = 30;            ///< ground-plane matches needed to trust the homography
   int flow_preset = 2;             ///< cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   int ground_residual_degree = 2;  ///< smooth ground residual subtracted after the homography (0: none, at most 3)
+  int median_min_measured = 3;     ///< measured pixels of a 5x5 window needed for its median; fewer: unknown
 };
+
+/// 5x5 median of the finite values of `values` (CV_32FC1, NaN = unknown), at every finite pixel with
+/// at least `min_measured` finite values in its window; NaN elsewhere. Unknown neighbours are left out:
+/// they count neither as ground nor as high.
+void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median);
 
 constexpr int kMaxGroundTerms = 10;  ///< monomials of a degree-3 polynomial in two variables
 

@@ -188,24 +188,37 @@ void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median) 
   CV_Assert(values.type() == CV_32FC1);
   median.create(values.size(), CV_32FC1);
   const int rows = values.rows, cols = values.cols;
-  std::array<float, 25> window;
+  // Along each row the window slides one column at a time: the measured values it holds are kept
+  // sorted, the column that leaves is taken out and the one that enters put in (at most 5 each).
+  std::array<float, 25> sorted;
+  int n = 0;
+  const auto insert = [&](float v) {
+    int i = n++;
+    for (; i > 0 && sorted[i - 1] > v; --i) sorted[i] = sorted[i - 1];
+    sorted[i] = v;
+  };
+  const auto erase = [&](float v) {  // v is held: the same float was inserted
+    int i = 0;
+    while (sorted[i] != v) ++i;
+    for (--n; i < n; ++i) sorted[i] = sorted[i + 1];
+  };
   for (int y = 0; y < rows; ++y) {
+    const int y0 = std::max(0, y - 2), y1 = std::min(rows - 1, y + 2);
+    const auto column = [&](int x, auto&& apply) {
+      for (int wy = y0; wy <= y1; ++wy) {
+        const float v = values.ptr<float>(wy)[x];
+        if (std::isfinite(v)) apply(v);
+      }
+    };
+    n = 0;
+    for (int x = 0; x < std::min(2, cols); ++x) column(x, insert);
     const float* centre = values.ptr<float>(y);
     float* out = median.ptr<float>(y);
-    const int y0 = std::max(0, y - 2), y1 = std::min(rows - 1, y + 2);
     for (int x = 0; x < cols; ++x) {
-      out[x] = kUnknown;
-      if (!std::isfinite(centre[x])) continue;
-      const int x0 = std::max(0, x - 2), x1 = std::min(cols - 1, x + 2);
-      int n = 0;
-      for (int wy = y0; wy <= y1; ++wy) {
-        const float* row = values.ptr<float>(wy);
-        for (int wx = x0; wx <= x1; ++wx)
-          if (std::isfinite(row[wx])) window[n++] = row[wx];
-      }
-      if (n < min_measured) continue;
-      std::nth_element(window.begin(), window.begin() + n / 2, window.begin() + n);
-      out[x] = window[n / 2];  // the upper median of an even count: towards "raised"
+      if (x + 2 < cols) column(x + 2, insert);  // the window is now columns x - 2 .. x + 2
+      // The upper median of an even count: towards "raised".
+      out[x] = std::isfinite(centre[x]) && n >= min_measured ? sorted[n / 2] : kUnknown;
+      if (x - 2 >= 0) column(x - 2, erase);
     }
   }
 }

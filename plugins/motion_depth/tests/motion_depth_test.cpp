@@ -212,6 +212,31 @@ TEST(MotionDepthMedian, UnknownNeighboursAreLeftOutAndTooFewMeasuredIsUnknown) {
   safeland::motion_depth::medianOfMeasured(full, 25, median);
   const cv::Rect inner(2, 2, 36, 36);
   EXPECT_EQ(cv::norm(median(inner), reference(inner), cv::NORM_INF), 0.0);
+
+  // A third of the pixels unknown: every pixel against the median written out by hand.
+  cv::Mat gaps(40, 40, CV_32FC1);
+  cv::RNG(6).fill(gaps, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::Mat partial = full.clone();
+  partial.setTo(nan, gaps < 1.0 / 3);
+  safeland::motion_depth::medianOfMeasured(partial, 3, median);
+  int checked = 0;
+  for (int y = 0; y < partial.rows; ++y)
+    for (int x = 0; x < partial.cols; ++x) {
+      std::vector<float> window;
+      for (int wy = std::max(0, y - 2); wy <= std::min(partial.rows - 1, y + 2); ++wy)
+        for (int wx = std::max(0, x - 2); wx <= std::min(partial.cols - 1, x + 2); ++wx)
+          if (std::isfinite(partial.at<float>(wy, wx))) window.push_back(partial.at<float>(wy, wx));
+      std::sort(window.begin(), window.end());
+      const bool expect_value = std::isfinite(partial.at<float>(y, x)) && window.size() >= 3;
+      const float got = median.at<float>(y, x);
+      if (!expect_value) {
+        EXPECT_TRUE(std::isnan(got)) << y << "," << x;
+        continue;
+      }
+      EXPECT_EQ(got, window[window.size() / 2]) << y << "," << x;
+      ++checked;
+    }
+  EXPECT_GT(checked, 900);
 }
 
 // Without a baseline there is no parallax: a hovering drone, a pure rotation, a drone without

@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -184,41 +185,73 @@ cv::Mat groundPlane(const std::vector<cv::Point2f>& from, const std::vector<cv::
 
 }  // namespace
 
-void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median) {
+namespace {
+
+// A sorting network for the 25 values of a 5x5 window: Batcher's odd-even merge sort for 32
+// inputs without the comparators that touch inputs 25-31 (padded with +inf, which no comparator
+// moves). Unknown pixels enter as +inf and sort to the top, so with n measured values the upper
+// median is element n / 2.
+struct Comparator {
+  unsigned char low, high;
+};
+struct SortingNetwork {
+  std::array<Comparator, 191> comparators{};
+  int size = 0;
+};
+constexpr SortingNetwork sortingNetwork25() {
+  SortingNetwork network;
+  constexpr int kPadded = 32;
+  for (int p = 1; p < kPadded; p *= 2)
+    for (int k = p; k >= 1; k /= 2)
+      for (int j = k % p; j <= kPadded - 1 - k; j += 2 * k)
+        for (int i = 0; i <= std::min(k - 1, kPadded - j - k - 1); ++i)
+          if ((i + j) / (p * 2) == (i + j + k) / (p * 2) && i + j + k < 25)
+            network.comparators[network.size++] = {static_cast<unsigned char>(i + j), static_cast<unsigned char>(i + j + k)};
+  return network;
+}
+constexpr SortingNetwork kNetwork25 = sortingNetwork25();
+static_assert(kNetwork25.size == 140, "Batcher's network for 32 inputs keeps 140 comparators below input 25");
+
+}  // namespace
+
+void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median, cv::Mat& padded) {
   CV_Assert(values.type() == CV_32FC1);
   median.create(values.size(), CV_32FC1);
-  const int rows = values.rows, cols = values.cols;
-  // Along each row the window slides one column at a time: the measured values it holds are kept
-  // sorted, the column that leaves is taken out and the one that enters put in (at most 5 each).
-  std::array<float, 25> sorted;
-  int n = 0;
-  const auto insert = [&](float v) {
-    int i = n++;
-    for (; i > 0 && sorted[i - 1] > v; --i) sorted[i] = sorted[i - 1];
-    sorted[i] = v;
-  };
-  const auto erase = [&](float v) {  // v is held: the same float was inserted
-    int i = 0;
-    while (sorted[i] != v) ++i;
-    for (--n; i < n; ++i) sorted[i] = sorted[i + 1];
-  };
+  const int rows = values.rows, cols = values.cols, groups = (cols + 3) / 4;
+  // Two unknown rows and columns around the image, and the width rounded up so that every group of
+  // four pixels reads inside: the window needs no bounds checks.
+  cv::copyMakeBorder(values, padded, 2, 2, 2, 2 + groups * 4 - cols, cv::BORDER_CONSTANT, cv::Scalar(kUnknown));
+  const cv::v_float32x4 high = cv::v_setall_f32(std::numeric_limits<float>::infinity());
+  alignas(16) float sorted[25][4];
+  alignas(16) int measured[4];
   for (int y = 0; y < rows; ++y) {
-    const int y0 = std::max(0, y - 2), y1 = std::min(rows - 1, y + 2);
-    const auto column = [&](int x, auto&& apply) {
-      for (int wy = y0; wy <= y1; ++wy) {
-        const float v = values.ptr<float>(wy)[x];
-        if (std::isfinite(v)) apply(v);
-      }
-    };
-    n = 0;
-    for (int x = 0; x < std::min(2, cols); ++x) column(x, insert);
     const float* centre = values.ptr<float>(y);
     float* out = median.ptr<float>(y);
-    for (int x = 0; x < cols; ++x) {
-      if (x + 2 < cols) column(x + 2, insert);  // the window is now columns x - 2 .. x + 2
-      // The upper median of an even count: towards "raised".
-      out[x] = std::isfinite(centre[x]) && n >= min_measured ? sorted[n / 2] : kUnknown;
-      if (x - 2 >= 0) column(x - 2, erase);
+    for (int x = 0; x < cols; x += 4) {  // four neighbouring pixels at once, one per SIMD lane
+      cv::v_float32x4 window[25];
+      cv::v_int32x4 count = cv::v_setzero_s32();
+      for (int dy = 0, i = 0; dy < 5; ++dy) {
+        const float* row = padded.ptr<float>(y + dy) + x;
+        for (int dx = 0; dx < 5; ++dx, ++i) {
+          const cv::v_float32x4 v = cv::v_load(row + dx);
+          const cv::v_float32x4 finite = v == v;  // false at NaN
+          window[i] = cv::v_select(finite, v, high);
+          count -= cv::v_reinterpret_as_s32(finite);  // a true lane is all ones, -1
+        }
+      }
+#pragma GCC unroll 140
+      for (int c = 0; c < kNetwork25.size; ++c) {
+        const Comparator& k = kNetwork25.comparators[c];
+        const cv::v_float32x4 low = cv::v_min(window[k.low], window[k.high]);
+        window[k.high] = cv::v_max(window[k.low], window[k.high]);
+        window[k.low] = low;
+      }
+      for (int i = 0; i < 25; ++i) cv::v_store_aligned(sorted[i], window[i]);
+      cv::v_store_aligned(measured, count);
+      for (int lane = 0; lane < 4 && x + lane < cols; ++lane) {
+        const int n = measured[lane];  // the upper median of an even count: towards "raised"
+        out[x + lane] = std::isfinite(centre[x + lane]) && n >= min_measured ? sorted[n / 2][lane] : kUnknown;
+      }
     }
   }
 }
@@ -369,7 +402,7 @@ void depthFromParallax(const View& key, const View& current, const ParallaxParam
       ++known;
     }
   }
-  medianOfMeasured(w.parallax, params.median_min_measured, w.smoothed);
+  medianOfMeasured(w.parallax, params.median_min_measured, w.smoothed, w.padded);
   int sparse = 0;  // measured pixels with too few measured neighbours for a median: unknown
   for (int y = 0; y < size.height; ++y) {
     const float* p = w.smoothed.ptr<float>(y);

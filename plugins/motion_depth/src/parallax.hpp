@@ -26,8 +26,8 @@ struct ParallaxParams {
 
 /// 5x5 median of the finite values of `values` (CV_32FC1, NaN = unknown), at every finite pixel with
 /// at least `min_measured` finite values in its window; NaN elsewhere. Unknown neighbours are left out:
-/// they count neither as ground nor as high.
-void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median);
+/// they count neither as ground nor as high. `padded` is a work buffer, kept from call to call.
+void medianOfMeasured(const cv::Mat& values, int min_measured, cv::Mat& median, cv::Mat& padded);
 
 constexpr int kMaxGroundTerms = 10;  ///< monomials of a degree-3 polynomial in two variables
 
@@ -60,7 +60,7 @@ struct ParallaxResult {
   struct Scratch {
     cv::Ptr<cv::DISOpticalFlow> flow;
     int flow_preset = -1;
-    cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, measurable, residual, parallax, smoothed;
+    cv::Mat aligned, coverage, full_coverage, forward, backward, gx, gy, measurable, residual, parallax, smoothed, padded;
     GroundResidualModel ground;
     std::vector<cv::Vec2d> residual_samples;
   } scratch;

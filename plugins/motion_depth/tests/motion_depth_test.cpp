@@ -192,16 +192,16 @@ TEST(MotionDepthBox, SmoothGroundResidualAbsorbsLensDistortion) {
 // out NaN and was written as ground (README.md, "The maths", step 3).
 TEST(MotionDepthMedian, UnknownNeighboursAreLeftOutAndTooFewMeasuredIsUnknown) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  cv::Mat values(7, 7, CV_32FC1, cv::Scalar(nan)), median;
+  cv::Mat values(7, 7, CV_32FC1, cv::Scalar(nan)), median, padded;
   values.at<float>(3, 3) = 3.0f;  // its window (rows and columns 1..5) also holds the four below
   values.at<float>(1, 1) = 2.0f, values.at<float>(5, 5) = 10.0f, values.at<float>(1, 5) = 4.0f, values.at<float>(5, 1) = 3.0f;
-  safeland::motion_depth::medianOfMeasured(values, 3, median);
+  safeland::motion_depth::medianOfMeasured(values, 3, median, padded);
   EXPECT_FLOAT_EQ(median.at<float>(3, 3), 3.0f) << "median of {2, 3, 3, 4, 10}";
   EXPECT_TRUE(std::isnan(median.at<float>(1, 1))) << "two measured pixels in its window (2 and 3): fewer than 3";
   EXPECT_TRUE(std::isnan(median.at<float>(2, 2))) << "an unmeasured pixel stays unknown";
-  safeland::motion_depth::medianOfMeasured(values, 6, median);
+  safeland::motion_depth::medianOfMeasured(values, 6, median, padded);
   EXPECT_TRUE(std::isnan(median.at<float>(3, 3))) << "five measured, six needed";
-  safeland::motion_depth::medianOfMeasured(values, 1, median);
+  safeland::motion_depth::medianOfMeasured(values, 1, median, padded);
   EXPECT_FLOAT_EQ(median.at<float>(1, 1), 3.0f) << "an even count takes the upper median (towards raised)";
 
   // With every pixel measured it is OpenCV's 5x5 median (away from the border, which it replicates).
@@ -209,7 +209,7 @@ TEST(MotionDepthMedian, UnknownNeighboursAreLeftOutAndTooFewMeasuredIsUnknown) {
   cv::RNG(5).fill(full, cv::RNG::UNIFORM, -2.0, 6.0);
   cv::Mat reference;
   cv::medianBlur(full, reference, 5);
-  safeland::motion_depth::medianOfMeasured(full, 25, median);
+  safeland::motion_depth::medianOfMeasured(full, 25, median, padded);
   const cv::Rect inner(2, 2, 36, 36);
   EXPECT_EQ(cv::norm(median(inner), reference(inner), cv::NORM_INF), 0.0);
 
@@ -218,7 +218,7 @@ TEST(MotionDepthMedian, UnknownNeighboursAreLeftOutAndTooFewMeasuredIsUnknown) {
   cv::RNG(6).fill(gaps, cv::RNG::UNIFORM, 0.0, 1.0);
   cv::Mat partial = full.clone();
   partial.setTo(nan, gaps < 1.0 / 3);
-  safeland::motion_depth::medianOfMeasured(partial, 3, median);
+  safeland::motion_depth::medianOfMeasured(partial, 3, median, padded);
   int checked = 0;
   for (int y = 0; y < partial.rows; ++y)
     for (int x = 0; x < partial.cols; ++x) {

@@ -220,6 +220,18 @@ TEST(ConfigValidation, DeeplyNestedYamlIsRefusedNotRecursedInto) {
   EXPECT_THAT(errors, ::testing::Contains(HasSubstr("YAML nested deeper than 64 levels")));
 }
 
+// Aliases of aliases: 8 anchors of ten uses each are 10^8 nodes in 500 bytes; every walk over the
+// tree (the structure check first) ran for minutes. Refused at the node budget, naming the line.
+TEST(ConfigValidation, AliasesThatMultiplyTheTreeAreRefusedAtTheNodeBudget) {
+  std::string bomb = "bomb:\n  x0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n";
+  for (int i = 1; i < 8; ++i) {
+    bomb += "  x" + std::to_string(i) + ": &a" + std::to_string(i) + " [";
+    for (int k = 0; k < 10; ++k) bomb += (k ? ", *a" : "*a") + std::to_string(i - 1);
+    bomb += "]\n";
+  }
+  EXPECT_THAT(validate(std::string(kGood) + bomb), ::testing::Contains(HasSubstr("YAML expands to more than 100000 nodes")));
+}
+
 // Two sinks writing one file would overwrite or truncate each other's output: refused at
 // validation, before any sink is constructed, naming both stages, both parameters and the line of
 // the first. Output names are parameters whose unit is "output file" or "output folder"

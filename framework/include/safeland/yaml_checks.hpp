@@ -1,8 +1,8 @@
 #pragma once
 /// Checks yaml-cpp 0.7 does not make: a key given twice in one mapping (yaml-cpp keeps both and a
-/// lookup returns the first, so `{clearance_s: 20, clearance_s: 0}` would silently mean 20), and
-/// nesting deep enough to exhaust a recursive walk. Header-only: include it where yaml-cpp is linked
-/// (the pipeline loader, scenario files of a plugin).
+/// lookup returns the first, so `{clearance_s: 20, clearance_s: 0}` would silently mean 20),
+/// nesting deep enough to exhaust a recursive walk, and aliases that multiply the tree.
+/// Header-only: include it where yaml-cpp is linked (the pipeline loader, scenario files of a plugin).
 #include <functional>
 #include <map>
 #include <string>
@@ -12,11 +12,20 @@
 namespace safeland {
 
 inline constexpr int kMaxYamlDepth = 64;
+/// Nodes in the tree as a reader walks it, an alias counting again each time it is used: aliases
+/// of aliases make a 500-byte file into 10^8 nodes (a "billion laughs"), and every walk over it,
+/// this one first, would run for minutes. Far above any file the project ships (a few hundred nodes).
+inline constexpr long kMaxYamlNodes = 100000;
 
-/// Calls `report(node, message)` for every duplicate key (at the second occurrence, naming the line
-/// of the first) and once for a tree nested deeper than kMaxYamlDepth. Returns the number of reports.
-inline int checkYamlStructure(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
-                              int depth = 0) {
+namespace detail {
+inline int checkYamlStructureWalk(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
+                                  int depth, long& nodes_left) {
+  if (--nodes_left < 0) {
+    if (nodes_left == -1)  // once, at the node that went over
+      report(node, "YAML expands to more than " + std::to_string(kMaxYamlNodes) +
+                       " nodes (each use of an alias repeats its anchor's nodes); refused before it is read");
+    return 1;
+  }
   if (depth > kMaxYamlDepth) {
     report(node, "YAML nested deeper than " + std::to_string(kMaxYamlDepth) + " levels");
     return 1;
@@ -34,16 +43,28 @@ inline int checkYamlStructure(const YAML::Node& node, const std::function<void(c
           ++reports;
         }
       }
-      reports += checkYamlStructure(it->second, report, depth + 1);
+      reports += checkYamlStructureWalk(it->second, report, depth + 1, nodes_left);
+      if (nodes_left < 0) return reports;
       if (reports > 0 && depth > kMaxYamlDepth - 1) return reports;
     }
   } else if (node.IsSequence()) {
     for (const YAML::Node& item : node) {
-      reports += checkYamlStructure(item, report, depth + 1);
+      reports += checkYamlStructureWalk(item, report, depth + 1, nodes_left);
+      if (nodes_left < 0) return reports;
       if (reports > 0 && depth >= kMaxYamlDepth) return reports;
     }
   }
   return reports;
+}
+}  // namespace detail
+
+/// Calls `report(node, message)` for every duplicate key (at the second occurrence, naming the line
+/// of the first), once for a tree nested deeper than kMaxYamlDepth, and once (ending the walk) for
+/// a tree of more than kMaxYamlNodes nodes. Returns the number of reports.
+inline int checkYamlStructure(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
+                              int depth = 0) {
+  long nodes_left = kMaxYamlNodes;
+  return detail::checkYamlStructureWalk(node, report, depth, nodes_left);
 }
 
 }  // namespace safeland

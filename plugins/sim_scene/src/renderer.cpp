@@ -321,10 +321,16 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
     float weight;
   };
   const Octave octaves[] = {{6.0, 0.45f}, {1.5, 0.35f}, {0.35, 0.3f}};
+  // A noise cell is never finer than a mosaic pixel, so each grid has at most the mosaic's pixel
+  // count (the budget): a 200 km ground in 6 m cells wanted 4.4 GB, in 0.35 m cells 1.3 TB (an
+  // out-of-memory in scenario_fuzz). Finer cells than a pixel only alias; at the shipped scenes'
+  // resolutions (pixels of 2-7 cm) every cell keeps its size, so their images are unchanged.
+  Octave octaves_used[3];
+  for (int o = 0; o < 3; ++o) octaves_used[o] = {std::max(octaves[o].cell_m, m_per_px_), octaves[o].weight};
   std::vector<NoiseGrid> grids;
-  for (const Octave& o : octaves)
+  for (const Octave& o : octaves_used)
     grids.emplace_back(static_cast<int>(ext_w / o.cell_m) + 1, static_cast<int>(ext_h / o.cell_m) + 1, rng);
-  const double colour_cell_m = 12.0;
+  const double colour_cell_m = std::max(12.0, m_per_px_);
   NoiseGrid colour_grid(static_cast<int>(ext_w / colour_cell_m) + 1, static_cast<int>(ext_h / colour_cell_m) + 1, rng);
   MaterialLook looks[8];
   for (int m = 0; m < 8; ++m) looks[m] = look(static_cast<Material>(m));
@@ -337,7 +343,7 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
   for (int j = 0; j < h; ++j) {
     const double y_m = j * m_per_px_;
     for (int o = 0; o < 3; ++o)
-      for (int i = 0; i < w; ++i) oct_row[o][i] = grids[o].sample(i * m_per_px_ / octaves[o].cell_m, y_m / octaves[o].cell_m);
+      for (int i = 0; i < w; ++i) oct_row[o][i] = grids[o].sample(i * m_per_px_ / octaves_used[o].cell_m, y_m / octaves_used[o].cell_m);
     for (int i = 0; i < w; ++i) colour_row[i] = colour_grid.sample(i * m_per_px_ / colour_cell_m, y_m / colour_cell_m);
     const std::uint8_t* mrow = mat.ptr<std::uint8_t>(j);
     const cv::Vec3b* frow = flat.ptr<cv::Vec3b>(j);

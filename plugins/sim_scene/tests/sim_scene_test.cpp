@@ -737,6 +737,19 @@ TEST(SimSceneLimits, CoordinatesBeyondTheLimitAreRefusedNamingTheKey) {
   }
 }
 
+// The ground's texture noise grids were sized in metres at fixed cells (6, 1.5, 0.35, 12 m), not in
+// mosaic pixels: the largest allowed ground (+-1e5 m) wanted 1.3 TB however coarse the mosaic
+// (libFuzzer's out-of-memory in scenario_fuzz; plugins/sim_scene/fuzz/corpus/regression_huge_extent.yaml).
+// A cell is now never finer than a mosaic pixel, so a 2000 x 2000-pixel mosaic needs tens of MB.
+TEST(SimSceneLimits, LargestGroundAtACoarseMosaicBuildsWithinItsPixelBudget) {
+  auto src = make({{"width_px", 32LL}, {"height_px", 24LL}, {"ground_m_per_px", 100.0},
+                   {"set", std::string("ground.extent_m=[-100000,-100000,100000,100000];objects=[];obstacles=[]")}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  EXPECT_EQ(f.image_bgr.cols, 32);
+}
+
 // A road far longer than the ground (within the limit) renders the ground exactly as the same road
 // ending at the ground's edge: only the dashes that can touch the mosaic are drawn.
 TEST(SimSceneLimits, RoadFarBeyondTheGroundRendersAsOneEndingAtItsEdge) {

@@ -129,6 +129,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     s.orthophoto.origin_m = vec2(o, "origin_m", {}, octx);
   }
   if (const YAML::Node ps = g["patches"]) {
+    if (!ps.IsSequence() && !ps.IsNull()) fail("ground.patches", "expected a list");  // size() of a value is 0: never a silent empty list
     for (size_t i = 0; i < ps.size(); ++i) {
       const std::string pctx = ctx + "patches[" + std::to_string(i) + "].";
       const YAML::Node p = ps[i];
@@ -154,6 +155,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     }
   }
   if (const YAML::Node rs = g["roads"]) {
+    if (!rs.IsSequence() && !rs.IsNull()) fail("ground.roads", "expected a list");  // size() of a value is 0: never a silent empty list
     for (size_t i = 0; i < rs.size(); ++i) {
       const std::string rctx = ctx + "roads[" + std::to_string(i) + "].";
       const YAML::Node r = rs[i];
@@ -192,6 +194,7 @@ void parseDrone(const YAML::Node& d, Scenario& s) {
   if (s.control != "auto" && s.control != "feedback" && s.control != "script")
     fail(ctx + "control", "expected auto, feedback or script");
   if (const YAML::Node sc = d["script"]) {
+    if (!sc.IsSequence() && !sc.IsNull()) fail("drone.script", "expected a list");  // size() of a value is 0: never a silent empty list
     for (size_t i = 0; i < sc.size(); ++i) {
       const std::string sctx = ctx + "script[" + std::to_string(i) + "].";
       const YAML::Node st = sc[i];
@@ -293,6 +296,32 @@ PrismShape defaultShape(const std::string& kind) {
   return s;
 }
 
+namespace {
+/// The first `count` parts of a key path, dotted again (for messages).
+std::string joinPath(const std::vector<std::string>& parts, std::size_t count) {
+  std::string out;
+  for (std::size_t i = 0; i < count && i < parts.size(); ++i) out += (i ? "." : "") + parts[i];
+  return out;
+}
+}  // namespace
+
+Status sectionForOverride(YAML::Node& root, const std::vector<std::string>& path, YAML::Node& out) {
+  // A chain of handles: yaml-cpp's Node assignment writes through to the node, it does not rebind.
+  std::vector<YAML::Node> chain{root};
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    YAML::Node cur = chain.back();
+    if (!cur[path[i]] || cur[path[i]].IsNull()) {
+      cur[path[i]] = YAML::Node(YAML::NodeType::Map);
+    } else if (!cur[path[i]].IsMap()) {
+      return Status::invalidInput("'" + joinPath(path, i + 1) + "' in the scenario is a " +
+                                  (cur[path[i]].IsSequence() ? "list" : "value") + ", not a map");
+    }
+    chain.push_back(cur[path[i]]);
+  }
+  out.reset(chain.back());
+  return Status::ok();
+}
+
 Status applyOverrides(YAML::Node& root, const std::string& overrides) try {
   std::stringstream ss(overrides);
   std::string item;
@@ -330,13 +359,19 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) try {
           return Status::invalidInput("sim_scene set: '" + key + "': entry " + k + " is a value, not a list or map");
         chain.push_back(cur[idx]);
       } else {
-        if (!cur[k] || !(cur[k].IsMap() || cur[k].IsSequence())) cur[k] = YAML::Node(YAML::NodeType::Map);
+        if (cur.IsSequence())  // yaml-cpp's operator[] would turn the list into a map
+          return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, i) + "' is a list: expected an entry number, got '" + k + "'");
+        if (cur[k] && !cur[k].IsNull() && !(cur[k].IsMap() || cur[k].IsSequence()))  // a value has no members to set
+          return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, i + 1) + "' is a value, not a list or map");
+        if (!cur[k] || cur[k].IsNull()) cur[k] = YAML::Node(YAML::NodeType::Map);
         chain.push_back(cur[k]);
       }
     }
     YAML::Node parent = chain.back();
     const std::string& last = parts.back();
     const bool index = !last.empty() && std::all_of(last.begin(), last.end(), ::isdigit);
+    if (parent.IsSequence() && !index)
+      return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, parts.size() - 1) + "' is a list: expected an entry number, got '" + last + "'");
     if (index && parent.IsSequence()) {
       const size_t idx = last.size() > 9 ? parent.size() : std::stoul(last);
       if (idx >= parent.size()) return Status::invalidInput("sim_scene set: '" + key + "': index out of range");
@@ -424,6 +459,7 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
                                         "objects[" + std::to_string(i) + "]."));
     }
     if (const YAML::Node sets = root["trajectory_sets"]) {
+      if (!sets.IsSequence() && !sets.IsNull()) fail("trajectory_sets", "expected a list");  // size() of a value is 0: never a silent empty list
       int next_id = 1;
       for (const auto& o : s.objects) next_id = std::max(next_id, o.id + 1);
       for (size_t i = 0; i < sets.size(); ++i) {
@@ -485,7 +521,16 @@ Status scenarioDocumentFromText(const std::string& text, const std::string& name
   if (!random) return Status::ok();
   if (!random.IsMap()) return Status::invalidInput("sim_scene: " + at(random) + "random: expected a map of options (generate, buildings, ...)");
   if (!random["generate"] || !random["generate"].as<bool>(false)) return Status::ok();
-  const auto seed = static_cast<std::uint32_t>(doc["seed"] ? doc["seed"].as<long long>(0) : 0);
+  // The seed rule of parseScenario, which reads the generated document, not this one: as<long long>(0)
+  // read -5 as 4294967291 and 1e20 or [1] as 0, in silence.
+  double seed_value = 0.0;
+  if (const YAML::Node seed = doc["seed"]; seed && !seed.IsNull()) {
+    seed_value = -1.0;
+    if (seed.IsScalar()) seed_value = seed.as<double>(-1.0);
+    if (!(seed_value >= 0 && seed_value <= 4294967295.0))
+      return Status::invalidInput("sim_scene: " + at(seed) + "seed: must be a number in 0..2^32-1");
+  }
+  const auto seed = static_cast<std::uint32_t>(seed_value);
   YAML::Node generated;
   if (Status st = randomScenarioDocument(seed, random, generated); !st.isOk()) return Status::invalidInput(st.message() + " (in " + name + ")");
   doc = generated;

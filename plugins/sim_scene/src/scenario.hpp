@@ -161,8 +161,15 @@ struct Scenario {
 inline constexpr double kMaxScenarioMagnitude = 1e5;
 
 /// Apply "a.b.0.c=value;x=y" overrides to a YAML document (maps are created as needed; integer
-/// keys index sequences). Returns an error naming the bad override.
+/// keys index sequences). Returns an error naming the bad override, also when the path walks into
+/// a plain value, or into a list with a key that is no entry number (yaml-cpp would throw, or
+/// silently turn the value or list into a map).
 Status applyOverrides(YAML::Node& root, const std::string& overrides);
+
+/// The map at `path` under `root` (a map), for the plugin's parameters to write into: each step
+/// created as an empty map when absent or null. A step holding a value or a list is refused,
+/// naming the path, instead of being replaced (which would hide a malformed scenario section).
+Status sectionForOverride(YAML::Node& root, const std::vector<std::string>& path, YAML::Node& out);
 
 /// Parse a scenario document. `base_dir` resolves relative paths; `data_dir` replaces ${data_dir}.
 /// Errors name the key (e.g. "obstacles[2].size_m: expected 2 numbers").

@@ -135,18 +135,24 @@ class SimSceneSource final : public safeland::SourceStage {
     if (!doc || doc.IsNull()) doc = YAML::Node(YAML::NodeType::Map);
     if (!doc.IsMap()) return Status::invalidInput("sim_scene: scenario " + scenario + " is not a YAML map");
 
-    // Explicit params override the scenario (unset / empty = keep the scenario's value).
-    auto setReal = [&](auto value, std::initializer_list<const char*> keys) {
-      if (!value) return;
-      const double v = static_cast<double>(*value);
-      std::vector<YAML::Node> chain{doc};
-      auto it = keys.begin();
-      for (size_t i = 0; i + 1 < keys.size(); ++i, ++it) {
-        YAML::Node cur = chain.back();
-        if (!cur[*it] || !cur[*it].IsMap()) cur[*it] = YAML::Node(YAML::NodeType::Map);
-        chain.push_back(cur[*it]);
+    // Explicit params override the scenario (unset / empty = keep the scenario's value). A section
+    // of the scenario that is not a map is refused (the first one found), not replaced.
+    Status section_error = Status::ok();
+    auto put = [&](std::initializer_list<const char*> keys, const YAML::Node& value) {
+      if (!section_error.isOk()) return;
+      const std::vector<std::string> path(keys.begin(), keys.end() - 1);
+      YAML::Node parent;
+      if (Status st = sim::sectionForOverride(doc, path, parent); !st.isOk()) {
+        std::string dotted;
+        for (const char* k : keys) dotted += std::string(dotted.empty() ? "" : ".") + k;
+        section_error = Status::invalidInput("sim_scene: cannot set " + dotted + " from the parameters: " + st.message() +
+                                             (scenario.empty() ? "" : " (in " + scenario + ")"));
+        return;
       }
-      chain.back()[*it] = v;
+      parent[*(keys.end() - 1)] = value;
+    };
+    auto setReal = [&](auto value, std::initializer_list<const char*> keys) {
+      if (value) put(keys, YAML::Node(static_cast<double>(*value)));
     };
     setReal(c.width_px, {"camera", "width_px"});
     setReal(c.height_px, {"camera", "height_px"});
@@ -166,19 +172,20 @@ class SimSceneSource final : public safeland::SourceStage {
     setReal(c.image_noise_sigma, {"sensors", "image", "noise_sigma"});
     setReal(c.exposure_s, {"sensors", "image", "exposure_s"});
     setReal(c.ground_m_per_px, {"ground", "m_per_px"});
-    if (c.depth) doc["sensors"]["depth"]["enabled"] = *c.depth == 1;
-    if (c.motion_blur) doc["sensors"]["image"]["motion_blur"] = *c.motion_blur == 1;
-    if (!c.control.empty()) doc["drone"]["control"] = c.control;
+    if (c.depth) put({"sensors", "depth", "enabled"}, YAML::Node(*c.depth == 1));
+    if (c.motion_blur) put({"sensors", "image", "motion_blur"}, YAML::Node(*c.motion_blur == 1));
+    if (!c.control.empty()) put({"drone", "control"}, YAML::Node(c.control));
     if (c.start_height_m) {
       YAML::Node start(YAML::NodeType::Sequence);
-      const YAML::Node old = doc["drone"] ? doc["drone"]["start_m"] : YAML::Node();
+      const YAML::Node drone = doc["drone"];
+      const YAML::Node old = drone.IsMap() ? drone["start_m"] : YAML::Node();
       const bool has = old && old.IsSequence() && old.size() == 3;
       start.push_back(has ? old[0].as<double>(0.0) : 0.0);
       start.push_back(has ? old[1].as<double>(0.0) : 0.0);
       start.push_back(*c.start_height_m);
-      doc["drone"]["start_m"] = start;
+      put({"drone", "start_m"}, start);
     }
-    if (!c.camera_model.empty()) doc["camera"]["model"] = c.camera_model;
+    if (!c.camera_model.empty()) put({"camera", "model"}, YAML::Node(c.camera_model));
     if (!c.distortion_coeffs.empty()) {
       // The numbers as given; the scenario parser checks them against camera.model.
       std::string t = c.distortion_coeffs;
@@ -193,10 +200,11 @@ class SimSceneSource final : public safeland::SourceStage {
           return Status::invalidInput("sim_scene: parameter 'distortion_coeffs': '" + word + "' is not a number");
         list.push_back(v);
       }
-      doc["camera"]["distortion"] = list;
+      put({"camera", "distortion"}, list);
     }
-    if (!c.calibration_file.empty()) doc["camera"]["calibration_file"] = c.calibration_file;
+    if (!c.calibration_file.empty()) put({"camera", "calibration_file"}, YAML::Node(c.calibration_file));
     setReal(c.hfov_deg, {"camera", "hfov_deg"});
+    if (!section_error.isOk()) return section_error;
     if (Status st = sim::applyOverrides(doc, c.set); !st.isOk()) return st;
 
     const std::string data_dir = c.data_dir.empty() ? safeland::sharedDataDir() : c.data_dir;

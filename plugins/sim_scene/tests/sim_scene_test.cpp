@@ -674,6 +674,45 @@ TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
   expectError({{"scenario", scalar_random}}, "random_scalar.yaml:2:9: random: expected a map of options");
 }
 
+// The d709345 class (yaml-cpp's operator[] on a node whose kind was not checked), found by reading:
+// each of these threw yaml-cpp's "operator[] call on a scalar" naming no key, or silently replaced
+// (or emptied) a malformed scenario section.
+TEST(SimSceneScenario, SectionsOfTheWrongKindAreRefusedNamingTheKey) {
+  auto expectError = [](Params p, const std::string& needle) {
+    try {
+      make(p);
+      ADD_FAILURE() << "accepted: " << needle;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  // A value where a list belongs read as an empty list (size() of a value is 0); a map threw.
+  expectError({{"set", std::string("ground.patches=5")}}, "ground.patches: expected a list");
+  expectError({{"set", std::string("ground.roads={a: 1}")}}, "ground.roads: expected a list");
+  expectError({{"set", std::string("drone.script=7")}}, "drone.script: expected a list");
+  // `set` walking through a value replaced it by a map; a name into a list turned the list into a map.
+  expectError({{"set", std::string("sensors=5;sensors.depth.noise_k=1")}}, "'sensors.depth.noise_k': 'sensors' is a value");
+  expectError({{"set", std::string("objects=[];objects.speed=1")}}, "'objects' is a list: expected an entry number, got 'speed'");
+  expectError({{"set", std::string("objects=[{kind: car}];objects.x.kind=car")}}, "'objects' is a list: expected an entry number, got 'x'");
+  // A parameter written into a scenario section that is a value: replaced in silence (sensors) or
+  // yaml-cpp's BadSubscript out of configure (drone).
+  const std::string file = ::testing::TempDir() + "/section_value.yaml";
+  std::ofstream(file) << "sensors: 5\ndrone: 3\n";
+  expectError({{"scenario", file}, {"depth_noise_k", 0.1}},
+              "cannot set sensors.depth.noise_k from the parameters: 'sensors' in the scenario is a value, not a map (in " + file + ")");
+  expectError({{"scenario", file}, {"start_height_m", 5.0}},
+              "cannot set drone.start_m from the parameters: 'drone' in the scenario is a value, not a map");
+  // A generated scene's seed had no check (as<long long>(0): -5 became 4294967291, [1] became 0).
+  for (const char* seed : {"-5", "[1]", "1e20"}) {
+    std::ofstream(file) << "seed: " << seed << "\nrandom: {generate: true}\n";
+    expectError({{"scenario", file}}, file + ":1:7: seed: must be a number in 0..2^32-1");
+  }
+  // Null sections and lists still read as absent, and parameters still create what is missing.
+  std::ofstream(file) << "ground:\n  patches:\n  roads: ~\ndrone:\n";
+  EXPECT_NO_THROW(make({{"scenario", file}, {"width_px", 32LL}, {"height_px", 24LL}, {"ground_m_per_px", 0.5},
+                        {"start_height_m", 5.0}, {"depth_noise_k", 0.0}}));
+}
+
 TEST(SimSceneScenario, DutCompositeReplaysTheRealTrajectories) {
   SAFELAND_REQUIRE_DATA("dut_campus_topview/intersection_01/intersection_01_traj_ped_filtered.csv");
   auto src = make({{"scenario", scenarioDir() + "/dut_composite.yaml"},

@@ -52,6 +52,10 @@ Status loadClassTable(const std::string& path, ClassTable& table) {
     if (structure.empty()) structure = fmt::format("{}:{}:{}: {}", path, node.Mark().line + 1, node.Mark().column + 1, message);
   });
   if (!structure.empty()) return Status::invalidInput("labelled: class table " + structure);
+  // yaml-cpp's operator[] throws on a value and turns a list into a map: check the kind first.
+  if (!doc.IsMap())
+    return Status::invalidInput(fmt::format("labelled: class table {}: expected a map with 'classes' (and 'encoding'), got {}", path,
+                                            doc.IsSequence() ? "a list" : doc.IsScalar() ? "a value" : "nothing"));
   const std::string encoding = doc["encoding"] ? doc["encoding"].as<std::string>("") : "id";
   if (encoding != "id" && encoding != "rgb") return Status::invalidInput(fmt::format("labelled: {}: encoding must be id or rgb", path));
   table.rgb = encoding == "rgb";

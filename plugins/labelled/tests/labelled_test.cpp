@@ -90,6 +90,20 @@ TEST_F(LabelledFolder, MissingLabelsAndBadClassTablesAreErrorsNamingTheFile) {
   }
 }
 
+// A class table that is a plain value or a list: yaml-cpp's operator[] threw "operator[] call on a
+// scalar" (naming neither file nor key) for the value, and turned the list into a map.
+TEST_F(LabelledFolder, ClassTableThatIsNoMapIsRefusedNamingTheFile) {
+  for (const char* text : {"5\n", "- {value: 1, name: road, role: road}\n"}) {
+    std::ofstream(dir_ / "classes.yaml") << text;
+    try {
+      StageHarness::create<SourceStage>("safeland.source.labelled", params());
+      ADD_FAILURE() << "accepted the class table " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_THAT(e.what(), HasSubstr((dir_ / "classes.yaml").string() + ": expected a map with 'classes'")) << text;
+    }
+  }
+}
+
 // The shared labelled images with the project's class tables (configs/classes): the truth's free
 // share equals the share of landable and road labels, counted here from the label image itself.
 TEST(LabelledSharedData, VaihingenAndTuGrazFreeMasksMatchTheirLabels) {

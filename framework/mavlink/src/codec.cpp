@@ -267,15 +267,12 @@ bool Parser::signatureAccepted(const std::uint8_t* frame, std::size_t total, con
     ++stats_.unsigned_rejected;
     return false;
   }
-  const std::uint8_t* signature = frame + total - kSignatureLength;  // link id, timestamp, signature
-  const auto expected = frameSignature(options_.signing->key, frame, total - 6);
-  if (!std::equal(expected.begin(), expected.end(), signature + 7)) {
+  const auto verified = verifySignedFrame(options_.signing->key, frame, total);
+  if (!verified) {
     ++stats_.bad_signature;
     return false;
   }
-  std::uint64_t timestamp = 0;
-  for (int i = 5; i >= 0; --i) timestamp = (timestamp << 8) | signature[1 + i];
-  if (!replay_guard_.accept(h.sysid, h.compid, signature[0], timestamp, std::chrono::system_clock::now())) {
+  if (!replay_guard_.accept(h.sysid, h.compid, verified->link_id, verified->timestamp, std::chrono::system_clock::now())) {
     ++stats_.signature_replayed;
     return false;
   }

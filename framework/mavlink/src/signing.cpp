@@ -137,6 +137,18 @@ std::array<std::uint8_t, 6> frameSignature(const SigningKey& key, const std::uin
   return out;
 }
 
+std::optional<VerifiedSignature> verifySignedFrame(const SigningKey& key, const std::uint8_t* frame, std::size_t length) {
+  constexpr std::size_t kSignatureBlock = 13;  // link id (1), timestamp (6), signature (6): codec.hpp's kSignatureLength
+  if (frame == nullptr || length < kSignatureBlock) return std::nullopt;
+  const std::uint8_t* block = frame + length - kSignatureBlock;
+  const auto expected = frameSignature(key, frame, length - 6);
+  if (!std::equal(expected.begin(), expected.end(), block + 7)) return std::nullopt;
+  VerifiedSignature v;
+  v.link_id = block[0];
+  for (int i = 5; i >= 0; --i) v.timestamp = (v.timestamp << 8) | block[1 + i];  // little-endian
+  return v;
+}
+
 std::vector<std::uint8_t> Signer::encode(const Message& message, std::uint8_t seq, std::uint8_t sysid,
                                          std::uint8_t compid, std::chrono::system_clock::time_point now) {
   last_timestamp_ = std::max(signingTimestamp(now), last_timestamp_ + 1);

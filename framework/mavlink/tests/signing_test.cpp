@@ -86,6 +86,23 @@ TEST(MavlinkSigning, FrameLayoutFlagLinkIdTimestampAndSignature) {
   EXPECT_EQ(unverified.stats().bad_crc, 0u);
 }
 
+TEST(MavlinkSigning, VerifySignedFrameGivesLinkIdAndTimestampOnlyForTheRightKeyAndBytes) {
+  const ml::SigningOptions signing = signingWith("safeland", 9);
+  const std::uint64_t timestamp = 0x0000A1B2C3D4E5F6ull;  // every byte distinct: catches a wrong byte order
+  const Bytes frame = ml::encodeSigned(heartbeat(), 3, 1, 1, signing, timestamp);
+  const auto ok = ml::verifySignedFrame(signing.key, frame.data(), frame.size());
+  ASSERT_TRUE(ok.has_value());
+  EXPECT_EQ(ok->link_id, 9);
+  EXPECT_EQ(ok->timestamp, timestamp);
+  EXPECT_FALSE(ml::verifySignedFrame(signingWith("not the key").key, frame.data(), frame.size()).has_value());
+  for (const std::size_t at : {std::size_t{0}, std::size_t{10}, frame.size() - 13, frame.size() - 8, frame.size() - 1}) {
+    Bytes altered = frame;  // the payload, the link id, the timestamp or the signature changed
+    altered[at] ^= 0x01;
+    EXPECT_FALSE(ml::verifySignedFrame(signing.key, altered.data(), altered.size()).has_value()) << "byte " << at;
+  }
+  EXPECT_FALSE(ml::verifySignedFrame(signing.key, frame.data(), 12).has_value());  // too short to hold a signature
+}
+
 TEST(MavlinkSigning, RightKeyDeliversWrongKeyOrTamperingDrops) {
   const ml::SigningOptions signing = signingWith("safeland");
   const std::uint64_t now = ml::signingTimestamp(Clock::now());

@@ -42,20 +42,19 @@ bool signatureAllows(const std::uint8_t* frame, std::size_t length, const Signin
     ++stats.unsigned_dropped;
     return false;
   }
-  const std::uint8_t* signature = frame + length - mavlink::kSignatureLength;  // link id, timestamp, signature
-  const auto expected = mavlink::frameSignature(*signing.key, frame, length - 6);
-  if (!std::equal(expected.begin(), expected.end(), signature + 7)) {
+  const auto verified = mavlink::verifySignedFrame(*signing.key, frame, length);
+  if (!verified) {
     ++stats.bad_signature;
     return false;
   }
-  std::uint64_t timestamp = 0;
-  for (int i = 5; i >= 0; --i) timestamp = (timestamp << 8) | signature[1 + i];
-  auto& stream_last = last[std::make_tuple(frame[5], frame[6], signature[0])];  // v2 header: sysid 5, compid 6
-  if (timestamp <= stream_last) {
+  // A log is played back long after it was recorded: only the order rule applies, not the parser's
+  // one-minute window for a new stream.
+  auto& stream_last = last[std::make_tuple(frame[5], frame[6], verified->link_id)];  // v2 header: sysid 5, compid 6
+  if (verified->timestamp <= stream_last) {
     ++stats.signature_replayed;
     return false;
   }
-  stream_last = timestamp;
+  stream_last = verified->timestamp;
   ++stats.signed_verified;
   return true;
 }

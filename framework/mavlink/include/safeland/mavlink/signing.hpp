@@ -67,6 +67,19 @@ std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t);
 /// the whole frame but its last 6 bytes) are `frame`.
 std::array<std::uint8_t, 6> frameSignature(const SigningKey& key, const std::uint8_t* frame, std::size_t length);
 
+/// What a signed frame's last 13 bytes carry besides the signature itself.
+struct VerifiedSignature {
+  std::uint8_t link_id = 0;
+  std::uint64_t timestamp = 0;  ///< 10 us units since 2015-01-01 00:00 UTC
+};
+
+/// The one check of a received signed frame's signature, for every reader (the stream parser, the
+/// .tlog reader): `frame` is a whole signed MAVLink 2 frame of `length` bytes (magic to the end of
+/// the signature; the caller has framed it and checked its checksum). Its link id and timestamp
+/// when the 6 signature bytes are those `key` gives, nothing when not (another key, or altered) or
+/// when `length` cannot hold a signature. The timestamp's replay rules are the caller's.
+std::optional<VerifiedSignature> verifySignedFrame(const SigningKey& key, const std::uint8_t* frame, std::size_t length);
+
 /// `message` as a signed MAVLink 2 frame with this link id and timestamp.
 std::vector<std::uint8_t> encodeSigned(const Message& message, std::uint8_t seq, std::uint8_t sysid,
                                        std::uint8_t compid, const SigningOptions& signing,

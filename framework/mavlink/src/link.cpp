@@ -491,6 +491,7 @@ void Link::sendTimesyncRequest() {
 }
 
 void Link::handleBytes(const std::uint8_t* data, std::size_t n, const ReceiveTime& time) {
+  if (signer_) parser_.restoreSigningTimestamp(restored_timestamp_.load());  // a max: cheap, and only ever raises
   std::vector<Received> received = parser_.feed(data, n);
   if (signer_ && !received.empty()) advanceSigningTimestamp(parser_.signingLocalTimestamp());
   std::vector<Timesync> answers;  // sent once the state lock is released
@@ -628,6 +629,14 @@ std::uint64_t Link::signingTimestamp() const {
 void Link::advanceSigningTimestamp(std::uint64_t timestamp) {
   std::lock_guard<std::mutex> lock(send_mutex_);
   if (signer_) signer_->advanceTo(timestamp);
+}
+
+void Link::restoreSigningTimestamp(std::uint64_t stored) {
+  if (!signer_) return;
+  advanceSigningTimestamp(stored);
+  std::uint64_t current = restored_timestamp_.load();
+  while (stored > current && !restored_timestamp_.compare_exchange_weak(current, stored)) {
+  }
 }
 
 std::optional<AutopilotInfo> Link::autopilot() const {

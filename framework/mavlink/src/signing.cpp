@@ -150,8 +150,8 @@ bool SignatureReplayGuard::accept(std::uint8_t sysid, std::uint8_t compid, std::
   const auto it = last_.find(stream);
   if (it != last_.end()) {
     if (timestamp <= it->second) return false;  // a replay, or out of order
-  } else if (timestamp + kNewStreamWindow < local_) {
-    return false;  // a new stream's first frame more than a minute old: a recorded frame played back
+  } else if (timestamp + kNewStreamWindow < local_ || timestamp <= stored_floor_) {
+    return false;  // a new stream's first frame more than a minute old, or from before the restart: played back
   }
   last_[stream] = timestamp;
   local_ = std::max(local_, timestamp);

@@ -1,6 +1,9 @@
 // The signing timestamp across restarts and peers (the specification's "Timestamp handling"): stored
 // in a file that a crash cannot leave half-written, never signed below after a restart, and brought
 // up to the newest timestamp accepted from the peer.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -33,6 +36,20 @@ ml::LinkOptions signedOptions(std::uint8_t link_id) {
 }
 
 constexpr std::uint64_t kHourTicks = 3600ull * 100000ull;  // 10 us units
+constexpr std::uint64_t kMinuteTicks = 60ull * 100000ull;
+
+// Sends raw bytes to 127.0.0.1:port from a socket of its own: an attacker replaying a recorded frame.
+void sendRaw(int port, const std::vector<std::uint8_t>& bytes) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(static_cast<std::uint16_t>(port));
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const ssize_t sent = ::sendto(fd, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+  ::close(fd);
+  ASSERT_EQ(sent, static_cast<ssize_t>(bytes.size()));
+}
 
 class SigningTimestamp : public ::testing::Test {
  protected:
@@ -144,4 +161,67 @@ TEST_F(SigningTimestamp, KeeperContinuesAboveTheStoredTimestampAfterARestart) {
   EXPECT_FALSE(keeper.start(file, *link, error));
   EXPECT_THAT(error, HasSubstr("signing_timestamp_file"));
   EXPECT_THAT(error, HasSubstr(file));
+}
+
+// The receiving side after a restart (the specification: the local timestamp starts at the larger of
+// the clock and the stored one). The clock of the restarted system is an hour behind the stored
+// timestamp; a frame signed 5 minutes before that timestamp is well within the clock's one-minute
+// window for a new stream, so only the stored timestamp can tell it is from before the restart.
+TEST(SigningTimestampGuard, NewStreamsMustBeNewerThanTheStoredTimestamp) {
+  const auto now = std::chrono::system_clock::now();
+  const std::uint64_t stored = ml::signingTimestamp(now) + kHourTicks;
+  const std::uint64_t recorded = stored - 5 * kMinuteTicks;  // signed before the stored timestamp
+  {  // the guard as it was: the clock alone lets the recorded frame in
+    ml::SignatureReplayGuard guard;
+    EXPECT_TRUE(guard.accept(1, 1, 0, recorded, now));
+  }
+  ml::SignatureReplayGuard guard;
+  guard.restoreStored(stored);
+  EXPECT_EQ(guard.localTimestamp(), stored) << "the local time starts at the stored timestamp";
+  EXPECT_FALSE(guard.accept(1, 1, 0, recorded, now));
+  EXPECT_FALSE(guard.accept(1, 1, 0, stored, now)) << "the stored timestamp itself was already used";
+  EXPECT_FALSE(guard.accept(2, 1, 0, stored - 30 * 100000ull, now)) << "another stream, 30 s before it";
+  EXPECT_TRUE(guard.accept(1, 1, 0, stored + 1, now)) << "a fresh frame";
+  EXPECT_TRUE(guard.accept(2, 1, 0, stored + 2, now)) << "a fresh frame of another stream";
+  guard.restoreStored(5);  // never lowered
+  EXPECT_EQ(guard.storedFloor(), stored);
+  EXPECT_FALSE(guard.accept(3, 1, 0, recorded, now));
+}
+
+// End to end over UDP: the first run accepts a signed frame from a peer whose time is an hour ahead
+// of this clock and stores its timestamp at the end; after the restart the same frame, played back
+// by someone else, is refused and counted, and a fresh frame of the peer is accepted.
+TEST_F(SigningTimestamp, FrameFromBeforeARestartIsRefusedWhenTheClockLags) {
+  const std::string file = path("signing_timestamp");
+  const ml::SigningOptions peer_signing{ml::signingKeyFromPassphrase("safeland"), 9, false};
+  const std::uint64_t peer_time = ml::signingTimestamp(std::chrono::system_clock::now()) + kHourTicks;
+  const std::vector<std::uint8_t> recorded = ml::encodeSigned(ml::Heartbeat{}, 0, 1, 1, peer_signing, peer_time);
+  {
+    auto link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
+    ml::SigningTimestampKeeper keeper;
+    std::string error;
+    ASSERT_TRUE(keeper.start(file, *link, error)) << error;
+    sendRaw(link->localPort(), recorded);
+    ASSERT_TRUE(waitFor([&] { return link->latest<ml::Heartbeat>().has_value(); }));
+    keeper.store(*link);
+  }
+  const std::uint64_t stored = ml::readSigningTimestampFile(file).value();
+  ASSERT_GE(stored, peer_time) << "the link signs above, and stores, what it accepted";
+
+  auto link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
+  ml::SigningTimestampKeeper keeper;
+  std::string error;
+  ASSERT_TRUE(keeper.start(file, *link, error)) << error;
+  sendRaw(link->localPort(), recorded);
+  ASSERT_TRUE(waitFor([&] { return link->stats().parser.signature_replayed >= 1; }))
+      << "the frame from before the restart was not refused";
+  EXPECT_FALSE(link->latest<ml::Heartbeat>().has_value());
+  EXPECT_EQ(link->stats().parser.signed_verified, 0u);
+  ml::Heartbeat fresh_heartbeat;
+  fresh_heartbeat.custom_mode = 42;
+  sendRaw(link->localPort(), ml::encodeSigned(fresh_heartbeat, 1, 1, 1, peer_signing, stored + 1));
+  ASSERT_TRUE(waitFor([&] { return link->latest<ml::Heartbeat>().has_value(); }));
+  EXPECT_EQ(link->latest<ml::Heartbeat>()->message.custom_mode, 42u);
+  EXPECT_EQ(link->stats().parser.signature_replayed, 1u);
+  EXPECT_EQ(link->stats().parser.signed_verified, 1u);
 }

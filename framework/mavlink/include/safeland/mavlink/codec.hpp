@@ -108,7 +108,7 @@ struct ParserStats {
   std::uint64_t signed_not_verified = 0;     ///< signed v2 frames, no key given: checksum good, signature not checked
   std::uint64_t signed_verified = 0;         ///< signed frames whose signature matched our key (delivered)
   std::uint64_t bad_signature = 0;           ///< signed frames whose signature did not match our key (dropped)
-  std::uint64_t signature_replayed = 0;      ///< good signature, but a timestamp not newer than its stream's last, or a new stream's more than a minute old (dropped)
+  std::uint64_t signature_replayed = 0;      ///< good signature, but a timestamp not newer than its stream's last, or a new stream's more than a minute old or not newer than the stored timestamp (dropped)
   std::uint64_t unsigned_rejected = 0;       ///< unsigned (or MAVLink 1) frames while signing is on without accept_unsigned (dropped)
   std::uint64_t oversized = 0;   ///< payload longer than the known message (delivered, extra bytes ignored)
   std::uint64_t truncated = 0;   ///< frame cut off by the end of the stream (finish())
@@ -150,6 +150,9 @@ class Parser {
   const ParserStats& stats() const { return stats_; }
   /// With signing: the local time as the replay guard knows it (SignatureReplayGuard::localTimestamp).
   std::uint64_t signingLocalTimestamp() const { return replay_guard_.localTimestamp(); }
+  /// With signing: the timestamp a previous run stored, the floor for streams not yet seen
+  /// (SignatureReplayGuard::restoreStored).
+  void restoreSigningTimestamp(std::uint64_t stored) { replay_guard_.restoreStored(stored); }
   /// Bytes buffered, waiting for the rest of a frame.
   std::size_t pending() const { return buffer_.size() - start_; }
 

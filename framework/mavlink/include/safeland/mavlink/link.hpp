@@ -207,6 +207,10 @@ class Link {
   /// With signing: never sign below `timestamp` (the one a previous run stored; see
   /// stage_signing.hpp's SigningTimestampKeeper). Without signing: nothing.
   void advanceSigningTimestamp(std::uint64_t timestamp);
+  /// With signing: the timestamp a previous run stored. Signs above it (advanceSigningTimestamp)
+  /// and refuses, as replays, the first frames of streams not yet seen that are not newer than it
+  /// (SignatureReplayGuard::restoreStored), from the next bytes received on. Without signing: nothing.
+  void restoreSigningTimestamp(std::uint64_t stored);
 
   /// TIMESYNC (README, "TIMESYNC"). The link always answers the requests addressed to it (or
   /// broadcast): tc1 = its steady_clock time in ns at the request's arrival. enableTimeSync()
@@ -273,6 +277,7 @@ class Link {
   int next_listener_ = 1;
 
   Parser parser_;  // receive thread only
+  std::atomic<std::uint64_t> restored_timestamp_{0};  // restoreSigningTimestamp(), applied to parser_ by the receive thread
   std::thread thread_;
 };
 

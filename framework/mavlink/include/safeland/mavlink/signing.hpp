@@ -93,20 +93,34 @@ class Signer {
 
 /// The receiving side's timestamp rules, per stream (sysid, compid, link id): a frame must be newer
 /// than the stream's last accepted one; a stream's first frame may be at most one minute older
-/// than the local time (the larger of the clock and the newest timestamp accepted).
+/// than the local time (the larger of the clock, the stored timestamp and the newest timestamp
+/// accepted) and must be newer than the timestamp a previous run stored (restoreStored()).
 class SignatureReplayGuard {
  public:
   /// Accepts (and remembers) `timestamp` for the stream, or refuses it.
   bool accept(std::uint8_t sysid, std::uint8_t compid, std::uint8_t link_id, std::uint64_t timestamp,
               std::chrono::system_clock::time_point now);
-  /// The local time as the guard knows it: the larger of the clock at the last check and the newest
-  /// timestamp accepted (0 before the first signed frame).
+  /// The timestamp a previous run of this system stored (SigningTimestampKeeper). The link signs
+  /// above every timestamp it accepts and stores what it signs, so a stream's first frame at or
+  /// below it can only be one from before the restart: refused, whatever the clock says (a
+  /// companion computer without a real-time clock may boot an hour in the past, and the clock's
+  /// one-minute window alone would then let old recorded frames in). It also starts the local time
+  /// there, as the specification asks (the larger of the clock and the stored timestamp). Never lowers either.
+  void restoreStored(std::uint64_t stored) {
+    stored_floor_ = std::max(stored_floor_, stored);
+    local_ = std::max(local_, stored);
+  }
+  /// The local time as the guard knows it: the larger of the clock at the last check, the stored
+  /// timestamp and the newest timestamp accepted (0 before the first signed frame or restoreStored()).
   std::uint64_t localTimestamp() const { return local_; }
+  /// The floor restoreStored() set (0: none).
+  std::uint64_t storedFloor() const { return stored_floor_; }
 
  private:
   static constexpr std::uint64_t kNewStreamWindow = 60ull * 100000ull;  // one minute in 10 us units
   std::map<std::tuple<std::uint8_t, std::uint8_t, std::uint8_t>, std::uint64_t> last_;
   std::uint64_t local_ = 0;
+  std::uint64_t stored_floor_ = 0;
 };
 
 }  // namespace safeland::mavlink

@@ -58,7 +58,10 @@ inline bool signingFromParams(const SigningParams& p, std::optional<SigningOptio
 /// Keeps a link's signing timestamp across runs in `signing_timestamp_file`. The specification asks
 /// that the timestamp be stored at least once a minute and that a restarted system never sign below
 /// the stored one: a companion computer without a real-time clock boots with its clock in the past,
-/// and its frames would be refused as replays. Thread-safe (the sink stores from its sender thread).
+/// and its frames would be refused as replays. On the receiving side the stored timestamp is the
+/// floor for streams not yet seen (Link::restoreSigningTimestamp): frames recorded before the
+/// restart and played back are refused even when the clock restarts far behind. Thread-safe (the
+/// sink stores from its sender thread).
 class SigningTimestampKeeper {
  public:
   static constexpr std::chrono::seconds kStoreInterval{10};
@@ -73,7 +76,7 @@ class SigningTimestampKeeper {
     if (path_.empty()) return true;
     try {
       if (const auto stored = readSigningTimestampFile(path_)) {
-        link.advanceSigningTimestamp(*stored);
+        link.restoreSigningTimestamp(*stored);  // sign above it, and refuse frames from before it
         loaded_ = *stored;
       }
     } catch (const std::exception& e) {

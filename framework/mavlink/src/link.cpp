@@ -21,10 +21,14 @@
 
 namespace safeland::mavlink {
 
+static_assert(sizeof(sockaddr_in6) <= sizeof(std::array<std::uint8_t, 28>), "Link::peer_ holds a sockaddr_in6");
+
 namespace {
 
 constexpr std::uint8_t kAutopilotInvalid = 8;  // MAV_AUTOPILOT_INVALID (minimal.xml)
-constexpr const char* kForms = "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or serial:DEVICE:BAUD";
+constexpr const char* kForms =
+    "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT (HOST an IPv4 address or name, or an IPv6 "
+    "address in brackets: udpin:[::]:14540) or serial:DEVICE:BAUD";
 constexpr int kTcpConnectTimeoutMs = 1000;
 
 std::string errnoText(int err) { return std::strerror(err); }
@@ -67,20 +71,52 @@ speed_t baudConstant(int baud) {
 
 ReceiveTime now() { return {std::chrono::steady_clock::now(), std::chrono::system_clock::now()}; }
 
-// The endpoint's host and port as an IPv4 address for sockets of `socket_type`.
-sockaddr_in resolveIpv4(const Endpoint& e, int socket_type) {
+// A socket address of either family.
+struct SocketAddress {
+  sockaddr_storage storage{};
+  socklen_t length = 0;
+  const sockaddr* get() const { return reinterpret_cast<const sockaddr*>(&storage); }
+  int family() const { return storage.ss_family; }
+};
+
+int portOf(const sockaddr_storage& a) {
+  if (a.ss_family == AF_INET6) return ntohs(reinterpret_cast<const sockaddr_in6&>(a).sin6_port);
+  return ntohs(reinterpret_cast<const sockaddr_in&>(a).sin_port);
+}
+
+// "HOST:PORT", with the IPv6 host in brackets as endpoints and URLs write it.
+std::string hostPort(const std::string& host, int port, bool ipv6) {
+  return (ipv6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
+}
+
+// The endpoint's host and port as an address for sockets of `socket_type`: IPv4 for a plain host
+// (names resolve to IPv4 only, as before IPv6 endpoints existed), IPv6 for a bracketed literal.
+SocketAddress resolve(const Endpoint& e, int socket_type) {
   addrinfo hints{};
-  hints.ai_family = AF_INET;
+  hints.ai_family = e.ipv6 ? AF_INET6 : AF_INET;
   hints.ai_socktype = socket_type;
+  if (e.ipv6) hints.ai_flags = AI_NUMERICHOST;  // a literal: never a name lookup
   addrinfo* found = nullptr;
   const int rc = ::getaddrinfo(e.host.c_str(), nullptr, &hints, &found);
   if (rc != 0 || !found)
-    throw LinkError("MAVLink endpoint '" + e.text + "': cannot resolve host '" + e.host + "' (IPv4): " + ::gai_strerror(rc));
-  sockaddr_in address{};
-  std::memcpy(&address, found->ai_addr, sizeof address);
+    throw LinkError("MAVLink endpoint '" + e.text + "': cannot resolve host '" + e.host + "' (" + (e.ipv6 ? "IPv6" : "IPv4") +
+                    "): " + ::gai_strerror(rc));
+  SocketAddress address;
+  address.length = std::min<socklen_t>(found->ai_addrlen, sizeof address.storage);
+  std::memcpy(&address.storage, found->ai_addr, address.length);
   ::freeaddrinfo(found);
-  address.sin_port = htons(static_cast<std::uint16_t>(e.port));
+  const auto port = htons(static_cast<std::uint16_t>(e.port));
+  if (e.ipv6) reinterpret_cast<sockaddr_in6&>(address.storage).sin6_port = port;
+  else reinterpret_cast<sockaddr_in&>(address.storage).sin_port = port;
   return address;
+}
+
+// An IPv6 socket that also serves IPv4 (as ::ffff:a.b.c.d) whatever net.ipv6.bindv6only says, so
+// udpin:[::]:14540 hears an autopilot on either family.
+void dualStack(int fd, int family) {
+  if (family != AF_INET6) return;
+  const int off = 0;
+  ::setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &off, sizeof off);
 }
 
 // Registry key: the endpoint string for UDP; the device (canonical path when it exists) for serial.
@@ -119,13 +155,38 @@ Endpoint parseEndpoint(const std::string& text) {
                           : scheme == "udpout" ? ":127.0.0.1:14550)"
                           : scheme == "tcp"    ? ":127.0.0.1:5760)"
                                                : ":0.0.0.0:5760)";
-    if (last == std::string::npos)
-      throw LinkError("MAVLink endpoint '" + text + "': host or port missing (expected " + scheme + ":HOST:PORT, e.g. " +
-                      scheme + example);
-    e.host = rest.substr(0, last);
-    if (e.host.empty())
-      throw LinkError("MAVLink endpoint '" + text + "': the host is missing (expected " + scheme + ":HOST:PORT)");
-    e.port = parseNumber(rest.substr(last + 1), "port", text, 65535);
+    std::string port_text;
+    if (!rest.empty() && rest.front() == '[') {  // [IPV6]:PORT
+      const std::string form = " (expected " + scheme + ":[IPV6]:PORT, e.g. " + scheme + ":[::1]:14550)";
+      const auto close = rest.find(']');
+      if (close == std::string::npos)
+        throw LinkError("MAVLink endpoint '" + text + "': the IPv6 address has no closing ']'" + form);
+      e.host = rest.substr(1, close - 1);
+      e.ipv6 = true;
+      if (e.host.empty()) throw LinkError("MAVLink endpoint '" + text + "': the IPv6 address between [ and ] is empty" + form);
+      if (close + 1 >= rest.size() || rest[close + 1] != ':')
+        throw LinkError("MAVLink endpoint '" + text + "': ':PORT' must follow ']'" + form);
+      addrinfo hints{};
+      hints.ai_family = AF_INET6;
+      hints.ai_flags = AI_NUMERICHOST;
+      addrinfo* found = nullptr;
+      if (::getaddrinfo(e.host.c_str(), nullptr, &hints, &found) != 0 || !found)
+        throw LinkError("MAVLink endpoint '" + text + "': '" + e.host + "' is not an IPv6 address" + form);
+      ::freeaddrinfo(found);
+      port_text = rest.substr(close + 2);
+    } else {
+      if (last == std::string::npos)
+        throw LinkError("MAVLink endpoint '" + text + "': host or port missing (expected " + scheme + ":HOST:PORT, e.g. " +
+                        scheme + example);
+      e.host = rest.substr(0, last);
+      if (e.host.empty())
+        throw LinkError("MAVLink endpoint '" + text + "': the host is missing (expected " + scheme + ":HOST:PORT)");
+      if (e.host.find_first_of(":[]") != std::string::npos)
+        throw LinkError("MAVLink endpoint '" + text + "': host '" + e.host + "': an IPv6 address goes in brackets (" +
+                        scheme + ":[IPV6]:PORT, e.g. " + scheme + ":[::1]:14550); a ']' needs its '['");
+      port_text = rest.substr(last + 1);
+    }
+    e.port = parseNumber(port_text, "port", text, 65535);
     if (e.port == 0 && e.kind != Endpoint::Kind::kUdpIn && e.kind != Endpoint::Kind::kTcpIn)
       throw LinkError("MAVLink endpoint '" + text + "': " + scheme + " needs a destination port above 0");
     return e;
@@ -239,34 +300,35 @@ void Link::openTransport() {
     openTcpServer();
     return;
   }
-  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_DGRAM);
+  const SocketAddress address = resolve(endpoint_, SOCK_DGRAM);
 
-  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  const int fd = ::socket(address.family(), SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a UDP socket: " + errnoText(errno));
   const int receive_buffer = 1 << 20;  // bursts of telemetry; the kernel caps it at net.core.rmem_max
   ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
-  sockaddr_in local{};
-  local.sin_family = AF_INET;
+  dualStack(fd, address.family());
+  SocketAddress local;  // udpout: the family's wildcard address (all zero), port 0
+  local.storage.ss_family = static_cast<sa_family_t>(address.family());
+  local.length = address.length;
   if (endpoint_.kind == Endpoint::Kind::kUdpIn) {
     local = address;
   } else {
-    local.sin_addr.s_addr = htonl(INADDR_ANY);
-    local.sin_port = 0;
     std::lock_guard<std::mutex> lock(send_mutex_);
-    std::memcpy(peer_.data(), &address, sizeof address);
+    std::memcpy(peer_.data(), &address.storage, address.length);
+    peer_length_ = address.length;
     have_peer_ = true;
   }
-  if (::bind(fd, reinterpret_cast<const sockaddr*>(&local), sizeof local) != 0) {
+  if (::bind(fd, local.get(), local.length) != 0) {
     const int err = errno;
     ::close(fd);
     throw LinkError("MAVLink endpoint '" + name + "': cannot bind " +
-                    (endpoint_.kind == Endpoint::Kind::kUdpIn ? endpoint_.host + ":" + std::to_string(endpoint_.port)
+                    (endpoint_.kind == Endpoint::Kind::kUdpIn ? hostPort(endpoint_.host, endpoint_.port, endpoint_.ipv6)
                                                                : std::string("a local UDP port")) +
                     ": " + errnoText(err));
   }
-  sockaddr_in bound{};
+  sockaddr_storage bound{};
   socklen_t length = sizeof bound;
-  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = ntohs(bound.sin_port);
+  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = portOf(bound);
   std::lock_guard<std::mutex> lock(send_mutex_);
   fd_ = fd;
 }
@@ -275,15 +337,15 @@ void Link::openTransport() {
 // delay (small telemetry frames go out at once), non-blocking reads and writes as for serial.
 void Link::openTcp() {
   const std::string& name = endpoint_.text;
-  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_STREAM);
-  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  const SocketAddress address = resolve(endpoint_, SOCK_STREAM);
+  const int fd = ::socket(address.family(), SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a TCP socket: " + errnoText(errno));
   const auto fail = [&](const std::string& what, int err) {
     ::close(fd);
     throw LinkError("MAVLink endpoint '" + name + "': " + what + ": " + errnoText(err));
   };
-  const std::string peer = endpoint_.host + ":" + std::to_string(endpoint_.port);
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) != 0) {
+  const std::string peer = hostPort(endpoint_.host, endpoint_.port, endpoint_.ipv6);
+  if (::connect(fd, address.get(), address.length) != 0) {
     if (errno != EINPROGRESS) fail("cannot connect to " + peer, errno);
     pollfd out{fd, POLLOUT, 0};
     const int ready = ::poll(&out, 1, kTcpConnectTimeoutMs);
@@ -306,25 +368,26 @@ void Link::openTcp() {
 // after a dropped Wi-Fi link must not wait for the old connection to time out).
 void Link::openTcpServer() {
   const std::string& name = endpoint_.text;
-  const sockaddr_in address = resolveIpv4(endpoint_, SOCK_STREAM);
-  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  const SocketAddress address = resolve(endpoint_, SOCK_STREAM);
+  const int fd = ::socket(address.family(), SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (fd < 0) throw LinkError("MAVLink endpoint '" + name + "': cannot create a TCP socket: " + errnoText(errno));
   const int on = 1;
   ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &on, sizeof on);  // restart at once after a stop
-  if (::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) != 0 || ::listen(fd, 4) != 0) {
+  dualStack(fd, address.family());
+  if (::bind(fd, address.get(), address.length) != 0 || ::listen(fd, 4) != 0) {
     const int err = errno;
     ::close(fd);
-    throw LinkError("MAVLink endpoint '" + name + "': cannot listen on " + endpoint_.host + ":" +
-                    std::to_string(endpoint_.port) + ": " + errnoText(err));
+    throw LinkError("MAVLink endpoint '" + name + "': cannot listen on " +
+                    hostPort(endpoint_.host, endpoint_.port, endpoint_.ipv6) + ": " + errnoText(err));
   }
-  sockaddr_in bound{};
+  sockaddr_storage bound{};
   socklen_t length = sizeof bound;
-  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = ntohs(bound.sin_port);
+  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) local_port_ = portOf(bound);
   listen_fd_ = fd;
 }
 
 void Link::acceptClient() {
-  sockaddr_in from{};
+  sockaddr_storage from{};
   socklen_t length = sizeof from;
   const int client = ::accept4(listen_fd_, reinterpret_cast<sockaddr*>(&from), &length, SOCK_CLOEXEC | SOCK_NONBLOCK);
   if (client < 0) {
@@ -333,8 +396,8 @@ void Link::acceptClient() {
   }
   const int on = 1;
   ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
-  char host[INET_ADDRSTRLEN] = "?";
-  ::inet_ntop(AF_INET, &from.sin_addr, host, sizeof host);
+  char host[NI_MAXHOST] = "?";
+  ::getnameinfo(reinterpret_cast<const sockaddr*>(&from), length, host, sizeof host, nullptr, 0, NI_NUMERICHOST);
   bool replaced = false;
   {
     std::lock_guard<std::mutex> lock(send_mutex_);
@@ -345,7 +408,7 @@ void Link::acceptClient() {
   }
   std::lock_guard<std::mutex> lock(state_mutex_);
   ++stats_.clients_accepted;
-  stats_.client = std::string(host) + ":" + std::to_string(ntohs(from.sin_port));
+  stats_.client = hostPort(host, portOf(from), from.ss_family == AF_INET6);
   if (replaced) stats_.last_error = "MAVLink endpoint '" + endpoint_.text + "': a new client replaced the connected one";
 }
 
@@ -427,7 +490,7 @@ void Link::run() {
       }
       continue;
     }
-    sockaddr_in from{};
+    sockaddr_storage from{};
     socklen_t length = sizeof from;
     const ssize_t n = ::recvfrom(fd_, buffer.data(), buffer.size(), 0, reinterpret_cast<sockaddr*>(&from), &length);
     const ReceiveTime time = now();
@@ -437,7 +500,8 @@ void Link::run() {
     }
     if (endpoint_.kind == Endpoint::Kind::kUdpIn) {  // replies go to the last sender
       std::lock_guard<std::mutex> lock(send_mutex_);
-      std::memcpy(peer_.data(), &from, sizeof from);
+      peer_length_ = std::min<socklen_t>(length, sizeof(sockaddr_in6));
+      std::memcpy(peer_.data(), &from, peer_length_);
       have_peer_ = true;
     }
     handleBytes(buffer.data(), static_cast<std::size_t>(n), time);
@@ -559,14 +623,14 @@ std::uint8_t Link::systemId() const {
 }
 
 std::string Link::transportName() const {
-  return endpoint_.kind == Endpoint::Kind::kSerial ? endpoint_.device : endpoint_.host + ":" + std::to_string(endpoint_.port);
+  return endpoint_.kind == Endpoint::Kind::kSerial ? endpoint_.device : hostPort(endpoint_.host, endpoint_.port, endpoint_.ipv6);
 }
 
 bool Link::writeAll(const std::uint8_t* data, std::size_t n) {
   // Called with send_mutex_ held.
   const bool tcp = endpoint_.kind == Endpoint::Kind::kTcp;
   if (endpoint_.kind != Endpoint::Kind::kSerial && !tcp) {
-    const ssize_t sent = ::sendto(fd_, data, n, MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in));
+    const ssize_t sent = ::sendto(fd_, data, n, MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(peer_.data()), peer_length_);
     if (sent == static_cast<ssize_t>(n)) return true;
     noteError(std::string("send failed: ") + (sent < 0 ? errnoText(errno) : "short write"), false);
     return false;

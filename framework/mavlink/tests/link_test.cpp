@@ -144,6 +144,95 @@ TEST(MavlinkEndpoint, BadStringsGiveErrorsNamingTheEndpoint) {
   EXPECT_THAT(errorOf("udpout:no-such-host.invalid:14550"), HasSubstr("cannot resolve host 'no-such-host.invalid'"));
 }
 
+TEST(MavlinkEndpoint, ParsesBracketedIpv6AndLeavesIpv4Alone) {
+  const auto a = ml::parseEndpoint("udpin:[::]:14540");
+  EXPECT_EQ(a.kind, ml::Endpoint::Kind::kUdpIn);
+  EXPECT_EQ(a.host, "::");
+  EXPECT_TRUE(a.ipv6);
+  EXPECT_EQ(a.port, 14540);
+  const auto b = ml::parseEndpoint("udpout:[::1]:14550");
+  EXPECT_EQ(b.host, "::1");
+  EXPECT_TRUE(b.ipv6);
+  EXPECT_EQ(b.port, 14550);
+  const auto c = ml::parseEndpoint("tcp:[fd00:0:0:1::2]:5760");
+  EXPECT_EQ(c.kind, ml::Endpoint::Kind::kTcp);
+  EXPECT_EQ(c.host, "fd00:0:0:1::2");
+  EXPECT_EQ(c.port, 5760);
+  EXPECT_TRUE(ml::parseEndpoint("tcpin:[::]:0").ipv6);
+  const auto v4 = ml::parseEndpoint("udpin:0.0.0.0:14540");
+  EXPECT_FALSE(v4.ipv6);
+  EXPECT_EQ(v4.host, "0.0.0.0");
+  EXPECT_FALSE(ml::parseEndpoint("udpout:localhost:14550").ipv6) << "a name stays IPv4, as before";
+}
+
+TEST(MavlinkEndpoint, MalformedIpv6GivesErrorsNamingTheEndpoint) {
+  EXPECT_THAT(errorOf("udpin:[::1:14540"), HasSubstr("'udpin:[::1:14540': the IPv6 address has no closing ']'"));
+  EXPECT_THAT(errorOf("udpin:[]:14540"), HasSubstr("the IPv6 address between [ and ] is empty"));
+  EXPECT_THAT(errorOf("udpout:[::1]14550"), HasSubstr("':PORT' must follow ']'"));
+  EXPECT_THAT(errorOf("udpout:[::1]"), HasSubstr("':PORT' must follow ']'"));
+  EXPECT_THAT(errorOf("udpout:[::1]:"), HasSubstr("port is missing"));
+  EXPECT_THAT(errorOf("udpout:[::1]:port"), HasSubstr("port 'port' is not a number"));
+  EXPECT_THAT(errorOf("udpout:[::1]:70000"), HasSubstr("port 70000 is above 65535"));
+  EXPECT_THAT(errorOf("udpout:[::1]:0"), HasSubstr("udpout needs a destination port above 0"));
+  EXPECT_THAT(errorOf("udpout:[no-such-host]:14550"), HasSubstr("'no-such-host' is not an IPv6 address"));
+  EXPECT_THAT(errorOf("udpout:[127.0.0.1]:14550"), HasSubstr("'127.0.0.1' is not an IPv6 address"));
+  EXPECT_THAT(errorOf("udpout:::1:14550"), HasSubstr("host '::1': an IPv6 address goes in brackets"));
+  EXPECT_THAT(errorOf("tcp:fe80::1:5760"), HasSubstr("e.g. tcp:[::1]:14550"));
+  EXPECT_THAT(errorOf("udpin:::1]:14540"), HasSubstr("a ']' needs its '['"));
+}
+
+namespace {
+// Whether this machine has an IPv6 loopback (containers often run without one).
+bool haveIpv6Loopback() {
+  const int fd = ::socket(AF_INET6, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  sockaddr_in6 address{};
+  address.sin6_family = AF_INET6;
+  address.sin6_addr = in6addr_loopback;
+  const bool ok = ::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+  ::close(fd);
+  return ok;
+}
+}  // namespace
+
+TEST(MavlinkLinkIpv6, UdpAndTcpOverTheIpv6Loopback) {
+  if (!haveIpv6Loopback()) GTEST_SKIP() << "no IPv6 loopback (::1) on this machine; IPv6 endpoints not tested";
+  auto in = ml::Link::open("udpin:[::1]:0");
+  ASSERT_GT(in->localPort(), 0);
+  auto out = ml::Link::open("udpout:[::1]:" + std::to_string(in->localPort()));
+  ml::Heartbeat hb;
+  hb.autopilot = 12;  // MAV_AUTOPILOT_PX4
+  ASSERT_TRUE(out->send(hb));
+  ASSERT_TRUE(waitFor([&] { return in->latest<ml::Heartbeat>().has_value(); }));
+  EXPECT_EQ(in->latest<ml::Heartbeat>()->message.autopilot, 12);
+  ml::StatusText text;  // the reply goes back to the IPv6 sender
+  text.text = ml::toFixedString<50>("over ipv6");
+  ASSERT_TRUE(in->send(text));
+  ASSERT_TRUE(waitFor([&] { return out->latest<ml::StatusText>().has_value(); }));
+  EXPECT_EQ(ml::fixedString(out->latest<ml::StatusText>()->message.text), "over ipv6");
+
+  auto server = ml::Link::open("tcpin:[::1]:0");
+  ASSERT_GT(server->localPort(), 0);
+  auto client = ml::Link::open("tcp:[::1]:" + std::to_string(server->localPort()));
+  ASSERT_TRUE(waitFor([&] { return server->stats().clients_accepted == 1; }));
+  EXPECT_THAT(server->stats().client, HasSubstr("[::1]:"));
+  ASSERT_TRUE(waitFor([&] { return client->send(hb) && server->latest<ml::Heartbeat>().has_value(); }));
+  EXPECT_EQ(server->latest<ml::Heartbeat>()->message.autopilot, 12);
+}
+
+TEST(MavlinkLinkIpv6, WildcardHearsIpv4Senders) {
+  if (!haveIpv6Loopback()) GTEST_SKIP() << "no IPv6 loopback (::1) on this machine; IPv6 endpoints not tested";
+  auto in = ml::Link::open("udpin:[::]:0");
+  auto v4 = ml::Link::open("udpout:127.0.0.1:" + std::to_string(in->localPort()));
+  auto v6 = ml::Link::open("udpout:[::1]:" + std::to_string(in->localPort()));
+  ASSERT_TRUE(v4->send(ml::Heartbeat{}));
+  ASSERT_TRUE(waitFor([&] { return in->stats().parser.messages == 1; }));
+  ASSERT_TRUE(in->send(ml::Heartbeat{}));  // back to the IPv4 sender, through its mapped address
+  ASSERT_TRUE(waitFor([&] { return v4->latest<ml::Heartbeat>().has_value(); }));
+  ASSERT_TRUE(v6->send(ml::Heartbeat{}));
+  ASSERT_TRUE(waitFor([&] { return in->stats().parser.messages == 2; }));
+}
+
 TEST(MavlinkLink, BindFailureNamesTheEndpoint) {
   auto first = ml::Link::open("udpin:127.0.0.1:0");
   const std::string taken = "udpin:0.0.0.0:" + std::to_string(first->localPort());  // another string, same port

@@ -145,7 +145,7 @@ const ParamTable<LiveSourceConfig>& liveSourceParams() {
     t.add(&C::reopen_after_s, "reopen_after_s", "s", "a camera that delivers nothing for this long is closed and reopened").range(0.1, 600.0);
     t.add(&C::reopen_backoff_s, "reopen_backoff_s", "s", "first wait before reopening; doubles per failed attempt").range(0.01, 60.0);
     t.add(&C::reopen_backoff_max_s, "reopen_backoff_max_s", "s", "longest wait between reopening attempts").range(0.01, 600.0);
-    t.add(&C::endpoint, "endpoint", "", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; shared with the MAVLink sink on the same string); empty = no telemetry");
+    t.add(&C::endpoint, "endpoint", "", "MAVLink telemetry link (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, serial:DEVICE:BAUD; HOST IPv4 or [IPV6], e.g. udpin:[::]:14540; shared with the MAVLink sink on the same string); empty = no telemetry");
     t.add(&C::telemetry_max_age_s, "telemetry_max_age_s", "s", "telemetry farther than this from a frame's capture time is stale: the frame gets no vehicle state / height").range(0.01, 60.0);
     t.add(&C::height_source, "height_source", "", "height above ground: auto (DISTANCE_SENSOR, else ALTITUDE), distance_sensor, altitude (bottom_clearance, else altitude_terrain); never NED z").oneOf({"auto", "distance_sensor", "altitude"});
     t.add(&C::rangefinder_orientation, "rangefinder_orientation", "", "DISTANCE_SENSOR orientation used (25 = MAV_SENSOR_ROTATION_PITCH_270, down); -1 = any").range(-1, 255);

@@ -52,7 +52,7 @@ const ParamTable<MavlinkSinkConfig>& mavlinkSinkParams() {
   using C = MavlinkSinkConfig;
   static const ParamTable<C> table = [] {
     ParamTable<C> t;
-    t.add(&C::endpoint, "endpoint", "", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD (shared with any other stage on the same endpoint)");
+    t.add(&C::endpoint, "endpoint", "", "MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or serial:DEVICE:BAUD, HOST IPv4 or [IPV6] (udpout:[::1]:14550) (shared with any other stage on the same endpoint)");
     t.add(&C::guided, "guided", "", "stream the decision's setpoints (PX4 offboard / ArduPilot guided); never silent while open");
     t.add(&C::heartbeat_hz, "heartbeat_hz", "Hz", "HEARTBEAT rate").range(0.2, 50.0);
     t.add(&C::setpoint_hz, "setpoint_hz", "Hz", "SET_POSITION_TARGET_LOCAL_NED rate when guided (PX4 needs more than 2 Hz)").range(2.5, 100.0);
@@ -91,7 +91,7 @@ class MavlinkSink final : public SinkStage {
     try {
       mavlink::parseEndpoint(endpoint_);
     } catch (const mavlink::LinkError& e) {
-      return Status::error(e.what());
+      return Status::error(std::string("parameter 'endpoint': ") + e.what());
     }
     guided_ = c.guided;
     heartbeat_period_ = period(c.heartbeat_hz);

@@ -135,7 +135,7 @@ TEST(MavlinkSinkConvert, SetpointsInNed) {
 }
 
 TEST(MavlinkSink, BadEndpointIsAConfigurationError) {
-  EXPECT_THAT(configureError({{"endpoint", std::string("udp:1.2.3.4:5")}}), HasSubstr("MAVLink endpoint 'udp:1.2.3.4:5': unknown kind 'udp'"));
+  EXPECT_THAT(configureError({{"endpoint", std::string("udp:1.2.3.4:5")}}), HasSubstr("parameter 'endpoint': MAVLink endpoint 'udp:1.2.3.4:5': unknown kind 'udp'"));
   EXPECT_THAT(configureError({{"landing_target", std::string("px4")}}), HasSubstr("landing_target"));
   EXPECT_THAT(configureError({{"stats_file", std::string("../x.json")}}), HasSubstr("leaves the output directory"));
   EXPECT_THAT(configureError({{"signing_key_file", std::string("/nonexistent/key.hex")}}),

@@ -9,9 +9,12 @@
 ///   link->send(heartbeat);                                                // thread-safe
 ///
 /// Endpoints:
-///   udpin:HOST:PORT    bind HOST:PORT (IPv4) and listen; replies go to the last sender (nothing is
+///   udpin:HOST:PORT    bind HOST:PORT and listen; replies go to the last sender (nothing is
 ///                      sent before a first datagram arrives: send() returns false, counted).
 ///                      PORT 0 lets the system choose a free port (localPort() tells which).
+///   HOST               an IPv4 address or a name (resolved to IPv4), or an IPv6 literal in
+///                      brackets: udpin:[::]:14540 (IPv6 and IPv4 both: the socket is dual-stack),
+///                      udpout:[::1]:14550, tcp:[fe80::1%eth0]:5760.
 ///   udpout:HOST:PORT   send to HOST:PORT from an ephemeral local port; datagrams from anyone
 ///                      arriving on that port are read (the autopilot's replies).
 ///   tcp:HOST:PORT      a TCP client (ArduPilot SITL and mavlink-router serve tcp:127.0.0.1:5760):
@@ -58,14 +61,17 @@ struct Endpoint {
   enum class Kind { kUdpIn, kUdpOut, kSerial, kTcp, kTcpIn };
   Kind kind = Kind::kUdpOut;
   std::string text;    ///< as given
-  std::string host;    ///< udp, tcp: host name or dotted IPv4 address
+  std::string host;    ///< udp, tcp: host name or dotted IPv4 address, or (ipv6) the IPv6 literal without brackets
+  bool ipv6 = false;   ///< udp, tcp: the host was a bracketed IPv6 literal ([::1])
   int port = 0;        ///< udp, tcp: 0..65535 (0 only for udpin and tcpin)
   std::string device;  ///< serial: device path
   int baud = 0;        ///< serial
 };
 /// Parses "udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT" (a client, e.g. ArduPilot SITL's
-/// tcp:127.0.0.1:5760), "tcpin:HOST:PORT" (a server) or "serial:DEVICE:BAUD"; throws LinkError naming the string and what is wrong
-/// with it.
+/// tcp:127.0.0.1:5760), "tcpin:HOST:PORT" (a server) or "serial:DEVICE:BAUD"; HOST is an IPv4
+/// address or name, or an IPv6 literal in brackets ("udpin:[::]:14540", "udpout:[::1]:14550").
+/// Throws LinkError naming the string and what is wrong with it (a missing ']', an IPv6 address
+/// without brackets, a bad port).
 Endpoint parseEndpoint(const std::string& text);
 
 /// When a message arrived: both clocks, read right after the bytes came out of the socket/device.
@@ -255,7 +261,8 @@ class Link {
   std::atomic<bool> stop_{false};
 
   mutable std::mutex send_mutex_;  // fd_ changes and writes, peer_, seq_
-  std::array<std::uint8_t, 16> peer_{};  // udp: sockaddr_in of the destination
+  std::array<std::uint8_t, 28> peer_{};  // udp: sockaddr_in or sockaddr_in6 of the destination
+  std::uint32_t peer_length_ = 0;        // its socklen_t
   bool have_peer_ = false;
   std::uint8_t seq_ = 0;
   std::optional<Signer> signer_;  // with LinkOptions::signing

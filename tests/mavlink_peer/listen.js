@@ -9,6 +9,8 @@
 // pretend autopilot), and again every `--reply-every MS` milliseconds if given.
 // `--key HEX` (64 hex digits): the replies are signed with that key (link id 0), and each signed
 // message printed carries "signature":{"link_id","timestamp","matches"} as node-mavlink checks it.
+// Like an autopilot using the MAVLink C library (the specification's timestamp rule), the replies
+// are then signed above the newest timestamp of a correctly signed frame received.
 // Frames node-mavlink rejects (bad CRC) are counted: {"crc_errors":N} is printed at the end.
 const dgram = require('node:dgram')
 const fs = require('node:fs')
@@ -20,6 +22,7 @@ let port = 0
 let replies = []
 let replyEvery = 0
 let key = null
+let lastSignedMs = 0  // the newest signing time used or adopted, ms since 1970
 for (let i = 0; i < args.length; i++) {
   if (args[i] === '--port') port = Number(args[++i])
   else if (args[i] === '--reply') replies = JSON.parse(fs.readFileSync(args[++i], 'utf8'))
@@ -42,12 +45,15 @@ stream.on('data', packet => {
   out.t_ms = Date.now() - started
   if (key && packet.signature) {
     out.signature = { link_id: packet.signature.linkId, timestamp: packet.signature.timestamp, matches: packet.signature.matches(key) }
+    // 10 us units since 2015 -> the ms sign() takes; the next reply is then at least 1 ms above it.
+    if (out.signature.matches) {
+      lastSignedMs = Math.max(lastSignedMs, mavlink.MavLinkProtocolV2.SIGNATURE_START_TIME + Math.floor(out.signature.timestamp / 100))
+    }
   }
   process.stdout.write(JSON.stringify(out) + '\n')
 })
 
 const socket = dgram.createSocket('udp4')
-let lastSignedMs = 0
 function reply(address, port) {
   for (const m of replies) {
     let frame = encodeJson(m, replySeq++, key ? mavlink.MavLinkProtocolV2.IFLAG_SIGNED : 0)

@@ -309,7 +309,10 @@ TEST(MavlinkSinkPeer, EveryMessageDecodesInNodeMavlinkWithTheSinksValues) {
 
 // With signing_key_file the sink signs every frame (node-mavlink checks each signature with the key)
 // and acts only on the autopilot's signed frames. With signing_timestamp_file it starts above the
-// timestamp a previous run stored (here an hour ahead of the clock) and stores its last one.
+// timestamp a previous run stored (here an hour ahead of the clock) and stores its last one. The
+// node peer, as an autopilot on the MAVLink C library does, signs above the newest of our
+// timestamps it accepted; a reply it sent before hearing us (an hour below the stored timestamp)
+// would be refused, since streams not yet seen must start above the stored timestamp.
 TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   if (const std::string why = safeland::mavlink::testing::nodePeerMissing(); !why.empty()) GTEST_SKIP() << why;
   const std::string node = findInPath("node");

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "safeland/mavlink/crc.hpp"
@@ -112,6 +114,9 @@ std::vector<std::uint8_t> encodeSigned(const Message& message, std::uint8_t seq,
 std::vector<std::uint8_t> encodeV1(const Message& message, std::uint8_t seq, std::uint8_t sysid,
                                    std::uint8_t compid) {
   const Payload p = payloadOf(message);
+  if (p.id > 255)  // the v1 header has one byte for the id; never send another message's id
+    throw std::invalid_argument(std::string("MAVLink 1 cannot carry ") + messageName(message) + " (id " +
+                                std::to_string(p.id) + " > 255); send it as MAVLink 2");
   std::vector<std::uint8_t> out(kMaxFrameLength);
   out.resize(encodeFrameV1(static_cast<std::uint8_t>(p.id), p.crc_extra, p.bytes.data(), p.v1_length, seq,
                            sysid, compid, out.data()));

@@ -181,16 +181,19 @@ TEST_F(MavlinkPeer, OurV1FramesDecodeInNodeMavlink) {
   std::vector<std::uint8_t> stream;
   std::vector<ml::Message> expected;  // the v1 view: extensions zero
   ml::Parser parser;
+  std::size_t v1_count = 0;
   for (const auto& m : messages) {
+    if (ml::messageId(m) > 255) continue;  // SETUP_SIGNING: MAVLink 2 only (encodeV1 throws)
+    ++v1_count;
     const auto f = ml::encodeV1(m, 7, 3, 4);
     stream.insert(stream.end(), f.begin(), f.end());
     for (const auto& r : parser.feed(f)) expected.push_back(r.message);
   }
-  ASSERT_EQ(expected.size(), messages.size());
+  ASSERT_EQ(expected.size(), v1_count);
   const auto decoded = decodeInNode(stream);
-  ASSERT_EQ(decoded.size(), messages.size());
-  for (std::size_t i = 0; i < messages.size(); ++i) {
-    SCOPED_TRACE(ml::messageName(messages[i]));
+  ASSERT_EQ(decoded.size(), v1_count);
+  for (std::size_t i = 0; i < v1_count; ++i) {
+    SCOPED_TRACE(ml::messageName(expected[i]));
     EXPECT_EQ(decoded[i]["version"], 1);
     EXPECT_EQ(decoded[i]["fields"], fieldsJson(expected[i]));
   }

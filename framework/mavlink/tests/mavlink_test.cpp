@@ -76,7 +76,7 @@ TEST(MavlinkCrcExtra, RecomputedFromFieldListsMatchesKnownConstants) {
       {"GLOBAL_POSITION_INT", 104}, {"DISTANCE_SENSOR", 85}, {"ALTITUDE", 47},
       {"EXTENDED_SYS_STATE", 130}, {"LANDING_TARGET", 200}, {"SET_POSITION_TARGET_LOCAL_NED", 143},
       {"COMMAND_LONG", 152},    {"COMMAND_ACK", 143},    {"TIMESYNC", 34},
-      {"STATUSTEXT", 83}};
+      {"STATUSTEXT", 83},       {"SETUP_SIGNING", 71}};
   ASSERT_EQ(ml::knownMessages().size(), known.size());
   for (const ml::MessageInfo& info : ml::knownMessages()) {
     SCOPED_TRACE(info.name);
@@ -155,6 +155,10 @@ TEST(MavlinkRoundTrip, EveryMessageV2) {
 TEST(MavlinkRoundTrip, EveryMessageV1DropsExtensions) {
   for (const ml::Message& m : sampleMessages()) {
     SCOPED_TRACE(ml::messageName(m));
+    if (ml::messageId(m) > 255) {  // SETUP_SIGNING: MAVLink 2 only
+      EXPECT_THROW(ml::encodeV1(m, 9, 1, 1), std::invalid_argument);
+      continue;
+    }
     const Bytes frame = ml::encodeV1(m, 9, 1, 1);
     ASSERT_EQ(frame[0], ml::kMagicV1);
     ml::Parser parser;
@@ -416,7 +420,7 @@ TEST(MavlinkParser, RandomBytesRobustness) {
     }
     if (kind >= 1) {
       const ml::Message& m = samples[rng() % samples.size()];
-      Bytes f = (rng() % 5 == 0) ? ml::encodeV1(m, static_cast<std::uint8_t>(round), 1, 1)
+      Bytes f = (rng() % 5 == 0 && ml::messageId(m) <= 255) ? ml::encodeV1(m, static_cast<std::uint8_t>(round), 1, 1)
                                  : ml::encode(m, static_cast<std::uint8_t>(round), 1, 1);
       if (kind == 2) {
         f[rng() % f.size()] ^= static_cast<std::uint8_t>(1 + rng() % 255);  // damaged

@@ -147,6 +147,12 @@ inline std::vector<Message> sampleMessages() {
   st.id = 513;
   st.chunk_seq = 1;
   out.push_back(st);
+  SetupSigning ss;
+  ss.target_system = 1;
+  ss.target_component = 1;
+  for (std::size_t i = 0; i < ss.secret_key.size(); ++i) ss.secret_key[i] = static_cast<std::uint8_t>(0xA0 + 3 * i);
+  ss.initial_timestamp = 0xFFFFFFFFFFFFull;  // the largest 48-bit timestamp
+  out.push_back(ss);
   return out;
 }
 

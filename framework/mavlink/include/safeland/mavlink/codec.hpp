@@ -59,7 +59,9 @@ std::size_t encodeFrameV1(std::uint8_t msgid, std::uint8_t crc_extra, const std:
 /// `message` as a MAVLink 2 frame.
 std::vector<std::uint8_t> encode(const Message& message, std::uint8_t seq, std::uint8_t sysid,
                                  std::uint8_t compid);
-/// `message` as a MAVLink 1 frame (extension fields are not sent in MAVLink 1).
+/// `message` as a MAVLink 1 frame (extension fields are not sent in MAVLink 1). Throws
+/// std::invalid_argument, naming the message, for an id above 255 (SETUP_SIGNING), which MAVLink 1
+/// cannot carry.
 std::vector<std::uint8_t> encodeV1(const Message& message, std::uint8_t seq, std::uint8_t sysid,
                                    std::uint8_t compid);
 

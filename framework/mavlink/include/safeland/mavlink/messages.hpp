@@ -559,10 +559,38 @@ struct StatusText {
   }
 };
 
+/// common.xml #256. Gives a system the signing key and a starting timestamp. The key travels in
+/// clear: send it only over a link nobody else can read or write (a USB cable, a wire), never over
+/// a radio or a network.
+struct SetupSigning {
+  static constexpr std::uint32_t kId = 256;
+  static constexpr const char* kName = "SETUP_SIGNING";
+  static constexpr std::uint8_t kCrcExtra = 71;
+  static constexpr std::uint8_t kMinLength = 42;
+  static constexpr std::uint8_t kMaxLength = 42;
+  static constexpr std::array<FieldInfo, 4> kFields{{
+      {"uint8_t", "target_system", 0, false},
+      {"uint8_t", "target_component", 0, false},
+      {"uint8_t", "secret_key", 32, false},
+      {"uint64_t", "initial_timestamp", 0, false},
+  }};
+  std::uint8_t target_system = 0;
+  std::uint8_t target_component = 0;
+  std::array<std::uint8_t, 32> secret_key{};  ///< the 32-byte key (signing.hpp's SigningKey)
+  std::uint64_t initial_timestamp = 0;         ///< signing timestamp, 10 us units since 2015-01-01 UTC
+  template <class Self, class V>
+  static void wire(Self& s, V&& v) {
+    v("initial_timestamp", s.initial_timestamp);
+    v("target_system", s.target_system);
+    v("target_component", s.target_component);
+    v("secret_key", s.secret_key);
+  }
+};
+
 /// Every message this codec knows.
 using Message = std::variant<Heartbeat, Attitude, LocalPositionNed, GlobalPositionInt, DistanceSensor,
                              Altitude, ExtendedSysState, LandingTarget, SetPositionTargetLocalNed,
-                             CommandLong, CommandAck, Timesync, StatusText>;
+                             CommandLong, CommandAck, Timesync, StatusText, SetupSigning>;
 
 /// What the framing needs to know of a message id.
 struct MessageInfo {

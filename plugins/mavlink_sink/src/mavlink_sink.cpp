@@ -44,6 +44,7 @@ struct MavlinkSinkConfig {
   std::optional<int> target_system, target_component;  // unset: the autopilot heard on the link
   int source_system = 0, source_component = 191;
   mavlink::SigningParams signing;
+  bool send_setup_signing = false;
   double decision_timeout_s = 0.5, telemetry_max_age_s = 1.0;
   std::string decision_stream, frame_stream, stats_file = "mavlink_sink.json";
 };
@@ -64,6 +65,8 @@ const ParamTable<MavlinkSinkConfig>& mavlinkSinkParams() {
     t.add(&C::source_system, "source_system", "", "our system id; 0 = the autopilot's (MAVLink convention for a companion computer), 1 until heard").range(0, 255);
     t.add(&C::source_component, "source_component", "", "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)").range(1, 255);
     t.include(&C::signing, mavlink::signingParamTable());
+    t.add(&C::send_setup_signing, "send_setup_signing", "",
+          "with signing: give the autopilot the key, SETUP_SIGNING sent 3 times with the heartbeats once it is heard. The key travels in clear: only over a wired link nobody else can reach (USB, a UART), never a radio or a network");
     t.add(&C::decision_timeout_s, "decision_timeout_s", "s", "guided: no decision for this long turns the stream into a zero-velocity hold").range(0.05, 10.0);
     t.add(&C::telemetry_max_age_s, "telemetry_max_age_s", "s", "LOCAL_POSITION_NED older than this is not used to place the ground in NED").range(0.01, 60.0);
     t.add(&C::decision_stream, "decision_stream", "", "decision stream to send (empty = the first one in the record)");
@@ -106,6 +109,9 @@ class MavlinkSink final : public SinkStage {
     options_.component_id = static_cast<std::uint8_t>(c.source_component);
     if (std::string error; !mavlink::signingFromParams(c.signing, options_.signing, error)) return Status::error(error);
     signing_timestamp_file_ = c.signing.timestamp_file;
+    send_setup_signing_ = c.send_setup_signing;
+    if (send_setup_signing_ && !options_.signing)
+      return Status::error("parameter 'send_setup_signing': needs 'signing_key_file' (the key to send)");
     decision_timeout_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.decision_timeout_s));
     telemetry_max_age_ = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(c.telemetry_max_age_s));
     decision_stream_ = c.decision_stream;
@@ -128,6 +134,7 @@ class MavlinkSink final : public SinkStage {
     start_ = Clock::now();
     output_dir_ = info.output_dir;
     for (auto& c : sent_) c = 0;
+    setup_signing_sent_ = 0;  // each open gives the key again (the thread starts below)
     not_sent_ = 0;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -331,6 +338,22 @@ class MavlinkSink final : public SinkStage {
     send(sp);
   }
 
+  // SETUP_SIGNING carries no answer (common.xml), so it goes a few times in case one is lost; only
+  // once an autopilot is heard (or target_system is given), so that it is addressed to it.
+  static constexpr int kSetupSigningSends = 3;
+  void sendSetupSigning() {
+    const auto ap = link_->autopilot();
+    if (!ap && !target_system_) return;
+    mavlink::SetupSigning m;
+    m.target_system = static_cast<std::uint8_t>(target_system_ ? *target_system_ : ap->sysid);
+    m.target_component = static_cast<std::uint8_t>(target_component_ ? *target_component_ : ap ? ap->compid : 1);
+    m.secret_key = options_.signing->key;
+    // The autopilot's timestamp starts here: at least the clock and what this link has signed.
+    m.initial_timestamp = std::max(mavlink::signingTimestamp(std::chrono::system_clock::now()), link_->signingTimestamp() + 1);
+    send(m);
+    ++setup_signing_sent_;
+  }
+
   void run() {
     Clock::time_point next_heartbeat = Clock::now();
     Clock::time_point next_setpoint = Clock::now() + setpoint_period_;
@@ -344,6 +367,7 @@ class MavlinkSink final : public SinkStage {
         hb.autopilot = kMavAutopilotInvalid;
         hb.system_status = kMavStateActive;
         send(hb);
+        if (send_setup_signing_ && setup_signing_sent_ < kSetupSigningSends) sendSetupSigning();
         if (options_.signing) signing_clock_.tick(*link_);
         lock.lock();
         next_heartbeat = std::max(next_heartbeat + heartbeat_period_, now);
@@ -398,6 +422,8 @@ class MavlinkSink final : public SinkStage {
   // Runner thread.
   std::shared_ptr<mavlink::Link> link_;
   std::string signing_timestamp_file_;
+  bool send_setup_signing_ = false;
+  int setup_signing_sent_ = 0;  // sender thread
   mavlink::SigningTimestampKeeper signing_clock_;
   Clock::time_point start_{};
   std::string output_dir_;

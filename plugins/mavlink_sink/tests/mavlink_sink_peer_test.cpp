@@ -337,7 +337,7 @@ TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   auto sink = safeland::testing::StageHarness::create<SinkStage>(
       "safeland.sink.mavlink", {{"endpoint", endpoint}, {"guided", true}, {"heartbeat_hz", 5.0},
                                 {"signing_key_file", key_file.string()}, {"signing_link_id", 4},
-                                {"signing_timestamp_file", timestamp_file.string()}});
+                                {"signing_timestamp_file", timestamp_file.string()}, {"send_setup_signing", true}});
   ASSERT_TRUE(sink->open({"p.yaml", dir.string()}).isOk());
   mavlink::LinkOptions same;  // the sink's options: a shared link must be opened with them
   same.signing = mavlink::SigningOptions{mavlink::signingKeyFromPassphrase("abc"), 4, false};
@@ -350,12 +350,22 @@ TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
   const mavlink::ParserStats heard = link->stats().parser;
   link.reset();
 
-  int signed_ok = 0, other = 0, below_stored = 0;
+  int signed_ok = 0, other = 0, below_stored = 0, setup_signing = 0;
   std::uint64_t newest_seen = 0;
+  json expected_key = json::array();
+  for (std::size_t i = 0; i < 32; ++i) expected_key.push_back(std::stoi(key_hex.substr(2 * i, 2), nullptr, 16));
   for (const std::string& line : peer.finish()) {
     if (line.empty()) continue;
     const json j = json::parse(line);
     if (j.contains("crc_errors")) continue;
+    if (j.value("name", "") == "SETUP_SIGNING") {  // addressed to the autopilot heard, with our key
+      ++setup_signing;
+      const json& f = j["fields"];
+      EXPECT_EQ(f["target_system"], 7);
+      EXPECT_EQ(f["target_component"], 1);
+      EXPECT_EQ(f["secret_key"], expected_key);
+      EXPECT_GT(std::stoull(f["initial_timestamp"].get<std::string>()), stored) << "above what the previous run signed";
+    }
     if (j.contains("signature") && j["signature"]["matches"] == true && j["signature"]["link_id"] == 4) {
       ++signed_ok;
       const auto timestamp = j["signature"]["timestamp"].get<std::uint64_t>();
@@ -366,6 +376,8 @@ TEST(MavlinkSinkPeer, SignedSinkSignsEveryFrameAndHearsTheSignedAutopilot) {
     }
   }
   EXPECT_EQ(below_stored, 0) << "frames signed at or below the timestamp the previous run stored";
+  EXPECT_GE(setup_signing, 1) << "send_setup_signing: no SETUP_SIGNING decoded by node-mavlink";
+  EXPECT_LE(setup_signing, 3);
   EXPECT_GE(mavlink::readSigningTimestampFile(timestamp_file.string()).value(), newest_seen);
   EXPECT_GE(signed_ok, 3);  // heartbeats at 5 Hz and the setpoint stream for about half a second
   EXPECT_EQ(other, 0) << "frames the sink sent unsigned or with a signature node-mavlink rejects";

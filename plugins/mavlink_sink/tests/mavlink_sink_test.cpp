@@ -135,6 +135,10 @@ TEST(MavlinkSinkConvert, SetpointsInNed) {
 }
 
 TEST(MavlinkSink, BadEndpointIsAConfigurationError) {
+  EXPECT_THAT(configureError({{"send_setup_signing", true}}),
+              HasSubstr("parameter 'send_setup_signing': needs 'signing_key_file'"));
+  EXPECT_THAT(configureError({{"endpoint", std::string("udpout:[::1:14550")}}),
+              HasSubstr("parameter 'endpoint': MAVLink endpoint 'udpout:[::1:14550': the IPv6 address has no closing ']'"));
   EXPECT_THAT(configureError({{"endpoint", std::string("udp:1.2.3.4:5")}}), HasSubstr("parameter 'endpoint': MAVLink endpoint 'udp:1.2.3.4:5': unknown kind 'udp'"));
   EXPECT_THAT(configureError({{"landing_target", std::string("px4")}}), HasSubstr("landing_target"));
   EXPECT_THAT(configureError({{"stats_file", std::string("../x.json")}}), HasSubstr("leaves the output directory"));

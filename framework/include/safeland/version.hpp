@@ -8,12 +8,14 @@
 
 namespace safeland {
 
-inline constexpr const char* kVersion = "0.6.2";
-inline constexpr std::uint32_t kAbiVersion = 6;  // 2: frame and zone filter kinds, LandingZone::reason;
+inline constexpr const char* kVersion = "0.7.0";
+inline constexpr std::uint32_t kAbiVersion = 7;  // 2: frame and zone filter kinds, LandingZone::reason;
                                                  // 3: Frame/FrameRecord::capture_steady_s, RunSummary latency and not-ready counters;
                                                  // 4: StageTiming::cpu_ms, RunSummary::stage_mean_cpu_ms and threads (parallel graph)
                                                  // 5: CameraIntrinsics::distortion and distortion_coeffs (lens models)
                                                  // 6: the MAVLink library's Link, LinkOptions, LinkStats, ParserOptions and
                                                  //    ParserStats (message signing, tcpin); safeland/image_io.hpp
+                                                 // 7: the MAVLink library's Endpoint (ipv6), Link (IPv6 peer address,
+                                                 //    restored signing timestamp) and message variant (SETUP_SIGNING)
 
 }  // namespace safeland

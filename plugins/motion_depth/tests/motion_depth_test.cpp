@@ -151,7 +151,7 @@ TEST(MotionDepthBox, ExactPairGivesTheBoxHeightAndLeavesTheGroundFlat) {
 
 // An uncalibrated wide lens: both views through the same barrel distortion (ideal = distorted * (1 +
 // k1 r^2), r in focal lengths; 93 px at the image corners), which no homography explains. The smooth
-// ground residual (ground_residual_degree) absorbs it. Measured (0.6.2): flat ground marked raised
+// ground residual (ground_residual_degree) absorbs it. Measured (0.7): flat ground marked raised
 // 1.8 % with it, 34 % without; box pixels detected 98 % either way.
 TEST(MotionDepthBox, SmoothGroundResidualAbsorbsLensDistortion) {
   const motion_depth_test::BoxScene scene;
@@ -188,7 +188,7 @@ TEST(MotionDepthBox, SmoothGroundResidualAbsorbsLensDistortion) {
 }
 
 // The 5x5 median leaves unknown neighbours out: they count neither as ground nor as high. Until
-// 0.6.2 OpenCV's medianBlur got them as NaN, and a measured pixel with a few unknown neighbours came
+// 0.7 OpenCV's medianBlur got them as NaN, and a measured pixel with a few unknown neighbours came
 // out NaN and was written as ground (README.md, "The maths", step 3).
 TEST(MotionDepthMedian, UnknownNeighboursAreLeftOutAndTooFewMeasuredIsUnknown) {
   const float nan = std::numeric_limits<float>::quiet_NaN();

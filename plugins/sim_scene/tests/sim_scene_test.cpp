@@ -651,15 +651,19 @@ TEST(SimSceneScenario, RandomScenesHaveMoversCrossingTheStartArea) {
   }
 }
 
+namespace {
+// Configuring with `p` fails with a message that contains `needle`.
+void expectError(const Params& p, const std::string& needle) {
+  try {
+    make(p);
+    ADD_FAILURE() << "accepted: " << needle;
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+}  // namespace
+
 TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
-  auto expectError = [](Params p, const std::string& needle) {
-    try {
-      make(p);
-      ADD_FAILURE() << "accepted: " << needle;
-    } catch (const std::exception& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-    }
-  };
   expectError({{"set", std::string("obstacles=[{kind: building, center_m: [1]}]")}}, "obstacles[0].center_m");
   expectError({{"set", std::string("drone.start_m=[0, 0, -3]")}}, "drone.start_m");
   expectError({{"set", std::string("ground.textur=grass")}}, "ground.textur");
@@ -678,14 +682,6 @@ TEST(SimSceneScenario, BadScenarioValuesAreRejectedWithTheKey) {
 // each of these threw yaml-cpp's "operator[] call on a scalar" naming no key, or silently replaced
 // (or emptied) a malformed scenario section.
 TEST(SimSceneScenario, SectionsOfTheWrongKindAreRefusedNamingTheKey) {
-  auto expectError = [](Params p, const std::string& needle) {
-    try {
-      make(p);
-      ADD_FAILURE() << "accepted: " << needle;
-    } catch (const std::exception& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-    }
-  };
   // A value where a list belongs read as an empty list (size() of a value is 0); a map threw.
   expectError({{"set", std::string("ground.patches=5")}}, "ground.patches: expected a list");
   expectError({{"set", std::string("ground.roads={a: 1}")}}, "ground.roads: expected a list");

@@ -183,10 +183,6 @@ cv::Mat groundPlane(const std::vector<cv::Point2f>& from, const std::vector<cv::
   return h;
 }
 
-}  // namespace
-
-namespace {
-
 // A sorting network for the 25 values of a 5x5 window: Batcher's odd-even merge sort for 32
 // inputs without the comparators that touch inputs 25-31 (padded with +inf, which no comparator
 // moves). Unknown pixels enter as +inf and sort to the top, so with n measured values the upper

@@ -129,7 +129,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     s.orthophoto.origin_m = vec2(o, "origin_m", {}, octx);
   }
   if (const YAML::Node ps = g["patches"]) {
-    if (!ps.IsSequence() && !ps.IsNull()) fail("ground.patches", "expected a list");  // size() of a value is 0: never a silent empty list
+    expectList(ps, "ground.patches");
     for (size_t i = 0; i < ps.size(); ++i) {
       const std::string pctx = ctx + "patches[" + std::to_string(i) + "].";
       const YAML::Node p = ps[i];
@@ -155,7 +155,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     }
   }
   if (const YAML::Node rs = g["roads"]) {
-    if (!rs.IsSequence() && !rs.IsNull()) fail("ground.roads", "expected a list");  // size() of a value is 0: never a silent empty list
+    expectList(rs, "ground.roads");
     for (size_t i = 0; i < rs.size(); ++i) {
       const std::string rctx = ctx + "roads[" + std::to_string(i) + "].";
       const YAML::Node r = rs[i];
@@ -194,7 +194,7 @@ void parseDrone(const YAML::Node& d, Scenario& s) {
   if (s.control != "auto" && s.control != "feedback" && s.control != "script")
     fail(ctx + "control", "expected auto, feedback or script");
   if (const YAML::Node sc = d["script"]) {
-    if (!sc.IsSequence() && !sc.IsNull()) fail("drone.script", "expected a list");  // size() of a value is 0: never a silent empty list
+    expectList(sc, "drone.script");
     for (size_t i = 0; i < sc.size(); ++i) {
       const std::string sctx = ctx + "script[" + std::to_string(i) + "].";
       const YAML::Node st = sc[i];
@@ -459,7 +459,7 @@ Status parseScenario(const YAML::Node& root, const std::string& base_dir, const 
                                         "objects[" + std::to_string(i) + "]."));
     }
     if (const YAML::Node sets = root["trajectory_sets"]) {
-      if (!sets.IsSequence() && !sets.IsNull()) fail("trajectory_sets", "expected a list");  // size() of a value is 0: never a silent empty list
+      expectList(sets, "trajectory_sets");
       int next_id = 1;
       for (const auto& o : s.objects) next_id = std::max(next_id, o.id + 1);
       for (size_t i = 0; i < sets.size(); ++i) {

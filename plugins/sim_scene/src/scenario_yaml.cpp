@@ -9,6 +9,10 @@ namespace safeland::sim::detail {
 
 [[noreturn]] void fail(const std::string& key, const std::string& what) { throw ParseError(key + ": " + what); }
 
+void expectList(const YAML::Node& node, const std::string& key) {
+  if (!node.IsSequence() && !node.IsNull()) fail(key, "expected a list");
+}
+
 double getReal(const YAML::Node& node, const std::string& key) {
   try {
     return node.as<double>();

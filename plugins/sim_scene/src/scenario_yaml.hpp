@@ -22,6 +22,8 @@ struct ParseError : std::runtime_error {
 };
 
 [[noreturn]] void fail(const std::string& key, const std::string& what);
+/// `node` is a list or null: a plain value or a map would read as an empty list (its size() is 0).
+void expectList(const YAML::Node& node, const std::string& key);
 
 double getReal(const YAML::Node& node, const std::string& key);
 /// Finite and within +-kMaxScenarioMagnitude.

@@ -51,6 +51,19 @@ void sendRaw(int port, const std::vector<std::uint8_t>& bytes) {
   ASSERT_EQ(sent, static_cast<ssize_t>(bytes.size()));
 }
 
+// A signed udpin link that has heard its peer (so it can send), and that peer.
+struct LinkWithPeer {
+  std::shared_ptr<ml::Link> link, peer;
+};
+LinkWithPeer signedLinkWithPeer() {
+  LinkWithPeer l;
+  l.link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
+  l.peer = ml::Link::open("udpout:127.0.0.1:" + std::to_string(l.link->localPort()), signedOptions(9));
+  EXPECT_TRUE(l.peer->send(ml::Heartbeat{}));  // gives the udpin link its peer
+  EXPECT_TRUE(waitFor([&] { return l.link->latest<ml::Heartbeat>().has_value(); }));
+  return l;
+}
+
 class SigningTimestamp : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -129,30 +142,24 @@ TEST_F(SigningTimestamp, KeeperContinuesAboveTheStoredTimestampAfterARestart) {
   ml::writeSigningTimestampFile(file, stored);
   std::uint64_t first_run_last = 0;
   {
-    auto link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
-    auto peer = ml::Link::open("udpout:127.0.0.1:" + std::to_string(link->localPort()), signedOptions(9));
-    ASSERT_TRUE(peer->send(ml::Heartbeat{}));  // gives the udpin link its peer
-    ASSERT_TRUE(waitFor([&] { return link->latest<ml::Heartbeat>().has_value(); }));
+    auto [link, peer] = signedLinkWithPeer();
     ml::SigningTimestampKeeper keeper;
     std::string error;
     ASSERT_TRUE(keeper.start(file, *link, error)) << error;
     ASSERT_TRUE(link->send(ml::Heartbeat{}));
     first_run_last = link->signingTimestamp();
-    EXPECT_EQ(first_run_last, stored + 1);
+    EXPECT_EQ(first_run_last, stored + ml::SigningTimestampKeeper::kRestartMarginTicks + 1);
     keeper.store(*link);
     EXPECT_EQ(keeper.statsJson()["stored"].get<std::uint64_t>(), first_run_last);
   }
   EXPECT_EQ(ml::readSigningTimestampFile(file).value(), first_run_last);
   {  // the restart: a new link on the same endpoint form, the clock still behind the stored time
-    auto link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
-    auto peer = ml::Link::open("udpout:127.0.0.1:" + std::to_string(link->localPort()), signedOptions(9));
-    ASSERT_TRUE(peer->send(ml::Heartbeat{}));
-    ASSERT_TRUE(waitFor([&] { return link->latest<ml::Heartbeat>().has_value(); }));
+    auto [link, peer] = signedLinkWithPeer();
     ml::SigningTimestampKeeper keeper;
     std::string error;
     ASSERT_TRUE(keeper.start(file, *link, error)) << error;
     ASSERT_TRUE(link->send(ml::Heartbeat{}));
-    EXPECT_EQ(link->signingTimestamp(), first_run_last + 1);
+    EXPECT_EQ(link->signingTimestamp(), first_run_last + ml::SigningTimestampKeeper::kRestartMarginTicks + 1);
   }
   std::ofstream(file) << "not a number";
   auto link = ml::Link::open("udpin:127.0.0.1:0", signedOptions(1));
@@ -161,6 +168,38 @@ TEST_F(SigningTimestamp, KeeperContinuesAboveTheStoredTimestampAfterARestart) {
   EXPECT_FALSE(keeper.start(file, *link, error));
   EXPECT_THAT(error, HasSubstr("signing_timestamp_file"));
   EXPECT_THAT(error, HasSubstr(file));
+}
+
+// A crash between two stores: the first run signs on for almost a store interval after its last
+// store and dies without storing again. The restarted run, its clock still an hour behind, must sign
+// above every timestamp the first run used, or the autopilot drops its frames as replays (until
+// safeland 0.7 it signed from the stored value + 1, inside the range the crashed run had used).
+TEST_F(SigningTimestamp, RestartAfterACrashSignsAboveWhatTheCrashedRunSigned) {
+  const std::string file = path("signing_timestamp");
+  const std::uint64_t stored = ml::signingTimestamp(std::chrono::system_clock::now()) + kHourTicks;
+  ml::writeSigningTimestampFile(file, stored);
+  const std::uint64_t interval_ticks = ml::SigningTimestampKeeper::kStoreInterval.count() * 100000ull;
+  std::uint64_t crashed_run_last = 0;
+  {
+    auto [link, peer] = signedLinkWithPeer();
+    ml::SigningTimestampKeeper keeper;
+    std::string error;
+    ASSERT_TRUE(keeper.start(file, *link, error)) << error;
+    ASSERT_TRUE(link->send(ml::Heartbeat{}));
+    keeper.store(*link);  // the last store before the crash
+    // The run's clock moves on for just under an interval while it keeps sending (the clock is
+    // an hour behind, so the signer's own timestamps stand for it), then it dies: no store.
+    link->advanceSigningTimestamp(link->signingTimestamp() + interval_ticks - 1);
+    ASSERT_TRUE(link->send(ml::Heartbeat{}));
+    crashed_run_last = link->signingTimestamp();
+  }
+  ASSERT_LT(ml::readSigningTimestampFile(file).value(), crashed_run_last) << "the crash lost the last interval";
+  auto [link, peer] = signedLinkWithPeer();
+  ml::SigningTimestampKeeper keeper;
+  std::string error;
+  ASSERT_TRUE(keeper.start(file, *link, error)) << error;
+  ASSERT_TRUE(link->send(ml::Heartbeat{}));
+  EXPECT_GT(link->signingTimestamp(), crashed_run_last);
 }
 
 // The receiving side after a restart (the specification: the local timestamp starts at the larger of

@@ -65,6 +65,11 @@ inline bool signingFromParams(const SigningParams& p, std::optional<SigningOptio
 class SigningTimestampKeeper {
  public:
   static constexpr std::chrono::seconds kStoreInterval{10};
+  /// After a restart the link signs from the stored timestamp plus this margin (10 us ticks): a run
+  /// that crashed signed for up to kStoreInterval after its last store (its timestamps follow the
+  /// clock, or go up by one per frame sent faster than that), and a peer drops any frame at or below
+  /// what it has accepted. Two intervals cover that run's clock and up to 10^6 frames more.
+  static constexpr std::uint64_t kRestartMarginTicks = 2 * kStoreInterval.count() * 100000ull;
 
   /// The stored timestamp into the link (nothing to do for an empty path or without signing). False,
   /// with `error` naming the parameter and the file, when the file is there but unreadable or holds
@@ -76,7 +81,10 @@ class SigningTimestampKeeper {
     if (path_.empty()) return true;
     try {
       if (const auto stored = readSigningTimestampFile(path_)) {
-        link.restoreSigningTimestamp(*stored);  // sign above it, and refuse frames from before it
+        link.restoreSigningTimestamp(*stored);  // refuse frames from before it
+        // Sign above what a crashed run may have signed after storing. The receiving floor stays
+        // at the stored value: a peer whose clock agreed with ours is not refused for the margin.
+        link.advanceSigningTimestamp(*stored + kRestartMarginTicks);
         loaded_ = *stored;
       }
     } catch (const std::exception& e) {

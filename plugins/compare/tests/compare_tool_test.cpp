@@ -1,16 +1,20 @@
 // `safeland-compare` end to end: a few simulated frames through several detectors; the CSVs and the
 // report come out with one row per detector, and two identical detectors score identically (they
-// see exactly the same frames). Skips when the simulator or the Canny detector plugin is not built.
+// see exactly the same frames); a study of scenarios in shards, merged, and killed then resumed,
+// equals one run. Skips when the simulator or the Canny detector plugin is not built.
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -191,4 +195,126 @@ TEST_F(CompareTool, RunsOncePerScenarioAndReportsEach) {
   EXPECT_EQ(std::stoll(rows[0].at("zones")), std::stoll(rows[1].at("zones")) + std::stoll(rows[2].at("zones")));
   EXPECT_TRUE(fs::is_directory(out / "rural"));  // sink folder per scenario
   EXPECT_NE(slurp(out / "compare.html").find("id=\"per_scenario\""), std::string::npos);
+}
+
+namespace {
+
+/// Rows of a CSV without its timing columns (latencies differ from run to run).
+std::vector<std::map<std::string, std::string>> withoutTimings(std::vector<std::map<std::string, std::string>> rows) {
+  for (auto& row : rows)
+    for (const char* column : {"latency_ms", "latency_median_ms", "latency_p99_ms", "latency_mean_ms", "latency_max_ms"}) row.erase(column);
+  return rows;
+}
+
+std::size_t lineCount(const fs::path& path) {
+  const std::string text = slurp(path);
+  return static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+}
+
+/// The sample picture of a report (its data URI), empty when there is none.
+std::string samplePicture(const fs::path& html_path) {
+  const std::string html = slurp(html_path);
+  const auto start = html.find("data:image/jpeg;base64,");
+  return start == std::string::npos ? std::string() : html.substr(start, html.find('"', start) - start);
+}
+
+/// Start the tool with `args`, kill it (SIGKILL) once `journal` holds `lines` whole lines; false
+/// when it ended first.
+bool runAndKill(const std::string& args, const fs::path& journal, std::size_t lines) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string cmd = std::string("exec '") + SAFELAND_COMPARE_TOOL + "' " + args + " > /dev/null 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int status = 0;
+  for (;;) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) return false;
+    if (fs::exists(journal) && lineCount(journal) >= lines) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  return WIFSIGNALED(status);
+}
+
+}  // namespace
+
+TEST_F(CompareTool, ShardsMergedAndAResumedRunEqualTheSingleRun) {
+  if (!available("safeland.source.sim_scene") || !available("safeland.detector.canny_plz"))
+    GTEST_SKIP() << "sim_scene or canny_plz plugin not built";
+  // Three scenarios of 3 small frames, two detectors: a study of three units.
+  const fs::path pipeline = dir_ / "study.yaml";
+  std::ofstream(pipeline) << "schema_version: 1\nstages:\n  camera:\n    plugin: safeland.source.sim_scene\n"
+                             "    params: {render_scale: 0.2, ground_m_per_px: 0.2, fps: 10, control: script, start_height_m: 10}\n"
+                             "  canny:\n    plugin: safeland.detector.canny_plz\n    inputs: {frame: camera.frame}\n"
+                             "  canny_margin:\n    plugin: safeland.detector.canny_plz\n    params: {margin_m: 0.5}\n    inputs: {frame: camera.frame}\n";
+  const std::string scenarios = std::string(SAFELAND_SOURCE_DIR) + "/configs/scenarios/";
+  const std::string loud = "'" + pipeline.string() + "' --max-frames 3 --scenario '" + scenarios + "rural.yaml' --scenario '" + scenarios +
+                           "urban.yaml' --scenario '" + scenarios + "suburban.yaml'";
+  const std::string study = loud + " --quiet";
+  auto out = [&](const std::string& name) { return " --out '" + (dir_ / name).string() + "'"; };
+  const fs::path log = dir_ / "log.txt";
+  ASSERT_EQ(runTool(study + out("all"), log), 0) << slurp(log);
+  ASSERT_EQ(lineCount(dir_ / "all/compare.csv.units.jsonl"), 3u);
+  const auto all_rows = readCsv(dir_ / "all/compare.csv"), all_frames = readCsv(dir_ / "all/compare_frames.csv");
+  ASSERT_EQ(all_rows.size(), 2u + 3u * 2u);     // all + per scenario, two detectors
+  ASSERT_EQ(all_frames.size(), 3u * 3u * 2u);   // frames x detectors
+  ASSERT_FALSE(samplePicture(dir_ / "all/compare.html").empty());
+
+  // Replaying the single run's own journal rebuilds every column, latencies included.
+  ASSERT_EQ(runTool("--merge-shards '" + (dir_ / "all/compare.csv").string() + "' --csv '" + (dir_ / "self/compare.csv").string() + "'", log), 0)
+      << slurp(log);
+  for (const char* file : {"compare.csv", "compare_frames.csv", "compare.csv.units.jsonl", "compare.csv.settings.json"})
+    EXPECT_EQ(slurp(dir_ / "self" / file), slurp(dir_ / "all" / file)) << file;
+
+  // Shards 1/2 (rural, suburban) and 2/2 (urban), merged through `safeland eval merge` (given in
+  // any order), equal the single run but for the latencies they measured themselves.
+  ASSERT_EQ(runTool(study + " --shard 1/2" + out("s1"), log), 0) << slurp(log);
+  ASSERT_EQ(runTool(study + " --shard 2/2" + out("s2"), log), 0) << slurp(log);
+  EXPECT_EQ(lineCount(dir_ / "s1/compare.csv.units.jsonl"), 2u);
+  EXPECT_EQ(lineCount(dir_ / "s2/compare.csv.units.jsonl"), 1u);
+  const std::string shards = " '" + (dir_ / "s2/compare.csv").string() + "' '" + (dir_ / "s1/compare.csv").string() + "'";
+  const fs::path eval_tool = fs::path(SAFELAND_COMPARE_TOOL).parent_path() / "safeland-eval";  // dispatches by the settings' merge_command
+  const std::string merge = fs::exists(eval_tool) ? "'" + eval_tool.string() + "' merge" + shards
+                                                  : std::string("'") + SAFELAND_COMPARE_TOOL + "' --merge-shards" + shards;
+  const auto status = std::system((merge + " --csv '" + (dir_ / "merged/compare.csv").string() + "' > '" + log.string() + "' 2>&1").c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << slurp(log);
+  EXPECT_EQ(withoutTimings(readCsv(dir_ / "merged/compare.csv")), withoutTimings(all_rows));
+  EXPECT_EQ(withoutTimings(readCsv(dir_ / "merged/compare_frames.csv")), withoutTimings(all_frames));
+  EXPECT_EQ(slurp(dir_ / "merged/compare.csv.settings.json"), slurp(dir_ / "all/compare.csv.settings.json"));
+  EXPECT_EQ(samplePicture(dir_ / "merged/compare.html"), samplePicture(dir_ / "all/compare.html"));  // the first scenario's
+
+  // Killed (SIGKILL) after its first scenario: cut the journal to that one and half a line (a kill
+  // while writing), so that the state is mid-way however fast the machine is; then resumed.
+  EXPECT_TRUE(runAndKill(study + out("k"), dir_ / "k/compare.csv.units.jsonl", 1)) << "the run ended before it was killed";
+  std::string first;
+  std::istringstream killed_journal(slurp(dir_ / "k/compare.csv.units.jsonl"));
+  std::getline(killed_journal, first);
+  std::ofstream(dir_ / "k/compare.csv.units.jsonl", std::ios::trunc) << first << "\n" << first.substr(0, first.size() / 2);
+  EXPECT_EQ(runTool(study + out("k"), log), 2);  // an existing output is never overwritten
+  EXPECT_NE(slurp(log).find("pass --resume"), std::string::npos) << slurp(log);
+  ASSERT_EQ(runTool(loud + out("k") + " --resume", log), 0) << slurp(log);
+  EXPECT_NE(slurp(log).find("unfinished last line"), std::string::npos) << slurp(log);
+  EXPECT_EQ(slurp(log).find("rural: 3 frames in"), std::string::npos) << slurp(log);  // the finished scenario is not run again
+  EXPECT_NE(slurp(log).find("urban: 3 frames in"), std::string::npos) << slurp(log);
+  EXPECT_EQ(withoutTimings(readCsv(dir_ / "k/compare.csv")), withoutTimings(all_rows));
+  EXPECT_EQ(withoutTimings(readCsv(dir_ / "k/compare_frames.csv")), withoutTimings(all_frames));
+  EXPECT_EQ(slurp(dir_ / "k/compare.csv.units.jsonl").substr(0, first.size() + 1), first + "\n");  // its record, latencies and all
+
+  // Another study (a smaller minimum region): its resume of this output and a merge with this
+  // study's shards are refused, naming the setting.
+  const std::string other = study + " --min-region-m2 2";
+  const std::string before = slurp(dir_ / "k/compare.csv");
+  EXPECT_EQ(runTool(other + out("k") + " --resume", log), 2);
+  EXPECT_NE(slurp(log).find("another study"), std::string::npos) << slurp(log);
+  EXPECT_NE(slurp(log).find("'min_region_m2'"), std::string::npos) << slurp(log);
+  EXPECT_EQ(slurp(dir_ / "k/compare.csv"), before);  // untouched
+  ASSERT_EQ(runTool(other + " --shard 2/2" + out("o"), log), 0) << slurp(log);
+  EXPECT_NE(runTool("--merge-shards '" + (dir_ / "s1/compare.csv").string() + "' '" + (dir_ / "o/compare.csv").string() + "' --csv '" +
+                        (dir_ / "bad/compare.csv").string() + "'",
+                    log),
+            0);
+  EXPECT_NE(slurp(log).find("'min_region_m2'"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(dir_ / "bad/compare.csv"));
 }

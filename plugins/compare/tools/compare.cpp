@@ -2,6 +2,10 @@
 // (one source; each frame goes through all detectors) and scores them against the source's ground
 // truth. Writes compare.csv (one row per detector), compare_frames.csv (per frame and detector) and
 // compare.html (self-contained report with inline SVG plots). See docs/compare.md.
+// A study of scenarios (--scenario) runs in pieces: --shard K/N, --resume, and
+//   safeland compare --merge-shards a/compare.csv b/compare.csv ... --csv all/compare.csv
+// (what `safeland eval merge` runs): every finished scenario is a journal record (compare_study.hpp)
+// from which the outputs are rendered, so shards merged and a resumed run write what one run writes.
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -10,7 +14,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -21,13 +27,16 @@
 
 #include <safeland/exit_codes.hpp>
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/study.hpp>
 
 #include "compare_metrics.hpp"
 #include "compare_report.hpp"
+#include "compare_study.hpp"
 
 namespace fs = std::filesystem;
 using namespace safeland;
 using namespace safeland::compare;
+namespace study = safeland::study;
 
 namespace {
 
@@ -75,13 +84,12 @@ std::string utcNow() {
   return buf;
 }
 
-/// One frame kept for the report's picture: image, truth mask and every detector's zones.
+/// One frame of a scenario kept for the report's picture: image, truth mask and every detector's zones.
 struct Sample {
   bool valid = false;
   long long index = 0;
   std::int64_t sequence = 0;
   double time_s = 0.0;
-  std::string scenario;
   cv::Mat image, free_mask;
   std::vector<ZoneList> zones;
 };
@@ -123,20 +131,66 @@ struct Options {
   std::string title = "safeland detector comparison";
   bool quiet = false;
   int threads = 1;  // serial by default: the report's per-detector latencies stay comparable with earlier reports
+  std::string shard = "1/1";
+  bool resume = false;
+  std::vector<std::string> merge_inputs;
+  std::string merge_csv;
 };
 
-struct DetectorState {
-  std::string name;
-  DetectorAccumulator total;
-  std::vector<double> recall_per_frame;
-};
+/// The short table on stdout.
+void printTable(const ReportData& report) {
+  std::cout << fmt::format("{:<16} {:>7} {:>6} {:>9} {:>7} {:>7} {:>9} {:>9} {:>10} {:>9}\n", "detector", "frames", "fail", "precision",
+                           "clean", "recall", "diam.err%", "area.err%", "lat.med ms", "lat.p99");
+  for (const auto& d : report.detectors) {
+    const auto& x = d.summary;
+    auto f = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("n/a"); };
+    std::cout << fmt::format("{:<16} {:>7} {:>6} {:>9} {:>7} {:>7} {:>9} {:>9} {:>10} {:>9}\n", d.name, x.frames, x.failures, f(x.precision, 3),
+                             f(x.clean_zone_rate, 3), f(x.recall, 3), f(x.diameter_error_mean_pct, 1), f(x.area_error_mean_pct, 1),
+                             f(x.latency_median_ms, 2), f(x.latency_p99_ms, 2));
+  }
+}
+
+/// Renders the records (in the study's order) and writes compare.csv, compare_frames.csv,
+/// compare.html and the study's settings and journal (only the `finished` units), then prints the
+/// table. One run, a resumed run and a merge of shards all end here.
+RenderedStudy writeStudy(const CompareStudy& compare_study, const nlohmann::json& settings, const study::Records& finished,
+                         const std::vector<UnitRecord>& records, const std::string& csv_path, const std::string& command_line) {
+  RenderedStudy rendered = renderStudy(compare_study, records);
+  rendered.report.command_line = command_line;
+  rendered.report.generated_utc = utcNow();
+  if (!csv_path.empty()) {
+    study::writeWhole(framesCsvPathFor(csv_path), rendered.frames_csv);
+    study::writeWhole(htmlPathFor(csv_path), renderHtml(rendered.report));
+    study::writeFinished(csv_path, settings, finished, compare_study.units(), renderSummaryCsv(rendered.report));
+  }
+  printTable(rendered.report);
+  if (!csv_path.empty()) std::cout << fmt::format("wrote {}, {}, {}\n", csv_path, framesCsvPathFor(csv_path), htmlPathFor(csv_path));
+  if (rendered.frames > 0 && rendered.frames_without_truth == rendered.frames)
+    std::cerr << "warning: the source gave no ground truth: only latency is reported\n";
+  return rendered;
+}
+
+/// `--merge-shards a/compare.csv b/compare.csv ... [--csv all/compare.csv]` (what `safeland eval
+/// merge` runs): the outputs of one run of the whole study, rebuilt from the shards' journals.
+int mergeShards(const std::vector<std::string>& inputs, const std::string& csv_path, const std::string& command_line) {
+  const study::Merged merged =
+      study::mergeShards(inputs, [](const nlohmann::json& settings) { return CompareStudy::fromJson(settings).shardUnits(); });
+  const CompareStudy compare_study = CompareStudy::fromJson(merged.settings);
+  std::vector<UnitRecord> records;
+  for (const auto& unit : compare_study.units())
+    if (auto it = merged.records.find(unit); it != merged.records.end()) records.emplace_back(unit, &it->second);
+  if (!csv_path.empty() && fs::path(csv_path).has_parent_path()) fs::create_directories(fs::path(csv_path).parent_path());
+  writeStudy(compare_study, merged.settings, merged.records, records, csv_path, command_line);
+  return kExitOk;
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options opt;
   CLI::App app{"safeland compare: run several detectors on the same frames and score them against ground truth"};
-  app.add_option("pipeline", opt.pipeline_file, "pipeline YAML with one source (with ground truth) and several detector stages")->required();
+  auto* pipeline_option =
+      app.add_option("pipeline", opt.pipeline_file, "pipeline YAML with one source (with ground truth) and several detector stages");
   app.add_option("--out", opt.out_dir, "output directory for compare.csv, compare_frames.csv, compare.html")->capture_default_str();
   app.add_option("--max-frames", opt.max_frames, "stop after this many frames (per scenario)");
   app.add_option("--set", opt.sets, "override a parameter: stage.param=value (repeatable)")->allow_extra_args(false);
@@ -151,11 +205,45 @@ int main(int argc, char** argv) {
   app.add_option("--threads", opt.threads, "graph threads: the detectors of a frame run at once (faster; their latencies then include OpenCV on one thread each)")
       ->check(CLI::Range(1, kMaxGraphThreads))->capture_default_str();
   app.add_flag("--quiet,-q", opt.quiet, "no progress output");
+  app.add_option("--shard", opt.shard, "K/N: only every N-th --scenario starting at the K-th; merge with `safeland eval merge DIR/compare.csv ...`")
+      ->capture_default_str();
+  app.add_flag("--resume", opt.resume, "continue the --out of an interrupted run of the same study: run only the scenarios its journal lacks");
+  auto* merge_option = app.add_option("--merge-shards", opt.merge_inputs,
+                                      "combine the compare.csv outputs of shards of one study (what `safeland eval merge` runs)")
+                           ->check(CLI::ExistingFile)
+                           ->excludes(pipeline_option);
+  app.add_option("--csv", opt.merge_csv, "with --merge-shards: write the merged compare.csv here (and compare_frames.csv, compare.html beside it)")
+      ->needs(merge_option);
   // One value per occurrence (allow_extra_args(false)): `--set a=1 pipeline.yaml` must not swallow the pipeline.
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+    if (opt.merge_inputs.empty() && pipeline_option->count() == 0) throw CLI::RequiredError(pipeline_option->get_name());
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
 
   std::string command_line = "safeland compare";
   for (int i = 1; i < argc; ++i) command_line += std::string(" ") + argv[i];
+
+  if (!opt.merge_inputs.empty()) {
+    try {
+      return mergeShards(opt.merge_inputs, opt.merge_csv, command_line);
+    } catch (const std::exception& e) {
+      std::cerr << "compare --merge-shards: " << e.what() << "\n";
+      return kExitConfig;
+    }
+  }
+  CompareStudy compare_study;
+  try {
+    std::tie(compare_study.shard_index, compare_study.shard_count) = study::parseShard(opt.shard);
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
+    return kExitConfig;
+  }
+  if (compare_study.shard_count > 1 && opt.scenarios.empty()) {
+    std::cerr << "--shard: the unit of a compare study is a --scenario; give the study's scenarios\n";
+    return kExitConfig;
+  }
 
   LoadOptions base;
   base.plugin_paths = opt.plugin_paths;
@@ -197,38 +285,52 @@ int main(int argc, char** argv) {
   const std::string source = sources.front();
   const std::string truth_stream = source + ".truth";
 
+  compare_study.pipeline_file = opt.pipeline_file;
+  compare_study.scenarios = opt.scenarios;
+  compare_study.max_frames = opt.max_frames;
+  compare_study.sets = opt.sets;
+  compare_study.min_region_m2 = opt.min_region_m2;
+  compare_study.threads = opt.threads;
+  compare_study.title = opt.title;
+  compare_study.source = fmt::format("{} ({})", source, pipeline->stageType(source));
+  for (const auto& d : detectors) compare_study.detectors.push_back({d, pipeline->stageType(d), stageParams(opt.pipeline_file, d, opt.sets)});
+  const nlohmann::json settings = compare_study.toJson();
+
   std::error_code ec;
   fs::create_directories(opt.out_dir, ec);
   if (ec) {
     std::cerr << fmt::format("cannot create {}: {}\n", opt.out_dir, ec.message());
     return kExitRuntime;
   }
-  std::ofstream frames_csv(fs::path(opt.out_dir) / "compare_frames.csv");
-  frames_csv << "scenario,frame,sequence,time_s,detector,status,latency_ms,zones,zone_px,zone_free_px,precision,gt_regions,regions_recalled,recall\n";
+  // The study's journal: one line per finished scenario, beside compare.csv; an existing output is
+  // only continued (--resume, the same study and shard), never overwritten.
+  const std::string csv_path = (fs::path(opt.out_dir) / "compare.csv").string();
+  std::optional<study::Journal> journal;
+  try {
+    journal.emplace(csv_path, settings, opt.resume);
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
+    return kExitConfig;
+  }
+  const std::vector<std::string> units = compare_study.units();
+  if (opt.resume && !journal->done().empty())
+    std::cerr << fmt::format("compare: resuming {}: {} of the shard's {} scenarios done\n", csv_path, journal->done().size(),
+                             compare_study.shardUnits().size());
 
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
 
-  std::vector<DetectorState> states(detectors.size());
-  for (std::size_t i = 0; i < detectors.size(); ++i) states[i].name = detectors[i];
-  std::vector<ScenarioRow> per_scenario;
   TruthAnalysis truth_analysis;
   ZoneScorer scorer;
   FrameScore score;
-  Sample sample;
-  long long total_frames = 0, frames_without_truth = 0;
-  std::string stop_reason;
   bool runtime_error = false;
+  std::optional<std::pair<std::string, nlohmann::json>> unfinished;  // a scenario cut short: reported, not journaled
 
-  const std::vector<std::string> runs = opt.scenarios.empty() ? std::vector<std::string>{""} : opt.scenarios;
-  std::vector<std::string> used_names;
-  for (const std::string& scenario : runs) {
+  for (const std::size_t position : compare_study.shardPositions()) {
     if (g_stop) break;
-    // The file stem names the scenario's rows and sink folder; a repeated stem gets a suffix.
-    std::string scenario_name = scenario.empty() ? "all" : fs::path(scenario).stem().string();
-    for (int k = 2; std::find(used_names.begin(), used_names.end(), scenario_name) != used_names.end(); ++k)
-      scenario_name = fs::path(scenario).stem().string() + "_" + std::to_string(k);
-    used_names.push_back(scenario_name);
+    const std::string& scenario_name = units[position];
+    if (journal->has(scenario_name)) continue;
+    const std::string scenario = opt.scenarios.empty() ? "" : opt.scenarios[position];
     if (!scenario.empty()) {
       LoadOptions o = base;
       o.overrides.push_back(source + ".scenario=" + scenario);
@@ -243,8 +345,9 @@ int main(int argc, char** argv) {
       std::cerr << status.message() << "\n";
       return kExitRuntime;
     }
-    std::vector<DetectorAccumulator> scenario_acc(detectors.size());
-    long long frames = 0;
+    nlohmann::json frame_records = nlohmann::json::array();
+    Sample sample;  // the scenario's own: the last frame with truth whose index in the scenario is 0 or a power of two
+    long long frames = 0, frames_without_truth = 0;
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     std::string run_stop = "max frames reached";
@@ -272,17 +375,17 @@ int main(int argc, char** argv) {
       }
       if (!have_truth) ++frames_without_truth;
       const Frame* frame = pipeline->stream<Frame>(source + ".frame");
-      const bool keep_sample = have_truth && frame && ((total_frames & (total_frames - 1)) == 0);  // 0, 1, 2, 4, 8, ...: ends in the second half
+      const bool keep_sample = have_truth && frame && ((frames & (frames - 1)) == 0);  // 0, 1, 2, 4, 8, ...: ends in the second half
       if (keep_sample) {
         sample.valid = true;
-        sample.index = total_frames;
+        sample.index = frames;
         sample.sequence = record.sequence;
         sample.time_s = record.time_s;
-        sample.scenario = scenario_name;
         frame->image_bgr.copyTo(sample.image);
         truth->free_mask.copyTo(sample.free_mask);
         sample.zones.assign(detectors.size(), {});
       }
+      nlohmann::json frame_record = nlohmann::json::array();
       for (std::size_t i = 0; i < detectors.size(); ++i) {
         double latency_ms = std::numeric_limits<double>::quiet_NaN();
         Status stage_status;
@@ -295,21 +398,19 @@ int main(int argc, char** argv) {
           scorer.score(truth_analysis, *zones, score);
           scored = &score;
         }
-        states[i].total.add(latency_ms, failed, scored);
-        scenario_acc[i].add(latency_ms, failed, scored);
-        states[i].recall_per_frame.push_back(scored ? score.recall() : kNaN);
         if (keep_sample && zones) sample.zones[i] = *zones;
-        frames_csv << fmt::format("{},{},{},{:.4f},{},{},{:.4f},", scenario_name, total_frames, record.sequence, record.time_s, detectors[i],
-                                  stage_status.codeName(), latency_ms);
+        // The compare_frames.csv line after "scenario,frame," (the frame's index over the study is the renderer's).
+        std::string row = fmt::format("{},{:.4f},{},{},{:.4f},", record.sequence, record.time_s, detectors[i], stage_status.codeName(), latency_ms);
         if (scored)
-          frames_csv << fmt::format("{},{},{},{},{},{},{}\n", score.zones, score.zone_px, score.zone_free_px,
-                                    std::isfinite(score.precision()) ? fmt::format("{:.5f}", score.precision()) : "", score.regions,
-                                    score.regions_recalled, std::isfinite(score.recall()) ? fmt::format("{:.5f}", score.recall()) : "");
+          row += fmt::format("{},{},{},{},{},{},{}", score.zones, score.zone_px, score.zone_free_px,
+                             std::isfinite(score.precision()) ? fmt::format("{:.5f}", score.precision()) : "", score.regions,
+                             score.regions_recalled, std::isfinite(score.recall()) ? fmt::format("{:.5f}", score.recall()) : "");
         else
-          frames_csv << fmt::format("{},,,,,,\n", zones ? static_cast<long long>(zones->size()) : 0LL);
+          row += fmt::format("{},,,,,,", zones ? static_cast<long long>(zones->size()) : 0LL);
+        frame_record.push_back(detectorFrameRecord(latency_ms, failed, scored, row));
       }
+      frame_records.push_back(std::move(frame_record));
       ++frames;
-      ++total_frames;
       const auto now = std::chrono::steady_clock::now();
       if (!opt.quiet && now - last_print > std::chrono::seconds(5)) {
         last_print = now;
@@ -327,61 +428,28 @@ int main(int argc, char** argv) {
     if (!closed.isOk()) std::cerr << closed.message() << "\n";
     if (!opt.quiet)
       std::cerr << fmt::format("{}{} frames in {:.1f} s ({})\n", scenario.empty() ? "" : scenario_name + ": ", frames, summary.wall_time_s, run_stop);
-    if (!scenario.empty())
-      for (std::size_t i = 0; i < detectors.size(); ++i) per_scenario.push_back({scenario_name, detectors[i], scenario_acc[i].summary()});
-    stop_reason = run_stop;
-    if (runtime_error) {
-      std::cerr << run_stop << "\n";
+    nlohmann::json unit_record = {{"frames", std::move(frame_records)}, {"without_truth", frames_without_truth}, {"stop", run_stop}};
+    if (const std::string jpeg = renderSample(sample, detectors); !jpeg.empty())
+      unit_record["sample"] = sampleRecord(sample.index, sample.sequence, sample.time_s, jpeg);
+    if (runtime_error || run_stop == "interrupted") {
+      unfinished.emplace(scenario_name, std::move(unit_record));
+      if (runtime_error) std::cerr << run_stop << "\n";
       break;
     }
+    journal->append(scenario_name, unit_record);  // at once: a killed run keeps every finished scenario
   }
-  frames_csv.close();
 
-  ReportData report;
-  report.title = opt.title;
-  report.pipeline_file = opt.pipeline_file;
-  report.command_line = command_line;
-  report.generated_utc = utcNow();
-  report.source = fmt::format("{} ({})", source, pipeline ? pipeline->stageType(source) : "");
-  report.frames = total_frames;
-  report.min_region_m2 = opt.min_region_m2;
-  report.stop_reason = stop_reason + (frames_without_truth ? fmt::format("; {} frames without ground truth", frames_without_truth) : "");
-  report.scenarios = opt.scenarios;
-  report.per_scenario = per_scenario;
-  for (std::size_t i = 0; i < detectors.size(); ++i) {
-    DetectorReport d;
-    d.name = detectors[i];
-    d.plugin = pipeline ? pipeline->stageType(detectors[i]) : "";
-    d.params = stageParams(opt.pipeline_file, detectors[i], opt.sets);
-    d.summary = states[i].total.summary();
-    d.latencies_ms = states[i].total.latenciesMs();
-    d.diameters = states[i].total.diameters();
-    d.recall_per_frame = states[i].recall_per_frame;
-    report.detectors.push_back(std::move(d));
+  // Every scenario this output holds, in the study's order (an unfinished one last).
+  std::vector<UnitRecord> records;
+  for (const auto& unit : units)
+    if (auto it = journal->done().find(unit); it != journal->done().end()) records.emplace_back(unit, &it->second);
+  if (unfinished) records.emplace_back(unfinished->first, &unfinished->second);
+  try {
+    writeStudy(compare_study, settings, journal->done(), records, csv_path, command_line);
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
+    return kExitRuntime;
   }
-  report.sample_jpeg_base64 = renderSample(sample, detectors);
-  if (sample.valid)
-    report.sample_caption = fmt::format("frame {} (sequence {}, t = {:.2f} s{}): ground-truth obstacles tinted red; zones drawn in each detector's colour",
-                                        sample.index, sample.sequence, sample.time_s, opt.scenarios.empty() ? "" : ", scenario " + sample.scenario);
-
-  const fs::path csv_path = fs::path(opt.out_dir) / "compare.csv";
-  const fs::path html_path = fs::path(opt.out_dir) / "compare.html";
-  std::ofstream(csv_path) << renderSummaryCsv(report);
-  std::ofstream(html_path) << renderHtml(report);
-
-  // A short table on stdout.
-  std::cout << fmt::format("{:<16} {:>7} {:>6} {:>9} {:>7} {:>7} {:>9} {:>9} {:>10} {:>9}\n", "detector", "frames", "fail", "precision",
-                           "clean", "recall", "diam.err%", "area.err%", "lat.med ms", "lat.p99");
-  for (const auto& d : report.detectors) {
-    const auto& x = d.summary;
-    auto f = [](double v, int decimals) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, decimals) : std::string("n/a"); };
-    std::cout << fmt::format("{:<16} {:>7} {:>6} {:>9} {:>7} {:>7} {:>9} {:>9} {:>10} {:>9}\n", d.name, x.frames, x.failures, f(x.precision, 3),
-                             f(x.clean_zone_rate, 3), f(x.recall, 3), f(x.diameter_error_mean_pct, 1), f(x.area_error_mean_pct, 1),
-                             f(x.latency_median_ms, 2), f(x.latency_p99_ms, 2));
-  }
-  std::cout << fmt::format("wrote {}, {}, {}\n", csv_path.string(), (fs::path(opt.out_dir) / "compare_frames.csv").string(), html_path.string());
-  if (total_frames > 0 && frames_without_truth == total_frames)
-    std::cerr << "warning: the source gave no ground truth: only latency is reported\n";
   if (runtime_error) return kExitRuntime;
   return g_stop ? 130 : kExitOk;
 }

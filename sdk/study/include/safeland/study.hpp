@@ -7,6 +7,7 @@
 // as the unit is done) from which a tool renders its CSV and tables, and which `safeland eval merge`
 // combines across shards. Header-only: eval-mission, eval-zones, eval-tracker use it.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -92,6 +93,11 @@ std::vector<T> shardOf(const std::vector<T>& units, int shard_index, int shard_c
     out.push_back(units[i]);
   return out;
 }
+
+/// JSON has no NaN or infinity: null stands for a number that is not finite (a mean over nothing),
+/// and reads back as NaN. Finite doubles round-trip exactly.
+inline nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+inline double numberOrNaN(const nlohmann::json& j) { return j.is_null() ? std::numeric_limits<double>::quiet_NaN() : j.get<double>(); }
 
 inline std::string settingsPathFor(const std::string& csv_path) { return csv_path + ".settings.json"; }
 inline std::string journalPathFor(const std::string& csv_path) { return csv_path + ".units.jsonl"; }

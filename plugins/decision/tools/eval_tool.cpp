@@ -191,8 +191,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::vector<std::string> inputs;
   std::string csv_path, markdown_path;
-  CLI::App* merge_cmd = app.add_subcommand("merge", "combine the shard CSVs of a study (eval-mission, eval-zones, eval-tracker table2) into the CSV and tables of one run");
-  merge_cmd->add_option("shards", inputs, "CSV files written by `safeland eval-mission|eval-zones|eval-tracker table2 --shard K/N --csv`")->required()->check(CLI::ExistingFile);
+  CLI::App* merge_cmd = app.add_subcommand("merge", "combine the shard CSVs of a study (eval-mission, eval-zones, eval-tracker table2, compare) into the CSV and tables of one run");
+  merge_cmd->add_option("shards", inputs, "CSV files written by `safeland eval-mission|eval-zones|eval-tracker table2 --shard K/N --csv` (compare: its --out DIR/compare.csv)")->required()->check(CLI::ExistingFile);
   merge_cmd->add_option("--csv", csv_path, "write the merged rows (and <csv>.settings.json)");
   merge_cmd->add_option("--markdown", markdown_path, "write the table as Markdown");
   std::string study_path, out_dir = "sweep_out";

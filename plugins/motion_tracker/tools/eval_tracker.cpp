@@ -267,8 +267,8 @@ struct Table2Study {
 };
 
 // JSON has no NaN (a crossing never tracked has no mean): null stands for it.
-json number(double v) { return std::isfinite(v) ? json(v) : json(); }
-double number(const json& j) { return j.is_null() ? NAN : j.get<double>(); }
+json number(double v) { return safeland::study::finiteOrNull(v); }
+double number(const json& j) { return safeland::study::numberOrNaN(j); }
 
 json toRecord(const Table2Result& r) {
   return {{"frames", r.frames}, {"visible", r.visible}, {"ids", r.ids}, {"mean_speed_mps", number(r.mean_speed_mps)},

@@ -3,26 +3,25 @@
 // byte for byte the CSV, journal, settings and tables (stdout) of one run of the whole study; a
 // resume or a merge across studies is refused naming the setting. (eval-mission's own test is
 // eval_study_test.) A tool that is not built skips its test.
-#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include <safeland/study.hpp>
+#include <safeland/study_testing.hpp>
 
 namespace fs = std::filesystem;
 namespace study = safeland::study;
+using safeland::study::testing::lineCount;
 
 namespace {
 
@@ -31,11 +30,6 @@ std::string slurp(const fs::path& path) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
-}
-
-std::size_t lineCount(const fs::path& path) {
-  const std::string text = slurp(path);
-  return static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
 }
 
 fs::path freshDir(const std::string& name) {
@@ -55,21 +49,7 @@ int run(const fs::path& dir, const std::string& command, const std::string& out)
 /// Start `command` in `dir`, kill it (SIGKILL) once `journal` holds `lines` whole lines; false when
 /// it ended first.
 bool runAndKill(const fs::path& dir, const std::string& command, const fs::path& journal, std::size_t lines) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const std::string cmd = "cd '" + dir.string() + "' && exec " + command + " > /dev/null 2> killed.log";
-    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  int status = 0;
-  for (;;) {
-    if (::waitpid(pid, &status, WNOHANG) == pid) return false;
-    if (fs::exists(journal) && lineCount(journal) >= lines) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  ::kill(pid, SIGKILL);
-  ::waitpid(pid, &status, 0);
-  return WIFSIGNALED(status);
+  return study::testing::runAndKill("cd '" + dir.string() + "' && exec " + command + " > /dev/null 2> killed.log", journal, lines);
 }
 
 /// The study checks every tool must pass: `tool` and `study_args` describe a study with at least 3

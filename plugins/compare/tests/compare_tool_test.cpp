@@ -2,26 +2,25 @@
 // report come out with one row per detector, and two identical detectors score identically (they
 // see exactly the same frames); a study of scenarios in shards, merged, and killed then resumed,
 // equals one run. Skips when the simulator or the Canny detector plugin is not built.
-#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include <safeland/study_testing.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 namespace fs = std::filesystem;
+using safeland::study::testing::lineCount;
 
 namespace {
 
@@ -206,11 +205,6 @@ std::vector<std::map<std::string, std::string>> withoutTimings(std::vector<std::
   return rows;
 }
 
-std::size_t lineCount(const fs::path& path) {
-  const std::string text = slurp(path);
-  return static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
-}
-
 /// The sample picture of a report (its data URI), empty when there is none.
 std::string samplePicture(const fs::path& html_path) {
   const std::string html = slurp(html_path);
@@ -221,21 +215,7 @@ std::string samplePicture(const fs::path& html_path) {
 /// Start the tool with `args`, kill it (SIGKILL) once `journal` holds `lines` whole lines; false
 /// when it ended first.
 bool runAndKill(const std::string& args, const fs::path& journal, std::size_t lines) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const std::string cmd = std::string("exec '") + SAFELAND_COMPARE_TOOL + "' " + args + " > /dev/null 2>&1";
-    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  int status = 0;
-  for (;;) {
-    if (::waitpid(pid, &status, WNOHANG) == pid) return false;
-    if (fs::exists(journal) && lineCount(journal) >= lines) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  ::kill(pid, SIGKILL);
-  ::waitpid(pid, &status, 0);
-  return WIFSIGNALED(status);
+  return safeland::study::testing::runAndKill(std::string("exec '") + SAFELAND_COMPARE_TOOL + "' " + args + " > /dev/null 2>&1", journal, lines);
 }
 
 }  // namespace

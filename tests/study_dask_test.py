@@ -2,7 +2,8 @@
 """A mission study on a real Dask cluster on 127.0.0.1: a scheduler and two single-threaded workers;
 one worker is killed (SIGKILL) while it flies a unit. The merged study must equal, byte for byte,
 one `safeland eval-mission` run of the same study on this machine, and the killed worker's mission
-subprocess must die with it.
+subprocess must die with it. Then a `safeland compare` study through `--tool compare`, whose merged
+CSVs must equal one local run's in every non-timing column.
 
     tests/study_dask_test.py SAFELAND_CLI CONFIG_DIR
 Exit 77 (skipped) when Debian's python3-distributed is not installed.
@@ -14,6 +15,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import study_csv
 
 SKIP = 77
 
@@ -86,7 +89,19 @@ def main():
             assert got == want, f"study.{name} differs from the single-machine run:\n{got}\n---\n{want}"
         shard_files = sorted(f for f in os.listdir(out) if f.startswith("shard-") and f.endswith(".csv"))
         assert len(shard_files) == 6, shard_files
-        print("ok: 6 shards on 2 workers, one killed while it flew a unit; the merged study equals the single run")
+
+        # A compare study (three scenarios, two shards) on the surviving worker through --tool compare:
+        # its merged CSVs equal one local run's but for the latencies (measured again).
+        compare = study_csv.compare_study(work, configs)
+        ref = subprocess.run([safeland, "compare", *compare, "-q", "--out", f"{work}/compare_ref"], capture_output=True, text=True)
+        assert ref.returncode == 0, ref.stderr
+        drive = subprocess.run([driver, "--scheduler", _address(scheduler_file), "--out", f"{work}/compare", "--shards", "2",
+                                "--tool", "compare", "--safeland", safeland, "--", *compare], capture_output=True, text=True, timeout=600)
+        assert drive.returncode == 0, drive.stderr
+        for got, want in (("study.csv", "compare.csv"), ("study_frames.csv", "compare_frames.csv")):
+            assert study_csv.without_timings(f"{work}/compare/{got}") == study_csv.without_timings(f"{work}/compare_ref/{want}"), got
+        print("ok: 6 shards on 2 workers, one killed while it flew a unit; the merged study equals the single run; "
+              "so does a compare study in 2 shards (--tool compare) but for its latencies")
         return 0
     finally:
         for p in procs:

@@ -2,7 +2,8 @@
 """A mission study on a real single-node Slurm cluster started here (munged, slurmctld and slurmd on
 this machine, in a temporary folder, on free ports): scripts/study-slurm.sh submits the job array and
 the merge; the merged study must equal, byte for byte, one `safeland eval-mission` run of the same
-study on this machine.
+study on this machine. Then a `safeland compare` study through `--tool compare`, whose merged CSVs
+must equal one local run's in every non-timing column.
 
     tests/study_slurm_test.py SAFELAND_CLI CONFIG_DIR
 Exit 77 (skipped) when slurm-wlm or munge is not installed, or when not run as root (the daemons
@@ -15,6 +16,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import study_csv
 
 SKIP = 77
 
@@ -99,7 +102,19 @@ PartitionName=test Nodes=ALL Default=YES MaxTime=INFINITE State=UP
         for name in ("csv", "md"):
             got, want = open(f"{out}/study.{name}").read(), open(f"{work}/ref.{name}").read()
             assert got == want, f"study.{name} differs from the single-machine run:\n{got}\n---\n{want}"
-        print("ok: a 3-task Slurm job array and its merge job give the single run's CSV and table")
+
+        # A compare study in 2 tasks (--tool compare): its merged CSVs equal one local run's but for
+        # the latencies (measured again).
+        compare = study_csv.compare_study(work, configs)
+        ref = subprocess.run([safeland, "compare", *compare, "-q", "--out", f"{work}/compare_ref"], capture_output=True, text=True)
+        assert ref.returncode == 0, ref.stderr
+        run = subprocess.run([script, "--out", f"{work}/compare", "--shards", "2", "--tool", "compare", "--safeland", safeland, "--wait",
+                              "--", *compare], capture_output=True, text=True, env=env, timeout=900)
+        assert run.returncode == 0, run.stdout + run.stderr
+        for got, want in (("study.csv", "compare.csv"), ("study_frames.csv", "compare_frames.csv")):
+            assert study_csv.without_timings(f"{work}/compare/{got}") == study_csv.without_timings(f"{work}/compare_ref/{want}"), got
+        print("ok: a 3-task Slurm job array and its merge job give the single run's CSV and table; "
+              "a compare study in 2 tasks gives the single run's CSVs but for its latencies")
         return 0
     finally:
         for pid_file in reversed(daemons):

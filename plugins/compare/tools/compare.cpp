@@ -153,8 +153,8 @@ void printTable(const ReportData& report) {
 /// Renders the records (in the study's order) and writes compare.csv, compare_frames.csv,
 /// compare.html and the study's settings and journal (only the `finished` units), then prints the
 /// table. One run, a resumed run and a merge of shards all end here.
-RenderedStudy writeStudy(const CompareStudy& compare_study, const nlohmann::json& settings, const study::Records& finished,
-                         const std::vector<UnitRecord>& records, const std::string& csv_path, const std::string& command_line) {
+void writeStudy(const CompareStudy& compare_study, const nlohmann::json& settings, const study::Records& finished,
+                const std::vector<UnitRecord>& records, const std::string& csv_path, const std::string& command_line) {
   RenderedStudy rendered = renderStudy(compare_study, records);
   rendered.report.command_line = command_line;
   rendered.report.generated_utc = utcNow();
@@ -167,7 +167,6 @@ RenderedStudy writeStudy(const CompareStudy& compare_study, const nlohmann::json
   if (!csv_path.empty()) std::cout << fmt::format("wrote {}, {}, {}\n", csv_path, framesCsvPathFor(csv_path), htmlPathFor(csv_path));
   if (rendered.frames > 0 && rendered.frames_without_truth == rendered.frames)
     std::cerr << "warning: the source gave no ground truth: only latency is reported\n";
-  return rendered;
 }
 
 /// `--merge-shards a/compare.csv b/compare.csv ... [--csv all/compare.csv]` (what `safeland eval

@@ -58,7 +58,7 @@ while [ $# -gt 0 ]; do
     *) echo "study-slurm: unknown option '$1' (the study's arguments go after --)" >&2; exit 2 ;;
   esac
 done
-[ -n "$out" ] && [ -n "$shards" ] && [ $# -gt 0 ] || { sed -n '2,17p' "$0" >&2; exit 2; }
+[ -n "$out" ] && [ -n "$shards" ] && [ $# -gt 0 ] || { sed -n '2,16p' "$0" >&2; exit 2; }
 [[ "$shards" =~ ^[1-9][0-9]*$ ]] || { echo "study-slurm: --shards must be a positive number, got '$shards'" >&2; exit 2; }
 case "$tool" in
   eval-mission) driver_sets="--csv -j --jobs" ;;

@@ -320,6 +320,10 @@ TEST(ConfigValidation, OldSentinelSpellingIsUnsetWithADeprecationWarning) {
   const CapturedLog from_set;
   EXPECT_THAT(validate(kGood, {"camera.not_ready_from=-1"}), ::testing::IsEmpty());
   EXPECT_THAT(from_set.text(), HasSubstr("warning: --set camera.not_ready_from=-1: stage 'camera': parameter 'not_ready_from': -1 is deprecated"));
+  // Loaded again (the evaluation tools load a pipeline per mission): said once per process.
+  const CapturedLog again;
+  EXPECT_THAT(validate(counterWith("fail_at: -1, capture_age_s: -1")), ::testing::IsEmpty());
+  EXPECT_EQ(again.text(), "");
   // -2 is no old spelling: refused by the range.
   const auto errors = validate(counterWith("fail_at: -2"));
   ASSERT_EQ(errors.size(), 1u);

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <set>
 
 #include <fmt/format.h>
@@ -20,6 +21,18 @@ namespace safeland::detail {
 namespace fs = std::filesystem;
 
 namespace {
+
+/// Logs a warning once per process: the evaluation tools load the same pipeline for every mission,
+/// from several threads, and one deprecation warning per file position is enough.
+void warnOnce(const std::string& message) {
+  static std::mutex mutex;
+  static std::set<std::string> said;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!said.insert(message).second) return;
+  }
+  spdlog::warn("{}", message);
+}
 
 constexpr int kSchemaVersion = 1;
 
@@ -453,7 +466,7 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
         }
         if (spec->isDeprecatedUnset(value)) {
           // Users' files still spell "unset" the old way: accepted for now, as if left out.
-          spdlog::warn("{}", ConfigError{p.where, deprecatedUnsetMessage(r.name, *spec, value)}.format());
+          warnOnce(ConfigError{p.where, deprecatedUnsetMessage(r.name, *spec, value)}.format());
           continue;
         }
         params.set(p.name, value);

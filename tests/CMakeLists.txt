@@ -83,6 +83,13 @@ if(SAFELAND_PYTHON3 AND EXISTS ${PROJECT_SOURCE_DIR}/plugins/sim_scene AND EXIST
     COMMAND sh -c "rm -rf '${log_dir}' && '$<TARGET_FILE:safeland>' run '${CMAKE_CURRENT_SOURCE_DIR}/data/log_schema_pipeline.yaml' --out '${log_dir}' --max-frames 45 --quiet && '${SAFELAND_PYTHON3}' '${CMAKE_CURRENT_SOURCE_DIR}/check_log_schema.py' '${log_dir}' '${PROJECT_SOURCE_DIR}/docs' --expect-type frame ground_truth zones occupancy decision tracks")
 endif()
 
+# Every pipeline shipped in configs/ validates (plugins, parameters, graph, output files), so a
+# renamed parameter or stage cannot break a file users start from. Needs every plugin.
+if(NOT SAFELAND_ONLY_PLUGINS)
+  add_test(NAME ShippedConfigs.EveryPipelineValidates
+    COMMAND sh -c "status=0; for f in '${PROJECT_SOURCE_DIR}'/configs/*.yaml; do '$<TARGET_FILE:safeland>' validate \"$f\" >/dev/null || { echo \"$f does not validate\"; status=1; }; done; exit $status")
+endif()
+
 # safeland::study and the studies of eval-zones and eval-tracker table2 (shards, merge, kill and
 # resume) through the tools themselves; a tool that is not built skips its test.
 add_executable(study_tools_test study_tools_test.cpp)

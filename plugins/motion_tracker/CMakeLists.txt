@@ -1,14 +1,17 @@
 # safeland.tracker.motion: ego-motion compensated moving-object tracker (issue 5).
 # The algorithm lives in a small static library so that the plugin, its tests, the benchmark and
 # the evaluation tool all run the same code.
-add_library(safeland_motion_tracker_core STATIC src/motion_tracker_core.cpp src/pixel_kernels.cpp src/hungarian.cpp)
+# One file per job (README.md, "Code layout"); MotionTrackerCore runs a frame through them.
+set(MOTION_TRACKER_PIXEL_SOURCES src/motion_tracker_core.cpp src/work_image.cpp src/lens.cpp src/ego_motion.cpp
+  src/change_detection.cpp src/blob_measurement.cpp src/association.cpp src/pixel_kernels.cpp)
+add_library(safeland_motion_tracker_core STATIC ${MOTION_TRACKER_PIXEL_SOURCES} src/hungarian.cpp)
 target_include_directories(safeland_motion_tracker_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(safeland_motion_tracker_core PUBLIC safeland::sdk ${OpenCV_LIBS} Eigen3::Eigen)
 set_target_properties(safeland_motion_tracker_core PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 # The per-pixel code gains from -O3 (-O2 keeps the vectoriser to its cheapest model); the two row
 # kernels of the change detection are written with OpenCV's universal intrinsics (pixel_kernels.cpp).
 if(NOT CMAKE_BUILD_TYPE STREQUAL "Debug")
-  set_source_files_properties(src/motion_tracker_core.cpp src/pixel_kernels.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+  set_source_files_properties(${MOTION_TRACKER_PIXEL_SOURCES} PROPERTIES COMPILE_OPTIONS "-O3")
 endif()
 
 # Planar scene renderer used by tests, benchmark and evaluation (never part of the plugin).

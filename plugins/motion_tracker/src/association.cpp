@@ -231,7 +231,7 @@ void TrackSet::publish(const Frame& frame, double altitude_m, const Lens& lens, 
     out.confirmed = t.confirmed;
     const double sigma_px = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
     if (metric) {
-      // The track lives on the ground plane (see extractBlobs): metres from H / f (Eq. 2), which
+      // The track lives on the ground plane (see BlobMeasurement::extract): metres from H / f (Eq. 2), which
       // with a lens holds in plane pixels across the whole image.
       const double mx = altitude_m / frame.intrinsics.fx_px, my = altitude_m / frame.intrinsics.fy_px;
       out.center_ground_m = cam.pixelToGround(out.center_px, altitude_m, frame.vehicle);

@@ -1,6 +1,7 @@
 #include "scenario.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -296,25 +297,45 @@ PrismShape defaultShape(const std::string& kind) {
   return s;
 }
 
-namespace {
-/// The first `count` parts of a key path, dotted again (for messages).
 std::string joinPath(const std::vector<std::string>& parts, std::size_t count) {
   std::string out;
   for (std::size_t i = 0; i < count && i < parts.size(); ++i) out += (i ? "." : "") + parts[i];
   return out;
 }
+
+namespace {
+// parts[i] as an entry of `list` (parts[0..i) led to it): a whole number below the list's size.
+Status listEntry(const YAML::Node& list, const std::vector<std::string>& parts, std::size_t i, std::size_t& index) {
+  const std::string& k = parts[i];
+  if (k.empty() || !std::all_of(k.begin(), k.end(), [](unsigned char c) { return std::isdigit(c); }))
+    return Status::invalidInput("'" + joinPath(parts, i) + "' is a list: expected an entry number, got '" + k + "'");
+  index = k.size() > 9 ? list.size() : std::stoul(k);  // (a longer index is out of range, not a std::stoul throw)
+  if (index >= list.size())
+    return Status::invalidInput("index " + k + " out of range (" + std::to_string(list.size()) + " entries)");
+  return Status::ok();
+}
 }  // namespace
 
-Status sectionForOverride(YAML::Node& root, const std::vector<std::string>& path, YAML::Node& out) {
+Status walkKeyPath(const YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out) {
+  const bool lists = steps == KeySteps::kMapsAndListEntries;
   // A chain of handles: yaml-cpp's Node assignment writes through to the node, it does not rebind.
   std::vector<YAML::Node> chain{root};
   for (std::size_t i = 0; i < path.size(); ++i) {
     YAML::Node cur = chain.back();
-    if (!cur[path[i]] || cur[path[i]].IsNull()) {
+    if (cur.IsSequence()) {  // with maps only, never past the root: a list step is refused below
+      std::size_t index = 0;
+      if (Status st = listEntry(cur, path, i, index); !st.isOk()) return st;
+      if (!(cur[index].IsMap() || cur[index].IsSequence()))  // a value has no members to walk into
+        return Status::invalidInput("entry " + path[i] + " is a value, not a list or map");
+      chain.push_back(cur[index]);
+      continue;
+    }
+    const YAML::Node next = cur[path[i]];
+    if (!next || next.IsNull()) {
       cur[path[i]] = YAML::Node(YAML::NodeType::Map);
-    } else if (!cur[path[i]].IsMap()) {
-      return Status::invalidInput("'" + joinPath(path, i + 1) + "' in the scenario is a " +
-                                  (cur[path[i]].IsSequence() ? "list" : "value") + ", not a map");
+    } else if (!(next.IsMap() || (lists && next.IsSequence()))) {  // replacing it would hide a malformed section
+      return Status::invalidInput("'" + joinPath(path, i + 1) + "'" + (lists ? "" : " in the scenario") + " is a " +
+                                  (next.IsSequence() ? "list" : "value") + ", not a " + (lists ? "list or map" : "map"));
     }
     chain.push_back(cur[path[i]]);
   }
@@ -344,40 +365,16 @@ Status applyOverrides(YAML::Node& root, const std::string& overrides) try {
     std::stringstream ks(key);
     std::string part;
     while (std::getline(ks, part, '.')) parts.push_back(part);
-    // Walk with fresh handles: yaml-cpp Node assignment rebinds, so keep a chain of nodes.
-    std::vector<YAML::Node> chain{root};
-    for (size_t i = 0; i + 1 < parts.size(); ++i) {
-      YAML::Node cur = chain.back();
-      const std::string& k = parts[i];
-      const bool index = !k.empty() && std::all_of(k.begin(), k.end(), ::isdigit);
-      if (index && cur.IsSequence()) {
-        const size_t idx = k.size() > 9 ? cur.size() : std::stoul(k);  // (a longer index is out of range, not a std::stoul throw)
-        if (idx >= cur.size())
-          return Status::invalidInput("sim_scene set: '" + key + "': index " + k + " out of range (" +
-                                      std::to_string(cur.size()) + " entries)");
-        if (!(cur[idx].IsMap() || cur[idx].IsSequence()))  // a value has no members to walk into
-          return Status::invalidInput("sim_scene set: '" + key + "': entry " + k + " is a value, not a list or map");
-        chain.push_back(cur[idx]);
-      } else {
-        if (cur.IsSequence())  // yaml-cpp's operator[] would turn the list into a map
-          return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, i) + "' is a list: expected an entry number, got '" + k + "'");
-        if (cur[k] && !cur[k].IsNull() && !(cur[k].IsMap() || cur[k].IsSequence()))  // a value has no members to set
-          return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, i + 1) + "' is a value, not a list or map");
-        if (!cur[k] || cur[k].IsNull()) cur[k] = YAML::Node(YAML::NodeType::Map);
-        chain.push_back(cur[k]);
-      }
-    }
-    YAML::Node parent = chain.back();
-    const std::string& last = parts.back();
-    const bool index = !last.empty() && std::all_of(last.begin(), last.end(), ::isdigit);
-    if (parent.IsSequence() && !index)
-      return Status::invalidInput("sim_scene set: '" + key + "': '" + joinPath(parts, parts.size() - 1) + "' is a list: expected an entry number, got '" + last + "'");
-    if (index && parent.IsSequence()) {
-      const size_t idx = last.size() > 9 ? parent.size() : std::stoul(last);
-      if (idx >= parent.size()) return Status::invalidInput("sim_scene set: '" + key + "': index out of range");
-      parent[idx] = value;
+    const auto refused = [&](const Status& st) { return Status::invalidInput("sim_scene set: '" + key + "': " + st.message()); };
+    YAML::Node parent;
+    if (Status st = walkKeyPath(root, {parts.begin(), parts.end() - 1}, KeySteps::kMapsAndListEntries, parent); !st.isOk())
+      return refused(st);
+    if (parent.IsSequence()) {
+      std::size_t index = 0;
+      if (Status st = listEntry(parent, parts, parts.size() - 1, index); !st.isOk()) return refused(st);
+      parent[index] = value;
     } else {
-      parent[last] = value;
+      parent[parts.back()] = value;
     }
   }
   return Status::ok();

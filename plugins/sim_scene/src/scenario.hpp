@@ -1,6 +1,7 @@
 #pragma once
 /// Scenario description of the scene simulator: parsed from YAML (configs/scenarios/*.yaml) or
 /// generated from a seed. Plain data; geometry in ground-frame metres (see README.md).
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -166,10 +167,21 @@ inline constexpr double kMaxScenarioMagnitude = 1e5;
 /// silently turn the value or list into a map).
 Status applyOverrides(YAML::Node& root, const std::string& overrides);
 
-/// The map at `path` under `root` (a map), for the plugin's parameters to write into: each step
-/// created as an empty map when absent or null. A step holding a value or a list is refused,
-/// naming the path, instead of being replaced (which would hide a malformed scenario section).
-Status sectionForOverride(YAML::Node& root, const std::vector<std::string>& path, YAML::Node& out);
+/// Which steps walkKeyPath may take.
+enum class KeySteps {
+  kMapsOnly,            ///< the plugin's parameters: every step a map (a list is refused like a value)
+  kMapsAndListEntries,  ///< `set`: a step into a list is an entry number within it
+};
+
+/// The node at `path` under `root` (a map), for overrides to write into: each step into a map
+/// created as an empty map when absent or null. A step holding a value (or a list, with kMapsOnly)
+/// is refused, naming the path, instead of being replaced (which would hide a malformed scenario
+/// section); a list step that is no entry number, or out of range, likewise. The one walker of
+/// `set` (applyOverrides) and the plugin's parameters.
+Status walkKeyPath(const YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out);
+
+/// The first `count` parts of a key path, dotted again ("sensors.depth").
+std::string joinPath(const std::vector<std::string>& parts, std::size_t count = std::string::npos);
 
 /// Parse a scenario document. `base_dir` resolves relative paths; `data_dir` replaces ${data_dir}.
 /// Errors name the key (e.g. "obstacles[2].size_m: expected 2 numbers").

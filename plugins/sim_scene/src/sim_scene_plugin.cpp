@@ -140,16 +140,14 @@ class SimSceneSource final : public safeland::SourceStage {
     Status section_error = Status::ok();
     auto put = [&](std::initializer_list<const char*> keys, const YAML::Node& value) {
       if (!section_error.isOk()) return;
-      const std::vector<std::string> path(keys.begin(), keys.end() - 1);
+      const std::vector<std::string> path(keys.begin(), keys.end());
       YAML::Node parent;
-      if (Status st = sim::sectionForOverride(doc, path, parent); !st.isOk()) {
-        std::string dotted;
-        for (const char* k : keys) dotted += std::string(dotted.empty() ? "" : ".") + k;
-        section_error = Status::invalidInput("sim_scene: cannot set " + dotted + " from the parameters: " + st.message() +
-                                             (scenario.empty() ? "" : " (in " + scenario + ")"));
+      if (Status st = sim::walkKeyPath(doc, {path.begin(), path.end() - 1}, sim::KeySteps::kMapsOnly, parent); !st.isOk()) {
+        section_error = Status::invalidInput("sim_scene: cannot set " + sim::joinPath(path) + " from the parameters: " +
+                                             st.message() + (scenario.empty() ? "" : " (in " + scenario + ")"));
         return;
       }
-      parent[*(keys.end() - 1)] = value;
+      parent[path.back()] = value;
     };
     auto setReal = [&](auto value, std::initializer_list<const char*> keys) {
       if (value) put(keys, YAML::Node(static_cast<double>(*value)));

@@ -709,6 +709,30 @@ TEST(SimSceneScenario, SectionsOfTheWrongKindAreRefusedNamingTheKey) {
                         {"start_height_m", 5.0}, {"depth_noise_k", 0.0}}));
 }
 
+// `set` and the plugin's parameters walk their key paths with one walker (walkKeyPath): the same
+// rules for an absent step, a value and a list entry, and the list step of a value written last.
+TEST(SimSceneScenario, SetAndParametersShareOneKeyPathWalker) {
+  // A list entry written last, and one walked through: both reach the obstacle.
+  auto src = make({{"width_px", 32LL}, {"height_px", 24LL}, {"ground_m_per_px", 0.5},
+                   {"set", std::string("objects=[];obstacles=[{kind: box, center_m: [50, 50]}];"
+                                       "obstacles.0.center_m.1=60;obstacles.0.height_m=4")}});
+  safeland::Frame f;
+  safeland::GroundTruth g;
+  ASSERT_TRUE(src->read(f, g).isOk());
+  ASSERT_EQ(g.obstacles.size(), 1u);
+  EXPECT_DOUBLE_EQ(g.obstacles[0].center_m.x, 50.0);
+  EXPECT_DOUBLE_EQ(g.obstacles[0].center_m.y, 60.0);
+  // The last step into a list names the index and the list's size, as a step in the middle does.
+  expectError({{"set", std::string("obstacles=[{kind: box, center_m: [1, 2]}];obstacles.0.center_m.2=3")}},
+              "'obstacles.0.center_m.2': index 2 out of range (2 entries)");
+  expectError({{"set", std::string("obstacles=[];obstacles.0.kind=box")}}, "'obstacles.0.kind': index 0 out of range (0 entries)");
+  // The parameters take map steps only: a list where a section belongs is refused, not indexed.
+  const std::string file = ::testing::TempDir() + "/section_list.yaml";
+  std::ofstream(file) << "sensors: [1]\n";
+  expectError({{"scenario", file}, {"depth_noise_k", 0.1}},
+              "cannot set sensors.depth.noise_k from the parameters: 'sensors' in the scenario is a list, not a map (in " + file + ")");
+}
+
 TEST(SimSceneScenario, DutCompositeReplaysTheRealTrajectories) {
   SAFELAND_REQUIRE_DATA("dut_campus_topview/intersection_01/intersection_01_traj_ped_filtered.csv");
   auto src = make({{"scenario", scenarioDir() + "/dut_composite.yaml"},

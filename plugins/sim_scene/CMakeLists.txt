@@ -9,6 +9,9 @@ set_source_files_properties(src/renderer.cpp src/sim_scene_plugin.cpp PROPERTIES
 if(SAFELAND_BUILD_TESTS)
   safeland_add_plugin_test(NAME sim_scene_test SOURCES tests/sim_scene_test.cpp LIBRARIES ${OpenCV_LIBS})
   target_compile_definitions(sim_scene_test PRIVATE SAFELAND_SIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # The renderer linked in directly, to count the work a mosaic build does (road-marking dashes).
+  safeland_add_plugin_test(NAME sim_scene_mosaic_test SOURCES tests/mosaic_test.cpp ${SIM_SCENE_SCENARIO_SOURCES} src/renderer.cpp
+    LIBRARIES ${OpenCV_LIBS} yaml-cpp)
 endif()
 safeland_add_benchmark(NAME sim_scene_bench SOURCES bench/sim_scene_bench.cpp LIBRARIES ${OpenCV_LIBS})
 safeland_add_fuzzer(NAME scenario_fuzz

@@ -20,6 +20,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kShift = 8;  // sub-pixel bits for cv::fillConvexPoly
 constexpr double kShiftScale = 1 << kShift;
 constexpr double kMaxCoordPx = 1e5;  // keeps fixed-point coordinates inside int range
+constexpr double kDashLengthM = 3.0;  // road centre-line dashes: 3 m long, one every 6 m
+constexpr double kDashPeriodM = 6.0;
 
 /// The parameter range [u0, u1] of the segment p + u (q - p), u in [0, 1], inside the box
 /// [x0, x1] x [y0, y1] (Liang-Barsky); false when the segment misses the box.
@@ -246,6 +248,7 @@ cv::Point2d GroundMosaic::toMosaicPx(Vec2 g) const {
 
 Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_px, double yaw_rad, double max_pixels) {
   yaw_rad_ = yaw_rad;
+  dashes_drawn_ = 0;
 #ifdef SAFELAND_SIM_HAVE_AVX2_PATH
   // SAFELAND_SIM_NO_AVX2 forces the scalar path (to test that both give the same image).
   use_avx2_ = cpuHasAvx2() && std::getenv("SAFELAND_SIM_NO_AVX2") == nullptr;
@@ -292,7 +295,10 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
       }
       cv::line(mat, toFixed(p), toFixed(q), cv::Scalar(static_cast<int>(Material::kAsphalt)), thick, cv::LINE_8, kShift);
     }
-    if (!r.markings) continue;
+    // A dash shorter than a mosaic pixel is not drawn: it would be a dot every pixel or two, and
+    // drawing them cost time by the metre (600 roads across 200 km: 20 million dashes, 17.8 s in
+    // scenario_fuzz). So a segment draws at most half its clipped length in pixels, plus one.
+    if (!r.markings || kDashLengthM < m_per_px_) continue;
     const int mthick = static_cast<int>(std::lround(std::clamp(0.15 / m_per_px_, 1.0, static_cast<double>(w + h))));
     const double mmargin_px = mthick + 2.0;
     for (size_t i = 1; i < r.points_m.size(); ++i) {
@@ -303,12 +309,13 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
       double u0 = 0, u1 = 1;
       if (!(len > 0) || !clipSegment(toMosaicPx(a), toMosaicPx(b), -mmargin_px, -mmargin_px, w + mmargin_px, h + mmargin_px, u0, u1))
         continue;
-      const double first = std::max(0.0, std::ceil((u0 * len - 3.0) / 6.0));
-      for (double d = 6.0 * first; d + 3.0 <= len && d <= u1 * len; d += 6.0) {
+      const double first = std::max(0.0, std::ceil((u0 * len - kDashLengthM) / kDashPeriodM));
+      for (double d = kDashPeriodM * first; d + kDashLengthM <= len && d <= u1 * len; d += kDashPeriodM) {
         const Vec2 p0{a.x + (b.x - a.x) * d / len, a.y + (b.y - a.y) * d / len};
-        const Vec2 p1{a.x + (b.x - a.x) * (d + 3) / len, a.y + (b.y - a.y) * (d + 3) / len};
+        const Vec2 p1{a.x + (b.x - a.x) * (d + kDashLengthM) / len, a.y + (b.y - a.y) * (d + kDashLengthM) / len};
         cv::line(mat, toFixed(toMosaicPx(p0)), toFixed(toMosaicPx(p1)), cv::Scalar(static_cast<int>(Material::kMarking)),
                  mthick, cv::LINE_8, kShift);
+        ++dashes_drawn_;
       }
     }
   }

@@ -56,6 +56,9 @@ class GroundMosaic {
   void render(const CameraPose& cam, cv::Mat& dst);
   double metresPerPixel() const { return m_per_px_; }
   const cv::Mat& level(int k) const { return levels_[k]; }
+  /// Road-marking dashes the last build drew: none when a dash (3 m) is shorter than a mosaic
+  /// pixel, else at most half of each segment's length inside the mosaic, in pixels, plus one.
+  std::size_t dashesDrawn() const { return dashes_drawn_; }
 
  private:
   void drawShadows(const Scenario& s, cv::Mat& mosaic) const;
@@ -66,6 +69,7 @@ class GroundMosaic {
   double m_per_px_ = 0.02;
   double a0_ = 0.0, b0_ = 0.0;  ///< rotated-frame coordinates of level-0 pixel (0,0)
   std::vector<cv::Mat> levels_;
+  std::size_t dashes_drawn_ = 0;
   // Per-frame scratch (reused).
   std::vector<int> xofs_;
   std::vector<int> xw_;

@@ -22,6 +22,8 @@ safeland_add_fuzzer(NAME pipeline_set_fuzz SOURCES pipeline_set_fuzz.cpp
 target_compile_definitions(pipeline_set_fuzz PRIVATE SAFELAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 safeland_add_fuzzer(NAME mavlink_fuzz SOURCES mavlink_fuzz.cpp LIBRARIES safeland::mavlink
   CORPUS ${fuzz_dir}/corpus/mavlink)
+safeland_add_fuzzer(NAME mavlink_endpoint_fuzz SOURCES mavlink_endpoint_fuzz.cpp LIBRARIES safeland::mavlink
+  CORPUS ${fuzz_dir}/corpus/mavlink_endpoint)
 get_property(all_fuzz_targets GLOBAL PROPERTY SAFELAND_FUZZ_TARGETS)
 foreach(t ${all_fuzz_targets})
   add_dependencies(${t} fuzz_dictionaries)

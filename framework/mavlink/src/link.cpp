@@ -4,6 +4,7 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <net/if.h>
 #include <netdb.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
@@ -14,7 +15,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -98,9 +101,15 @@ SocketAddress resolve(const Endpoint& e, int socket_type) {
   if (e.ipv6) hints.ai_flags = AI_NUMERICHOST;  // a literal: never a name lookup
   addrinfo* found = nullptr;
   const int rc = ::getaddrinfo(e.host.c_str(), nullptr, &hints, &found);
-  if (rc != 0 || !found)
+  if (rc != 0 || !found) {
+    // The parser checked the literal, so a zone that does not resolve names no interface here.
+    const auto percent = e.host.find('%');
     throw LinkError("MAVLink endpoint '" + e.text + "': cannot resolve host '" + e.host + "' (" + (e.ipv6 ? "IPv6" : "IPv4") +
-                    "): " + ::gai_strerror(rc));
+                    "): " + ::gai_strerror(rc) +
+                    (e.ipv6 && percent != std::string::npos
+                         ? " (zone '" + e.host.substr(percent + 1) + "': no such network interface on this machine)"
+                         : ""));
+  }
   SocketAddress address;
   address.length = std::min<socklen_t>(found->ai_addrlen, sizeof address.storage);
   std::memcpy(&address.storage, found->ai_addr, address.length);
@@ -109,6 +118,29 @@ SocketAddress resolve(const Endpoint& e, int socket_type) {
   if (e.ipv6) reinterpret_cast<sockaddr_in6&>(address.storage).sin6_port = port;
   else reinterpret_cast<sockaddr_in&>(address.storage).sin_port = port;
   return address;
+}
+
+// An IPv6 literal, optionally with a zone (fe80::1%eth0: the interface of a link-local address, by
+// name or number), checked by its text alone: the zone's interface is looked up when the link
+// opens, so a pipeline written for another machine still validates here, and nothing is opened.
+void checkIpv6Literal(const std::string& host, const std::string& endpoint, const std::string& form) {
+  const auto percent = host.find('%');
+  const std::string address = host.substr(0, percent);
+  in6_addr parsed{};
+  if (::inet_pton(AF_INET6, address.c_str(), &parsed) != 1)
+    throw LinkError("MAVLink endpoint '" + endpoint + "': '" + address + "' is not an IPv6 address" + form);
+  if (percent == std::string::npos) return;
+  const std::string zone = host.substr(percent + 1);
+  const bool name_or_number = !zone.empty() && zone.size() < IF_NAMESIZE &&
+                              std::all_of(zone.begin(), zone.end(), [](unsigned char c) {
+                                return std::isalnum(c) || c == '.' || c == '_' || c == '-';
+                              });
+  if (!name_or_number)
+    throw LinkError("MAVLink endpoint '" + endpoint + "': zone '" + zone + "' is not a network interface name or number (up to " +
+                    std::to_string(IF_NAMESIZE - 1) + " letters, digits, '.', '_', '-'; e.g. [fe80::1%eth0])");
+  if (!IN6_IS_ADDR_LINKLOCAL(&parsed) && !IN6_IS_ADDR_MC_LINKLOCAL(&parsed))
+    throw LinkError("MAVLink endpoint '" + endpoint + "': a zone (%" + zone + ") belongs to a link-local address (fe80::/10, " +
+                    "ff02::/16), not to " + address);
 }
 
 // An IPv6 socket that also serves IPv4 (as ::ffff:a.b.c.d) whatever net.ipv6.bindv6only says, so
@@ -141,6 +173,21 @@ std::map<std::string, std::weak_ptr<Link>>& registry() {
 Endpoint parseEndpoint(const std::string& text) {
   Endpoint e;
   e.text = text;
+  // A control byte (a NUL above all: the C calls that open the link, and what(), stop there) is
+  // refused, the endpoint quoted with each such byte written \xNN.
+  const auto isControl = [](unsigned char c) { return c < 0x20 || c == 0x7f; };
+  const auto control = std::find_if(text.begin(), text.end(), isControl);
+  if (control != text.end()) {
+    std::string printable;
+    char code[8];
+    for (unsigned char c : text) {
+      std::snprintf(code, sizeof code, "\\x%02x", c);
+      printable += isControl(c) ? std::string(code) : std::string(1, static_cast<char>(c));
+    }
+    std::snprintf(code, sizeof code, "0x%02x", static_cast<unsigned char>(*control));
+    throw LinkError("MAVLink endpoint '" + printable + "': control character " + code + " at byte " +
+                    std::to_string(control - text.begin()) + " (an endpoint is printable text)");
+  }
   const auto colon = text.find(':');
   if (colon == std::string::npos) throw LinkError("MAVLink endpoint '" + text + "': " + kForms);
   const std::string scheme = text.substr(0, colon);
@@ -166,13 +213,7 @@ Endpoint parseEndpoint(const std::string& text) {
       if (e.host.empty()) throw LinkError("MAVLink endpoint '" + text + "': the IPv6 address between [ and ] is empty" + form);
       if (close + 1 >= rest.size() || rest[close + 1] != ':')
         throw LinkError("MAVLink endpoint '" + text + "': ':PORT' must follow ']'" + form);
-      addrinfo hints{};
-      hints.ai_family = AF_INET6;
-      hints.ai_flags = AI_NUMERICHOST;
-      addrinfo* found = nullptr;
-      if (::getaddrinfo(e.host.c_str(), nullptr, &hints, &found) != 0 || !found)
-        throw LinkError("MAVLink endpoint '" + text + "': '" + e.host + "' is not an IPv6 address" + form);
-      ::freeaddrinfo(found);
+      checkIpv6Literal(e.host, text, form);
       port_text = rest.substr(close + 2);
     } else {
       if (last == std::string::npos)

@@ -181,6 +181,44 @@ TEST(MavlinkEndpoint, MalformedIpv6GivesErrorsNamingTheEndpoint) {
   EXPECT_THAT(errorOf("udpin:::1]:14540"), HasSubstr("a ']' needs its '['"));
 }
 
+// A link-local address needs its interface: the zone after '%' (a name or a number), as getaddrinfo
+// and `ping fe80::1%eth0` write it. The parser checks its text only (a pipeline written for the
+// drone validates on a laptop without that interface); the interface is looked up at open.
+TEST(MavlinkEndpoint, Ipv6LinkLocalWithAZoneIsParsedAndItsInterfaceLookedUpAtOpen) {
+  const auto a = ml::parseEndpoint("udpin:[fe80::1%lo]:14540");
+  EXPECT_EQ(a.kind, ml::Endpoint::Kind::kUdpIn);
+  EXPECT_EQ(a.host, "fe80::1%lo");
+  EXPECT_TRUE(a.ipv6);
+  EXPECT_EQ(a.port, 14540);
+  EXPECT_EQ(ml::parseEndpoint("tcp:[fe80::1%2]:5760").host, "fe80::1%2");
+  EXPECT_EQ(ml::parseEndpoint("udpout:[ff02::1%eth0]:14550").host, "ff02::1%eth0");  // link-local multicast
+  EXPECT_EQ(ml::parseEndpoint("udpin:[fe80::1%no-such-if0]:14540").host, "fe80::1%no-such-if0");
+  EXPECT_THAT(errorOf("udpin:[fe80::1%]:14540"), HasSubstr("'udpin:[fe80::1%]:14540': zone '' is not a network interface name or number"));
+  EXPECT_THAT(errorOf("udpin:[fe80::1%lo%lo]:14540"), HasSubstr("zone 'lo%lo' is not a network interface name"));
+  EXPECT_THAT(errorOf("udpin:[fe80::1%abcdefghijklmnop]:14540"), HasSubstr("(up to 15 letters"));
+  EXPECT_THAT(errorOf("udpin:[::1%lo]:14540"), HasSubstr("a zone (%lo) belongs to a link-local address (fe80::/10, ff02::/16), not to ::1"));
+  EXPECT_THAT(errorOf("udpin:[fe80::g%lo]:14540"), HasSubstr("'fe80::g' is not an IPv6 address"));
+  // An interface this machine does not have: refused when the link opens, naming it.
+  EXPECT_THAT(errorOf("udpout:[fe80::1%safeland-nope]:14550"),
+              HasSubstr("cannot resolve host 'fe80::1%safeland-nope' (IPv6): Name or service not known (zone 'safeland-nope': no "
+                        "such network interface on this machine)"));
+}
+
+// A NUL in a YAML string ("\0") passed the parser: the C calls that open the link stop at it, so
+// udpout:127.0.0.1<NUL>junk:14550 sent to 127.0.0.1 and serial:/dev/ttyACM0<NUL>x:57600 opened
+// /dev/ttyACM0. Every control character is refused.
+TEST(MavlinkEndpoint, ControlCharactersAreRefusedNamingTheirPlace) {
+  std::string nul_host = "udpout:127.0.0.1junk:14550";
+  nul_host.insert(16, 1, '\0');
+  EXPECT_THAT(errorOf(nul_host),
+              HasSubstr("'udpout:127.0.0.1\\x00junk:14550': control character 0x00 at byte 16 (an endpoint is printable text)"));
+  std::string nul_device = "serial:/dev/ttyACM0x:57600";
+  nul_device.insert(19, 1, '\0');
+  EXPECT_THAT(errorOf(nul_device), HasSubstr("control character 0x00 at byte 19"));
+  EXPECT_THAT(errorOf("udpin:0.0.0.0:14540\n"), HasSubstr("control character 0x0a at byte 19"));
+  EXPECT_THAT(errorOf("tcp:host\tname:5760"), HasSubstr("'tcp:host\\x09name:5760': control character 0x09 at byte 8"));
+}
+
 namespace {
 // Whether this machine has an IPv6 loopback (containers often run without one).
 bool haveIpv6Loopback() {

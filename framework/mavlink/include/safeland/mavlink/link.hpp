@@ -70,8 +70,10 @@ struct Endpoint {
 /// Parses "udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT" (a client, e.g. ArduPilot SITL's
 /// tcp:127.0.0.1:5760), "tcpin:HOST:PORT" (a server) or "serial:DEVICE:BAUD"; HOST is an IPv4
 /// address or name, or an IPv6 literal in brackets ("udpin:[::]:14540", "udpout:[::1]:14550").
-/// Throws LinkError naming the string and what is wrong with it (a missing ']', an IPv6 address
-/// without brackets, a bad port).
+/// A link-local IPv6 literal takes its interface as a zone: "udpin:[fe80::1%eth0]:14540" (a name
+/// or a number; the interface is looked up when the link opens). Checks the text alone: opens no
+/// socket, resolves nothing. Throws LinkError naming the string and what is wrong with it (a
+/// missing ']', an IPv6 address without brackets, a bad zone, a bad port, a control character).
 Endpoint parseEndpoint(const std::string& text);
 
 /// When a message arrived: both clocks, read right after the bytes came out of the socket/device.

@@ -297,7 +297,7 @@ Status GroundMosaic::build(const Scenario& s, std::uint32_t seed, double m_per_p
     }
     // A dash shorter than a mosaic pixel is not drawn: it would be a dot every pixel or two, and
     // drawing them cost time by the metre (600 roads across 200 km: 20 million dashes, 17.8 s in
-    // scenario_fuzz). So a segment draws at most half its clipped length in pixels, plus one.
+    // scenario_fuzz). So a segment draws at most half its clipped length in pixels, plus two.
     if (!r.markings || kDashLengthM < m_per_px_) continue;
     const int mthick = static_cast<int>(std::lround(std::clamp(0.15 / m_per_px_, 1.0, static_cast<double>(w + h))));
     const double mmargin_px = mthick + 2.0;

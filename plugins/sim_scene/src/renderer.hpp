@@ -57,7 +57,7 @@ class GroundMosaic {
   double metresPerPixel() const { return m_per_px_; }
   const cv::Mat& level(int k) const { return levels_[k]; }
   /// Road-marking dashes the last build drew: none when a dash (3 m) is shorter than a mosaic
-  /// pixel, else at most half of each segment's length inside the mosaic, in pixels, plus one.
+  /// pixel, else at most half of each segment's length inside the mosaic, in pixels, plus two.
   std::size_t dashesDrawn() const { return dashes_drawn_; }
 
  private:

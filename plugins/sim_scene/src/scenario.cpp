@@ -316,13 +316,13 @@ Status listEntry(const YAML::Node& list, const std::vector<std::string>& parts, 
 }
 }  // namespace
 
-Status walkKeyPath(const YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out) {
+Status walkKeyPath(YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out) {
   const bool lists = steps == KeySteps::kMapsAndListEntries;
   // A chain of handles: yaml-cpp's Node assignment writes through to the node, it does not rebind.
   std::vector<YAML::Node> chain{root};
   for (std::size_t i = 0; i < path.size(); ++i) {
     YAML::Node cur = chain.back();
-    if (cur.IsSequence()) {  // with maps only, never past the root: a list step is refused below
+    if (cur.IsSequence()) {  // only with list entries: kMapsOnly refuses a list before stepping into it
       std::size_t index = 0;
       if (Status st = listEntry(cur, path, i, index); !st.isOk()) return st;
       if (!(cur[index].IsMap() || cur[index].IsSequence()))  // a value has no members to walk into

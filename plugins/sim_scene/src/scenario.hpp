@@ -178,7 +178,7 @@ enum class KeySteps {
 /// is refused, naming the path, instead of being replaced (which would hide a malformed scenario
 /// section); a list step that is no entry number, or out of range, likewise. The one walker of
 /// `set` (applyOverrides) and the plugin's parameters.
-Status walkKeyPath(const YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out);
+Status walkKeyPath(YAML::Node& root, const std::vector<std::string>& path, KeySteps steps, YAML::Node& out);
 
 /// The first `count` parts of a key path, dotted again ("sensors.depth").
 std::string joinPath(const std::vector<std::string>& parts, std::size_t count = std::string::npos);

@@ -126,7 +126,7 @@ void writeSigningTimestampFile(const std::string& path, std::uint64_t timestamp)
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t) {
   constexpr std::int64_t kEpoch2015UnixS = 1420070400;  // 2015-01-01 00:00:00 UTC
   const std::int64_t us = std::chrono::duration_cast<std::chrono::microseconds>(t.time_since_epoch()).count();
-  const std::int64_t since = us / 10 - kEpoch2015UnixS * 100000;
+  const std::int64_t since = us / 10 - kEpoch2015UnixS * static_cast<std::int64_t>(kSigningTicksPerSecond);
   return since > 0 ? static_cast<std::uint64_t>(since) : 0;
 }
 

@@ -35,8 +35,8 @@ ml::LinkOptions signedOptions(std::uint8_t link_id) {
   return o;
 }
 
-constexpr std::uint64_t kHourTicks = 3600ull * 100000ull;  // 10 us units
-constexpr std::uint64_t kMinuteTicks = 60ull * 100000ull;
+constexpr std::uint64_t kHourTicks = 3600 * ml::kSigningTicksPerSecond;
+constexpr std::uint64_t kMinuteTicks = 60 * ml::kSigningTicksPerSecond;
 
 // Sends raw bytes to 127.0.0.1:port from a socket of its own: an attacker replaying a recorded frame.
 void sendRaw(int port, const std::vector<std::uint8_t>& bytes) {
@@ -178,7 +178,7 @@ TEST_F(SigningTimestamp, RestartAfterACrashSignsAboveWhatTheCrashedRunSigned) {
   const std::string file = path("signing_timestamp");
   const std::uint64_t stored = ml::signingTimestamp(std::chrono::system_clock::now()) + kHourTicks;
   ml::writeSigningTimestampFile(file, stored);
-  const std::uint64_t interval_ticks = ml::SigningTimestampKeeper::kStoreInterval.count() * 100000ull;
+  const std::uint64_t interval_ticks = ml::SigningTimestampKeeper::kStoreInterval.count() * ml::kSigningTicksPerSecond;
   std::uint64_t crashed_run_last = 0;
   {
     auto [link, peer] = signedLinkWithPeer();
@@ -219,7 +219,7 @@ TEST(SigningTimestampGuard, NewStreamsMustBeNewerThanTheStoredTimestamp) {
   EXPECT_EQ(guard.localTimestamp(), stored) << "the local time starts at the stored timestamp";
   EXPECT_FALSE(guard.accept(1, 1, 0, recorded, now));
   EXPECT_FALSE(guard.accept(1, 1, 0, stored, now)) << "the stored timestamp itself was already used";
-  EXPECT_FALSE(guard.accept(2, 1, 0, stored - 30 * 100000ull, now)) << "another stream, 30 s before it";
+  EXPECT_FALSE(guard.accept(2, 1, 0, stored - 30 * ml::kSigningTicksPerSecond, now)) << "another stream, 30 s before it";
   EXPECT_TRUE(guard.accept(1, 1, 0, stored + 1, now)) << "a fresh frame";
   EXPECT_TRUE(guard.accept(2, 1, 0, stored + 2, now)) << "a fresh frame of another stream";
   guard.restoreStored(5);  // never lowered

@@ -60,6 +60,9 @@ std::optional<std::uint64_t> readSigningTimestampFile(const std::string& path);
 /// file on failure.
 void writeSigningTimestampFile(const std::string& path, std::uint64_t timestamp);
 
+/// Signing timestamps count 10 us units.
+constexpr std::uint64_t kSigningTicksPerSecond = 100000;
+
 /// `t` as a signing timestamp: 10 us units since 2015-01-01 00:00:00 UTC (0 before it).
 std::uint64_t signingTimestamp(std::chrono::system_clock::time_point t);
 
@@ -130,7 +133,7 @@ class SignatureReplayGuard {
   std::uint64_t storedFloor() const { return stored_floor_; }
 
  private:
-  static constexpr std::uint64_t kNewStreamWindow = 60ull * 100000ull;  // one minute in 10 us units
+  static constexpr std::uint64_t kNewStreamWindow = 60 * kSigningTicksPerSecond;  // one minute
   std::map<std::tuple<std::uint8_t, std::uint8_t, std::uint8_t>, std::uint64_t> last_;
   std::uint64_t local_ = 0;
   std::uint64_t stored_floor_ = 0;

@@ -65,11 +65,11 @@ inline bool signingFromParams(const SigningParams& p, std::optional<SigningOptio
 class SigningTimestampKeeper {
  public:
   static constexpr std::chrono::seconds kStoreInterval{10};
-  /// After a restart the link signs from the stored timestamp plus this margin (10 us ticks): a run
+  /// After a restart the link signs from the stored timestamp plus this margin (signing ticks): a run
   /// that crashed signed for up to kStoreInterval after its last store (its timestamps follow the
   /// clock, or go up by one per frame sent faster than that), and a peer drops any frame at or below
   /// what it has accepted. Two intervals cover that run's clock and up to 10^6 frames more.
-  static constexpr std::uint64_t kRestartMarginTicks = 2 * kStoreInterval.count() * 100000ull;
+  static constexpr std::uint64_t kRestartMarginTicks = 2 * kStoreInterval.count() * kSigningTicksPerSecond;
 
   /// The stored timestamp into the link (nothing to do for an empty path or without signing). False,
   /// with `error` naming the parameter and the file, when the file is there but unreadable or holds

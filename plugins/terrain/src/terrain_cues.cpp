@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 
 #include <opencv2/imgproc.hpp>
@@ -87,6 +88,79 @@ void markObjectsOnPavement(double max_area_px, int ring_px, CueMaps& maps) {
         if (lab[x] == i) hz[x] = static_cast<std::uint8_t>(Hazard::kObjectOnPavement);
     }
   }
+}
+
+// The image direction shadows fall in, from the trees, the one raised thing the cues already know:
+// for each of 24 directions, how many (crown pixel, distance 0.5-3 m) pairs have cast shadow that way;
+// their mean direction when the counts agree well enough (below), else -1.
+double shadowDirectionDeg(const CueParams& params, CueMaps& maps) {
+  constexpr int kDirections = 24;  // 15-degree steps
+  constexpr double kCrownToShadowM[] = {0.5, 1.0, 1.5, 2.0, 3.0};
+  constexpr int kDistances = static_cast<int>(std::size(kCrownToShadowM));
+  cv::Point offsets[kDirections][kDistances];
+  for (int k = 0; k < kDirections; ++k) {
+    const double a = k * 2.0 * CV_PI / kDirections;
+    for (int j = 0; j < kDistances; ++j) {
+      const double d_px = kCrownToShadowM[j] / maps.metres_per_px;
+      offsets[k][j] = {static_cast<int>(std::lround(d_px * std::cos(a))), static_cast<int>(std::lround(d_px * std::sin(a)))};
+    }
+  }
+  const double evidence_px = params.shadow_direction_evidence_m2 / (maps.metres_per_px * maps.metres_per_px);
+  const cv::Mat& shadow = maps.cast_shadow;
+  if (cv::countNonZero(shadow) < evidence_px) return -1.0;
+  // Only crown pixels within 3 m of a shadow can count: the rest are skipped at one lookup each.
+  const int reach = 2 * static_cast<int>(std::ceil(kCrownToShadowM[kDistances - 1] / maps.metres_per_px)) + 1;
+  cv::dilate(shadow, maps.near_shadow, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(reach, reach)));
+  const cv::Rect image(0, 0, shadow.cols, shadow.rows);
+  long long counts[kDirections] = {};
+  // Every other crown pixel of every other row: the counts are a statistic, and this is most of the rule's time.
+  constexpr int kStride = 2;
+  for (int y = 0; y < maps.hazard.rows; y += kStride) {
+    const std::uint8_t* hz = maps.hazard.ptr<std::uint8_t>(y);
+    const std::uint8_t* near = maps.near_shadow.ptr<std::uint8_t>(y);
+    for (int x = 0; x < maps.hazard.cols; x += kStride) {
+      if (!near[x] || hz[x] != static_cast<std::uint8_t>(Hazard::kCanopy)) continue;
+      for (int k = 0; k < kDirections; ++k)
+        for (const cv::Point& o : offsets[k]) {
+          const cv::Point p(x + o.x, y + o.y);
+          counts[k] += image.contains(p) && shadow.at<std::uint8_t>(p) != 0;
+        }
+    }
+  }
+  // The mean resultant of the counts as vectors (circular statistics): its angle is the direction,
+  // its length over the total count how much the counts favour it (0 for shadows all round, 1 for
+  // one direction only), and its length alone the evidence, in (pixel, distance) pairs.
+  double vx = 0.0, vy = 0.0, total = 0.0;
+  for (int k = 0; k < kDirections; ++k) {
+    const double a = k * 2.0 * CV_PI / kDirections;
+    vx += counts[k] * std::cos(a);
+    vy += counts[k] * std::sin(a);
+    total += counts[k];
+  }
+  const double resultant = std::hypot(vx, vy);
+  const bool clear = total > 0.0 && resultant / total >= params.shadow_direction_min &&
+                     resultant * kStride * kStride >= evidence_px * kDistances;
+  if (!clear) return -1.0;
+  const double deg = std::atan2(vy, vx) * 180.0 / CV_PI;
+  return deg < 0.0 ? deg + 360.0 : deg;
+}
+
+// Cast shadow (not vegetation: a shaded lawn casts nothing; not canopy) and, when the scene shows
+// which way shadows fall, the 1 m mean colour that walks from zones compare against.
+void findCastShadows(const CueParams& params, int side1, CueMaps& maps) {
+  const float dark = static_cast<float>(params.cast_shadow_ratio * maps.median_luminance);
+  const float vegetation_min = static_cast<float>(params.vegetation_min);
+  maps.cast_shadow.create(maps.hazard.size(), CV_8UC1);
+  for (int y = 0; y < maps.hazard.rows; ++y) {
+    const float* lum = maps.mean1.ptr<float>(y);
+    const float* veg = maps.vegetation_mean.ptr<float>(y);
+    const std::uint8_t* hz = maps.hazard.ptr<std::uint8_t>(y);
+    std::uint8_t* out = maps.cast_shadow.ptr<std::uint8_t>(y);
+    for (int x = 0; x < maps.hazard.cols; ++x)
+      out[x] = lum[x] < dark && veg[x] <= vegetation_min && hz[x] != static_cast<std::uint8_t>(Hazard::kCanopy);
+  }
+  maps.shadow_direction_deg = shadowDirectionDeg(params, maps);
+  if (maps.shadow_direction_deg >= 0.0) cv::blur(maps.small, maps.colour1, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
 }
 
 int oddSide(double metres, double metres_per_px) { return std::max(3, static_cast<int>(std::lround(metres / metres_per_px)) | 1); }
@@ -192,6 +266,10 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
       out[c] = static_cast<std::uint8_t>(h);
     }
   }
+  // Before the specks are dropped: a crown's shadow is often narrower than min_region_m.
+  maps.shadow_direction_deg = -1.0;
+  if (params.cast_shadow_ratio > 0.0) findCastShadows(params, side1, maps);
+
   // Pavement over 1 m (single grey pixels in grass are no path), then the objects lying on it.
   maps.paved.convertTo(maps.paved_mean, CV_32FC1);
   cv::blur(maps.paved_mean, maps.paved_mean, cv::Size(side1, side1), cv::Point(-1, -1), cv::BORDER_REFLECT);
@@ -245,6 +323,57 @@ double pavedShare(const CueMaps& maps, double u, double v, double radius_px) {
     }
   }
   return inside > 0 ? static_cast<double>(paved) / inside : 0.0;
+}
+
+ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, double u, double v, double radius_px) {
+  ShadowContacts contacts;
+  if (maps.shadow_direction_deg < 0.0) return contacts;
+  // The zone's surface: the mean 1 m colour over its disc.
+  const int r = static_cast<int>(std::ceil(radius_px));
+  const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
+  cv::Vec3d sum(0, 0, 0);
+  double vegetation_sum = 0.0;
+  int inside = 0;
+  for (int y = std::max(0, v0 - r); y <= std::min(maps.colour1.rows - 1, v0 + r); ++y) {
+    const cv::Vec3b* row = maps.colour1.ptr<cv::Vec3b>(y);
+    const float* veg = maps.vegetation_mean.ptr<float>(y);
+    for (int x = std::max(0, u0 - r); x <= std::min(maps.colour1.cols - 1, u0 + r); ++x)
+      if ((x - u) * (x - u) + (y - v) * (y - v) <= radius_px * radius_px) sum += cv::Vec3d(row[x]), vegetation_sum += veg[x], ++inside;
+  }
+  // A lawn or a field is ground (crowns are the canopy rule's), and its walks may cross a hedge or a
+  // fence of its own colour into that hedge's shadow.
+  if (inside == 0 || vegetation_sum / inside > params.caster_vegetation_max) return contacts;
+  const cv::Vec3d surface = sum / inside;
+
+  const double a = maps.shadow_direction_deg * CV_PI / 180.0;
+  const double dx = std::cos(a), dy = std::sin(a);
+  const double max_steps = params.caster_walk_max_m / maps.metres_per_px;
+  // A roof's rim or gutter before its shadow, widened by the 1 m mean; narrower than a car (1.8 m).
+  constexpr double kOffSurfaceMaxM = 1.0;
+  const int off_surface_max = static_cast<int>(kOffSurfaceMaxM / maps.metres_per_px);
+  const cv::Rect image(0, 0, maps.cast_shadow.cols, maps.cast_shadow.rows);
+  // One-pixel steps from (x0, y0) along (sx, sy): true at a shadow, false at the border, past the
+  // longest walk or after too many consecutive pixels off the zone's surface.
+  const auto reachesShadow = [&](double x0, double y0, double sx, double sy) {
+    int off_surface = 0;
+    for (int t = 1; t <= max_steps; ++t) {
+      const cv::Point p(static_cast<int>(std::lround(x0 + sx * t)), static_cast<int>(std::lround(y0 + sy * t)));
+      if (!image.contains(p)) return false;
+      if (maps.cast_shadow.at<std::uint8_t>(p)) return true;
+      const cv::Vec3b c = maps.colour1.at<cv::Vec3b>(p);
+      const double diff = std::max({std::abs(c[0] - surface[0]), std::abs(c[1] - surface[1]), std::abs(c[2] - surface[2])});
+      off_surface = diff > params.same_surface_tolerance ? off_surface + 1 : 0;
+      if (off_surface > off_surface_max) return false;
+    }
+    return false;
+  };
+  for (const double across : {-0.6, -0.3, 0.0, 0.3, 0.6}) {  // parallel walks across the disc
+    const double x0 = u - dy * across * radius_px, y0 = v + dx * across * radius_px;
+    ++contacts.walks;
+    contacts.shadow_side += reachesShadow(x0, y0, dx, dy);
+    contacts.sun_side += reachesShadow(x0, y0, -dx, -dy);
+  }
+  return contacts;
 }
 
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px) {

@@ -35,6 +35,13 @@ struct CueParams {
   double paved_saturation_max = 0.12;  ///< paved: grey ((max - min) / max below this), not vegetation, no hazard
   double object_on_pavement_max_m2 = 30.0;  ///< a non-paved patch this small, ringed by pavement, is an object on it
   double min_region_m = 1.0;           ///< hazard specks narrower than this are dropped (morphological opening)
+  // Zones on a surface that casts a shadow (roofs, vehicles): README "Shadow casters".
+  double cast_shadow_ratio = 0.75;          ///< cast shadow: not vegetation, darker than this share of the scene median (0: rule off)
+  double shadow_direction_min = 0.25;       ///< mean resultant length of the crowns' shadow directions needed to trust their mean
+  double shadow_direction_evidence_m2 = 2.0;  ///< ... and the least crown-edge area with shadow in that direction
+  double same_surface_tolerance = 20.0;     ///< a walk stays on the zone's surface while each band of the 1 m mean is this close
+  double caster_walk_max_m = 20.0;          ///< walks from a zone look this far for a shadow
+  double caster_vegetation_max = 0.2;       ///< zones whose mean vegetation index is above this (lawns, fields) are ground
 };
 
 /// Scene statistics and per-pixel maps at the working resolution. Buffers are reused across frames.
@@ -43,10 +50,22 @@ struct CueMaps {
   double scale = 1.0;          ///< working / input pixels
   double median_luminance = 0.0;
   double median_texture = 0.0;
+  double shadow_direction_deg = -1.0;  ///< image direction shadows fall in (0 = +x, 90 = +y); -1 when not found
   cv::Mat hazard;            ///< CV_8UC1, Hazard per working pixel
   cv::Mat paved;             ///< CV_8UC1, 1 where the ground is grey pavement (asphalt, concrete), else 0
   // work buffers, reused across frames
   cv::Mat small, gray, vegetation, vegetation_mean, vivid, vivid_mean, paved_mean, patches, patch_stats, patch_centroids, mean1, sq1, texture1, mean3, sq3, crown, any_hazard, free_mask;
+  cv::Mat cast_shadow;  ///< CV_8UC1, 1 where cast shadow falls (non-vegetation darker than cast_shadow_ratio of the median)
+  cv::Mat colour1;      ///< CV_8UC3, the working image's 1 m mean colour (filled only when a shadow direction is found)
+  cv::Mat near_shadow;  ///< CV_8UC1 work buffer: within 3 m of a cast shadow
+};
+
+/// Walks from a zone towards and away from the sun, over its own surface, and whether they reach shadow.
+struct ShadowContacts {
+  int walks = 0;        ///< 0 when the scene has no shadow direction
+  int shadow_side = 0;  ///< walks in the direction shadows fall that reach a shadow
+  int sun_side = 0;     ///< walks towards the sun that reach a shadow
+  bool onCaster() const { return walks > 0 && 2 * shadow_side > walks && sun_side <= walks / 5; }
 };
 
 /// Bands of an image whose order is not given: near-infrared false colour shows vegetation in
@@ -65,6 +84,13 @@ double pavedShare(const CueMaps& maps, double u, double v, double radius_px);
 /// hazard map holds at that pixel, computed only where a zone asks (a few per frame) rather than for
 /// every pixel: the transform was a fifth of the filter's time.
 double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m);
+
+/// Shadow contacts of the zone of `radius_px` around working pixel (u, v): five parallel walks from
+/// its centre line, each ending at a shadow (a contact), at the image border, past `caster_walk_max_m`
+/// or after more than 1 m off the zone's own surface (the colour of the disc's mean, within
+/// `same_surface_tolerance`; a rim or gutter in between is allowed). No walks (walks == 0) when the
+/// scene has no shadow direction or the zone is vegetation (`caster_vegetation_max`).
+ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, double u, double v, double radius_px);
 
 /// The hazard nearest to working pixel (u, v) within `radius_px` (kNone when there is none).
 Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px);

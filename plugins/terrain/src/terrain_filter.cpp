@@ -81,6 +81,25 @@ const ParamTable<TerrainConfig>& terrainParams() {
         .range(0, 1e6);
     t.add(cue(&terrain::CueParams::min_region_m), "min_region_m", "m", "hazard regions narrower than this are ignored (morphological opening)")
         .range(0, 100);
+    t.add(cue(&terrain::CueParams::cast_shadow_ratio), "cast_shadow_ratio", "of median luminance",
+          "shadow casters: ground that is not vegetation and darker than this is cast shadow (0 turns the rule off)")
+        .range(0, 1);
+    t.add(cue(&terrain::CueParams::shadow_direction_min), "shadow_direction_min", "mean resultant length",
+          "shadow casters: the directions from tree crowns to cast shadow within 3 m, as unit vectors, must agree this well (the "
+          "length of their mean: 0 shadows all round, 1 one direction) for their mean to be the scene's shadow direction")
+        .range(0, 1);
+    t.add(cue(&terrain::CueParams::shadow_direction_evidence_m2), "shadow_direction_evidence_m2", "m^2",
+          "shadow casters: ... and their resultant must amount to at least this area of crown edge with its shadow that way")
+        .range(0, 1e6);
+    t.add(cue(&terrain::CueParams::same_surface_tolerance), "same_surface_tolerance", "grey levels",
+          "shadow casters: a walk from a zone stays on its surface while every band of the 1 m mean colour is within this of the "
+          "zone's mean")
+        .range(0, 255);
+    t.add(cue(&terrain::CueParams::caster_walk_max_m), "caster_walk_max_m", "m", "shadow casters: walks from a zone look this far for a shadow")
+        .range(0, 1000);
+    t.add(cue(&terrain::CueParams::caster_vegetation_max), "caster_vegetation_max", "index",
+          "shadow casters: a zone whose mean vegetation index is above this (a lawn, a field) is ground and not tested")
+        .range(-1, 2);
     return t;
   }();
   return table;
@@ -122,6 +141,16 @@ class TerrainFilter final : public ZoneFilterStage {
       const int ui = std::clamp(static_cast<int>(std::lround(u)), 0, maps_.hazard.cols - 1);
       const int vi = std::clamp(static_cast<int>(std::lround(v)), 0, maps_.hazard.rows - 1);
       const double radius_m = zone.radius_px * input_mpp;
+      // A zone whose own surface runs into a shadow on its shadow side, and not on its sun side, is
+      // on the thing casting it: a roof or a vehicle, however flat and edge-free it looks.
+      const terrain::ShadowContacts contacts = terrain::shadowContacts(maps_, c_.cues, u, v, radius_m / maps_.metres_per_px);
+      if (contacts.onCaster()) {
+        zone.reason = fmt::format("terrain: on a raised surface casting a shadow (roof or vehicle): {} of {} walks over its "
+                                  "surface reach a shadow on the side shadows fall ({:.0f} deg in the image), {} towards the sun",
+                                  contacts.shadow_side, contacts.walks, maps_.shadow_direction_deg, contacts.sun_side);
+        vetoed.push_back(zone);
+        continue;
+      }
       double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m);
       // Unseen ground is never landable, so the image border counts as the nearest hazard when it is
       // nearer (pixel edges at -0.5 and size - 0.5).

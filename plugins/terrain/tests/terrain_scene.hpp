@@ -41,4 +41,28 @@ inline void grove(cv::Mat& image, double x0_m, double y0_m, int rows, int cols) 
     }
 }
 
+/// A plaza seen straight down with shadows falling towards +y: three trees (when `trees`) with their
+/// shadows 2.5 m towards +y, a 10 m brown roof (12..22 m in y) with a light 0.3 m rim and its 4 m
+/// shadow, and (with the trees) a lawn with a shadow beside it. The terrain tests' shadow-caster scene.
+inline cv::Mat plazaWithRoof(bool trees, int width = kW, int height = kH) {
+  cv::Mat image(height, width, CV_8UC3, cv::Scalar(98, 92, 88));  // asphalt
+  cv::Mat grain(image.size(), CV_8UC3);
+  cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
+  image += grain;
+  const cv::Scalar shadow(35, 33, 32);
+  if (trees)
+    for (const double x_m : {6.0, 18.0, 42.0}) {
+      cv::circle(image, px(x_m, 7.5), static_cast<int>(2.0 / kMpp), shadow, cv::FILLED);  // its shadow, 2.5 m towards +y
+      grove(image, x_m, 5.0, 1, 1);
+    }
+  cv::rectangle(image, px(22, 22), px(32, 26), shadow, cv::FILLED);                  // the roof's shadow
+  cv::rectangle(image, px(22, 12), px(32, 22), cv::Scalar(150, 150, 150), cv::FILLED);  // rim, 0.3 m
+  cv::rectangle(image, px(22.3, 12.3), px(31.7, 21.7), cv::Scalar(70, 80, 150), cv::FILLED);  // roof (brown, BGR)
+  if (trees) {
+    cv::rectangle(image, px(36, 12), px(46, 22), cv::Scalar(60, 140, 90), cv::FILLED);  // lawn ...
+    cv::rectangle(image, px(36, 22), px(46, 26), shadow, cv::FILLED);                  // ... with a shadow beside it
+  }
+  return image;
+}
+
 }  // namespace safeland::terrain_test

@@ -241,6 +241,44 @@ TEST(TerrainFilter, VetoesAnObjectLyingOnPavementKeepsTheLawnBeside) {
   EXPECT_EQ(off.kept.size(), 1u);
 }
 
+// Shadow casters, seen straight down (no perspective lean) with shadows falling towards +y (90 degrees
+// in the image): trees on a plaza show the direction; a flat brown roof with a light rim casts a 4 m
+// shadow on its +y side. The roof zone is vetoed; asphalt zones beyond the shadow and beside the roof
+// stay. A lawn beside a shadow is ground (caster_vegetation_max). Without the trees and the lawn (whose
+// edge the canopy rule's 3 m window also takes for a crown) there is no direction and the rule says
+// nothing.
+TEST(TerrainCues, ShadowDirectionComesFromTheTreesShadows) {
+  terrain::CueMaps maps;
+  terrain::computeCues(plazaWithRoof(true), kMpp, terrain::Bands::kBgr, terrain::CueParams{}, maps);
+  EXPECT_NEAR(maps.shadow_direction_deg, 90.0, 3.0) << "the mean direction of crown-to-shadow offsets, +y";
+  terrain::computeCues(plazaWithRoof(false), kMpp, terrain::Bands::kBgr, terrain::CueParams{}, maps);
+  EXPECT_DOUBLE_EQ(maps.shadow_direction_deg, -1.0) << "no vegetation: no direction";
+}
+
+TEST(TerrainFilter, VetoesAZoneOnARoofThatCastsAShadowKeepsTheGroundAroundIt) {
+  const ZoneList zones = {zoneAt(27, 17, 2.5, 1), zoneAt(27, 31, 2.5, 2), zoneAt(12, 17, 2.5, 3), zoneAt(41, 17, 2.5, 4)};
+  const Filtered out = runFilter(frameOf(plazaWithRoof(true)), zones);
+  ASSERT_TRUE(out.status.isOk()) << out.status.message();
+  ASSERT_EQ(out.vetoed.size(), 1u);
+  EXPECT_EQ(out.vetoed[0].id, 1);
+  EXPECT_THAT(out.vetoed[0].reason, HasSubstr("raised surface casting a shadow"));
+  EXPECT_THAT(out.vetoed[0].reason, HasSubstr("5 of 5 walks"));
+  EXPECT_THAT(out.vetoed[0].reason, HasSubstr("(90 deg in the image), 0 towards the sun"));
+  for (const int id : {2, 3, 4}) {
+    ASSERT_NE(byId(out.kept, id), nullptr) << "zone " << id;
+    EXPECT_THAT(byId(out.kept, id)->reason, ::testing::Not(HasSubstr("shadow"))) << "zone " << id;
+  }
+  // The lawn is kept only as vegetation: tested like any surface, its walks reach the shadow beside it.
+  const Filtered lawn_tested = runFilter(frameOf(plazaWithRoof(true)), {zoneAt(41, 17, 2.5, 4)}, {{"caster_vegetation_max", 2.0}});
+  EXPECT_EQ(lawn_tested.vetoed.size(), 1u);
+  // No trees, no direction: the roof zone stays (the rule never guesses).
+  const Filtered no_trees = runFilter(frameOf(plazaWithRoof(false)), {zoneAt(27, 17, 2.5, 1)});
+  EXPECT_EQ(no_trees.kept.size(), 1u);
+  // Off.
+  const Filtered off = runFilter(frameOf(plazaWithRoof(true)), {zoneAt(27, 17, 2.5, 1)}, {{"cast_shadow_ratio", 0.0}});
+  EXPECT_EQ(off.kept.size(), 1u);
+}
+
 TEST(TerrainFilter, RejectsFramesItCannotMeasure) {
   Frame no_altitude = frameOf(lawn());
   no_altitude.rangefinder_altitude_m.reset();

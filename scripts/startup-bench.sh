@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Start-up time of one-image `safeland detect` and `safeland plugins` (issue 17, part 3), the runs of
-# two builds or installs interleaved so that both see the same machine load:
+# Start-up time of one-image `safeland detect`, `safeland validate` and `safeland plugins` (issue 17,
+# part 3), the runs of two builds or installs interleaved so that both see the same machine load:
 #   scripts/startup-bench.sh OLD_DIR NEW_DIR [runs] [image]   # each DIR holds bin/safeland (a build or an install)
 # Default 20 runs, image loveda/0_image.png (1024x1024 PNG) of the shared data. Prints per build and
 # command the wall time median, quartiles, min and max in ms, the median CPU time (user + sys), and
@@ -16,6 +16,7 @@ old, new, runs, image = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
 commands = {
     "detect paper.yaml": ["detect", "configs/paper.yaml", "--image", image, "--altitude-m", "30", "--fx-px", "1000"],
     "detect paper_as_published.yaml": ["detect", "configs/paper_as_published.yaml", "--image", image, "--altitude-m", "30", "--fx-px", "1000"],
+    "validate paper.yaml": ["validate", "configs/paper.yaml"],
     "plugins": ["plugins"],
 }
 wall = {(d, c): [] for d in (old, new) for c in commands}

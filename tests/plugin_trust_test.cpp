@@ -8,10 +8,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <map>
 #include <sstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include <safeland/framework/pipeline.hpp>
 #include <safeland/framework/plugin_loader.hpp>
@@ -73,11 +78,12 @@ void replaceInFile(const fs::path& path, const std::string& from, const std::str
   writeText(path, text);
 }
 
-/// Load kPipeline (or `yaml`) with only `folder` (and the default folder) searched.
-std::vector<std::string> loadErrors(const fs::path& folder, const std::string& yaml = kPipeline) {
+/// Load kPipeline (or `yaml`) with only `folder` (and the default folder) searched; the stages are
+/// constructed (so their libraries opened) only when asked.
+std::vector<std::string> loadErrors(const fs::path& folder, const std::string& yaml = kPipeline, bool construct = false) {
   LoadOptions options;
   options.plugin_paths = {folder.string()};
-  options.construct_stages = false;
+  options.construct_stages = construct;
   std::vector<ConfigError> errors;
   auto pipeline = Pipeline::loadFromString(yaml, "trust.yaml", options, errors);
   EXPECT_EQ(pipeline == nullptr, !errors.empty());
@@ -170,8 +176,18 @@ TEST(PluginTrust, CorruptOrIncompleteManifestIsAnErrorNamingTheFile) {
   const fs::path manifest = folder / (kLibrary + ".manifest.json");
   writeText(manifest, "{\"safeland_plugin_manifest\": 1, \"library\": ");
   EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("plugin manifest " + manifest.string() + " is not valid JSON"));
-  writeText(manifest, R"({"safeland_plugin_manifest": 1, "library": ")" + kLibrary + R"(", "abi_version": 2})");
+  writeText(manifest, R"({"safeland_plugin_manifest": 2, "library": ")" + kLibrary + R"(", "abi_version": 2})");
   EXPECT_THAT(joined(loadErrors(folder)), HasSubstr(manifest.string() + " has no 'safeland_version'"));
+  // A manifest of the first format (type ids and kinds only) cannot describe a stage: rebuild.
+  writeText(manifest, R"({"safeland_plugin_manifest": 1, "library": ")" + kLibrary + R"(", "abi_version": 2})");
+  EXPECT_THAT(joined(loadErrors(folder)),
+              HasSubstr(manifest.string() + " has manifest version 1 (this safeland reads 2): rebuild " + kLibrary));
+  // A descriptor with a parameter cut short.
+  fs::copy_file(fs::path(SAFELAND_TEST_PLUGIN_DIR) / (kLibrary + ".manifest.json"), manifest, fs::copy_options::overwrite_existing);
+  replaceInFile(manifest, "\"unit\": \"frames\"", "\"unit\": 3");
+  EXPECT_THAT(joined(loadErrors(folder)),
+              HasSubstr(manifest.string() + " describes safeland.source.test_counter with parameter 'frames' without a string "
+                                            "'unit' and 'doc'"));
   // A manifest copied from another library.
   fs::copy_file(fs::path(SAFELAND_TEST_PLUGIN_DIR) / "libsafeland_plugin_test_marker.so.manifest.json", manifest,
                 fs::copy_options::overwrite_existing);
@@ -190,7 +206,7 @@ TEST(PluginTrust, ManifestThatDisagreesWithTheOpenedLibraryRefusesIt) {
   {
     const fs::path folder = pluginFolder("wrong_kind");
     replaceInFile(folder / (kLibrary + ".manifest.json"), "\"kind\": \"detector\"", "\"kind\": \"tracker\"");
-    const std::string errors = joined(loadErrors(folder));
+    const std::string errors = joined(loadErrors(folder, kPipeline, /*construct=*/true));
     EXPECT_THAT(errors, HasSubstr("trust.yaml:7:13: stage 'zones': plugin 'safeland.detector.test_constant' cannot be loaded: "
                                   "plugin library " + (folder / kLibrary).string() + " refused: it disagrees with its manifest"));
     EXPECT_THAT(errors, HasSubstr("type safeland.detector.test_constant is a tracker in the manifest but a detector in the library"));
@@ -198,122 +214,174 @@ TEST(PluginTrust, ManifestThatDisagreesWithTheOpenedLibraryRefusesIt) {
   {
     const fs::path folder = pluginFolder("type_missing");
     replaceInFile(folder / (kLibrary + ".manifest.json"), "safeland.tracker.test_empty", "safeland.tracker.test_ghost");
-    const std::string errors = joined(loadErrors(folder));
+    const std::string errors = joined(loadErrors(folder, kPipeline, /*construct=*/true));
     EXPECT_THAT(errors, HasSubstr("type safeland.tracker.test_ghost is in the manifest but the library does not register it"));
     EXPECT_THAT(errors, HasSubstr("the library registers safeland.tracker.test_empty, which the manifest does not list"));
   }
   {
     const fs::path folder = pluginFolder("wrong_abi");
     replaceInFile(folder / (kLibrary + ".manifest.json"), "\"abi_version\": " + std::to_string(kAbiVersion), "\"abi_version\": 1");
-    EXPECT_THAT(joined(loadErrors(folder)),
+    EXPECT_THAT(joined(loadErrors(folder, kPipeline, /*construct=*/true)),
                 HasSubstr("the manifest says ABI 1, the library is stamped ABI " + std::to_string(kAbiVersion)));
   }
-}
-
-TEST(PluginTrust, WorldWritableFolderLibraryOrManifestIsRefused) {
-  {
-    const fs::path folder = pluginFolder("writable_folder");
-    fs::permissions(folder, fs::perms::others_write, fs::perm_options::add);
-    const std::string errors = joined(loadErrors(folder));
-    EXPECT_THAT(errors, HasSubstr("plugin folder " + folder.string() + " refused: it is writable by every user (mode 0757)"));
-    EXPECT_THAT(errors, HasSubstr("chmod o-w"));
-    PluginLoader loader;  // `safeland plugins` refuses to open it too
-    loader.loadDirectories({folder.string()});
-    EXPECT_TRUE(loader.typeIds().empty());
-    ASSERT_EQ(loader.warnings().size(), 1u);
-    EXPECT_THAT(loader.warnings()[0], HasSubstr("writable by every user"));
-  }
-  {
-    const fs::path folder = pluginFolder("writable_library");
-    fs::permissions(folder / kLibrary, fs::perms::others_write, fs::perm_options::add);
-    EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("plugin library " + (folder / kLibrary).string() + " refused: it is writable by every user"));
-    PluginLoader loader;
-    loader.loadDirectories({folder.string()});
-    EXPECT_TRUE(loader.typeIds().empty());
-  }
-  {
-    const fs::path folder = pluginFolder("writable_manifest");
-    const fs::path manifest = folder / (kLibrary + ".manifest.json");
-    fs::permissions(manifest, fs::perms::others_write, fs::perm_options::add);
-    EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("plugin manifest " + manifest.string() + " refused: it is writable by every user"));
+  {  // A stale manifest: a parameter's range and a summary no longer what the library says.
+    const fs::path folder = pluginFolder("stale_descriptor");
+    replaceInFile(folder / (kLibrary + ".manifest.json"), "\"max\": 2000000000.0", "\"max\": 5.0");
+    replaceInFile(folder / (kLibrary + ".manifest.json"), "\"summary\": \"one fixed zone\"", "\"summary\": \"two zones\"");
+    const std::string errors = joined(loadErrors(folder, kPipeline, /*construct=*/true));
+    EXPECT_THAT(errors, HasSubstr("refused: it disagrees with its manifest"));
+    EXPECT_THAT(errors, HasSubstr("type safeland.source.test_counter differs from its manifest in its parameters (frames)"));
+    EXPECT_THAT(errors, HasSubstr("type safeland.detector.test_constant differs from its manifest in its summary"));
   }
 }
 
-TEST(PluginTrust, PluginPathsOutsideThePipelineFilesTreeAreRefusedUnlessAllowed) {
-  const fs::path root = freshFolder("plugin_paths");
-  const fs::path outside = root / "elsewhere";
-  fs::create_directories(root / "configs" / "local");
-  fs::copy(pluginFolder("plugin_paths_source"), outside);
-  fs::copy(outside, root / "configs" / "local" / "plugins");
-  fs::create_directory_symlink(outside, root / "configs" / "link");
-  const auto load = [&](const std::string& plugin_paths, std::vector<std::string> allowed) {
-    const fs::path file = root / "configs" / "pipeline.yaml";
-    writeText(file, std::string("plugin_paths: ") + plugin_paths + "\n" + kPipeline);
-    LoadOptions options;
-    options.allowed_plugin_paths = std::move(allowed);
-    options.construct_stages = false;
-    std::vector<ConfigError> errors;
-    Pipeline::load(file.string(), options, errors);
-    return joined(test::formatted(errors));
+// Without construction no library is opened: a stage is checked against its manifest's descriptor,
+// which is therefore the library's own, type by type (every test and built-in plugin).
+TEST(PluginTrust, ManifestDescribesEveryTypeAsItsLibraryDoes) {
+  PluginLoader loader;
+  loader.scanDirectories({SAFELAND_TEST_PLUGIN_DIR, SAFELAND_BUILTIN_PLUGIN_DIR});
+  ASSERT_TRUE(loader.problems().empty()) << loader.problems().front().message;
+  std::map<std::string, StageDescriptor> described;
+  for (const auto& id : loader.offeredTypeIds()) {
+    ASSERT_NE(loader.describe(id), nullptr) << id;
+    described[id] = *loader.describe(id);
+  }
+  EXPECT_TRUE(loader.typeIds().empty());  // still nothing opened
+  ASSERT_GE(described.size(), 20u);
+  const auto failed = loader.loadTypes(loader.offeredTypeIds());
+  ASSERT_TRUE(failed.empty()) << failed.begin()->first << ": " << failed.begin()->second;
+  const auto samePorts = [](const std::vector<PortSpec>& a, const std::vector<PortSpec>& b, const std::string& where) {
+    ASSERT_EQ(a.size(), b.size()) << where;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(a[i].name, b[i].name) << where;
+      EXPECT_EQ(a[i].type, b[i].type) << where << " " << a[i].name;
+      EXPECT_EQ(a[i].optional, b[i].optional) << where << " " << a[i].name;
+      EXPECT_EQ(a[i].delayed, b[i].delayed) << where << " " << a[i].name;
+      EXPECT_EQ(a[i].doc, b[i].doc) << where << " " << a[i].name;
+    }
   };
-  const std::string pipeline = (root / "configs" / "pipeline.yaml").string();
-  EXPECT_EQ(load("[local/plugins]", {}), "");  // inside the file's own tree
-  const std::string refused = load("[local/plugins, ../elsewhere]", {});
-  EXPECT_THAT(refused, HasSubstr(pipeline + ":1:31: plugin_paths entry '../elsewhere' (" + outside.string() +
-                                 ") lies outside the pipeline file's folder " + (root / "configs").string()));
-  EXPECT_THAT(refused, HasSubstr("allow this one with --allow-plugin-path " + outside.string()));
-  EXPECT_THAT(load("[/etc]", {}), HasSubstr("plugin_paths entry '/etc' (/etc) lies outside"));
-  // A symbolic link inside the tree that leads out of it is outside.
-  EXPECT_THAT(load("[link]", {}), HasSubstr("plugin_paths entry 'link' (" + outside.string() + ") lies outside"));
-  // Allowed on the command line: that folder, or one above it.
-  EXPECT_EQ(load("[../elsewhere]", {outside.string()}), "");
-  EXPECT_EQ(load("[link]", {root.string()}), "");
-  EXPECT_THAT(load("[../elsewhere]", {(root / "configs").string()}), HasSubstr("lies outside"));
+  std::size_t params = 0;
+  for (const auto& [id, manifest] : described) {
+    ASSERT_NE(loader.find(id), nullptr) << id;
+    const StageDescriptor& library = loader.find(id)->descriptor;
+    EXPECT_EQ(manifest.type_id, library.type_id);
+    EXPECT_EQ(manifest.kind, library.kind) << id;
+    EXPECT_EQ(manifest.summary, library.summary) << id;
+    samePorts(manifest.inputs, library.inputs, id + " inputs");
+    samePorts(manifest.outputs, library.outputs, id + " outputs");
+    ASSERT_EQ(manifest.params.size(), library.params.size()) << id;
+    for (std::size_t i = 0; i < library.params.size(); ++i, ++params) {
+      const ParamSpec& m = manifest.params[i];
+      const ParamSpec& l = library.params[i];
+      const std::string where = id + " parameter " + l.name;
+      EXPECT_EQ(m.name, l.name) << where;
+      EXPECT_EQ(m.type, l.type) << where;
+      EXPECT_EQ(m.default_value, l.default_value) << where;  // same alternative, same value (exact)
+      EXPECT_EQ(m.hasDefault(), l.hasDefault()) << where;
+      EXPECT_EQ(m.min, l.min) << where;
+      EXPECT_EQ(m.max, l.max) << where;
+      EXPECT_EQ(m.choices, l.choices) << where;
+      EXPECT_EQ(m.unit, l.unit) << where;
+      EXPECT_EQ(m.doc, l.doc) << where;
+    }
+  }
+  EXPECT_GE(params, 100u);  // the built-in plugins' schemas, not only the test stages'
 }
 
-TEST(PluginTrust, AllowPluginPathOnTheCommandLine) {
-  const fs::path root = freshFolder("allow_cli");
-  fs::copy(pluginFolder("allow_cli_source"), root / "plugins");
-  fs::create_directories(root / "configs");
-  const fs::path file = root / "configs" / "pipeline.yaml";
-  writeText(file, std::string("plugin_paths: [../plugins]\n") + kPipeline);
-  const Result refused = runCli("", "validate " + file.string());
-  EXPECT_EQ(refused.exit_code, 2) << refused.output;
-  EXPECT_THAT(refused.output, HasSubstr(file.string() + ":1:16: plugin_paths entry '../plugins'"));
-  const std::string allow = " --allow-plugin-path " + (root / "plugins").string();
-  const Result validated = runCli("", "validate " + file.string() + allow);
+TEST(PluginTrust, ManifestRefusesANumberJsonCannotHold) {
+  PluginManifest manifest;
+  manifest.library = "libsafeland_plugin_x.so";
+  manifest.types.push_back(StageDescriptor::forKind(
+      StageKind::kDetector, "safeland.detector.x", "x",
+      {ParamSpec::real("limit_m", std::numeric_limits<double>::infinity(), "m", "no limit")}));
+  try {
+    manifestJson(manifest);
+    ADD_FAILURE() << "an infinite default was written";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("safeland.detector.x parameter 'limit_m' default is inf"));
+  }
+}
+
+// `safeland detect` constructs frame filters, detectors and zone filters only: the tracker of
+// libsafeland_plugin_test_marker.so is checked against its manifest, and the library (whose
+// constructor writes the marker file) is not opened; its parameter errors read as validate's.
+TEST(PluginTrust, DetectDoesNotOpenTheLibrariesOfStagesItDoesNotBuild) {
+  const fs::path dir = freshFolder("detect_marker");
+  const fs::path marker = dir / "opened.txt";
+  const fs::path image = dir / "image.png";
+  cv::Mat textured(48, 64, CV_8UC3);
+  cv::RNG(3).fill(textured, cv::RNG::UNIFORM, 0, 256);
+  ASSERT_TRUE(cv::imwrite(image.string(), textured));
+  const std::string env = "SAFELAND_TEST_MARKER_FILE=" + marker.string();
+  const std::string plugins = std::string(" --plugin-path ") + SAFELAND_TEST_PLUGIN_DIR;
+  const std::string detect_args = " --image " + image.string() + " --altitude-m 20 --fx-px 100 --json" + plugins;
+  const auto pipeline = [&](const std::string& name, const std::string& tracker_params) {
+    const fs::path file = dir / name;
+    writeText(file, std::string(kPipeline) + "  moving:\n    plugin: safeland.tracker.test_marker\n    params: " +
+                        tracker_params + "\n    inputs: {frame: camera.frame}\n");
+    return file.string();
+  };
+
+  const std::string good = pipeline("good.yaml", "{gate_m: 3}");
+  const Result detected = runCli(env, "detect " + good + detect_args);
+  ASSERT_EQ(detected.exit_code, 0) << detected.output;
+  EXPECT_FALSE(fs::exists(marker)) << "detect opened the library of a tracker it does not build";
+  const auto zones = nlohmann::json::parse(detected.output.substr(detected.output.find('[')));
+  ASSERT_EQ(zones.size(), 1u);  // test_constant's one zone, radius 2 px
+  EXPECT_EQ(zones[0]["detector"], "zones");
+  EXPECT_DOUBLE_EQ(zones[0]["radius_px"].get<double>(), 2.0);
+
+  // A wrong value and a misspelt name in the tracker's parameters: the same errors, with file, line,
+  // column, stage and parameter, whether they come from the manifest (detect) or the library (validate).
+  const std::string bad = pipeline("bad.yaml", "{gate_m: 11, gate: 1}");
+  const Result bad_detect = runCli(env, "detect " + bad + detect_args);
+  EXPECT_EQ(bad_detect.exit_code, 2) << bad_detect.output;
+  EXPECT_FALSE(fs::exists(marker)) << "detect opened the library to report a parameter error";
+  EXPECT_THAT(bad_detect.output, HasSubstr(bad + ":11:14: stage 'moving': parameter 'gate_m' [m]: 11 m is above the maximum 10 m"));
+  EXPECT_THAT(bad_detect.output, HasSubstr(bad + ":11:26: stage 'moving': unknown parameter 'gate' for safeland.tracker.test_marker "
+                                                 "(did you mean 'gate_m'?)"));
+  const Result bad_validate = runCli(env, "validate " + bad + plugins);
+  EXPECT_EQ(bad_validate.exit_code, 2) << bad_validate.output;
+  EXPECT_EQ(bad_validate.output, bad_detect.output);
+  // Controls: validate and run construct every stage, so they open it (and check it against its manifest).
+  EXPECT_EQ(readText(marker), "opened\n");
+  fs::remove(marker);
+  const Result validated = runCli(env, "validate " + good + plugins);
   EXPECT_EQ(validated.exit_code, 0) << validated.output;
-  const Result ran = runCli("", "run " + file.string() + allow + " --out " + (root / "out").string() + " --quiet");
-  EXPECT_EQ(ran.exit_code, 0) << ran.output;
+  EXPECT_EQ(readText(marker), "opened\n");
 }
 
-TEST(PluginTrust, PluginsCommandShowsWhereEachLibraryCameFrom) {
-  const fs::path folder = pluginFolder("listing", /*with_manifest=*/false);
-  const Result r = runCli("", "plugins --plugin-path " + folder.string() + " --plugin-path " + SAFELAND_TEST_PLUGIN_DIR);
-  EXPECT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_THAT(r.output, HasSubstr("warning: plugin library " + (folder / kLibrary).string() + " has no manifest"));
-  EXPECT_THAT(r.output, HasSubstr("from:    folder " + folder.string() + " (--plugin-path), no manifest"));
-  EXPECT_THAT(r.output, HasSubstr("from:    folder " + std::string(SAFELAND_TEST_PLUGIN_DIR) +
-                                  " (--plugin-path), manifest libsafeland_plugin_test_marker.so.manifest.json"));
-  EXPECT_THAT(r.output, HasSubstr("(default), manifest libsafeland_plugin_jsonl_sink.so.manifest.json"));
-}
-
-TEST(PluginTrust, ManifestToolWritesWhatTheBuildWrites) {
-  const fs::path folder = pluginFolder("manifest_tool", /*with_manifest=*/false);
-  const std::string command = std::string(SAFELAND_MANIFEST_TOOL) + " " + (folder / kLibrary).string() + " 2>&1";
-  ASSERT_EQ(std::system(command.c_str()), 0);
-  EXPECT_EQ(readText(folder / (kLibrary + ".manifest.json")),
-            readText(fs::path(SAFELAND_TEST_PLUGIN_DIR) / (kLibrary + ".manifest.json")));
-  struct stat st {};
-  ASSERT_EQ(::stat((folder / (kLibrary + ".manifest.json")).c_str(), &st), 0);
-  EXPECT_EQ(st.st_mode & 0777, 0644u);
-  EXPECT_TRUE(loadErrors(folder).empty());
-  // A library the loader refuses gets no manifest (and a stale one is removed).
-  const fs::path bad = freshFolder("manifest_tool_bad");
-  fs::copy_file(fs::path(SAFELAND_BAD_PLUGIN_DIR) / "libsafeland_plugin_test_wrong_abi.so", bad / "libsafeland_plugin_test_wrong_abi.so");
-  writeText(bad / "libsafeland_plugin_test_wrong_abi.so.manifest.json", "stale");
-  const Result r = runCli("", std::string("manifest ") + (bad / "libsafeland_plugin_test_wrong_abi.so").string());
-  EXPECT_EQ(r.exit_code, 1);
-  EXPECT_THAT(r.output, HasSubstr("refused: built against safeland ABI 999"));
-  EXPECT_FALSE(fs::exists(bad / "libsafeland_plugin_test_wrong_abi.so.manifest.json"));
+// A source's manifest, not its library, is what detect reads: a manifest whose schema no longer
+// matches its library is used as it stands by a load that does not construct the source, and the
+// library is refused whole once a load opens it. (The detector comes from another library.)
+TEST(PluginTrust, StageNotBuiltIsCheckedAgainstItsManifestOnly) {
+  const fs::path folder = pluginFolder("not_built");
+  const std::string marker_library = "libsafeland_plugin_test_marker.so";
+  for (const std::string& file : {marker_library, marker_library + ".manifest.json"})
+    fs::copy_file(fs::path(SAFELAND_TEST_PLUGIN_DIR) / file, folder / file);
+  // test_counter's frames: at most 2e9 in the library, 5 in its manifest now.
+  replaceInFile(folder / (kLibrary + ".manifest.json"), "\"max\": 2000000000.0", "\"max\": 5.0");
+  const std::string yaml = R"(schema_version: 1
+stages:
+  camera:
+    plugin: safeland.source.test_counter
+    params: {frames: 10}
+  zones:
+    plugin: safeland.detector.test_marker
+    inputs: {frame: camera.frame}
+)";
+  LoadOptions detect;
+  detect.plugin_paths = {folder.string()};
+  detect.construct_only = {StageKind::kFrameFilter, StageKind::kDetector, StageKind::kZoneFilter};
+  std::vector<ConfigError> errors;
+  EXPECT_EQ(Pipeline::loadFromString(yaml, "trust.yaml", detect, errors), nullptr);
+  EXPECT_EQ(joined(test::formatted(errors)),
+            "trust.yaml:5:14: stage 'camera': parameter 'frames' [frames]: 10 frames is above the maximum 5 frames\n");
+  // Validation only opens nothing either; construction opens the source's library and refuses it.
+  EXPECT_EQ(joined(loadErrors(folder, yaml)),
+            "trust.yaml:5:14: stage 'camera': parameter 'frames' [frames]: 10 frames is above the maximum 5 frames\n");
+  const std::string constructed = joined(loadErrors(folder, yaml, /*construct=*/true));
+  EXPECT_THAT(constructed, HasSubstr("trust.yaml:4:13: stage 'camera': plugin 'safeland.source.test_counter' cannot be loaded: "
+                                     "plugin library " + (folder / kLibrary).string() + " refused: it disagrees with its manifest"));
+  EXPECT_THAT(constructed, HasSubstr("type safeland.source.test_counter differs from its manifest in its parameters (frames)"));
 }

@@ -1,11 +1,13 @@
 // safeland-manifest LIBRARY [--output FILE]: opens one plugin library, checks its stamp, and writes
 // the manifest the loader reads instead of opening libraries (LIBRARY.manifest.json beside it by
-// default). safeland_add_plugin runs it after each link, so the manifest is made from the library's
-// own descriptors and every fact stays declared once. Also `safeland manifest LIBRARY`.
+// default): its stamp and each type's whole descriptor (ports, parameter schema). safeland_add_plugin
+// runs it after each link, so the manifest is made from the library's own descriptors and every fact
+// stays declared once. Also `safeland manifest LIBRARY`.
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <stdexcept>
 #include <string>
 
 #include <unistd.h>
@@ -45,11 +47,18 @@ int main(int argc, char** argv) {
     std::cerr << "safeland-manifest: " << status.message() << "\n";
     return 1;
   }
+  std::string text;
+  try {
+    text = safeland::manifestJson(manifest);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "safeland-manifest: " << library << ": " << e.what() << "\n";
+    return 1;
+  }
   // Written whole: a temporary file beside it, then renamed.
   const std::string temporary = output + ".tmp" + std::to_string(::getpid());
   {
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    out << safeland::manifestJson(manifest);
+    out << text;
     out.close();
     if (!out) {
       std::cerr << "safeland-manifest: cannot write " << temporary << "\n";

@@ -424,17 +424,14 @@ std::unique_ptr<Pipeline> Pipeline::loadFromString(const std::string& yaml_text,
     Node node;
     node.name = g.name;
     node.type_id = g.type_id;
-    node.kind = g.type->descriptor.kind;
+    node.kind = g.descriptor->kind;
     node.inputs = g.input_streams;
-    for (const auto& port : g.type->descriptor.inputs) {
+    for (const auto& port : g.descriptor->inputs) {
       node.delayed.push_back(port.delayed);
       node.input_names.push_back(port.name);
     }
     node.outputs = g.output_streams;
-    const bool wanted = options.construct_only.empty() ||
-                        std::find(options.construct_only.begin(), options.construct_only.end(), node.kind) !=
-                            options.construct_only.end();
-    if (options.construct_stages && wanted) {
+    if (detail::constructsStage(options, node.kind)) {
       try {
         node.stage = impl->loader->create(g.type_id);
         const Status status = node.stage->configure(g.params);
@@ -976,7 +973,7 @@ std::string Pipeline::inputStream(const std::string& stage, const std::string& p
 
 std::string Pipeline::outputStream(const std::string& stage, const std::string& port) const {
   const Node& node = findNode(impl_->nodes, stage);
-  const auto& ports = impl_->loader->find(node.type_id)->descriptor.outputs;
+  const auto& ports = impl_->loader->describe(node.type_id)->outputs;
   for (std::size_t i = 0; i < ports.size() && i < node.outputs.size(); ++i)
     if (ports[i].name == port) return impl_->slots[node.outputs[i]].name;
   return {};

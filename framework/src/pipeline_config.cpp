@@ -330,8 +330,8 @@ static void checkOutputFiles(const std::vector<RawStage>& raw, const std::vector
   std::vector<Output> outputs;
   for (std::size_t s = 0; s < stages.size() && s < raw.size(); ++s) {
     const GraphStage& g = stages[s];
-    if (!g.type) continue;
-    for (const ParamSpec& spec : g.type->descriptor.params) {
+    if (!g.descriptor) continue;
+    for (const ParamSpec& spec : g.descriptor->params) {
       if (spec.unit != kOutputFileUnit && spec.unit != kOutputFolderUnit) continue;
       if (!g.params.has(spec.name)) continue;
       const ParamValue& value = g.params.values().at(spec.name);
@@ -402,7 +402,8 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   }
 
   // Read every search folder's manifests (no library is opened), then open only the libraries
-  // that provide the types this pipeline names.
+  // that provide the types of the stages this load constructs; the other stages are validated
+  // against the descriptors in their manifests (`safeland detect` opens no source, sink, ...).
   const std::vector<std::string> search_path = pluginSearchPath(options.plugin_paths, graph.plugin_paths);
   loader.scanDirectories(search_path);
   for (const auto& problem : loader.problems()) {
@@ -410,10 +411,13 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     const bool from_yaml = problem.folder >= options.plugin_paths.size() && yaml_index < yaml_where.size();
     errors.push_back({from_yaml ? yaml_where[yaml_index] : SourceLocation{file, 0, 0}, problem.message});
   }
-  std::vector<std::string> named_types;
-  for (const auto& r : raw)
-    if (!r.plugin.empty()) named_types.push_back(r.plugin);
-  const std::map<std::string, std::string> not_loaded = loader.loadTypes(named_types);
+  std::vector<std::string> opened_types;
+  for (const auto& r : raw) {
+    if (r.plugin.empty()) continue;
+    const StageDescriptor* described = loader.describe(r.plugin);
+    if (!described || constructsStage(options, described->kind)) opened_types.push_back(r.plugin);
+  }
+  const std::map<std::string, std::string> not_loaded = loader.loadTypes(opened_types);
 
   // Stages: plugin types and parameters.
   std::set<std::string> seen_names;
@@ -427,8 +431,8 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     g.deadline_ms = r.deadline_ms;
     if (!seen_names.insert(r.name).second) errors.push_back({r.where, fmt::format("stage '{}' is defined twice", r.name)});
     if (!r.plugin.empty()) {
-      g.type = loader.find(r.plugin);
-      if (!g.type) {
+      if (!not_loaded.count(r.plugin)) g.descriptor = loader.describe(r.plugin);
+      if (!g.descriptor) {
         if (auto it = not_loaded.find(r.plugin); it != not_loaded.end() && !it->second.empty()) {
           errors.push_back({r.plugin_where, fmt::format("stage '{}': plugin '{}' cannot be loaded: {}", r.name, r.plugin, it->second)});
           stages.push_back(std::move(g));
@@ -440,13 +444,13 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
         errors.push_back({r.plugin_where, message});
       }
     }
-    if (g.type && r.deadline_ms >= 0.0 &&
-        (g.type->descriptor.kind == StageKind::kSource || g.type->descriptor.kind == StageKind::kSink))
+    if (g.descriptor && r.deadline_ms >= 0.0 &&
+        (g.descriptor->kind == StageKind::kSource || g.descriptor->kind == StageKind::kSink))
       errors.push_back({r.deadline_where, fmt::format("stage '{}' is a {}: deadline_ms applies to processing stages only (the "
                                                       "source and the sinks run on the runner's own thread, unwatched)",
-                                                      r.name, toString(g.type->descriptor.kind))});
-    if (g.type) {
-      const auto& schema = g.type->descriptor.params;
+                                                      r.name, toString(g.descriptor->kind))});
+    if (g.descriptor) {
+      const auto& schema = g.descriptor->params;
       Params params = Params::defaults(schema, r.name);
       std::vector<std::string> names;
       for (const auto& spec : schema) names.push_back(spec.name);
@@ -480,8 +484,8 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   // Streams: one producer each.
   std::map<std::string, int> stream_index;
   for (std::size_t s = 0; s < stages.size(); ++s) {
-    if (!stages[s].type) continue;
-    const auto& outputs = stages[s].type->descriptor.outputs;
+    if (!stages[s].descriptor) continue;
+    const auto& outputs = stages[s].descriptor->outputs;
     std::vector<std::string> port_names;
     for (const auto& port : outputs) port_names.push_back(port.name);
     for (const auto& wire : raw[s].outputs)
@@ -517,8 +521,8 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   int sources = 0;
   for (std::size_t s = 0; s < stages.size(); ++s) {
     GraphStage& g = stages[s];
-    if (!g.type) continue;
-    const auto& d = g.type->descriptor;
+    if (!g.descriptor) continue;
+    const auto& d = *g.descriptor;
     if (d.kind == StageKind::kSource) ++sources;
     if (d.kind == StageKind::kSink && !raw[s].inputs.empty()) {
       errors.push_back({raw[s].inputs.front().where, fmt::format("stage '{}' is a sink: sinks see every stream and take no inputs", g.name)});
@@ -569,17 +573,17 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
   for (std::size_t s = 0; s < n; ++s)
     for (std::size_t i = 0; i < stages[s].input_streams.size(); ++i) {
       const int stream = stages[s].input_streams[i];
-      if (stream < 0 || stages[s].type->descriptor.inputs[i].delayed) continue;
+      if (stream < 0 || stages[s].descriptor->inputs[i].delayed) continue;
       consumers[graph.streams[stream].producer].push_back(static_cast<int>(s));
       ++pending[s];
     }
   std::vector<int> order;
   for (std::size_t s = 0; s < n; ++s)
-    if (pending[s] == 0 && stages[s].type->descriptor.kind != StageKind::kSink) order.push_back(static_cast<int>(s));
+    if (pending[s] == 0 && stages[s].descriptor->kind != StageKind::kSink) order.push_back(static_cast<int>(s));
   for (std::size_t k = 0; k < order.size(); ++k)
     for (int c : consumers[order[k]])
       if (--pending[c] == 0) order.push_back(c);
-  if (order.size() + std::count_if(stages.begin(), stages.end(), [](const GraphStage& g) { return g.type->descriptor.kind == StageKind::kSink; }) != n) {
+  if (order.size() + std::count_if(stages.begin(), stages.end(), [](const GraphStage& g) { return g.descriptor->kind == StageKind::kSink; }) != n) {
     std::vector<std::string> cycle;
     for (std::size_t s = 0; s < n; ++s)
       if (pending[s] > 0) cycle.push_back(stages[s].name);
@@ -588,7 +592,7 @@ bool buildGraph(const std::string& yaml_text, const std::string& file, const Loa
     return false;
   }
   for (std::size_t s = 0; s < n; ++s)
-    if (stages[s].type->descriptor.kind == StageKind::kSink) order.push_back(static_cast<int>(s));
+    if (stages[s].descriptor->kind == StageKind::kSink) order.push_back(static_cast<int>(s));
 
   // Renumber into execution order.
   std::vector<int> new_index(n);

@@ -1,5 +1,6 @@
 #pragma once
 // Internal: the pipeline graph after parsing and validation, before stages are constructed.
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,7 +21,9 @@ struct GraphStage {
   std::string name;
   std::string type_id;
   SourceLocation where;
-  const PluginLoader::LoadedType* type = nullptr;
+  /// The type's descriptor: its opened library's, or its manifest's when the stage is not
+  /// constructed (constructsStage), so that its library is never opened. Owned by the loader.
+  const StageDescriptor* descriptor = nullptr;
   Params params;
   std::vector<int> input_streams;   ///< per descriptor input port, -1 = not wired
   std::vector<int> output_streams;  ///< per descriptor output port
@@ -36,8 +39,15 @@ struct Graph {
   int threads = 0;  ///< `threads:` in the file; 0 = not given or `auto` (the number of cores)
 };
 
-/// Parse YAML text, apply overrides, load plugins from the search path into `loader`, validate
-/// everything. Returns false with every problem in `errors`.
+/// Whether a load with `options` constructs (and so opens the library of) a stage of `kind`.
+inline bool constructsStage(const LoadOptions& options, StageKind kind) {
+  return options.construct_stages &&
+         (options.construct_only.empty() ||
+          std::find(options.construct_only.begin(), options.construct_only.end(), kind) != options.construct_only.end());
+}
+
+/// Parse YAML text, apply overrides, load from the search path into `loader` the plugins of the
+/// stages it constructs, validate everything (the other stages against their manifests). Returns false with every problem in `errors`.
 bool buildGraph(const std::string& yaml_text, const std::string& file, const LoadOptions& options,
                 PluginLoader& loader, Graph& graph, std::vector<ConfigError>& errors);
 

@@ -3,10 +3,15 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <climits>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <type_traits>
+#include <variant>
 
 #include <dlfcn.h>
 
@@ -33,14 +38,171 @@ bool isManifestName(const std::string& name) {
   return name.rfind(kLibraryPrefix, 0) == 0 && endsWith(name, std::string(".so") + kManifestSuffix);
 }
 
-bool kindFromString(const std::string& text, StageKind& kind) {
-  for (StageKind k : {StageKind::kSource, StageKind::kDetector, StageKind::kTracker, StageKind::kOccupancy,
-                      StageKind::kDecision, StageKind::kSink, StageKind::kFrameFilter, StageKind::kZoneFilter})
-    if (text == toString(k)) {
-      kind = k;
+/// The enum value among `values` whose toString is `text`.
+template <class Enum, std::size_t N>
+bool enumFromString(const std::string& text, const Enum (&values)[N], Enum& out) {
+  for (Enum value : values)
+    if (text == toString(value)) {
+      out = value;
       return true;
     }
   return false;
+}
+constexpr StageKind kKinds[] = {StageKind::kSource, StageKind::kDetector,    StageKind::kTracker,
+                                StageKind::kOccupancy, StageKind::kDecision, StageKind::kSink,
+                                StageKind::kFrameFilter, StageKind::kZoneFilter};
+constexpr StreamType kStreamTypes[] = {StreamType::kFrame,  StreamType::kGroundTruth, StreamType::kZones,
+                                       StreamType::kTracks, StreamType::kOccupancy,   StreamType::kDecision};
+constexpr ParamType kParamTypes[] = {ParamType::kBool, ParamType::kInt, ParamType::kDouble, ParamType::kString,
+                                     ParamType::kPath};
+
+using nlohmann::json;
+
+// A descriptor in the manifest, written so that it reads back exactly (a default keeps its C++ type:
+// bool, integer, floating-point or string; an optional parameter's empty-string marker stays one).
+json finiteNumber(double value, const std::string& what) {
+  if (!std::isfinite(value))
+    throw std::invalid_argument(fmt::format("{} is {}: a manifest holds finite numbers only", what, value));
+  return value;
+}
+json portJson(const PortSpec& p) {
+  return {{"name", p.name}, {"type", toString(p.type)}, {"optional", p.optional}, {"delayed", p.delayed}, {"doc", p.doc}};
+}
+json paramJson(const ParamSpec& p, const std::string& type_id) {
+  const std::string what = fmt::format("{} parameter '{}'", type_id, p.name);
+  const json default_value = std::visit(
+      [&](const auto& v) -> json {
+        if constexpr (std::is_same_v<std::decay_t<decltype(v)>, double>) return finiteNumber(v, what + " default");
+        else return v;
+      },
+      p.default_value);
+  return {{"name", p.name},
+          {"type", toString(p.type)},
+          {"default", default_value},
+          {"min", p.min ? finiteNumber(*p.min, what + " min") : json(nullptr)},
+          {"max", p.max ? finiteNumber(*p.max, what + " max") : json(nullptr)},
+          {"choices", p.choices},
+          {"unit", p.unit},
+          {"doc", p.doc}};
+}
+json descriptorJson(const StageDescriptor& d) {
+  json inputs = json::array(), outputs = json::array(), params = json::array();
+  for (const auto& p : d.inputs) inputs.push_back(portJson(p));
+  for (const auto& p : d.outputs) outputs.push_back(portJson(p));
+  for (const auto& p : d.params) params.push_back(paramJson(p, d.type_id));
+  return {{"type_id", d.type_id}, {"kind", toString(d.kind)}, {"summary", d.summary},
+          {"inputs", inputs},     {"outputs", outputs},       {"params", params}};
+}
+
+bool textField(const json& j, const char* key, std::string& value) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_string()) return false;
+  value = it->get<std::string>();
+  return true;
+}
+bool flagField(const json& j, const char* key, bool& value) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_boolean()) return false;
+  value = it->get<bool>();
+  return true;
+}
+/// A number or null (unset).
+bool optionalNumberField(const json& j, const char* key, std::optional<double>& value) {
+  const auto it = j.find(key);
+  if (it == j.end() || !(it->is_null() || it->is_number())) return false;
+  value = it->is_null() ? std::nullopt : std::optional<double>(it->get<double>());
+  return true;
+}
+
+/// Empty when `j` is a port, else what is wrong with it.
+std::string parsePort(const json& j, PortSpec& out) {
+  std::string type;
+  if (!j.is_object() || !textField(j, "name", out.name)) return "a port without a string 'name'";
+  if (!textField(j, "type", type) || !enumFromString(type, kStreamTypes, out.type))
+    return fmt::format("port '{}' without a known stream 'type'", out.name);
+  if (!flagField(j, "optional", out.optional) || !flagField(j, "delayed", out.delayed) || !textField(j, "doc", out.doc))
+    return fmt::format("port '{}' without boolean 'optional' and 'delayed' and a string 'doc'", out.name);
+  return {};
+}
+
+/// Empty when `j` is a parameter, else what is wrong with it.
+std::string parseParam(const json& j, ParamSpec& out) {
+  std::string type;
+  if (!j.is_object() || !textField(j, "name", out.name)) return "a parameter without a string 'name'";
+  if (!textField(j, "type", type) || !enumFromString(type, kParamTypes, out.type))
+    return fmt::format("parameter '{}' without a known 'type'", out.name);
+  const auto value = j.find("default");
+  if (value == j.end()) return fmt::format("parameter '{}' without a 'default'", out.name);
+  if (value->is_boolean()) out.default_value = value->get<bool>();
+  else if (value->is_number_integer() && value->is_number_unsigned() && value->get<std::uint64_t>() > std::uint64_t(LLONG_MAX))
+    return fmt::format("parameter '{}' with a default out of range", out.name);
+  else if (value->is_number_integer()) out.default_value = value->get<long long>();
+  else if (value->is_number_float()) out.default_value = value->get<double>();
+  else if (value->is_string()) out.default_value = value->get<std::string>();
+  else return fmt::format("parameter '{}' with a 'default' that is no bool, number or string", out.name);
+  if (!optionalNumberField(j, "min", out.min) || !optionalNumberField(j, "max", out.max))
+    return fmt::format("parameter '{}' without a number or null 'min' and 'max'", out.name);
+  const auto choices = j.find("choices");
+  if (choices == j.end() || !choices->is_array()) return fmt::format("parameter '{}' without a 'choices' list", out.name);
+  for (const auto& c : *choices) {
+    if (!c.is_string()) return fmt::format("parameter '{}' with a choice that is no string", out.name);
+    out.choices.push_back(c.get<std::string>());
+  }
+  if (!textField(j, "unit", out.unit) || !textField(j, "doc", out.doc))
+    return fmt::format("parameter '{}' without a string 'unit' and 'doc'", out.name);
+  return {};
+}
+
+/// Empty when `j` is a descriptor, else what is wrong with it.
+std::string parseDescriptor(const json& j, StageDescriptor& out) {
+  std::string kind;
+  if (!j.is_object() || !textField(j, "type_id", out.type_id) || !textField(j, "kind", kind))
+    return "has a 'types' entry without a string 'type_id' and 'kind'";
+  if (!enumFromString(kind, kKinds, out.kind)) return fmt::format("gives {} the unknown kind '{}'", out.type_id, kind);
+  if (!textField(j, "summary", out.summary)) return fmt::format("describes {} without a string 'summary'", out.type_id);
+  for (auto [key, ports] : {std::pair{"inputs", &out.inputs}, std::pair{"outputs", &out.outputs}}) {
+    const auto list = j.find(key);
+    if (list == j.end() || !list->is_array()) return fmt::format("describes {} without an '{}' list", out.type_id, key);
+    for (const auto& p : *list) {
+      PortSpec port;
+      if (const std::string problem = parsePort(p, port); !problem.empty())
+        return fmt::format("describes {} with {} in '{}'", out.type_id, problem, key);
+      ports->push_back(std::move(port));
+    }
+  }
+  const auto params = j.find("params");
+  if (params == j.end() || !params->is_array()) return fmt::format("describes {} without a 'params' list", out.type_id);
+  for (const auto& p : *params) {
+    ParamSpec spec;
+    if (const std::string problem = parseParam(p, spec); !problem.empty())
+      return fmt::format("describes {} with {}", out.type_id, problem);
+    out.params.push_back(std::move(spec));
+  }
+  return {};
+}
+
+/// Where the library's descriptor of a type differs from its manifest's, or empty.
+std::string descriptorDifferences(const StageDescriptor& library, const StageDescriptor& manifest) {
+  json a, b;
+  try {
+    a = descriptorJson(library);
+    b = descriptorJson(manifest);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  std::vector<std::string> parts;
+  for (const char* key : {"summary", "inputs", "outputs"})
+    if (a[key] != b[key]) parts.push_back(key);
+  if (a["params"] != b["params"]) {
+    std::vector<std::string> names;
+    const std::size_t n = std::max(library.params.size(), manifest.params.size());
+    for (std::size_t i = 0; i < n; ++i)
+      if (i >= a["params"].size() || i >= b["params"].size() || a["params"][i] != b["params"][i])
+        names.push_back(i < library.params.size() ? library.params[i].name : manifest.params[i].name);
+    parts.push_back(fmt::format("parameters ({})", fmt::join(names, ", ")));
+  }
+  if (parts.empty()) return {};
+  return fmt::format("type {} differs from its manifest in its {}", library.type_id, fmt::join(parts, ", "));
 }
 
 /// An opened library: its handle, stamp and registered types (nothing added to a loader yet).
@@ -92,19 +254,19 @@ std::string compareWithManifest(const OpenedLibrary& lib, const PluginManifest& 
     differences.push_back(fmt::format("the manifest says _GLIBCXX_USE_CXX11_ABI={}, the library {}",
                                       manifest.cxx11_string_abi, lib.stamp.cxx11_string_abi));
   for (const auto& type : manifest.types) {
-    const std::string& id = type.first;  // not a structured binding: clang 14 cannot capture one in a lambda
-    const auto kind = type.second;
     auto it = std::find_if(lib.entries.begin(), lib.entries.end(),
-                           [&](const PluginTypeEntry& e) { return e.descriptor.type_id == id; });
+                           [&](const PluginTypeEntry& e) { return e.descriptor.type_id == type.type_id; });
     if (it == lib.entries.end())
-      differences.push_back(fmt::format("type {} is in the manifest but the library does not register it", id));
-    else if (it->descriptor.kind != kind)
-      differences.push_back(fmt::format("type {} is a {} in the manifest but a {} in the library", id, toString(kind),
-                                        toString(it->descriptor.kind)));
+      differences.push_back(fmt::format("type {} is in the manifest but the library does not register it", type.type_id));
+    else if (it->descriptor.kind != type.kind)
+      differences.push_back(fmt::format("type {} is a {} in the manifest but a {} in the library", type.type_id,
+                                        toString(type.kind), toString(it->descriptor.kind)));
+    else if (const std::string stale = descriptorDifferences(it->descriptor, type); !stale.empty())
+      differences.push_back(stale);
   }
   for (const auto& e : lib.entries)
     if (std::none_of(manifest.types.begin(), manifest.types.end(),
-                     [&](const auto& t) { return t.first == e.descriptor.type_id; }))
+                     [&](const StageDescriptor& t) { return t.type_id == e.descriptor.type_id; }))
       differences.push_back(fmt::format("the library registers {}, which the manifest does not list", e.descriptor.type_id));
   return differences.empty() ? std::string() : fmt::format("{}", fmt::join(differences, "; "));
 }
@@ -138,50 +300,42 @@ std::string checkAbiStamp(const PluginAbiStamp& plugin) {
 std::string manifestPathFor(const std::string& library_path) { return library_path + kManifestSuffix; }
 
 std::string manifestJson(const PluginManifest& manifest) {
-  nlohmann::json types = nlohmann::json::array();
-  for (const auto& [id, kind] : manifest.types) types.push_back({{"type_id", id}, {"kind", toString(kind)}});
-  const nlohmann::json j = {{"safeland_plugin_manifest", manifest.manifest_version},
-                            {"library", manifest.library},
-                            {"abi_version", manifest.abi_version},
-                            {"safeland_version", manifest.safeland_version},
-                            {"cxx11_string_abi", manifest.cxx11_string_abi},
-                            {"types", types}};
+  json types = json::array();
+  for (const auto& d : manifest.types) types.push_back(descriptorJson(d));
+  const json j = {{"safeland_plugin_manifest", manifest.manifest_version},
+                  {"library", manifest.library},
+                  {"abi_version", manifest.abi_version},
+                  {"safeland_version", manifest.safeland_version},
+                  {"cxx11_string_abi", manifest.cxx11_string_abi},
+                  {"types", types}};
   return j.dump(2) + "\n";
 }
 
 std::string parseManifest(const std::string& text, PluginManifest& out) {
-  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) return "is not valid JSON";
   if (!j.is_object()) return "is not a JSON object";
   const auto version = j.find("safeland_plugin_manifest");
   if (version == j.end() || !version->is_number_integer()) return "has no 'safeland_plugin_manifest' version";
-  if (*version != 1) return fmt::format("has manifest version {} (this safeland reads 1)", version->dump());
+  if (*version != kPluginManifestVersion)
+    return fmt::format("has manifest version {} (this safeland reads {})", version->dump(), kPluginManifestVersion);
   PluginManifest m;
-  auto text_field = [&](const char* key, std::string& value) {
-    const auto it = j.find(key);
-    if (it == j.end() || !it->is_string()) return false;
-    value = it->get<std::string>();
-    return true;
-  };
   auto number_field = [&](const char* key, std::uint32_t& value) {
     const auto it = j.find(key);
-    if (it == j.end() || !it->is_number_unsigned()) return false;
+    if (it == j.end() || !it->is_number_unsigned() || it->get<std::uint64_t>() > UINT32_MAX) return false;
     value = it->get<std::uint32_t>();
     return true;
   };
-  if (!text_field("library", m.library)) return "has no 'library' file name";
+  if (!textField(j, "library", m.library)) return "has no 'library' file name";
   if (!number_field("abi_version", m.abi_version)) return "has no 'abi_version'";
-  if (!text_field("safeland_version", m.safeland_version)) return "has no 'safeland_version'";
+  if (!textField(j, "safeland_version", m.safeland_version)) return "has no 'safeland_version'";
   if (!number_field("cxx11_string_abi", m.cxx11_string_abi)) return "has no 'cxx11_string_abi'";
   const auto types = j.find("types");
   if (types == j.end() || !types->is_array()) return "has no 'types' list";
   for (const auto& t : *types) {
-    if (!t.is_object() || !t.contains("type_id") || !t["type_id"].is_string() || !t.contains("kind") || !t["kind"].is_string())
-      return "has a 'types' entry without a string 'type_id' and 'kind'";
-    StageKind kind{};
-    if (!kindFromString(t["kind"].get<std::string>(), kind))
-      return fmt::format("gives {} the unknown kind '{}'", t["type_id"].get<std::string>(), t["kind"].get<std::string>());
-    m.types.emplace_back(t["type_id"].get<std::string>(), kind);
+    StageDescriptor d;
+    if (const std::string problem = parseDescriptor(t, d); !problem.empty()) return problem;
+    m.types.push_back(std::move(d));
   }
   out = std::move(m);
   return {};
@@ -274,7 +428,8 @@ void PluginLoader::scanDirectories(const std::vector<std::string>& directories) 
       if (!record.problem.empty()) {
         addProblem(index, record.path, record.problem);
       } else {
-        for (const auto& [id, kind] : record.manifest.types) {
+        for (const auto& type : record.manifest.types) {
+          const std::string& id = type.type_id;
           if (auto it = offered_.find(id); it != offered_.end()) {
             warnings_.push_back(fmt::format("plugin type {} in {} ignored: already offered by {}", id, record.path,
                                             libraries_[it->second].path));
@@ -387,7 +542,7 @@ Status PluginLoader::describeLibrary(const std::string& path, PluginManifest& ma
   m.abi_version = lib.stamp.abi_version;
   m.safeland_version = lib.stamp.safeland_version ? lib.stamp.safeland_version : "";
   m.cxx11_string_abi = lib.stamp.cxx11_string_abi;
-  for (const auto& entry : lib.entries) m.types.emplace_back(entry.descriptor.type_id, entry.descriptor.kind);
+  for (const auto& entry : lib.entries) m.types.push_back(entry.descriptor);
   manifest = std::move(m);
   return Status::ok();
 }
@@ -395,6 +550,17 @@ Status PluginLoader::describeLibrary(const std::string& path, PluginManifest& ma
 const PluginLoader::LoadedType* PluginLoader::find(const std::string& type_id) const {
   auto it = types_.find(type_id);
   return it == types_.end() ? nullptr : &it->second;
+}
+
+const StageDescriptor* PluginLoader::describe(const std::string& type_id) const {
+  if (const LoadedType* type = find(type_id)) return &type->descriptor;
+  const auto offered = offered_.find(type_id);
+  if (offered == offered_.end()) return nullptr;
+  // Even when the library was refused once opened (for another stage), its manifest still says what
+  // the type is, so that a stage not constructed is not reported as an unknown plugin.
+  for (const auto& d : libraries_[offered->second].manifest.types)
+    if (d.type_id == type_id) return &d;
+  return nullptr;
 }
 
 std::vector<std::string> PluginLoader::typeIds() const {

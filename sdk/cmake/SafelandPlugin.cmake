@@ -41,9 +41,9 @@ endfunction()
 # Builds the plugin library libsafeland_plugin_<name>.so against safeland::sdk, puts it where the
 # loader looks (the build tree's lib/safeland/plugins, or SAFELAND_PLUGIN_OUTPUT_DIR if set) and
 # installs it next to the framework's plugins. After each link it runs safeland-manifest on the
-# library, which writes libsafeland_plugin_<name>.so.manifest.json beside it (type ids and kinds
-# from the library's own descriptors, and its ABI stamp); the loader reads manifests to open only
-# the libraries a pipeline needs, and refuses a library without one. Works in safeland's own tree
+# library, which writes libsafeland_plugin_<name>.so.manifest.json beside it (the library's own
+# descriptors, ports and parameter schemas included, and its ABI stamp); the loader reads manifests
+# to open only the libraries of the stages a load constructs, and refuses a library without one. Works in safeland's own tree
 # and out of tree after find_package(safeland).
 # (NO_MANIFEST is for safeland's own tests of the loader: a library the loader must refuse.)
 function(safeland_add_plugin)

@@ -20,7 +20,9 @@ struct LoadOptions {
   /// the pipeline file's own folder tree (an entry inside one of these, or equal to it, is allowed).
   std::vector<std::string> allowed_plugin_paths;
   std::vector<std::string> overrides;     ///< "stage.param=value", applied before validation
-  bool construct_stages = true;           ///< false: validate the graph and parameters only
+  /// false: validate the graph and parameters only. A stage that is not constructed is validated
+  /// against the descriptor in its library's manifest, and its library is never opened.
+  bool construct_stages = true;
   /// Construct only stages of these kinds (empty = all); others stay null (`safeland detect`).
   std::vector<StageKind> construct_only;
   /// Threads the graph runs on (--threads): 1 = serial, in execution order; N > 1 = processing

@@ -6,7 +6,10 @@
 /// (safeland_add_plugin runs it after linking) from the library's own stamp and descriptors. The
 /// loader reads the manifests of every search folder and opens only the libraries that provide the
 /// types a pipeline names (scanDirectories + loadTypes), so a library the pipeline does not use never
-/// runs any code. loadDirectories opens everything (`safeland plugins`, the contract suite).
+/// runs any code. A manifest holds each type's whole descriptor (ports, parameter schema), so a stage
+/// that a load does not construct (`safeland detect` builds only filters and detectors) is validated
+/// from it (describe) without its library being opened either. loadDirectories opens everything
+/// (`safeland plugins`, the contract suite).
 /// See docs/reliability.md, "Plugin loading and trust".
 #include <cstdint>
 #include <map>
@@ -21,17 +24,21 @@ namespace safeland {
 
 /// What a manifest says about its library.
 struct PluginManifest {
-  int manifest_version = 1;
+  int manifest_version = 2;
   std::string library;  ///< file name of the library, no folder
   std::uint32_t abi_version = 0;
   std::string safeland_version;
   std::uint32_t cxx11_string_abi = 0;
-  std::vector<std::pair<std::string, StageKind>> types;  ///< type id and kind, in registration order
+  std::vector<StageDescriptor> types;  ///< each type's descriptor as the library registers it, in registration order
 };
+
+/// The manifest format this safeland writes and reads: 2 = whole descriptors (1 had type ids and kinds only).
+inline constexpr int kPluginManifestVersion = 2;
 
 /// `<library>.manifest.json`
 std::string manifestPathFor(const std::string& library_path);
-/// The manifest of an opened library, as JSON text.
+/// The manifest of an opened library, as JSON text. Throws std::invalid_argument when a descriptor
+/// holds a number JSON cannot write exactly (a non-finite default, min or max).
 std::string manifestJson(const PluginManifest& manifest);
 /// Parse manifest text; empty when well formed, else what is wrong (no file name in it).
 std::string parseManifest(const std::string& text, PluginManifest& out);
@@ -87,6 +94,10 @@ class PluginLoader {
   static Status describeLibrary(const std::string& path, PluginManifest& manifest);
 
   const LoadedType* find(const std::string& type_id) const;
+  /// The descriptor of `type_id`: the loaded library's when it is open, else what the manifest of the
+  /// library that offers it says (that library not opened); null when no trusted manifest offers it.
+  /// Valid until the next scanDirectories or loadDirectories.
+  const StageDescriptor* describe(const std::string& type_id) const;
   std::vector<std::string> typeIds() const;  ///< loaded types, sorted
   /// Types the scanned manifests offer (loaded or not), sorted.
   std::vector<std::string> offeredTypeIds() const;

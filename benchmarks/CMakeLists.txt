@@ -1,6 +1,7 @@
 if(SAFELAND_BUILD_TESTS)
   safeland_add_benchmark(NAME framework_bench SOURCES framework_bench.cpp)
-  target_compile_definitions(framework_bench PRIVATE SAFELAND_TEST_PLUGIN_DIR="${PROJECT_BINARY_DIR}/tests/plugins")
+  target_compile_definitions(framework_bench PRIVATE SAFELAND_TEST_PLUGIN_DIR="${PROJECT_BINARY_DIR}/tests/plugins"
+                                                     SAFELAND_BUILTIN_PLUGIN_DIR="${SAFELAND_PLUGIN_OUTPUT_DIR}")
   add_dependencies(framework_bench safeland_plugin_test_stages)
 endif()
 

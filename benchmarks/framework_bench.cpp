@@ -5,6 +5,7 @@
 #include <benchmark/benchmark.h>
 
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/framework/plugin_loader.hpp>
 
 using namespace safeland;
 
@@ -90,5 +91,20 @@ void BM_DirectCalls(benchmark::State& state) {
 BENCHMARK(BM_DirectCalls);
 
 }  // namespace
+
+// Start-up (issue 17, part 3): reading and parsing every manifest of the built-in plugin folder, as
+// each `validate`, `run` and `detect` does before opening anything (manifests carry whole descriptors).
+void BM_ScanManifests(benchmark::State& state) {
+  std::size_t types = 0;
+  for (auto _ : state) {
+    PluginLoader loader;
+    loader.scanDirectories({SAFELAND_BUILTIN_PLUGIN_DIR});
+    if (!loader.problems().empty()) throw std::runtime_error(loader.problems().front().message);
+    types = loader.offeredTypeIds().size();
+    benchmark::DoNotOptimize(types);
+  }
+  state.counters["types"] = static_cast<double>(types);
+}
+BENCHMARK(BM_ScanManifests)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

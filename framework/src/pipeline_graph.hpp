@@ -47,7 +47,8 @@ inline bool constructsStage(const LoadOptions& options, StageKind kind) {
 }
 
 /// Parse YAML text, apply overrides, load from the search path into `loader` the plugins of the
-/// stages it constructs, validate everything (the other stages against their manifests). Returns false with every problem in `errors`.
+/// stages it constructs, validate everything (the other stages against their manifests). Returns
+/// false with every problem in `errors`.
 bool buildGraph(const std::string& yaml_text, const std::string& file, const LoadOptions& options,
                 PluginLoader& loader, Graph& graph, std::vector<ConfigError>& errors);
 

@@ -10,7 +10,7 @@ endif()
 
 # Gives safeland::sdk (framework + the flags this plugin must share with the host),
 # safeland::testing and safeland_add_plugin() / safeland_add_plugin_test().
-find_package(safeland 0.7 REQUIRED)
+find_package(safeland 0.8 REQUIRED)
 
 safeland_add_plugin(NAME texture_zones SOURCES src/texture_zones.cpp LIBRARIES opencv_imgproc)
 target_compile_options(safeland_plugin_texture_zones PRIVATE -Wall -Wextra)

@@ -11,7 +11,7 @@ endif()
 
 # safeland::sdk (framework + the compile flags the plugin must share with the host),
 # safeland::testing (StageHarness), safeland_add_plugin(), safeland_add_plugin_test().
-find_package(safeland 0.7 REQUIRED)
+find_package(safeland 0.8 REQUIRED)
 
 # Builds lib/safeland/plugins/libsafeland_plugin_my_detector.so; installs to lib/safeland/plugins.
 safeland_add_plugin(NAME my_detector SOURCES src/my_detector.cpp)

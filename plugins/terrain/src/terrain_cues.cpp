@@ -97,12 +97,14 @@ double shadowDirectionDeg(const CueParams& params, CueMaps& maps) {
   constexpr int kDirections = 24;  // 15-degree steps
   constexpr double kCrownToShadowM[] = {0.5, 1.0, 1.5, 2.0, 3.0};
   constexpr int kDistances = static_cast<int>(std::size(kCrownToShadowM));
+  cv::Vec2d unit[kDirections];
   cv::Point offsets[kDirections][kDistances];
   for (int k = 0; k < kDirections; ++k) {
     const double a = k * 2.0 * CV_PI / kDirections;
+    unit[k] = {std::cos(a), std::sin(a)};
     for (int j = 0; j < kDistances; ++j) {
-      const double d_px = kCrownToShadowM[j] / maps.metres_per_px;
-      offsets[k][j] = {static_cast<int>(std::lround(d_px * std::cos(a))), static_cast<int>(std::lround(d_px * std::sin(a)))};
+      const cv::Vec2d d = unit[k] * (kCrownToShadowM[j] / maps.metres_per_px);
+      offsets[k][j] = {static_cast<int>(std::lround(d[0])), static_cast<int>(std::lround(d[1]))};
     }
   }
   const double evidence_px = params.shadow_direction_evidence_m2 / (maps.metres_per_px * maps.metres_per_px);
@@ -130,18 +132,17 @@ double shadowDirectionDeg(const CueParams& params, CueMaps& maps) {
   // The mean resultant of the counts as vectors (circular statistics): its angle is the direction,
   // its length over the total count how much the counts favour it (0 for shadows all round, 1 for
   // one direction only), and its length alone the evidence, in (pixel, distance) pairs.
-  double vx = 0.0, vy = 0.0, total = 0.0;
+  cv::Vec2d sum(0, 0);
+  double total = 0.0;
   for (int k = 0; k < kDirections; ++k) {
-    const double a = k * 2.0 * CV_PI / kDirections;
-    vx += counts[k] * std::cos(a);
-    vy += counts[k] * std::sin(a);
+    sum += unit[k] * static_cast<double>(counts[k]);
     total += counts[k];
   }
-  const double resultant = std::hypot(vx, vy);
+  const double resultant = cv::norm(sum);
   const bool clear = total > 0.0 && resultant / total >= params.shadow_direction_min &&
                      resultant * kStride * kStride >= evidence_px * kDistances;
   if (!clear) return -1.0;
-  const double deg = std::atan2(vy, vx) * 180.0 / CV_PI;
+  const double deg = std::atan2(sum[1], sum[0]) * 180.0 / CV_PI;
   return deg < 0.0 ? deg + 360.0 : deg;
 }
 
@@ -310,18 +311,27 @@ double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m) {
   return std::sqrt(static_cast<float>(best_d2)) * static_cast<float>(maps.metres_per_px);
 }
 
-double pavedShare(const CueMaps& maps, double u, double v, double radius_px) {
+namespace {
+
+// Calls f(x, y) for every pixel of a `size` image whose centre lies in the disc of `radius_px` around
+// (u, v) (searched over the rounded centre +- floor(radius)).
+template <class F>
+void forEachInDisc(cv::Size size, double u, double v, double radius_px, F&& f) {
   const int r = static_cast<int>(std::floor(radius_px));
   const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
+  for (int y = std::max(0, v0 - r); y <= std::min(size.height - 1, v0 + r); ++y)
+    for (int x = std::max(0, u0 - r); x <= std::min(size.width - 1, u0 + r); ++x)
+      if ((x - u) * (x - u) + (y - v) * (y - v) <= radius_px * radius_px) f(x, y);
+}
+
+}  // namespace
+
+double pavedShare(const CueMaps& maps, double u, double v, double radius_px) {
   long long inside = 0, paved = 0;
-  for (int y = std::max(0, v0 - r); y <= std::min(maps.paved.rows - 1, v0 + r); ++y) {
-    const std::uint8_t* row = maps.paved.ptr<std::uint8_t>(y);
-    for (int x = std::max(0, u0 - r); x <= std::min(maps.paved.cols - 1, u0 + r); ++x) {
-      if ((x - u) * (x - u) + (y - v) * (y - v) > radius_px * radius_px) continue;
-      ++inside;
-      paved += row[x];
-    }
-  }
+  forEachInDisc(maps.paved.size(), u, v, radius_px, [&](int x, int y) {
+    ++inside;
+    paved += maps.paved.at<std::uint8_t>(y, x);
+  });
   return inside > 0 ? static_cast<double>(paved) / inside : 0.0;
 }
 
@@ -329,17 +339,14 @@ ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, doub
   ShadowContacts contacts;
   if (maps.shadow_direction_deg < 0.0) return contacts;
   // The zone's surface: the mean 1 m colour over its disc.
-  const int r = static_cast<int>(std::ceil(radius_px));
-  const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
   cv::Vec3d sum(0, 0, 0);
   double vegetation_sum = 0.0;
   int inside = 0;
-  for (int y = std::max(0, v0 - r); y <= std::min(maps.colour1.rows - 1, v0 + r); ++y) {
-    const cv::Vec3b* row = maps.colour1.ptr<cv::Vec3b>(y);
-    const float* veg = maps.vegetation_mean.ptr<float>(y);
-    for (int x = std::max(0, u0 - r); x <= std::min(maps.colour1.cols - 1, u0 + r); ++x)
-      if ((x - u) * (x - u) + (y - v) * (y - v) <= radius_px * radius_px) sum += cv::Vec3d(row[x]), vegetation_sum += veg[x], ++inside;
-  }
+  forEachInDisc(maps.colour1.size(), u, v, radius_px, [&](int x, int y) {
+    sum += cv::Vec3d(maps.colour1.at<cv::Vec3b>(y, x));
+    vegetation_sum += maps.vegetation_mean.at<float>(y, x);
+    ++inside;
+  });
   // A lawn or a field is ground (crowns are the canopy rule's), and its walks may cross a hedge or a
   // fence of its own colour into that hedge's shadow.
   if (inside == 0 || vegetation_sum / inside > params.caster_vegetation_max) return contacts;

@@ -5,7 +5,7 @@
 #   safeland compare configs/compare_real.yaml --out out/compare_real
 #   safeland compare configs/compare_real.yaml --set 'camera.images=${data_dir}/aerial_labelled/isprs_vaihingen' \
 #     --set camera.image_suffix=_image --set camera.label_suffix=_labels \
-#     --set camera.classes=classes/isprs_vaihingen.yaml --set camera.metres_per_px=0.09
+#     --set camera.classes=configs/classes/isprs_vaihingen.yaml --set camera.metres_per_px=0.09
 #
 # The data is read from $SAFELAND_DATA_DIR (default ../shared/data beside the checkout), never copied.
 schema_version: 1

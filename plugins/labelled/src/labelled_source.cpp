@@ -94,6 +94,7 @@ Status loadClassTable(const std::string& path, ClassTable& table) {
 struct LabelledConfig {
   std::string images, image_suffix, labels, label_suffix, classes;
   double metres_per_px = 0.1, fx_px = 1000.0;
+  double scale = 1.0;
 };
 
 /// The parameters, one line each (defaults: the members' initial values).
@@ -108,7 +109,10 @@ const ParamTable<LabelledConfig>& labelledParams() {
     t.add(&C::label_suffix, "label_suffix", "", "see image_suffix; the label file may have any image extension");
     t.path(&C::classes, "classes", "class table YAML: encoding (id or rgb) and classes [{name, role, value | rgb}]");
     t.add(&C::metres_per_px, "metres_per_px", "m/px", "ground resolution of the images").range(1e-4, 100);
-    t.add(&C::fx_px, "fx_px", "px", "focal length given to the frames; the height is metres_per_px * fx_px").range(1, 1e6);
+    t.add(&C::fx_px, "fx_px", "px", "focal length given to the frames; the height is metres_per_px / scale * fx_px").range(1, 1e6);
+    t.add(&C::scale, "scale", "", "resample images and labels by this factor: the same ground seen from 1/scale times as high "
+                                  "(pixel areas for the image; a pixel is free only when all it covers is, moving when any of it is)")
+        .range(0.05, 1);
     return t;
   }();
   return table;
@@ -177,8 +181,8 @@ class LabelledSource final : public SourceStage {
     if (labels.size() != frame.image_bgr.size())
       return Status::invalidInput(fmt::format("{}: labels are {}x{} but the image is {}x{}", label_path, labels.cols, labels.rows,
                                               frame.image_bgr.cols, frame.image_bgr.rows));
-    const double height_m = c_.metres_per_px * c_.fx_px;
-    frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, c_.fx_px);
+    const double metres_per_px = c_.metres_per_px / c_.scale;
+    const double height_m = metres_per_px * c_.fx_px;
     frame.rangefinder_altitude_m = height_m;
     frame.depth_m.release();
     frame.vehicle = VehicleState{};
@@ -187,7 +191,7 @@ class LabelledSource final : public SourceStage {
 
     truth.valid = true;
     truth.height_m = height_m;
-    truth.metres_per_px = c_.metres_per_px;
+    truth.metres_per_px = metres_per_px;
     truth.touched_down = false;
     truth.objects.clear();
     truth.obstacles.clear();
@@ -203,8 +207,19 @@ class LabelledSource final : public SourceStage {
     }
     // Free: landable ground and roads (free of obstacles and objects, as the simulator's mask means).
     truth.free_mask = (role == static_cast<int>(Role::kLandable)) | (role == static_cast<int>(Role::kRoad));
-    // Moving objects (people, cars, bicycles): one object per connected region, standing still.
     cv::Mat moving = role == static_cast<int>(Role::kMoving), ids, stats, centroids;
+    if (c_.scale < 1.0) {
+      // Seen from higher up: each new pixel averages the ground it covers; free only when all of it is.
+      const cv::Size size(std::max(1, static_cast<int>(std::lround(labels.cols * c_.scale))),
+                          std::max(1, static_cast<int>(std::lround(labels.rows * c_.scale))));
+      cv::resize(frame.image_bgr, frame.image_bgr, size, 0, 0, cv::INTER_AREA);
+      cv::resize(truth.free_mask, truth.free_mask, size, 0, 0, cv::INTER_AREA);
+      truth.free_mask = truth.free_mask == 255;
+      cv::resize(moving, moving, size, 0, 0, cv::INTER_AREA);
+      moving = moving > 0;
+    }
+    frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, c_.fx_px);
+    // Moving objects (people, cars, bicycles): one object per connected region, standing still.
     const int n = cv::connectedComponentsWithStats(moving, ids, stats, centroids, 8);
     for (int i = 1; i < n; ++i) {
       GroundTruthObject o;
@@ -214,7 +229,7 @@ class LabelledSource final : public SourceStage {
       o.box_px = {static_cast<double>(stats.at<int>(i, cv::CC_STAT_LEFT)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_TOP)),
                   static_cast<double>(stats.at<int>(i, cv::CC_STAT_WIDTH)), static_cast<double>(stats.at<int>(i, cv::CC_STAT_HEIGHT))};
       o.position_m = CameraModel(frame.intrinsics).pixelToGround(o.center_px, height_m, frame.vehicle);
-      o.radius_m = 0.5 * std::max(o.box_px.width_px, o.box_px.height_px) * c_.metres_per_px;
+      o.radius_m = 0.5 * std::max(o.box_px.width_px, o.box_px.height_px) * metres_per_px;
       o.moving = true;
       truth.objects.push_back(o);
     }

@@ -137,3 +137,24 @@ TEST(LabelledSharedData, VaihingenAndTuGrazFreeMasksMatchTheirLabels) {
     EXPECT_EQ(images, 4);
   }
 }
+
+TEST_F(LabelledFolder, ScaleShowsTheSameGroundFromHigherUp) {
+  auto p = params();
+  p["scale"] = 0.5;
+  auto source = StageHarness::create<SourceStage>("safeland.source.labelled", p);
+  Frame frame;
+  GroundTruth truth;
+  ASSERT_TRUE(source->read(frame, truth).isOk());
+  EXPECT_EQ(frame.image_bgr.size(), cv::Size(40, 30));
+  EXPECT_DOUBLE_EQ(truth.metres_per_px, 0.1);
+  EXPECT_DOUBLE_EQ(frame.altitudeM(), 0.1 * 1000.0) << "twice as high with the same focal length";
+  EXPECT_EQ(frame.intrinsics.width_px, 40);
+  // The building (40..59, 10..29) covers 2x2 blocks exactly: 10x10 new pixels not free. A person of
+  // 3x4 px at (10, 40) and one of 4x3 at (70, 50) each touch 2x2 new pixels, none of them free.
+  EXPECT_EQ(truth.free_mask.at<uchar>(10, 25), 0);
+  EXPECT_EQ(truth.free_mask.at<uchar>(5, 5), 255);
+  const int person_cells = 2 * 2 + 2 * 2;  // (10..12) x (40..43) -> cells 5..6 x 20..21; (70..73) x (50..52) -> 35..36 x 25..26
+  EXPECT_EQ(cv::countNonZero(truth.free_mask), 40 * 30 - 10 * 10 - person_cells);
+  ASSERT_EQ(truth.objects.size(), 2u) << "small moving objects are kept, not lost in the resampling";
+  EXPECT_DOUBLE_EQ(truth.objects[0].radius_m, 0.5 * 2 * 0.1);
+}

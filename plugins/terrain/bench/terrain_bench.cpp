@@ -1,6 +1,8 @@
 // Speed of safeland.filter.terrain on one core: one 1280x720 true-colour frame (lawn with groves,
-// tests/terrain_scene.hpp) and 64 zones per iteration, seen from 40 m (0.05 m/px) and from 240 m
-// (0.3 m/px, as the LoveDA tiles). Target (issue 14): at most 2 ms per 1280x720 frame.
+// tests/terrain_scene.hpp) and 64 zones per iteration, seen from 40 m (0.05 m/px: a 1/5 working
+// image), 38 m (1/5.26, as most heights give: OpenCV's INTER_AREA takes its fast box-average path
+// only for integer factors) and 240 m (0.3 m/px, as the LoveDA tiles). Target (issue 14): at most
+// 2 ms per 1280x720 frame.
 //   <build>/bin/terrain_bench
 #include <map>
 #include <string>
@@ -56,7 +58,7 @@ void BM_TerrainFilter(benchmark::State& state) {
   state.counters["vetoed"] = static_cast<double>(vetoed.size());
 }
 BENCHMARK(BM_TerrainFilter)
-    ->ArgsProduct({{1280}, {40, 240}, {0, 1}, {1, 0}})
+    ->ArgsProduct({{1280}, {40, 38, 240}, {0, 1}, {1, 0}})
     ->ArgNames({"width", "height_m", "scene", "casters"})
     ->Unit(benchmark::kMillisecond);
 

@@ -92,8 +92,12 @@ BENCHMARK(BM_DirectCalls);
 
 }  // namespace
 
-// Start-up (issue 17, part 3): reading and parsing every manifest of the built-in plugin folder, as
-// each `validate`, `run` and `detect` does before opening anything (manifests carry whole descriptors).
+// Start-up (issue 17, part 3): reading every manifest of the built-in plugin folder, as each
+// `validate`, `run` and `detect` does before opening anything (manifests carry whole descriptors).
+// A process parses each manifest once and reuses it while its text is unchanged, so these repeated
+// scans are what the evaluation tools (a load per mission) and the fuzz targets (a load per input)
+// pay: 0.37 ms against 1.81 ms when every scan parsed (0.8, the old and new framework library under
+// the same binary). A one-shot command pays one first scan.
 void BM_ScanManifests(benchmark::State& state) {
   std::size_t types = 0;
   for (auto _ : state) {

@@ -194,6 +194,21 @@ TEST(PluginTrust, CorruptOrIncompleteManifestIsAnErrorNamingTheFile) {
   EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("describes library 'libsafeland_plugin_test_marker.so', not " + kLibrary));
 }
 
+// Manifests are parsed once per process and kept with their text (loads per mission or per fuzz
+// input); a manifest rewritten in place, at the same size and within the file clock's resolution,
+// must still be read again.
+TEST(PluginTrust, ManifestRewrittenInPlaceIsReadAgain) {
+  const fs::path folder = pluginFolder("rewritten_manifest");
+  const fs::path manifest = folder / (kLibrary + ".manifest.json");
+  ASSERT_EQ(joined(loadErrors(folder)), "");
+  const auto size = fs::file_size(manifest);
+  replaceInFile(manifest, "safeland.detector.test_constant", "safeland.detector.test_constanX");
+  ASSERT_EQ(fs::file_size(manifest), size);
+  EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("safeland.detector.test_constant"));
+  replaceInFile(manifest, "safeland.detector.test_constanX", "safeland.detector.test_constant");
+  EXPECT_EQ(joined(loadErrors(folder)), "");
+}
+
 TEST(PluginTrust, ManifestWithoutItsLibraryIsAnErrorNamingTheFile) {
   const fs::path folder = pluginFolder("orphan_manifest");
   fs::remove(folder / kLibrary);

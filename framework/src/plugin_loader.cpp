@@ -7,8 +7,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 #include <type_traits>
 #include <variant>
@@ -351,6 +352,48 @@ std::string untrustedPathProblem(const std::string& path, const char* what) {
   return {};
 }
 
+namespace {
+
+// Manifests already parsed by this process, by path, with the text they were parsed from.
+// Processes that load pipelines many times (the evaluation tools load one per mission, the fuzz
+// targets one per input) parsed every manifest again on each load: four fifths of a 2.2 ms load of
+// configs/paper.yaml. Reading the file again is cheap; only a text that differs from the one
+// parsed is parsed again (file times are too coarse to tell a rewrite apart).
+struct ParsedManifest {
+  std::string text;
+  std::string problem;
+  PluginManifest manifest;
+};
+
+// The manifest of `library` (a file name) at `path` into `out`, or what is wrong with it.
+std::string readManifest(const std::string& path, const std::string& library, PluginManifest& out) {
+  std::error_code size_error;
+  const auto size = fs::file_size(path, size_error);
+  std::ifstream in(path, std::ios::binary);
+  if (size_error || !in) return fmt::format("plugin manifest {}: cannot be read", path);
+  if (size > kMaxManifestBytes)
+    return fmt::format("plugin manifest {}: {} bytes, more than a manifest can be ({})", path, size, kMaxManifestBytes);
+  std::string text(static_cast<std::size_t>(size), '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+
+  static std::mutex mutex;
+  static std::map<std::string, ParsedManifest> parsed;
+  const std::lock_guard<std::mutex> lock(mutex);
+  ParsedManifest& entry = parsed[path];
+  if (entry.text.empty() || entry.text != text) {
+    entry = ParsedManifest{std::move(text), {}, {}};
+    if (const std::string problem = parseManifest(entry.text, entry.manifest); !problem.empty())
+      entry.problem = fmt::format("plugin manifest {} {}: rebuild {}", path, problem, library);
+    else if (entry.manifest.library != library)
+      entry.problem = fmt::format("plugin manifest {} describes library '{}', not {}", path, entry.manifest.library, library);
+  }
+  if (entry.problem.empty()) out = entry.manifest;
+  return entry.problem;
+}
+
+}  // namespace
+
 PluginLoader::PluginLoader() = default;
 PluginLoader::~PluginLoader() = default;
 
@@ -398,30 +441,12 @@ void PluginLoader::scanDirectories(const std::vector<std::string>& directories) 
         record.problem = problem;
         record.untrusted = true;
       } else {
-        std::string text;
-        std::error_code size_error;
-        const auto size = fs::file_size(manifest_path, size_error);
-        std::ifstream in(manifest_path, std::ios::binary);
-        if (size_error || !in) {
-          record.problem = fmt::format("plugin manifest {}: cannot be read", manifest_path);
-        } else if (size > kMaxManifestBytes) {
-          record.problem = fmt::format("plugin manifest {}: {} bytes, more than a manifest can be ({})", manifest_path, size,
-                                       kMaxManifestBytes);
+        PluginManifest manifest;
+        if (std::string problem = readManifest(manifest_path, library.filename().string(), manifest); !problem.empty()) {
+          record.problem = std::move(problem);
         } else {
-          std::stringstream buffer;
-          buffer << in.rdbuf();
-          text = buffer.str();
-          PluginManifest manifest;
-          if (const std::string problem = parseManifest(text, manifest); !problem.empty()) {
-            record.problem = fmt::format("plugin manifest {} {}: rebuild {}", manifest_path, problem,
-                                         library.filename().string());
-          } else if (manifest.library != library.filename().string()) {
-            record.problem = fmt::format("plugin manifest {} describes library '{}', not {}", manifest_path,
-                                         manifest.library, library.filename().string());
-          } else {
-            record.manifest_path = manifest_path;
-            record.manifest = std::move(manifest);
-          }
+          record.manifest_path = manifest_path;
+          record.manifest = std::move(manifest);
         }
       }
       const std::size_t at = libraries_.size();

@@ -290,11 +290,12 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   maps.paved.setTo(0, maps.any_hazard);
 }
 
-double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m) {
+double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m, Hazard* nearest) {
   // Square rings of growing Chebyshev radius k: every pixel on ring k is at least k away, so the
   // search stops once k * k exceeds the best squared distance found.
   const int max_px = static_cast<int>(std::ceil(max_m / maps.metres_per_px)) + 1;
   long long best_d2 = std::numeric_limits<long long>::max();
+  std::uint8_t best_class = 0;
   for (long long k = 0; k <= max_px && k * k <= best_d2; ++k) {
     for (long long y = std::max<long long>(0, v - k); y <= std::min<long long>(maps.hazard.rows - 1, v + k); ++y) {
       const std::uint8_t* row = maps.hazard.ptr<std::uint8_t>(static_cast<int>(y));
@@ -302,10 +303,12 @@ double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m) {
       const long long step = full_row || k == 0 ? 1 : 2 * k;  // inner rows: only the ring's two sides
       for (long long x = u - k; x <= u + k; x += step) {
         if (x < 0 || x >= maps.hazard.cols || !row[x]) continue;
-        best_d2 = std::min(best_d2, (x - u) * (x - u) + (y - v) * (y - v));
+        const long long d2 = (x - u) * (x - u) + (y - v) * (y - v);
+        if (d2 < best_d2) best_d2 = d2, best_class = row[x];
       }
     }
   }
+  if (nearest) *nearest = static_cast<Hazard>(best_class);
   if (best_d2 == std::numeric_limits<long long>::max()) return std::numeric_limits<double>::infinity();
   // Rounded as cv::distanceTransform (float pixels) and its float conversion to metres were.
   return std::sqrt(static_cast<float>(best_d2)) * static_cast<float>(maps.metres_per_px);
@@ -381,22 +384,6 @@ ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, doub
     contacts.sun_side += reachesShadow(x0, y0, -dx, -dy);
   }
   return contacts;
-}
-
-Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px) {
-  const int r = static_cast<int>(std::ceil(radius_px));
-  const int u0 = static_cast<int>(std::lround(u)), v0 = static_cast<int>(std::lround(v));
-  Hazard best = Hazard::kNone;
-  double best_d2 = 1e300;
-  for (int y = std::max(0, v0 - r); y <= std::min(maps.hazard.rows - 1, v0 + r); ++y) {
-    const std::uint8_t* row = maps.hazard.ptr<std::uint8_t>(y);
-    for (int x = std::max(0, u0 - r); x <= std::min(maps.hazard.cols - 1, u0 + r); ++x) {
-      if (!row[x]) continue;
-      const double d2 = (x - u) * (x - u) + (y - v) * (y - v);
-      if (d2 < best_d2) best_d2 = d2, best = static_cast<Hazard>(row[x]);
-    }
-  }
-  return best;
 }
 
 }  // namespace safeland::terrain

@@ -82,8 +82,9 @@ double pavedShare(const CueMaps& maps, double u, double v, double radius_px);
 /// Distance in metres from working pixel (u, v) to the nearest hazard pixel centre, searched out to
 /// `max_m`; infinity when none is that close. It is the value a Euclidean distance transform of the
 /// hazard map holds at that pixel, computed only where a zone asks (a few per frame) rather than for
-/// every pixel: the transform was a fifth of the filter's time.
-double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m);
+/// every pixel: the transform was a fifth of the filter's time. `nearest`, when given, receives the
+/// class of that hazard pixel (kNone when there is none).
+double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m, Hazard* nearest = nullptr);
 
 /// Shadow contacts of the zone of `radius_px` around working pixel (u, v): five parallel walks from
 /// its centre line, each ending at a shadow (a contact), at the image border, past `caster_walk_max_m`
@@ -92,7 +93,5 @@ double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m);
 /// scene has no shadow direction or the zone is vegetation (`caster_vegetation_max`).
 ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, double u, double v, double radius_px);
 
-/// The hazard nearest to working pixel (u, v) within `radius_px` (kNone when there is none).
-Hazard nearestHazard(const CueMaps& maps, double u, double v, double radius_px);
 
 }  // namespace safeland::terrain

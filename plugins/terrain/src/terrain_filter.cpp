@@ -151,7 +151,8 @@ class TerrainFilter final : public ZoneFilterStage {
         vetoed.push_back(zone);
         continue;
       }
-      double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m);
+      terrain::Hazard nearest = terrain::Hazard::kNone;
+      double hazard_m = terrain::hazardDistanceM(maps_, ui, vi, radius_m + c_.clearance_m, &nearest);
       // Unseen ground is never landable, so the image border counts as the nearest hazard when it is
       // nearer (pixel edges at -0.5 and size - 0.5).
       const double border_m = std::min({zone.center_px.x + 0.5, zone.center_px.y + 0.5, frame.image_bgr.cols - 0.5 - zone.center_px.x,
@@ -164,8 +165,7 @@ class TerrainFilter final : public ZoneFilterStage {
         kept.push_back(zone);
         continue;
       }
-      const char* what = by_border ? "the image border (unseen ground beyond)"
-                                   : terrain::describe(terrain::nearestHazard(maps_, u, v, (hazard_m + 1.0) / maps_.metres_per_px + 1.0));
+      const char* what = by_border ? "the image border (unseen ground beyond)" : terrain::describe(nearest);
       const double area_m2 = allowed_m > 0.0 ? kPi * allowed_m * allowed_m : 0.0;
       if (area_m2 < c_.min_area_m2) {
         zone.reason = fmt::format("terrain: {} {:.1f} m from the centre", what, hazard_m);

@@ -108,7 +108,16 @@ TEST(TerrainCues, HazardDistanceEqualsTheDistanceTransformAtEveryPixel) {
   EXPECT_GT(beyond, 1000);
   // With no hazard at all the distance is infinite, never a fake nearby hazard.
   maps.hazard.setTo(0);
-  EXPECT_TRUE(std::isinf(terrain::hazardDistanceM(maps, 5, 5, 1e3)));
+  terrain::Hazard nearest = terrain::Hazard::kCanopy;
+  EXPECT_TRUE(std::isinf(terrain::hazardDistanceM(maps, 5, 5, 1e3, &nearest)));
+  EXPECT_EQ(nearest, terrain::Hazard::kNone);
+  // The class named is the nearest hazard's (the reason of a cut zone).
+  maps.hazard.at<std::uint8_t>(5, 8) = static_cast<std::uint8_t>(terrain::Hazard::kDeepShadow);    // 3 px to the right
+  maps.hazard.at<std::uint8_t>(10, 5) = static_cast<std::uint8_t>(terrain::Hazard::kVividColour);  // 5 px below
+  EXPECT_EQ(terrain::hazardDistanceM(maps, 5, 5, 1e3, &nearest), 3.0f * static_cast<float>(maps.metres_per_px));
+  EXPECT_EQ(nearest, terrain::Hazard::kDeepShadow);
+  EXPECT_EQ(terrain::hazardDistanceM(maps, 5, 9, 1e3, &nearest), 1.0f * static_cast<float>(maps.metres_per_px));
+  EXPECT_EQ(nearest, terrain::Hazard::kVividColour);
 }
 
 TEST(TerrainCues, BandOrderIsGuessedFromTheColours) {

@@ -1,6 +1,10 @@
 // safeland.filter.terrain: the cues on synthetic ground with exact geometry, the band guess, the
 // zone rules (keep, cut, veto with a reason), and what it removes on real labelled images.
+#include <algorithm>
 #include <cmath>
+#include <map>
+#include <string>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -369,4 +373,73 @@ TEST(TerrainFilterReal, RemovesMostZonesOnTreesAndWaterAndKeepsOthers) {
   ASSERT_GT(hazard_before, 20) << "the images no longer give the detector's failure this test is about";
   EXPECT_LE(hazard_after, 0.25 * hazard_before);
   EXPECT_GE(other_after, 0.4 * other_before);
+}
+
+// The detector's best zone after the filter (what `safeland detect configs/paper.yaml` lists first)
+// on the shared labelled sets that label every surface (LoveDA, ISPRS and DGM Vaihingen, TU Graz;
+// the SDD set labels only road, sidewalk and greens), read through safeland.source.labelled with the
+// project's class tables: never touching a moving object's box and never more than 2 % on ground the
+// labels do not call free. canny_plz and the filter with their defaults, as configs/paper.yaml has
+// them. Measured in 0.8: the best zone is safe in 9 of 9 images (before the shadow-caster rule it
+// was on the Vaihingen roof), 19 of 200 zones unsafe by this test's rule (stricter than
+// score-real-zones' 13 of those 200: whole boxes of people count, not their pixels). Bounds: every
+// best zone safe; at most 12 % of all zones unsafe (9.5 % measured; other OpenCV builds may move a few).
+TEST(TerrainFilterReal, BestZoneIsSafeOnEverySharedLabelledImage) {
+  SAFELAND_REQUIRE_DATA("aerial_labelled/loveda/0_image.png");
+  const auto types = safeland::testing::StageHarness::availableTypes();
+  if (std::find(types.begin(), types.end(), "safeland.source.labelled") == types.end())
+    GTEST_SKIP() << "safeland.source.labelled is not built";
+  const std::string data = "${data_dir}/aerial_labelled/", classes = std::string(SAFELAND_SOURCE_DIR) + "/configs/classes/";
+  struct Set {
+    std::string images, labels, image_suffix, label_suffix, classes;
+    double metres_per_px;
+  };
+  const std::vector<Set> sets = {
+      {data + "loveda", "", "_image", "_labels", "loveda.yaml", 0.3},
+      {data + "isprs_vaihingen", "", "_image", "_labels", "isprs_vaihingen.yaml", 0.09},
+      {data + "dgm_vaihingen_rural", "", "_img", "_gt", "dgm_vaihingen.yaml", 0.09},
+      {data + "tugraz_drone_5class/images", data + "tugraz_drone_5class/labels", "", "", "tugraz_5class.yaml", 0.06}};
+  auto detector = safeland::testing::StageHarness::create<DetectorStage>("safeland.detector.canny_plz");
+  int images = 0, zones = 0, unsafe = 0;
+  std::vector<std::string> unsafe_best;
+  for (const Set& set : sets) {
+    std::map<std::string, ParamValue> params = {{"images", set.images}, {"image_suffix", set.image_suffix},
+                                                {"label_suffix", set.label_suffix}, {"classes", classes + set.classes},
+                                                {"metres_per_px", set.metres_per_px}};
+    if (!set.labels.empty()) params["labels"] = set.labels;
+    auto source = safeland::testing::StageHarness::create<SourceStage>("safeland.source.labelled", params);
+    Frame frame;
+    GroundTruth truth;
+    for (Status s = source->read(frame, truth); !s.isEndOfStream(); s = source->read(frame, truth)) {
+      ASSERT_TRUE(s.isOk()) << s.message();
+      ZoneList found;
+      ASSERT_TRUE(detector->detect(frame, found).isOk());
+      const Filtered out = runFilter(frame, found);
+      ASSERT_TRUE(out.status.isOk()) << out.status.message();
+      ++images;
+      for (std::size_t i = 0; i < out.kept.size(); ++i) {
+        const LandingZone& z = out.kept[i];
+        cv::Mat disc = cv::Mat::zeros(truth.free_mask.size(), CV_8UC1);
+        const cv::Point centre(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y)));
+        const int radius = std::max(1, static_cast<int>(std::lround(z.radius_px)));
+        cv::circle(disc, centre, radius, 255, cv::FILLED);
+        const int inside = std::max(1, cv::countNonZero(disc)), not_free = cv::countNonZero(disc & ~truth.free_mask);
+        bool on_object = false;
+        for (const auto& o : truth.objects) {
+          const cv::Rect box(static_cast<int>(o.box_px.x_px), static_cast<int>(o.box_px.y_px), static_cast<int>(o.box_px.width_px),
+                             static_cast<int>(o.box_px.height_px));
+          on_object = on_object || cv::countNonZero(disc(box & cv::Rect(0, 0, disc.cols, disc.rows))) > 0;
+        }
+        const bool bad = on_object || not_free > 0.02 * inside;
+        ++zones;
+        unsafe += bad;
+        if (i == 0 && bad) unsafe_best.push_back(set.images + " #" + std::to_string(frame.sequence));
+      }
+    }
+  }
+  std::cout << images << " images, " << zones << " zones, " << unsafe << " unsafe; best zone unsafe in " << unsafe_best.size()
+            << "\n";
+  ASSERT_EQ(images, 9) << "the shared labelled sets changed";
+  EXPECT_TRUE(unsafe_best.empty()) << "best zone unsafe in: " << ::testing::PrintToString(unsafe_best);
+  EXPECT_LE(unsafe, 0.12 * zones);
 }

@@ -66,5 +66,5 @@ install(TARGETS safeland_manifest EXPORT safelandTargets RUNTIME DESTINATION ${C
 
 add_executable(safeland cli/main.cpp)
 # No OpenCV codec: images go through image_io.hpp (Debian's linker drops unused libraries, --as-needed).
-target_link_libraries(safeland PRIVATE safeland_tools)
+target_link_libraries(safeland PRIVATE safeland_tools safeland_labels)
 install(TARGETS safeland RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

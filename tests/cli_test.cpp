@@ -238,6 +238,57 @@ stages:
   EXPECT_DOUBLE_EQ(zones[1]["radius_px"].get<double>(), 5.0);
 }
 
+// --labels and --classes: what lies under each zone. The test detectors put their zones at the
+// image's corner (0, 0): radius 2 px covers only the road strip (x <= 2), radius 5 px mostly road
+// but also lawn and a person's pixel at (4, 0).
+TEST(Cli, DetectWithLabelsSaysWhatLiesUnderEachZone) {
+  const std::string image = ::testing::TempDir() + "/detect_labels_input.png";
+  ASSERT_TRUE(cv::imwrite(image, texturedImage()));
+  cv::Mat labels(40, 60, CV_8UC1, cv::Scalar(2));  // lawn
+  labels.colRange(0, 3).setTo(1);                  // road strip
+  labels.at<std::uint8_t>(0, 4) = 5;               // a person
+  const std::string label_path = ::testing::TempDir() + "/detect_labels_gt.png";
+  ASSERT_TRUE(cv::imwrite(label_path, labels));
+  const std::string classes = writeFile("detect_labels_classes.yaml", "encoding: id\nclasses:\n"
+                                                                         "  - {value: 1, name: road, role: road}\n"
+                                                                         "  - {value: 2, name: lawn, role: landable}\n"
+                                                                         "  - {value: 5, name: person, role: moving}\n");
+  const std::string yaml = writeFile("detect_labels.yaml", R"(schema_version: 1
+stages:
+  camera: {plugin: safeland.source.test_counter, params: {fail_at: 0}}
+  narrow: {plugin: safeland.detector.test_constant, params: {radius_px: 2}, inputs: {frame: camera.frame}}
+  wide: {plugin: safeland.detector.test_constant, params: {radius_px: 5}, inputs: {frame: camera.frame}}
+)");
+  const std::string args = "detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --labels " + label_path;
+  Result r = runCli(args + " --classes " + classes + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto zones = nlohmann::json::parse(r.output.substr(r.output.find('[')));
+  ASSERT_EQ(zones.size(), 2u);
+  EXPECT_EQ(zones[0]["under"], nlohmann::json({{"road", 1.0}})) << zones[0].dump();
+  EXPECT_FALSE(zones[0]["unsafe"].get<bool>());
+  EXPECT_TRUE(zones[0]["on_road"].get<bool>());
+  const auto& wide = zones[1]["under"];
+  ASSERT_TRUE(wide.contains("person") && wide.contains("lawn") && wide.contains("road")) << wide.dump();
+  EXPECT_NEAR(wide["person"].get<double>() + wide["lawn"].get<double>() + wide["road"].get<double>(), 1.0, 1e-12);
+  EXPECT_GT(wide["road"].get<double>(), 0.5) << "the strip x <= 2 holds most of the quarter disc";
+  EXPECT_TRUE(zones[1]["on_road"].get<bool>());
+  EXPECT_TRUE(zones[1]["unsafe"].get<bool>()) << "a zone touching a person is unsafe, however little of it";
+  // Text: a line per zone and the summary.
+  r = runCli(args + " --classes " + classes);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("under: road 100.0 %  on road"));
+  EXPECT_THAT(r.output, HasSubstr("labels: 2 zones, 1 unsafe"));
+  // Errors name what is missing or wrong.
+  r = runCli(args);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--labels needs --classes FILE"));
+  const std::string small = ::testing::TempDir() + "/detect_labels_small.png";
+  ASSERT_TRUE(cv::imwrite(small, labels(cv::Rect(0, 0, 30, 20))));
+  r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --labels " + small + " --classes " + classes);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr(small + ": labels are 30x20 but the image is 60x40"));
+}
+
 TEST(Cli, DetectRunsFrameAndZoneFiltersAndListsOnlyTheFinalZones) {
   const std::string image = ::testing::TempDir() + "/detect_filter_input.png";
   ASSERT_TRUE(cv::imwrite(image, texturedImage()));

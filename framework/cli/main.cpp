@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 #include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
@@ -25,6 +26,7 @@
 #include "safeland/framework/plugin_loader.hpp"
 #include "safeland/image_io.hpp"
 #include "safeland/json.hpp"
+#include "safeland/labels.hpp"
 #include "safeland/version.hpp"
 
 namespace fs = std::filesystem;
@@ -291,8 +293,68 @@ std::string writeDepth(const Pipeline& pipeline, const std::string& path) {
   return "";
 }
 
+// What lies under each zone (--labels, --classes): the share of every class in the zone's disc, and
+// whether the zone is unsafe by issue 14's rule (any pixel of a moving object, or more than 2 % of
+// obstacle or water) or on a road (more than half of it road).
+struct ZoneLabels {
+  std::string labels_path, classes_path;
+  ClassTable table;
+  cv::Mat index;  ///< class index per image pixel (kUnlisted: not in the table)
+
+  bool given() const { return !labels_path.empty(); }
+
+  std::string load(const cv::Size& image_size) {
+    if (classes_path.empty()) return "--labels needs --classes FILE (a class table, as configs/classes/*.yaml)";
+    if (const Status s = loadClassTable(classes_path, table); !s.isOk()) return s.message();
+    cv::Mat labels;
+    if (const Status s = readImage(labels_path, table.rgb ? ImageReadMode::kColor : ImageReadMode::kGrayscale, labels); !s.isOk())
+      return s.message();
+    if (labels.size() != image_size)
+      return fmt::format("{}: labels are {}x{} but the image is {}x{}", labels_path, labels.cols, labels.rows, image_size.width,
+                         image_size.height);
+    index = classIndex(labels, table);
+    return "";
+  }
+
+  struct Under {
+    std::vector<std::pair<std::string, double>> shares;  ///< classes in the disc, largest first ("unlisted" for the rest)
+    bool unsafe = false, on_road = false;
+  };
+
+  Under under(const LandingZone& z) const {
+    cv::Mat disc = cv::Mat::zeros(index.size(), CV_8UC1);
+    cv::circle(disc, cv::Point(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y))),
+               std::max(1, static_cast<int>(std::lround(z.radius_px))), 255, cv::FILLED);
+    std::vector<long long> counts(256, 0);
+    long long inside = 0;
+    for (int r = 0; r < index.rows; ++r) {
+      const std::uint8_t* in = disc.ptr<std::uint8_t>(r);
+      const std::uint8_t* cls = index.ptr<std::uint8_t>(r);
+      for (int c = 0; c < index.cols; ++c)
+        if (in[c]) ++counts[cls[c]], ++inside;
+    }
+    Under u;
+    double hazard = 0.0, road = 0.0;
+    for (int i = 0; i < 256; ++i) {
+      if (counts[i] == 0) continue;
+      const double share = static_cast<double>(counts[i]) / std::max(1LL, inside);
+      const bool listed = i < static_cast<int>(table.classes.size());
+      u.shares.push_back({listed ? table.classes[i].name : "unlisted", share});
+      const LabelRole role = listed ? table.classes[i].role : LabelRole::kIgnore;
+      if (role == LabelRole::kMoving) u.unsafe = true;
+      if (role == LabelRole::kObstacle || role == LabelRole::kWater) hazard += share;
+      if (role == LabelRole::kRoad) road += share;
+    }
+    std::stable_sort(u.shares.begin(), u.shares.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+    u.unsafe = u.unsafe || hazard > 0.02;
+    u.on_road = road > 0.5;
+    return u;
+  }
+};
+
 int cmdDetect(const std::string& file, LoadOptions options, const std::string& image_path, double altitude_m,
-              double fx_px, const std::string& depth_path, bool as_json, PreviousView previous, const std::string& depth_out) {
+              double fx_px, const std::string& depth_path, bool as_json, PreviousView previous, const std::string& depth_out,
+              ZoneLabels labels) {
   // Only what finds zones in one image is built: frame filters, detectors and zone filters.
   options.construct_only = {StageKind::kFrameFilter, StageKind::kDetector, StageKind::kZoneFilter};
   std::vector<ConfigError> errors;
@@ -316,6 +378,12 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
     }
     if (depth.type() == CV_16UC1) depth.convertTo(frame.depth_m, CV_32F, 0.001);  // millimetres
     else depth.convertTo(frame.depth_m, CV_32F);
+  }
+  if (labels.given()) {
+    if (const std::string e = labels.load(frame.image_bgr.size()); !e.empty()) {
+      std::cerr << e << "\n";
+      return kExitConfig;
+    }
   }
   frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, fx_px);
   frame.rangefinder_altitude_m = altitude_m;
@@ -374,6 +442,12 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
     if (pipeline->stageKind(name) == StageKind::kZoneFilter) filtered.insert(pipeline->inputStream(name, "zones"));
   nlohmann::json out = nlohmann::json::array();
   int failures = 0;
+  struct {
+    int zones = 0, unsafe = 0, on_road = 0;
+  } labelled;
+  bool best = false;
+  double best_score = 0.0;
+  ZoneLabels::Under best_under;
   for (const auto& name : pipeline->stageNames()) {
     const StageKind kind = pipeline->stageKind(name);
     if (kind != StageKind::kDetector && kind != StageKind::kZoneFilter) continue;
@@ -390,19 +464,41 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
         continue;
       }
       for (const auto& z : view->as<ZoneList>()) {
+        const ZoneLabels::Under under = labels.given() ? labels.under(z) : ZoneLabels::Under{};
+        if (labels.given() && !vetoed) {
+          ++labelled.zones, labelled.unsafe += under.unsafe, labelled.on_road += under.on_road;
+          if (!best || z.score > best_score) best = true, best_score = z.score, best_under = under;
+        }
         if (as_json) {
           nlohmann::json j = toJson(z);
           j["detector"] = name;
+          if (labels.given()) {
+            nlohmann::json shares = nlohmann::json::object();
+            for (const auto& [cls, share] : under.shares) shares[cls] = share;
+            j["under"] = shares;
+            j["unsafe"] = under.unsafe;
+            j["on_road"] = under.on_road;
+          }
           out.push_back(j);
         } else {
           std::cout << fmt::format("{:<12} {} {:>3}: centre ({:7.1f}, {:7.1f}) px  radius {:6.1f} px  diameter {:7.2f} m  area {:9.2f} m^2  score {:.3f}{}\n",
                                    name, vetoed ? "vetoed" : "zone  ", z.id, z.center_px.x, z.center_px.y, z.radius_px, z.diameter_m,
                                    z.area_m2, z.score, z.reason.empty() ? "" : "  (" + z.reason + ")");
+          if (labels.given()) {
+            std::string shares;
+            for (const auto& [cls, share] : under.shares) shares += fmt::format("{}{} {:.1f} %", shares.empty() ? "" : ", ", cls, 100.0 * share);
+            std::cout << fmt::format("{:<12}        under: {}{}{}\n", "", shares, under.unsafe ? "  UNSAFE" : "", under.on_road ? "  on road" : "");
+          }
         }
       }
     }
   }
   if (as_json) std::cout << out.dump(2) << "\n";
+  if (labels.given() && !as_json)
+    std::cout << fmt::format("labels: {} zones, {} unsafe (any moving object, or more than 2 % obstacle or water), {} on a road; "
+                             "best zone {}\n",
+                             labelled.zones, labelled.unsafe, labelled.on_road,
+                             !best ? "none" : best_under.unsafe ? "UNSAFE" : best_under.on_road ? "on a road" : "safe");
   return failures ? kExitRuntime : kExitOk;
 }
 
@@ -495,6 +591,10 @@ int main(int argc, char** argv) {
   detect->add_option("--exif-csv", previous.exif_csv, "CSV with file, lat, lon[, exif_gps_altitude_m, dji_camera_yaw_deg] per photo: "
                                                       "the pair's offset, height difference and yaw from GPS")->check(CLI::ExistingFile);
   detect->add_option("--depth-out", depth_out, "write the frame filters' depth as --depth reads it: .tiff 32-bit float m, else 16-bit PNG mm (0 = unknown)");
+  ZoneLabels labels;
+  detect->add_option("--labels", labels.labels_path, "label image of --image (class ids or colours): print what lies under each zone")
+      ->check(CLI::ExistingFile);
+  detect->add_option("--classes", labels.classes_path, "class table of --labels (configs/classes/*.yaml)")->check(CLI::ExistingFile);
   detect->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
 
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with ports and parameters");
@@ -527,7 +627,7 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("{}: ok\n", file);
       return kExitOk;
     }
-    if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json, previous, depth_out);
+    if (*detect) return cmdDetect(file, options, image, altitude_m, fx_px, depth, as_json, previous, depth_out, labels);
     if (*run) return cmdRun(file, options, out_dir, max_frames, not_ready_limit_s, quiet);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -6,89 +6,23 @@
 
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
-#include <yaml-cpp/yaml.h>
 
 #include <safeland/camera_model.hpp>
 #include <safeland/data_dir.hpp>
 #include <safeland/image_io.hpp>
+#include <safeland/labels.hpp>
 #include <safeland/plugin.hpp>
-#include <safeland/yaml_checks.hpp>
 
 namespace {
 
 using namespace safeland;
 namespace fs = std::filesystem;
 
-enum class Role { kLandable, kRoad, kObstacle, kMoving, kWater, kIgnore };
-
-struct ClassEntry {
-  std::string name;
-  Role role = Role::kIgnore;
-  int id = -1;          ///< single-channel label value (encoding: id)
-  cv::Vec3b bgr{};      ///< label colour (encoding: rgb), stored as OpenCV's BGR
-};
-
-struct ClassTable {
-  bool rgb = false;
-  std::vector<ClassEntry> classes;
-};
-
 // "<anything>/${data_dir}/rest" -> "<data dir>/rest" (the loader made the path absolute to the YAML's folder).
 std::string withDataDir(const std::string& path, const std::string& data_dir) {
   const std::string key = "${data_dir}";
   const auto at = path.find(key);
   return at == std::string::npos ? path : data_dir + path.substr(at + key.size());
-}
-
-Status loadClassTable(const std::string& path, ClassTable& table) {
-  YAML::Node doc;
-  try {
-    doc = YAML::LoadFile(path);
-  } catch (const YAML::Exception& e) {
-    return Status::invalidInput(fmt::format("labelled: class table {}:{}:{}: {}", path, e.mark.line + 1, e.mark.column + 1, e.msg));
-  }
-  std::string structure;
-  checkYamlStructure(doc, [&](const YAML::Node& node, const std::string& message) {
-    if (structure.empty()) structure = fmt::format("{}:{}:{}: {}", path, node.Mark().line + 1, node.Mark().column + 1, message);
-  });
-  if (!structure.empty()) return Status::invalidInput("labelled: class table " + structure);
-  // yaml-cpp's operator[] throws on a value and turns a list into a map: check the kind first.
-  if (!doc.IsMap())
-    return Status::invalidInput(fmt::format("labelled: class table {}: expected a map with 'classes' (and 'encoding'), got {}", path,
-                                            doc.IsSequence() ? "a list" : doc.IsScalar() ? "a value" : "nothing"));
-  const std::string encoding = doc["encoding"] ? doc["encoding"].as<std::string>("") : "id";
-  if (encoding != "id" && encoding != "rgb") return Status::invalidInput(fmt::format("labelled: {}: encoding must be id or rgb", path));
-  table.rgb = encoding == "rgb";
-  const YAML::Node classes = doc["classes"];
-  if (!classes || !classes.IsSequence() || classes.size() == 0)
-    return Status::invalidInput(fmt::format("labelled: {}: 'classes' must be a non-empty list", path));
-  static const std::vector<std::pair<std::string, Role>> kRoles = {{"landable", Role::kLandable}, {"road", Role::kRoad},
-                                                                   {"obstacle", Role::kObstacle}, {"moving", Role::kMoving},
-                                                                   {"water", Role::kWater},       {"ignore", Role::kIgnore}};
-  for (const YAML::Node& c : classes) {
-    const auto where = fmt::format("{}:{}", path, c.Mark().line + 1);
-    ClassEntry entry;
-    try {
-      entry.name = c["name"].as<std::string>();
-      const std::string role = c["role"].as<std::string>();
-      const auto it = std::find_if(kRoles.begin(), kRoles.end(), [&](const auto& r) { return r.first == role; });
-      if (it == kRoles.end())
-        return Status::invalidInput(fmt::format("labelled: {}: role '{}' is none of landable, road, obstacle, moving, water, ignore", where, role));
-      entry.role = it->second;
-      if (table.rgb) {
-        const auto rgb = c["rgb"].as<std::vector<int>>();
-        if (rgb.size() != 3) return Status::invalidInput(fmt::format("labelled: {}: rgb needs three values", where));
-        entry.bgr = cv::Vec3b(cv::saturate_cast<uchar>(rgb[2]), cv::saturate_cast<uchar>(rgb[1]), cv::saturate_cast<uchar>(rgb[0]));
-      } else {
-        entry.id = c["value"].as<int>();
-        if (entry.id < 0 || entry.id > 255) return Status::invalidInput(fmt::format("labelled: {}: value must be 0..255", where));
-      }
-    } catch (const YAML::Exception&) {
-      return Status::invalidInput(fmt::format("labelled: {}: each class needs name, role and {}", where, table.rgb ? "rgb" : "value"));
-    }
-    table.classes.push_back(entry);
-  }
-  return Status::ok();
 }
 
 struct LabelledConfig {
@@ -136,7 +70,7 @@ class LabelledSource final : public SourceStage {
     if (images.empty() || !fs::is_directory(images)) return Status::invalidInput(fmt::format("labelled: parameter 'images': folder not found: '{}'", images.string()));
     if (!fs::is_directory(labels)) return Status::invalidInput(fmt::format("labelled: parameter 'labels': folder not found: '{}'", labels.string()));
     if (classes.empty()) return Status::invalidInput("labelled: parameter 'classes': no class table given");
-    if (Status s = loadClassTable(classes, table_); !s.isOk()) return s;
+    if (Status s = loadClassTable(classes, table_); !s.isOk()) return Status::invalidInput("labelled: " + s.message());
     const std::string &image_suffix = c_.image_suffix, &label_suffix = c_.label_suffix;
     static const std::vector<std::string> kExtensions = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"};
     const auto isImage = [&](const fs::path& f) {
@@ -195,19 +129,12 @@ class LabelledSource final : public SourceStage {
     truth.touched_down = false;
     truth.objects.clear();
     truth.obstacles.clear();
-    cv::Mat role(labels.size(), CV_8UC1, cv::Scalar(static_cast<int>(Role::kIgnore)));
-    for (const auto& c : table_.classes) {
-      const cv::Mat match = table_.rgb ? [&] {
-        cv::Mat m;
-        cv::inRange(labels, cv::Scalar(c.bgr[0], c.bgr[1], c.bgr[2]), cv::Scalar(c.bgr[0], c.bgr[1], c.bgr[2]), m);
-        return m;
-      }()
-                                       : cv::Mat(labels == c.id);
-      role.setTo(static_cast<int>(c.role), match);
-    }
     // Free: landable ground and roads (free of obstacles and objects, as the simulator's mask means).
-    truth.free_mask = (role == static_cast<int>(Role::kLandable)) | (role == static_cast<int>(Role::kRoad));
-    cv::Mat moving = role == static_cast<int>(Role::kMoving), ids, stats, centroids;
+    cv::Mat role(1, 256, CV_8UC1, cv::Scalar(static_cast<int>(LabelRole::kIgnore)));  // class index -> role
+    for (std::size_t i = 0; i < table_.classes.size(); ++i) role.at<uchar>(static_cast<int>(i)) = static_cast<uchar>(table_.classes[i].role);
+    cv::LUT(classIndex(labels, table_), role, role);
+    truth.free_mask = (role == static_cast<int>(LabelRole::kLandable)) | (role == static_cast<int>(LabelRole::kRoad));
+    cv::Mat moving = role == static_cast<int>(LabelRole::kMoving), ids, stats, centroids;
     if (c_.scale < 1.0) {
       // Seen from higher up: each new pixel averages the ground it covers; free only when all of it is.
       const cv::Size size(std::max(1, static_cast<int>(std::lround(labels.cols * c_.scale))),

@@ -247,11 +247,13 @@ TEST(Cli, DetectWithLabelsSaysWhatLiesUnderEachZone) {
   cv::Mat labels(40, 60, CV_8UC1, cv::Scalar(2));  // lawn
   labels.colRange(0, 3).setTo(1);                  // road strip
   labels.at<std::uint8_t>(0, 4) = 5;               // a person
+  labels.at<std::uint8_t>(1, 4) = 3;               // lawn of the second shade (the table names both "lawn")
   const std::string label_path = ::testing::TempDir() + "/detect_labels_gt.png";
   ASSERT_TRUE(cv::imwrite(label_path, labels));
   const std::string classes = writeFile("detect_labels_classes.yaml", "encoding: id\nclasses:\n"
                                                                          "  - {value: 1, name: road, role: road}\n"
                                                                          "  - {value: 2, name: lawn, role: landable}\n"
+                                                                         "  - {value: 3, name: lawn, role: landable}\n"
                                                                          "  - {value: 5, name: person, role: moving}\n");
   const std::string yaml = writeFile("detect_labels.yaml", R"(schema_version: 1
 stages:
@@ -268,6 +270,7 @@ stages:
   EXPECT_FALSE(zones[0]["unsafe"].get<bool>());
   EXPECT_TRUE(zones[0]["on_road"].get<bool>());
   const auto& wide = zones[1]["under"];
+  ASSERT_EQ(wide.size(), 3u) << "one share per class name: " << wide.dump();
   ASSERT_TRUE(wide.contains("person") && wide.contains("lawn") && wide.contains("road")) << wide.dump();
   EXPECT_NEAR(wide["person"].get<double>() + wide["lawn"].get<double>() + wide["road"].get<double>(), 1.0, 1e-12);
   EXPECT_GT(wide["road"].get<double>(), 0.5) << "the strip x <= 2 holds most of the quarter disc";
@@ -282,6 +285,9 @@ stages:
   r = runCli(args);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr("--labels needs --classes FILE"));
+  r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --classes " + classes);
+  EXPECT_EQ(r.exit_code, 2) << "a class table without labels is a mistake, not ignored";
+  EXPECT_THAT(r.output, HasSubstr("--labels"));
   const std::string small = ::testing::TempDir() + "/detect_labels_small.png";
   ASSERT_TRUE(cv::imwrite(small, labels(cv::Rect(0, 0, 30, 20))));
   r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --labels " + small + " --classes " + classes);

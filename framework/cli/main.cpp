@@ -295,7 +295,8 @@ std::string writeDepth(const Pipeline& pipeline, const std::string& path) {
 
 // What lies under each zone (--labels, --classes): the share of every class in the zone's disc, and
 // whether the zone is unsafe by issue 14's rule (any pixel of a moving object, or more than 2 % of
-// obstacle or water) or on a road (more than half of it road).
+// obstacle and water classes together: stricter than judging each class alone) or on a road (more
+// than 20 % of it road, as ../shared/tools/score-real-zones counts it).
 struct ZoneLabels {
   std::string labels_path, classes_path;
   ClassTable table;
@@ -322,15 +323,17 @@ struct ZoneLabels {
   };
 
   Under under(const LandingZone& z) const {
-    cv::Mat disc = cv::Mat::zeros(index.size(), CV_8UC1);
-    cv::circle(disc, cv::Point(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y))),
-               std::max(1, static_cast<int>(std::lround(z.radius_px))), 255, cv::FILLED);
+    const cv::Point centre(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y)));
+    const int radius = std::max(1, static_cast<int>(std::lround(z.radius_px)));
+    const cv::Rect box = cv::Rect(centre.x - radius, centre.y - radius, 2 * radius + 1, 2 * radius + 1) & cv::Rect(cv::Point(), index.size());
+    cv::Mat disc = cv::Mat::zeros(box.size(), CV_8UC1);
+    cv::circle(disc, centre - box.tl(), radius, 255, cv::FILLED);
     std::vector<long long> counts(256, 0);
     long long inside = 0;
-    for (int r = 0; r < index.rows; ++r) {
+    for (int r = 0; r < box.height; ++r) {
       const std::uint8_t* in = disc.ptr<std::uint8_t>(r);
-      const std::uint8_t* cls = index.ptr<std::uint8_t>(r);
-      for (int c = 0; c < index.cols; ++c)
+      const std::uint8_t* cls = index.ptr<std::uint8_t>(box.y + r) + box.x;
+      for (int c = 0; c < box.width; ++c)
         if (in[c]) ++counts[cls[c]], ++inside;
     }
     Under u;
@@ -339,7 +342,11 @@ struct ZoneLabels {
       if (counts[i] == 0) continue;
       const double share = static_cast<double>(counts[i]) / std::max(1LL, inside);
       const bool listed = i < static_cast<int>(table.classes.size());
-      u.shares.push_back({listed ? table.classes[i].name : "unlisted", share});
+      const std::string name = listed ? table.classes[i].name : "unlisted";
+      // Two table entries may share a name (two colours of one class): one share each name.
+      const auto same = std::find_if(u.shares.begin(), u.shares.end(), [&](const auto& e) { return e.first == name; });
+      if (same == u.shares.end()) u.shares.push_back({name, share});
+      else same->second += share;
       const LabelRole role = listed ? table.classes[i].role : LabelRole::kIgnore;
       if (role == LabelRole::kMoving) u.unsafe = true;
       if (role == LabelRole::kObstacle || role == LabelRole::kWater) hazard += share;
@@ -347,7 +354,7 @@ struct ZoneLabels {
     }
     std::stable_sort(u.shares.begin(), u.shares.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
     u.unsafe = u.unsafe || hazard > 0.02;
-    u.on_road = road > 0.5;
+    u.on_road = road > 0.2;
     return u;
   }
 };
@@ -466,7 +473,7 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
       for (const auto& z : view->as<ZoneList>()) {
         const ZoneLabels::Under under = labels.given() ? labels.under(z) : ZoneLabels::Under{};
         if (labels.given() && !vetoed) {
-          ++labelled.zones, labelled.unsafe += under.unsafe, labelled.on_road += under.on_road;
+          ++labelled.zones, labelled.unsafe += under.unsafe, labelled.on_road += under.on_road && !under.unsafe;
           if (!best || z.score > best_score) best = true, best_score = z.score, best_under = under;
         }
         if (as_json) {
@@ -495,8 +502,8 @@ int cmdDetect(const std::string& file, LoadOptions options, const std::string& i
   }
   if (as_json) std::cout << out.dump(2) << "\n";
   if (labels.given() && !as_json)
-    std::cout << fmt::format("labels: {} zones, {} unsafe (any moving object, or more than 2 % obstacle or water), {} on a road; "
-                             "best zone {}\n",
+    std::cout << fmt::format("labels: {} zones, {} unsafe (any moving object, or more than 2 % obstacle or water), {} others on a "
+                             "road (more than 20 %); best zone {}\n",
                              labelled.zones, labelled.unsafe, labelled.on_road,
                              !best ? "none" : best_under.unsafe ? "UNSAFE" : best_under.on_road ? "on a road" : "safe");
   return failures ? kExitRuntime : kExitOk;
@@ -592,9 +599,12 @@ int main(int argc, char** argv) {
                                                       "the pair's offset, height difference and yaw from GPS")->check(CLI::ExistingFile);
   detect->add_option("--depth-out", depth_out, "write the frame filters' depth as --depth reads it: .tiff 32-bit float m, else 16-bit PNG mm (0 = unknown)");
   ZoneLabels labels;
-  detect->add_option("--labels", labels.labels_path, "label image of --image (class ids or colours): print what lies under each zone")
-      ->check(CLI::ExistingFile);
-  detect->add_option("--classes", labels.classes_path, "class table of --labels (configs/classes/*.yaml)")->check(CLI::ExistingFile);
+  auto* labels_option =
+      detect->add_option("--labels", labels.labels_path, "label image of --image (class ids or colours): print what lies under each zone")
+          ->check(CLI::ExistingFile);
+  auto* classes_option =
+      detect->add_option("--classes", labels.classes_path, "class table of --labels (configs/classes/*.yaml)")->check(CLI::ExistingFile);
+  classes_option->needs(labels_option);
   detect->add_option("--set", sets, "override a parameter: stage.param=value (repeatable)");
 
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with ports and parameters");

@@ -115,7 +115,11 @@ class LabelledSource final : public SourceStage {
     if (labels.size() != frame.image_bgr.size())
       return Status::invalidInput(fmt::format("{}: labels are {}x{} but the image is {}x{}", label_path, labels.cols, labels.rows,
                                               frame.image_bgr.cols, frame.image_bgr.rows));
-    const double metres_per_px = c_.metres_per_px / c_.scale;
+    // Seen from higher up (scale < 1): the frame's size, and the ground one of its pixels covers.
+    const cv::Size size = c_.scale < 1.0 ? cv::Size(std::max(1, static_cast<int>(std::lround(labels.cols * c_.scale))),
+                                                    std::max(1, static_cast<int>(std::lround(labels.rows * c_.scale))))
+                                         : labels.size();
+    const double metres_per_px = c_.metres_per_px * labels.cols / size.width;
     const double height_m = metres_per_px * c_.fx_px;
     frame.rangefinder_altitude_m = height_m;
     frame.depth_m.release();
@@ -135,15 +139,18 @@ class LabelledSource final : public SourceStage {
     cv::LUT(classIndex(labels, table_), role, role);
     truth.free_mask = (role == static_cast<int>(LabelRole::kLandable)) | (role == static_cast<int>(LabelRole::kRoad));
     cv::Mat moving = role == static_cast<int>(LabelRole::kMoving), ids, stats, centroids;
-    if (c_.scale < 1.0) {
-      // Seen from higher up: each new pixel averages the ground it covers; free only when all of it is.
-      const cv::Size size(std::max(1, static_cast<int>(std::lround(labels.cols * c_.scale))),
-                          std::max(1, static_cast<int>(std::lround(labels.rows * c_.scale))));
+    if (size != labels.size()) {
+      // Each new pixel averages the ground it covers. The masks are averaged as fractions (8-bit
+      // averages round a sliver of a pixel away): free only when all of it is, moving when any is.
       cv::resize(frame.image_bgr, frame.image_bgr, size, 0, 0, cv::INTER_AREA);
-      cv::resize(truth.free_mask, truth.free_mask, size, 0, 0, cv::INTER_AREA);
-      truth.free_mask = truth.free_mask == 255;
-      cv::resize(moving, moving, size, 0, 0, cv::INTER_AREA);
-      moving = moving > 0;
+      constexpr double kSliver = 1e-6;
+      cv::Mat share;
+      truth.free_mask.convertTo(share, CV_32F, 1.0 / 255.0);
+      cv::resize(share, share, size, 0, 0, cv::INTER_AREA);
+      truth.free_mask = share >= 1.0 - kSliver;
+      moving.convertTo(share, CV_32F, 1.0 / 255.0);
+      cv::resize(share, share, size, 0, 0, cv::INTER_AREA);
+      moving = share > kSliver;
     }
     frame.intrinsics = makeIntrinsics(frame.image_bgr.cols, frame.image_bgr.rows, c_.fx_px);
     // Moving objects (people, cars, bicycles): one object per connected region, standing still.

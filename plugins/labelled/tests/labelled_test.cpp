@@ -158,3 +158,36 @@ TEST_F(LabelledFolder, ScaleShowsTheSameGroundFromHigherUp) {
   ASSERT_EQ(truth.objects.size(), 2u) << "small moving objects are kept, not lost in the resampling";
   EXPECT_DOUBLE_EQ(truth.objects[0].radius_m, 0.5 * 2 * 0.1);
 }
+
+// At a factor that is no whole number the new pixels' borders cut through old pixels: a person of
+// one pixel anywhere must still mark every new pixel it touches as not free and moving.
+TEST_F(LabelledFolder, ScaleKeepsAOnePixelPersonAtAFactorThatIsNoWholeNumber) {
+  constexpr double kScale = 0.49;
+  // Around (38, 28): the new pixels' borders fall at 38.97 and 28.97, so that pixel reaches three
+  // neighbours by a sliver only (a corner of 0.03 x 0.03 px), which an 8-bit average rounds away.
+  for (int y = 26; y < 30; ++y)
+    for (int x = 36; x < 40; ++x) {
+      cv::Mat labels(60, 80, CV_8UC1, cv::Scalar(2));  // lawn
+      labels.at<std::uint8_t>(y, x) = 5;               // one person's pixel
+      cv::imwrite((dir_ / "a_gt.bmp").string(), labels);
+      auto p = params();
+      p["scale"] = kScale;
+      auto source = StageHarness::create<SourceStage>("safeland.source.labelled", p);
+      Frame frame;
+      GroundTruth truth;
+      ASSERT_TRUE(source->read(frame, truth).isOk());
+      ASSERT_EQ(frame.image_bgr.size(), cv::Size(39, 29));
+      EXPECT_DOUBLE_EQ(truth.metres_per_px, 0.05 * 80 / 39) << "from the frame's width, not the nominal factor";
+      // The new pixels the old one overlaps: [x, x + 1) * 39 / 80 in new coordinates, and so for y.
+      const double sx = 39.0 / 80, sy = 29.0 / 60;
+      const int x0 = static_cast<int>(std::floor(x * sx)), x1 = static_cast<int>(std::ceil((x + 1) * sx)) - 1;
+      const int y0 = static_cast<int>(std::floor(y * sy)), y1 = static_cast<int>(std::ceil((y + 1) * sy)) - 1;
+      const int touched = (x1 - x0 + 1) * (y1 - y0 + 1);
+      EXPECT_EQ(frame.image_bgr.total() - cv::countNonZero(truth.free_mask), static_cast<std::size_t>(touched)) << x << ", " << y;
+      for (int v = y0; v <= y1; ++v)
+        for (int u = x0; u <= x1; ++u) EXPECT_EQ(truth.free_mask.at<uchar>(v, u), 0) << u << ", " << v;
+      ASSERT_EQ(truth.objects.size(), 1u) << x << ", " << y;
+      EXPECT_EQ(truth.objects[0].box_px.width_px, x1 - x0 + 1);
+      EXPECT_EQ(truth.objects[0].box_px.height_px, y1 - y0 + 1);
+    }
+}

@@ -54,10 +54,8 @@ set_target_properties(safeland_depth_gaps PROPERTIES EXPORT_NAME depth_gaps)
 # `safeland detect --labels`). Build tree only (not installed: it would add yaml-cpp to the package).
 add_library(safeland_labels INTERFACE)
 add_library(safeland::labels ALIAS safeland_labels)
-target_include_directories(safeland_labels INTERFACE
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/labels/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_include_directories(safeland_labels INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/labels/include)
 target_link_libraries(safeland_labels INTERFACE safeland_sdk yaml-cpp fmt::fmt)
-set_target_properties(safeland_labels PROPERTIES EXPORT_NAME labels)
 install(DIRECTORY depth/include/safeland occupancy/include/safeland test_scenes/include/safeland telemetry/include/safeland depth_gaps/include/safeland
   study/include/safeland
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -195,14 +195,16 @@ TEST(PluginTrust, CorruptOrIncompleteManifestIsAnErrorNamingTheFile) {
 }
 
 // Manifests are parsed once per process and kept with their text (loads per mission or per fuzz
-// input); a manifest rewritten in place, at the same size and within the file clock's resolution,
+// input); a manifest rewritten in place, at the same size and with its old modification time,
 // must still be read again.
 TEST(PluginTrust, ManifestRewrittenInPlaceIsReadAgain) {
   const fs::path folder = pluginFolder("rewritten_manifest");
   const fs::path manifest = folder / (kLibrary + ".manifest.json");
   ASSERT_EQ(joined(loadErrors(folder)), "");
   const auto size = fs::file_size(manifest);
+  const auto modified = fs::last_write_time(manifest);
   replaceInFile(manifest, "safeland.detector.test_constant", "safeland.detector.test_constanX");
+  fs::last_write_time(manifest, modified);  // the same size and the same time: only the text tells
   ASSERT_EQ(fs::file_size(manifest), size);
   EXPECT_THAT(joined(loadErrors(folder)), HasSubstr("safeland.detector.test_constant"));
   replaceInFile(manifest, "safeland.detector.test_constanX", "safeland.detector.test_constant");

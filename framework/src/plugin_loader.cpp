@@ -356,9 +356,10 @@ namespace {
 
 // Manifests already parsed by this process, by path, with the text they were parsed from.
 // Processes that load pipelines many times (the evaluation tools load one per mission, the fuzz
-// targets one per input) parsed every manifest again on each load: four fifths of a 2.2 ms load of
+// targets one per input) parsed every manifest again on each load: four fifths of a 2.1 ms load of
 // configs/paper.yaml. Reading the file again is cheap; only a text that differs from the one
-// parsed is parsed again (file times are too coarse to tell a rewrite apart).
+// parsed is parsed again (file times are too coarse to tell a rewrite apart). One entry per
+// manifest path the process has read: a few kilobytes each.
 struct ParsedManifest {
   std::string text;
   std::string problem;
@@ -380,16 +381,19 @@ std::string readManifest(const std::string& path, const std::string& library, Pl
   static std::mutex mutex;
   static std::map<std::string, ParsedManifest> parsed;
   const std::lock_guard<std::mutex> lock(mutex);
-  ParsedManifest& entry = parsed[path];
-  if (entry.text.empty() || entry.text != text) {
-    entry = ParsedManifest{std::move(text), {}, {}};
-    if (const std::string problem = parseManifest(entry.text, entry.manifest); !problem.empty())
+  auto it = parsed.find(path);
+  if (it == parsed.end() || it->second.text != text) {
+    // Parsed aside and stored only when done, so that an exception leaves no half-made entry.
+    ParsedManifest entry;
+    if (const std::string problem = parseManifest(text, entry.manifest); !problem.empty())
       entry.problem = fmt::format("plugin manifest {} {}: rebuild {}", path, problem, library);
     else if (entry.manifest.library != library)
       entry.problem = fmt::format("plugin manifest {} describes library '{}', not {}", path, entry.manifest.library, library);
+    entry.text = std::move(text);
+    it = parsed.insert_or_assign(path, std::move(entry)).first;
   }
-  if (entry.problem.empty()) out = entry.manifest;
-  return entry.problem;
+  if (it->second.problem.empty()) out = it->second.manifest;
+  return it->second.problem;
 }
 
 }  // namespace

@@ -93,5 +93,4 @@ double hazardDistanceM(const CueMaps& maps, int u, int v, double max_m, Hazard* 
 /// scene has no shadow direction or the zone is vegetation (`caster_vegetation_max`).
 ShadowContacts shadowContacts(const CueMaps& maps, const CueParams& params, double u, double v, double radius_px);
 
-
 }  // namespace safeland::terrain

@@ -382,7 +382,8 @@ TEST(TerrainFilterReal, RemovesMostZonesOnTreesAndWaterAndKeepsOthers) {
 // labels do not call free. canny_plz and the filter with their defaults, as configs/paper.yaml has
 // them. Measured in 0.8: the best zone is safe in 9 of 9 images (before the shadow-caster rule it
 // was on the Vaihingen roof), 19 of 200 zones unsafe by this test's rule (stricter than
-// score-real-zones' 13 of those 200: whole boxes of people count, not their pixels). Bounds: every
+// score-real-zones' 13 of those 200: whole boxes of people count, not their pixels, and so do
+// unlabelled and boundary pixels, which the free mask leaves out). Bounds: every
 // best zone safe; at most 12 % of all zones unsafe (9.5 % measured; other OpenCV builds may move a few).
 TEST(TerrainFilterReal, BestZoneIsSafeOnEverySharedLabelledImage) {
   SAFELAND_REQUIRE_DATA("aerial_labelled/loveda/0_image.png");

@@ -472,8 +472,16 @@ TEST(LiveSource, TimesyncWithNodeMavlinkPutsTheAutopilotsSampleTimesOnOurClock) 
               static_cast<unsigned long long>(sync.rejected_rtt), median_m * 1e3, errors_m.front() * 1e3, errors_m.back() * 1e3,
               errors_m.size());
   EXPECT_NEAR(median_m, 0.0, 0.003) << "median error of x at the frame's time (1 m/s: m = s)";
-  EXPECT_LT(std::abs(errors_m.front()), 0.010);
-  EXPECT_LT(std::abs(errors_m.back()), 0.010);
+  // Nearly every frame within 10 mm (10 ms). Not every one: on a loaded machine the peer's samples
+  // and our reads are scheduled late now and then, and a frame whose newest sample has not arrived
+  // yet is off by that delay (one frame of 124 at -37.8 mm in a CI run beside a sanitizer build,
+  // with the offset itself 0.12 ms off and the median 0.08 mm). Timing by arrival instead of by the
+  // autopilot's clock would put every frame 40 mm off, which this still fails.
+  int within_10mm = 0;
+  for (double e : errors_m) within_10mm += std::abs(e) < 0.010;
+  EXPECT_GE(within_10mm, 0.95 * errors_m.size()) << "range " << errors_m.front() * 1e3 << " .. " << errors_m.back() * 1e3 << " mm";
+  EXPECT_LT(std::abs(errors_m.front()), 0.100) << "no frame a tenth of a second off";
+  EXPECT_LT(std::abs(errors_m.back()), 0.100) << "no frame a tenth of a second off";
 
   source.reset();
   std::ifstream stats_in(dir + "/live.json");

@@ -318,13 +318,19 @@ struct Scored {
   std::vector<bool> on_hazard;
 };
 
+/// 255 on the zone's disc in an image of `size` (centre and radius rounded to whole pixels).
+cv::Mat discOf(const LandingZone& z, cv::Size size) {
+  cv::Mat disc = cv::Mat::zeros(size, CV_8UC1);
+  cv::circle(disc, cv::Point(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y))),
+             std::max(1, static_cast<int>(std::lround(z.radius_px))), 255, cv::FILLED);
+  return disc;
+}
+
 Scored scoreZones(const ZoneList& zones, const cv::Mat& labels, const std::vector<int>& hazard_ids) {
   Scored out;
   out.zones = zones;
   for (const auto& z : zones) {
-    cv::Mat disc = cv::Mat::zeros(labels.size(), CV_8UC1);
-    cv::circle(disc, cv::Point(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y))),
-               std::max(1, static_cast<int>(std::lround(z.radius_px))), 255, cv::FILLED);
+    const cv::Mat disc = discOf(z, labels.size());
     int hazard = 0;
     for (int id : hazard_ids) hazard += cv::countNonZero(disc & (labels == id));
     out.on_hazard.push_back(hazard > 0.02 * std::max(1, cv::countNonZero(disc)));
@@ -336,8 +342,8 @@ Scored scoreZones(const ZoneList& zones, const cv::Mat& labels, const std::vecto
 
 // What the filter removes on real nadir images whose labels mark trees, forest and water (ISPRS
 // Vaihingen in false colour, DGM Vaihingen in false colour, three LoveDA tiles in true colour).
-// Measured (plugins/terrain/README.md): 70 -> 10 zones on those classes (86 % removed), 190 -> 89
-// others kept (47 %); 70 -> 14 and 190 -> 102 with the first three rules only. The bounds leave a margin for other OpenCV builds:
+// Measured (0.8): 70 -> 8 zones on those classes (89 % removed), 190 -> 86
+// others kept (45 %); 70 -> 14 and 190 -> 102 with the first three rules only (older). The bounds leave a margin for other OpenCV builds:
 // at least 75 % removed, at least 40 % of the others kept.
 TEST(TerrainFilterReal, RemovesMostZonesOnTreesAndWaterAndKeepsOthers) {
   SAFELAND_REQUIRE_DATA("aerial_labelled/loveda/0_image.png");
@@ -420,10 +426,7 @@ TEST(TerrainFilterReal, BestZoneIsSafeOnEverySharedLabelledImage) {
       ++images;
       for (std::size_t i = 0; i < out.kept.size(); ++i) {
         const LandingZone& z = out.kept[i];
-        cv::Mat disc = cv::Mat::zeros(truth.free_mask.size(), CV_8UC1);
-        const cv::Point centre(static_cast<int>(std::lround(z.center_px.x)), static_cast<int>(std::lround(z.center_px.y)));
-        const int radius = std::max(1, static_cast<int>(std::lround(z.radius_px)));
-        cv::circle(disc, centre, radius, 255, cv::FILLED);
+        const cv::Mat disc = discOf(z, truth.free_mask.size());
         const int inside = std::max(1, cv::countNonZero(disc)), not_free = cv::countNonZero(disc & ~truth.free_mask);
         bool on_object = false;
         for (const auto& o : truth.objects) {

@@ -17,6 +17,8 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Large finite cost for gated-out pairs: the assignment solver needs finite costs.
 constexpr double kForbidden = 1e9;
+// Consecutive blobs whose areas differ by at most this fraction keep a steady size.
+constexpr double kSteadyAreaStep = 0.1;
 }  // namespace
 
 void TrackSet::propagate(const cv::Matx33d& h, double dt_s, double px_per_m, const Lens& lens) {
@@ -119,6 +121,16 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
       // A blob cut by the image border, or one whose size jumps (a merge, a split, a ghost still
       // attached), has a biased centre: keep the track alive on it but trust it little.
       double rk = r;
+      // The track's area is smoothed slowly, so that a merge growing over a few frames still reads
+      // as one. A blob that shrank and then kept its size (a ghost or a merged neighbour has come
+      // off) is the object alone: the track takes its area at once instead of trusting nothing
+      // for the ten frames the smoothing would need.
+      const double step = t.last_blob_area_px > 0.0 ? b.area_px / t.last_blob_area_px : 0.0;
+      t.steady_area_frames = std::abs(step - 1.0) <= kSteadyAreaStep ? t.steady_area_frames + 1 : 0;
+      t.last_blob_area_px = b.area_px;
+      if (cfg_.area_settle_frames > 0 && t.steady_area_frames >= cfg_.area_settle_frames && !b.touches_border &&
+          b.area_px < t.area_px)
+        t.area_px = b.area_px;
       const double area_ratio = t.area_px > 0.0 ? b.area_px / t.area_px : 1.0;
       const bool unreliable =
           b.touches_border || area_ratio > cfg_.max_area_change || area_ratio < 1.0 / cfg_.max_area_change;
@@ -192,6 +204,7 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
     t.height_px = blobs[k].box_px.height_px;
     t.last_box_px = blobs[k].box_px;
     t.area_px = blobs[k].area_px;
+    t.last_blob_area_px = blobs[k].area_px;
     t.range_m = blobs[k].range_m;
     t.matched_now = true;
     t.hits = 1;

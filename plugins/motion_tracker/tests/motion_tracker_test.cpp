@@ -341,6 +341,42 @@ TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {
 }
 
 // Two people walking towards each other on parallel lines: two tracks, right velocities, ids kept.
+// A walker already in the first frame is also in the first background: until it has walked off
+// its own ghost, its blob is the ghost and the walker together, growing and then shrinking back.
+// The track's slowly smoothed area made the shrinking blob unreliable for about ten more frames;
+// with area_settle_frames the track takes the blob's settled size and confirms soon after.
+int firstFrameConfirmedOnWalker(int area_settle_frames) {
+  SceneConfig c = smallScene();
+  Scene scene(c);
+  scene.addObject(person(1, {-2.0, 0.0}, {1.4, 0.0}));
+  auto tracker = makeTracker({{"area_settle_frames", area_settle_frames}});
+  for (int i = 0; i < 90; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    EXPECT_TRUE(tracker->track(f, tracks).isOk());
+    const auto& o = gt.objects.front();
+    for (const Track& t : tracks)
+      if (t.confirmed && std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 0.5 &&
+          std::abs(t.velocity_mps.x - 1.4) < 0.3)
+        return i;
+  }
+  return -1;
+}
+
+TEST(MotionTracker, WalkerInTheFirstFrameIsConfirmedSoonAfterItLeavesItsGhost) {
+  const int with_rule = firstFrameConfirmedOnWalker(3);
+  const int without = firstFrameConfirmedOnWalker(0);
+  std::printf("first frame confirmed on the walker: %d with area_settle_frames 3, %d without\n", with_rule, without);
+  ASSERT_GE(with_rule, 0) << "never confirmed on the walker";
+  ASSERT_GE(without, 0) << "never confirmed on the walker without the rule";
+  // Smoothing at 0.1 per frame takes 13 frames to bring an area twice the walker's within the
+  // 1.25 of max_area_change; the rule needs area_settle_frames (3) once the blob is steady. The
+  // union peaks below twice the walker's area, so at least half of that lag is gained (7 measured).
+  EXPECT_LE(with_rule + 5, without);
+}
+
 TEST(MotionTracker, TwoObjectsKeepTheirIds) {
   SceneConfig c = smallScene();
   Scene scene(c);

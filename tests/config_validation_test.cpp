@@ -1,4 +1,5 @@
 // Every validation error, with its line and column.
+#include <algorithm>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -230,6 +231,26 @@ TEST(ConfigValidation, AliasesThatMultiplyTheTreeAreRefusedAtTheNodeBudget) {
     bomb += "]\n";
   }
   EXPECT_THAT(validate(std::string(kGood) + bomb), ::testing::Contains(HasSubstr("YAML expands to more than 100000 nodes")));
+}
+
+// An alias inside its own anchor is a cycle, and the walk met the anchor's nodes again at every
+// turn until its node budget ran out: a fuzzed 550-byte file of this shape (pipeline_yaml_fuzz,
+// 0.8) printed 34,251 lines, the same six errors about 6,000 times each. The cycle is named once
+// and not walked into, and every other problem is reported once.
+TEST(ConfigValidation, AnAliasInsideItsOwnAnchorReportsEachProblemOnce) {
+  const auto errors = validate(R"(schema_version: 1
+stages:
+  camera: &src
+    plugin: safeland.source.test_counter
+    plugin: safeland.source.test_counter
+    more:
+      <<: *src
+)");
+  EXPECT_EQ(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return e.find("test.yaml:5:5: duplicate key 'plugin'") != std::string::npos; }), 1)
+      << ::testing::PrintToString(errors);
+  EXPECT_EQ(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return e.find("test.yaml:7:7: YAML alias inside its own anchor (line 3)") != std::string::npos; }), 1)
+      << ::testing::PrintToString(errors);
+  EXPECT_LE(errors.size(), 3u) << ::testing::PrintToString(errors);
 }
 
 // Two sinks writing one file would overwrite or truncate each other's output: refused at

@@ -5,7 +5,10 @@
 /// Header-only: include it where yaml-cpp is linked (the pipeline loader, scenario files of a plugin).
 #include <functional>
 #include <map>
+#include <set>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 
@@ -18,8 +21,17 @@ inline constexpr int kMaxYamlDepth = 64;
 inline constexpr long kMaxYamlNodes = 100000;
 
 namespace detail {
-inline int checkYamlStructureWalk(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
-                                  int depth, long& nodes_left) {
+/// site: where the node is used (its key in a mapping; an alias's node carries its anchor's place).
+inline int checkYamlStructureWalk(const YAML::Node& node, const YAML::Node& site,
+                                  const std::function<void(const YAML::Node&, const std::string&)>& report, int depth,
+                                  long& nodes_left, std::vector<YAML::Node>& path) {
+  // An alias inside its own anchor makes the tree a cycle: a reader would never reach its end.
+  for (const YAML::Node& enclosing : path)
+    if (enclosing.is(node)) {
+      report(site, "YAML alias inside its own anchor (line " + std::to_string(node.Mark().line + 1) +
+                       "): the node contains itself, a cycle");
+      return 1;
+    }
   if (--nodes_left < 0) {
     if (nodes_left == -1)  // once, at the node that went over
       report(node, "YAML expands to more than " + std::to_string(kMaxYamlNodes) +
@@ -31,6 +43,11 @@ inline int checkYamlStructureWalk(const YAML::Node& node, const std::function<vo
     return 1;
   }
   int reports = 0;
+  path.push_back(node);
+  struct PopOnReturn {
+    std::vector<YAML::Node>& path;
+    ~PopOnReturn() { path.pop_back(); }
+  } pop{path};
   if (node.IsMap()) {
     std::map<std::string, int> first_line;
     for (auto it = node.begin(); it != node.end(); ++it) {
@@ -43,13 +60,13 @@ inline int checkYamlStructureWalk(const YAML::Node& node, const std::function<vo
           ++reports;
         }
       }
-      reports += checkYamlStructureWalk(it->second, report, depth + 1, nodes_left);
+      reports += checkYamlStructureWalk(it->second, key, report, depth + 1, nodes_left, path);
       if (nodes_left < 0) return reports;
       if (reports > 0 && depth > kMaxYamlDepth - 1) return reports;
     }
   } else if (node.IsSequence()) {
     for (const YAML::Node& item : node) {
-      reports += checkYamlStructureWalk(item, report, depth + 1, nodes_left);
+      reports += checkYamlStructureWalk(item, item, report, depth + 1, nodes_left, path);
       if (nodes_left < 0) return reports;
       if (reports > 0 && depth >= kMaxYamlDepth) return reports;
     }
@@ -59,12 +76,25 @@ inline int checkYamlStructureWalk(const YAML::Node& node, const std::function<vo
 }  // namespace detail
 
 /// Calls `report(node, message)` for every duplicate key (at the second occurrence, naming the line
-/// of the first), once for a tree nested deeper than kMaxYamlDepth, and once (ending the walk) for
-/// a tree of more than kMaxYamlNodes nodes. Returns the number of reports.
+/// of the first), for an alias used inside its own anchor (a cycle), once for a tree nested deeper
+/// than kMaxYamlDepth, and once (ending the walk) for
+/// a tree of more than kMaxYamlNodes nodes. Each problem is reported once, at its place in the
+/// file: the walk meets an anchor's nodes again at every use of an alias (an alias inside its own
+/// anchor, a cycle, thousands of times), and a fuzzed 550-byte file gave 34,000 lines of the same
+/// six errors. Returns the number of reports.
 inline int checkYamlStructure(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
                               int depth = 0) {
   long nodes_left = kMaxYamlNodes;
-  return detail::checkYamlStructureWalk(node, report, depth, nodes_left);
+  std::set<std::tuple<int, int, std::string>> reported;  // line, column, message
+  int reports = 0;
+  const auto report_once = [&](const YAML::Node& at, const std::string& message) {
+    if (!reported.emplace(at.Mark().line, at.Mark().column, message).second) return;
+    ++reports;
+    report(at, message);
+  };
+  std::vector<YAML::Node> path;
+  detail::checkYamlStructureWalk(node, node, report_once, depth, nodes_left, path);
+  return reports;
 }
 
 }  // namespace safeland

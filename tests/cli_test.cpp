@@ -293,6 +293,10 @@ stages:
   r = runCli("detect " + yaml + " --image " + image + " --altitude-m 20 --fx-px 100 --labels " + small + " --classes " + classes);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr(small + ": labels are 30x20 but the image is 60x40"));
+  // A device as the class table is refused before reading (yaml-cpp's LoadFile read /dev/zero for ever).
+  r = runCli(args + " --classes /dev/zero");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("class table /dev/zero: not a regular file (a character device); refused before reading"));
 }
 
 TEST(Cli, DetectRunsFrameAndZoneFiltersAndListsOnlyTheFinalZones) {
@@ -363,6 +367,11 @@ stages:
                           "--previous-offset-m 1,0 --depth-out " + ::testing::TempDir() + "/pair_depth.png");
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_THAT(r.output, HasSubstr("does not fit a 16-bit PNG"));
+  // A device as the EXIF CSV is refused before reading (getline read /dev/zero until memory ran out).
+  const Result device = runCli("detect " + yaml + " --image " + image + " --previous " + before +
+                               " --altitude-m 20 --fx-px 100 --exif-csv /dev/zero");
+  EXPECT_EQ(device.exit_code, 2) << device.output;
+  EXPECT_THAT(device.output, HasSubstr("--exif-csv /dev/zero: not a regular file (a character device); refused before reading"));
   // Without a pose for the previous photo: a clear error.
   EXPECT_THAT(runCli("detect " + yaml + " --image " + image + " --previous " + before + " --altitude-m 20 --fx-px 100").output,
               HasSubstr("--previous needs --previous-offset-m X,Y or --exif-csv FILE"));

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <map>
 #include <set>
@@ -25,6 +24,7 @@
 #include "safeland/framework/pipeline.hpp"
 #include "safeland/framework/plugin_loader.hpp"
 #include "safeland/image_io.hpp"
+#include "safeland/input_files.hpp"
 #include "safeland/json.hpp"
 #include "safeland/labels.hpp"
 #include "safeland/version.hpp"
@@ -207,8 +207,10 @@ struct ExifRow {
 };
 
 std::string exifRow(const std::string& csv_path, const std::string& image_path, ExifRow& row) {
-  std::ifstream in(csv_path);
-  if (!in) return csv_path + ": cannot read";
+  std::string text;
+  if (const Status read = readRegularFile(csv_path, kMaxTableFileBytes, "--exif-csv", text); !read.isOk())
+    return read.message();
+  std::istringstream in(text);
   std::string line;
   std::vector<std::string> header;
   const auto split = [](const std::string& text) {

@@ -1,7 +1,8 @@
 #pragma once
 /// Reading a file the project does not trust the size or kind of: it must be a regular file (not a
 /// device such as /dev/zero or /dev/urandom, a FIFO, a folder) of at most a given size, checked
-/// before anything is read. Used for pipeline files, scenario files, telemetry CSVs and image files.
+/// before anything is read. Used for pipeline files, scenario files, telemetry CSVs, image files,
+/// trajectory and EXIF CSVs, class tables and calibration files.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -13,6 +14,8 @@ namespace safeland {
 /// The limits safeland applies to the files it reads (each reader names its own in its errors).
 inline constexpr std::uint64_t kMaxPipelineFileBytes = 4ull << 20;  ///< a pipeline YAML file: 4 MiB
 inline constexpr std::uint64_t kMaxScenarioFileBytes = 16ull << 20;  ///< a simulator scenario: 16 MiB
+inline constexpr std::uint64_t kMaxTableFileBytes = 256ull << 20;  ///< a CSV table (trajectories, EXIF rows): 256 MiB
+inline constexpr std::uint64_t kMaxSmallFileBytes = 64ull << 10;  ///< a class table or a file holding one number: 64 KiB
 
 /// Empty when `path` is a regular file of at most `max_bytes`; else why not, naming `what` and the
 /// path ("telemetry_csv /x: not a regular file ...", "... 3000000000 bytes, more than the limit of ...");

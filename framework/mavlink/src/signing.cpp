@@ -48,6 +48,8 @@ SigningKey readSigningKeyFile(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0)
     throw std::runtime_error("MAVLink signing key file '" + path + "': " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode))  // a FIFO would block the read, a device never end it
+    throw std::runtime_error("MAVLink signing key file '" + path + "' is not a regular file; refused before reading");
   if ((st.st_mode & (S_IRWXG | S_IRWXO)) != 0)
     throw std::runtime_error("MAVLink signing key file '" + path +
                              "' is accessible by users other than its owner (a secret key: chmod 600 it)");
@@ -83,6 +85,9 @@ std::optional<SigningOptions> signingOptions(const std::string& key_file, int li
 
 std::optional<std::uint64_t> readSigningTimestampFile(const std::string& path) {
   const std::string what = "MAVLink signing timestamp file '" + path + "'";
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    throw std::runtime_error(what + " is not a regular file; refused before reading");
   std::ifstream in(path);
   if (!in) {
     if (errno == ENOENT) return std::nullopt;  // the first run

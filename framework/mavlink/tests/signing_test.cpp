@@ -221,6 +221,14 @@ class SigningKeyFile : public ::testing::Test {
   fs::path dir_;
 };
 
+// A FIFO would block the read and a device never end it: refused before reading.
+TEST_F(SigningKeyFile, AFifoOrADeviceIsRefusedBeforeReading) {
+  const std::string fifo = (dir_ / "key.fifo").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_NE(errorOf(fifo).find("is not a regular file; refused before reading"), std::string::npos) << errorOf(fifo);
+  EXPECT_NE(errorOf("/dev/zero").find("is not a regular file"), std::string::npos) << errorOf("/dev/zero");
+}
+
 TEST_F(SigningKeyFile, ReadsSixtyFourHexDigits) {
   // sha256("abc"), as `printf %s abc | sha256sum` prints it.
   const std::string path =

@@ -2,6 +2,7 @@
 // in a file that a crash cannot leave half-written, never signed below after a restart, and brought
 // up to the newest timestamp accepted from the peer.
 #include <arpa/inet.h>
+#include <sys/stat.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -87,6 +88,10 @@ class SigningTimestamp : public ::testing::Test {
 
 TEST_F(SigningTimestamp, FileRoundTripsAndBadContentIsNamed) {
   const std::string file = path("ts");
+  const std::string fifo = path("ts.fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_NE(readErrorOf(fifo).find("is not a regular file; refused before reading"), std::string::npos)
+      << "a FIFO would block the read: " << readErrorOf(fifo);
   EXPECT_FALSE(ml::readSigningTimestampFile(file).has_value()) << "no file: the first run";
   ml::writeSigningTimestampFile(file, 123456789012345ull);
   EXPECT_EQ(ml::readSigningTimestampFile(file).value(), 123456789012345ull);

@@ -5,11 +5,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <stdexcept>
 
+#include <safeland/input_files.hpp>
 #include <safeland/yaml_checks.hpp>
 
 #include "scenario_yaml.hpp"
@@ -122,7 +122,10 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     if (o["m_per_px"]) ppm = 1.0 / real(o, "m_per_px", 1, octx);
     if (o["pixels_per_m_file"]) {
       const std::string f = resolvePath(text(o, "pixels_per_m_file", "", octx), base_dir, data_dir, octx + "pixels_per_m_file");
-      std::ifstream in(f);
+      std::string number;
+      if (const Status read = readRegularFile(f, kMaxSmallFileBytes, "pixels_per_m_file", number); !read.isOk())
+        fail(octx + "pixels_per_m_file", read.message());
+      std::istringstream in(number);
       if (!(in >> ppm)) fail(octx + "pixels_per_m_file", "cannot read a number from " + f);
     }
     if (!(ppm > 0) || !std::isfinite(ppm)) fail(octx + "pixels_per_m", "give pixels_per_m, pixels_per_m_file or m_per_px (> 0)");

@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <sstream>
 #include <stdexcept>
+
+#include <safeland/input_files.hpp>
 
 #include "scenario_yaml.hpp"
 
@@ -13,8 +14,10 @@ namespace detail {
 
 std::map<int, std::vector<TrajectorySample>> readDutCsv(const std::string& path, double fps, Vec2 offset,
                                                         double time_offset_s, const std::string& key) {
-  std::ifstream in(path);
-  if (!in) fail(key, "cannot open trajectory file " + path);
+  std::string text;
+  if (const Status read = readRegularFile(path, kMaxTableFileBytes, "trajectory file", text); !read.isOk())
+    fail(key, read.message());
+  std::istringstream in(text);
   std::string line;
   if (!std::getline(in, line)) fail(key, "empty trajectory file " + path);
   std::vector<std::string> header;

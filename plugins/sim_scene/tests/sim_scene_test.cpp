@@ -854,6 +854,22 @@ TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
     EXPECT_NE(std::string(e.what()).find("sim_scene: scenario /dev/zero: not a regular file (a character device)"), std::string::npos)
         << e.what();
   }
+  // So are the files a scenario names: a DUT trajectory CSV and an orthophoto's pixels_per_m_file
+  // (both were read with getline / operator>>, which read /dev/zero until memory ran out).
+  const std::pair<const char*, const char*> named[] = {
+      {"trajectory_sets: [{file: /dev/zero, kind: person, fps: 25}]",
+       "trajectory_sets[0].file: trajectory file /dev/zero: not a regular file (a character device); refused before reading"},
+      {"ground: {orthophoto: {path: /dev/null, pixels_per_m_file: /dev/zero}}",
+       "ground.orthophoto.pixels_per_m_file: pixels_per_m_file /dev/zero: not a regular file (a character device)"}};
+  for (const auto& [text, message] : named) {
+    std::ofstream(path) << text << "\n";
+    try {
+      make({{"scenario", path}});
+      ADD_FAILURE() << text << ": accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << text << ": " << e.what();
+    }
+  }
 }
 
 // --- lens models (docs/cameras.md) ---------------------------------------------------------

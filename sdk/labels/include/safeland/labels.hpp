@@ -18,6 +18,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/status.hpp>
+#include <safeland/input_files.hpp>
 #include <safeland/yaml_checks.hpp>
 
 namespace safeland {
@@ -38,9 +39,11 @@ struct ClassTable {
 
 /// Reads the class table at `path`. Errors name the file and line ("class table PATH:LINE:COL: ...").
 inline Status loadClassTable(const std::string& path, ClassTable& table) {
+  std::string text;
+  if (Status read = readRegularFile(path, kMaxSmallFileBytes, "class table", text); !read.isOk()) return read;
   YAML::Node doc;
   try {
-    doc = YAML::LoadFile(path);
+    doc = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     return Status::invalidInput(fmt::format("class table {}:{}:{}: {}", path, e.mark.line + 1, e.mark.column + 1, e.msg));
   }

@@ -250,7 +250,15 @@ stages:
       << ::testing::PrintToString(errors);
   EXPECT_EQ(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return e.find("test.yaml:7:7: YAML alias inside its own anchor (line 3)") != std::string::npos; }), 1)
       << ::testing::PrintToString(errors);
-  EXPECT_LE(errors.size(), 3u) << ::testing::PrintToString(errors);
+  EXPECT_EQ(errors.size(), 2u) << ::testing::PrintToString(errors);
+  // An anchor (no cycle) holding a duplicate key, used twice: one report, at the anchor.
+  const auto twice = validate(std::string(kGood) + "description: [&d {a: 1, a: 2}, *d, *d]\n");
+  EXPECT_EQ(std::count_if(twice.begin(), twice.end(), [](const std::string& e) { return e.find("duplicate key 'a'") != std::string::npos; }), 1)
+      << ::testing::PrintToString(twice);
+  // An alias inside its own anchor as a sequence item: named at the sequence.
+  const auto in_list = validate(std::string(kGood) + "description: &s [1, *s]\n");
+  EXPECT_EQ(std::count_if(in_list.begin(), in_list.end(), [](const std::string& e) { return e.find("YAML alias inside its own anchor") != std::string::npos; }), 1)
+      << ::testing::PrintToString(in_list);
 }
 
 // Two sinks writing one file would overwrite or truncate each other's output: refused at

@@ -14,7 +14,7 @@ namespace safeland {
 /// The limits safeland applies to the files it reads (each reader names its own in its errors).
 inline constexpr std::uint64_t kMaxPipelineFileBytes = 4ull << 20;  ///< a pipeline YAML file: 4 MiB
 inline constexpr std::uint64_t kMaxScenarioFileBytes = 16ull << 20;  ///< a simulator scenario: 16 MiB
-inline constexpr std::uint64_t kMaxTableFileBytes = 256ull << 20;  ///< a CSV table (trajectories, EXIF rows): 256 MiB
+inline constexpr std::uint64_t kMaxTableFileBytes = 64ull << 20;  ///< a CSV table (trajectories, EXIF rows): 64 MiB
 inline constexpr std::uint64_t kMaxSmallFileBytes = 64ull << 10;  ///< a class table or a file holding one number: 64 KiB
 
 /// Empty when `path` is a regular file of at most `max_bytes`; else why not, naming `what` and the

@@ -21,7 +21,8 @@ inline constexpr int kMaxYamlDepth = 64;
 inline constexpr long kMaxYamlNodes = 100000;
 
 namespace detail {
-/// site: where the node is used (its key in a mapping; an alias's node carries its anchor's place).
+/// site: where the node is used (its key in a mapping, its sequence for an item): an alias's node
+/// carries its anchor's place, not the alias's.
 inline int checkYamlStructureWalk(const YAML::Node& node, const YAML::Node& site,
                                   const std::function<void(const YAML::Node&, const std::string&)>& report, int depth,
                                   long& nodes_left, std::vector<YAML::Node>& path) {
@@ -66,7 +67,7 @@ inline int checkYamlStructureWalk(const YAML::Node& node, const YAML::Node& site
     }
   } else if (node.IsSequence()) {
     for (const YAML::Node& item : node) {
-      reports += checkYamlStructureWalk(item, item, report, depth + 1, nodes_left, path);
+      reports += checkYamlStructureWalk(item, node, report, depth + 1, nodes_left, path);
       if (nodes_left < 0) return reports;
       if (reports > 0 && depth >= kMaxYamlDepth) return reports;
     }
@@ -93,6 +94,7 @@ inline int checkYamlStructure(const YAML::Node& node, const std::function<void(c
     report(at, message);
   };
   std::vector<YAML::Node> path;
+  path.reserve(kMaxYamlDepth + 2);
   detail::checkYamlStructureWalk(node, node, report_once, depth, nodes_left, path);
   return reports;
 }

@@ -17,8 +17,23 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Large finite cost for gated-out pairs: the assignment solver needs finite costs.
 constexpr double kForbidden = 1e9;
-// Consecutive blobs whose areas differ by at most this fraction keep a steady size.
-constexpr double kSteadyAreaStep = 0.1;
+// Blobs within this fraction of the first blob of a run keep a steady size.
+constexpr double kSteadyAreaTolerance = 0.1;
+
+// Counts the consecutive clean blobs of a track that keep the size of the run's first one (a blob
+// cut by the image border ends the run, as does a frame without a blob: see associateAndUpdate).
+void updateSteadyArea(KfTrack& t, const Blob& b) {
+  if (b.touches_border) {
+    t.steady_area_frames = 0;
+    return;
+  }
+  if (t.steady_area_frames > 0 && std::abs(b.area_px / t.steady_area_ref_px - 1.0) <= kSteadyAreaTolerance) {
+    ++t.steady_area_frames;
+    return;
+  }
+  t.steady_area_frames = 1;
+  t.steady_area_ref_px = b.area_px;
+}
 }  // namespace
 
 void TrackSet::propagate(const cv::Matx33d& h, double dt_s, double px_per_m, const Lens& lens) {
@@ -77,9 +92,14 @@ void TrackSet::propagate(const cv::Matx33d& h, double dt_s, double px_per_m, con
     t.x.head<2>() = Eigen::Vector2d(u2, v2);
     t.x.tail<2>() = j * t.x.tail<2>();
     t.p = a * t.p * a.transpose();
-    const double box_scale = std::sqrt(std::abs(j.determinant()));
+    // The object's image size changes with the view (a descent zooms in): the smoothed area is
+    // carried like the box, or the area test would call every blob of a descent unreliable.
+    const double area_scale = std::abs(j.determinant());
+    const double box_scale = std::sqrt(area_scale);
     t.width_px *= box_scale;
     t.height_px *= box_scale;
+    t.area_px *= area_scale;
+    t.steady_area_ref_px *= area_scale;
     // Constant velocity in the (compensated) image.
     t.x = f * t.x;
     t.p = f * t.p * f.transpose() + qm;
@@ -122,14 +142,12 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
       // attached), has a biased centre: keep the track alive on it but trust it little.
       double rk = r;
       // The track's area is smoothed slowly, so that a merge growing over a few frames still reads
-      // as one. A blob that shrank and then kept its size (a ghost or a merged neighbour has come
-      // off) is the object alone: the track takes its area at once instead of trusting nothing
-      // for the ten frames the smoothing would need.
-      const double step = t.last_blob_area_px > 0.0 ? b.area_px / t.last_blob_area_px : 0.0;
-      t.steady_area_frames = std::abs(step - 1.0) <= kSteadyAreaStep ? t.steady_area_frames + 1 : 0;
-      t.last_blob_area_px = b.area_px;
-      if (cfg_.area_settle_frames > 0 && t.steady_area_frames >= cfg_.area_settle_frames && !b.touches_border &&
-          b.area_px < t.area_px)
+      // as one. A blob that shrank below what the area test accepts and then kept its size (a ghost
+      // or a merged neighbour has come off) is the object alone: the track takes its area at once
+      // instead of trusting nothing for the 13 frames the smoothing would need.
+      updateSteadyArea(t, b);
+      if (cfg_.area_settle_frames > 0 && t.steady_area_frames >= cfg_.area_settle_frames &&
+          b.area_px * cfg_.max_area_change < t.area_px)
         t.area_px = b.area_px;
       const double area_ratio = t.area_px > 0.0 ? b.area_px / t.area_px : 1.0;
       const bool unreliable =
@@ -179,7 +197,10 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
   std::vector<KfTrack> kept;
   kept.reserve(tracks_.size() + blobs.size());
   for (KfTrack& t : tracks_) {
-    if (!t.matched_now) ++t.misses;
+    if (!t.matched_now) {
+      ++t.misses;
+      t.steady_area_frames = 0;
+    }
     Vec2 at{t.x(0), t.x(1)};
     if (lens.active()) at = lens.planeToImage(t.x.head<2>());  // the border is in the image
     const bool outside = !(at.x >= -margin_x && at.y >= -margin_y && at.x <= width_px + margin_x &&
@@ -204,7 +225,7 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
     t.height_px = blobs[k].box_px.height_px;
     t.last_box_px = blobs[k].box_px;
     t.area_px = blobs[k].area_px;
-    t.last_blob_area_px = blobs[k].area_px;
+    updateSteadyArea(t, blobs[k]);
     t.range_m = blobs[k].range_m;
     t.matched_now = true;
     t.hits = 1;

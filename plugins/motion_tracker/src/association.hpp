@@ -22,8 +22,8 @@ struct KfTrack {
   double width_px = 0.0;
   double height_px = 0.0;
   double area_px = 0.0;  ///< smoothed blob area
-  double last_blob_area_px = 0.0;  ///< the last matched blob's area
-  int steady_area_frames = 0;      ///< consecutive matches whose blob kept its size (kSteadyAreaStep)
+  int steady_area_frames = 0;       ///< consecutive clean blobs within 10 % of the run's first one
+  double steady_area_ref_px = 0.0;  ///< that first blob's area (carried through the ego-motion)
   double range_m = std::numeric_limits<double>::quiet_NaN();  ///< smoothed camera distance to the object surface
   BoxPx last_box_px;
   bool matched_now = false;

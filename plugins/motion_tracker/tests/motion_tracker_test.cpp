@@ -340,10 +340,9 @@ TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {
   }
 }
 
-// Two people walking towards each other on parallel lines: two tracks, right velocities, ids kept.
 // A walker already in the first frame is also in the first background: until it has walked off
 // its own ghost, its blob is the ghost and the walker together, growing and then shrinking back.
-// The track's slowly smoothed area made the shrinking blob unreliable for about ten more frames;
+// The track's slowly smoothed area made the shrinking blob unreliable for about 13 more frames;
 // with area_settle_frames the track takes the blob's settled size and confirms soon after.
 int firstFrameConfirmedOnWalker(int area_settle_frames) {
   SceneConfig c = smallScene();
@@ -377,6 +376,47 @@ TEST(MotionTracker, WalkerInTheFirstFrameIsConfirmedSoonAfterItLeavesItsGhost) {
   EXPECT_LE(with_rule + 5, without);
 }
 
+// A walker who walks into the view while the drone descends at 1.5 m/s from 7 m at 10 fps (the
+// mission evaluation's last metres; seed 19 there): its blob is cut by the image border at first,
+// then grows 4-9 % a frame with the descent. The track's smoothed area used to stay in the scale
+// of the frames it was learnt in, so every blob read as a size jump (1.3-1.6 times the track's
+// area: unreliable) and the walker was never confirmed; the area is now carried through the
+// ego-motion like the box.
+TEST(MotionTracker, WalkerEnteringTheViewIsTrackedWhileTheDroneDescends) {
+  SceneConfig c = smallScene();
+  c.fps = 10.0;
+  c.altitude_m = 7.0;
+  c.climb_mps = -1.5;
+  Scene scene(c);
+  // The view's half-width is 0.64 H: 4.5 m at 7 m, 1.0 m at 1.6 m (frame 35). The walker, 1.4 m/s
+  // from x = -5 m, enters it after about 1 s and is at x = 0 at the end.
+  scene.addObject(person(1, {-5.0, 0.3}, {1.4, 0.0}));
+  auto tracker = makeTracker();
+  int first_confirmed = -1, matched = 0;
+  for (int i = 0; i < 36; ++i) {
+    Frame f;
+    GroundTruth gt;
+    scene.render(i, f, gt);
+    TrackList tracks;
+    ASSERT_TRUE(tracker->track(f, tracks).isOk());
+    const auto& o = gt.objects.front();
+    bool on_walker = false;
+    for (const Track& t : tracks)
+      on_walker |= t.confirmed && std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 0.5 &&
+                   std::abs(t.velocity_mps.x - 1.4) < 0.3 && std::abs(t.velocity_mps.y) < 0.3;
+    if (on_walker && first_confirmed < 0) first_confirmed = i;
+    matched += on_walker ? 1 : 0;
+  }
+  std::printf("descent: walker first confirmed at frame %d, on it in %d frames\n", first_confirmed, matched);
+  ASSERT_GE(first_confirmed, 0) << "the walker was never confirmed during the descent";
+  // Clear of the border from frame 15 (a blob cut by the border is unreliable); the area learnt
+  // on the cut blobs then catches up with the whole one (the smoothing, about 6 frames), then
+  // confirm_hits (5) clean hits and a velocity learnt afresh from them: 31 measured; none before.
+  EXPECT_LE(first_confirmed, 33);
+  EXPECT_EQ(matched, 36 - first_confirmed) << "lost again after it was confirmed";
+}
+
+// Two people walking towards each other on parallel lines: two tracks, right velocities, ids kept.
 TEST(MotionTracker, TwoObjectsKeepTheirIds) {
   SceneConfig c = smallScene();
   Scene scene(c);

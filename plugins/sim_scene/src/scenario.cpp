@@ -123,7 +123,7 @@ void parseGround(const YAML::Node& g, const std::string& base_dir, const std::st
     if (o["pixels_per_m_file"]) {
       const std::string f = resolvePath(text(o, "pixels_per_m_file", "", octx), base_dir, data_dir, octx + "pixels_per_m_file");
       std::string number;
-      if (const Status read = readRegularFile(f, kMaxSmallFileBytes, "pixels_per_m_file", number); !read.isOk())
+      if (const Status read = readRegularFile(f, kMaxSmallFileBytes, "file", number); !read.isOk())
         fail(octx + "pixels_per_m_file", read.message());
       std::istringstream in(number);
       if (!(in >> ppm)) fail(octx + "pixels_per_m_file", "cannot read a number from " + f);

@@ -860,7 +860,7 @@ TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
       {"trajectory_sets: [{file: /dev/zero, kind: person, fps: 25}]",
        "trajectory_sets[0].file: trajectory file /dev/zero: not a regular file (a character device); refused before reading"},
       {"ground: {orthophoto: {path: /dev/null, pixels_per_m_file: /dev/zero}}",
-       "ground.orthophoto.pixels_per_m_file: pixels_per_m_file /dev/zero: not a regular file (a character device)"}};
+       "ground.orthophoto.pixels_per_m_file: file /dev/zero: not a regular file (a character device)"}};
   for (const auto& [text, message] : named) {
     std::ofstream(path) << text << "\n";
     try {

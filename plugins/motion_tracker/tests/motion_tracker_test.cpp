@@ -344,6 +344,15 @@ TEST(MotionTracker, StaticSceneFromMovingDroneGivesNoConfirmedTrack) {
 // its own ghost, its blob is the ghost and the walker together, growing and then shrinking back.
 // The track's slowly smoothed area made the shrinking blob unreliable for about 13 more frames;
 // with area_settle_frames the track takes the blob's settled size and confirms soon after.
+// A confirmed track within 0.5 m of the object and within 0.3 m/s of its velocity on each axis.
+bool confirmedTrackOn(const TrackList& tracks, const safeland::GroundTruthObject& o) {
+  for (const Track& t : tracks)
+    if (t.confirmed && std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 0.5 &&
+        std::abs(t.velocity_mps.x - o.velocity_mps.x) < 0.3 && std::abs(t.velocity_mps.y - o.velocity_mps.y) < 0.3)
+      return true;
+  return false;
+}
+
 int firstFrameConfirmedOnWalker(int area_settle_frames) {
   SceneConfig c = smallScene();
   Scene scene(c);
@@ -355,11 +364,7 @@ int firstFrameConfirmedOnWalker(int area_settle_frames) {
     scene.render(i, f, gt);
     TrackList tracks;
     EXPECT_TRUE(tracker->track(f, tracks).isOk());
-    const auto& o = gt.objects.front();
-    for (const Track& t : tracks)
-      if (t.confirmed && std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 0.5 &&
-          std::abs(t.velocity_mps.x - 1.4) < 0.3)
-        return i;
+    if (confirmedTrackOn(tracks, gt.objects.front())) return i;
   }
   return -1;
 }
@@ -372,7 +377,7 @@ TEST(MotionTracker, WalkerInTheFirstFrameIsConfirmedSoonAfterItLeavesItsGhost) {
   ASSERT_GE(without, 0) << "never confirmed on the walker without the rule";
   // Smoothing at 0.1 per frame takes 13 frames to bring an area twice the walker's within the
   // 1.25 of max_area_change; the rule needs area_settle_frames (3) once the blob is steady. The
-  // union peaks below twice the walker's area, so at least half of that lag is gained (7 measured).
+  // union peaks below twice the walker's area, so at least half of that lag is gained (8 measured).
   EXPECT_LE(with_rule + 5, without);
 }
 
@@ -399,11 +404,7 @@ TEST(MotionTracker, WalkerEnteringTheViewIsTrackedWhileTheDroneDescends) {
     scene.render(i, f, gt);
     TrackList tracks;
     ASSERT_TRUE(tracker->track(f, tracks).isOk());
-    const auto& o = gt.objects.front();
-    bool on_walker = false;
-    for (const Track& t : tracks)
-      on_walker |= t.confirmed && std::hypot(t.center_ground_m.x - o.position_m.x, t.center_ground_m.y - o.position_m.y) < 0.5 &&
-                   std::abs(t.velocity_mps.x - 1.4) < 0.3 && std::abs(t.velocity_mps.y) < 0.3;
+    const bool on_walker = confirmedTrackOn(tracks, gt.objects.front());
     if (on_walker && first_confirmed < 0) first_confirmed = i;
     matched += on_walker ? 1 : 0;
   }

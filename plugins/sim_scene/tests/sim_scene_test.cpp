@@ -836,7 +836,13 @@ TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
       {"random: {generate: true, buildings: [1, 5000]}", "random.buildings: expected [min, max], whole numbers within 0..1000"},
       {"random: {generate: true, extent_m: 50000}", "random.extent_m: must be in (0, 10000]"},
       {"random: {generate: true, people: [a, b]}", "random.people[0]: expected a number"},
-      {"- not a map", "is not a YAML map"}};
+      {"- not a map", "is not a YAML map"},
+      // The files a scenario names are refused before reading when they are a device (read with
+      // getline / operator>>, /dev/zero was read until memory ran out).
+      {"trajectory_sets: [{file: /dev/zero, kind: person, fps: 25}]",
+       "trajectory_sets[0].file: trajectory file /dev/zero: not a regular file (a character device); refused before reading"},
+      {"ground: {orthophoto: {path: /dev/null, pixels_per_m_file: /dev/zero}}",
+       "ground.orthophoto.pixels_per_m_file: file /dev/zero: not a regular file (a character device)"}};
   for (const auto& [text, message] : cases) {
     std::ofstream(path) << text << "\n";
     try {
@@ -853,22 +859,6 @@ TEST(SimSceneLimits, RandomSceneOptionsAndScenarioFilesAreBounded) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("sim_scene: scenario /dev/zero: not a regular file (a character device)"), std::string::npos)
         << e.what();
-  }
-  // So are the files a scenario names: a DUT trajectory CSV and an orthophoto's pixels_per_m_file
-  // (both were read with getline / operator>>, which read /dev/zero until memory ran out).
-  const std::pair<const char*, const char*> named[] = {
-      {"trajectory_sets: [{file: /dev/zero, kind: person, fps: 25}]",
-       "trajectory_sets[0].file: trajectory file /dev/zero: not a regular file (a character device); refused before reading"},
-      {"ground: {orthophoto: {path: /dev/null, pixels_per_m_file: /dev/zero}}",
-       "ground.orthophoto.pixels_per_m_file: file /dev/zero: not a regular file (a character device)"}};
-  for (const auto& [text, message] : named) {
-    std::ofstream(path) << text << "\n";
-    try {
-      make({{"scenario", path}});
-      ADD_FAILURE() << text << ": accepted";
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << text << ": " << e.what();
-    }
   }
 }
 

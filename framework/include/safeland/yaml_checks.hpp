@@ -78,11 +78,10 @@ inline int checkYamlStructureWalk(const YAML::Node& node, const YAML::Node& site
 
 /// Calls `report(node, message)` for every duplicate key (at the second occurrence, naming the line
 /// of the first), for an alias used inside its own anchor (a cycle), once for a tree nested deeper
-/// than kMaxYamlDepth, and once (ending the walk) for
-/// a tree of more than kMaxYamlNodes nodes. Each problem is reported once, at its place in the
-/// file: the walk meets an anchor's nodes again at every use of an alias (an alias inside its own
-/// anchor, a cycle, thousands of times), and a fuzzed 550-byte file gave 34,000 lines of the same
-/// six errors. Returns the number of reports.
+/// than kMaxYamlDepth, and once (ending the walk) for a tree of more than kMaxYamlNodes nodes.
+/// Each problem is reported once, at its place in the file: the walk meets an anchor's nodes again
+/// at every use of an alias (a fuzzed 550-byte file with a cycle gave 34,251 lines, the same errors
+/// thousands of times each). Returns the number of reports.
 inline int checkYamlStructure(const YAML::Node& node, const std::function<void(const YAML::Node&, const std::string&)>& report,
                               int depth = 0) {
   long nodes_left = kMaxYamlNodes;

@@ -19,7 +19,6 @@ namespace safeland {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::uint64_t kMaxCalibrationFileBytes = 1ull << 20;  // a calibration file is a few hundred bytes
 // Undistortion is iterative in OpenCV; these criteria make it converge to well below 1e-6 px for
 // every lens the tests cover (OpenCV's default, 5 iterations, leaves up to ~0.1 px at the corners).
 const cv::TermCriteria kUndistortCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12);

@@ -16,6 +16,9 @@ inline constexpr std::uint64_t kMaxPipelineFileBytes = 4ull << 20;  ///< a pipel
 inline constexpr std::uint64_t kMaxScenarioFileBytes = 16ull << 20;  ///< a simulator scenario: 16 MiB
 inline constexpr std::uint64_t kMaxTableFileBytes = 64ull << 20;  ///< a CSV table (trajectories, EXIF rows): 64 MiB
 inline constexpr std::uint64_t kMaxSmallFileBytes = 64ull << 10;  ///< a class table or a file holding one number: 64 KiB
+inline constexpr std::uint64_t kMaxTelemetryFileBytes = 256ull << 20;  ///< a replay telemetry CSV: 256 MiB
+inline constexpr std::uint64_t kMaxImageFileBytes = 512ull << 20;  ///< one encoded image or depth file: 512 MiB
+inline constexpr std::uint64_t kMaxCalibrationFileBytes = 1ull << 20;  ///< a camera calibration file: 1 MiB
 
 /// Empty when `path` is a regular file of at most `max_bytes`; else why not, naming `what` and the
 /// path ("telemetry_csv /x: not a regular file ...", "... 3000000000 bytes, more than the limit of ...");

@@ -27,6 +27,7 @@
 
 #include <safeland/exit_codes.hpp>
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/input_files.hpp>
 #include <safeland/study.hpp>
 
 #include "compare_metrics.hpp"
@@ -60,7 +61,9 @@ std::string yamlInline(const YAML::Node& node) {
 std::string stageParams(const std::string& pipeline_file, const std::string& stage, const std::vector<std::string>& sets) {
   std::map<std::string, std::string> values;
   try {
-    const YAML::Node root = YAML::LoadFile(pipeline_file);
+    std::string text;
+    if (!readRegularFile(pipeline_file, kMaxPipelineFileBytes, "pipeline", text).isOk()) return {};
+    const YAML::Node root = YAML::Load(text);
     const YAML::Node params = root["stages"][stage]["params"];
     if (params && params.IsMap())
       for (const auto& kv : params) values[kv.first.as<std::string>()] = yamlInline(kv.second);

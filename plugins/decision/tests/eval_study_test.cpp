@@ -178,6 +178,31 @@ TEST(SweepStudy, GridExpandsLikeNestedLoopsAndBadFilesNameTheLine) {
   fs::remove_all(dir);
 }
 
+// A FIFO or /dev/zero given as a study, a CSV or a pipeline would be read for ever: each is refused
+// by kind before a byte is read, naming the file.
+TEST(EvalStudy, InputsThatAreNotRegularFilesAreRefusedBeforeReading) {
+  const fs::path dir = fs::temp_directory_path() / ("safeland_eval_inputs_" + std::to_string(::getpid()));
+  fs::create_directories(dir / "folder.yaml");
+  const auto expectRefused = [](const auto& read, const std::string& path) {
+    try {
+      read(path);
+      ADD_FAILURE() << "accepted " << path;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(path + ": not a regular file"), std::string::npos) << e.what();
+    }
+  };
+  expectRefused([](const std::string& p) { eval::readSweepStudy(p); }, "/dev/zero");
+  expectRefused([](const std::string& p) { eval::readSweepStudy(p); }, (dir / "folder.yaml").string());
+  expectRefused([](const std::string& p) { eval::readMissionCsv(p); }, "/dev/zero");
+#ifdef SAFELAND_EVAL_MISSION_TOOL
+  EXPECT_EQ(run(SAFELAND_EVAL_MISSION_TOOL, "/dev/zero -n 1 --csv out.csv", dir), 2);
+  EXPECT_NE(slurp(dir / "out.log").find("/dev/zero: not a regular file (a character device)"), std::string::npos)
+      << slurp(dir / "out.log");
+  EXPECT_FALSE(fs::exists(dir / "out.csv"));
+#endif
+  fs::remove_all(dir);
+}
+
 TEST(SweepStudy, EveryPointIsAStudyAndTheReportSumsItsRows) {
   for (const char* type : {"safeland.source.sim_scene", "safeland.detector.canny_plz", "safeland.decision.eta_gap"}) {
     const auto types = safeland::testing::StageHarness::availableTypes();

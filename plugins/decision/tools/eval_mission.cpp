@@ -38,6 +38,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <safeland/framework/pipeline.hpp>
+#include <safeland/input_files.hpp>
 #include <safeland/output_paths.hpp>
 #include <safeland/study.hpp>
 
@@ -108,7 +109,10 @@ double distanceToObstacle(const GroundTruthObstacle& o, Vec2 p) {
 
 /// Pipeline YAML without its sinks (the evaluation reads the streams itself).
 std::string withoutSinks(const std::string& path) {
-  YAML::Node root = YAML::LoadFile(path);
+  std::string text;  // checked before it is read: /dev/zero as a pipeline must not be read for ever
+  if (const Status read = readRegularFile(path, kMaxPipelineFileBytes, "", text); !read.isOk())
+    throw std::runtime_error(read.message());
+  YAML::Node root = YAML::Load(text);
   YAML::Node stages = root["stages"];
   std::vector<std::string> sinks;
   if (stages && stages.IsMap()) {

@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <safeland/input_files.hpp>
 #include <safeland/study.hpp>
 
 namespace safeland::eval {
@@ -111,6 +112,8 @@ std::optional<MissionRow> parseCsvLine(const std::string& line, std::string& err
 }
 
 std::vector<MissionRow> readMissionCsv(const std::string& path) {
+  if (const std::string problem = regularFileProblem(path, kMaxTableFileBytes, "mission CSV"); !problem.empty())
+    throw std::runtime_error(problem);
   std::ifstream in(path);
   if (!in) throw std::runtime_error(fmt::format("{}: cannot be read", path));
   std::string line;

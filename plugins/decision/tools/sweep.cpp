@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include <safeland/input_files.hpp>
 #include <safeland/output_paths.hpp>
 #include <safeland/yaml_checks.hpp>
 
@@ -96,9 +97,12 @@ std::string lineChart(const std::string& title, const std::string& y_label, cons
 }  // namespace
 
 SweepStudy readSweepStudy(const std::string& path) {
+  std::string text;
+  if (const Status read = readRegularFile(path, kMaxPipelineFileBytes, "sweep study", text); !read.isOk())
+    throw std::runtime_error(read.message());
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(fmt::format("{}:{}:{}: {}", path, e.mark.line + 1, e.mark.column + 1, e.msg));
   }

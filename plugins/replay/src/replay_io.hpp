@@ -14,9 +14,8 @@
 
 namespace safeland::replay {
 
-/// Limits on what the replay source reads (a bad file is refused, not decoded or read to the end).
-inline constexpr std::uint64_t kMaxTelemetryBytes = 256ull << 20;  ///< a telemetry CSV: 256 MiB
-inline constexpr std::uint64_t kMaxImageFileBytes = 512ull << 20;  ///< one encoded image or depth file
+/// Limits on what the replay source reads (a bad file is refused, not decoded or read to the end; the
+/// file sizes are safeland's own, safeland/input_files.hpp).
 inline constexpr std::size_t kMaxTelemetryColumns = 256;
 /// Telemetry values beyond this magnitude are refused (10 000 km, 10^7 px, 10^7 s: no real value is
 /// near it, and larger ones overflow the camera model's and the occupancy's arithmetic).

@@ -159,7 +159,7 @@ class ReplaySource final : public SourceStage {
     if (!images_.empty()) {
       if (target >= static_cast<long long>(images_.size())) return Status::endOfStream();
       name = images_[target];
-      if (Status s = readRegularFile(name, replay::kMaxImageFileBytes, "image", bytes_); !s.isOk()) return s;
+      if (Status s = readRegularFile(name, kMaxImageFileBytes, "image", bytes_); !s.isOk()) return s;
       if (Status s = replay::decodeImage(bytes_, name, c_.max_image_pixels, image); !s.isOk()) return s;
     } else {
       while (index_ <= target) {
@@ -209,7 +209,7 @@ class ReplaySource final : public SourceStage {
 
   Status loadTelemetry(const std::string& path) {
     std::vector<std::uint8_t> bytes;
-    if (Status s = readRegularFile(path, replay::kMaxTelemetryBytes, "telemetry_csv", bytes); !s.isOk()) return s;
+    if (Status s = readRegularFile(path, kMaxTelemetryFileBytes, "telemetry_csv", bytes); !s.isOk()) return s;
     std::istringstream in(std::string(bytes.begin(), bytes.end()));
     replay::TelemetryColumns columns;
     columns.file = c_.file_column;
@@ -242,7 +242,7 @@ class ReplaySource final : public SourceStage {
     if (path.empty() && index < static_cast<long long>(depth_files_.size())) path = depth_files_[index];
     if (path.empty()) return Status::invalidInput(fmt::format("no depth frame for {} (frame {})", image_name, index));
     std::vector<std::uint8_t> bytes;
-    if (Status s = readRegularFile(path, replay::kMaxImageFileBytes, "depth", bytes); !s.isOk()) return s;
+    if (Status s = readRegularFile(path, kMaxImageFileBytes, "depth", bytes); !s.isOk()) return s;
     return replay::decodeDepth(bytes, path, size, c_.depth_scale_m, c_.max_image_pixels, depth_m);
   }
 

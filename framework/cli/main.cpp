@@ -206,10 +206,8 @@ struct ExifRow {
   double lat_deg = 0.0, lon_deg = 0.0, altitude_m = NAN, yaw_deg = NAN;
 };
 
-std::string exifRow(const std::string& csv_path, const std::string& image_path, ExifRow& row) {
-  std::string text;
-  if (const Status read = readRegularFile(csv_path, kMaxTableFileBytes, "--exif-csv", text); !read.isOk())
-    return read.message();
+/// The row of `image_path` in `text`, the contents of the EXIF CSV `csv_path`.
+std::string exifRow(const std::string& csv_path, const std::string& text, const std::string& image_path, ExifRow& row) {
   std::istringstream in(text);
   std::string line;
   std::vector<std::string> header;
@@ -250,9 +248,12 @@ std::string exifRow(const std::string& csv_path, const std::string& image_path, 
 // Offset of the previous photo in the current camera's axes from two GPS fixes: equirectangular
 // (good to millimetres over a few hundred metres), image up = the camera's yaw (clockwise from north).
 std::string previousFromExif(const std::string& current_image, PreviousView& previous, double current_altitude_m) {
+  std::string text;
+  if (const Status read = readRegularFile(previous.exif_csv, kMaxTableFileBytes, "--exif-csv", text); !read.isOk())
+    return read.message();
   ExifRow now, before;
-  if (std::string e = exifRow(previous.exif_csv, current_image, now); !e.empty()) return e;
-  if (std::string e = exifRow(previous.exif_csv, previous.image_path, before); !e.empty()) return e;
+  if (std::string e = exifRow(previous.exif_csv, text, current_image, now); !e.empty()) return e;
+  if (std::string e = exifRow(previous.exif_csv, text, previous.image_path, before); !e.empty()) return e;
   constexpr double kEarthRadiusM = 6371008.8, kDeg = M_PI / 180.0;
   const double north_m = (before.lat_deg - now.lat_deg) * kDeg * kEarthRadiusM;
   const double east_m = (before.lon_deg - now.lon_deg) * kDeg * kEarthRadiusM * std::cos(now.lat_deg * kDeg);

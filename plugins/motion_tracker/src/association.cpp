@@ -19,11 +19,13 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kForbidden = 1e9;
 // Blobs within this fraction of the first blob of a run keep a steady size.
 constexpr double kSteadyAreaTolerance = 0.1;
+// Bits of KfTrack::biased_axes.
+constexpr int kAxisX = 1, kAxisY = 2, kBothAxes = kAxisX | kAxisY;
 
 // Counts the consecutive clean blobs of a track that keep the size of the run's first one (a blob
 // cut by the image border ends the run, as does a frame without a blob: see associateAndUpdate).
 void updateSteadyArea(KfTrack& t, const Blob& b) {
-  if (b.touches_border) {
+  if (b.touchesBorder()) {
     t.steady_area_frames = 0;
     return;
   }
@@ -138,9 +140,6 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
       blob_to_track[k] = i;
       KfTrack& t = tracks_[i];
       const Blob& b = blobs[k];
-      // A blob cut by the image border, or one whose size jumps (a merge, a split, a ghost still
-      // attached), has a biased centre: keep the track alive on it but trust it little.
-      double rk = r;
       // The track's area is smoothed slowly, so that a merge growing over a few frames still reads
       // as one. A blob that shrank below what the area test accepts and then kept its size (a ghost
       // or a merged neighbour has come off) is the object alone: the track takes its area at once
@@ -150,33 +149,39 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
           b.area_px * cfg_.max_area_change < t.area_px)
         t.area_px = b.area_px;
       const double area_ratio = t.area_px > 0.0 ? b.area_px / t.area_px : 1.0;
-      const bool unreliable =
-          b.touches_border || area_ratio > cfg_.max_area_change || area_ratio < 1.0 / cfg_.max_area_change;
+      const bool size_jump = area_ratio > cfg_.max_area_change || area_ratio < 1.0 / cfg_.max_area_change;
+      // A blob cut by the image border, or one whose size jumps (a merge, a split, a ghost still
+      // attached), has a biased centre: keep the track alive on it but trust it little along the
+      // biased axes. A blob cut by one pair of borders only is biased along that axis alone (its
+      // other axis is measured as well as a clean blob's); a size jump, a cut on both axes or any
+      // cut through a lens (whose plane axes are not the image's) biases both.
+      int biased = (b.cut_x ? kAxisX : 0) | (b.cut_y ? kAxisY : 0);
+      if (size_jump || (lens.active() && biased != 0)) biased = kBothAxes;
       // A confirmed track keeps its velocity through a biased stretch (it coasts on the inflated
-      // measurement noise); a tentative one re-learns it from clean views only.
-      const bool forget_velocity = !t.confirmed && (unreliable || t.had_unreliable);
-      if (unreliable) rk *= cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor;
-      t.had_unreliable = unreliable;
-      if (forget_velocity) {
-        // Do not learn a velocity from a biased centre; on the first clean view after a biased
-        // stretch start the velocity afresh. A wide velocity prior also keeps the gate open for
-        // the jump of the centre when a merged blob separates.
-        t.p.block<2, 2>(2, 0).setZero();
-        t.p.block<2, 2>(0, 2).setZero();
-        t.p.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * (v0 * v0);
+      // measurement noise); a tentative one re-learns it, axis by axis, from clean views only: on
+      // the first clean view after a biased stretch that axis's velocity starts afresh. A wide
+      // velocity prior also keeps the gate open for the jump of the centre when a merged blob
+      // separates.
+      const int forget_velocity = t.confirmed ? 0 : (biased | t.biased_axes);
+      t.biased_axes = biased;
+      for (int axis = 0; axis < 2; ++axis) {
+        if (!(forget_velocity & (1 << axis))) continue;
+        t.p.row(2 + axis).setZero();
+        t.p.col(2 + axis).setZero();
+        t.p(2 + axis, 2 + axis) = v0 * v0;
       }
+      const double biased_r = r * cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor;
       Eigen::Matrix<double, 2, 4> hm = Eigen::Matrix<double, 2, 4>::Zero();
       hm(0, 0) = 1.0;
       hm(1, 1) = 1.0;
-      Eigen::Matrix2d s = t.p.topLeftCorner<2, 2>();
-      Eigen::Matrix2d rm = rk * Eigen::Matrix2d::Identity();
+      Eigen::Matrix2d rm = Eigen::Matrix2d::Zero();
       if (lens.active()) {
-        rm = rk * b.meas_cov;
-        s += rm;
+        rm = (biased ? biased_r : r) * b.meas_cov;
       } else {
-        s(0, 0) += rk;
-        s(1, 1) += rk;
+        rm(0, 0) = biased & kAxisX ? biased_r : r;
+        rm(1, 1) = biased & kAxisY ? biased_r : r;
       }
+      const Eigen::Matrix2d s = t.p.topLeftCorner<2, 2>() + rm;
       const Eigen::Matrix<double, 4, 2> gain = t.p * hm.transpose() * s.inverse();
       t.x += gain * (b.center_px - t.x.head<2>());
       const Eigen::Matrix4d ikh = Eigen::Matrix4d::Identity() - gain * hm;
@@ -187,7 +192,7 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
       t.last_box_px = blobs[k].box_px;
       if (std::isfinite(b.range_m)) t.range_m = std::isfinite(t.range_m) ? 0.8 * t.range_m + 0.2 * b.range_m : b.range_m;
       t.matched_now = true;
-      t.hits = unreliable ? 0 : t.hits + 1;  // confirmation needs consecutive clean views
+      t.hits = biased == kBothAxes ? 0 : t.hits + 1;  // confirmation needs consecutive views, clean on an axis at least
       t.misses = 0;
     }
   }
@@ -208,8 +213,15 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
     const int allowed = t.confirmed ? cfg_.max_misses : cfg_.tentative_max_misses;
     if (outside || t.misses > allowed) continue;
     if (!t.confirmed && t.hits >= cfg_.confirm_hits) {
-      const double speed = t.x.tail<2>().norm();
-      const double sigma = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
+      // The whole velocity, or while the blob is cut by one pair of borders the speed along the
+      // axis it measures.
+      double speed = t.x.tail<2>().norm();
+      double sigma = std::sqrt(std::max(t.p(2, 2), t.p(3, 3)));
+      if (t.biased_axes == kAxisX || t.biased_axes == kAxisY) {
+        const int measured = t.biased_axes == kAxisX ? 3 : 2;  // the state's vy or vx
+        speed = std::abs(t.x(measured));
+        sigma = std::sqrt(t.p(measured, measured));
+      }
       if (speed >= min_speed && speed > 2.0 * sigma) t.confirmed = true;
     }
     kept.push_back(std::move(t));

@@ -27,7 +27,7 @@ struct KfTrack {
   double range_m = std::numeric_limits<double>::quiet_NaN();  ///< smoothed camera distance to the object surface
   BoxPx last_box_px;
   bool matched_now = false;
-  bool had_unreliable = false;  ///< the last matched blobs were cut by the border or changed size
+  int biased_axes = 0;  ///< axes (1 = x, 2 = y, 3 = both) along which the last matched blob's centre was biased
   int hits = 0;
   int misses = 0;
   int age_frames = 0;

@@ -304,7 +304,8 @@ bool BlobMeasurement::splitBlob(const BlobFrame& f, const cv::Rect& box, FrameDi
     measureRegion(f, roi, roi_exclude_, Eigen::Vector2d(roi.x + mo.m10 / mo.m00, roi.y + mo.m01 / mo.m00), b);
     b.box_px = {pb.x / f.work.scale_x - 0.5, pb.y / f.work.scale_y - 0.5, pb.width / f.work.scale_x, pb.height / f.work.scale_y};
     b.area_px = area_work * area_to_full;
-    b.touches_border = pb.x <= 0 || pb.y <= 0 || pb.x + pb.width >= fg.cols || pb.y + pb.height >= fg.rows;
+    b.cut_x = pb.x <= 0 || pb.x + pb.width >= fg.cols;
+    b.cut_y = pb.y <= 0 || pb.y + pb.height >= fg.rows;
     b.split = true;
     blobs_.push_back(b);
   }
@@ -487,7 +488,8 @@ void BlobMeasurement::extract(const BlobFrame& f, FrameDiagnostics& diag) {
     b.box_px.width_px = box.width / f.work.scale_x;
     b.box_px.height_px = box.height / f.work.scale_y;
     b.area_px = area_work * area_to_full;
-    b.touches_border = box.x <= 0 || box.y <= 0 || box.x + box.width >= fg.cols || box.y + box.height >= fg.rows;
+    b.cut_x = box.x <= 0 || box.x + box.width >= fg.cols;
+    b.cut_y = box.y <= 0 || box.y + box.height >= fg.rows;
     if (std::isfinite(altitude_m) && !std::isfinite(b.range_m) && cfg_.object_height_m > 0.0) {
       // Without depth: the same projection with an assumed object height.
       const double s = std::clamp((altitude_m - cfg_.object_height_m) / altitude_m, 0.3, 1.0);

@@ -38,7 +38,7 @@ const ParamTable<motion::TrackerConfig>& motionTrackerParams() {
     t.add(&C::init_velocity_sigma_px_per_s, "init_velocity_sigma_px_per_s", "px/s", "velocity uncertainty of a new track, pixel mode").range(0.1, 1e5);
     t.add(&C::gate_chi2, "gate_chi2", "", "Mahalanobis gate (squared) for track-blob pairs").range(1, 1000);
     t.add(&C::max_area_change, "max_area_change", "", "blob area / track area ratio beyond which a blob is an unreliable measurement (merge, split, ghost)").range(1.01, 100);
-    t.add(&C::unreliable_noise_factor, "unreliable_noise_factor", "", "measurement sigma multiplier for unreliable blobs (cut by the border or changing size)").range(1, 1000);
+    t.add(&C::unreliable_noise_factor, "unreliable_noise_factor", "", "measurement sigma multiplier for biased blob axes (the cut axis of a blob cut by the border; both axes of a blob changing size)").range(1, 1000);
     t.add(&C::area_settle_frames, "area_settle_frames", "frames", "a blob smaller than its track's smoothed area / max_area_change that kept its size (within 10 % of the first of them) this many frames in a row is the object alone: the track takes its area (0 = off)").range(0, 1000);
     t.add(&C::confirm_hits, "confirm_hits", "frames", "hits before a moving track is confirmed").range(1, 1000);
     t.add(&C::max_misses, "max_misses", "frames", "consecutive misses before a confirmed track is deleted").range(0, 1000);

@@ -73,7 +73,11 @@ struct Blob {
   Eigen::Vector2d center_px;
   BoxPx box_px;
   double area_px = 0.0;
-  bool touches_border = false;  ///< cut by the image border: its centre is biased
+  /// Cut by the image's left or right border (cut_x) or its top or bottom border (cut_y): the centre
+  /// is biased along that axis only (a walker along the bottom edge, its shadow beyond it, still
+  /// gives its x exactly).
+  bool cut_x = false, cut_y = false;
+  bool touchesBorder() const { return cut_x || cut_y; }
   /// 1 / mean(1/depth) over the object's top; NaN = no depth. When finite, center_px is the
   /// ground-plane projection of that top.
   double range_m = std::numeric_limits<double>::quiet_NaN();

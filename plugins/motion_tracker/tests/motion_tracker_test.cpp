@@ -410,11 +410,55 @@ TEST(MotionTracker, WalkerEnteringTheViewIsTrackedWhileTheDroneDescends) {
   }
   std::printf("descent: walker first confirmed at frame %d, on it in %d frames\n", first_confirmed, matched);
   ASSERT_GE(first_confirmed, 0) << "the walker was never confirmed during the descent";
-  // Clear of the border from frame 15 (a blob cut by the border is unreliable); the area learnt
+  // Clear of the border from frame 15 (a blob cut by the left border measures y only, and the
+  // walker moves along x); the area learnt
   // on the cut blobs then catches up with the whole one (the smoothing, about 6 frames), then
   // confirm_hits (5) clean hits and a velocity learnt afresh from them: 31 measured; none before.
   EXPECT_LE(first_confirmed, 33);
   EXPECT_EQ(matched, 36 - first_confirmed) << "lost again after it was confirmed";
+}
+
+// A walker along the image's bottom edge, half of it beyond the edge (at low height a person and
+// its shadow often are): its blob is cut by the border in every frame, so its y is biased, but its
+// x is measured as well as a clean blob's. The track learns x from it and is confirmed about as
+// soon as the same walker across the middle of the image; before, it learnt from no cut blob and the
+// walker was never tracked (mission seed 59: a person walked under a descending drone along the
+// edge of its view for 3 s, untracked).
+TEST(MotionTracker, WalkerCutByTheBottomEdgeIsTrackedAlongIt) {
+  const SceneConfig c = smallScene();
+  // Frames on a confirmed track, and the first of them, for a walker at y_m; how often it was cut.
+  const auto walk = [&c](double y_m, int& first_confirmed, int& matched, int& cut_frames) {
+    Scene scene(c);
+    scene.addObject(person(1, {-4.0, y_m}, {1.4, 0.0}));
+    auto tracker = makeTracker();
+    first_confirmed = -1, matched = 0, cut_frames = 0;
+    for (int i = 0; i < 90; ++i) {
+      Frame f;
+      GroundTruth gt;
+      scene.render(i, f, gt);
+      const double v_px = gt.objects.front().center_px.y;
+      cut_frames += std::min(v_px, c.height_px - v_px) < 1.0 ? 1 : 0;
+      TrackList tracks;
+      ASSERT_TRUE(tracker->track(f, tracks).isOk());
+      const bool on_walker = confirmedTrackOn(tracks, gt.objects.front());
+      if (on_walker && first_confirmed < 0) first_confirmed = i;
+      matched += on_walker ? 1 : 0;
+    }
+  };
+  int edge_first = 0, edge_matched = 0, edge_cut = 0, middle_first = 0, middle_matched = 0, middle_cut = 0;
+  // The view's half-height is 120 px / 250 px x 10 m = 4.8 m: the walker's centre is on the edge.
+  walk(4.8, edge_first, edge_matched, edge_cut);
+  walk(0.0, middle_first, middle_matched, middle_cut);
+  std::printf("walker along the bottom edge: first confirmed at frame %d (%d across the middle), on it in %d of 90 frames\n",
+              edge_first, middle_first, edge_matched);
+  EXPECT_EQ(edge_cut, 90) << "the walker must straddle the edge in every frame";
+  EXPECT_EQ(middle_cut, 0);
+  ASSERT_GE(middle_first, 0);
+  ASSERT_GE(edge_first, 0) << "a walker cut by the border was never confirmed";
+  // Both wait for the walker to leave the ghost of the first frame (about 28 frames); the cut blob
+  // then gives the same confirm_hits (5) views and x speed: measured 33 against 28.
+  EXPECT_LE(edge_first, middle_first + 8);
+  EXPECT_EQ(edge_matched, 90 - edge_first) << "lost again after it was confirmed";
 }
 
 // Two people walking towards each other on parallel lines: two tracks, right velocities, ids kept.

@@ -169,7 +169,7 @@ int oddSide(double metres, double metres_per_px) { return std::max(3, static_cas
 }  // namespace
 
 Bands guessBands(const cv::Mat& bgr) {
-  long long green = 0, red = 0, n = 0;
+  long long green = 0, red = 0, coloured = 0, n = 0;
   constexpr int kMargin = 8;  // grey levels a channel must lead by
   for (int r = 0; r < bgr.rows; r += 8) {  // an 8-pixel grid: 14,400 samples of a 1280x720 frame
     const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(r);
@@ -177,8 +177,10 @@ Bands guessBands(const cv::Mat& bgr) {
       const int b = p[c][0], g = p[c][1], rd = p[c][2];
       green += g > rd + kMargin && g > b + kMargin;
       red += rd > g + kMargin && rd > b + kMargin;
+      coloured += std::max({b, g, rd}) - std::min({b, g, rd}) > kMargin;
     }
   }
+  if (n > 0 && coloured < 0.005 * n) return Bands::kGray;  // no sample differs between bands
   return n > 0 && green < 0.005 * n && red > 0.2 * n ? Bands::kNirRedGreen : Bands::kBgr;
 }
 
@@ -207,6 +209,7 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
   maps.vivid.create(maps.small.size(), CV_32FC1);
   maps.paved.create(maps.small.size(), CV_8UC1);
   const bool false_colour = bands == Bands::kNirRedGreen;
+  const bool no_colour = bands == Bands::kGray;  // no vegetation, pavement or vivid colour can be told
   const float vivid_saturation = static_cast<float>(params.vivid_saturation_min);
   const float paved_saturation = static_cast<float>(params.paved_saturation_max);
   const float vegetation_min = static_cast<float>(params.vegetation_min);
@@ -223,6 +226,12 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
       // True colour: the larger of excess green and the green-red index (g - r) / (g + r). Haze and
       // skylight tint shaded crowns blue, which pulls excess green below zero while green still
       // leads red; blue does not enter the green-red index.
+      if (no_colour) {
+        veg[c] = -1.0f;
+        viv[c] = 0.0f;
+        paved[c] = 0;
+        continue;
+      }
       veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f)
                             : std::max((2.0f * g - rd - b) / (b + g + rd + 1.0f), (g - rd) / (g + rd + 1.0f));
       viv[c] = !false_colour && b >= g && b >= rd && b >= kVividMinValue && b - std::min(g, rd) > vivid_saturation * b;

@@ -8,8 +8,10 @@
 
 namespace safeland::terrain {
 
-/// Band order of a 3-channel image as OpenCV holds it (channel 0, 1, 2).
-enum class Bands { kBgr, kNirRedGreen };  ///< kNirRedGreen: channel 2 = near-infrared, 1 = red, 0 = green (ISPRS false colour)
+/// Band order of a 3-channel image as OpenCV holds it (channel 0, 1, 2). kNirRedGreen: channel 2 =
+/// near-infrared, 1 = red, 0 = green (ISPRS false colour). kGray: no colour, the three bands equal (a
+/// monochrome or thermal camera, a grey image): vegetation, pavement and vivid colour are unknown.
+enum class Bands { kBgr, kNirRedGreen, kGray };
 
 /// Hazard classes, in the order they are tested (the first that holds names the pixel).
 enum class Hazard : std::uint8_t {

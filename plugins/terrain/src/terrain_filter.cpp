@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <safeland/plugin.hpp>
 
@@ -18,7 +19,7 @@ using terrain::Hazard;
 constexpr double kPi = 3.14159265358979323846;
 
 /// Band order as the pipeline gives it: auto is guessed per frame (terrain::guessBands).
-enum class BandsSetting { kAuto, kBgr, kNirRedGreen };
+enum class BandsSetting { kAuto, kBgr, kNirRedGreen, kGray };
 
 /// The parameters, one line each (defaults: the members' initial values, the cues' in CueParams).
 struct TerrainConfig {
@@ -34,9 +35,10 @@ const ParamTable<TerrainConfig>& terrainParams() {
   const auto cue = [](double terrain::CueParams::*field) { return [field](C& c) -> double& { return c.cues.*field; }; };
   static const ParamTable<C> table = [&] {
     ParamTable<C> t;
-    t.choice(&C::bands, "bands", {{"auto", BandsSetting::kAuto}, {"bgr", BandsSetting::kBgr}, {"nrg", BandsSetting::kNirRedGreen}},
-             "band order of the image: bgr (true colour), nrg (near-infrared, red, green as OpenCV's channels 2, 1, 0), auto "
-             "(guessed per frame)");
+    t.choice(&C::bands, "bands",
+             {{"auto", BandsSetting::kAuto}, {"bgr", BandsSetting::kBgr}, {"nrg", BandsSetting::kNirRedGreen}, {"gray", BandsSetting::kGray}},
+             "band order of the image: bgr (true colour), nrg (near-infrared, red, green as OpenCV's channels 2, 1, 0), gray "
+             "(no colour: a monochrome or thermal camera), auto (guessed per frame)");
     t.add(cue(&terrain::CueParams::working_resolution_m), "working_resolution_m", "m/px",
           "ground resolution the cues are computed at (never finer than the image)")
         .range(0.01, 10);
@@ -132,8 +134,17 @@ class TerrainFilter final : public ZoneFilterStage {
     if (in.empty()) return Status::ok();
 
     const double input_mpp = height_m / frame.intrinsics.fx_px;
-    const Bands bands = c_.bands == BandsSetting::kAuto ? terrain::guessBands(frame.image_bgr)
-                        : c_.bands == BandsSetting::kNirRedGreen ? Bands::kNirRedGreen : Bands::kBgr;
+    const Bands bands = c_.bands == BandsSetting::kAuto          ? terrain::guessBands(frame.image_bgr)
+                        : c_.bands == BandsSetting::kNirRedGreen ? Bands::kNirRedGreen
+                        : c_.bands == BandsSetting::kGray        ? Bands::kGray
+                                                                 : Bands::kBgr;
+    if (bands == Bands::kGray && !warned_no_colour_) {
+      warned_no_colour_ = true;  // once per stage: a monochrome camera gives every frame so
+      spdlog::warn("terrain: frame {} has no colour (its three bands are equal): the tree canopy, pavement, object on "
+                   "pavement, vivid colour and shadow-caster rules are off; only the shadow and featureless rules judge "
+                   "the zones",
+                   frame.sequence);
+    }
     terrain::computeCues(frame.image_bgr, input_mpp, bands, c_.cues, maps_);
     for (LandingZone zone : in) {
       // Zone centre in working pixels (pixel centres map as (u + 0.5) * s - 0.5).
@@ -201,6 +212,7 @@ class TerrainFilter final : public ZoneFilterStage {
 
   TerrainConfig c_;
   terrain::CueMaps maps_;
+  bool warned_no_colour_ = false;
 };
 
 }  // namespace

@@ -233,6 +233,43 @@ TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) 
   EXPECT_EQ(out.kept[0].id, 4) << "the lawn zone ranks first";
 }
 
+// The same scene from a monochrome camera (its three bands equal): the band guess says so, and the
+// rules that need colour are off instead of reading every grey pixel as pavement. The white tarp is
+// still vetoed (bright featureless is a luminance rule); the asphalt and lawn zones are kept with no
+// claim of pavement (their scores as the detector gave them), and the blue mat, grey now, cannot be
+// told from ground.
+TEST(TerrainFilter, WithoutColourOnlyTheLuminanceRulesJudge) {
+  cv::Mat image = lawn();
+  cv::rectangle(image, px(24, 4), px(32, 12), cv::Scalar(235, 238, 240), cv::FILLED);
+  cv::rectangle(image, px(36, 22), px(43, 29), cv::Scalar(200, 110, 60), cv::FILLED);
+  cv::Mat asphalt = image(cv::Rect(px(2, 20), px(14, 34)));
+  cv::Mat grain(asphalt.size(), CV_8UC3);
+  cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
+  asphalt.setTo(cv::Scalar(98, 92, 88));
+  asphalt += grain;
+  cv::Mat gray;
+  cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(gray, image, cv::COLOR_GRAY2BGR);
+  EXPECT_EQ(terrain::guessBands(image), terrain::Bands::kGray);
+  const ZoneList zones = {zoneAt(28, 8, 2.5, 1), zoneAt(39.5, 25.5, 2.0, 2), zoneAt(8, 27, 2.5, 3), zoneAt(16, 6, 2.5, 4)};
+  for (const char* bands : {"auto", "gray"}) {
+    const Filtered out = runFilter(frameOf(image), zones, {{"bands", std::string(bands)}});
+    ASSERT_TRUE(out.status.isOk()) << out.status.message();
+    ASSERT_NE(byId(out.vetoed, 1), nullptr) << bands;
+    EXPECT_THAT(byId(out.vetoed, 1)->reason, HasSubstr("bright featureless"));
+    for (int id : {2, 3, 4}) {
+      const LandingZone* kept = byId(out.kept, id);
+      ASSERT_NE(kept, nullptr) << bands << " zone " << id << " vetoed: " << (byId(out.vetoed, id) ? byId(out.vetoed, id)->reason : "");
+      EXPECT_TRUE(kept->reason.empty()) << bands << " zone " << id << ": " << kept->reason;
+      EXPECT_DOUBLE_EQ(kept->score, zones[id - 1].score);
+    }
+  }
+  // Read as true colour (bands: bgr) the grey asphalt and lawn are both "paved".
+  const Filtered as_colour = runFilter(frameOf(image), zones, {{"bands", std::string("bgr")}});
+  ASSERT_NE(byId(as_colour.kept, 4), nullptr);
+  EXPECT_THAT(byId(as_colour.kept, 4)->reason, HasSubstr("paved"));
+}
+
 // A brown 2 m x 4.5 m patch (a car, a manhole cover) on a 20 m square of asphalt is an object on the
 // pavement, vetoed; a zone on the open lawn beside the asphalt is untouched.
 TEST(TerrainFilter, VetoesAnObjectLyingOnPavementKeepsTheLawnBeside) {

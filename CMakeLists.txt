@@ -115,6 +115,8 @@ foreach(plugin_dir ${SAFELAND_PLUGIN_DIRS})
   endif()
 endforeach()
 
+add_subdirectory(eval)
+
 if(SAFELAND_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -19,14 +19,6 @@ if(SAFELAND_BUILD_TESTS)
   target_compile_definitions(decision_plugin_test PRIVATE
     SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs"
     SAFELAND_DECISION_README="${CMAKE_CURRENT_SOURCE_DIR}/README.md")
-  # Mission studies: the row format, and shards, merge and resume end to end through the tools.
-  safeland_add_plugin_test(NAME eval_study_test SOURCES tests/eval_study_test.cpp tools/mission_rows.cpp tools/sweep.cpp LIBRARIES yaml-cpp safeland::study)
-  target_include_directories(eval_study_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  add_dependencies(eval_study_test safeland-eval-mission safeland-eval)
-  target_compile_definitions(eval_study_test PRIVATE
-    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs"
-    SAFELAND_EVAL_MISSION_TOOL="$<TARGET_FILE:safeland-eval-mission>"
-    SAFELAND_EVAL_TOOL="$<TARGET_FILE:safeland-eval>")
 endif()
 
 safeland_add_benchmark(NAME decision_pipeline_bench SOURCES bench/paper_pipeline_bench.cpp LIBRARIES yaml-cpp)
@@ -34,8 +26,3 @@ if(TARGET decision_pipeline_bench)
   target_compile_definitions(decision_pipeline_bench PRIVATE
     SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")
 endif()
-
-safeland_add_tool(NAME safeland-eval-mission SOURCES tools/eval_mission.cpp tools/mission_rows.cpp LIBRARIES yaml-cpp safeland::study)
-safeland_add_tool(NAME safeland-eval SOURCES tools/eval_tool.cpp tools/mission_rows.cpp tools/sweep.cpp LIBRARIES yaml-cpp safeland::study)
-target_compile_definitions(safeland-eval-mission PRIVATE
-  SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")

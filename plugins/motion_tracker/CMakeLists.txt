@@ -35,7 +35,3 @@ endif()
 
 safeland_add_benchmark(NAME motion_tracker_bench SOURCES bench/motion_tracker_bench.cpp
   LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth)
-
-safeland_add_tool(NAME safeland-eval-tracker SOURCES tools/eval_tracker.cpp
-  LIBRARIES safeland_motion_tracker_core safeland_motion_tracker_synth safeland::study)
-target_compile_definitions(safeland-eval-tracker PRIVATE SAFELAND_TRACKER_REPO_DIR="${PROJECT_SOURCE_DIR}")

@@ -13,7 +13,7 @@
 #include <safeland/camera_model.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include "synthetic_scene.hpp"
+#include <safeland/test_scenes/zone_scene.hpp>
 
 namespace {
 

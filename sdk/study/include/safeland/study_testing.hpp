@@ -1,5 +1,5 @@
 #pragma once
-// What the tests of the study tools share (tests/study_tools_test.cpp, plugins/compare/tests):
+// What the tests of the study tools share (tests/study_tools_test.cpp, eval/compare/tests):
 // kill a tool with SIGKILL mid-study, once its journal holds some whole lines. POSIX only.
 #include <signal.h>
 #include <sys/wait.h>

@@ -39,7 +39,7 @@
 #include <safeland/study.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
-#include "synthetic_scene.hpp"
+#include <safeland/test_scenes/zone_scene.hpp>
 
 namespace {
 

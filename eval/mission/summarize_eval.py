@@ -3,7 +3,7 @@
 (a paired comparison), why the unsafe touchdowns happened (what the camera and the tracker saw of
 the moving object that came closest), and the list of non-safe missions.
 
-    python3 plugins/decision/tools/summarize_eval.py mission-eval.csv
+    python3 eval/mission/summarize_eval.py mission-eval.csv
 """
 import csv
 import statistics

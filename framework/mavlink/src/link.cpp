@@ -330,6 +330,7 @@ void Link::openTransport() {
     ::tcflush(fd, TCIOFLUSH);
     std::lock_guard<std::mutex> lock(send_mutex_);
     fd_ = fd;
+    have_peer_ = true;  // a serial line has its one peer from the start (before, nothing was ever sent)
     return;
   }
 

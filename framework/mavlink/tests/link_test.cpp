@@ -1,15 +1,22 @@
 // The MAVLink link over UDP and TCP loopback (ports chosen free at run time), the registry, endpoint
 // errors, and the NED-to-ground transform.
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -704,4 +711,62 @@ TEST(MavlinkTcp, ServerOnAPortInUseNamesIt) {
   auto first = ml::Link::open("tcpin:127.0.0.1:0");
   const std::string taken = "tcpin:localhost:" + std::to_string(first->localPort());
   EXPECT_THAT(errorOf(taken), HasSubstr("'" + taken + "': cannot listen on localhost:" + std::to_string(first->localPort())));
+}
+
+// serial:DEVICE:BAUD carries MAVLink both ways. A pseudo-terminal stands in for the autopilot's USB
+// or telemetry-radio port: its slave side is the "device" the link opens (raw 8N1, exclusive), the
+// master side is the autopilot, which writes telemetry frames and reads what the link sends.
+TEST(MavlinkSerial, ExchangesFramesThroughAPseudoTerminal) {
+  const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
+  ASSERT_GE(master, 0) << "posix_openpt: " << std::strerror(errno);
+  ASSERT_EQ(::grantpt(master), 0);
+  ASSERT_EQ(::unlockpt(master), 0);
+  const std::string device = ::ptsname(master);
+  termios raw{};
+  ASSERT_EQ(::tcgetattr(master, &raw), 0);
+  ::cfmakeraw(&raw);
+  ASSERT_EQ(::tcsetattr(master, TCSANOW, &raw), 0);
+  {
+    const auto link = ml::Link::open("serial:" + device + ":57600");
+    // The autopilot's telemetry, with a little garbage before it (a radio link's noise).
+    ml::LocalPositionNed pos;
+    pos.x = 3.0f;
+    pos.z = -12.5f;
+    ml::Heartbeat hb;
+    hb.type = 2;
+    hb.autopilot = 12;
+    std::vector<std::uint8_t> bytes = {0x00, 0x13, 0x37};
+    for (const ml::Message& m : {ml::Message{hb}, ml::Message{pos}}) {
+      const auto frame = ml::encode(m, 0, 1, 1);
+      bytes.insert(bytes.end(), frame.begin(), frame.end());
+    }
+    ASSERT_EQ(::write(master, bytes.data(), bytes.size()), static_cast<ssize_t>(bytes.size()));
+    ASSERT_TRUE(waitFor([&] { return link->latest<ml::LocalPositionNed>().has_value(); }));
+    EXPECT_EQ(link->latest<ml::LocalPositionNed>()->message.z, -12.5f);
+    EXPECT_EQ(link->stats().parser.bytes_discarded, 3u);
+    ASSERT_TRUE(link->autopilot());
+
+    // What the link sends arrives on the autopilot's side of the wire, whole.
+    ml::StatusText text;
+    text.text = ml::toFixedString<50>("over the wire");
+    ASSERT_TRUE(link->send(text)) << link->stats().last_error;
+    ml::Parser parser;
+    std::optional<ml::StatusText> heard;
+    ASSERT_TRUE(waitFor([&] {
+      std::uint8_t buffer[512];
+      pollfd pfd{master, POLLIN, 0};
+      if (::poll(&pfd, 1, 10) <= 0) return false;
+      const ssize_t n = ::read(master, buffer, sizeof buffer);
+      if (n > 0)
+        parser.feed(buffer, static_cast<std::size_t>(n), [&](const ml::Received& r) {
+          if (const auto* t = std::get_if<ml::StatusText>(&r.message)) heard = *t;
+        });
+      return heard.has_value();
+    }));
+    EXPECT_EQ(ml::fixedString(heard->text), "over the wire");
+
+    // The port is opened once per process: a second open of the same device is the same link.
+    EXPECT_EQ(ml::Link::open("serial:" + device + ":57600"), link);
+  }
+  ::close(master);
 }

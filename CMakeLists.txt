@@ -1,6 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 # C is enabled because Debian's VTK config (pulled in by PCL) needs MPI::MPI_C.
-project(safeland VERSION 0.8.0 LANGUAGES C CXX)
+project(safeland VERSION 0.8.1 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -70,7 +70,7 @@ stages:
 TEST(Cli, VersionPrintsVersionAndAbi) {
   const Result r = runCli("version");
   EXPECT_EQ(r.exit_code, 0);
-  EXPECT_THAT(r.output, HasSubstr("safeland 0.8.0 (plugin ABI 7)"));
+  EXPECT_THAT(r.output, HasSubstr("safeland 0.8.1 (plugin ABI 7)"));
 }
 
 TEST(Cli, ValidateBrokenFilePrintsEveryProblemAndExits2) {

@@ -8,7 +8,7 @@
 
 namespace safeland {
 
-inline constexpr const char* kVersion = "0.8.0";
+inline constexpr const char* kVersion = "0.8.1";
 inline constexpr std::uint32_t kAbiVersion = 7;  // 2: frame and zone filter kinds, LandingZone::reason;
                                                  // 3: Frame/FrameRecord::capture_steady_s, RunSummary latency and not-ready counters;
                                                  // 4: StageTiming::cpu_ms, RunSummary::stage_mean_cpu_ms and threads (parallel graph)

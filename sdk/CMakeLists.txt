@@ -7,7 +7,8 @@ set_target_properties(safeland_sdk PROPERTIES EXPORT_NAME sdk)
 
 # Named libraries plugins share (header-only), so that no plugin includes another plugin's folder:
 # safeland::occupancy, the input checks and descent guidance both occupancy stages use;
-# safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks;
+# safeland::test_scenes, exact synthetic depth scenes and checks for depth-stage tests and benchmarks, and
+# the zone detectors' exact nadir scenes (zone_scene.hpp);
 # safeland::depth_gaps, the gaps of missing depth wide enough to hide an obstacle (the depth detectors).
 # safeland::depth, what every depth consumer needs: valid samples, the one depth size rule and its
 # checks, the depth image's pinhole, back-projection, medians of valid samples (safeland/depth.hpp).

@@ -62,6 +62,7 @@ std::string stageParams(const std::string& pipeline_file, const std::string& sta
   std::map<std::string, std::string> values;
   try {
     std::string text;
+    // The pipeline loaded already (through the same check), so a failure here only loses this column.
     if (!readRegularFile(pipeline_file, kMaxPipelineFileBytes, "pipeline", text).isOk()) return {};
     const YAML::Node root = YAML::Load(text);
     const YAML::Node params = root["stages"][stage]["params"];

@@ -1,6 +1,7 @@
 // Studies of `safeland eval-mission`: the row format and seed lists (mission_rows), and end to end
 // that two shards merged by `safeland eval merge` and a resumed interrupted run give exactly the CSV
 // and table of one run of the whole study. Skips when the simulator or the paper's plugins are absent.
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <unistd.h>
@@ -183,6 +184,7 @@ TEST(SweepStudy, GridExpandsLikeNestedLoopsAndBadFilesNameTheLine) {
 TEST(EvalStudy, InputsThatAreNotRegularFilesAreRefusedBeforeReading) {
   const fs::path dir = fs::temp_directory_path() / ("safeland_eval_inputs_" + std::to_string(::getpid()));
   fs::create_directories(dir / "folder.yaml");
+  ASSERT_EQ(::mkfifo((dir / "fifo.csv").c_str(), 0600), 0);  // opening it to read would block for ever
   const auto expectRefused = [](const auto& read, const std::string& path) {
     try {
       read(path);
@@ -194,6 +196,8 @@ TEST(EvalStudy, InputsThatAreNotRegularFilesAreRefusedBeforeReading) {
   expectRefused([](const std::string& p) { eval::readSweepStudy(p); }, "/dev/zero");
   expectRefused([](const std::string& p) { eval::readSweepStudy(p); }, (dir / "folder.yaml").string());
   expectRefused([](const std::string& p) { eval::readMissionCsv(p); }, "/dev/zero");
+  expectRefused([](const std::string& p) { eval::readMissionCsv(p); }, (dir / "fifo.csv").string());
+  expectRefused([](const std::string& p) { eval::readMissionCsv(p); }, (dir / "folder.yaml").string());
 #ifdef SAFELAND_EVAL_MISSION_TOOL
   EXPECT_EQ(run(SAFELAND_EVAL_MISSION_TOOL, "/dev/zero -n 1 --csv out.csv", dir), 2);
   EXPECT_NE(slurp(dir / "out.log").find("/dev/zero: not a regular file (a character device)"), std::string::npos)

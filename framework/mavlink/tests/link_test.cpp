@@ -718,7 +718,7 @@ TEST(MavlinkTcp, ServerOnAPortInUseNamesIt) {
 // master side is the autopilot, which writes telemetry frames and reads what the link sends.
 TEST(MavlinkSerial, ExchangesFramesThroughAPseudoTerminal) {
   const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
-  ASSERT_GE(master, 0) << "posix_openpt: " << std::strerror(errno);
+  if (master < 0) GTEST_SKIP() << "no pseudo-terminals here (posix_openpt: " << std::strerror(errno) << ")";
   ASSERT_EQ(::grantpt(master), 0);
   ASSERT_EQ(::unlockpt(master), 0);
   const std::string device = ::ptsname(master);

@@ -19,8 +19,6 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kForbidden = 1e9;
 // Blobs within this fraction of the first blob of a run keep a steady size.
 constexpr double kSteadyAreaTolerance = 0.1;
-// Bits of KfTrack::biased_axes.
-constexpr int kAxisX = 1, kAxisY = 2, kBothAxes = kAxisX | kAxisY;
 
 // Counts the consecutive clean blobs of a track that keep the size of the run's first one (a blob
 // cut by the image border ends the run, as does a frame without a blob: see associateAndUpdate).
@@ -170,7 +168,7 @@ void TrackSet::associateAndUpdate(const std::vector<Blob>& blobs, double px_per_
         t.p.col(2 + axis).setZero();
         t.p(2 + axis, 2 + axis) = v0 * v0;
       }
-      const double biased_r = r * cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor;
+      const double biased_r = r * (cfg_.unreliable_noise_factor * cfg_.unreliable_noise_factor);
       Eigen::Matrix<double, 2, 4> hm = Eigen::Matrix<double, 2, 4>::Zero();
       hm(0, 0) = 1.0;
       hm(1, 1) = 1.0;

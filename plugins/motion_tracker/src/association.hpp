@@ -15,6 +15,9 @@
 
 namespace safeland::motion {
 
+/// Bits of KfTrack::biased_axes: the axes along which a blob's centre is biased.
+inline constexpr int kAxisX = 1, kAxisY = 2, kBothAxes = kAxisX | kAxisY;
+
 struct KfTrack {
   int id = 0;
   Eigen::Vector4d x = Eigen::Vector4d::Zero();  ///< u, v, du/dt, dv/dt (full-res px, px/s)
@@ -27,7 +30,7 @@ struct KfTrack {
   double range_m = std::numeric_limits<double>::quiet_NaN();  ///< smoothed camera distance to the object surface
   BoxPx last_box_px;
   bool matched_now = false;
-  int biased_axes = 0;  ///< axes (1 = x, 2 = y, 3 = both) along which the last matched blob's centre was biased
+  int biased_axes = 0;  ///< kAxisX | kAxisY: the axes along which the last matched blob's centre was biased
   int hits = 0;
   int misses = 0;
   int age_frames = 0;

@@ -43,7 +43,7 @@ struct TrackerConfig {
   double init_velocity_sigma_px_per_s = 200.0;  ///< pixel mode
   double gate_chi2 = 16.0;
   double max_area_change = 1.25;          ///< blob/track area ratio beyond which a blob is unreliable
-  double unreliable_noise_factor = 5.0;   ///< measurement sigma multiplier for unreliable blobs
+  double unreliable_noise_factor = 5.0;   ///< measurement sigma multiplier for biased blob axes (border cut, size jump)
   int area_settle_frames = 3;             ///< a blob that shrank below area / max_area_change and kept its size this many frames resets the track's area (0 = off)
   int confirm_hits = 5;
   int max_misses = 10;

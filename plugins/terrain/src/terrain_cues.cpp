@@ -171,16 +171,19 @@ int oddSide(double metres, double metres_per_px) { return std::max(3, static_cas
 Bands guessBands(const cv::Mat& bgr) {
   long long green = 0, red = 0, coloured = 0, n = 0;
   constexpr int kMargin = 8;  // grey levels a channel must lead by
+  // A monochrome or thermal camera gives equal bands (JPEG chroma rounding: a level or two); a
+  // colour camera over grey concrete, asphalt or snow still differs by more somewhere.
+  constexpr int kGrayMargin = 2;
   for (int r = 0; r < bgr.rows; r += 8) {  // an 8-pixel grid: 14,400 samples of a 1280x720 frame
     const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(r);
     for (int c = 0; c < bgr.cols; c += 8, ++n) {
       const int b = p[c][0], g = p[c][1], rd = p[c][2];
       green += g > rd + kMargin && g > b + kMargin;
       red += rd > g + kMargin && rd > b + kMargin;
-      coloured += std::max({b, g, rd}) - std::min({b, g, rd}) > kMargin;
+      coloured += std::max({b, g, rd}) - std::min({b, g, rd}) > kGrayMargin;
     }
   }
-  if (n > 0 && coloured < 0.005 * n) return Bands::kGray;  // no sample differs between bands
+  if (n > 0 && coloured < 0.005 * n) return Bands::kGray;  // under 0.5 % of the samples have any colour
   return n > 0 && green < 0.005 * n && red > 0.2 * n ? Bands::kNirRedGreen : Bands::kBgr;
 }
 
@@ -223,15 +226,15 @@ void computeCues(const cv::Mat& image, double metres_per_px, Bands bands, const 
     for (int c = 0; c < maps.small.cols; ++c) {
       const float b = px[c][0], g = px[c][1], rd = px[c][2];
       lum[c] = (b + g + rd) * (1.0f / 3.0f);
-      // True colour: the larger of excess green and the green-red index (g - r) / (g + r). Haze and
-      // skylight tint shaded crowns blue, which pulls excess green below zero while green still
-      // leads red; blue does not enter the green-red index.
       if (no_colour) {
         veg[c] = -1.0f;
         viv[c] = 0.0f;
         paved[c] = 0;
         continue;
       }
+      // True colour: the larger of excess green and the green-red index (g - r) / (g + r). Haze and
+      // skylight tint shaded crowns blue, which pulls excess green below zero while green still
+      // leads red; blue does not enter the green-red index.
       veg[c] = false_colour ? (rd - g) / (rd + g + 1.0f)
                             : std::max((2.0f * g - rd - b) / (b + g + rd + 1.0f), (g - rd) / (g + rd + 1.0f));
       viv[c] = !false_colour && b >= g && b >= rd && b >= kVividMinValue && b - std::min(g, rd) > vivid_saturation * b;

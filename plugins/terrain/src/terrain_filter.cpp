@@ -140,10 +140,9 @@ class TerrainFilter final : public ZoneFilterStage {
                                                                  : Bands::kBgr;
     if (bands == Bands::kGray && !warned_no_colour_) {
       warned_no_colour_ = true;  // once per stage: a monochrome camera gives every frame so
-      spdlog::warn("terrain: frame {} has no colour (its three bands are equal): the tree canopy, pavement, object on "
-                   "pavement, vivid colour and shadow-caster rules are off; only the shadow and featureless rules judge "
-                   "the zones",
-                   frame.sequence);
+      spdlog::warn("terrain: frame {} is read without colour ({}): the tree canopy, pavement, object on pavement, vivid "
+                   "colour and shadow-caster rules are off; only the shadow and featureless rules judge the zones",
+                   frame.sequence, c_.bands == BandsSetting::kGray ? "bands: gray" : "its three bands are equal");
     }
     terrain::computeCues(frame.image_bgr, input_mpp, bands, c_.cues, maps_);
     for (LandingZone zone : in) {

@@ -2,8 +2,6 @@
 # `safeland eval` (merge the shards of a study, sweep a parameter grid); docs/mission-evaluation.md.
 safeland_add_tool(NAME safeland-eval-mission SOURCES eval_mission.cpp mission_rows.cpp LIBRARIES yaml-cpp safeland::study)
 safeland_add_tool(NAME safeland-eval SOURCES eval_tool.cpp mission_rows.cpp sweep.cpp LIBRARIES yaml-cpp safeland::study)
-target_compile_definitions(safeland-eval-mission PRIVATE
-  SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs")
 
 if(SAFELAND_BUILD_TESTS)
   # Mission studies: the row format, and shards, merge and resume end to end through the tools.
@@ -11,7 +9,7 @@ if(SAFELAND_BUILD_TESTS)
   target_include_directories(eval_study_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(eval_study_test safeland-eval-mission safeland-eval)
   target_compile_definitions(eval_study_test PRIVATE
-    SAFELAND_DECISION_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs"
+    SAFELAND_CONFIG_DIR="${PROJECT_SOURCE_DIR}/configs"
     SAFELAND_EVAL_MISSION_TOOL="$<TARGET_FILE:safeland-eval-mission>"
     SAFELAND_EVAL_TOOL="$<TARGET_FILE:safeland-eval>")
 endif()

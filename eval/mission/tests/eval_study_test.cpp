@@ -97,7 +97,7 @@ TEST(EvalStudy, ShardsMergedAndAResumedRunEqualOneRunOfTheWholeStudy) {
   fs::create_directories(dir);
   const std::string mission = SAFELAND_EVAL_MISSION_TOOL, merge = SAFELAND_EVAL_TOOL;
   // Small and quick: one pipeline, three seeds, quarter-size frames at 10 fps.
-  const std::string study = std::string("'") + SAFELAND_DECISION_CONFIG_DIR + "/paper.yaml' -n 3 --render-scale 0.25 --fps 10 -q -j 1";
+  const std::string study = std::string("'") + SAFELAND_CONFIG_DIR + "/paper.yaml' -n 3 --render-scale 0.25 --fps 10 -q -j 1";
   ASSERT_EQ(run(mission, study + " --csv all.csv --markdown all.md", dir), 0) << slurp(dir / "out.log");
   const auto all = eval::readMissionCsv((dir / "all.csv").string());
   ASSERT_EQ(all.size(), 3u);
@@ -215,7 +215,7 @@ TEST(SweepStudy, EveryPointIsAStudyAndTheReportSumsItsRows) {
   const fs::path dir = fs::temp_directory_path() / ("safeland_sweep_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const std::string study = writeStudy(dir, "study.yaml",
-                                       std::string("pipelines: ['") + SAFELAND_DECISION_CONFIG_DIR + "/paper.yaml']\nseeds: 1-2\n"
+                                       std::string("pipelines: ['") + SAFELAND_CONFIG_DIR + "/paper.yaml']\nseeds: 1-2\n"
                                        "args: [--render-scale, '0.25', --fps, '10']\ngrid:\n  mission.clearance_s: [5, 30]\n");
   ASSERT_EQ(run(SAFELAND_EVAL_TOOL, "sweep study.yaml --out out -j 1", dir), 0) << slurp(dir / "out.log");
   std::ifstream csv(dir / "out" / "sweep.csv");

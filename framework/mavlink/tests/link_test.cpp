@@ -1,5 +1,5 @@
-// The MAVLink link over UDP and TCP loopback (ports chosen free at run time), the registry, endpoint
-// errors, and the NED-to-ground transform.
+// The MAVLink link over UDP and TCP loopback (ports chosen free at run time) and over a serial line
+// (a pseudo-terminal), the registry, endpoint errors, and the NED-to-ground transform.
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>

@@ -22,15 +22,10 @@
 namespace fs = std::filesystem;
 namespace study = safeland::study;
 using safeland::study::testing::lineCount;
+using safeland::study::testing::shellExitCode;
+using safeland::study::testing::slurp;
 
 namespace {
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 fs::path freshDir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
@@ -41,9 +36,7 @@ fs::path freshDir(const std::string& name) {
 
 /// Run `command` (a shell line) in `dir`, stdout into `out`, stderr into err.log; its exit code.
 int run(const fs::path& dir, const std::string& command, const std::string& out) {
-  const std::string cmd = "cd '" + dir.string() + "' && " + command + " > '" + out + "' 2> err.log";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return shellExitCode("cd '" + dir.string() + "' && " + command + " > '" + out + "' 2> err.log");
 }
 
 /// Start `command` in `dir`, kill it (SIGKILL) once `journal` holds `lines` whole lines; false when

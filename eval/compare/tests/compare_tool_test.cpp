@@ -21,6 +21,7 @@
 
 namespace fs = std::filesystem;
 using safeland::study::testing::lineCount;
+using safeland::study::testing::slurp;
 
 namespace {
 
@@ -57,16 +58,8 @@ std::vector<std::map<std::string, std::string>> readCsv(const fs::path& path) {
 }
 
 int runTool(const std::string& args, const fs::path& log) {
-  const std::string cmd = std::string("'") + SAFELAND_COMPARE_TOOL + "' " + args + " > '" + log.string() + "' 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
+  return safeland::study::testing::shellExitCode(std::string("'") + SAFELAND_COMPARE_TOOL + "' " + args + " > '" +
+                                                 log.string() + "' 2>&1");
 }
 
 bool available(const std::string& type_id) {

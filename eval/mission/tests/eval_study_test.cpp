@@ -16,6 +16,7 @@
 
 #include <gtest/gtest.h>
 
+#include <safeland/study_testing.hpp>
 #include <safeland/testing/stage_harness.hpp>
 
 #include <fmt/format.h>
@@ -25,20 +26,12 @@
 
 namespace fs = std::filesystem;
 using namespace safeland;
+using safeland::study::testing::slurp;
 
 namespace {
 
 int run(const std::string& tool, const std::string& args, const fs::path& dir) {
-  const std::string cmd = "cd '" + dir.string() + "' && '" + tool + "' " + args + " > out.log 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
+  return safeland::study::testing::shellExitCode("cd '" + dir.string() + "' && '" + tool + "' " + args + " > out.log 2>&1");
 }
 
 }  // namespace

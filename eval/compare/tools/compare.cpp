@@ -62,14 +62,14 @@ std::string stageParams(const std::string& pipeline_file, const std::string& sta
   std::map<std::string, std::string> values;
   try {
     std::string text;
-    // The pipeline loaded already (through the same check), so a failure here only loses this column.
     if (!readRegularFile(pipeline_file, kMaxPipelineFileBytes, "pipeline", text).isOk()) return {};
     const YAML::Node root = YAML::Load(text);
     const YAML::Node params = root["stages"][stage]["params"];
     if (params && params.IsMap())
       for (const auto& kv : params) values[kv.first.as<std::string>()] = yamlInline(kv.second);
   } catch (const std::exception&) {
-    // The pipeline loaded already, so this only loses the parameter column.
+    // The pipeline loaded already (through the same file check), so a failure here, as a refused
+    // read above, only loses the parameter column.
   }
   for (const auto& s : sets) {
     const auto dot = s.find('.'), eq = s.find('=');

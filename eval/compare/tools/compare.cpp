@@ -60,16 +60,17 @@ std::string yamlInline(const YAML::Node& node) {
 /// The parameters a stage sets in the pipeline file, then the --set overrides for it ("k: v, ...").
 std::string stageParams(const std::string& pipeline_file, const std::string& stage, const std::vector<std::string>& sets) {
   std::map<std::string, std::string> values;
-  try {
-    std::string text;
-    if (!readRegularFile(pipeline_file, kMaxPipelineFileBytes, "pipeline", text).isOk()) return {};
-    const YAML::Node root = YAML::Load(text);
-    const YAML::Node params = root["stages"][stage]["params"];
-    if (params && params.IsMap())
-      for (const auto& kv : params) values[kv.first.as<std::string>()] = yamlInline(kv.second);
-  } catch (const std::exception&) {
-    // The pipeline loaded already (through the same file check), so a failure here, as a refused
-    // read above, only loses the parameter column.
+  // The pipeline loaded already (through the same file check), so a refused read or a parse error
+  // here only loses the file's part of the parameter column.
+  std::string file_text;
+  if (readRegularFile(pipeline_file, kMaxPipelineFileBytes, "pipeline", file_text).isOk()) {
+    try {
+      const YAML::Node root = YAML::Load(file_text);
+      const YAML::Node params = root["stages"][stage]["params"];
+      if (params && params.IsMap())
+        for (const auto& kv : params) values[kv.first.as<std::string>()] = yamlInline(kv.second);
+    } catch (const std::exception&) {
+    }
   }
   for (const auto& s : sets) {
     const auto dot = s.find('.'), eq = s.find('=');

@@ -208,7 +208,9 @@ TEST(TerrainFilter, VetoesADarkFeaturelessPond) {
 // A white tarp or roof and a blue mat lying on the lawn: both edge-free to Canny, neither ground.
 // The lawn zone and one on grey asphalt (smooth, slightly bluish, unsaturated) stay; the asphalt one
 // ranks after the lawn (pavement carries traffic) with its score lowered by paved_score_factor.
-TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) {
+namespace {
+// The lawn with a white tarp (zone 1), a blue mat (zone 2), grey asphalt (zone 3) and open lawn (zone 4).
+cv::Mat tarpMatAndAsphalt() {
   cv::Mat image = lawn();
   cv::rectangle(image, px(24, 4), px(32, 12), cv::Scalar(235, 238, 240), cv::FILLED);  // white tarp, 8 m square
   cv::rectangle(image, px(36, 22), px(43, 29), cv::Scalar(200, 110, 60), cv::FILLED);  // blue mat (BGR), 7 m square
@@ -217,8 +219,14 @@ TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) 
   cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
   asphalt.setTo(cv::Scalar(98, 92, 88));
   asphalt += grain;
-  const Filtered out = runFilter(frameOf(image), {zoneAt(28, 8, 2.5, 1), zoneAt(39.5, 25.5, 2.0, 2), zoneAt(8, 27, 2.5, 3),
-                                                  zoneAt(16, 6, 2.5, 4)});
+  return image;
+}
+const ZoneList kTarpMatAsphaltLawnZones = {zoneAt(28, 8, 2.5, 1), zoneAt(39.5, 25.5, 2.0, 2), zoneAt(8, 27, 2.5, 3),
+                                           zoneAt(16, 6, 2.5, 4)};
+}  // namespace
+
+TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) {
+  const Filtered out = runFilter(frameOf(tarpMatAndAsphalt()), kTarpMatAsphaltLawnZones);
   ASSERT_TRUE(out.status.isOk()) << out.status.message();
   ASSERT_NE(byId(out.vetoed, 1), nullptr);
   EXPECT_THAT(byId(out.vetoed, 1)->reason, HasSubstr("bright featureless"));
@@ -239,19 +247,12 @@ TEST(TerrainFilter, VetoesBrightFeaturelessAndVividSurfacesKeepsLawnAndAsphalt) 
 // claim of pavement (their scores as the detector gave them), and the blue mat, grey now, cannot be
 // told from ground.
 TEST(TerrainFilter, WithoutColourOnlyTheLuminanceRulesJudge) {
-  cv::Mat image = lawn();
-  cv::rectangle(image, px(24, 4), px(32, 12), cv::Scalar(235, 238, 240), cv::FILLED);
-  cv::rectangle(image, px(36, 22), px(43, 29), cv::Scalar(200, 110, 60), cv::FILLED);
-  cv::Mat asphalt = image(cv::Rect(px(2, 20), px(14, 34)));
-  cv::Mat grain(asphalt.size(), CV_8UC3);
-  cv::randn(grain, cv::Scalar::all(0), cv::Scalar::all(4));
-  asphalt.setTo(cv::Scalar(98, 92, 88));
-  asphalt += grain;
+  cv::Mat image = tarpMatAndAsphalt();
   cv::Mat gray;
   cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
   cv::cvtColor(gray, image, cv::COLOR_GRAY2BGR);
   EXPECT_EQ(terrain::guessBands(image), terrain::Bands::kGray);
-  const ZoneList zones = {zoneAt(28, 8, 2.5, 1), zoneAt(39.5, 25.5, 2.0, 2), zoneAt(8, 27, 2.5, 3), zoneAt(16, 6, 2.5, 4)};
+  const ZoneList& zones = kTarpMatAsphaltLawnZones;
   for (const char* bands : {"auto", "gray"}) {
     const Filtered out = runFilter(frameOf(image), zones, {{"bands", std::string(bands)}});
     ASSERT_TRUE(out.status.isOk()) << out.status.message();

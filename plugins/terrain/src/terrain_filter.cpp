@@ -2,6 +2,7 @@
 // deep shadow, water-like dark featureless ground) and shrinks or vetoes it; it never raises one.
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -18,12 +19,10 @@ using terrain::Hazard;
 
 constexpr double kPi = 3.14159265358979323846;
 
-/// Band order as the pipeline gives it: auto is guessed per frame (terrain::guessBands).
-enum class BandsSetting { kAuto, kBgr, kNirRedGreen, kGray };
 
 /// The parameters, one line each (defaults: the members' initial values, the cues' in CueParams).
 struct TerrainConfig {
-  BandsSetting bands = BandsSetting::kAuto;
+  std::optional<Bands> bands;  ///< as the pipeline gives it; unset (auto): guessed per frame (terrain::guessBands)
   terrain::CueParams cues;
   double clearance_m = 1.0, min_area_m2 = 3.0, paved_share_min = 0.5, paved_score_factor = 0.01;
   bool clear_of_border = false;  // on: better single photos, far worse descents (README)
@@ -36,7 +35,7 @@ const ParamTable<TerrainConfig>& terrainParams() {
   static const ParamTable<C> table = [&] {
     ParamTable<C> t;
     t.choice(&C::bands, "bands",
-             {{"auto", BandsSetting::kAuto}, {"bgr", BandsSetting::kBgr}, {"nrg", BandsSetting::kNirRedGreen}, {"gray", BandsSetting::kGray}},
+             {{"auto", std::nullopt}, {"bgr", Bands::kBgr}, {"nrg", Bands::kNirRedGreen}, {"gray", Bands::kGray}},
              "band order of the image: bgr (true colour), nrg (near-infrared, red, green as OpenCV's channels 2, 1, 0), gray "
              "(no colour: a monochrome or thermal camera), auto (guessed per frame)");
     t.add(cue(&terrain::CueParams::working_resolution_m), "working_resolution_m", "m/px",
@@ -134,15 +133,12 @@ class TerrainFilter final : public ZoneFilterStage {
     if (in.empty()) return Status::ok();
 
     const double input_mpp = height_m / frame.intrinsics.fx_px;
-    const Bands bands = c_.bands == BandsSetting::kAuto          ? terrain::guessBands(frame.image_bgr)
-                        : c_.bands == BandsSetting::kNirRedGreen ? Bands::kNirRedGreen
-                        : c_.bands == BandsSetting::kGray        ? Bands::kGray
-                                                                 : Bands::kBgr;
+    const Bands bands = c_.bands ? *c_.bands : terrain::guessBands(frame.image_bgr);  // the guess only when asked
     if (bands == Bands::kGray && !warned_no_colour_) {
       warned_no_colour_ = true;  // once per stage: a monochrome camera gives every frame so
       spdlog::warn("terrain: frame {} is read without colour ({}): the tree canopy, pavement, object on pavement, vivid "
                    "colour and shadow-caster rules are off; only the shadow and featureless rules judge the zones",
-                   frame.sequence, c_.bands == BandsSetting::kGray ? "bands: gray" : "its three bands are equal");
+                   frame.sequence, c_.bands ? "bands: gray" : "its three bands are equal");
     }
     terrain::computeCues(frame.image_bgr, input_mpp, bands, c_.cues, maps_);
     for (LandingZone zone : in) {
